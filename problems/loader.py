@@ -1,0 +1,236 @@
+"""Load and validate problem files (TOML).
+
+A problem file has up to four tables; every key is optional and defaults to the
+paper's case study::
+
+    name = "paper-case-study"          # required, text
+    description = "..."                # text
+    source = "..."                     # citation of the problem or its optimum
+
+    [platoon]                          # dynamics and risk parameters
+    tau = 0.01; beta = 0.3333; g = 1.0; d = 1.01; c = 1.21; eps = 0.1
+
+    [graph]                            # the network assessed by risk/simulate
+    spec = "pcycle:11:4"               # a graph SPEC or a CSV path (relative to the file)
+    weights = 1.0                      # a number, or "random:LO:HI:SEED"
+
+    [design]                           # the design problem (netdesign design/budgets)
+    candidates = "complete:11"
+    budget = 55.0                      # or target_lambda2 = ..., or target_risk = ...
+    ceiling = "stability"              # "stability", "monotone" or a number
+    max_weight = 10.0                  # per-edge upper bound (optional)
+    fixed = [[0, 1, 1.0]]              # edges with fixed weights (optional)
+    budgets = [10.0, 20.0, 40.0]       # for budget comparison (optional)
+
+    [expected]                         # known answers, with their source
+    lambda2 = 10.0
+    source = "analytic: uniform weights on the complete graph"
+
+Unknown keys, wrong types and out-of-range values raise :class:`ProblemFileError`
+naming the file, the key and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from risk_core import PlatoonParameters, ProblemFileError
+from risk_core.exceptions import InvalidParameterError
+
+__all__ = ["DATA_DIR", "Problem", "available_problems", "load_problem", "parse_weights"]
+
+DATA_DIR = Path(__file__).with_name("data")
+
+_NUMBER = (int, float)
+_SCHEMA: dict[str, dict[str, tuple[tuple[type, ...], str]]] = {
+    "platoon": {k: (_NUMBER, "a number") for k in ("tau", "beta", "g", "d", "c", "eps")},
+    "graph": {"spec": ((str,), "a graph SPEC or CSV path"), "weights": ((str, int, float), "a number or 'random:LO:HI:SEED'")},
+    "design": {
+        "candidates": ((str,), "a graph SPEC or CSV path"),
+        "budget": (_NUMBER, "a positive number"),
+        "target_lambda2": (_NUMBER, "a positive number"),
+        "target_risk": (_NUMBER, "a number >= 0"),
+        "ceiling": ((str, int, float), "'stability', 'monotone' or a positive number"),
+        "max_weight": (_NUMBER, "a positive number"),
+        "min_weight": (_NUMBER, "a number >= 0"),
+        "fixed": ((list,), "a list of [u, v, weight]"),
+        "budgets": ((list,), "a list of positive numbers"),
+        "solver": ((str,), "'clarabel' or 'scs'"),
+    },
+    "expected": {
+        "lambda2": (_NUMBER, "a number"),
+        "budget": (_NUMBER, "a number"),
+        "worst_evar": (_NUMBER, "a number"),
+        "source": ((str,), "text"),
+    },
+}
+_TOP = {"name": (str,), "description": (str,), "source": (str,)}
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A validated problem definition.
+
+    Attributes
+    ----------
+    name, description, source : str
+    path : Path or None
+        The file it was read from.
+    params : PlatoonParameters
+    graph_spec : str or None
+        SPEC (CSV paths made absolute) of the network to assess.
+    weights : float or str
+        Edge weight of a named family, or ``"random:LO:HI:SEED"``.
+    design : dict
+        The validated ``[design]`` table (may be empty).
+    expected : dict
+        Known answers with their source (may be empty).
+    """
+
+    name: str
+    description: str = ""
+    source: str = ""
+    path: Path | None = None
+    params: PlatoonParameters = field(default_factory=PlatoonParameters)
+    graph_spec: str | None = None
+    weights: float | str = 1.0
+    design: dict[str, Any] = field(default_factory=dict)
+    expected: dict[str, Any] = field(default_factory=dict)
+
+
+def parse_weights(text: float | str, *, where: str = "--weights") -> tuple[str, tuple[float, ...]]:
+    """Parse a weights option: a positive number, or ``random:LO:HI[:SEED]``.
+
+    Returns ``("uniform", (w,))`` or ``("random", (lo, hi, seed))``.
+    """
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        w = float(text)
+        if not (math.isfinite(w) and w > 0):
+            raise InvalidParameterError(f"{where} must be a positive finite number or 'random:LO:HI:SEED', got {text!r}")
+        return "uniform", (w,)
+    parts = str(text).split(":")
+    try:
+        if parts[0] == "random" and len(parts) in (3, 4):
+            lo, hi = float(parts[1]), float(parts[2])
+            seed = int(parts[3]) if len(parts) == 4 else 0
+            if math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi and seed >= 0:
+                return "random", (lo, hi, seed)
+        elif len(parts) == 1:
+            return parse_weights(float(parts[0]), where=where)
+    except ValueError:
+        pass
+    raise InvalidParameterError(f"{where} must be a positive number or 'random:LO:HI:SEED' with 0 < LO <= HI, got {text!r}")
+
+
+def _fail(path: Path, key: str, what: str) -> ProblemFileError:
+    return ProblemFileError(f"{path}: key '{key}': {what}")
+
+
+def load_problem(path: str | Path) -> Problem:
+    """Read and validate a problem file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A TOML file, or the name of a canned problem (see :func:`available_problems`).
+
+    Raises
+    ------
+    ProblemFileError
+        Unreadable file, bad TOML, unknown key, wrong type or out-of-range value.
+    """
+    p = Path(path)
+    if not p.exists() and (DATA_DIR / f"{path}.toml").exists():
+        p = DATA_DIR / f"{path}.toml"
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ProblemFileError(f"cannot read problem file {str(p)!r}: {exc.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ProblemFileError(f"{p}: not valid TOML: {exc}") from None
+    for key, value in raw.items():
+        if key in _TOP:
+            if not isinstance(value, _TOP[key]):
+                raise _fail(p, key, f"must be text, got {value!r}")
+        elif key in _SCHEMA:
+            if not isinstance(value, dict):
+                raise _fail(p, key, "must be a table")
+            for sub, item in value.items():
+                if sub not in _SCHEMA[key]:
+                    raise _fail(p, f"{key}.{sub}", f"unknown key; allowed: {', '.join(sorted(_SCHEMA[key]))}")
+                types, what = _SCHEMA[key][sub]
+                if isinstance(item, bool) or not isinstance(item, types):
+                    raise _fail(p, f"{key}.{sub}", f"must be {what}, got {item!r}")
+        else:
+            raise _fail(p, key, f"unknown key; allowed: {', '.join(sorted([*_TOP, *_SCHEMA]))}")
+    if "name" not in raw:
+        raise _fail(p, "name", "is required (text)")
+    platoon = raw.get("platoon", {})
+    try:
+        params = PlatoonParameters(**{k: float(v) for k, v in platoon.items()})
+    except InvalidParameterError as exc:
+        key = str(exc).split(" ", 1)[0]
+        raise _fail(p, f"platoon.{key}", str(exc)) from None
+    graph = raw.get("graph", {})
+    spec = graph.get("spec")
+    spec = _resolve(p, spec) if spec is not None else None
+    weights = graph.get("weights", 1.0)
+    try:
+        parse_weights(weights, where="graph.weights")
+    except InvalidParameterError as exc:
+        raise _fail(p, "graph.weights", str(exc)) from None
+    design = dict(raw.get("design", {}))
+    _check_design(p, design)
+    if "candidates" in design:
+        design["candidates"] = _resolve(p, design["candidates"])
+    return Problem(name=raw["name"], description=raw.get("description", ""), source=raw.get("source", ""), path=p,
+                   params=params, graph_spec=spec, weights=weights, design=design, expected=dict(raw.get("expected", {})))
+
+
+def _resolve(p: Path, spec: str) -> str:
+    """Make a CSV path relative to the problem file absolute; leave named families alone."""
+    if spec.lower().endswith(".csv") and not Path(spec).is_absolute():
+        return str((p.parent / spec).resolve())
+    return spec
+
+
+def _check_design(p: Path, design: dict[str, Any]) -> None:
+    def positive(key: str) -> None:
+        v = design.get(key)
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise _fail(p, f"design.{key}", f"must be a positive finite number, got {v!r}")
+
+    for key in ("budget", "target_lambda2", "max_weight"):
+        positive(key)
+    for key in ("target_risk", "min_weight"):
+        v = design.get(key)
+        if v is not None and not (math.isfinite(v) and v >= 0):
+            raise _fail(p, f"design.{key}", f"must be a finite number >= 0, got {v!r}")
+    goals = [k for k in ("budget", "target_lambda2", "target_risk") if k in design]
+    if len(goals) > 1:
+        raise _fail(p, "design", f"give at most one of budget, target_lambda2, target_risk; got {', '.join(goals)}")
+    ceiling = design.get("ceiling")
+    if ceiling is not None:
+        if isinstance(ceiling, str) and ceiling not in ("stability", "monotone"):
+            raise _fail(p, "design.ceiling", f"must be 'stability', 'monotone' or a positive number, got {ceiling!r}")
+        if not isinstance(ceiling, str) and not (math.isfinite(ceiling) and ceiling > 0):
+            raise _fail(p, "design.ceiling", f"must be 'stability', 'monotone' or a positive number, got {ceiling!r}")
+    if design.get("solver", "clarabel") not in ("clarabel", "scs"):
+        raise _fail(p, "design.solver", f"must be 'clarabel' or 'scs', got {design['solver']!r}")
+    for i, b in enumerate(design.get("budgets", [])):
+        if isinstance(b, bool) or not isinstance(b, _NUMBER) or not (math.isfinite(b) and b > 0):
+            raise _fail(p, f"design.budgets[{i}]", f"must be a positive number, got {b!r}")
+    for i, item in enumerate(design.get("fixed", [])):
+        ok = (isinstance(item, list) and len(item) == 3 and all(isinstance(x, int) and not isinstance(x, bool) for x in item[:2])
+              and isinstance(item[2], _NUMBER) and not isinstance(item[2], bool) and math.isfinite(item[2]) and item[2] >= 0)
+        if not ok:
+            raise _fail(p, f"design.fixed[{i}]", f"must be [u, v, weight] with integer nodes and weight >= 0, got {item!r}")
+
+
+def available_problems() -> list[str]:
+    """Names of the canned problems shipped in ``problems/data``."""
+    return sorted(f.stem for f in DATA_DIR.glob("*.toml"))

@@ -1,0 +1,72 @@
+"""risk_core: exact steady-state statistics and collision risk of delayed stochastic platoons.
+
+Pure numerics, no optimisation. See the README and ``../shared/PAPER-NOTES.md``
+for conventions.
+"""
+
+from risk_core.bounds import SpectralBounds, spectral_bounds
+from risk_core.delay_integral import delay_integral, delay_integral_derivative, monotone_ceiling, monotone_ceiling_s1
+from risk_core.exceptions import GraphError, InvalidParameterError, NetdesignError, ProblemFileError
+from risk_core.graphs import PlatoonGraph, as_graph, graph_from_spec, read_edge_csv, with_random_weights, write_edge_csv
+from risk_core.measures import MEASURES, chernoff_bound, cvar, evar, measure_factor, risk_from_threshold, threshold, var
+from risk_core.report import PairRisk, PlatoonParameters, RiskReport, assess_risk, json_ready
+from risk_core.sample_measures import sample_risk, sample_threshold
+from risk_core.spacing import SpacingCertificate, minimal_eps, minimal_spacing
+from risk_core.stability import (
+    StabilityReport,
+    boundary_frequency,
+    check_spectrum,
+    in_stability_region,
+    stability_ceiling,
+    stability_limit_s1,
+    stability_limit_s1_array,
+)
+from risk_core.statistics import SteadyState, distance_covariance, steady_state, variance_constant
+
+__all__ = [
+    "MEASURES",
+    "GraphError",
+    "InvalidParameterError",
+    "NetdesignError",
+    "PairRisk",
+    "PlatoonGraph",
+    "PlatoonParameters",
+    "ProblemFileError",
+    "RiskReport",
+    "SpacingCertificate",
+    "SpectralBounds",
+    "StabilityReport",
+    "SteadyState",
+    "as_graph",
+    "assess_risk",
+    "boundary_frequency",
+    "check_spectrum",
+    "chernoff_bound",
+    "cvar",
+    "delay_integral",
+    "delay_integral_derivative",
+    "distance_covariance",
+    "evar",
+    "graph_from_spec",
+    "in_stability_region",
+    "json_ready",
+    "measure_factor",
+    "minimal_eps",
+    "minimal_spacing",
+    "monotone_ceiling",
+    "monotone_ceiling_s1",
+    "read_edge_csv",
+    "risk_from_threshold",
+    "sample_risk",
+    "sample_threshold",
+    "spectral_bounds",
+    "stability_ceiling",
+    "stability_limit_s1",
+    "stability_limit_s1_array",
+    "steady_state",
+    "threshold",
+    "var",
+    "variance_constant",
+    "with_random_weights",
+    "write_edge_csv",
+]

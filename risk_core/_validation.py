@@ -1,0 +1,70 @@
+"""The one validator used at every public entry point."""
+
+from __future__ import annotations
+
+import math
+from numbers import Real
+
+import numpy as np
+
+from risk_core.exceptions import InvalidParameterError
+
+
+def check_real(name: str, value: object) -> float:
+    """Return ``value`` as a finite float or raise naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
+        raise InvalidParameterError(f"{name} must be a real number, got {value!r}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise InvalidParameterError(f"{name} must be finite, got {value!r}")
+    return x
+
+
+def check_positive(name: str, value: object) -> float:
+    """Return ``value`` as a float that is positive and finite."""
+    x = check_real(name, value)
+    if x <= 0:
+        raise InvalidParameterError(f"{name} must be positive and finite, got {value!r}")
+    return x
+
+
+def check_nonnegative(name: str, value: object) -> float:
+    """Return ``value`` as a float that is >= 0 and finite."""
+    x = check_real(name, value)
+    if x < 0:
+        raise InvalidParameterError(f"{name} must be >= 0 and finite, got {value!r}")
+    return x
+
+
+def check_eps(value: object, name: str = "eps") -> float:
+    """Return a confidence level in the open interval (0, 1)."""
+    x = check_real(name, value)
+    if not 0.0 < x < 1.0:
+        raise InvalidParameterError(f"{name} must be in (0, 1), got {value!r}")
+    return x
+
+
+def check_c(value: object, name: str = "c") -> float:
+    """Return the extreme-event offset ``c >= 1``."""
+    x = check_real(name, value)
+    if x < 1.0:
+        raise InvalidParameterError(f"{name} must be >= 1, got {value!r}")
+    return x
+
+
+def check_platoon(*, tau: object, beta: object, g: object) -> tuple[float, float, float]:
+    """Validate the dynamics parameters shared by every platoon computation."""
+    return check_positive("tau", tau), check_positive("beta", beta), check_positive("g", g)
+
+
+def check_array(name: str, value: object, *, ndim: int | None = None) -> np.ndarray:
+    """Return ``value`` as a float array with only finite entries."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"{name} must be numeric, got {value!r}") from None
+    if ndim is not None and arr.ndim != ndim:
+        raise InvalidParameterError(f"{name} must be {ndim}-dimensional, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidParameterError(f"{name} must contain only finite numbers (no NaN or inf)")
+    return arr

@@ -1,0 +1,295 @@
+"""Weighted communication graphs: construction, validation, named families, CSV.
+
+Vehicles are nodes ``0..n-1`` in platoon order. A graph can be given as a
+Laplacian, an adjacency matrix, a networkx graph, an edge list or a SPEC
+string (``complete:N``, ``path:N``, ``cycle:N``, ``pcycle:N:P``, ``band:N:R``,
+or the path of a CSV edge list with header ``u,v,weight``).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import networkx as nx
+import numpy as np
+import scipy.sparse as sp
+
+from risk_core.exceptions import GraphError, InvalidParameterError, ProblemFileError
+
+__all__ = [
+    "PlatoonGraph",
+    "as_graph",
+    "graph_from_spec",
+    "read_edge_csv",
+    "with_random_weights",
+    "write_edge_csv",
+]
+
+
+@dataclass(frozen=True, eq=False)
+class PlatoonGraph:
+    """An undirected weighted graph on vehicles ``0..n-1``.
+
+    Attributes
+    ----------
+    n : int
+        Number of vehicles.
+    edges : ndarray of int, shape (m, 2)
+        Edges ``(u, v)`` with ``u < v``, sorted, no duplicates.
+    weights : ndarray of float, shape (m,)
+        Positive, finite edge weights.
+    """
+
+    n: int
+    edges: np.ndarray
+    weights: np.ndarray
+
+    def laplacian(self) -> np.ndarray:
+        """Dense Laplacian ``L = D - W``, shape (n, n)."""
+        return self.laplacian_sparse().toarray()
+
+    def laplacian_sparse(self) -> sp.csr_matrix:
+        """Sparse (CSR) Laplacian, shape (n, n)."""
+        u, v = self.edges[:, 0], self.edges[:, 1]
+        w = self.weights
+        rows = np.concatenate([u, v, u, v])
+        cols = np.concatenate([v, u, u, v])
+        vals = np.concatenate([-w, -w, w, w])
+        return sp.csr_matrix((vals, (rows, cols)), shape=(self.n, self.n))
+
+    def components(self) -> np.ndarray:
+        """Connected-component label of every vehicle, shape (n,)."""
+        adj = sp.csr_matrix((np.ones(len(self.weights)), (self.edges[:, 0], self.edges[:, 1])), shape=(self.n, self.n))
+        return sp.csgraph.connected_components(adj, directed=False)[1]
+
+    def edge_list(self) -> list[tuple[int, int, float]]:
+        """Edges as ``[(u, v, weight), ...]``."""
+        return [(int(a), int(b), float(w)) for (a, b), w in zip(self.edges, self.weights)]
+
+    def to_networkx(self) -> nx.Graph:
+        """The graph as ``networkx.Graph`` with a ``weight`` attribute."""
+        g = nx.Graph()
+        g.add_nodes_from(range(self.n))
+        g.add_weighted_edges_from(self.edge_list())
+        return g
+
+
+def _from_edges(n: int, triples: list[tuple[object, object, object]], *, where: list[str] | None = None,
+                error: type[InvalidParameterError] = GraphError) -> PlatoonGraph:
+    """Validate ``(u, v, weight)`` triples; ``where[i]`` locates entry i in messages."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        raise error(f"n (number of vehicles) must be an integer >= 2, got {n!r}")
+    seen: dict[tuple[int, int], str] = {}
+    edges, weights = [], []
+    for i, (u, v, w) in enumerate(triples):
+        at = where[i] if where else f"edges entry {i + 1}"
+        for name, node in (("u", u), ("v", v)):
+            if isinstance(node, bool) or not isinstance(node, (int, np.integer)):
+                raise error(f"{at}: node {name}={node!r} must be an integer in 0..{n - 1}")
+            if not 0 <= node < n:
+                raise error(f"{at}: node {name}={node!r} is outside 0..{n - 1}")
+        if u == v:
+            raise error(f"{at}: self-loop at node {u}; self-loops are not allowed")
+        if isinstance(w, bool) or not isinstance(w, (int, float, np.integer, np.floating)):
+            raise error(f"{at}: weight {w!r} must be a number")
+        w = float(w)
+        if not math.isfinite(w) or w < 0:
+            raise error(f"{at}: weight {w!r} must be finite and >= 0")
+        key = (int(min(u, v)), int(max(u, v)))
+        if key in seen:
+            raise error(f"{at}: duplicate edge {key} (already given at {seen[key]}); each pair may appear once")
+        seen[key] = at
+        if w > 0:
+            edges.append(key)
+            weights.append(w)
+    order = sorted(range(len(edges)), key=edges.__getitem__)
+    e = np.array([edges[i] for i in order], dtype=int).reshape(-1, 2)
+    return PlatoonGraph(int(n), e, np.array([weights[i] for i in order], dtype=float))
+
+
+def _from_matrix(m: np.ndarray) -> PlatoonGraph:
+    if m.ndim != 2 or m.shape[0] != m.shape[1]:
+        raise GraphError(f"a graph matrix must be square, got shape {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise GraphError("a graph matrix must contain only finite numbers (no NaN or inf)")
+    scale = max(1.0, float(np.abs(m).max()))
+    if not np.allclose(m, m.T, rtol=0, atol=1e-12 * scale):
+        raise GraphError("a graph matrix must be symmetric (the communication graph is undirected)")
+    off = m - np.diag(np.diag(m))
+    n = m.shape[0]
+    if np.all(off <= 1e-12 * scale) and np.allclose(m.sum(axis=1), 0, rtol=0, atol=1e-9 * scale):
+        weights = -off  # a Laplacian
+    elif np.all(np.abs(np.diag(m)) <= 1e-12 * scale):
+        if np.any(off < 0):
+            raise GraphError("adjacency matrix has negative entries; weights must be >= 0")
+        weights = off
+    else:
+        raise GraphError("a graph matrix must be a Laplacian (zero row sums, off-diagonal <= 0) "
+                         "or an adjacency matrix (zero diagonal, entries >= 0)")
+    iu, ju = np.nonzero(np.triu(weights, 1) > 0)
+    return _from_edges(n, [(int(a), int(b), float(weights[a, b])) for a, b in zip(iu, ju)])
+
+
+def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
+    """Coerce any supported description of a graph into a :class:`PlatoonGraph`.
+
+    Parameters
+    ----------
+    graph : PlatoonGraph, ndarray, scipy sparse matrix, networkx.Graph, list or str
+        A Laplacian or adjacency matrix (shape (n, n)); a networkx graph with
+        nodes ``0..n-1`` (edge attribute ``weight``, default 1); an edge list of
+        ``(u, v)`` or ``(u, v, weight)``; or a SPEC string (see :func:`graph_from_spec`).
+    n : int, optional
+        Number of vehicles for an edge list; default ``max node + 1``.
+
+    Raises
+    ------
+    GraphError
+        On self-loops, duplicate edges, negative or non-finite weights, nodes
+        outside ``0..n-1`` or a malformed matrix.
+    """
+    if isinstance(graph, PlatoonGraph):
+        return graph
+    if isinstance(graph, (str, Path)):
+        return graph_from_spec(str(graph))
+    if isinstance(graph, nx.Graph):
+        if graph.is_directed() or graph.is_multigraph():
+            raise GraphError("the networkx graph must be a simple undirected nx.Graph")
+        count = graph.number_of_nodes() if n is None else n
+        if set(graph.nodes) - set(range(count)):
+            raise GraphError(f"networkx graph nodes must be the integers 0..{count - 1}, got {sorted(graph.nodes, key=str)!r}")
+        return _from_edges(count, [(u, v, d.get("weight", 1.0)) for u, v, d in graph.edges(data=True)])
+    if sp.issparse(graph):
+        return _from_matrix(graph.toarray().astype(float))
+    if isinstance(graph, np.ndarray) and graph.ndim == 2 and graph.shape[0] == graph.shape[1] and graph.shape[0] != 2:
+        return _from_matrix(graph.astype(float))
+    if isinstance(graph, (list, tuple, np.ndarray)):
+        triples = []
+        for i, item in enumerate(graph):
+            item = tuple(item.tolist() if isinstance(item, np.ndarray) else item)
+            if len(item) == 2:
+                item = (*item, 1.0)
+            if len(item) != 3:
+                raise GraphError(f"edges entry {i + 1}: expected (u, v) or (u, v, weight), got {item!r}")
+            triples.append(tuple(int(x) if isinstance(x, np.integer) else x for x in item))
+        if n is None:
+            nodes = [x for t in triples for x in t[:2] if isinstance(x, (int, np.integer)) and not isinstance(x, bool)]
+            n = max(nodes) + 1 if nodes else 0
+        return _from_edges(n, triples)
+    raise GraphError(f"cannot interpret {type(graph).__name__} as a graph; give a Laplacian, an adjacency matrix, "
+                     "a networkx graph, an edge list or a SPEC string")
+
+
+_SPEC_HELP = ("allowed: complete:N, path:N, cycle:N, pcycle:N:P (P even), band:N:R, "
+              "or the path of a CSV edge list with header u,v,weight")
+
+
+def _spec_int(spec: str, text: str, name: str, low: int, high: int | None = None) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise GraphError(f"graph SPEC {spec!r}: {name} must be an integer, got {text!r}") from None
+    if value < low or (high is not None and value > high):
+        rng = f">= {low}" if high is None else f"in {low}..{high}"
+        raise GraphError(f"graph SPEC {spec!r}: {name} must be {rng}, got {value}")
+    return value
+
+
+def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
+    """Build a graph from a SPEC string.
+
+    Parameters
+    ----------
+    spec : str
+        ``complete:N``; ``path:N``; ``cycle:N`` (the ring, N >= 3);
+        ``pcycle:N:P``: each vehicle linked to its P nearest vehicles on a ring,
+        P/2 on each side (P even, 2 <= P <= N-1; ``pcycle:N:2`` is the ring);
+        ``band:N:R``: vehicles at most R positions apart, no wrap-around;
+        otherwise the path of a CSV edge list (see :func:`read_edge_csv`).
+    weight : float, default 1.0
+        Weight of every edge of a named family (ignored for CSV files).
+
+    Examples
+    --------
+    >>> graph_from_spec("pcycle:11:10").edges.shape[0] == 55  # the complete graph
+    True
+    """
+    parts = spec.split(":")
+    kind = parts[0].lower()
+    families = {"complete": 1, "path": 1, "cycle": 1, "pcycle": 2, "band": 2}
+    if kind not in families:
+        if spec.lower().endswith(".csv") or Path(spec).is_file():
+            return read_edge_csv(spec)
+        raise GraphError(f"unknown graph SPEC {spec!r}; {_SPEC_HELP}")
+    if len(parts) != families[kind] + 1:
+        raise GraphError(f"graph SPEC {spec!r} has the wrong number of fields; {_SPEC_HELP}")
+    n = _spec_int(spec, parts[1], "N", 3 if kind == "cycle" else 2)
+    if kind == "complete":
+        pairs = [(u, v) for u in range(n) for v in range(u + 1, n)]
+    elif kind == "path":
+        pairs = [(u, u + 1) for u in range(n - 1)]
+    elif kind == "cycle":
+        pairs = [(u, (u + 1) % n) for u in range(n)]
+    elif kind == "pcycle":
+        p = _spec_int(spec, parts[2], "P", 2, n - 1)
+        if p % 2:
+            raise GraphError(f"graph SPEC {spec!r}: P must be even (P/2 neighbours on each side), got {p}")
+        pairs = sorted({(min(u, (u + k) % n), max(u, (u + k) % n)) for u in range(n) for k in range(1, p // 2 + 1)})
+    else:
+        r = _spec_int(spec, parts[2], "R", 1, n - 1)
+        pairs = [(u, v) for u in range(n) for v in range(u + 1, min(n, u + r + 1))]
+    pairs = sorted({(min(a, b), max(a, b)) for a, b in pairs})
+    return _from_edges(n, [(a, b, float(weight)) for a, b in pairs])
+
+
+def with_random_weights(graph: PlatoonGraph, low: float = 0.8, high: float = 1.2, *, seed: int | None = 0) -> PlatoonGraph:
+    """The same edges with weights drawn uniformly from ``[low, high]`` (seeded)."""
+    if not (math.isfinite(low) and math.isfinite(high) and 0 < low <= high):
+        raise GraphError(f"random weights need 0 < low <= high, finite; got low={low!r}, high={high!r}")
+    rng = np.random.default_rng(seed)
+    return PlatoonGraph(graph.n, graph.edges.copy(), rng.uniform(low, high, size=len(graph.weights)))
+
+
+def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
+    """Read an edge list with header ``u,v,weight`` (nodes ``0..n-1``, platoon order).
+
+    ``n`` defaults to the largest node + 1. Errors name the file and the line.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProblemFileError(f"cannot read edge list {str(path)!r}: {exc.strerror if isinstance(exc, OSError) else exc}") from None
+    rows = list(csv.reader(line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")))
+    if not rows or [c.strip().lower() for c in rows[0]] != ["u", "v", "weight"]:
+        raise ProblemFileError(f"{path}: the first line must be the header 'u,v,weight'")
+    triples: list[tuple[int, int, float]] = []
+    where: list[str] = []
+    for lineno, row in enumerate(rows[1:], start=2):
+        if len(row) != 3:
+            raise ProblemFileError(f"{path}, line {lineno}: expected 3 fields u,v,weight, got {len(row)}")
+        try:
+            u, v = int(row[0]), int(row[1])
+        except ValueError:
+            raise ProblemFileError(f"{path}, line {lineno}: nodes must be integers, got {row[0]!r}, {row[1]!r}") from None
+        try:
+            w = float(row[2])
+        except ValueError:
+            raise ProblemFileError(f"{path}, line {lineno}: weight must be a number, got {row[2]!r}") from None
+        triples.append((u, v, w))
+        where.append(f"{path}, line {lineno}")
+    if not triples:
+        raise ProblemFileError(f"{path}: no edges after the header")
+    count = n if n is not None else max(max(u, v) for u, v, _ in triples) + 1
+    return _from_edges(count, triples, where=where, error=ProblemFileError)
+
+
+def write_edge_csv(graph: PlatoonGraph, path: str | Path) -> None:
+    """Write ``graph`` as an edge list with header ``u,v,weight`` (full precision)."""
+    with open(path, "w", encoding="utf-8", newline="") as fh:
+        fh.write("u,v,weight\n")
+        for u, v, w in graph.edge_list():
+            fh.write(f"{u},{v},{w!r}\n")

@@ -1,0 +1,152 @@
+"""Collision-risk measures VaR, CVaR and EVaR of a Gaussian inter-vehicle distance.
+
+Each measure is the smallest ``delta >= 0`` with ``alpha(delta) = d / (delta + c)``
+below a threshold ``t`` on the distance: 0 if ``t >= d / c``, ``d / t - c`` if
+``0 < t < d / c`` and ``+inf`` if ``t <= 0`` (see PAPER-NOTES, Risk measures).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from scipy.special import ndtri
+
+from risk_core._validation import check_c, check_eps, check_positive
+from risk_core.exceptions import InvalidParameterError
+
+__all__ = [
+    "MEASURES",
+    "Measure",
+    "chernoff_bound",
+    "cvar",
+    "evar",
+    "measure_factor",
+    "risk_from_threshold",
+    "threshold",
+    "var",
+]
+
+Measure = Literal["var", "cvar", "evar"]
+MEASURES: tuple[Measure, ...] = ("var", "cvar", "evar")
+
+
+def risk_from_threshold(t: np.ndarray | float, *, d: float, c: float) -> np.ndarray | float:
+    """Dimensionless risk ``inf{delta >= 0 : d / (delta + c) <= t}``.
+
+    Parameters
+    ----------
+    t : array_like
+        Threshold(s) on the distance; ``-inf`` allowed (infinite variance).
+    d, c : float
+        Desired spacing and the extreme-event offset ``c >= 1``.
+    """
+    t = np.asarray(t, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where(t >= d / c, 0.0, np.where(t > 0, d / np.where(t > 0, t, 1.0) - c, np.inf))
+    return float(out) if out.ndim == 0 else out
+
+
+def measure_factor(measure: str, eps: float) -> float:
+    """The multiple ``k`` of sigma in the Gaussian threshold ``t = d - k sigma``.
+
+    ``var``: ``z_{1-eps}``; ``cvar``: ``phi(z_{1-eps}) / eps``; ``evar``: ``sqrt(-2 ln eps)``.
+    """
+    eps = check_eps(eps)
+    if measure == "var":
+        return float(-ndtri(eps))
+    if measure == "cvar":
+        z = -ndtri(eps)
+        return float(np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi) / eps)
+    if measure == "evar":
+        return float(np.sqrt(-2.0 * np.log(eps)))
+    raise InvalidParameterError(f"measure must be one of {', '.join(MEASURES)}, got {measure!r}")
+
+
+def threshold(measure: str, sigma: np.ndarray | float, *, d: float, eps: float) -> np.ndarray | float:
+    """The Gaussian threshold ``t = d - k(eps) sigma`` of ``measure`` (``sigma = inf`` gives ``-inf``)."""
+    k = measure_factor(measure, eps)
+    sigma = np.asarray(sigma, dtype=float)
+    with np.errstate(invalid="ignore"):
+        t = np.where(np.isinf(sigma), -np.inf if k > 0 else np.inf, d - k * np.where(np.isinf(sigma), 0.0, sigma))
+    return float(t) if t.ndim == 0 else t
+
+
+def _gaussian_risk(measure: Measure, sigma, d, c, eps):
+    d = check_positive("d", d)
+    c = check_c(c)
+    sig = np.asarray(sigma, dtype=float)
+    if np.any(np.isnan(sig)) or np.any(sig < 0):
+        raise InvalidParameterError("sigma must be >= 0 (inf allowed for an unstable or disconnected pair), got NaN or negative")
+    return risk_from_threshold(threshold(measure, sig, d=d, eps=eps), d=d, c=c)
+
+
+def var(sigma: np.ndarray | float, *, d: float = 1.01, c: float = 1.21, eps: float = 0.1) -> np.ndarray | float:
+    """Value-at-Risk of collision for ``N(d, sigma**2)`` distances.
+
+    The threshold is the eps-quantile ``t = d - sigma z_{1-eps}``.
+
+    Parameters
+    ----------
+    sigma : array_like
+        Standard deviations, >= 0 (``inf`` for an unstable pair).
+    d : float, default 1.01
+        Desired spacing.
+    c : float, default 1.21
+        Offset of the extreme-event sets, ``c >= 1``.
+    eps : float, default 0.1
+        Level in (0, 1).
+
+    Returns
+    -------
+    ndarray or float
+        Risk in ``[0, inf]``.
+
+    References
+    ----------
+    Paper, Definition 1, eq. (var).
+
+    Examples
+    --------
+    >>> round(var(0.1), 6)  # t = 1.01 - 0.1 * 1.2816 = 0.8818 > d/c
+    0.0
+    """
+    return _gaussian_risk("var", sigma, d, c, eps)
+
+
+def cvar(sigma: np.ndarray | float, *, d: float = 1.01, c: float = 1.21, eps: float = 0.1) -> np.ndarray | float:
+    """Conditional Value-at-Risk: threshold ``E[X | X <= q_eps] = d - sigma phi(z_{1-eps}) / eps``.
+
+    Uses the lower tail (the paper's eq. (cvar) conditions on the safe side; see
+    PAPER-NOTES item 1). Parameters as in :func:`var`.
+    """
+    return _gaussian_risk("cvar", sigma, d, c, eps)
+
+
+def evar(sigma: np.ndarray | float, *, d: float = 1.01, c: float = 1.21, eps: float = 0.1) -> np.ndarray | float:
+    r"""Entropic Value-at-Risk (Theorem 1): threshold ``d - sigma sqrt(-2 ln eps)``.
+
+    Equivalently, with ``kappa = d_eps / (sqrt(2) sigma)`` and ``d_eps = d / sqrt(-ln eps)``:
+    0 if ``kappa >= c / (c - 1)``, ``1 / (1 - 1/kappa) - c`` if ``1 < kappa < c / (c - 1)``,
+    ``inf`` if ``kappa <= 1``. Parameters as in :func:`var`.
+
+    Examples
+    --------
+    >>> round(evar(0.2), 6)
+    0.52896
+    """
+    return _gaussian_risk("evar", sigma, d, c, eps)
+
+
+def chernoff_bound(x: np.ndarray | float, sigma: np.ndarray | float, *, d: float = 1.01) -> np.ndarray | float:
+    """Chernoff certificate ``P(X <= x) <= exp(-(d - x)**2 / (2 sigma**2))`` for ``X ~ N(d, sigma**2)``.
+
+    Returns 1 for ``x >= d`` (no information) and for infinite ``sigma``.
+    """
+    d = check_positive("d", d)
+    x = np.asarray(x, dtype=float)
+    sigma = np.asarray(sigma, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        expo = np.where(np.isinf(sigma), 0.0, -((d - x) ** 2) / (2 * sigma**2))
+    out = np.where(x >= d, 1.0, np.exp(np.minimum(expo, 0.0)))
+    return float(out) if out.ndim == 0 else out

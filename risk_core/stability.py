@@ -1,0 +1,171 @@
+"""Delay-stability region S of the platoon and the stability ceiling.
+
+The characteristic equation of one Laplacian mode, in delay units, is
+``s**2 + s1 * (s + s2) * exp(-s) = 0`` with ``s1 = lambda * tau`` and
+``s2 = beta * tau``. A root crosses the imaginary axis at ``s = i a`` exactly
+when ``s1 = a sin a`` and ``s2 = a / tan a``, which gives the region ``S``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from risk_core._validation import check_array, check_positive
+
+__all__ = [
+    "StabilityReport",
+    "boundary_frequency",
+    "check_spectrum",
+    "in_stability_region",
+    "stability_ceiling",
+    "stability_limit_s1",
+    "stability_limit_s1_array",
+]
+
+
+def boundary_frequency(s2: float) -> float:
+    """Crossing frequency ``a*`` in ``(0, pi/2)`` with ``a / tan a = s2``.
+
+    Parameters
+    ----------
+    s2 : float
+        ``beta * tau``, in ``(0, 1)``.
+
+    Returns
+    -------
+    float
+        The root ``a*``; ``nan`` if ``s2`` is outside ``(0, 1)``.
+    """
+    if not 0.0 < s2 < 1.0:
+        return float("nan")
+    # a / tan(a) = a cos a / sin a decreases from 1 (a -> 0) to 0 (a = pi/2).
+    return brentq(lambda a: a * np.cos(a) - s2 * np.sin(a), 1e-300, np.pi / 2, xtol=1e-16, rtol=1e-15)
+
+
+def stability_limit_s1(s2: float) -> float:
+    """Largest ``s1`` such that ``(s1', s2)`` is in ``S`` for all ``s1' < s1``.
+
+    Returns ``a* sin a*``, or 0.0 when ``s2`` is outside ``(0, 1)`` (no ``s1`` is stable).
+    """
+    a = boundary_frequency(s2)
+    return 0.0 if np.isnan(a) else float(a * np.sin(a))
+
+
+def stability_limit_s1_array(s2: np.ndarray) -> np.ndarray:
+    """Vectorised :func:`stability_limit_s1` (bisection then Newton, to rounding)."""
+    s2 = np.asarray(s2, dtype=float)
+    ok = (s2 > 0) & (s2 < 1)
+    t = np.where(ok, s2, 0.5)
+    lo = np.zeros_like(t)
+    hi = np.full_like(t, np.pi / 2)
+    for _ in range(30):  # g(a) = a cos a - s2 sin a: positive below the root, negative above
+        mid = 0.5 * (lo + hi)
+        pos = mid * np.cos(mid) - t * np.sin(mid) > 0
+        lo = np.where(pos, mid, lo)
+        hi = np.where(pos, hi, mid)
+    a = 0.5 * (lo + hi)
+    for _ in range(4):  # Newton: g'(a) = (1 - s2) cos a - a sin a < 0 on (0, pi/2)
+        a = a - (a * np.cos(a) - t * np.sin(a)) / ((1 - t) * np.cos(a) - a * np.sin(a))
+    return np.where(ok, a * np.sin(a), 0.0)
+
+
+def in_stability_region(s1: np.ndarray | float, s2: np.ndarray | float) -> np.ndarray | bool:
+    """Whether ``(s1, s2)`` lies in the open region ``S``.
+
+    Parameters
+    ----------
+    s1, s2 : array_like
+        Points, broadcast against each other.
+
+    Returns
+    -------
+    ndarray of bool (or bool for scalars)
+    """
+    s1, s2 = np.broadcast_arrays(np.asarray(s1, dtype=float), np.asarray(s2, dtype=float))
+    out = (s1 > 0) & (s1 < stability_limit_s1_array(s2))
+    return bool(out) if out.ndim == 0 else out
+
+
+def stability_ceiling(beta: float, tau: float) -> float:
+    """The stability ceiling ``lambda_bar = a* sin a* / tau``.
+
+    Every Laplacian eigenvalue ``lambda_k``, k >= 2, must lie in ``(0, lambda_bar)``.
+
+    Parameters
+    ----------
+    beta, tau : float
+        Position gain and communication delay, positive.
+
+    Returns
+    -------
+    float
+        The ceiling; 0.0 when ``beta * tau >= 1`` (no eigenvalue is stable).
+
+    Examples
+    --------
+    >>> round(stability_ceiling(1/3, 0.01), 4)
+    156.8668
+    """
+    beta = check_positive("beta", beta)
+    tau = check_positive("tau", tau)
+    return stability_limit_s1(beta * tau) / tau
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """Outcome of checking a whole Laplacian spectrum against ``S``.
+
+    Attributes
+    ----------
+    stable : bool
+        True when every ``lambda_k``, k >= 2, lies in ``(0, ceiling)``.
+    ceiling : float
+        The stability ceiling ``lambda_bar``.
+    first_unstable_index : int or None
+        1-based index k (ascending order) of the first eigenvalue outside S.
+    first_unstable_value : float or None
+        That eigenvalue.
+    message : str
+        A readable statement of the outcome.
+    """
+
+    stable: bool
+    ceiling: float
+    first_unstable_index: int | None
+    first_unstable_value: float | None
+    message: str
+
+
+def check_spectrum(eigenvalues: np.ndarray, *, beta: float, tau: float, zero_tol: float = 1e-9) -> StabilityReport:
+    """Check ``(lambda_k tau, beta tau) in S`` for k = 2..n.
+
+    Parameters
+    ----------
+    eigenvalues : array_like, shape (n,)
+        Laplacian eigenvalues, any order; the smallest is taken as ``lambda_1 = 0``.
+    beta, tau : float
+        Position gain and delay.
+    zero_tol : float, default 1e-9
+        Eigenvalues below ``zero_tol * max(1, lambda_n)`` count as zero
+        (a disconnected graph).
+    """
+    beta = check_positive("beta", beta)
+    tau = check_positive("tau", tau)
+    lam = np.sort(check_array("eigenvalues", eigenvalues, ndim=1))
+    ceiling = stability_ceiling(beta, tau)
+    if beta * tau >= 1:
+        return StabilityReport(False, 0.0, 2 if lam.size > 1 else None, float(lam[1]) if lam.size > 1 else None,
+                               f"beta*tau = {beta * tau:g} >= 1: no eigenvalue is stable for this beta and tau")
+    scale = max(1.0, float(lam[-1]))
+    for k in range(1, lam.size):
+        if lam[k] <= zero_tol * scale:
+            return StabilityReport(False, ceiling, k + 1, float(lam[k]),
+                                   f"lambda_{k + 1} = {lam[k]:.6g} is zero: the graph is disconnected")
+        if lam[k] >= ceiling:
+            return StabilityReport(False, ceiling, k + 1, float(lam[k]),
+                                   f"lambda_{k + 1} = {lam[k]:.6g} is at or above the stability ceiling {ceiling:.6g}")
+    return StabilityReport(True, ceiling, None, None,
+                           f"stable: all eigenvalues lambda_2..lambda_n lie in (0, {ceiling:.6g})")
