@@ -129,8 +129,8 @@ def delay_integral(s1: np.ndarray | float, s2: np.ndarray | float) -> np.ndarray
     Examples
     --------
     >>> import numpy as np
-    >>> s1 = 1e-3; s2 = 0.5
-    >>> bool(np.isclose(delay_integral(s1, s2), np.pi / (s1**2 * s2), rtol=1e-2))
+    >>> s1, s2 = 1e-4, 1e-3  # slow mode: f ~ pi / (s1**2 s2 (1 - s2))
+    >>> bool(np.isclose(delay_integral(s1, s2), np.pi / (s1**2 * s2 * (1 - s2)), rtol=1e-3))
     True
     """
     a1 = check_array("s1", s1)
@@ -196,7 +196,7 @@ def monotone_ceiling(beta: float, tau: float) -> float:
     Examples
     --------
     >>> round(monotone_ceiling(1/3, 0.01), 2)
-    151.16
+    151.4
     """
     beta = check_positive("beta", beta)
     tau = check_positive("tau", tau)

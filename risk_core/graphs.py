@@ -177,7 +177,7 @@ def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
             triples.append(tuple(int(x) if isinstance(x, np.integer) else x for x in item))
         if n is None:
             nodes = [x for t in triples for x in t[:2] if isinstance(x, (int, np.integer)) and not isinstance(x, bool)]
-            n = max(nodes) + 1 if nodes else 0
+            n = max(max(nodes) + 1, 2) if nodes else 0
         return _from_edges(n, triples)
     raise GraphError(f"cannot interpret {type(graph).__name__} as a graph; give a Laplacian, an adjacency matrix, "
                      "a networkx graph, an edge list or a SPEC string")
@@ -283,7 +283,7 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
         where.append(f"{path}, line {lineno}")
     if not triples:
         raise ProblemFileError(f"{path}: no edges after the header")
-    count = n if n is not None else max(max(u, v) for u, v, _ in triples) + 1
+    count = n if n is not None else max(2, max(max(u, v) for u, v, _ in triples) + 1)
     return _from_edges(count, triples, where=where, error=ProblemFileError)
 
 

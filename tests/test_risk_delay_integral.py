@@ -1,0 +1,91 @@
+"""The delay integral f against an independent quadrature, closed-form limits and its derivative."""
+
+import math
+
+import numpy as np
+import pytest
+
+import risk_core as rc
+from reference_quadrature import reference_f
+
+# Points across S: interior and within 1e-5 (relative) of the stability boundary.
+POINTS = [(frac, s2) for s2 in (1 / 300, 0.05, 0.3, 0.7, 0.95) for frac in (0.05, 0.5, 0.97, 1 - 1e-3, 1 - 1e-5)]
+
+
+@pytest.mark.parametrize(("frac", "s2"), POINTS)
+def test_f_matches_independent_quadrature(frac, s2):
+    s1 = frac * rc.stability_limit_s1(s2)
+    got = rc.delay_integral(s1, s2)
+    ref = reference_f(s1, s2)
+    assert got == pytest.approx(ref, rel=1e-9, abs=0)
+
+
+def test_plain_quad_is_wrong_near_the_boundary_but_we_are_not():
+    """The motivation for the exact method: scipy quad on [0, inf) silently fails near the boundary."""
+    from scipy.integrate import quad
+
+    s2 = 1 / 300
+    s1 = (1 - 1e-5) * rc.stability_limit_s1(s2)
+    integrand = lambda r: 1 / ((s1 * s2 - r * r * math.cos(r)) ** 2 + r * r * (s1 - r * math.sin(r)) ** 2)  # noqa: E731
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        naive = 2 * quad(integrand, 0, np.inf, limit=200)[0]
+    ref = reference_f(s1, s2)
+    assert abs(naive - ref) / ref > 1e-3  # quad is off
+    assert rc.delay_integral(s1, s2) == pytest.approx(ref, rel=1e-9)
+
+
+@pytest.mark.parametrize("s2", [1e-3, 1e-2, 0.2])
+def test_small_s1_limit(s2):
+    # For small s1 the mode is slow compared with the delay: z'' = -s1 z' - s1 s2 z(t-1)
+    # ~ -(s1 - s1 s2) z' - s1 s2 z, whose variance is 1 / (2 s1^2 s2 (1 - s2)); f = 2 pi Var.
+    s1 = 1e-5
+    approx = math.pi / (s1 * s1 * s2 * (1 - s2))
+    assert rc.delay_integral(s1, s2) == pytest.approx(approx, rel=1e-3)
+
+
+def test_outside_the_region_is_infinite():
+    s2 = 0.3
+    limit = rc.stability_limit_s1(s2)
+    got = rc.delay_integral(np.array([-0.1, 0.0, limit * (1 + 1e-12), 2.0, 0.5]), np.array([s2, s2, s2, s2, 1.0]))
+    assert np.all(np.isinf(got)) and np.all(got > 0)
+
+
+def test_vectorised_shapes_and_broadcasting():
+    s1 = np.array([[0.1, 0.2], [0.3, 0.4]])
+    got = rc.delay_integral(s1, 0.1)
+    assert got.shape == (2, 2)
+    assert got[1, 0] == pytest.approx(rc.delay_integral(0.3, 0.1), rel=1e-14)
+    assert isinstance(rc.delay_integral(0.1, 0.1), float)
+    assert rc.delay_integral(np.zeros(0), 0.1).shape == (0,)
+
+
+def test_rejects_nan():
+    with pytest.raises(rc.InvalidParameterError, match="s1"):
+        rc.delay_integral(float("nan"), 0.1)
+
+
+@pytest.mark.parametrize(("s1", "s2"), [(0.5, 1 / 300), (1.2, 0.1), (0.3, 0.6)])
+def test_derivative_against_finite_differences_of_the_reference(s1, s2):
+    h = 1e-4
+    fd = (reference_f(s1 + h, s2) - reference_f(s1 - h, s2)) / (2 * h)
+    assert rc.delay_integral_derivative(s1, s2) == pytest.approx(fd, rel=1e-6)
+
+
+def test_monotone_ceiling_is_the_minimum_of_f():
+    s2 = 1 / 300
+    s1_star, f_min = rc.monotone_ceiling_s1(s2)
+    assert 1.50 < s1_star < 1.52 < rc.stability_limit_s1(s2)  # PAPER-NOTES: minimum near 1.51, boundary ~1.569
+    assert f_min == pytest.approx(reference_f(s1_star, s2), rel=1e-9)
+    for h in (1e-3, 1e-2):
+        assert reference_f(s1_star - h, s2) > f_min
+        assert reference_f(s1_star + h, s2) > f_min
+    # f decreases before s1* and increases after
+    grid = np.linspace(0.05, rc.stability_limit_s1(s2) * (1 - 1e-6), 400)
+    f = rc.delay_integral(grid, s2)
+    before = grid < s1_star
+    assert np.all(np.diff(f[before]) < 0) and np.all(np.diff(f[~before]) > 0)
+    assert rc.monotone_ceiling(1 / 3, 0.01) == pytest.approx(s1_star / 0.01, rel=1e-12)
+    assert rc.monotone_ceiling_s1(1.5) == (0.0, math.inf)

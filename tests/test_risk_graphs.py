@@ -1,0 +1,102 @@
+"""Graph construction, SPEC parsing, CSV reading and their errors."""
+
+import networkx as nx
+import numpy as np
+import pytest
+
+import risk_core as rc
+
+
+def test_families_match_networkx():
+    assert nx.is_isomorphic(rc.graph_from_spec("complete:7").to_networkx(), nx.complete_graph(7))
+    assert nx.utils.edges_equal(rc.graph_from_spec("path:5").to_networkx().edges, nx.path_graph(5).edges)
+    assert nx.utils.edges_equal(rc.graph_from_spec("cycle:6").to_networkx().edges, nx.cycle_graph(6).edges)
+    ring = nx.circulant_graph(11, [1, 2])
+    assert nx.utils.edges_equal(rc.graph_from_spec("pcycle:11:4").to_networkx().edges, ring.edges)
+    assert nx.utils.edges_equal(rc.graph_from_spec("pcycle:11:2").to_networkx().edges, nx.cycle_graph(11).edges)
+    assert rc.graph_from_spec("pcycle:11:10").edges.shape[0] == 55  # the complete graph (PAPER-NOTES item 7)
+    band = rc.graph_from_spec("band:6:2").edge_list()
+    assert {(u, v) for u, v, _ in band} == {(u, v) for u in range(6) for v in range(u + 1, 6) if v - u <= 2}
+
+
+def test_laplacian_properties():
+    g = rc.with_random_weights(rc.graph_from_spec("band:8:3"), seed=5)
+    lap = g.laplacian()
+    np.testing.assert_allclose(lap, lap.T)
+    np.testing.assert_allclose(lap.sum(axis=1), 0, atol=1e-12)
+    np.testing.assert_allclose(lap, nx.laplacian_matrix(g.to_networkx(), nodelist=range(8)).toarray(), atol=1e-14)
+
+
+@pytest.mark.parametrize(("spec", "match"), [
+    ("foo:3", "unknown graph SPEC"), ("complete", "wrong number"), ("complete:x", "integer"),
+    ("complete:1", ">= 2"), ("cycle:2", ">= 3"), ("pcycle:11:3", "even"), ("pcycle:11:12", "in 2..10"),
+    ("band:5:0", "in 1..4"), ("path:3:1", "wrong number"),
+])
+def test_bad_specs(spec, match):
+    with pytest.raises(rc.GraphError, match=match):
+        rc.graph_from_spec(spec)
+
+
+@pytest.mark.parametrize(("edges", "match"), [
+    ([(0, 0, 1.0)], "self-loop"), ([(0, 1, 1.0), (1, 0, 2.0)], "duplicate"), ([(0, 1, -1.0)], ">= 0"),
+    ([(0, 1, float("nan"))], "finite"), ([(0, 1, "a")], "number"), ([(0, 1.5, 1.0)], "integer"),
+    ([(0, -1, 1.0)], "outside"), ([(0, 1, 2, 3)], "expected"),
+])
+def test_bad_edge_lists(edges, match):
+    with pytest.raises(rc.GraphError, match=match):
+        rc.as_graph(edges)
+
+
+def test_bad_matrices():
+    with pytest.raises(rc.GraphError, match="symmetric"):
+        rc.as_graph(np.array([[0, 1, 0], [0, 0, 1], [0, 1, 0]], dtype=float))
+    with pytest.raises(rc.GraphError, match="finite"):
+        rc.as_graph(np.array([[0, np.nan, 0], [np.nan, 0, 1], [0, 1, 0]]))
+    with pytest.raises(rc.GraphError, match="Laplacian"):
+        rc.as_graph(np.array([[1, 1, 0], [1, 1, 1], [0, 1, 1]], dtype=float))
+    with pytest.raises(rc.GraphError, match="nodes"):
+        rc.as_graph(nx.path_graph(["a", "b"]))
+    with pytest.raises(rc.GraphError, match="cannot interpret"):
+        rc.as_graph(3.0)
+
+
+def test_csv_roundtrip_and_errors(tmp_path):
+    g = rc.with_random_weights(rc.graph_from_spec("pcycle:7:4"), seed=9)
+    path = tmp_path / "net.csv"
+    rc.write_edge_csv(g, path)
+    back = rc.graph_from_spec(str(path))
+    np.testing.assert_array_equal(back.edges, g.edges)
+    np.testing.assert_array_equal(back.weights, g.weights)
+
+    cases = {
+        "header.csv": ("a,b,c\n0,1,1\n", "header"),
+        "fields.csv": ("u,v,weight\n0,1\n", "line 2: expected 3 fields"),
+        "node.csv": ("u,v,weight\n0,1,1\nx,2,1\n", "line 3: nodes must be integers"),
+        "weight.csv": ("u,v,weight\n0,1,abc\n", "line 2: weight must be a number"),
+        "neg.csv": ("u,v,weight\n0,1,1\n1,2,-3\n", "line 3: weight"),
+        "loop.csv": ("u,v,weight\n1,1,1\n", "line 2: self-loop"),
+        "dup.csv": ("u,v,weight\n0,1,1\n1,2,1\n1,0,2\n", "line 4: duplicate edge"),
+        "outside.csv": ("u,v,weight\n0,-1,1\n", "line 2: node v=-1 is outside"),
+        "nan.csv": ("u,v,weight\n0,1,nan\n", "line 2: weight"),
+        "empty.csv": ("u,v,weight\n", "no edges"),
+    }
+    for name, (text, match) in cases.items():
+        p = tmp_path / name
+        p.write_text(text)
+        with pytest.raises(rc.ProblemFileError, match=match) as info:
+            rc.graph_from_spec(str(p))
+        assert name in str(info.value)
+    with pytest.raises(rc.ProblemFileError, match="cannot read"):
+        rc.read_edge_csv(tmp_path / "missing.csv")
+    with pytest.raises(rc.ProblemFileError, match="outside 0..2"):
+        rc.read_edge_csv(tmp_path / "net.csv", n=3)
+
+
+def test_random_weights_are_seeded_and_in_range():
+    base = rc.graph_from_spec("complete:8")
+    a = rc.with_random_weights(base, 0.8, 1.2, seed=4)
+    b = rc.with_random_weights(base, 0.8, 1.2, seed=4)
+    np.testing.assert_array_equal(a.weights, b.weights)
+    assert a.weights.min() >= 0.8 and a.weights.max() <= 1.2
+    with pytest.raises(rc.GraphError, match="low"):
+        rc.with_random_weights(base, 1.2, 0.8)
