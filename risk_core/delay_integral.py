@@ -12,6 +12,8 @@ not suffer from the tall narrow peak of the integrand near the boundary of S.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.optimize import brentq
 
@@ -23,21 +25,30 @@ __all__ = ["delay_integral", "delay_integral_derivative", "monotone_ceiling", "m
 _I2 = np.eye(2)
 
 
-def _expm(m: np.ndarray, degree: int = 16, target: float = 0.5) -> np.ndarray:
-    """Batched matrix exponential: Taylor polynomial with scaling and squaring.
+def _expm(m: np.ndarray, target: float = 0.5) -> np.ndarray:
+    """Batched matrix exponential: degree-16 Taylor polynomial with scaling and squaring.
 
-    Our matrices have 1-norm below 5 (``s1 < pi/2``, ``s2 < 1``), so after
-    scaling to norm <= 1/2 a degree-16 Taylor polynomial is accurate to rounding
-    (truncation < 0.5**17 / 17! ~ 5e-20). Three times faster than
-    ``scipy.linalg.expm`` on stacks of 8x8 matrices, and analytic (complex step).
+    Our matrices have 1-norm below 5 (``s1 < pi/2``, ``s2 < 1``); after scaling to
+    norm <= 1/2 the degree-16 Taylor truncation is below ``0.5**17 / 17! ~ 2e-19``.
+    The polynomial is evaluated by Paterson-Stockmeyer (powers up to ``A**4``, then
+    Horner in ``A**4``): 6 products instead of 16. Works for any float dtype
+    (``longdouble`` near the stability boundary) and for complex input (complex step).
     """
     norm = float(np.abs(m).sum(axis=-2).max()) if m.size else 0.0
     squarings = max(0, int(np.ceil(np.log2(norm / target)))) if norm > 0 else 0
-    a = m / 2.0**squarings
+    a1 = m / m.dtype.type(2.0**squarings)
+    a2 = a1 @ a1
+    a3 = a2 @ a1
+    a4 = a2 @ a2
     eye = np.eye(m.shape[-1], dtype=m.dtype)
-    result = eye + a / degree
-    for k in range(degree - 1, 0, -1):
-        result = eye + (a @ result) / k
+    coef = [1.0 / math.factorial(k) for k in range(17)]
+
+    def block(j: int) -> np.ndarray:  # sum_{i=0..3} coef[4j + i] A^i
+        return coef[4 * j] * eye + coef[4 * j + 1] * a1 + coef[4 * j + 2] * a2 + coef[4 * j + 3] * a3
+
+    result = block(3) + coef[16] * a4
+    for j in (2, 1, 0):
+        result = block(j) + a4 @ result
     for _ in range(squarings):
         result = result @ result
     return result
@@ -57,7 +68,7 @@ def _lyapunov_variance(s1: np.ndarray, s2: np.ndarray) -> np.ndarray:
     where here ``A0, A1`` are the transposed system matrices and ``W = b b^T``.
     """
     n = s1.shape[0]
-    dtype = np.result_type(s1.dtype, float)
+    dtype = np.result_type(s1.dtype, s2.dtype)
     # Transposed system matrices (row-major vec: vec(Y A) = (I kron A^T) vec Y).
     a0 = np.zeros((n, 2, 2), dtype=dtype)
     a0[:, 1, 0] = 1.0
@@ -79,7 +90,7 @@ def _lyapunov_variance(s1: np.ndarray, s2: np.ndarray) -> np.ndarray:
     m[:, 4:, :4] = -left(a1t)
     m[:, 4:, 4:] = -left(a0t)
     phi = _expm(m)
-    eye4 = np.eye(4)
+    eye4 = np.eye(4, dtype=dtype)
     system = np.zeros((n, 8, 8), dtype=dtype)
     system[:, :4, :4] = eye4 - phi[:, 4:, :4]
     system[:, :4, 4:] = -phi[:, 4:, 4:]
@@ -89,12 +100,58 @@ def _lyapunov_variance(s1: np.ndarray, s2: np.ndarray) -> np.ndarray:
     system[:, 4:, 4:] = right(a1) + tail @ phi[:, :4, 4:]
     rhs = np.zeros((n, 8, 1), dtype=dtype)
     rhs[:, 4 + 3, 0] = -1.0  # -vec(W), W = e2 e2^T -> entry (1, 1)
-    sol = np.linalg.solve(system, rhs)
+    sol = np.linalg.solve(system, rhs) if dtype in (np.float64, np.complex128) else _gauss_solve(system, rhs)
     return sol[:, 0, 0]  # Y(0)[0, 0] = Var z
 
 
-def _stable_mask(s1: np.ndarray, s2: np.ndarray) -> np.ndarray:
-    return (s1 > 0) & (s1 < stability_limit_s1_array(s2))
+def _gauss_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Batched Gaussian elimination with partial pivoting, for dtypes LAPACK lacks (long double)."""
+    a, b = a.copy(), b.copy()
+    n = a.shape[-1]
+    rows = np.arange(a.shape[0])
+    for k in range(n):
+        p = k + np.argmax(np.abs(a[:, k:, k]), axis=1)
+        a[rows, k], a[rows, p] = a[rows, p], a[rows, k].copy()
+        b[rows, k], b[rows, p] = b[rows, p], b[rows, k].copy()
+        factor = a[:, k + 1:, k] / a[:, k, k][:, None]
+        a[:, k + 1:, k:] -= factor[:, :, None] * a[:, None, k, k:]
+        b[:, k + 1:] -= factor[:, :, None] * b[:, None, k]
+    x = np.zeros_like(b)
+    for k in range(n - 1, -1, -1):
+        x[:, k] = (b[:, k] - np.einsum("ij,ijk->ik", a[:, k, k + 1:], x[:, k + 1:])) / a[:, k, k][:, None]
+    return x
+
+
+def _variance(s1: np.ndarray, s2: np.ndarray, precise: np.ndarray) -> np.ndarray:
+    """:func:`_lyapunov_variance` in float64, and in 80-bit long double where ``precise``.
+
+    Near the boundary, and more so as ``s2 -> 1``, the boundary-value problem is
+    ill-conditioned: float64 rounding of ``s1 s2``, of the exponential and of the
+    solve is amplified by about ``1 / ((1 - s1/limit) (1 - s2))``. Those points are
+    computed entirely in long double (11 more bits on x86-64).
+    """
+    out = _lyapunov_variance(s1, s2)
+    if precise.any():
+        wide = np.clongdouble if np.iscomplexobj(s1) else np.longdouble
+        out[precise] = _lyapunov_variance(s1[precise].astype(wide), s2[precise].astype(np.longdouble)).astype(out.dtype)
+    return out
+
+
+# Points with (1 - s1 / limit) * (1 - s2) below this get an extended-precision exponential:
+# the float64 error of the solve grows like 5e-16 / ((1 - s1/limit) (1 - s2)) (measured), so
+# this keeps float64 points below ~5e-11 and long-double points below ~1e-11 (s2 <= 0.999).
+_PRECISE_BELOW = 1e-5
+
+
+def _prepare(s1: object, s2: object) -> tuple[np.ndarray, np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
+    """Validated flat inputs, the output shape, the mask of points in S and the precision mask."""
+    b1, b2 = np.broadcast_arrays(check_array("s1", s1), check_array("s2", s2))
+    flat1, flat2 = b1.ravel(), b2.ravel()
+    limit = stability_limit_s1_array(flat2)
+    ok = (flat1 > 0) & (flat1 < limit)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        closeness = (1.0 - flat1 / np.where(ok, limit, 1.0)) * (1.0 - flat2)
+    return flat1, flat2, b1.shape, ok, ok & (closeness < _PRECISE_BELOW)
 
 
 def delay_integral(s1: np.ndarray | float, s2: np.ndarray | float) -> np.ndarray | float:
@@ -117,9 +174,10 @@ def delay_integral(s1: np.ndarray | float, s2: np.ndarray | float) -> np.ndarray
     Notes
     -----
     Computed as ``2 pi Var z`` of the unit-delay system, through the delay
-    Lyapunov matrix (one 8x8 matrix exponential per point). Relative error is at
-    the level of ``1e-13`` in the interior of S and stays below ``1e-9`` within
-    ``1e-5`` (relative) of the boundary.
+    Lyapunov matrix (one 8x8 matrix exponential per point; in 80-bit long double
+    for the few points very close to the boundary, where the solve amplifies
+    rounding). Relative error is about ``1e-13`` in the interior of S and stays
+    below ``1e-10`` within ``1e-5`` (relative) of the boundary for ``s2 <= 0.999``.
 
     References
     ----------
@@ -133,15 +191,11 @@ def delay_integral(s1: np.ndarray | float, s2: np.ndarray | float) -> np.ndarray
     >>> bool(np.isclose(delay_integral(s1, s2), np.pi / (s1**2 * s2 * (1 - s2)), rtol=1e-3))
     True
     """
-    a1 = check_array("s1", s1)
-    a2 = check_array("s2", s2)
-    b1, b2 = np.broadcast_arrays(a1, a2)
-    flat1, flat2 = b1.ravel(), b2.ravel()
+    flat1, flat2, shape, ok, precise = _prepare(s1, s2)
     out = np.full(flat1.shape, np.inf)
-    ok = _stable_mask(flat1, flat2)
     if ok.any():
-        out[ok] = 2.0 * np.pi * _lyapunov_variance(flat1[ok], flat2[ok])
-    out = out.reshape(b1.shape)
+        out[ok] = 2.0 * np.pi * _variance(flat1[ok], flat2[ok], precise[ok])
+    out = out.reshape(shape)
     return float(out) if out.ndim == 0 else out
 
 
@@ -151,14 +205,12 @@ def delay_integral_derivative(s1: np.ndarray | float, s2: np.ndarray | float) ->
     The Lyapunov construction is analytic in ``s1``, so ``Im f(s1 + ih) / h`` with
     ``h = 1e-20`` is exact to rounding. ``nan`` outside S.
     """
-    b1, b2 = np.broadcast_arrays(check_array("s1", s1), check_array("s2", s2))
-    flat1, flat2 = b1.ravel(), b2.ravel()
+    flat1, flat2, shape, ok, precise = _prepare(s1, s2)
     out = np.full(flat1.shape, np.nan)
-    ok = _stable_mask(flat1, flat2)
     if ok.any():
         h = 1e-20
-        out[ok] = 2.0 * np.pi * _lyapunov_variance(flat1[ok] + 1j * h, flat2[ok]).imag / h
-    out = out.reshape(b1.shape)
+        out[ok] = 2.0 * np.pi * _variance(flat1[ok] + 1j * h, flat2[ok], precise[ok]).imag / h
+    out = out.reshape(shape)
     return float(out) if out.ndim == 0 else out
 
 

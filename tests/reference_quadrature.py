@@ -49,3 +49,29 @@ def _integrate(integrand, grid: list[float], r_max: float) -> float:
         a += step
     total += 1.0 / (3.0 * a**3)
     return 2.0 * total
+
+
+def reference_f_mp(s1: float, s2: float, *, dps: int = 40) -> float:
+    """f(s1, s2) by mpmath quadrature at ``dps`` digits, for ill-conditioned points.
+
+    Near the boundary with ``s2 -> 1`` the value of f is so sensitive to its inputs
+    (condition number ~ 1 / ((1 - s1/limit) (1 - s2))) that evaluating the integrand
+    in float64 limits :func:`reference_f` to ~1e-8. Here the exact float inputs are
+    integrated at 40 digits, with the peak located by Newton's method and bracketed
+    at widths 1e-1 .. 1e-11. A few seconds per point.
+    """
+    import mpmath as mp
+
+    with mp.workdps(dps):
+        a1, a2 = mp.mpf(s1), mp.mpf(s2)
+
+        def den(r):
+            return (a1 * a2 - r * r * mp.cos(r)) ** 2 + r * r * (a1 - r * mp.sin(r)) ** 2
+
+        crossing = mp.findroot(lambda a: a * mp.cos(a) - a2 * mp.sin(a), mp.mpf(min(1.5, math.sqrt(3 * (1 - s2)))))
+        peak = mp.findroot(lambda r: mp.diff(den, r), crossing)
+        widths = [mp.mpf(10) ** (-k) for k in range(1, 12)]
+        pts = sorted({mp.mpf(0), peak, mp.mpf("3.2"), *[peak - w for w in widths if peak - w > 0], *[peak + w for w in widths]})
+        total = mp.quad(lambda r: 1 / den(r), pts, maxdegree=8)
+        total += mp.quad(lambda r: 1 / den(r), [mp.mpf("3.2") + k * mp.pi for k in range(60)] + [mp.inf], maxdegree=8)
+        return float(2 * total)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import risk_core as rc
-from reference_quadrature import reference_f
+from reference_quadrature import reference_f, reference_f_mp
 
 # Points across S: interior and within 1e-5 (relative) of the stability boundary.
 POINTS = [(frac, s2) for s2 in (1 / 300, 0.05, 0.3, 0.7, 0.95) for frac in (0.05, 0.5, 0.97, 1 - 1e-3, 1 - 1e-5)]
@@ -18,6 +18,13 @@ def test_f_matches_independent_quadrature(frac, s2):
     got = rc.delay_integral(s1, s2)
     ref = reference_f(s1, s2)
     assert got == pytest.approx(ref, rel=1e-9, abs=0)
+
+
+@pytest.mark.parametrize(("dist", "s2"), [(1e-5, 0.99), (1e-5, 0.999), (1e-5, 1e-3)])
+def test_f_near_the_boundary_against_40_digit_quadrature(dist, s2):
+    """Ill-conditioned corner (s2 -> 1): float64 quadrature cannot serve as reference there."""
+    s1 = (1 - dist) * rc.stability_limit_s1(s2)
+    assert rc.delay_integral(s1, s2) == pytest.approx(reference_f_mp(s1, s2), rel=1e-9, abs=0)
 
 
 def test_plain_quad_is_wrong_near_the_boundary_but_we_are_not():
