@@ -9,8 +9,10 @@ from risk_core.delay_integral import delay_integral, delay_integral_derivative, 
 from risk_core.exceptions import GraphError, InvalidParameterError, NetdesignError, ProblemFileError
 from risk_core.graphs import PlatoonGraph, as_graph, graph_from_spec, read_edge_csv, with_random_weights, write_edge_csv
 from risk_core.measures import MEASURES, chernoff_bound, cvar, evar, measure_factor, risk_from_threshold, threshold, var
-from risk_core.report import PairRisk, PlatoonParameters, RiskReport, assess_risk, json_ready
+from risk_core.parameters import PlatoonParameters
+from risk_core.report import PairRisk, RiskReport, assess_risk
 from risk_core.sample_measures import sample_risk, sample_threshold
+from risk_core.serialization import json_ready
 from risk_core.spacing import SpacingCertificate, minimal_eps, minimal_spacing
 from risk_core.stability import (
     StabilityReport,

@@ -2,62 +2,19 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from risk_core._validation import check_c, check_eps, check_platoon, check_positive
 from risk_core.bounds import SpectralBounds, spectral_bounds
 from risk_core.delay_integral import monotone_ceiling
 from risk_core.graphs import as_graph
 from risk_core.measures import cvar, evar, var
+from risk_core.parameters import PlatoonParameters
+from risk_core.serialization import json_ready
 from risk_core.statistics import SteadyState, steady_state
 
-__all__ = ["PairRisk", "PlatoonParameters", "RiskReport", "assess_risk", "json_ready"]
-
-
-def json_ready(value: object) -> object:
-    """Recursively turn floats into strict-JSON values: ``inf`` becomes the string ``"inf"``.
-
-    NaN is never produced by the toolkit; meeting one here is a bug, so it raises.
-    """
-    if isinstance(value, dict):
-        return {k: json_ready(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_ready(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return json_ready(value.tolist())
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        if math.isnan(v):
-            raise ValueError("internal error: NaN reached a report")
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    return value
-
-
-@dataclass(frozen=True)
-class PlatoonParameters:
-    """Dynamics and risk parameters; the defaults are the paper's case study (Section VI)."""
-
-    tau: float = 0.01
-    beta: float = 1 / 3
-    g: float = 1.0
-    d: float = 1.01
-    c: float = 1.21
-    eps: float = 0.1
-
-    def __post_init__(self) -> None:
-        check_platoon(tau=self.tau, beta=self.beta, g=self.g)
-        check_positive("d", self.d)
-        check_c(self.c)
-        check_eps(self.eps)
+__all__ = ["PairRisk", "RiskReport", "assess_risk"]
 
 
 @dataclass(frozen=True)
