@@ -164,8 +164,10 @@ def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
         return _from_edges(count, [(u, v, d.get("weight", 1.0)) for u, v, d in graph.edges(data=True)])
     if sp.issparse(graph):
         return _from_matrix(graph.toarray().astype(float))
-    if isinstance(graph, np.ndarray) and graph.ndim == 2 and graph.shape[0] == graph.shape[1] and graph.shape[0] != 2:
-        return _from_matrix(graph.astype(float))
+    if isinstance(graph, np.ndarray) and graph.ndim == 2 and graph.shape[0] == graph.shape[1]:
+        # a 2x2 array is read as a matrix when symmetric, else as an edge list of two (u, v) rows
+        if graph.shape[0] != 2 or np.array_equal(graph, graph.T):
+            return _from_matrix(graph.astype(float))
     if isinstance(graph, (list, tuple, np.ndarray)):
         triples = []
         for i, item in enumerate(graph):

@@ -100,3 +100,10 @@ def test_random_weights_are_seeded_and_in_range():
     assert a.weights.min() >= 0.8 and a.weights.max() <= 1.2
     with pytest.raises(rc.GraphError, match="low"):
         rc.with_random_weights(base, 1.2, 0.8)
+
+
+def test_two_by_two_arrays():
+    lap = np.array([[1.5, -1.5], [-1.5, 1.5]])
+    assert rc.as_graph(lap).edge_list() == [(0, 1, 1.5)]
+    assert rc.as_graph(np.array([[0.0, 2.0], [2.0, 0.0]])).edge_list() == [(0, 1, 2.0)]
+    assert rc.as_graph(np.array([[0, 1], [2, 3]])).edge_list() == [(0, 1, 1.0), (2, 3, 1.0)]  # not symmetric: edges
