@@ -192,7 +192,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_EXTRA_COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = []
+from netdesign import cli_design  # noqa: E402  (imports netdesign.cli lazily, so no cycle)
+
+_EXTRA_COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [cli_design.register]
+
+
+def _register_simulate(sub: argparse._SubParsersAction) -> None:
+    from netdesign.cli_simulate import register  # imported late: cli_simulate builds on this module
+
+    register(sub)
+
+
+_EXTRA_COMMANDS.append(_register_simulate)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -187,6 +187,7 @@ def load_problem(path: str | Path) -> Problem:
     _check_design(p, design)
     if "candidates" in design:
         design["candidates"] = _resolve(p, design["candidates"])
+    _check_design_values(p, design, params)
     return Problem(name=raw["name"], description=raw.get("description", ""), source=raw.get("source", ""), path=p,
                    params=params, graph_spec=spec, weights=weights, design=design, expected=dict(raw.get("expected", {})))
 
@@ -229,6 +230,32 @@ def _check_design(p: Path, design: dict[str, Any]) -> None:
               and isinstance(item[2], _NUMBER) and not isinstance(item[2], bool) and math.isfinite(item[2]) and item[2] >= 0)
         if not ok:
             raise _fail(p, f"design.fixed[{i}]", f"must be [u, v, weight] with integer nodes and weight >= 0, got {item!r}")
+
+
+def _check_design_values(p: Path, design: dict[str, Any], params: PlatoonParameters) -> None:
+    """Checks that need the candidate graph or the platoon parameters."""
+    from risk_core import graph_from_spec, stability_ceiling
+    from risk_core.exceptions import GraphError
+
+    lo, hi = design.get("min_weight"), design.get("max_weight")
+    if lo is not None and hi is not None and lo > hi:
+        raise _fail(p, "design.min_weight", f"must not exceed design.max_weight = {hi!r}, got {lo!r}")
+    ceiling = design.get("ceiling")
+    if ceiling is not None and not isinstance(ceiling, str):
+        bar = stability_ceiling(params.beta, params.tau)
+        if ceiling >= bar:
+            raise _fail(p, "design.ceiling", f"must be below the stability ceiling {bar:.6g} for "
+                        f"beta = {params.beta:g}, tau = {params.tau:g} (or 'stability' / 'monotone'), got {ceiling!r}")
+    if "candidates" not in design:
+        return
+    try:
+        n = graph_from_spec(design["candidates"]).n
+    except (GraphError, ProblemFileError) as exc:
+        raise _fail(p, "design.candidates", str(exc)) from None
+    for i, (u, v, _) in enumerate(design.get("fixed", [])):
+        if not (0 <= u < n and 0 <= v < n) or u == v:
+            raise _fail(p, f"design.fixed[{i}]", f"nodes must be two different integers in 0..{n - 1} "
+                        f"(the candidates have {n} vehicles), got {[u, v]!r}")
 
 
 def available_problems() -> list[str]:

@@ -1,0 +1,54 @@
+"""Helpers shared by the example scripts: command line, headless matplotlib, house colours."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+import risk_core as rc  # noqa: E402
+
+__all__ = ["CASE", "COLORS", "GRAPH_NAMES", "LABELS", "example_parser", "paper_graph", "plt", "save", "set_style"]
+
+CASE = rc.PlatoonParameters()  # the paper's case study (Section VI)
+COLORS = {"var": "#0072BD", "cvar": "#D95319", "evar": "#77AC30"}  # the paper's Fig. 3 colours
+LABELS = {"var": "VaR", "cvar": "CVaR", "evar": "EVaR"}
+GRAPH_NAMES = {10: "complete graph", 8: "8-cycle", 6: "6-cycle", 4: "4-cycle", 2: "2-cycle (ring)"}
+
+
+def example_parser(description: str) -> argparse.ArgumentParser:
+    """``--out DIR`` (default ./figures) and ``--quick`` (small settings, for tests)."""
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--out", type=Path, default=Path("figures"), help="directory for the PNG files (default ./figures)")
+    p.add_argument("--quick", action="store_true", help="small settings (coarser grids, fewer paths) for tests")
+    return p
+
+
+def paper_graph(p: int, *, random_weights: bool = False, n: int = 11, seed: int = 0) -> rc.PlatoonGraph:
+    """The paper's p-cycle on n vehicles (``pcycle:n:p``; p = n-1 is complete), optionally with weights U[0.8, 1.2]."""
+    g = rc.graph_from_spec(f"pcycle:{n}:{p}")
+    return rc.with_random_weights(g, 0.8, 1.2, seed=seed) if random_weights else g
+
+
+def set_style() -> None:
+    """Paper-sized fonts and light grids."""
+    plt.rcParams.update({"font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8,
+                         "xtick.labelsize": 8, "ytick.labelsize": 8, "axes.grid": True, "grid.alpha": 0.3,
+                         "figure.dpi": 100, "savefig.dpi": 200, "savefig.bbox": "tight"})
+
+
+def save(fig: plt.Figure, out: Path, name: str) -> Path:
+    """Write ``out/name`` (creating ``out``), close the figure and print the path."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / name
+    fig.savefig(path)
+    plt.close(fig)
+    print(path)
+    return path

@@ -1,0 +1,345 @@
+r"""Certificates for designs, computed independently of the solver.
+
+A design is a weight vector. Its certificate recomputes everything that matters
+from the weights alone -- the Laplacian spectrum by ``numpy.linalg.eigvalsh``,
+stability and the monotone regime with :mod:`risk_core`, budget and bound
+violations, the per-pair VaR/CVaR/EVaR and Theorem 2's bounds by
+:func:`risk_core.assess_risk` -- and compares the independent ``lambda_2`` (or budget)
+with the solver's claim and with a *Lagrangian bound* rebuilt here from the solver's
+dual variables.
+
+Lagrangian bounds
+-----------------
+For the max-``lambda_2`` problem (see :mod:`netdesign.sdp`) and any ``Z, Y >= 0`` with
+``tr Z = 1`` and ``nu >= 0``, every feasible ``(t, w)`` satisfies
+
+.. math:: t \le \mu\langle Z, 11^T/n\rangle + c\,\mathrm{tr}\,Y + \langle Z - Y, L_F\rangle
+          + \nu (B - w_F) + \sum_e w_e (a_e - \nu),
+          \qquad a_e = \langle Z - Y, L_e\rangle,
+
+and ``w`` lies in the box ``lower <= w <= hi`` with the finite implied bounds of
+:meth:`DesignSpec.implied_upper`, so maximising each term over the box gives an
+upper bound on the optimum that is valid for *any* such dual point, exact or not.
+We project the solver's ``Z`` and ``Y`` onto the PSD cone, normalise by ``tr Z``
+and minimise the (convex, piecewise-linear) bound over ``nu >= 0`` exactly.
+For the min-budget problem, ``sum(w) >= sum_e w_e (1 - a_e) - <Z - Y, L_F>
+- mu <Z, 11^T/n> + T tr Z - c tr Y + w_F``, minimised over the box, is a lower bound on
+the budget.
+
+Status
+------
+``optimal``: every feasibility check passes (to ``FEASIBILITY_RTOL``, rounding level),
+the independent value agrees with the solver's to ``rtol`` and the certified gap to
+the Lagrangian bound is at most ``rtol``, so the design is within ``rtol`` (relative)
+of the optimum. ``inaccurate``: feasible, but one of the last two fails.
+``infeasible``: the weights violate a constraint.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+import risk_core as rc
+from netdesign.sdp import Duals, SolverOutput
+from netdesign.spec import DesignSpec
+
+__all__ = [
+    "DEFAULT_RTOL",
+    "FEASIBILITY_RTOL",
+    "Certificate",
+    "Check",
+    "budget_lower_bound",
+    "certify_design",
+    "lambda2_upper_bound",
+]
+
+#: Default relative tolerance for "optimal": solver agreement and certified duality gap.
+DEFAULT_RTOL = 1e-4
+#: Relative tolerance of the feasibility checks (budget, bounds, ceiling, targets).
+FEASIBILITY_RTOL = 1e-9
+
+Kind = Literal["max_lambda2", "min_budget"]
+Status = Literal["optimal", "inaccurate", "infeasible"]
+_FEASIBILITY = ("connected", "budget", "bounds", "ceiling", "stable", "target_lambda2", "monotone_regime",
+                "risk_target")
+
+
+@dataclass(frozen=True)
+class Check:
+    """One line of a certificate: what was checked, whether it passed, and the numbers."""
+
+    name: str
+    passed: bool
+    detail: str
+
+
+@dataclass(frozen=True, eq=False)
+class Certificate:
+    """Independent verification of one design.
+
+    Attributes
+    ----------
+    status : {"optimal", "inaccurate", "infeasible"}
+    kind : {"max_lambda2", "min_budget"}
+    lambda2, lambda_max : float
+        ``lambda_2`` and ``lambda_n`` of the returned weights (``eigvalsh``).
+    solver_value : float or None
+        The solver's ``t`` (max problem) or budget (min problem).
+    lambda2_upper_bound : float or None
+        Lagrangian upper bound on the optimal ``lambda_2`` (max problem).
+    budget_lower_bound : float or None
+        Lagrangian lower bound on the minimum budget (min problem).
+    gap : float
+        Certified relative gap: ``(ub - lambda2) / lambda2`` or ``(budget_used - lb) / budget_used``.
+    budget : float or None
+        The budget constraint (max problem).
+    budget_used : float
+        ``sum(w)``, fixed edges included.
+    ceiling : float
+    ceiling_mode : str
+    stability_ceiling, monotone_ceiling : float
+    stable, monotone_regime : bool
+        ``lambda_n`` below the stability ceiling; ``lambda_n <= lambda*``.
+    bound_violation : float
+        Largest violation of the per-edge bounds (0 when none).
+    edges_used : int
+        Edges with positive weight, fixed edges included.
+    target_lambda2, target_risk : float or None
+    rtol : float
+    checks : tuple of Check
+    risk : RiskReport
+        :func:`risk_core.assess_risk` of the designed network.
+    """
+
+    status: Status
+    kind: Kind
+    lambda2: float
+    lambda_max: float
+    solver_value: float | None
+    lambda2_upper_bound: float | None
+    budget_lower_bound: float | None
+    gap: float
+    budget: float | None
+    budget_used: float
+    ceiling: float
+    ceiling_mode: str
+    stability_ceiling: float
+    monotone_ceiling: float
+    stable: bool
+    monotone_regime: bool
+    bound_violation: float
+    edges_used: int
+    target_lambda2: float | None
+    target_risk: float | None
+    rtol: float
+    checks: tuple[Check, ...]
+    risk: rc.RiskReport
+
+    def failed(self) -> tuple[Check, ...]:
+        """The checks that did not pass."""
+        return tuple(c for c in self.checks if not c.passed)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (``pairs`` and ``bounds`` as in ``netdesign risk --json``)."""
+        risk = self.risk.to_dict()
+        return rc.json_ready({
+            "status": self.status, "kind": self.kind,
+            "lambda2": self.lambda2, "lambda_max": self.lambda_max,
+            "solver_value": self.solver_value,
+            "lambda2_upper_bound": self.lambda2_upper_bound, "budget_lower_bound": self.budget_lower_bound,
+            "gap": self.gap, "budget": self.budget, "budget_used": self.budget_used,
+            "ceiling": self.ceiling, "ceiling_mode": self.ceiling_mode,
+            "stability_ceiling": self.stability_ceiling, "monotone_ceiling": self.monotone_ceiling,
+            "stable": self.stable, "monotone_regime": self.monotone_regime,
+            "bound_violation": self.bound_violation, "edges_used": self.edges_used,
+            "target_lambda2": self.target_lambda2, "target_risk": self.target_risk, "rtol": self.rtol,
+            "checks": [{"name": c.name, "passed": c.passed, "detail": c.detail} for c in self.checks],
+            "eigenvalues": risk["eigenvalues"], "pairs": risk["pairs"], "bounds": risk["bounds"],
+        })
+
+
+def _psd_part(m: np.ndarray) -> np.ndarray:
+    sym = 0.5 * (m + m.T)
+    lam, vec = np.linalg.eigh(sym)
+    return (vec * np.clip(lam, 0.0, None)) @ vec.T
+
+
+def _edge_inner(spec: DesignSpec, d: np.ndarray) -> np.ndarray:
+    """``<D, L_e>`` for every free edge e."""
+    u, v = spec.edges[:, 0], spec.edges[:, 1]
+    return d[u, u] + d[v, v] - 2.0 * d[u, v]
+
+
+def _fixed_inner(spec: DesignSpec, d: np.ndarray) -> float:
+    if spec.fixed_edges.size == 0:
+        return 0.0
+    u, v = spec.fixed_edges[:, 0], spec.fixed_edges[:, 1]
+    return float(np.dot(spec.fixed_weights, d[u, u] + d[v, v] - 2.0 * d[u, v]))
+
+
+def _min_over_nu(a: np.ndarray, lo: np.ndarray, hi: np.ndarray, room: float) -> float:
+    """``min_{nu >= 0} nu room + sum_e max((a_e - nu) lo_e, (a_e - nu) hi_e)`` exactly.
+
+    Convex and piecewise linear in nu with breakpoints at the ``a_e``; evaluated at
+    0 and at every positive breakpoint with prefix sums (O(m log m)).
+    """
+    def value(nu: float) -> float:
+        s = a - nu
+        return nu * room + float(np.sum(np.where(s > 0, s * hi, s * lo)))
+
+    best = value(0.0)
+    pos = np.sort(a[a > 0])
+    if pos.size:
+        order = np.argsort(a)
+        a_s, lo_s, hi_s = a[order], lo[order], hi[order]
+        # nu = a_(k): edges j with a_j > nu take hi, the others lo (ties contribute 0 either way).
+        cum_lo, cum_lo_a = np.cumsum(lo_s), np.cumsum(lo_s * a_s)
+        tot_hi, tot_hi_a = hi_s.sum(), (hi_s * a_s).sum()
+        cum_hi, cum_hi_a = np.cumsum(hi_s), np.cumsum(hi_s * a_s)
+        k = np.searchsorted(a_s, pos, side="right") - 1  # last index with a_j <= nu
+        vals = (pos * room + (tot_hi_a - cum_hi_a[k]) - pos * (tot_hi - cum_hi[k])
+                + cum_lo_a[k] - pos * cum_lo[k])
+        best = min(best, float(vals.min()))
+    return best
+
+
+def lambda2_upper_bound(spec: DesignSpec, duals: Duals, budget: float) -> float:
+    """Lagrangian upper bound on the max-``lambda_2`` optimum from (approximate) duals.
+
+    Valid for any dual point (see the module notes); ``inf`` if ``Z`` has no positive part.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+    duals : Duals
+        From :meth:`netdesign.sdp.MaxLambda2Program.solve` (``mu`` must be at least
+        every attainable ``lambda_2``, which that programme guarantees).
+    budget : float
+        Total budget, fixed edges included.
+    """
+    z, y = _psd_part(duals.lower_lmi), _psd_part(duals.ceiling_lmi)
+    tr = float(np.trace(z))
+    if not tr > 0:
+        return math.inf
+    z, y = z / tr, y / tr
+    d = z - y
+    n = spec.n
+    const = duals.mu * float(z.sum()) / n + spec.ceiling * float(np.trace(y)) + _fixed_inner(spec, d)
+    if spec.m == 0:
+        return const
+    hi = spec.implied_upper(budget)
+    return const + _min_over_nu(_edge_inner(spec, d), spec.lower, hi, budget - spec.fixed_sum)
+
+
+def budget_lower_bound(spec: DesignSpec, duals: Duals, target: float) -> float:
+    """Lagrangian lower bound on the minimum budget for ``lambda_2 >= target`` (fixed edges included)."""
+    z, y = _psd_part(duals.lower_lmi), _psd_part(duals.ceiling_lmi)
+    d = z - y
+    const = (spec.fixed_sum - _fixed_inner(spec, d) - duals.mu * float(z.sum()) / spec.n
+             + target * float(np.trace(z)) - spec.ceiling * float(np.trace(y)))
+    if spec.m == 0:
+        return const
+    s = 1.0 - _edge_inner(spec, d)
+    hi = spec.implied_upper(None)
+    return const + float(np.sum(np.minimum(s * spec.lower, s * hi)))
+
+
+def certify_design(spec: DesignSpec, weights: np.ndarray, *, budget: float | None = None,
+            target_lambda2: float | None = None, target_risk: float | None = None,
+            output: SolverOutput | None = None, rtol: float = DEFAULT_RTOL) -> Certificate:
+    """Certify free weights ``weights`` of ``spec`` against the design problem.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+    weights : ndarray, shape (m,)
+        Free-edge weights (fixed edges come from ``spec``).
+    budget : float, optional
+        Max-``lambda_2`` problem: the budget. Exactly one of ``budget`` and
+        ``target_lambda2`` must be given.
+    target_lambda2 : float, optional
+        Min-budget problem: the target.
+    target_risk : float, optional
+        Min-budget problem from a risk target: also require Theorem 2's bound to be
+        valid (``lambda_n <= lambda*``) and at most ``target_risk``.
+    output : SolverOutput, optional
+        The solver's claim and duals; without it the design can at best be ``inaccurate``.
+    rtol : float, default DEFAULT_RTOL
+
+    Returns
+    -------
+    Certificate
+    """
+    if (budget is None) == (target_lambda2 is None):
+        raise rc.InvalidParameterError(
+            "certify_design needs exactly one of budget (max lambda_2) and target_lambda2 (min budget)")
+    rtol = rc._validation.check_positive("rtol", rtol)
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (spec.m,):
+        raise rc.InvalidParameterError(f"weights must have shape ({spec.m},), got {w.shape}")
+    p = spec.params
+    kind: Kind = "max_lambda2" if budget is not None else "min_budget"
+    lam = np.linalg.eigvalsh(spec.laplacian(w))
+    lam2, lam_n = float(lam[1]), float(lam[-1])
+    used = float(w.sum()) + spec.fixed_sum
+    checks: list[Check] = []
+
+    def check(name: str, ok: bool, detail: str) -> None:
+        checks.append(Check(name, bool(ok), detail))
+
+    check("connected", lam2 > 1e-12 * max(1.0, lam_n), f"lambda_2 = {lam2:.10g}")
+    if budget is not None:
+        check("budget", used <= budget * (1 + FEASIBILITY_RTOL), f"sum(w) = {used:.10g} <= budget {budget:.10g}")
+    viol = float(max(0.0, np.max(spec.lower - w, initial=0.0), np.max(w - spec.upper, initial=0.0)))
+    scale = max(1.0, float(np.max(np.abs(w), initial=0.0)))
+    check("bounds", viol <= FEASIBILITY_RTOL * scale, f"largest bound violation {viol:.3g}")
+    check("ceiling", lam_n <= spec.ceiling * (1 + FEASIBILITY_RTOL),
+          f"lambda_n = {lam_n:.10g} <= {spec.ceiling_mode} ceiling {spec.ceiling:.10g}")
+    report = rc.assess_risk(spec.graph(w), p)
+    check("stable", report.stable, report.stability_message)
+    lam_star = report.monotone_ceiling
+    monotone = lam_n <= lam_star
+    if spec.ceiling_mode == "monotone" or target_risk is not None:
+        check("monotone_regime", monotone, f"lambda_n = {lam_n:.10g} <= lambda* = {lam_star:.10g}")
+    if target_lambda2 is not None:
+        check("target_lambda2", lam2 >= target_lambda2 * (1 - FEASIBILITY_RTOL),
+              f"lambda_2 = {lam2:.10g} >= target {target_lambda2:.10g}")
+    if target_risk is not None:
+        b = report.bounds
+        ok = b.theorem_valid and b.upper <= target_risk + FEASIBILITY_RTOL * max(1.0, target_risk)
+        check("risk_target", ok, f"Theorem 2 EVaR bound {b.upper:.10g} <= target {target_risk:.10g} "
+              f"({'valid' if b.theorem_valid else 'NOT valid'}: lambda_n vs lambda*)")
+
+    ub = lb = None
+    solver_value = None if output is None else output.value
+    if output is not None and output.duals is not None:
+        if kind == "max_lambda2":
+            ub = lambda2_upper_bound(spec, output.duals, budget)  # type: ignore[arg-type]
+        else:
+            lb = budget_lower_bound(spec, output.duals, target_lambda2)  # type: ignore[arg-type]
+    if kind == "max_lambda2":
+        gap = (ub - lam2) / lam2 if ub is not None and lam2 > 0 else math.inf
+        agree = solver_value is not None and abs(lam2 - solver_value) <= rtol * max(lam2, 1e-300)
+        check("solver_agreement", agree, f"independent lambda_2 {lam2:.10g} vs solver t "
+              + ("none" if solver_value is None else f"{solver_value:.10g}"))
+        check("dual_gap", gap <= rtol, f"Lagrangian bound {ub if ub is None else f'{ub:.10g}'}, "
+              f"relative gap {gap:.3g} <= rtol {rtol:g}")
+    else:
+        gap = (used - lb) / used if lb is not None and used > 0 else math.inf
+        agree = solver_value is not None and abs(used - solver_value) <= rtol * max(used, 1e-300)
+        check("solver_agreement", agree, f"independent budget {used:.10g} vs solver "
+              + ("none" if solver_value is None else f"{solver_value:.10g}"))
+        check("dual_gap", gap <= rtol, f"Lagrangian budget bound {lb if lb is None else f'{lb:.10g}'}, "
+              f"relative gap {gap:.3g} <= rtol {rtol:g}")
+    gap = max(gap, 0.0) if math.isfinite(gap) else gap
+
+    feasible = all(c.passed for c in checks if c.name in _FEASIBILITY)
+    status: Status = "infeasible" if not feasible else "optimal" if all(c.passed for c in checks) else "inaccurate"
+    edges_used = int(np.count_nonzero(w > 0) + np.count_nonzero(spec.fixed_weights > 0))
+    return Certificate(status, kind, lam2, lam_n, solver_value, ub, lb, gap, budget, used, spec.ceiling,
+                       spec.ceiling_mode, report.stability_ceiling, lam_star, report.stable, bool(monotone), viol,
+                       edges_used, target_lambda2, target_risk, rtol, tuple(checks), report)

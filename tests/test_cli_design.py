@@ -1,0 +1,173 @@
+"""The ``design`` and ``budgets`` commands: the CLI contract of issue 3."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import risk_core as rc
+from netdesign.cli import main
+
+DESIGN_KEYS = {"status", "lambda2", "lambda_max", "lambda2_upper_bound", "budget_used", "ceiling", "weights", "pairs",
+               "bounds"}
+
+
+def strict(text: str) -> dict:
+    def reject(name: str) -> None:
+        raise ValueError(f"non-strict JSON constant {name}")
+    return json.loads(text, parse_constant=reject)
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse errors exit with status 2 after one line on stderr
+        code = int(exc.code)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_design_without_arguments_solves_the_case_study_console_script():
+    proc = subprocess.run([sys.executable, "-m", "netdesign.cli", "design", "--json"], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    d = strict(proc.stdout)
+    assert DESIGN_KEYS <= set(d)
+    assert d["status"] == "optimal" and d["problem"] == "paper-case-study"
+    np.testing.assert_allclose(d["lambda2"], 11.0, rtol=1e-6, atol=0)  # 2 * 55 / 10
+    assert len(d["weights"]) == 55 and all(len(e) == 3 and e[0] < e[1] for e in d["weights"])
+    np.testing.assert_allclose([w for *_, w in d["weights"]], 1.0, rtol=1e-4, atol=0)
+    assert len(d["pairs"]) == 10 and {"evar_upper", "evar_lower", "theorem_valid"} <= set(d["bounds"])
+
+
+def test_design_json_matches_risk_json_of_the_design(capsys, tmp_path):
+    csv = tmp_path / "w.csv"
+    code, out, _ = run(capsys, "design", "--candidates", "band:8:3", "--budget", "40", "--json", "--out", str(csv))
+    assert code == 0
+    d = strict(out)
+    # weights file == JSON weights; and `netdesign risk` of that file gives the same pairs and bounds
+    g = rc.read_edge_csv(csv)
+    assert [[u, v, w] for u, v, w in g.edge_list()] == d["weights"]
+    code, out, _ = run(capsys, "risk", "--graph", str(csv), "--json")
+    r = strict(out)
+    assert code == 0 and r["pairs"] == d["pairs"] and r["bounds"] == d["bounds"]
+    np.testing.assert_allclose(d["budget_used"], sum(w for *_, w in d["weights"]), rtol=1e-12, atol=0)
+    assert d["budget_used"] <= 40.0 * (1 + 1e-9)
+    assert d["lambda2"] <= d["lambda2_upper_bound"] <= d["lambda2"] * (1 + 1e-4)
+    lam = np.linalg.eigvalsh(g.laplacian())
+    np.testing.assert_allclose([d["lambda2"], d["lambda_max"]], [lam[1], lam[-1]], rtol=1e-10, atol=0)
+
+
+def test_design_text_table_and_plot(capsys, tmp_path):
+    png = tmp_path / "design.png"
+    code, out, err = run(capsys, "design", "--candidates", "complete:6", "--budget", "15", "--plot", str(png))
+    assert code == 0 and err == ""
+    assert "status: optimal" in out and "lambda_2 = 6 (independent eigendecomposition)" in out
+    header = next(line for line in out.splitlines() if line.split() == ["u", "v", "weight"])
+    assert header and out.count("\n") > 15 + 10
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_target_lambda2_and_target_risk(capsys):
+    code, out, _ = run(capsys, "design", "--candidates", "complete:6", "--target-lambda2", "6", "--json")
+    d = strict(out)
+    assert code == 0 and d["kind"] == "min_budget"
+    np.testing.assert_allclose(d["budget_used"], 15.0, rtol=1e-5, atol=0)
+    assert d["lambda2_upper_bound"] is None and d["budget_lower_bound"] <= d["budget_used"]
+    code, out, _ = run(capsys, "design", "--candidates", "complete:6", "--target-risk", "0.1", "--json")
+    d = strict(out)
+    assert code == 0 and d["kind"] == "min_budget_risk" and d["ceiling_mode"] == "monotone"
+    assert d["bounds"]["theorem_valid"] and d["bounds"]["evar_upper"] <= 0.1 * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["design", "--candidates", "complete:6", "--target-lambda2", "500"], "above the stability ceiling"),
+    (["design", "--candidates", "path:6", "--target-lambda2", "2", "--max-weight", "1"], "allow at most lambda_2"),
+    (["design", "--candidates", "complete:6", "--target-risk", "1", "--d", "0.03"], "cannot be certified"),
+    (["design", "--candidates", "complete:6", "--budget", "1", "--min-weight", "1"], "smaller than the fixed"),
+])
+def test_infeasible_exit_1(capsys, argv, message):
+    code, out, err = run(capsys, *argv)
+    assert code == 1 and out == ""
+    assert err.startswith("netdesign: infeasible: ") and message in err and err.count("\n") == 1
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["design", "--budget", "-3"], "budget must be positive"),
+    (["design", "--budget", "abc"], "--budget must be a number, got 'abc'"),
+    (["design", "--budget", "3", "--target-lambda2", "2"], "not allowed with argument"),
+    (["design", "--ceiling", "sky"], "--ceiling must be 'stability', 'monotone' or a positive number"),
+    (["design", "--ceiling", "400"], "ceiling must be below the stability ceiling"),
+    (["design", "--candidates", "ring:5"], "unknown graph SPEC 'ring:5'"),
+    (["design", "--solver", "mosek"], "invalid choice: 'mosek'"),
+    (["design", "--tau", "-1"], "--tau must be positive"),
+    (["design", "no_such_problem.toml"], "cannot read problem file"),
+    (["budgets", "--budgets", "1,x"], "--budgets must be comma-separated positive numbers"),
+    (["budgets", "--budgets", "1,-2"], "--budgets must be comma-separated positive numbers"),
+])
+def test_invalid_input_exit_2(capsys, argv, message):
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == ""
+    assert "error" in err and message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_out_unwritable_is_exit_2(capsys, tmp_path):
+    code, _, err = run(capsys, "design", "--candidates", "complete:5", "--budget", "5", "--out",
+                       str(tmp_path / "missing" / "w.csv"))
+    assert code == 2 and "--out: cannot write" in err
+
+
+def test_budgets_command(capsys, tmp_path):
+    png = tmp_path / "b.png"
+    code, out, err = run(capsys, "budgets", "--candidates", "complete:6", "--budgets", "5,10,20", "--json",
+                         "--plot", str(png))
+    assert code == 0
+    d = strict(out)
+    np.testing.assert_allclose([r["lambda2"] for r in d["rows"]], [2.0, 4.0, 8.0], rtol=1e-4, atol=0)
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    code, out, _ = run(capsys, "budgets", "pcycle_ring")  # budgets from the problem file
+    assert code == 0 and "budget comparison (pcycle-ring)" in out
+    for b in ("12", "24", "48", "96"):
+        assert any(line.split()[0] == b for line in out.splitlines() if line.strip())
+
+
+def test_budgets_without_budgets(capsys, tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text('name = "p"\n[design]\nbudget = 3.0\n', encoding="utf-8")
+    code, _, err = run(capsys, "budgets", str(path))
+    assert code == 2 and "--budgets is required" in err
+
+
+def test_problem_file_design(capsys):
+    code, out, _ = run(capsys, "design", "stability_ceiling_binds", "--json")
+    d = strict(out)
+    assert code == 0 and d["problem"] == "stability-ceiling-binds"
+    np.testing.assert_allclose(d["lambda2"], 0.999 * rc.stability_ceiling(1 / 3, 0.05), rtol=1e-6, atol=0)
+
+
+def test_inaccurate_design_is_printed_and_exits_1(capsys, monkeypatch):
+    import dataclasses
+
+    from netdesign.sdp import MaxLambda2Program
+
+    original = MaxLambda2Program.solve
+
+    def short(self, budget, *, solver, tight=False):
+        out = original(self, budget, solver=solver, tight=tight)
+        return dataclasses.replace(out, weights=out.weights * 0.98)
+
+    monkeypatch.setattr(MaxLambda2Program, "solve", short)
+    code, out, err = run(capsys, "design", "--candidates", "complete:5", "--budget", "10", "--json")
+    assert code == 1 and strict(out)["status"] == "inaccurate"
+    assert err.startswith("netdesign: solver error: the design is only inaccurate") and "dual_gap" in err
+    assert err.count("\n") == 1
+
+
+def test_help_lists_the_design_commands(capsys):
+    code, out, _ = run(capsys, "--help")
+    assert code == 0 and "design" in out and "budgets" in out
