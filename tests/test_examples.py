@@ -20,7 +20,9 @@ import pytest
 import risk_core as rc
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-SCRIPTS = sorted(p for p in EXAMPLES.glob("*.py") if not p.name.startswith("_"))
+# the two design-layer examples have their own, more specific test (tests/test_examples_design.py)
+DEDICATED = {"risk_vs_budget.py", "designed_network.py"}
+SCRIPTS = sorted(p for p in EXAMPLES.glob("*.py") if not p.name.startswith("_") and p.name not in DEDICATED)
 
 
 def test_there_are_examples():
