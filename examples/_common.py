@@ -44,11 +44,12 @@ def set_style() -> None:
                          "figure.dpi": 100, "savefig.dpi": 200, "savefig.bbox": "tight"})
 
 
-def save(fig: plt.Figure, out: Path, name: str) -> Path:
-    """Write ``out/name`` (creating ``out``), close the figure and print the path."""
+def save(fig: plt.Figure, out: Path, name: str, *, dpi: float | None = None, summary: str = "") -> Path:
+    """Write ``out/name`` (creating ``out``), close the figure and print ``wrote PATH[; summary]``."""
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / name
-    fig.savefig(path)
+    fig.savefig(path, **({} if dpi is None else {"dpi": dpi}))  # default: rcParams["savefig.dpi"]
     plt.close(fig)
-    print(path)
+    print(f"wrote {path}" + (f"; {summary}" if summary else ""))
     return path

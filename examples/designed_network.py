@@ -17,11 +17,10 @@ Writes ``DIR/designed_network.png`` (default ``./figures``).
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
+from _common import example_parser, save
 from matplotlib.figure import Figure
 
 import risk_core as rc
@@ -30,10 +29,7 @@ from netdesign.plots import draw_network
 
 
 def main(argv: list[str] | None = None) -> Path:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", default="figures", help="output directory (default ./figures)")
-    parser.add_argument("--quick", action="store_true", help="a 10-vehicle platoon (for tests)")
-    args = parser.parse_args(argv)
+    args = example_parser(__doc__.split("\n\n")[0]).parse_args(argv)  # --quick: a 10-vehicle platoon
     n, reach = (10, 2) if args.quick else (20, 3)
     params = rc.PlatoonParameters()
     candidates = f"band:{n}:{reach}"
@@ -61,14 +57,9 @@ def main(argv: list[str] | None = None) -> Path:
     ax3.legend()
     ax3.grid(alpha=0.3)
     fig.tight_layout()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "designed_network.png"
-    FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=110)
-    print(f"wrote {path}; designed lambda_2 = {result.lambda2:.6g} vs uniform {base.eigenvalues[1]:.6g}; "
-          f"worst EVaR {result.risk.worst('evar'):.4g} vs {base.worst('evar'):.4g}")
-    return path
+    return save(fig, args.out, "designed_network.png", dpi=110,
+                summary=f"designed lambda_2 = {result.lambda2:.6g} vs uniform {base.eigenvalues[1]:.6g}; "
+                f"worst EVaR {result.risk.worst('evar'):.4g} vs {base.worst('evar'):.4g}")
 
 
 if __name__ == "__main__":

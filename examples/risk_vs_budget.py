@@ -16,11 +16,10 @@ Writes ``DIR/risk_vs_budget.png`` (default ``./figures``).
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
+from _common import example_parser, save
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
@@ -29,9 +28,7 @@ from netdesign import compare_budgets, minimize_budget_for_risk
 
 
 def main(argv: list[str] | None = None) -> Path:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", default="figures", help="output directory (default ./figures)")
-    parser.add_argument("--quick", action="store_true", help="few budgets and a smaller platoon (for tests)")
+    parser = example_parser(__doc__.split("\n\n")[0])  # --quick: few budgets and a smaller platoon
     parser.add_argument("--target-risk", type=float, default=0.1,
                         help="EVaR target of the reverse problem (default 0.1)")
     args = parser.parse_args(argv)
@@ -75,14 +72,9 @@ def main(argv: list[str] | None = None) -> Path:
         ax.legend(fontsize=7)
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "risk_vs_budget.png"
-    FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=120)
-    print(f"wrote {path}; minimum budget on complete:{n} for worst-case EVaR <= {args.target_risk:g}: "
-          f"{reverse.budget:.6g} (lambda_2 >= {reverse.target_lambda2:.6g}, status {reverse.status})")
-    return path
+    return save(fig, args.out, "risk_vs_budget.png", dpi=120,
+                summary=f"minimum budget on complete:{n} for worst-case EVaR <= {args.target_risk:g}: "
+                f"{reverse.budget:.6g} (lambda_2 >= {reverse.target_lambda2:.6g}, status {reverse.status})")
 
 
 if __name__ == "__main__":
