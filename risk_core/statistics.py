@@ -123,10 +123,9 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
     f[n_comp:] = delay_integral(lam[n_comp:] * tau, beta * tau)
     if n_comp > 1:
         report = check_spectrum(np.concatenate([[0.0], lam[n_comp:]]), beta=beta, tau=tau)
-        disconnected = (f"the graph has {n_comp} connected components")
+        detail = report.message if not report.stable else "each component is stable on its own"
         report = StabilityReport(False, report.ceiling, 2, 0.0,
-                                 f"{disconnected}; " + (report.message if not report.stable else
-                                                        "each component is stable on its own"))
+                                 f"the graph has {n_comp} connected components; {detail}")
     else:
         report = check_spectrum(lam, beta=beta, tau=tau)
     notes = [""] * (pg.n - 1)
