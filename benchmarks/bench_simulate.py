@@ -1,7 +1,7 @@
 """Benchmark of the Monte Carlo simulator (a script, not a timed test).
 
 1. Throughput in vehicle-steps per second of the vectorised Euler--Maruyama kernel
-   (:func:`netdesign.simulate.simulate_distances`) for several platoon sizes and path
+   (:func:`risk_core.simulation.simulate_distances`) for several platoon sizes and path
    counts, against a naive implementation written straight from eq. (dyn_platoon)
    (one path at a time, a Python loop over steps), timed in the same run on the
    4-cycle and checked to produce the same trajectories. Best of several repeats.
@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 import risk_core as rc
-from netdesign.simulate import euler_stationary_sigma, simulate, simulate_distances
+from risk_core.simulation import euler_stationary_sigma, simulate, simulate_distances
 
 
 def naive_paths(lap: np.ndarray, *, tau: float, beta: float, g: float, steps: int, paths: int,

@@ -1,6 +1,6 @@
 """Monte Carlo check of the Gaussian steady state (not in the paper).
 
-Simulates the delayed platoon (:func:`netdesign.simulate.simulate`, Euler--Maruyama
+Simulates the delayed platoon (:func:`risk_core.simulation.simulate`, Euler--Maruyama
 with the delay on the grid) on the randomly weighted 4-cycle and draws
 
 * ``mc_histogram.png``: (a) the histogram of one inter-vehicle distance with the
@@ -21,7 +21,7 @@ from scipy.special import ndtr
 from scipy.stats import norm
 
 import risk_core as rc
-from netdesign.simulate import simulate
+from risk_core.simulation import simulate
 
 
 def main() -> None:

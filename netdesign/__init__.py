@@ -1,31 +1,34 @@
 """netdesign: certified design of platoon communication networks.
 
-The design layer (semidefinite programmes, certificates, budget comparison)
-and the ``netdesign`` command line, built on :mod:`risk_core`.
+Layers, each importing only the ones before it: :mod:`risk_core` (model numerics and the
+Monte Carlo simulator that validates them) -> :mod:`netdesign.problems` (canned problems)
+-> :mod:`netdesign.design` (programmes, certificates, budget sweeps) ->
+:mod:`netdesign.plots` (figures from plain data) -> :mod:`netdesign.cli` (the command line).
 """
 
-from netdesign.budgets import BudgetComparison, BudgetRow, compare_budgets
-from netdesign.certify import Certificate, Check, certify_design
-from netdesign.design import (
-    DesignResult,
+from netdesign.design.budgets import BudgetComparison, BudgetRow, compare_budgets
+from netdesign.design.certify import Certificate, Check, certify_design
+from netdesign.design.designer import (
     Designer,
+    DesignResult,
     design_from_problem,
     maximize_lambda2,
     minimize_budget,
     minimize_budget_for_risk,
 )
+from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
+from netdesign.design.targets import required_lambda2, worst_case_evar_bound
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 from netdesign.plots import plot_budgets, plot_design
-from netdesign.simulate import (  # `simulate` itself stays netdesign.simulate.simulate: the module keeps its name
+from risk_core.characteristic_roots import rightmost_roots
+from risk_core.simulation import (  # the simulator lives with the model numerics it validates
     PairSimulation,
     SimulationResult,
     TailProbability,
     euler_stationary_sigma,
-    rightmost_roots,
+    simulate,
     simulate_distances,
 )
-from netdesign.spec import DesignSpec, make_spec, resolve_ceiling
-from netdesign.targets import required_lambda2, worst_case_evar_bound
 
 __all__ = [
     "BudgetComparison",
@@ -53,6 +56,7 @@ __all__ = [
     "required_lambda2",
     "resolve_ceiling",
     "rightmost_roots",
+    "simulate",
     "simulate_distances",
     "worst_case_evar_bound",
 ]

@@ -1,23 +1,23 @@
 """PNG figures of designs and budget comparisons (matplotlib, headless).
 
 Figures are drawn with matplotlib's object-oriented API on an Agg canvas, so they
-never open a window and do not change the global pyplot backend.
+never open a window and do not change the global pyplot backend. They take plain data:
+the JSON-ready dicts of ``to_dict()`` (or any object that has one), so this module
+imports nothing of the design layer that calls it.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Arc
 
-if TYPE_CHECKING:
-    from netdesign.budgets import BudgetComparison
-    from netdesign.design import DesignResult
+import risk_core as rc
 
 __all__ = ["draw_network", "plot_budgets", "plot_design"]
 
@@ -61,12 +61,18 @@ def draw_network(ax, graph, *, max_width: float = 6.0, title: str | None = None)
         ax.set_title(title)
 
 
-def plot_design(result: DesignResult, path: str | Path) -> Path:
+def _plain(data: object) -> Mapping:
+    return data.to_dict() if hasattr(data, "to_dict") else data
+
+
+def plot_design(design: Mapping | object, path: str | Path) -> Path:
     """Designed network (arc diagram, widths proportional to weights) and its Laplacian spectrum.
 
     Parameters
     ----------
-    result : DesignResult
+    design : dict or DesignResult
+        The dict of ``DesignResult.to_dict()`` (keys of ``netdesign design --json``),
+        or any object with such a ``to_dict()``.
     path : str or Path
         PNG file to write (parent directories are created).
 
@@ -74,45 +80,63 @@ def plot_design(result: DesignResult, path: str | Path) -> Path:
     -------
     Path
     """
-    c = result.certificate
+    c = _plain(design)
+    cert = c["certificate"]
+    lam = np.asarray(c["eigenvalues"], dtype=float)
+    graph = rc.as_graph([tuple(e) for e in c["weights"]], n=lam.size)
     fig = Figure(figsize=(12, 4.8))
     ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [2.2, 1]})
-    draw_network(ax1, result.graph, title=f"designed network on {result.spec.label}: {c.edges_used} edges, "
-                 f"budget used {c.budget_used:.4g}")
-    lam = np.asarray(c.risk.eigenvalues)
+    draw_network(ax1, graph, title=f"designed network on {c['candidates']}: {c['edges_used']} edges, "
+                 f"budget used {c['budget_used']:.4g}")
     k = np.arange(1, lam.size + 1)
     ax2.plot(k, lam, "o", color="C0", label="Laplacian eigenvalues")
-    ax2.axhline(c.ceiling, color="C3", ls="--", label=f"design ceiling ({c.ceiling_mode}) {c.ceiling:.4g}")
-    ax2.axhline(c.stability_ceiling, color="C1", ls=":", label=f"stability ceiling {c.stability_ceiling:.4g}")
-    ax2.axhline(c.monotone_ceiling, color="C2", ls="-.", label=f"monotone ceiling {c.monotone_ceiling:.4g}")
+    ax2.axhline(c["ceiling"], color="C3", ls="--", label=f"design ceiling ({c['ceiling_mode']}) {c['ceiling']:.4g}")
+    ax2.axhline(cert["stability_ceiling"], color="C1", ls=":", label=f"stability ceiling {cert['stability_ceiling']:.4g}")
+    ax2.axhline(cert["monotone_ceiling"], color="C2", ls="-.", label=f"monotone ceiling {cert['monotone_ceiling']:.4g}")
     ax2.set_xlabel("index k")
     ax2.set_ylabel(r"$\lambda_k$ (1/s)")
-    ax2.set_title(f"spectrum: $\\lambda_2$ = {c.lambda2:.5g}, $\\lambda_n$ = {c.lambda_max:.5g} [{c.status}]")
+    ax2.set_title(f"spectrum: $\\lambda_2$ = {c['lambda2']:.5g}, $\\lambda_n$ = {c['lambda_max']:.5g} [{c['status']}]")
     ax2.legend(fontsize=7, loc="center right")
     fig.tight_layout()
     return _save(fig, path)
 
 
 def _finite(x: list[float]) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
+    a = np.array([np.nan if v is None else v for v in x], dtype=float)
     return np.where(np.isfinite(a), a, np.nan)
 
 
-def plot_budgets(comparison: BudgetComparison, path: str | Path) -> Path:
+class _Row:
+    """Attribute access to one row dict of a budget comparison."""
+
+    def __init__(self, row: Mapping) -> None:
+        self.__dict__.update({k: (math.inf if v == "inf" else v) for k, v in row.items()})
+
+
+def plot_budgets(comparison: Mapping | object, path: str | Path) -> Path:
     """Three panels against the budget: ``lambda_2`` and ``lambda_n``; EVaR bounds and the
     actual worst-case EVaR; the certified minimal spacing. Infinite values are left out.
+
+    Parameters
+    ----------
+    comparison : dict or BudgetComparison
+        The dict of ``BudgetComparison.to_dict()`` (keys of ``netdesign budgets --json``),
+        or any object with such a ``to_dict()``.
+    path : str or Path
+        PNG file to write (parent directories are created).
 
     Returns
     -------
     Path
     """
-    rows = comparison.rows
+    data = _plain(comparison)
+    rows = [_Row(r) for r in data["rows"]]
     b = np.array([r.budget for r in rows])
     fig = Figure(figsize=(14, 4.4))
     ax1, ax2, ax3 = fig.subplots(1, 3)
     ax1.plot(b, [r.lambda2 for r in rows], "o-", label=r"$\lambda_2^*$ (certified)")
     ax1.plot(b, [r.lambda_max for r in rows], "s--", label=r"$\lambda_n$ of the design")
-    ax1.axhline(comparison.spec.ceiling, color="C3", ls=":", label=f"ceiling ({comparison.spec.ceiling_mode})")
+    ax1.axhline(data["ceiling"], color="C3", ls=":", label=f"ceiling ({data['ceiling_mode']})")
     ax1.set_xlabel("budget $\\sum_e w_e$")
     ax1.set_ylabel("eigenvalue (1/s)")
     ax1.set_title("algebraic connectivity vs budget")
@@ -132,7 +156,7 @@ def plot_budgets(comparison: BudgetComparison, path: str | Path) -> Path:
     ax3.plot(b, _finite([r.d_min for r in rows]), "o-", color="C4")
     ax3.set_xlabel("budget $\\sum_e w_e$")
     ax3.set_ylabel("minimal spacing d")
-    ax3.set_title(f"certified spacing for max EVaR <= {comparison.spacing_target:g}")
+    ax3.set_title(f"certified spacing for max EVaR <= {data['spacing_target']:g}")
     for ax in (ax1, ax2, ax3):
         ax.grid(alpha=0.3)
         if b.size > 1 and b.max() / b.min() > 20:

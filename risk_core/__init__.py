@@ -5,6 +5,7 @@ for conventions.
 """
 
 from risk_core.bounds import SpectralBounds, spectral_bounds
+from risk_core.characteristic_roots import rightmost_roots
 from risk_core.delay_integral import delay_integral, delay_integral_derivative, monotone_ceiling, monotone_ceiling_s1
 from risk_core.exceptions import GraphError, InvalidParameterError, NetdesignError, ProblemFileError
 from risk_core.graphs import PlatoonGraph, as_graph, graph_from_spec, read_edge_csv, with_random_weights, write_edge_csv
@@ -58,6 +59,7 @@ __all__ = [
     "monotone_ceiling",
     "monotone_ceiling_s1",
     "read_edge_csv",
+    "rightmost_roots",
     "risk_from_threshold",
     "sample_risk",
     "sample_threshold",

@@ -18,13 +18,13 @@ from netdesign import (
     minimize_budget,
     resolve_ceiling,
 )
-from netdesign.sdp import (
+from netdesign.design.sdp import (
     MaxLambda2Program,
     choose_solver,
     laplacian_operator,
     projected_max_lambda2_problem,
 )
-from netdesign.spec import STABILITY_MARGIN
+from netdesign.design.spec import STABILITY_MARGIN
 
 SOLVERS = ["clarabel", "scs"]
 PARAMS = rc.PlatoonParameters()

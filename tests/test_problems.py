@@ -11,8 +11,8 @@ from scipy.optimize import linprog
 
 import risk_core as rc
 from netdesign import design_from_problem, maximize_lambda2
-from netdesign.spec import STABILITY_MARGIN
-from problems import available_problems, load_problem
+from netdesign.design.spec import STABILITY_MARGIN
+from netdesign.problems import available_problems, load_problem
 from reference_quadrature import reference_f
 
 DESIGN_PROBLEMS = ["band20_range_limited", "leader_fixed_links", "paper_case_study", "path_fiedler", "pcycle_ring",

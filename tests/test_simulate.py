@@ -19,9 +19,9 @@ import scipy.linalg
 
 import risk_core as rc
 from netdesign.cli import main
-from netdesign.simulate import (
+from risk_core.characteristic_roots import rightmost_roots
+from risk_core.simulation import (
     euler_stationary_sigma,
-    rightmost_roots,
     simulate,
     simulate_distances,
     steps_per_delay,
@@ -171,7 +171,7 @@ def test_vectorised_kernel_equals_naive_loop(k):
 
 
 def test_sparse_and_dense_laplacians_agree(monkeypatch):
-    import netdesign.simulate as sim
+    import risk_core.simulation.scheme as sim
 
     graph = rc.graph_from_spec("band:30:2")
     dense = simulate_distances(graph, steps=50, paths=4, seed=3)

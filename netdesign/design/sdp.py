@@ -63,7 +63,7 @@ import numpy as np
 import scipy.sparse as sp
 
 import risk_core as rc
-from netdesign.spec import DesignSpec
+from netdesign.design.spec import DesignSpec
 
 __all__ = [
     "CLARABEL_MAX_N",

@@ -1,8 +1,8 @@
 """The design problem as data: candidate edges, weight bounds, fixed edges and the ceiling.
 
-A :class:`DesignSpec` is validated once and shared by the SDP (:mod:`netdesign.sdp`),
-the certificate (:mod:`netdesign.certify`) and the budget comparison
-(:mod:`netdesign.budgets`). The goal (a budget, a target ``lambda_2`` or a risk
+A :class:`DesignSpec` is validated once and shared by the SDP (:mod:`netdesign.design.sdp`),
+the certificate (:mod:`netdesign.design.certify`) and the budget comparison
+(:mod:`netdesign.design.budgets`). The goal (a budget, a target ``lambda_2`` or a risk
 target) is *not* part of it, so one spec serves a whole budget sweep.
 
 Conventions
@@ -24,8 +24,8 @@ import numpy as np
 import scipy.sparse as sp
 
 import risk_core as rc
-from risk_core._validation import check_positive
 from netdesign.exceptions import InfeasibleDesignError
+from risk_core._validation import check_positive
 
 __all__ = ["STABILITY_MARGIN", "CeilingMode", "DesignSpec", "make_spec", "resolve_ceiling"]
 
@@ -153,7 +153,7 @@ class DesignSpec:
         ``w_e <= upper_e``; ``w_e <= ceiling / 2`` because ``lambda_n(L) >= 2 w_e``
         (Rayleigh quotient at ``(e_u - e_v) / sqrt 2``); and, with a budget,
         ``w_e <= B - fixed - sum_{f != e} lower_f``. Always finite, so the Lagrangian
-        bounds of :mod:`netdesign.certify` are finite for any dual point.
+        bounds of :mod:`netdesign.design.certify` are finite for any dual point.
         """
         hi = np.minimum(self.upper, self.ceiling / 2.0)
         if budget is not None:

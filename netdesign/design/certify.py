@@ -10,7 +10,7 @@ dual variables.
 
 Lagrangian bounds
 -----------------
-For the max-``lambda_2`` problem (see :mod:`netdesign.sdp`) and any ``Z, Y >= 0`` with
+For the max-``lambda_2`` problem (see :mod:`netdesign.design.sdp`) and any ``Z, Y >= 0`` with
 ``tr Z = 1`` and ``nu >= 0``, every feasible ``(t, w)`` satisfies
 
 .. math:: t \le \mu\langle Z, 11^T/n\rangle + c\,\mathrm{tr}\,Y + \langle Z - Y, L_F\rangle
@@ -44,8 +44,8 @@ from typing import Literal
 import numpy as np
 
 import risk_core as rc
-from netdesign.sdp import Duals, SolverOutput
-from netdesign.spec import DesignSpec
+from netdesign.design.sdp import Duals, SolverOutput
+from netdesign.design.spec import DesignSpec
 
 __all__ = [
     "DEFAULT_RTOL",
@@ -216,7 +216,7 @@ def lambda2_upper_bound(spec: DesignSpec, duals: Duals, budget: float) -> float:
     ----------
     spec : DesignSpec
     duals : Duals
-        From :meth:`netdesign.sdp.MaxLambda2Program.solve` (``mu`` must be at least
+        From :meth:`netdesign.design.sdp.MaxLambda2Program.solve` (``mu`` must be at least
         every attainable ``lambda_2``, which that programme guarantees).
     budget : float
         Total budget, fixed edges included.

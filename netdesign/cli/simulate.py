@@ -4,9 +4,18 @@ from __future__ import annotations
 
 import argparse
 
-from netdesign._format import num, table
-from netdesign.cli import DEFAULT_GRAPH, _emit, _number, _params_line, add_platoon_options, build_graph, resolve_problem
-from netdesign.simulate import DEFAULT_HORIZON, DEFAULT_PATHS, SimulationResult, simulate
+from netdesign.cli.common import (
+    DEFAULT_GRAPH,
+    _emit,
+    _number,
+    _params_line,
+    add_platoon_options,
+    build_graph,
+    num,
+    resolve_problem,
+    table,
+)
+from risk_core.simulation import DEFAULT_HORIZON, DEFAULT_PATHS, SimulationResult, simulate
 
 __all__ = ["format_simulation", "register"]
 
@@ -39,7 +48,7 @@ def _ci(lo_hi: tuple[float, float], digits: int = 4) -> str:
 
 
 def format_simulation(result: SimulationResult, spec: str) -> str:
-    """Readable report of a :class:`netdesign.simulate.SimulationResult`."""
+    """Readable report of a :class:`risk_core.simulation.SimulationResult`."""
     r = result
     lines = [
         f"Monte Carlo: platoon of {r.n} vehicles, graph {spec}",

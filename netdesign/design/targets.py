@@ -23,8 +23,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 import risk_core as rc
-from risk_core._validation import check_nonnegative
 from netdesign.exceptions import InfeasibleDesignError
+from risk_core._validation import check_nonnegative
 
 __all__ = ["required_lambda2", "worst_case_evar_bound"]
 

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 import risk_core as rc
+from netdesign.design.certify import DEFAULT_RTOL
+from netdesign.design.designer import Designer, DesignResult
+from netdesign.design.spec import DesignSpec, make_spec
 from risk_core._validation import check_nonnegative, check_positive
-from netdesign.certify import DEFAULT_RTOL
-from netdesign.design import Designer, DesignResult
-from netdesign.spec import DesignSpec, make_spec
 
 __all__ = ["BudgetComparison", "BudgetRow", "compare_budgets"]
 

@@ -1,9 +1,9 @@
 """Certified network design: maximise ``lambda_2``, or minimise the budget for a target.
 
-Every design goes through the same pipeline: solve the SDP of :mod:`netdesign.sdp`;
+Every design goes through the same pipeline: solve the SDP of :mod:`netdesign.design.sdp`;
 clean the weights (clip to the bounds, prune negligible weights, restore exact
 feasibility by a scaling that only loses rounding-level accuracy); certify them
-independently with :func:`netdesign.certify.certify_design`. A design that is not
+independently with :func:`netdesign.design.certify.certify_design`. A design that is not
 certified ``optimal`` is re-solved: Clarabel's with SCS at a tighter tolerance,
 SCS's with SCS at a tighter tolerance (unless it stopped at its iteration or time
 limit) and then, up to ``CLARABEL_RETRY_MAX_N`` vehicles, with Clarabel; if no attempt
@@ -21,10 +21,8 @@ from typing import Literal
 import numpy as np
 
 import risk_core as rc
-from risk_core._validation import check_positive
-from netdesign.certify import DEFAULT_RTOL, Certificate, certify_design
-from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
-from netdesign.sdp import (
+from netdesign.design.certify import DEFAULT_RTOL, Certificate, certify_design
+from netdesign.design.sdp import (
     CLARABEL_MAX_N,
     MaxLambda2Program,
     MinBudgetProgram,
@@ -32,8 +30,10 @@ from netdesign.sdp import (
     SolverOutput,
     check_solver,
 )
-from netdesign.spec import DesignSpec, make_spec, resolve_ceiling
-from netdesign.targets import required_lambda2
+from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
+from netdesign.design.targets import required_lambda2
+from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
+from risk_core._validation import check_positive
 
 __all__ = [
     "CLARABEL_RETRY_MAX_N",
@@ -110,7 +110,7 @@ class DesignResult:
 
     @property
     def status(self) -> str:
-        """``optimal`` or ``inaccurate`` (see :mod:`netdesign.certify`)."""
+        """``optimal`` or ``inaccurate`` (see :mod:`netdesign.design.certify`)."""
         return self.certificate.status
 
     @property
@@ -507,7 +507,7 @@ def design_from_problem(problem: object, *, candidates: str | None = None, budge
     >>> round(r.lambda2, 6)  # uniform unit weights on the complete graph: 2 * 55 / 10
     11.0
     """
-    from problems import Problem, load_problem
+    from netdesign.problems import Problem, load_problem
 
     prob = problem if isinstance(problem, Problem) else load_problem(problem)  # type: ignore[arg-type]
     d = prob.design
@@ -542,7 +542,7 @@ def problem_settings(problem: object, *, candidates: str | None = None, ceiling:
     ``solver``. Without candidates anywhere, the complete graph on the problem's
     vehicles (its ``[graph]`` SPEC, else 11) is used.
     """
-    from problems import Problem, load_problem
+    from netdesign.problems import Problem, load_problem
 
     prob = problem if isinstance(problem, Problem) else load_problem(problem)  # type: ignore[arg-type]
     d = prob.design

@@ -66,7 +66,7 @@ def _design_options(p: argparse.ArgumentParser, number) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``design`` and ``budgets`` to the ``netdesign`` sub-command parser."""
-    from netdesign.cli import _number, add_platoon_options
+    from netdesign.cli.common import _number, add_platoon_options
 
     p = sub.add_parser("design", help="certified edge weights maximising lambda_2, or the minimum budget for a target",
                        description="Maximise lambda_2 under a budget, or find the minimum budget for a target lambda_2 "
@@ -110,8 +110,8 @@ def _write(path: str, what: str, action) -> None:
 
 def cmd_design(args: argparse.Namespace) -> int:
     import risk_core as rc
-    from netdesign.cli import _emit, resolve_problem
-    from netdesign.design import design_from_problem
+    from netdesign.cli.common import _emit, resolve_problem
+    from netdesign.design.designer import design_from_problem
     from netdesign.plots import plot_design
 
     problem = resolve_problem(args)
@@ -135,10 +135,10 @@ def cmd_design(args: argparse.Namespace) -> int:
 
 def cmd_budgets(args: argparse.Namespace) -> int:
     import risk_core as rc
-    from netdesign.budgets import compare_budgets
-    from netdesign.cli import _emit, resolve_problem
-    from netdesign.design import problem_settings
-    from netdesign.spec import make_spec
+    from netdesign.cli.common import _emit, resolve_problem
+    from netdesign.design.budgets import compare_budgets
+    from netdesign.design.designer import problem_settings
+    from netdesign.design.spec import make_spec
 
     problem = resolve_problem(args)
     budgets = args.budgets or problem.design.get("budgets")
@@ -163,8 +163,7 @@ def cmd_budgets(args: argparse.Namespace) -> int:
 
 def format_design(result, name: str = "") -> str:
     """Readable report of a :class:`netdesign.DesignResult`."""
-    from netdesign._format import num, table
-    from netdesign.cli import _params_line, format_risk
+    from netdesign.cli.common import _params_line, format_risk, num, table
 
     c = result.certificate
     spec = result.spec
@@ -212,8 +211,7 @@ def format_design(result, name: str = "") -> str:
 
 def format_budgets(cmp, name: str = "") -> str:
     """Readable table of a :class:`netdesign.BudgetComparison`."""
-    from netdesign._format import num, table
-    from netdesign.cli import _params_line
+    from netdesign.cli.common import _params_line, num, table
 
     spec = cmp.spec
     rows = [[r.budget, r.lambda2, r.lambda_max, r.edges_used,

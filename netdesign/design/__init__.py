@@ -1,0 +1,40 @@
+"""The design pipeline: specification, semidefinite programmes, certificates, targets, budget sweeps.
+
+Data flows one way: :mod:`~netdesign.design.spec` (validated problem) ->
+:mod:`~netdesign.design.sdp` (cvxpy programmes) -> :mod:`~netdesign.design.certify`
+(independent certificate with :mod:`risk_core`) -> :mod:`~netdesign.design.designer`
+(solve, retry, certify) -> :mod:`~netdesign.design.budgets` (several budgets).
+"""
+
+from netdesign.design.budgets import BudgetComparison, BudgetRow, compare_budgets
+from netdesign.design.certify import Certificate, Check, certify_design
+from netdesign.design.designer import (
+    Designer,
+    DesignResult,
+    design_from_problem,
+    maximize_lambda2,
+    minimize_budget,
+    minimize_budget_for_risk,
+)
+from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
+from netdesign.design.targets import required_lambda2, worst_case_evar_bound
+
+__all__ = [
+    "BudgetComparison",
+    "BudgetRow",
+    "Certificate",
+    "Check",
+    "DesignResult",
+    "DesignSpec",
+    "Designer",
+    "certify_design",
+    "compare_budgets",
+    "design_from_problem",
+    "make_spec",
+    "maximize_lambda2",
+    "minimize_budget",
+    "minimize_budget_for_risk",
+    "required_lambda2",
+    "resolve_ceiling",
+    "worst_case_evar_bound",
+]
