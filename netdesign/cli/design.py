@@ -1,12 +1,10 @@
-"""The ``design`` and ``budgets`` sub-commands of the ``netdesign`` command line.
+"""The ``design`` sub-command of the ``netdesign`` command line.
 
 ``netdesign design [PROBLEM] [--candidates SPEC] [--budget B | --target-lambda2 X |
 --target-risk DELTA] [--ceiling stability|monotone|VALUE] [--solver clarabel|scs]
 [platoon options] [--out weights.csv] [--plot design.png] [--json]``
 
-``netdesign budgets --budgets 10,20,40,80 [PROBLEM] [options] [--plot budgets.png] [--json]``
-
-Without a problem file both use the paper's case study (``problems/data/paper_case_study.toml``).
+Without a problem file it uses the paper's case study (``problems/data/paper_case_study.toml``).
 Exit status: 0 for a design certified ``optimal``; 1 for an infeasible problem, a
 failed solve or a design that is only ``inaccurate`` (it is still printed); 2 for
 invalid input.
@@ -17,7 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-__all__ = ["format_budgets", "format_design", "register"]
+__all__ = ["design_options", "format_design", "register", "write_output"]
 
 _MAX_WEIGHT_ROWS = 40
 
@@ -36,21 +34,7 @@ def _ceiling(text: str) -> str | float:
     return value
 
 
-def _budget_list(text: str) -> list[float]:
-    out = []
-    for item in text.split(","):
-        try:
-            value = float(item)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"--budgets must be comma-separated positive numbers, got {item!r} "
-                                             f"in {text!r}") from None
-        if not (value > 0 and value != float("inf")):
-            raise argparse.ArgumentTypeError(f"--budgets must be comma-separated positive numbers, got {item!r}")
-        out.append(value)
-    return out
-
-
-def _design_options(p: argparse.ArgumentParser, number) -> None:
+def design_options(p: argparse.ArgumentParser, number) -> None:
     p.add_argument("--candidates", metavar="SPEC", help="candidate edges: complete:N, band:N:R, pcycle:N:P, ... or a "
                    "CSV edge list (default: the problem's, else the complete graph)")
     p.add_argument("--ceiling", type=_ceiling, metavar="stability|monotone|VALUE",
@@ -65,7 +49,7 @@ def _design_options(p: argparse.ArgumentParser, number) -> None:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``design`` and ``budgets`` to the ``netdesign`` sub-command parser."""
+    """Add ``design`` to the ``netdesign`` sub-command parser."""
     from netdesign.cli.common import _number, add_platoon_options
 
     p = sub.add_parser("design", help="certified edge weights maximising lambda_2, or the minimum budget for a target",
@@ -80,26 +64,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     goal.add_argument("--target-risk", type=_number("--target-risk"),
                       help="minimise the budget subject to Theorem 2's worst-case EVaR bound <= DELTA "
                       "(forces the monotone ceiling)")
-    _design_options(p, _number)
+    design_options(p, _number)
     p.add_argument("--out", metavar="FILE.csv", help="write the designed weights as an edge list u,v,weight")
     p.add_argument("--plot", metavar="FILE.png", help="draw the designed network and its spectrum")
     p.set_defaults(func=cmd_design)
 
-    p = sub.add_parser("budgets", help="compare certified designs and their risk across budgets",
-                       description="Solve the max-lambda_2 design for each budget (compiled once) and tabulate "
-                       "lambda_2, lambda_n, edges used, EVaR bounds, actual worst-case EVaR and the certified "
-                       "minimal spacing.")
-    add_platoon_options(p, graph=False)
-    p.add_argument("--budgets", type=_budget_list, metavar="B1,B2,...",
-                   help="comma-separated budgets (default: the problem's design.budgets)")
-    _design_options(p, _number)
-    p.add_argument("--spacing-target", type=_number("--spacing-target"), default=0.0,
-                   help="EVaR target delta of the minimal-spacing column (default 0)")
-    p.add_argument("--plot", metavar="FILE.png", help="plot the comparison")
-    p.set_defaults(func=cmd_budgets)
 
 
-def _write(path: str, what: str, action) -> None:
+def write_output(path: str, what: str, action) -> None:
     import risk_core as rc
 
     try:
@@ -120,43 +92,15 @@ def cmd_design(args: argparse.Namespace) -> int:
                                  ceiling=args.ceiling, solver=args.solver, min_weight=args.min_weight,
                                  max_weight=args.max_weight)
     if args.out:
-        _write(args.out, "--out", lambda path: rc.write_edge_csv(result.graph, path))
+        write_output(args.out, "--out", lambda path: rc.write_edge_csv(result.graph, path))
     if args.plot:
-        _write(args.plot, "--plot", lambda path: plot_design(result, path))
+        write_output(args.plot, "--plot", lambda path: plot_design(result, path))
     _emit({"problem": problem.name, **result.to_dict()}, args, format_design(result, problem.name))
     if result.status != "optimal":
         failed = "; ".join(f"{c.name}: {c.detail}" for c in result.certificate.failed())
         sys.stderr.write(f"netdesign: solver error: the design is only {result.status} ({failed}); "
                          "try the other --solver, fewer vehicles or candidate edges, or use the design with its "
                          "certified gap\n")
-        return 1
-    return 0
-
-
-def cmd_budgets(args: argparse.Namespace) -> int:
-    import risk_core as rc
-    from netdesign.cli.common import _emit, resolve_problem
-    from netdesign.design.budgets import compare_budgets
-    from netdesign.design.designer import problem_settings
-    from netdesign.design.spec import make_spec
-
-    problem = resolve_problem(args)
-    budgets = args.budgets or problem.design.get("budgets")
-    if not budgets:
-        raise rc.InvalidParameterError("--budgets is required (the problem file has no design.budgets), "
-                                       "e.g. --budgets 10,20,40,80")
-    s = problem_settings(problem, candidates=args.candidates, ceiling=args.ceiling, solver=args.solver,
-                         min_weight=args.min_weight, max_weight=args.max_weight)
-    spec = make_spec(s["candidates"], params=s["params"], ceiling=s["ceiling"] or "stability",
-                     min_weight=s["min_weight"], max_weight=s["max_weight"], fixed=s["fixed"])
-    cmp = compare_budgets(None, budgets, spec=spec, solver=s["solver"], spacing_target=args.spacing_target)
-    if args.plot:
-        _write(args.plot, "--plot", cmp.plot)
-    _emit({"problem": problem.name, **cmp.to_dict()}, args, format_budgets(cmp, problem.name))
-    bad = [r for r in cmp.rows if r.status != "optimal"]
-    if bad:
-        sys.stderr.write(f"netdesign: solver error: {len(bad)} budget(s) only {bad[0].status}: "
-                         f"{', '.join(f'{r.budget:g}' for r in bad)}\n")
         return 1
     return 0
 
@@ -206,28 +150,4 @@ def format_design(result, name: str = "") -> str:
     if len(edges) > _MAX_WEIGHT_ROWS:
         lines.append(f"... {len(edges) - _MAX_WEIGHT_ROWS} more edges (write them all with --out FILE.csv)")
     lines += ["", format_risk(c.risk, f"designed on {spec.label}")]
-    return "\n".join(lines)
-
-
-def format_budgets(cmp, name: str = "") -> str:
-    """Readable table of a :class:`netdesign.BudgetComparison`."""
-    from netdesign.cli.common import _params_line, num, table
-
-    spec = cmp.spec
-    rows = [[r.budget, r.lambda2, r.lambda_max, r.edges_used,
-             num(r.evar_upper) if r.theorem_valid else num(r.spectrum_upper) + "*",
-             num(r.evar_lower) if r.theorem_valid else "-", r.worst_evar, r.d_min, r.status] for r in cmp.rows]
-    body = table(["budget", "lambda_2*", "lambda_n", "edges", "EVaR upper", "EVaR lower", "worst EVaR",
-                  f"d_min(EVaR<={num(cmp.spacing_target)})", "status"], rows)
-    lines = [
-        f"budget comparison{f' ({name})' if name else ''}: maximise lambda_2 on candidates {spec.label}",
-        _params_line(spec.params),
-        f"ceiling: lambda_n <= {num(spec.ceiling)} ({spec.ceiling_mode})",
-        "",
-        body,
-        "",
-        "EVaR upper/lower: Theorem 2 (corrected) from lambda_2 and lambda_n; * = lambda_n above the monotone "
-        "ceiling, so the always-valid spectrum bound is shown and no lower bound.",
-        f"total {cmp.seconds:.2f} s",
-    ]
     return "\n".join(lines)
