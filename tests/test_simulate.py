@@ -86,7 +86,7 @@ def test_monte_carlo_follows_the_discrete_chain_not_the_continuous_law():
     must *not* agree with the continuous value: the test can fail.
     """
     params = rc.PlatoonParameters(tau=0.3)
-    r = simulate("complete:2", params, paths=400, horizon=60.0, dt=0.3, seed=8, progress=False)
+    r = simulate("complete:2", params, paths=400, horizon=60.0, dt=0.3, seed=8, progress=False, method="euler")
     p = r.pairs[0]
     assert abs(p.sigma_mc - p.sigma_scheme) <= WIDEN * _half(p)
     assert abs(p.sigma_mc - p.sigma_exact) > 3 * WIDEN * _half(p)
@@ -196,7 +196,7 @@ def _full_chain_sigma(lap, *, tau, beta, g, k):
     dim = m * (k + 2)
     a = np.zeros((dim, dim))
     eye = np.eye(m)
-    blk = lambda i: slice(i * m, (i + 1) * m)  # noqa: E731
+    blk = lambda i: slice(i * m, (i + 1) * m)
     a[blk(0), blk(0)] = eye
     a[blk(0), blk(1)] = h * eye
     a[blk(1), blk(1)] = eye
@@ -235,13 +235,13 @@ def test_default_dt_refines_near_the_boundary():
     tau, beta = 0.01, 1 / 3
     w = 0.8 * rc.stability_ceiling(beta, tau) / 2  # two vehicles: lambda = 2 w
     with pytest.raises(rc.InvalidParameterError, match=r"Euler scheme with dt=0\.01 is unstable.*smaller dt"):
-        simulate([(0, 1, w)], paths=20, horizon=1.0, dt=tau, progress=False)
-    r = simulate([(0, 1, w)], paths=20, horizon=1.0, seed=0, progress=False)
+        simulate([(0, 1, w)], paths=20, horizon=1.0, dt=tau, progress=False, method="euler")
+    r = simulate([(0, 1, w)], paths=20, horizon=1.0, seed=0, progress=False, method="euler")
     assert r.steps_per_delay > 1
     assert abs(r.pairs[0].sigma_scheme / r.pairs[0].sigma_exact - 1) <= 2.5e-3
     w = 0.97 * rc.stability_ceiling(beta, tau) / 2
     with pytest.raises(rc.InvalidParameterError, match="too close to the stability boundary: give dt explicitly"):
-        simulate([(0, 1, w)], paths=20, horizon=1.0, progress=False)
+        simulate([(0, 1, w)], paths=20, horizon=1.0, progress=False, method="euler")
 
 
 # --------------------------------------------------------------------------- rightmost roots and burn-in
@@ -409,7 +409,7 @@ def test_cli_bad_input_exits_2_with_one_line(argv, match, capsys):
 
 def test_cli_console_script_never_prints_a_traceback():
     proc = subprocess.run([sys.executable, "-m", "netdesign.cli", "simulate", "--dt", "0.004"],
-                          capture_output=True, text=True, timeout=60)
+                          check=False, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
 

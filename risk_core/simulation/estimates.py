@@ -114,7 +114,8 @@ class SimulationResult:
         Independent paths, and batches each path's measured window is cut into
         (1 unless there are fewer than ``MIN_UNITS`` paths).
     horizon, burn_in, dt : float
-        Measured time per path, discarded time per path, time step.
+        Measured time per path, discarded time per path (the longest, for the modal scheme's
+        per-mode burn-in), time step of the output grid (the modal scheme sub-steps stiff modes).
     steps_per_delay : int
         ``k = tau / dt``.
     sample_interval : float
@@ -129,10 +130,14 @@ class SimulationResult:
     elapsed : float
         Wall-clock seconds of the integration and the statistics.
     vehicle_steps_per_second : float
-        ``n * paths * (burn-in + horizon steps) / integration seconds``.
+        ``n * paths * (burn-in + horizon output steps) / integration seconds``.
     pairs : tuple of PairSimulation
     notes : tuple of str
         Caveats (e.g. batches shorter than ten time constants).
+    method : str
+        ``"modal"`` or ``"euler"`` (see :func:`simulate`).
+    mode_steps_per_delay : tuple of int
+        Steps per delay of modes 2..n (ascending eigenvalues); all ``steps_per_delay`` for Euler.
     samples : ndarray or None
         With ``return_samples=True``: the recorded distances ``d_j``, shape
         ``(samples_per_pair, n-1)``, grouped by unit (path, batch). Not in :meth:`to_dict`.
@@ -155,6 +160,8 @@ class SimulationResult:
     vehicle_steps_per_second: float
     pairs: tuple[PairSimulation, ...]
     notes: tuple[str, ...] = ()
+    method: str = "modal"
+    mode_steps_per_delay: tuple[int, ...] = ()
     samples: np.ndarray | None = None
 
     @property
@@ -169,7 +176,8 @@ class SimulationResult:
             "n": self.n,
             "settings": {"paths": self.paths, "batches_per_path": self.batches_per_path, "horizon": self.horizon,
                          "burn_in": self.burn_in, "dt": self.dt, "steps_per_delay": self.steps_per_delay,
-                         "sample_interval": self.sample_interval, "seed": self.seed},
+                         "sample_interval": self.sample_interval, "seed": self.seed, "method": self.method,
+                         "mode_steps_per_delay": list(self.mode_steps_per_delay)},
             "slowest_root": [self.slowest_root.real, self.slowest_root.imag],
             "time_constant": self.time_constant,
             "samples_per_pair": self.samples_per_pair,

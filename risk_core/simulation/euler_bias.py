@@ -1,5 +1,13 @@
-"""Exact stationary statistics of the Euler--Maruyama chain, mode by mode: the discretisation bias of sigma
-without sampling, and the choice of the time step."""
+"""Exact stationary statistics of the discrete chains, mode by mode: the discretisation bias of sigma without
+sampling, and the choice of the time steps.
+
+Both schemes (:mod:`~risk_core.simulation.scheme`) are linear and commute with the eigenvectors of ``L``,
+so each mode ``k`` is a scalar chain whose stationary covariance solves a discrete Lyapunov equation
+``P = A P A^T + Q``. The Euler--Maruyama chain has state ``(z[n], v[n], w[n-1], ..., w[n-k])``; the modal
+chain has state ``(z[n], v[n], ..., z[n-k], v[n-k])``. With ``V_k`` the chain's ``Var z`` the distance
+sigma of the chain is ``sqrt(sum_k (e_j^T q_k)**2 V_k)``, against ``c1 f(lambda_k tau, beta tau)`` for
+the continuous law.
+"""
 
 from __future__ import annotations
 
@@ -10,9 +18,9 @@ import scipy.linalg
 
 import risk_core as rc
 from risk_core._validation import check_platoon, check_positive
-from risk_core.simulation.constants import BIAS_TOL
+from risk_core.simulation.constants import BIAS_TOL, MAX_AUTO_STEPS, MEMORY_LIMIT, lyapunov_bytes
 
-__all__ = ["euler_stationary_sigma", "steps_per_delay"]
+__all__ = ["euler_stationary_sigma", "modal_stationary_sigma", "steps_per_delay"]
 
 
 def steps_per_delay(tau: float, dt: float) -> int:
@@ -35,7 +43,35 @@ def steps_per_delay(tau: float, dt: float) -> int:
     return int(k)
 
 
-def _mode_chain(lam: float, *, h: float, k: int, beta: float, g: float) -> tuple[np.ndarray, np.ndarray]:
+def check_chain_size(k: int, *, method: str, tau: float, dt: float | None = None) -> None:
+    """Refuse a step whose exact bias computation (a dense Lyapunov equation per mode) does not fit in memory."""
+    need = lyapunov_bytes(k, method)
+    if need <= MEMORY_LIMIT:
+        return
+    k_max = 1
+    while lyapunov_bytes(2 * k_max, method) <= MEMORY_LIMIT:
+        k_max *= 2
+    given = f"dt={dt!r} is tau/{k}" if dt is not None else f"tau/{k}"
+    raise rc.InvalidParameterError(
+        f"{given}: the exact discretisation bias of the {method} scheme needs a dense Lyapunov equation "
+        f"of dimension {(2 if method == 'modal' else 1) * k + 2} per mode ({need / 2**30:.3g} GiB), above the "
+        f"memory limit of {MEMORY_LIMIT / 2**30:g} GiB; use dt >= tau/{k_max} = {tau / k_max:.6g}")
+
+
+def modal_coefficients(lam: np.ndarray | float, *, h: float, beta: float) -> tuple:
+    """Weights of ``(z_a, v_a, z_b, v_b)`` (states at ``n-k`` and ``n-k+1``) in the modal step.
+
+    Returns ``(cza, cva, czb, cvb, dza, dva, dzb, dvb)``: ``v[n+1] - v[n] = cza z_a + cva v_a + czb z_b + cvb v_b``
+    and ``z[n+1] - z[n] - h v[n] = dza z_a + ...`` (plus the noise). See
+    :mod:`risk_core.simulation.scheme` for the derivation.
+    """
+    lb = beta * lam
+    return (lam - lb * h / 2, -lb * h * h / 12, -lam - lb * h / 2, lb * h * h / 12,
+            lam * h / 2 - 7 * lb * h * h / 20, -lam * h * h / 12 - lb * h**3 / 20,
+            -lam * h / 2 - 3 * lb * h * h / 20, lam * h * h / 12 + lb * h**3 / 30)
+
+
+def _euler_chain(lam: float, *, h: float, k: int, beta: float, g: float) -> tuple[np.ndarray, np.ndarray]:
     """Transition matrix and noise covariance of the Euler chain of one mode.
 
     State ``(z[n], v[n], w[n-1], ..., w[n-k])`` with ``w = v + beta z``.
@@ -55,16 +91,54 @@ def _mode_chain(lam: float, *, h: float, k: int, beta: float, g: float) -> tuple
     return a, q
 
 
-def _mode_variances(lam: np.ndarray, *, h: float, k: int, beta: float, g: float) -> tuple[np.ndarray, np.ndarray]:
-    """Stationary ``Var z`` of the Euler chain of each mode and the chain's spectral radius."""
+def _modal_chain(lam: float, *, h: float, k: int, beta: float, g: float) -> tuple[np.ndarray, np.ndarray]:
+    """Transition matrix and noise covariance of the modal chain of one mode.
+
+    State ``(z[n], v[n], z[n-1], v[n-1], ..., z[n-k], v[n-k])``; the noise of a step is the exact
+    ``(int (t_{n+1} - s) g dW, int g dW)`` with covariance ``g**2 [[h**3/3, h**2/2], [h**2/2, h]]``.
+    """
+    m = 2 * (k + 1)
+    a = np.zeros((m, m))
+    za, zb = 2 * k, 2 * (k - 1)
+    cza, cva, czb, cvb, dza, dva, dzb, dvb = modal_coefficients(lam, h=h, beta=beta)
+    a[0, 0], a[0, 1], a[1, 1] = 1.0, h, 1.0
+    for row, (wza, wva, wzb, wvb) in ((0, (dza, dva, dzb, dvb)), (1, (cza, cva, czb, cvb))):
+        a[row, za] += wza
+        a[row, za + 1] += wva
+        a[row, zb] += wzb
+        a[row, zb + 1] += wvb
+    idx = np.arange(2, m)
+    a[idx, idx - 2] = 1.0  # shift the history
+    q = np.zeros((m, m))
+    q[:2, :2] = g * g * np.array([[h**3 / 3, h * h / 2], [h * h / 2, h]])
+    return a, q
+
+
+_CHAINS = {"euler": _euler_chain, "modal": _modal_chain}
+
+
+def mode_variance(lam: float, *, h: float, k: int, beta: float, g: float, method: str) -> tuple[float, float]:
+    """Stationary ``Var z`` of one mode's chain and the chain's spectral radius (``inf`` variance if >= 1)."""
+    a, q = _CHAINS[method](float(lam), h=h, k=k, beta=beta, g=g)
+    rho = float(np.max(np.abs(np.linalg.eigvals(a))))
+    if rho >= 1:
+        return math.inf, rho
+    return float(scipy.linalg.solve_discrete_lyapunov(a, q)[0, 0]), rho
+
+
+def _mode_variances(lam: np.ndarray, *, h: float, k: int, beta: float, g: float,
+                    method: str = "euler") -> tuple[np.ndarray, np.ndarray]:
+    """``mode_variance`` for every mode (repeated eigenvalues solved once)."""
     uniq, inverse = np.unique(np.round(lam, 12), return_inverse=True)
-    var = np.empty(uniq.size)
-    rho = np.empty(uniq.size)
-    for i, lv in enumerate(uniq):
-        a, q = _mode_chain(float(lv), h=h, k=k, beta=beta, g=g)
-        rho[i] = float(np.max(np.abs(np.linalg.eigvals(a))))
-        var[i] = scipy.linalg.solve_discrete_lyapunov(a, q)[0, 0] if rho[i] < 1 else np.inf
-    return var[inverse], rho[inverse]
+    out = np.array([mode_variance(lv, h=h, k=k, beta=beta, g=g, method=method) for lv in uniq]).reshape(-1, 2)
+    return out[inverse, 0], out[inverse, 1]
+
+
+def _connected(graph: object, *, tau: float, beta: float, g: float) -> rc.SteadyState:
+    ss = rc.steady_state(graph, tau=tau, beta=beta, g=g)
+    if ss.n_components != 1:
+        raise rc.InvalidParameterError(f"graph must be connected, it has {ss.n_components} components")
+    return ss
 
 
 def euler_stationary_sigma(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: float = 1.0,
@@ -97,20 +171,114 @@ def euler_stationary_sigma(graph: object, *, tau: float = 0.01, beta: float = 1 
     """
     tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
     k = steps_per_delay(tau, tau if dt is None else dt)
-    ss = rc.steady_state(graph, tau=tau, beta=beta, g=g)
-    if ss.n_components != 1:
-        raise rc.InvalidParameterError(f"graph must be connected, it has {ss.n_components} components")
+    check_chain_size(k, method="euler", tau=tau, dt=dt)
+    ss = _connected(graph, tau=tau, beta=beta, g=g)
     var, _ = _mode_variances(ss.eigenvalues[1:], h=tau / k, k=k, beta=beta, g=g)
     e = ss._modes[:, 1:]
     with np.errstate(invalid="ignore"):
         return np.sqrt((e * e) @ var)
 
 
+def modal_stationary_sigma(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: float = 1.0,
+                           dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Stationary standard deviation of each distance under the modal scheme, and its steps per delay.
+
+    Parameters
+    ----------
+    graph : graph-like
+        Anything :func:`risk_core.as_graph` accepts; must be connected and stable.
+    tau, beta, g : float
+        Platoon parameters.
+    dt : float, optional
+        One step ``tau / k`` for every mode. Default: the per-mode steps :func:`simulate` chooses
+        (the coarsest steps ``tau / 2**i`` per mode with ``|sigma_chain / sigma - 1| <= BIAS_TOL``).
+
+    Returns
+    -------
+    sigma : ndarray, shape (n-1,)
+        Exact stationary sigma of the modal chain (discrete Lyapunov equation per mode).
+    steps : ndarray of int, shape (n-1,)
+        Steps per delay of modes 2..n (ascending eigenvalues).
+
+    Examples
+    --------
+    >>> import risk_core as rc
+    >>> s, k = modal_stationary_sigma("pcycle:11:4")
+    >>> bool(abs(s / rc.steady_state("pcycle:11:4").sigma - 1).max() < 1e-5), int(k.max())
+    (True, 1)
+    """
+    tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
+    ss = _connected(graph, tau=tau, beta=beta, g=g)
+    if not ss.stability.stable:
+        raise rc.InvalidParameterError(f"the modal chain has no stationary law: {ss.stability.message}")
+    ks, sig = choose_mode_steps(ss, tau=tau, beta=beta, g=g, dt=dt)
+    return sig, ks
+
+
+def choose_mode_steps(ss: rc.SteadyState, *, tau: float, beta: float, g: float,
+                      dt: float | None) -> tuple[np.ndarray, np.ndarray]:
+    """Steps per delay of each mode of the modal scheme and the chain's sigma.
+
+    With ``dt`` every mode gets ``tau / dt``. Otherwise every mode starts at ``k = 1`` (doubled until its
+    chain is stable) and, while the worst pair's bias exceeds ``BIAS_TOL``, the mode that contributes most
+    to that pair's bias has its ``k`` doubled (up to ``MAX_AUTO_STEPS``); the bias is exact throughout.
+    """
+    lam = ss.eigenvalues[1:]
+    e2 = ss._modes[:, 1:] ** 2
+    v_exact = ss._c1 * ss.f_values[1:]
+    uniq, inverse = np.unique(np.round(lam, 12), return_inverse=True)
+    if dt is not None:
+        k = steps_per_delay(tau, dt)
+        check_chain_size(k, method="modal", tau=tau, dt=dt)
+        var, rho = _mode_variances(lam, h=tau / k, k=k, beta=beta, g=g, method="modal")
+        if np.any(rho >= 1):
+            raise rc.InvalidParameterError(
+                f"the modal scheme with dt={dt!r} is unstable for this network (spectral radius {rho.max():.8g} "
+                f">= 1); use a smaller dt, e.g. dt={tau / (2 * k):.6g}")
+        return np.full(lam.size, k), np.sqrt(e2 @ var)
+    ks = np.ones(uniq.size, dtype=int)
+    var = np.empty(uniq.size)
+
+    def solve(i: int) -> None:
+        while True:
+            var[i], rho = mode_variance(uniq[i], h=tau / ks[i], k=int(ks[i]), beta=beta, g=g, method="modal")
+            if rho < 1:
+                return
+            if 2 * ks[i] > MAX_AUTO_STEPS:
+                break
+            ks[i] *= 2
+        raise rc.InvalidParameterError(
+            f"the modal scheme is unstable for lambda={uniq[i]:.8g} at every dt >= tau/{MAX_AUTO_STEPS}; "
+            "the network is too close to the stability boundary")
+
+    for i in range(uniq.size):
+        solve(i)
+    sigma = np.sqrt(e2 @ v_exact)
+    while True:
+        s = np.sqrt(e2 @ var[inverse])
+        bias = np.abs(s / sigma - 1)
+        j = int(np.argmax(bias))
+        if bias[j] <= BIAS_TOL:
+            return ks[inverse], s
+        contrib = np.zeros(uniq.size)
+        np.add.at(contrib, inverse, e2[j] * np.abs(var[inverse] - v_exact))
+        i = int(np.argmax(contrib))
+        if 2 * ks[i] > MAX_AUTO_STEPS:
+            raise rc.InvalidParameterError(
+                f"no dt = tau/k with k <= {MAX_AUTO_STEPS} per mode keeps the bias of sigma below {BIAS_TOL:g} "
+                f"(pair {j + 1}: {bias[j]:.3g}); the network is too close to the stability boundary: "
+                "give dt explicitly")
+        ks[i] *= 2
+        solve(i)
+
+
 def _choose_k(lam: np.ndarray, modes: np.ndarray, sigma: np.ndarray, *, tau: float, beta: float, g: float,
               dt: float | None) -> tuple[int, np.ndarray]:
-    """Steps per delay (given, or the smallest power of 2 with bias <= BIAS_TOL) and the chain's sigma."""
+    """Euler: steps per delay (given, or the smallest power of 2 with bias <= BIAS_TOL) and the chain's sigma."""
     e2 = modes * modes
     candidates = [steps_per_delay(tau, dt)] if dt is not None else [2**i for i in range(8)]
+    if dt is not None:
+        check_chain_size(candidates[0], method="euler", tau=tau, dt=dt)
     for k in candidates:
         var, rho = _mode_variances(lam, h=tau / k, k=k, beta=beta, g=g)
         if np.any(rho >= 1):
@@ -118,12 +286,11 @@ def _choose_k(lam: np.ndarray, modes: np.ndarray, sigma: np.ndarray, *, tau: flo
                 raise rc.InvalidParameterError(
                     f"the Euler scheme with dt={dt!r} is unstable for this network (spectral radius "
                     f"{rho.max():.8g} >= 1) although the platoon is stable; use a smaller dt, "
-                    f"e.g. dt={tau / (2 * k):.6g}")
+                    f"e.g. dt={tau / (2 * k):.6g}, or the modal scheme")
             continue
         s = np.sqrt(e2 @ var)
         if dt is not None or np.max(np.abs(s / sigma - 1)) <= BIAS_TOL:
             return k, s
     raise rc.InvalidParameterError(
         f"no dt = tau/k with k <= {candidates[-1]} keeps the Euler bias of sigma below {BIAS_TOL:g}; "
-        "the network is too close to the stability boundary: give dt explicitly")
-
+        "the network is too close to the stability boundary: give dt explicitly or use the modal scheme")
