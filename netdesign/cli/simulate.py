@@ -15,7 +15,7 @@ from netdesign.cli.common import (
     resolve_problem,
     table,
 )
-from risk_core.simulation import DEFAULT_HORIZON, DEFAULT_PATHS, SimulationResult, simulate
+from risk_core.simulation import DEFAULT_HORIZON, DEFAULT_PATHS, METHODS, SimulationResult, simulate
 
 __all__ = ["format_simulation", "register"]
 
@@ -50,16 +50,19 @@ def _ci(lo_hi: tuple[float, float], digits: int = 4) -> str:
 def format_simulation(result: SimulationResult, spec: str) -> str:
     """Readable report of a :class:`risk_core.simulation.SimulationResult`."""
     r = result
+    ks = sorted(set(r.mode_steps_per_delay)) or [r.steps_per_delay]
+    grid = (f"dt = {num(r.dt)} = tau/{r.steps_per_delay}" if ks == [r.steps_per_delay] else
+            f"output dt = {num(r.dt)} = tau/{r.steps_per_delay}, modes stepped at tau/{ks[0]}..tau/{ks[-1]}")
     lines = [
-        f"Monte Carlo: platoon of {r.n} vehicles, graph {spec}",
+        f"Monte Carlo ({r.method} scheme): platoon of {r.n} vehicles, graph {spec}",
         _params_line(r.parameters),
-        f"{r.paths} paths x {num(r.horizon)} time units after a burn-in of {num(r.burn_in)} "
+        (f"{r.paths} paths x {num(r.horizon)} time units after a burn-in of {num(r.burn_in)} "
         f"({num(r.burn_in / r.time_constant, 3)} x the slowest time constant {num(r.time_constant, 4)}), "
-        f"dt = {num(r.dt)} = tau/{r.steps_per_delay}, seed {r.seed}",
-        f"{num(r.vehicle_steps_per_second, 3)} vehicle-steps/s, {num(r.elapsed, 3)} s; "
-        f"{r.samples_per_pair} recorded samples per pair (every {num(r.sample_interval, 4)})",
+        f"{grid}, seed {r.seed}"),
+        (f"{num(r.vehicle_steps_per_second, 3)} vehicle-steps/s, {num(r.elapsed, 3)} s; "
+        f"{r.samples_per_pair} recorded samples per pair (every {num(r.sample_interval, 4)})"),
         "",
-        table(["pair", "sigma_mc", "95% CI", "sigma_exact", "rel.err", "Euler bias",
+        table(["pair", "sigma_mc", "95% CI", "sigma_exact", "rel.err", "scheme bias",
                "VaR mc", "exact", "CVaR mc", "exact", "EVaR mc", "95% CI", "exact"],
               [[p.pair, num(p.sigma_mc, 5), _ci(p.sigma_ci, 5), num(p.sigma_exact, 5),
                 f"{100 * p.sigma_rel_error:+.2f}%",
@@ -81,7 +84,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     problem = resolve_problem(args)
     spec = problem.graph_spec or DEFAULT_GRAPH
     result = simulate(build_graph(spec, problem.weights), problem.params, paths=args.paths, horizon=args.horizon,
-                      dt=args.dt, seed=args.seed, burn_in=args.burn_in)
+                      dt=args.dt, seed=args.seed, burn_in=args.burn_in, method=args.method)
     _emit({"graph": spec, **result.to_dict()}, args, format_simulation(result, spec))
     return 0
 
@@ -94,8 +97,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"independent paths (default {DEFAULT_PATHS})")
     p.add_argument("--horizon", type=_positive("--horizon"), default=DEFAULT_HORIZON,
                    help=f"measured time per path after the burn-in (default {DEFAULT_HORIZON:g})")
+    p.add_argument("--method", choices=METHODS, default="modal",
+                   help="modal: each mode of L with its own step (default; any stable network); euler: "
+                        "Euler-Maruyama on the whole network (the check without the decoupling; fails near "
+                        "the stability boundary)")
     p.add_argument("--dt", type=_positive("--dt"), default=None,
-                   help="time step tau/k (default: the largest tau/2^i with Euler bias of sigma below 0.25%%)")
+                   help="time step tau/k (default: per mode, the coarsest tau/2^i keeping the exact "
+                        "discretisation bias of every sigma below 0.25%%)")
     p.add_argument("--burn-in", type=_positive("--burn-in", allow_zero=True), default=None,
                    help="discarded time per path (default: 7 slowest time constants)")
     p.add_argument("--seed", type=_count("--seed", 0), default=0, help="random seed (default 0)")

@@ -8,8 +8,8 @@ METHODS = ("modal", "euler")
 """Time-stepping schemes of :func:`simulate`: the per-mode scheme (default) and full-network Euler--Maruyama."""
 BIAS_TOL = 2.5e-3
 """Largest relative discretisation bias of a stationary sigma accepted when the steps are chosen automatically."""
-MAX_AUTO_STEPS = 256
-"""Finest automatic step of the modal scheme, ``tau / MAX_AUTO_STEPS`` (per mode)."""
+MAX_STEPS = 256
+"""Finest step ``tau / MAX_STEPS`` (given or automatic): its exact bias is a Lyapunov equation of dimension 2k+2."""
 BURN_IN_TIME_CONSTANTS = 7.0
 """Burn-in as a multiple of the slowest time constant ``1 / r``: the covariance converges like ``exp(-2 r t)``."""
 MIN_UNITS = 20
@@ -28,8 +28,3 @@ _EULER_RATE = 4e7  # vehicle-steps per second
 _MODAL_RATE = 2e7  # mode-steps per second (two normals and ~20 array operations per mode-step)
 _MAP_RATE = 5e8  # multiply-adds per second of the modal-to-distance map
 
-
-def lyapunov_bytes(k: int, method: str) -> int:
-    """Memory of one dense discrete Lyapunov solve for a mode's chain with ``k`` steps per delay."""
-    m = (2 * k + 2) if method == "modal" else (k + 2)
-    return 12 * 8 * m * m

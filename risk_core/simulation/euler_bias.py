@@ -18,7 +18,7 @@ import scipy.linalg
 
 import risk_core as rc
 from risk_core._validation import check_platoon, check_positive
-from risk_core.simulation.constants import BIAS_TOL, MAX_AUTO_STEPS, MEMORY_LIMIT, lyapunov_bytes
+from risk_core.simulation.constants import BIAS_TOL, MAX_STEPS
 
 __all__ = ["euler_stationary_sigma", "modal_stationary_sigma", "steps_per_delay"]
 
@@ -44,18 +44,15 @@ def steps_per_delay(tau: float, dt: float) -> int:
 
 
 def check_chain_size(k: int, *, method: str, tau: float, dt: float | None = None) -> None:
-    """Refuse a step whose exact bias computation (a dense Lyapunov equation per mode) does not fit in memory."""
-    need = lyapunov_bytes(k, method)
-    if need <= MEMORY_LIMIT:
+    """Refuse a step finer than ``tau / MAX_STEPS``: its exact bias needs a dense Lyapunov equation per mode."""
+    if k <= MAX_STEPS:
         return
-    k_max = 1
-    while lyapunov_bytes(2 * k_max, method) <= MEMORY_LIMIT:
-        k_max *= 2
-    given = f"dt={dt!r} is tau/{k}" if dt is not None else f"tau/{k}"
+    dim = (2 * k + 2) if method == "modal" else (k + 2)
     raise rc.InvalidParameterError(
-        f"{given}: the exact discretisation bias of the {method} scheme needs a dense Lyapunov equation "
-        f"of dimension {(2 if method == 'modal' else 1) * k + 2} per mode ({need / 2**30:.3g} GiB), above the "
-        f"memory limit of {MEMORY_LIMIT / 2**30:g} GiB; use dt >= tau/{k_max} = {tau / k_max:.6g}")
+        f"dt={dt!r} is tau/{k}, finer than tau/{MAX_STEPS}, the finest step whose exact discretisation bias "
+        f"is computed (the {method} scheme's chain needs a dense Lyapunov equation of dimension {dim} per mode, "
+        f"{8 * dim * dim / 2**20:.3g} MiB and ~{dim}^3 operations); use dt >= tau/{MAX_STEPS} = "
+        f"{tau / MAX_STEPS:.6g}")
 
 
 def modal_coefficients(lam: np.ndarray | float, *, h: float, beta: float) -> tuple:
@@ -221,7 +218,7 @@ def choose_mode_steps(ss: rc.SteadyState, *, tau: float, beta: float, g: float,
 
     With ``dt`` every mode gets ``tau / dt``. Otherwise every mode starts at ``k = 1`` (doubled until its
     chain is stable) and, while the worst pair's bias exceeds ``BIAS_TOL``, the mode that contributes most
-    to that pair's bias has its ``k`` doubled (up to ``MAX_AUTO_STEPS``); the bias is exact throughout.
+    to that pair's bias has its ``k`` doubled (up to ``MAX_STEPS``); the bias is exact throughout.
     """
     lam = ss.eigenvalues[1:]
     e2 = ss._modes[:, 1:] ** 2
@@ -244,11 +241,11 @@ def choose_mode_steps(ss: rc.SteadyState, *, tau: float, beta: float, g: float,
             var[i], rho = mode_variance(uniq[i], h=tau / ks[i], k=int(ks[i]), beta=beta, g=g, method="modal")
             if rho < 1:
                 return
-            if 2 * ks[i] > MAX_AUTO_STEPS:
+            if 2 * ks[i] > MAX_STEPS:
                 break
             ks[i] *= 2
         raise rc.InvalidParameterError(
-            f"the modal scheme is unstable for lambda={uniq[i]:.8g} at every dt >= tau/{MAX_AUTO_STEPS}; "
+            f"the modal scheme is unstable for lambda={uniq[i]:.8g} at every dt >= tau/{MAX_STEPS}; "
             "the network is too close to the stability boundary")
 
     for i in range(uniq.size):
@@ -263,9 +260,9 @@ def choose_mode_steps(ss: rc.SteadyState, *, tau: float, beta: float, g: float,
         contrib = np.zeros(uniq.size)
         np.add.at(contrib, inverse, e2[j] * np.abs(var[inverse] - v_exact))
         i = int(np.argmax(contrib))
-        if 2 * ks[i] > MAX_AUTO_STEPS:
+        if 2 * ks[i] > MAX_STEPS:
             raise rc.InvalidParameterError(
-                f"no dt = tau/k with k <= {MAX_AUTO_STEPS} per mode keeps the bias of sigma below {BIAS_TOL:g} "
+                f"no dt = tau/k with k <= {MAX_STEPS} per mode keeps the bias of sigma below {BIAS_TOL:g} "
                 f"(pair {j + 1}: {bias[j]:.3g}); the network is too close to the stability boundary: "
                 "give dt explicitly")
         ks[i] *= 2

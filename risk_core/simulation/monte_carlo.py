@@ -175,8 +175,8 @@ def _plan(graph: object, p: rc.PlatoonParameters, *, paths: int, horizon: float,
     fixed = hist * chunk + 8 * _NOISE_ELEMENTS + 8 * (n - 1) ** 2 * 4
     fit = max(0, int((MEMORY_LIMIT - fixed) // (8 * batches * (n - 1) * 10)))
     check_memory(per_path * paths + fixed,
-                 f"{paths} paths x {n - 1} pairs ({batches * paths} units, {batch_steps // rec_every} recorded "
-                 f"samples each, a history of {hist // (8 * n)} values per vehicle)",
+                 f"{paths} paths x {n - 1} pairs ({batches * paths} units of {batch_steps // rec_every} recorded "
+                 "samples)",
                  f"use at most about {fit} paths" if fit >= 1 else "use a coarser dt or a smaller network")
     if method == "euler":
         work = n * paths * float(burn[0] + meas_steps)
