@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 
@@ -495,7 +496,7 @@ def test_hermite_weights_integrate_cubics_exactly():
                                    -(exact_i - h * z(0)) - exact_k, rtol=1e-12, atol=1e-12)
 
 
-def _full_modal_chain_sigma(lap, *, tau, beta, g, k):
+def _full_modal_chain_sigma(lap, *, tau, beta, g, k, normals=2):
     """Stationary distance sigma of the modal scheme's chain on the whole network (no modal decomposition).
 
     State (a_n, b_n, ..., a_{n-k}, b_{n-k}) in an orthonormal basis U of 1-perp, a = U^T (x - y), b = U^T v.
@@ -523,7 +524,7 @@ def _full_modal_chain_sigma(lap, *, tau, beta, g, k):
     for i in range(2, 2 * (k + 1)):
         a[blk(i), blk(i - 2)] = eye
     q = np.zeros((dim, dim))
-    q[blk(0), blk(0)] = g * g * h**3 / 3 * eye
+    q[blk(0), blk(0)] = g * g * h**3 / (3 if normals == 2 else 4) * eye
     q[blk(0), blk(1)] = q[blk(1), blk(0)] = g * g * h * h / 2 * eye
     q[blk(1), blk(1)] = g * g * h * eye
     cov = scipy.linalg.solve_discrete_lyapunov(a, q)[blk(0), blk(0)]
@@ -536,9 +537,22 @@ def test_modal_sigma_matches_full_chain(k):
     """The per-mode Lyapunov equations against one Lyapunov equation of the whole network's chain."""
     graph = rc.with_random_weights(rc.graph_from_spec("pcycle:7:4"), seed=2)
     tau, beta, g = 0.05, 0.5, 1.2
-    sig, ks = modal_stationary_sigma(graph, tau=tau, beta=beta, g=g, dt=tau / k)
-    assert set(ks) == {k}
+    sig, ks, normals = modal_stationary_sigma(graph, tau=tau, beta=beta, g=g, dt=tau / k)
+    assert set(ks) == {k} and set(normals) == {2}
     np.testing.assert_allclose(sig, _full_modal_chain_sigma(graph.laplacian(), tau=tau, beta=beta, g=g, k=k),
+                               rtol=1e-8)
+
+
+def test_one_normal_modal_chain_matches_full_chain():
+    """The one-normal noise (dZ = h dW / 2) of the coarse rung, per mode against the whole network."""
+    from risk_core.simulation.euler_bias import mode_variance
+
+    graph = rc.with_random_weights(rc.graph_from_spec("pcycle:7:4"), seed=2)
+    tau, beta, g = 0.05, 0.5, 1.2
+    ss = rc.steady_state(graph, tau=tau, beta=beta, g=g)
+    var = [mode_variance(x, h=tau, k=1, beta=beta, g=g, method="modal", normals=1)[0] for x in ss.eigenvalues[1:]]
+    np.testing.assert_allclose(np.sqrt((ss._modes[:, 1:] ** 2) @ var),
+                               _full_modal_chain_sigma(graph.laplacian(), tau=tau, beta=beta, g=g, k=1, normals=1),
                                rtol=1e-8)
 
 
@@ -575,11 +589,12 @@ def test_modal_and_euler_agree_on_a_non_stiff_network(case):
                                euler_stationary_sigma(graph, dt=case["tau"]), rtol=1e-12)
     for a, b in zip(runs["modal"].pairs, runs["euler"].pairs):
         assert a.sigma_exact == b.sigma_exact
-        assert abs(a.sigma_scheme / a.sigma_exact - 1) < 1e-6  # fourth order: no visible bias at dt = tau
+        assert abs(a.sigma_scheme / a.sigma_exact - 1) < 1e-4  # one normal per step: second order, still tiny
         for p in (a, b):
             assert abs(p.sigma_mc - p.sigma_scheme) <= WIDEN * _half(p)
         assert abs(a.sigma_mc - b.sigma_mc) <= WIDEN * math.hypot(_half(a), _half(b))
     assert runs["modal"].method == "modal" and runs["euler"].mode_steps_per_delay == (1,) * 10
+    assert runs["modal"].mode_normals == (1,) * 10  # the coarsest rung suffices away from the boundary
 
 
 def test_designed_stiff_network_steps_and_bias():
@@ -588,10 +603,11 @@ def test_designed_stiff_network_steps_and_bias():
     with pytest.raises(rc.InvalidParameterError, match="too close to the stability boundary"):
         simulate(graph, paths=20, horizon=1.0, progress=False, method="euler")
     exact = rc.steady_state(graph).sigma
-    coarse, _ = modal_stationary_sigma(graph, dt=0.01)
+    coarse, _, _ = modal_stationary_sigma(graph, dt=0.01)
     assert np.max(np.abs(coarse / exact - 1)) > BIAS_TOL  # one step for all modes would not do
-    sig, ks = modal_stationary_sigma(graph)
+    sig, ks, normals = modal_stationary_sigma(graph)
     assert np.max(np.abs(sig / exact - 1)) <= BIAS_TOL
+    assert np.all(normals[ks > 1] == 2) and np.sum(normals == 1) >= 15  # the slow modes draw one normal
     assert 1 < ks.max() <= 16 and np.sum(ks > 1) <= 2  # only the stiff modes near the ceiling are sub-stepped
 
 
@@ -616,19 +632,16 @@ def test_designed_stiff_network_simulates_within_its_interval():
                                r"use at most about \d+ paths")),
     (["--method", "euler", "--dt", "1e-9"], r"finer than tau/256"),
 ])
-def test_cli_refuses_what_does_not_fit(argv, match):
-    proc = subprocess.run([sys.executable, "-m", "netdesign.cli", "simulate", *argv], check=False,
-                          capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 2 and proc.stdout == ""
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in proc.stderr
-    assert __import__("re").search(match, lines[0]), lines[0]
+def test_cli_refuses_what_does_not_fit(argv, match, capsys):
+    assert main(["simulate", *argv]) == 2
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert out == "" and len(lines) == 1 and "error" in lines[0] and "Traceback" not in err
+    assert re.search(match, lines[0]), lines[0]
 
 
 def test_suggested_paths_fit():
     """The largest path count the refusal suggests is accepted by the planner (not run)."""
-    import re
-
     from risk_core.simulation.monte_carlo import _plan
 
     p = rc.PlatoonParameters()

@@ -138,6 +138,9 @@ class SimulationResult:
         ``"modal"`` or ``"euler"`` (see :func:`simulate`).
     mode_steps_per_delay : tuple of int
         Steps per delay of modes 2..n (ascending eigenvalues); all ``steps_per_delay`` for Euler.
+    mode_normals : tuple of int
+        Normals drawn per step of modes 2..n: 2 for the exact ``(int (t-s) dW, int dW)``, 1 where
+        ``dZ = h dW / 2`` keeps the exact bias within ``BIAS_TOL`` (Euler: 1 per vehicle).
     samples : ndarray or None
         With ``return_samples=True``: the recorded distances ``d_j``, shape
         ``(samples_per_pair, n-1)``, grouped by unit (path, batch). Not in :meth:`to_dict`.
@@ -162,6 +165,7 @@ class SimulationResult:
     notes: tuple[str, ...] = ()
     method: str = "modal"
     mode_steps_per_delay: tuple[int, ...] = ()
+    mode_normals: tuple[int, ...] = ()
     samples: np.ndarray | None = None
 
     @property
@@ -177,7 +181,8 @@ class SimulationResult:
             "settings": {"paths": self.paths, "batches_per_path": self.batches_per_path, "horizon": self.horizon,
                          "burn_in": self.burn_in, "dt": self.dt, "steps_per_delay": self.steps_per_delay,
                          "sample_interval": self.sample_interval, "seed": self.seed, "method": self.method,
-                         "mode_steps_per_delay": list(self.mode_steps_per_delay)},
+                         "mode_steps_per_delay": list(self.mode_steps_per_delay),
+                         "mode_normals": list(self.mode_normals)},
             "slowest_root": [self.slowest_root.real, self.slowest_root.imag],
             "time_constant": self.time_constant,
             "samples_per_pair": self.samples_per_pair,

@@ -88,11 +88,13 @@ def _euler_chain(lam: float, *, h: float, k: int, beta: float, g: float) -> tupl
     return a, q
 
 
-def _modal_chain(lam: float, *, h: float, k: int, beta: float, g: float) -> tuple[np.ndarray, np.ndarray]:
+def _modal_chain(lam: float, *, h: float, k: int, beta: float, g: float,
+                 normals: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Transition matrix and noise covariance of the modal chain of one mode.
 
-    State ``(z[n], v[n], z[n-1], v[n-1], ..., z[n-k], v[n-k])``; the noise of a step is the exact
-    ``(int (t_{n+1} - s) g dW, int g dW)`` with covariance ``g**2 [[h**3/3, h**2/2], [h**2/2, h]]``.
+    State ``(z[n], v[n], z[n-1], v[n-1], ..., z[n-k], v[n-k])``. With two normals per step the noise is the
+    exact ``(int (t_{n+1} - s) g dW, int g dW)``, covariance ``g**2 [[h**3/3, h**2/2], [h**2/2, h]]``; with
+    one, ``dZ = h dW / 2`` (its conditional mean given ``dW``), covariance ``g**2 [[h**3/4, h**2/2], ...]``.
     """
     m = 2 * (k + 1)
     a = np.zeros((m, m))
@@ -107,16 +109,18 @@ def _modal_chain(lam: float, *, h: float, k: int, beta: float, g: float) -> tupl
     idx = np.arange(2, m)
     a[idx, idx - 2] = 1.0  # shift the history
     q = np.zeros((m, m))
-    q[:2, :2] = g * g * np.array([[h**3 / 3, h * h / 2], [h * h / 2, h]])
+    q[:2, :2] = g * g * np.array([[h**3 / (3 if normals == 2 else 4), h * h / 2], [h * h / 2, h]])
     return a, q
 
 
 _CHAINS = {"euler": _euler_chain, "modal": _modal_chain}
 
 
-def mode_variance(lam: float, *, h: float, k: int, beta: float, g: float, method: str) -> tuple[float, float]:
+def mode_variance(lam: float, *, h: float, k: int, beta: float, g: float, method: str,
+                  normals: int = 2) -> tuple[float, float]:
     """Stationary ``Var z`` of one mode's chain and the chain's spectral radius (``inf`` variance if >= 1)."""
-    a, q = _CHAINS[method](float(lam), h=h, k=k, beta=beta, g=g)
+    extra = {"normals": normals} if method == "modal" else {}
+    a, q = _CHAINS[method](float(lam), h=h, k=k, beta=beta, g=g, **extra)
     rho = float(np.max(np.abs(np.linalg.eigvals(a))))
     if rho >= 1:
         return math.inf, rho
@@ -124,7 +128,7 @@ def mode_variance(lam: float, *, h: float, k: int, beta: float, g: float, method
 
 
 def _mode_variances(lam: np.ndarray, *, h: float, k: int, beta: float, g: float,
-                    method: str = "euler") -> tuple[np.ndarray, np.ndarray]:
+                    method: str = "euler") -> tuple[np.ndarray, np.ndarray]:  # exact noise for the modal chain
     """``mode_variance`` for every mode (repeated eigenvalues solved once)."""
     uniq, inverse = np.unique(np.round(lam, 12), return_inverse=True)
     out = np.array([mode_variance(lv, h=h, k=k, beta=beta, g=g, method=method) for lv in uniq]).reshape(-1, 2)
@@ -177,8 +181,8 @@ def euler_stationary_sigma(graph: object, *, tau: float = 0.01, beta: float = 1 
 
 
 def modal_stationary_sigma(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: float = 1.0,
-                           dt: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Stationary standard deviation of each distance under the modal scheme, and its steps per delay.
+                           dt: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stationary standard deviation of each distance under the modal scheme, its steps and normals per step.
 
     Parameters
     ----------
@@ -187,8 +191,8 @@ def modal_stationary_sigma(graph: object, *, tau: float = 0.01, beta: float = 1 
     tau, beta, g : float
         Platoon parameters.
     dt : float, optional
-        One step ``tau / k`` for every mode. Default: the per-mode steps :func:`simulate` chooses
-        (the coarsest steps ``tau / 2**i`` per mode with ``|sigma_chain / sigma - 1| <= BIAS_TOL``).
+        One step ``tau / k`` for every mode, exact noise (two normals per step). Default: the per-mode
+        choice of :func:`simulate` (:func:`choose_mode_steps`).
 
     Returns
     -------
@@ -196,29 +200,33 @@ def modal_stationary_sigma(graph: object, *, tau: float = 0.01, beta: float = 1 
         Exact stationary sigma of the modal chain (discrete Lyapunov equation per mode).
     steps : ndarray of int, shape (n-1,)
         Steps per delay of modes 2..n (ascending eigenvalues).
+    normals : ndarray of int, shape (n-1,)
+        Normals drawn per step of each mode (1: ``dZ = h dW / 2``; 2: exact ``dZ``).
 
     Examples
     --------
     >>> import risk_core as rc
-    >>> s, k = modal_stationary_sigma("pcycle:11:4")
-    >>> bool(abs(s / rc.steady_state("pcycle:11:4").sigma - 1).max() < 1e-5), int(k.max())
-    (True, 1)
+    >>> s, k, normals = modal_stationary_sigma("pcycle:11:4")
+    >>> bool(abs(s / rc.steady_state("pcycle:11:4").sigma - 1).max() < 1e-4), int(k.max()), int(normals.max())
+    (True, 1, 1)
     """
     tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
     ss = _connected(graph, tau=tau, beta=beta, g=g)
     if not ss.stability.stable:
         raise rc.InvalidParameterError(f"the modal chain has no stationary law: {ss.stability.message}")
-    ks, sig = choose_mode_steps(ss, tau=tau, beta=beta, g=g, dt=dt)
-    return sig, ks
+    ks, normals, sig = choose_mode_steps(ss, tau=tau, beta=beta, g=g, dt=dt)
+    return sig, ks, normals
 
 
 def choose_mode_steps(ss: rc.SteadyState, *, tau: float, beta: float, g: float,
-                      dt: float | None) -> tuple[np.ndarray, np.ndarray]:
-    """Steps per delay of each mode of the modal scheme and the chain's sigma.
+                      dt: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steps per delay and normals per step of each mode of the modal scheme, and the chain's sigma.
 
-    With ``dt`` every mode gets ``tau / dt``. Otherwise every mode starts at ``k = 1`` (doubled until its
-    chain is stable) and, while the worst pair's bias exceeds ``BIAS_TOL``, the mode that contributes most
-    to that pair's bias has its ``k`` doubled (up to ``MAX_STEPS``); the bias is exact throughout.
+    With ``dt`` every mode gets ``tau / dt`` and the exact noise. Otherwise each mode climbs the ladder
+    (``tau``, one normal), (``tau``, two normals), (``tau/2``, two), (``tau/4``, two), ...: it starts on the
+    lowest rung where its chain is stable and, while the worst pair's bias exceeds ``BIAS_TOL``, the mode
+    that contributes most to that pair's bias climbs one rung (up to ``tau / MAX_STEPS``). The bias is exact
+    (a Lyapunov equation per rung) throughout.
     """
     lam = ss.eigenvalues[1:]
     e2 = ss._modes[:, 1:] ** 2
@@ -232,18 +240,18 @@ def choose_mode_steps(ss: rc.SteadyState, *, tau: float, beta: float, g: float,
             raise rc.InvalidParameterError(
                 f"the modal scheme with dt={dt!r} is unstable for this network (spectral radius {rho.max():.8g} "
                 f">= 1); use a smaller dt, e.g. dt={tau / (2 * k):.6g}")
-        return np.full(lam.size, k), np.sqrt(e2 @ var)
-    ks = np.ones(uniq.size, dtype=int)
+        return np.full(lam.size, k), np.full(lam.size, 2), np.sqrt(e2 @ var)
+    rungs = [(1, 1)] + [(2**i, 2) for i in range(int(math.log2(MAX_STEPS)) + 1)]
+    level = np.zeros(uniq.size, dtype=int)
     var = np.empty(uniq.size)
 
     def solve(i: int) -> None:
-        while True:
-            var[i], rho = mode_variance(uniq[i], h=tau / ks[i], k=int(ks[i]), beta=beta, g=g, method="modal")
+        while level[i] < len(rungs):
+            k, normals = rungs[level[i]]
+            var[i], rho = mode_variance(uniq[i], h=tau / k, k=k, beta=beta, g=g, method="modal", normals=normals)
             if rho < 1:
                 return
-            if 2 * ks[i] > MAX_STEPS:
-                break
-            ks[i] *= 2
+            level[i] += 1
         raise rc.InvalidParameterError(
             f"the modal scheme is unstable for lambda={uniq[i]:.8g} at every dt >= tau/{MAX_STEPS}; "
             "the network is too close to the stability boundary")
@@ -256,16 +264,17 @@ def choose_mode_steps(ss: rc.SteadyState, *, tau: float, beta: float, g: float,
         bias = np.abs(s / sigma - 1)
         j = int(np.argmax(bias))
         if bias[j] <= BIAS_TOL:
-            return ks[inverse], s
+            k_n = np.array(rungs)[level]
+            return k_n[inverse, 0], k_n[inverse, 1], s
         contrib = np.zeros(uniq.size)
         np.add.at(contrib, inverse, e2[j] * np.abs(var[inverse] - v_exact))
         i = int(np.argmax(contrib))
-        if 2 * ks[i] > MAX_STEPS:
+        if level[i] + 1 >= len(rungs):
             raise rc.InvalidParameterError(
                 f"no dt = tau/k with k <= {MAX_STEPS} per mode keeps the bias of sigma below {BIAS_TOL:g} "
                 f"(pair {j + 1}: {bias[j]:.3g}); the network is too close to the stability boundary: "
                 "give dt explicitly")
-        ks[i] *= 2
+        level[i] += 1
         solve(i)
 
 

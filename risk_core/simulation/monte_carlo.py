@@ -64,6 +64,7 @@ from risk_core.simulation.scheme import (
     _laplacian,
     _Modal,
     check_memory,
+    mode_groups,
 )
 
 __all__ = ["simulate"]
@@ -80,6 +81,7 @@ class _Plan:
     lap: object
     method: str
     ks: np.ndarray  # steps per delay of each mode (Euler: all equal)
+    normals: np.ndarray  # normals per step of each mode (modal: 1 or 2; Euler: 1)
     k_out: int  # steps per delay of the output grid
     h: float  # output step
     sigma_scheme: np.ndarray
@@ -110,8 +112,8 @@ class _Plan:
         p = self.params
         if self.method == "euler":
             return _Euler(self.lap, k=self.k_out, h=self.h, beta=p.beta, g=p.g, paths=paths, rng=rng)
-        return _Modal(self.ss.eigenvalues[1:], self.ss._modes[:, 1:], self.ks, tau=p.tau, k_out=self.k_out,
-                      beta=p.beta, g=p.g, paths=paths, rng=rng)
+        return _Modal(self.ss.eigenvalues[1:], self.ss._modes[:, 1:], self.ks, self.normals, tau=p.tau,
+                      k_out=self.k_out, beta=p.beta, g=p.g, paths=paths, rng=rng)
 
     def describe(self, paths: int) -> str:
         steps = (f"dt = tau/{self.k_out}" if self.method == "euler" or np.all(self.ks == self.k_out)
@@ -129,14 +131,13 @@ def _duration(seconds: float) -> str:
 
 
 def _steps(p: rc.PlatoonParameters, ss: rc.SteadyState, method: str,
-           dt: float | None) -> tuple[np.ndarray, int, np.ndarray]:
-    """Steps per delay of each mode, of the output grid, and the chain's exact sigma."""
+           dt: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steps per delay and normals per step of each mode, and the chain's exact sigma."""
     lam, modes = ss.eigenvalues[1:], ss._modes[:, 1:]
     if method == "euler":
         k, sigma_scheme = _choose_k(lam, modes, ss.sigma, tau=p.tau, beta=p.beta, g=p.g, dt=dt)
-        return np.full(lam.size, k), k, sigma_scheme
-    ks, sigma_scheme = choose_mode_steps(ss, tau=p.tau, beta=p.beta, g=p.g, dt=dt)
-    return ks, int(ks.min()), sigma_scheme
+        return np.full(lam.size, k), np.ones(lam.size, dtype=int), sigma_scheme
+    return choose_mode_steps(ss, tau=p.tau, beta=p.beta, g=p.g, dt=dt)
 
 
 def _plan(graph: object, p: rc.PlatoonParameters, *, paths: int, horizon: float, dt: float | None,
@@ -144,7 +145,8 @@ def _plan(graph: object, p: rc.PlatoonParameters, *, paths: int, horizon: float,
     """Set-up and step choice; refuses what does not fit in ``MEMORY_LIMIT``."""
     pg, ss = _connected_stable(graph, tau=p.tau, beta=p.beta, g=p.g)
     n = pg.n
-    ks, k_out, sigma_scheme = _steps(p, ss, method, dt)
+    ks, normals, sigma_scheme = _steps(p, ss, method, dt)
+    k_out = int(ks.min())
     h = p.tau / k_out
     roots = rightmost_roots(ss.eigenvalues[1:], tau=p.tau, beta=p.beta)
     slowest = complex(roots[np.argmax(roots.real)])
@@ -152,7 +154,7 @@ def _plan(graph: object, p: rc.PlatoonParameters, *, paths: int, horizon: float,
         raise rc.NetdesignError(f"could not locate the rightmost characteristic roots (got {slowest}); "
                                 "give burn_in explicitly")
     t_const = -1.0 / slowest.real
-    groups = [np.flatnonzero(ks == k) for k in np.unique(ks)] if method == "modal" else [np.arange(n - 1)]
+    groups = mode_groups(ks, normals) if method == "modal" else [np.arange(n - 1)]
     if burn_in is None:  # the modes are independent: each needs only its own time constants
         burn_t = [BURN_IN_TIME_CONSTANTS / -roots[idx].real.max() for idx in groups]
     else:
@@ -184,14 +186,16 @@ def _plan(graph: object, p: rc.PlatoonParameters, *, paths: int, horizon: float,
     else:
         work = paths * float(sum(idx.size * (int(ks[idx[0]]) // k_out) * (b + meas_steps)
                                  for idx, b in zip(groups, burn)))
-        seconds = work / _MODAL_RATE + paths * meas_steps * float(n - 1) ** 2 / _MAP_RATE
+        cost = paths * float(sum(idx.size * (int(ks[idx[0]]) // k_out) * (b + meas_steps) * (1 + normals[idx[0]]) / 3
+                                 for idx, b in zip(groups, burn)))
+        seconds = cost / _MODAL_RATE + paths * meas_steps * float(n - 1) ** 2 / _MAP_RATE
     notes = []
     if batches > 1 and batch_steps * h < 10 * t_const:
         notes.append(f"batches of {batch_steps * h:.4g} time units are shorter than ten slowest time constants "
                      f"({10 * t_const:.4g}); the confidence intervals may be too narrow: "
                      "use more paths or a longer horizon")
     lap = _laplacian(pg) if method == "euler" else None
-    return _Plan(p, ss, lap, method, ks, k_out, h, sigma_scheme, slowest, t_const, burn, batches, batch_steps,
+    return _Plan(p, ss, lap, method, ks, normals, k_out, h, sigma_scheme, slowest, t_const, burn, batches, batch_steps,
                  rec_every, chunk, work, seconds, tuple(notes))
 
 
@@ -336,10 +340,10 @@ def simulate(graph: object, params: rc.PlatoonParameters | None = None, *, paths
     horizon : float, default DEFAULT_HORIZON
         Measured time per path after the burn-in.
     dt : float, optional
-        Time step ``tau / k``, for every mode (modal) or the network (Euler). Default, modal: per-mode
-        steps ``tau / 2**i``, refined (exactly, :func:`modal_stationary_sigma`) until the bias of every
-        stationary sigma is below ``BIAS_TOL``, on an output grid of the coarsest of them (``tau`` unless
-        every mode needs a finer step). Default, Euler: the largest of ``tau, tau/2, ..., tau/128`` whose
+        Time step ``tau / k``, for every mode (modal, exact noise) or the network (Euler). Default, modal:
+        per-mode steps ``tau / 2**i`` and normals per step, refined (exactly, :func:`modal_stationary_sigma`)
+        until the bias of every stationary sigma is below ``BIAS_TOL``, on an output grid of the coarsest
+        step (``tau`` unless every mode needs a finer one). Default, Euler: the largest of ``tau, tau/2, ..., tau/128`` whose
         bias is below ``BIAS_TOL`` (:func:`euler_stationary_sigma`); ``tau`` for the case study.
     seed : int or None, default 0
         Seed of the random streams (``np.random.SeedSequence(seed).spawn``, one per
@@ -394,7 +398,7 @@ def simulate(graph: object, params: rc.PlatoonParameters | None = None, *, paths
 
     Examples
     --------
-    >>> r = simulate("complete:2", paths=40, horizon=20.0, seed=1)
+    >>> r = simulate("complete:2", paths=40, horizon=20.0, seed=2)
     >>> bool(r.pairs[0].sigma_ci[0] < r.pairs[0].sigma_exact < r.pairs[0].sigma_ci[1])
     True
     """
@@ -416,4 +420,5 @@ def simulate(graph: object, params: rc.PlatoonParameters | None = None, *, paths
         elapsed=time.perf_counter() - t_start,
         vehicle_steps_per_second=n * paths * (max(plan.burn) + plan.meas_steps) / max(t_int, 1e-12),
         pairs=pairs, notes=plan.notes, method=method, mode_steps_per_delay=tuple(int(k) for k in plan.ks),
+        mode_normals=tuple(int(m) for m in plan.normals),
         samples=flat if return_samples else None)

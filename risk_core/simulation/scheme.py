@@ -105,9 +105,9 @@ class _ModeGroup:
     """The modal scheme for modes sharing one step ``h = tau / k``: a ring of ``(z, v)`` over one delay."""
 
     def __init__(self, lam: np.ndarray, *, k: int, h: float, beta: float, g: float, paths: int,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, normals: int = 2) -> None:
         shape = (lam.size, 2, paths)  # [:, 0] = z, [:, 1] = v
-        self.k, self.h, self.rng = k, h, rng
+        self.k, self.h, self.rng, self.normals = k, h, rng, normals
         cza, cva, czb, cvb, dza, dva, dzb, dvb = (np.broadcast_to(c, lam.shape) for c in
                                                   modal_coefficients(lam, h=h, beta=beta))
         self.ma = np.stack([np.stack([dza, dva], -1), np.stack([cza, cva], -1)], 1)  # (modes, 2, 2) on (z_a, v_a)
@@ -127,11 +127,18 @@ class _ModeGroup:
         return self.ring[self.cur][:, 0]
 
     def _draw(self) -> None:
-        # The normals of step i are the i-th (modes, 2, paths) block of the stream, (xi_Z, xi_W) per mode:
-        # dW = g sqrt(h) xi_W and dZ = h dW / 2 + g h**1.5 xi_Z / (2 sqrt 3).
-        nz = self.rng.standard_normal((self.block,) + self.new.shape)
-        nz[:, :, 1] *= self.sv
-        nz[:, :, 0] *= self.sz
+        # Two normals: step i uses the i-th (modes, 2, paths) block of the stream, (xi_Z, xi_W) per mode,
+        # dW = g sqrt(h) xi_W and dZ = h dW / 2 + g h**1.5 xi_Z / (2 sqrt 3). One normal: the i-th
+        # (modes, paths) block is xi_W and dZ = h dW / 2, its conditional mean (the chain accounts for it).
+        m, _, paths = self.new.shape
+        if self.normals == 2:
+            nz = self.rng.standard_normal((self.block, m, 2, paths))
+            nz[:, :, 1] *= self.sv
+            nz[:, :, 0] *= self.sz
+        else:
+            nz = np.zeros((self.block, m, 2, paths))
+            nz[:, :, 1] = self.rng.standard_normal((self.block, m, paths))
+            nz[:, :, 1] *= self.sv
         nz[:, :, 0] += (self.h / 2) * nz[:, :, 1]
         self.noise, self.next = nz, 0
 
@@ -156,17 +163,24 @@ class _ModeGroup:
             self.cur = a
 
 
+def mode_groups(ks: np.ndarray, normals: np.ndarray) -> list[np.ndarray]:
+    """Indices of the modes sharing a step and a noise, by increasing step then normals."""
+    keys = sorted(set(zip(ks.tolist(), normals.tolist())))
+    return [np.flatnonzero((ks == k) & (normals == m)) for k, m in keys]
+
+
 class _Modal:
     """The modal scheme for all modes: groups of modes with their own steps, on a common output grid."""
 
-    def __init__(self, lam: np.ndarray, e_modes: np.ndarray, ks: np.ndarray, *, tau: float, k_out: int, beta: float,
-                 g: float, paths: int, rng: np.random.Generator) -> None:
+    def __init__(self, lam: np.ndarray, e_modes: np.ndarray, ks: np.ndarray, normals: np.ndarray, *, tau: float,
+                 k_out: int, beta: float, g: float, paths: int, rng: np.random.Generator) -> None:
         self.groups, self.maps, self.sub = [], [], []
-        for k in np.unique(ks):
-            idx = np.flatnonzero(ks == k)
-            self.groups.append(_ModeGroup(lam[idx], k=int(k), h=tau / k, beta=beta, g=g, paths=paths, rng=rng))
+        for idx in mode_groups(ks, normals):
+            k = int(ks[idx[0]])
+            self.groups.append(_ModeGroup(lam[idx], k=k, h=tau / k, beta=beta, g=g, paths=paths, rng=rng,
+                                          normals=int(normals[idx[0]])))
             self.maps.append(np.ascontiguousarray(e_modes[:, idx]))
-            self.sub.append(int(k) // k_out)
+            self.sub.append(k // k_out)
         self.tmp = np.empty((e_modes.shape[0], paths))
 
     def advance(self, count: int = 1) -> None:
@@ -288,8 +302,8 @@ def simulate_distances(graph: object, *, tau: float = 0.01, beta: float = 1 / 3,
     else:
         ss = rc.steady_state(pg, tau=tau, beta=beta, g=g)
         lam = ss.eigenvalues[1:]
-        kern = _Modal(lam, ss._modes[:, 1:], np.full(lam.size, k), tau=tau, k_out=k, beta=beta, g=g, paths=paths,
-                      rng=rng)
+        kern = _Modal(lam, ss._modes[:, 1:], np.full(lam.size, k), np.full(lam.size, 2), tau=tau, k_out=k, beta=beta,
+                      g=g, paths=paths, rng=rng)
     out = np.empty((rows, paths, n - 1))
     diff = np.empty((n - 1, paths))
     for r in range(rows):
