@@ -1,7 +1,8 @@
 """Monte Carlo check of the Gaussian steady state (not in the paper).
 
-Simulates the delayed platoon (:func:`risk_core.simulation.simulate`, Euler--Maruyama
-with the delay on the grid) on the randomly weighted 4-cycle and draws
+Simulates the delayed platoon (:func:`risk_core.simulation.simulate`, the modal scheme:
+each mode of L stepped on its own grid with the delay a whole number of steps) on the
+randomly weighted 4-cycle and draws
 
 * ``mc_histogram.png``: (a) the histogram of one inter-vehicle distance with the
   exact Gaussian density ``N(d, sigma_j**2)`` and the VaR, CVaR and EVaR thresholds

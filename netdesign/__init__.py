@@ -26,6 +26,7 @@ from risk_core.simulation import (  # the simulator lives with the model numeric
     SimulationResult,
     TailProbability,
     euler_stationary_sigma,
+    modal_stationary_sigma,
     simulate,
     simulate_distances,
 )
@@ -51,6 +52,7 @@ __all__ = [
     "maximize_lambda2",
     "minimize_budget",
     "minimize_budget_for_risk",
+    "modal_stationary_sigma",
     "plot_budgets",
     "plot_design",
     "required_lambda2",

@@ -23,16 +23,16 @@ Two schemes, both exact for a delay that is a whole number ``k`` of steps ``h = 
   = I - h z_a`` by parts, and only ``I = int_a^b z``, ``K = int_a^b (t_b - s) z(s) ds`` of the smooth
   ``z`` approximated by the cubic Hermite interpolant through ``(z_a, v_a, z_b, v_b)``:
   ``I = h (z_a + z_b)/2 + h**2 (v_a - v_b)/12``, ``K = h**2 (7 z_a + 3 z_b)/20 + h**3 (v_a/20 - v_b/30)``.
-  The noise ``(dZ, dW) = (int (t_{n+1}-s) dW, int dW)`` is drawn exactly (covariance
-  ``[[h**3/3, h**2/2], [h**2/2, h]]``). The chain is fourth order in ``h`` and stays stable at
-  ``h = tau`` up to the boundary; :mod:`~risk_core.simulation.euler_bias` computes its stationary
-  variance exactly.
+  The noise ``(dZ, dW) = (int (t_{n+1}-s) dW, int dW)`` is drawn exactly (two normals per step,
+  covariance ``[[h**3/3, h**2/2], [h**2/2, h]]``); the chain is then fourth order in ``h`` and stays
+  stable at ``h = tau`` up to the boundary. Modes far from the boundary may draw one normal and take
+  ``dZ = h dW / 2`` (its conditional mean given ``dW``; second order), where the exact bias allows it.
+  :mod:`~risk_core.simulation.euler_bias` computes the stationary variance of either chain exactly.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 
 import numpy as np
 import scipy.sparse as sp
@@ -93,12 +93,6 @@ class _Euler:
     def distances(self, out: np.ndarray) -> None:
         """``d_j - d`` of every path into ``out`` (shape (n-1, paths))."""
         np.subtract(self.e[1:], self.e[:-1], out=out)
-
-    def steps(self, count: int) -> Iterator[None]:
-        """Advance ``count`` steps, yielding after each one."""
-        for _ in range(count):
-            self.advance()
-            yield
 
 
 class _ModeGroup:
@@ -188,11 +182,6 @@ class _Modal:
         for _ in range(count):
             for grp, sub in zip(self.groups, self.sub):
                 grp.advance(sub)
-
-    def burn(self, steps: list[int]) -> None:
-        """Burn in each group for its own number of output steps (the groups are independent)."""
-        for grp, sub, s in zip(self.groups, self.sub, steps):
-            grp.advance(sub * s)
 
     def distances(self, out: np.ndarray) -> None:
         """``d_j - d = sum_k (e_j^T q_k) z_k`` of every path into ``out`` (shape (n-1, paths))."""
