@@ -608,6 +608,13 @@ def test_designed_stiff_network_steps_and_bias():
     sig, ks, normals = modal_stationary_sigma(graph)
     assert np.max(np.abs(sig / exact - 1)) <= BIAS_TOL
     assert np.all(normals[ks > 1] == 2) and np.sum(normals == 1) >= 15  # the slow modes draw one normal
+    from risk_core.simulation.constants import MODE_BIAS_TOL
+    from risk_core.simulation.euler_bias import mode_variance
+
+    ss = rc.steady_state(graph)
+    for lam, f, k, m in zip(ss.eigenvalues[1:], ss.f_values[1:], ks, normals):  # each mode's own sigma, too
+        var = mode_variance(lam, h=0.01 / k, k=int(k), beta=1 / 3, g=1.0, method="modal", normals=int(m))[0]
+        assert abs(math.sqrt(var / (ss._c1 * f)) - 1) <= MODE_BIAS_TOL
     assert 1 < ks.max() <= 16 and np.sum(ks > 1) <= 2  # only the stiff modes near the ceiling are sub-stepped
 
 

@@ -8,6 +8,8 @@ METHODS = ("modal", "euler")
 """Time-stepping schemes of :func:`simulate`: the per-mode scheme (default) and full-network Euler--Maruyama."""
 BIAS_TOL = 2.5e-3
 """Largest relative discretisation bias of a stationary sigma accepted when the steps are chosen automatically."""
+MODE_BIAS_TOL = 2e-2
+"""Largest relative bias of any single mode's stationary sigma under the automatic modal steps."""
 MAX_STEPS = 256
 """Finest step ``tau / MAX_STEPS`` (given or automatic): its exact bias is a Lyapunov equation of dimension 2k+2."""
 BURN_IN_TIME_CONSTANTS = 7.0

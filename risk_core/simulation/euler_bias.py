@@ -18,7 +18,7 @@ import scipy.linalg
 
 import risk_core as rc
 from risk_core._validation import check_platoon, check_positive
-from risk_core.simulation.constants import BIAS_TOL, MAX_STEPS
+from risk_core.simulation.constants import BIAS_TOL, MAX_STEPS, MODE_BIAS_TOL
 
 __all__ = ["euler_stationary_sigma", "modal_stationary_sigma", "steps_per_delay"]
 
@@ -224,7 +224,8 @@ def choose_mode_steps(ss: rc.SteadyState, *, tau: float, beta: float, g: float,
 
     With ``dt`` every mode gets ``tau / dt`` and the exact noise. Otherwise each mode climbs the ladder
     (``tau``, one normal), (``tau``, two normals), (``tau/2``, two), (``tau/4``, two), ...: it starts on the
-    lowest rung where its chain is stable and, while the worst pair's bias exceeds ``BIAS_TOL``, the mode
+    lowest rung where its chain is stable and its own sigma is within ``MODE_BIAS_TOL``; then, while the worst
+    pair's bias exceeds ``BIAS_TOL``, the mode
     that contributes most to that pair's bias climbs one rung (up to ``tau / MAX_STEPS``). The bias is exact
     (a Lyapunov equation per rung) throughout.
     """
@@ -256,8 +257,13 @@ def choose_mode_steps(ss: rc.SteadyState, *, tau: float, beta: float, g: float,
             f"the modal scheme is unstable for lambda={uniq[i]:.8g} at every dt >= tau/{MAX_STEPS}; "
             "the network is too close to the stability boundary")
 
+    v_uniq = np.zeros(uniq.size)
+    np.maximum.at(v_uniq, inverse, v_exact)
     for i in range(uniq.size):
         solve(i)
+        while abs(math.sqrt(var[i] / v_uniq[i]) - 1) > MODE_BIAS_TOL and level[i] + 1 < len(rungs):
+            level[i] += 1  # every mode's own sigma within MODE_BIAS_TOL: the covariances stay honest too
+            solve(i)
     sigma = np.sqrt(e2 @ v_exact)
     while True:
         s = np.sqrt(e2 @ var[inverse])
