@@ -10,13 +10,20 @@ import numpy as np
 from risk_core.exceptions import InvalidParameterError
 
 
+def _plain(value: object) -> object:
+    """``value`` with numpy scalars turned into Python ones, so that messages show ``-1.0``, not ``np.float64(-1.0)``."""
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
 def check_real(name: str, value: object) -> float:
     """Return ``value`` as a finite float or raise naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
-        raise InvalidParameterError(f"{name} must be a real number, got {value!r}")
+        raise InvalidParameterError(f"{name} must be a real number, got {_plain(value)!r}")
     x = float(value)
     if not math.isfinite(x):
-        raise InvalidParameterError(f"{name} must be finite, got {value!r}")
+        raise InvalidParameterError(f"{name} must be finite, got {_plain(value)!r}")
     return x
 
 
@@ -24,7 +31,7 @@ def check_positive(name: str, value: object) -> float:
     """Return ``value`` as a float that is positive and finite."""
     x = check_real(name, value)
     if x <= 0:
-        raise InvalidParameterError(f"{name} must be positive and finite, got {value!r}")
+        raise InvalidParameterError(f"{name} must be positive and finite, got {_plain(value)!r}")
     return x
 
 
@@ -32,7 +39,7 @@ def check_nonnegative(name: str, value: object) -> float:
     """Return ``value`` as a float that is >= 0 and finite."""
     x = check_real(name, value)
     if x < 0:
-        raise InvalidParameterError(f"{name} must be >= 0 and finite, got {value!r}")
+        raise InvalidParameterError(f"{name} must be >= 0 and finite, got {_plain(value)!r}")
     return x
 
 
@@ -40,7 +47,7 @@ def check_eps(value: object, name: str = "eps") -> float:
     """Return a confidence level in the open interval (0, 1)."""
     x = check_real(name, value)
     if not 0.0 < x < 1.0:
-        raise InvalidParameterError(f"{name} must be in (0, 1), got {value!r}")
+        raise InvalidParameterError(f"{name} must be in (0, 1), got {_plain(value)!r}")
     return x
 
 
@@ -48,7 +55,7 @@ def check_c(value: object, name: str = "c") -> float:
     """Return the extreme-event offset ``c >= 1``."""
     x = check_real(name, value)
     if x < 1.0:
-        raise InvalidParameterError(f"{name} must be >= 1, got {value!r}")
+        raise InvalidParameterError(f"{name} must be >= 1, got {_plain(value)!r}")
     return x
 
 
@@ -62,7 +69,7 @@ def check_array(name: str, value: object, *, ndim: int | None = None) -> np.ndar
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise InvalidParameterError(f"{name} must be numeric, got {value!r}") from None
+        raise InvalidParameterError(f"{name} must be numeric, got {_plain(value)!r}") from None
     if ndim is not None and arr.ndim != ndim:
         raise InvalidParameterError(f"{name} must be {ndim}-dimensional, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):

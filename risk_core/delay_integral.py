@@ -18,6 +18,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from risk_core._validation import check_array, check_positive
+from risk_core.exceptions import InvalidParameterError
 from risk_core.stability import stability_limit_s1, stability_limit_s1_array
 
 __all__ = ["delay_integral", "delay_integral_derivative", "monotone_ceiling", "monotone_ceiling_s1"]
@@ -154,6 +155,26 @@ def _prepare(s1: object, s2: object) -> tuple[np.ndarray, np.ndarray, tuple[int,
     return flat1, flat2, b1.shape, ok, ok & (closeness < _PRECISE_BELOW)
 
 
+# f ~ pi / (s1^2 s2 (1 - s2)) for small s1 and s2; beyond this the value leaves the float64 range.
+F_MAX = 1e300
+
+
+def _check_representable(s1: np.ndarray | float, s2: np.ndarray | float) -> None:
+    """Raise when ``f(s1, s2)`` inside S is too large for floating point (tiny ``s1`` or ``s2``)."""
+    a1, a2 = np.broadcast_arrays(np.asarray(s1, dtype=float), np.asarray(s2, dtype=float))
+    inside = (a1 > 0) & (a2 > 0) & (a2 < 1)
+    if not inside.any():
+        return
+    log_f = math.log(math.pi) - 2 * np.log(a1[inside]) - np.log(a2[inside]) - np.log1p(-a2[inside])
+    worst = int(np.argmax(log_f))
+    if log_f[worst] > math.log(F_MAX):
+        x1, x2 = float(a1[inside][worst]), float(a2[inside][worst])
+        raise InvalidParameterError(
+            f"f(s1, s2) at s1 = lambda*tau = {x1:.3g}, s2 = beta*tau = {x2:.3g} is about pi/(s1^2 s2 (1 - s2)) = "
+            f"1e{log_f[worst] / math.log(10):.0f}, beyond floating point (limit {F_MAX:.0e}); lambda*tau or beta*tau "
+            "is too small for the exact computation")
+
+
 def delay_integral(s1: np.ndarray | float, s2: np.ndarray | float) -> np.ndarray | float:
     r"""The delay integral ``f(s1, s2)`` of the stationary variance.
 
@@ -192,6 +213,7 @@ def delay_integral(s1: np.ndarray | float, s2: np.ndarray | float) -> np.ndarray
     True
     """
     flat1, flat2, shape, ok, precise = _prepare(s1, s2)
+    _check_representable(flat1[ok], flat2[ok])
     out = np.full(flat1.shape, np.inf)
     if ok.any():
         out[ok] = 2.0 * np.pi * _variance(flat1[ok], flat2[ok], precise[ok])
@@ -206,12 +228,17 @@ def delay_integral_derivative(s1: np.ndarray | float, s2: np.ndarray | float) ->
     ``h = 1e-20`` is exact to rounding. ``nan`` outside S.
     """
     flat1, flat2, shape, ok, precise = _prepare(s1, s2)
+    _check_representable(flat1[ok], flat2[ok])
     out = np.full(flat1.shape, np.nan)
     if ok.any():
         h = 1e-20
         out[ok] = 2.0 * np.pi * _variance(flat1[ok] + 1j * h, flat2[ok], precise[ok]).imag / h
     out = out.reshape(shape)
     return float(out) if out.ndim == 0 else out
+
+
+# Below this beta*tau the monotone ceiling comes from its small-s2 expansion (relative error ~ s2).
+_SMALL_S2 = 1e-10
 
 
 def monotone_ceiling_s1(s2: float) -> tuple[float, float]:
@@ -232,6 +259,14 @@ def monotone_ceiling_s1(s2: float) -> tuple[float, float]:
     limit = stability_limit_s1(float(s2))
     if limit == 0.0:
         return 0.0, float("inf")
+    if s2 < _SMALL_S2:
+        # As s2 -> 0, f ~ pi / (s1^2 s2) + 16 / (pi^2 (limit - s1)) (the zero-frequency peak plus the peak at the
+        # crossing frequency pi/2), whose minimiser is s1* = limit (1 - (2/pi) sqrt(s2)) up to O(s2) relative.
+        # The Lyapunov solve loses accuracy this close to the boundary when s2 is tiny, so use the expansion.
+        gap = 2.0 / np.pi * math.sqrt(s2)  # 1 - s1*/limit
+        s1_star = limit * (1.0 - gap)
+        _check_representable(s1_star, s2)
+        return float(s1_star), math.pi / (s1_star**2 * s2 * (1.0 - s2)) + 16.0 / (math.pi**2 * limit * gap)
     lo, hi = 1e-6 * limit, limit * (1 - 1e-9)
     # df/ds1 < 0 near 0 (f ~ pi / (s1^2 s2)) and > 0 near the boundary (f -> inf).
     s1_star = brentq(lambda x: delay_integral_derivative(x, s2), lo, hi, xtol=1e-14, rtol=1e-14)

@@ -17,6 +17,8 @@ import networkx as nx
 import numpy as np
 import scipy.sparse as sp
 
+from risk_core._limits import check_memory, format_bytes
+from risk_core._validation import _plain
 from risk_core.exceptions import GraphError, InvalidParameterError, ProblemFileError
 
 __all__ = [
@@ -81,20 +83,20 @@ def _from_edges(n: int, triples: list[tuple[object, object, object]], *, where: 
                 error: type[InvalidParameterError] = GraphError) -> PlatoonGraph:
     """Validate ``(u, v, weight)`` triples; ``where[i]`` locates entry i in messages."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise error(f"n (number of vehicles) must be an integer >= 2, got {n!r}")
+        raise error(f"n (number of vehicles) must be an integer >= 2, got {_plain(n)!r}")
     seen: dict[tuple[int, int], str] = {}
     edges, weights = [], []
     for i, (u, v, w) in enumerate(triples):
         at = where[i] if where else f"edges entry {i + 1}"
         for name, node in (("u", u), ("v", v)):
             if isinstance(node, bool) or not isinstance(node, (int, np.integer)):
-                raise error(f"{at}: node {name}={node!r} must be an integer in 0..{n - 1}")
+                raise error(f"{at}: node {name}={_plain(node)!r} must be an integer in 0..{n - 1}")
             if not 0 <= node < n:
-                raise error(f"{at}: node {name}={node!r} is outside 0..{n - 1}")
+                raise error(f"{at}: node {name}={_plain(node)!r} is outside 0..{n - 1}")
         if u == v:
             raise error(f"{at}: self-loop at node {u}; self-loops are not allowed")
         if isinstance(w, bool) or not isinstance(w, (int, float, np.integer, np.floating)):
-            raise error(f"{at}: weight {w!r} must be a number")
+            raise error(f"{at}: weight {_plain(w)!r} must be a number")
         w = float(w)
         if not math.isfinite(w) or w < 0:
             raise error(f"{at}: weight {w!r} must be finite and >= 0")
@@ -185,6 +187,9 @@ def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
                      "a networkx graph, an edge list or a SPEC string")
 
 
+_EDGE_BYTES = 80  # per edge while a named family is built (int64 pairs, their sort, the weights)
+_CSV_ROW_BYTES = 1000  # per CSV row while it is parsed and validated (Python objects)
+
 _SPEC_HELP = ("allowed: complete:N, path:N, cycle:N, pcycle:N:P (P even), band:N:R, "
               "or the path of a CSV edge list with header u,v,weight")
 
@@ -229,28 +234,35 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     if len(parts) != families[kind] + 1:
         raise GraphError(f"graph SPEC {spec!r} has the wrong number of fields; {_SPEC_HELP}")
     n = _spec_int(spec, parts[1], "N", 3 if kind == "cycle" else 2)
-    if kind == "complete":
-        pairs = [(u, v) for u in range(n) for v in range(u + 1, n)]
-    elif kind == "path":
-        pairs = [(u, u + 1) for u in range(n - 1)]
-    elif kind == "cycle":
-        pairs = [(u, (u + 1) % n) for u in range(n)]
-    elif kind == "pcycle":
+    if kind == "pcycle":
         p = _spec_int(spec, parts[2], "P", 2, n - 1)
         if p % 2:
             raise GraphError(f"graph SPEC {spec!r}: P must be even (P/2 neighbours on each side), got {p}")
-        pairs = sorted({(min(u, (u + k) % n), max(u, (u + k) % n)) for u in range(n) for k in range(1, p // 2 + 1)})
+        offsets = range(1, p // 2 + 1)
+    elif kind == "band":
+        offsets = range(1, _spec_int(spec, parts[2], "R", 1, n - 1) + 1)
     else:
-        r = _spec_int(spec, parts[2], "R", 1, n - 1)
-        pairs = [(u, v) for u in range(n) for v in range(u + 1, min(n, u + r + 1))]
-    pairs = sorted({(min(a, b), max(a, b)) for a, b in pairs})
-    return _from_edges(n, [(a, b, float(weight)) for a, b in pairs])
+        offsets = {"complete": range(1, n), "path": range(1, 2), "cycle": range(1, 2)}[kind]
+    ring = kind in ("cycle", "pcycle")
+    m = len(offsets) * n - (0 if ring else (offsets[0] + offsets[-1]) * len(offsets) // 2)  # offsets: consecutive
+    check_memory(f"graph SPEC {spec!r} ({m} edges)", _EDGE_BYTES * m)
+    if not (isinstance(weight, (int, float, np.integer, np.floating)) and math.isfinite(weight) and weight >= 0):
+        raise GraphError(f"graph SPEC {spec!r}: weight {_plain(weight)!r} must be finite and >= 0")
+    # Each family is a set of offsets k: edges (u, u + k), modulo n on a ring. Valid by construction.
+    u = np.concatenate([np.arange(n if ring else n - k) for k in offsets])
+    v = np.concatenate([(np.arange(n if ring else n - k) + k) % n for k in offsets])
+    key = np.sort(np.minimum(u, v) * n + np.maximum(u, v))
+    key = key[np.concatenate([[True], key[1:] != key[:-1]])]  # without the duplicates of small rings
+    pairs = np.stack([key // n, key % n], axis=1)
+    if weight == 0:
+        pairs = pairs[:0]
+    return PlatoonGraph(int(n), pairs.astype(int), np.full(len(pairs), float(weight)))
 
 
 def with_random_weights(graph: PlatoonGraph, low: float = 0.8, high: float = 1.2, *, seed: int | None = 0) -> PlatoonGraph:
     """The same edges with weights drawn uniformly from ``[low, high]`` (seeded)."""
     if not (math.isfinite(low) and math.isfinite(high) and 0 < low <= high):
-        raise GraphError(f"random weights need 0 < low <= high, finite; got low={low!r}, high={high!r}")
+        raise GraphError(f"random weights need 0 < low <= high, finite; got low={_plain(low)!r}, high={_plain(high)!r}")
     rng = np.random.default_rng(seed)
     return PlatoonGraph(graph.n, graph.edges.copy(), rng.uniform(low, high, size=len(graph.weights)))
 
@@ -262,7 +274,13 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        size = path.stat().st_size
+    except OSError as exc:
+        raise ProblemFileError(f"cannot read edge list {str(path)!r}: {exc.strerror}") from None
+    check_memory(f"reading edge list {str(path)!r} ({format_bytes(size)})", _CSV_ROW_BYTES * size / 8,
+                 hint="edge lists are parsed row by row (about 1 kB per row)")
+    try:
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark, as spreadsheet programs write it, is fine
     except (OSError, UnicodeDecodeError) as exc:
         raise ProblemFileError(f"cannot read edge list {str(path)!r}: {exc.strerror if isinstance(exc, OSError) else exc}") from None
     rows = list(csv.reader(line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")))

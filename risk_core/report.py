@@ -71,7 +71,7 @@ class RiskReport:
         b = self.bounds
         return json_ready({
             "parameters": asdict(self.parameters),
-            "eigenvalues": self.eigenvalues,
+            "eigenvalues": [None if np.isnan(x) else float(x) for x in self.eigenvalues],  # None: not computed
             "stable": self.stable,
             "stability_message": self.stability_message,
             "stability_ceiling": self.stability_ceiling,
@@ -115,6 +115,7 @@ def assess_risk(graph: object, params: PlatoonParameters | None = None, **overri
     values = {m: np.atleast_1d(fn(ss.sigma, d=p.d, c=p.c, eps=p.eps)) for m, fn in risk.items()}
     pairs = tuple(PairRisk(j + 1, float(ss.sigma[j]), float(values["var"][j]), float(values["cvar"][j]),
                            float(values["evar"][j]), ss.pair_notes[j]) for j in range(pg.n - 1))
-    bounds = spectral_bounds(ss.eigenvalues, tau=p.tau, beta=p.beta, g=p.g, d=p.d, c=p.c, eps=p.eps)
+    known = ss.eigenvalues[np.isfinite(ss.eigenvalues)]  # all, unless instability was found before the eigh
+    bounds = spectral_bounds(known, tau=p.tau, beta=p.beta, g=p.g, d=p.d, c=p.c, eps=p.eps)
     return RiskReport(p, ss.eigenvalues, ss.stability.stable, ss.stability.message, ss.stability.ceiling,
                       monotone_ceiling(p.beta, p.tau), pairs, bounds, ss)

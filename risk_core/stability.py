@@ -41,8 +41,13 @@ def boundary_frequency(s2: float) -> float:
     """
     if not 0.0 < s2 < 1.0:
         return float("nan")
-    # a / tan(a) = a cos a / sin a decreases from 1 (a -> 0) to 0 (a = pi/2).
-    return brentq(lambda a: a * np.cos(a) - s2 * np.sin(a), 1e-300, np.pi / 2, xtol=1e-16, rtol=1e-15)
+    if s2 >= 0.5:
+        # a / tan(a) = a cos a / sin a decreases from 1 (a -> 0) to 0 (a = pi/2); here a* < 1.17.
+        return brentq(lambda a: a * np.cos(a) - s2 * np.sin(a), 1e-300, np.pi / 2, xtol=1e-16, rtol=1e-15)
+    # For small s2 the root approaches pi/2: solve for e = pi/2 - a, (pi/2 - e) sin e = s2 cos e, so that
+    # cos a = sin e keeps its relative accuracy (e ~ 2 s2 / pi; cos(pi/2) is not 0 in floating point).
+    e = brentq(lambda e: (np.pi / 2 - e) * np.sin(e) - s2 * np.cos(e), 0.0, 1.0, xtol=1e-300, rtol=1e-15)
+    return np.pi / 2 - e
 
 
 def stability_limit_s1(s2: float) -> float:

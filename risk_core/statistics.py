@@ -13,10 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from risk_core._limits import check_memory, dense_eigh_bytes
 from risk_core._validation import check_platoon
 from risk_core.delay_integral import delay_integral
 from risk_core.graphs import PlatoonGraph, as_graph
-from risk_core.stability import StabilityReport, check_spectrum
+from risk_core.exceptions import InvalidParameterError
+from risk_core.stability import StabilityReport, check_spectrum, stability_ceiling
 
 __all__ = ["SteadyState", "distance_covariance", "steady_state", "variance_constant"]
 
@@ -33,7 +35,9 @@ class SteadyState:
     Attributes
     ----------
     eigenvalues : ndarray, shape (n,)
-        Laplacian eigenvalues, ascending.
+        Laplacian eigenvalues, ascending. NaN for the eigenvalues that were not computed because
+        ``lambda_n`` alone proved the platoon unstable before the dense eigendecomposition
+        (``lambda_1`` and ``lambda_n`` are then known).
     f_values : ndarray, shape (n,)
         ``f(lambda_k tau, beta tau)``; ``inf`` for zero modes and modes outside S.
     sigma : ndarray, shape (n-1,)
@@ -62,6 +66,8 @@ class SteadyState:
 
     def covariance(self) -> np.ndarray:
         """Full covariance of the n-1 distances, shape (n-1, n-1); ``inf`` rows/columns for infinite pairs."""
+        if not np.isfinite(self.sigma).any():
+            return np.full((self.sigma.size, self.sigma.size), np.inf)
         finite = np.isfinite(self.f_values)
         e = self._modes[:, finite]
         cov = self._c1 * (e * self.f_values[finite]) @ e.T
@@ -112,6 +118,12 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
     """
     tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
     pg: PlatoonGraph = as_graph(graph)
+    check_memory(f"the sparse Laplacian of {pg.n} vehicles", 16.0 * pg.n + 64.0 * len(pg.weights))
+    early = _unstable_before_eigh(pg, tau=tau, beta=beta, g=g)
+    if early is not None:
+        return early
+    check_memory(f"the exact risk of {pg.n} vehicles (a dense {pg.n} x {pg.n} eigendecomposition)",
+                 dense_eigh_bytes(pg.n), hint="the exact statistics need every eigenvector of the Laplacian")
     lam, q = scipy.linalg.eigh(pg.laplacian(), driver="evr")
     labels = pg.components()
     n_comp = int(labels.max()) + 1
@@ -120,7 +132,11 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
     c1 = variance_constant(tau=tau, g=g)
     modes = q[1:, :] - q[:-1, :]
     f = np.full(pg.n, np.inf)
-    f[n_comp:] = delay_integral(lam[n_comp:] * tau, beta * tau)
+    try:
+        f[n_comp:] = delay_integral(lam[n_comp:] * tau, beta * tau)
+    except InvalidParameterError as exc:
+        raise InvalidParameterError(f"tau = {tau:g}, beta = {beta:g} with lambda_{n_comp + 1} = {lam[n_comp]:.6g}: "
+                                    f"{exc}") from None
     if n_comp > 1:
         report = check_spectrum(np.concatenate([[0.0], lam[n_comp:]]), beta=beta, tau=tau)
         detail = report.message if not report.stable else "each component is stable on its own"
@@ -142,6 +158,50 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
                 notes[j] = (f"vehicles {j} and {j + 1} are in different connected components: "
                             "their distance has no stationary distribution")
     return SteadyState(lam, f, sigma, report, tuple(notes), n_comp, modes, c1)
+
+
+_EARLY_CHECK_MIN_N = 64  # below this the dense eigendecomposition is instant: no shortcut needed
+
+
+def _largest_eigenvalue(pg: PlatoonGraph) -> float | None:
+    """``lambda_n`` of the sparse Laplacian by Lanczos (ARPACK); None if it does not converge."""
+    from scipy.sparse.linalg import ArpackError, eigsh
+
+    try:
+        return float(eigsh(pg.laplacian_sparse(), k=1, which="LA", return_eigenvectors=False, tol=1e-12)[0])
+    except (ArpackError, RuntimeError):
+        return None
+
+
+def _unstable_before_eigh(pg: PlatoonGraph, *, tau: float, beta: float, g: float) -> SteadyState | None:
+    """An unstable verdict from cheap bounds on ``lambda_n``, before any dense work; None when not decided.
+
+    Gershgorin gives ``lambda_n <= 2 max_i d_i`` (weighted degrees): below the ceiling, the spectrum is
+    stable as far as ``lambda_n`` goes and the dense path decides the rest. Otherwise ``lambda_n`` of the
+    sparse Laplacian (Lanczos) decides. Only for connected graphs with at least ``_EARLY_CHECK_MIN_N``
+    vehicles; the eigenvalues other than ``lambda_1 = 0`` and ``lambda_n`` are then not computed (NaN).
+    """
+    if pg.n < _EARLY_CHECK_MIN_N or len(pg.weights) == 0:
+        return None
+    ceiling = stability_ceiling(beta, tau)
+    degree = np.bincount(pg.edges.ravel(), weights=np.repeat(pg.weights, 2), minlength=pg.n)
+    if 0 < ceiling and 2.0 * degree.max() < ceiling:
+        return None
+    if int(pg.components().max()) > 0:
+        return None  # disconnected: the dense path reports the components
+    lam_n = _largest_eigenvalue(pg)
+    if lam_n is None or (ceiling > 0 and lam_n < ceiling * (1 + 1e-9)):
+        return None
+    if ceiling > 0:
+        message = f"lambda_{pg.n} = {lam_n:.6g} is at or above the stability ceiling {ceiling:.6g}"
+    else:
+        message = f"beta*tau = {beta * tau:g} >= 1: no eigenvalue is stable for this beta and tau"
+    lam = np.full(pg.n, np.nan)
+    lam[0], lam[-1] = 0.0, lam_n
+    report = StabilityReport(False, ceiling, pg.n if ceiling > 0 else 2, lam_n if ceiling > 0 else None, message)
+    return SteadyState(lam, np.full(pg.n, np.inf), np.full(pg.n - 1, np.inf), report,
+                       tuple([f"unstable: {message}"] * (pg.n - 1)), 1, np.zeros((pg.n - 1, 0)),
+                       variance_constant(tau=tau, g=g))
 
 
 def distance_covariance(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: float = 1.0) -> np.ndarray:

@@ -335,8 +335,9 @@ class Designer:
             tried = ", ".join(f"{a.solver}{' (tight)' if a.tight else ''}: {a.solver_status}/{a.certificate_status}"
                               for a in attempts)
             raise SolverFailedError(
-                f"no solver produced a design that passes the certificate ({tried}); try the other solver with "
-                "--solver, a looser rtol, rescaling the budget, or fewer candidate edges")
+                f"no solver produced a design that passes the certificate ({tried}); try the other solver "
+                "(--solver clarabel|scs), a --max-weight bound, a budget of a different size, or fewer candidate edges "
+                "(--candidates)")
         c, w, solver = best
         found_budget = budget if kind == "max_lambda2" else c.budget_used
         return DesignResult(kind, self.spec, w, self.spec.graph(w), c, solver, tuple(attempts),

@@ -193,7 +193,7 @@ def _bound_array(name: str, value: float | np.ndarray | None, m: int, default: f
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])
         what = "a number >= 0" + (" (inf allowed)" if allow_inf else ", finite")
-        raise rc.InvalidParameterError(f"{name} must be {what}, got {arr[i]!r} at edge index {i}")
+        raise rc.InvalidParameterError(f"{name} must be {what}, got {float(arr[i])!r} at edge index {i}")
     return arr
 
 
@@ -266,7 +266,7 @@ def make_spec(candidates: object, *, params: rc.PlatoonParameters | None = None,
     upper_all = _bound_array("max_weight", max_weight, m_all, math.inf, allow_inf=True)
     if np.any(upper_all <= 0):
         i = int(np.flatnonzero(upper_all <= 0)[0])
-        raise rc.InvalidParameterError(f"max_weight must be positive, got {upper_all[i]!r} at edge index {i}")
+        raise rc.InvalidParameterError(f"max_weight must be positive, got {float(upper_all[i])!r} at edge index {i}")
     bad = lower_all > upper_all
     if np.any(bad):
         i = int(np.flatnonzero(bad)[0])

@@ -56,7 +56,7 @@ def worst_case_evar_bound(lambda2: float | np.ndarray,
     p = params or rc.PlatoonParameters()
     lam = np.asarray(lambda2, dtype=float)
     if np.any(~np.isfinite(lam)) or np.any(lam <= 0):
-        raise rc.InvalidParameterError(f"lambda2 must be positive and finite, got {lambda2!r}")
+        raise rc.InvalidParameterError(f"lambda2 must be positive and finite, got {rc._validation._plain(lambda2)!r}")
     f = np.asarray(rc.delay_integral(lam * p.tau, p.beta * p.tau))
     sigma = np.sqrt(2.0 * rc.variance_constant(tau=p.tau, g=p.g) * f)
     out = np.asarray(rc.evar(sigma, d=p.d, c=p.c, eps=p.eps))
