@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from risk_core import PlatoonParameters, ProblemFileError
+from risk_core import PlatoonParameters, ProblemFileError, is_family_spec
 from risk_core.exceptions import InvalidParameterError
 
 __all__ = ["DATA_DIR", "Problem", "available_problems", "load_problem", "parse_weights"]
@@ -136,7 +136,8 @@ def load_problem(path: str | Path) -> Problem:
     Parameters
     ----------
     path : str or Path
-        A TOML file, or the name of a canned problem (see :func:`available_problems`).
+        A TOML file, or the name of a canned problem (see :func:`available_problems`; ``-`` and ``_``
+        are the same in a name, so ``paper-case-study`` loads ``paper_case_study``).
 
     Raises
     ------
@@ -144,8 +145,12 @@ def load_problem(path: str | Path) -> Problem:
         Unreadable file, bad TOML, unknown key, wrong type or out-of-range value.
     """
     p = Path(path)
-    if not p.exists() and (DATA_DIR / f"{path}.toml").exists():
-        p = DATA_DIR / f"{path}.toml"
+    canned = DATA_DIR / f"{str(path).replace('-', '_')}.toml"  # the file's name uses '_', its title '-'
+    if not p.exists() and canned.exists():
+        p = canned
+    elif not p.exists() and p.suffix.lower() != ".toml" and len(p.parts) == 1:
+        raise ProblemFileError(f"unknown problem {str(path)!r}: not a file and not a canned problem; the canned "
+                               f"problems are {', '.join(available_problems())} (`netdesign problems` describes them)")
     try:
         raw = tomllib.loads(p.read_text(encoding="utf-8"))
     except OSError as exc:
@@ -179,6 +184,9 @@ def load_problem(path: str | Path) -> Problem:
     spec = graph.get("spec")
     spec = _resolve(p, spec) if spec is not None else None
     weights = graph.get("weights", 1.0)
+    if "weights" in graph and spec is not None and not is_family_spec(spec):
+        raise _fail(p, "graph.weights", "a CSV edge list carries its own weights; graph.weights applies to the named "
+                    "families (complete:N, path:N, ...): remove it or edit the CSV file")
     try:
         parse_weights(weights, where="graph.weights")
     except InvalidParameterError as exc:

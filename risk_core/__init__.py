@@ -8,10 +8,18 @@ from risk_core.bounds import SpectralBounds, spectral_bounds
 from risk_core.characteristic_roots import rightmost_roots
 from risk_core.delay_integral import delay_integral, delay_integral_derivative, monotone_ceiling, monotone_ceiling_s1
 from risk_core.exceptions import GraphError, InvalidParameterError, NetdesignError, ProblemFileError
-from risk_core.graphs import PlatoonGraph, as_graph, graph_from_spec, read_edge_csv, with_random_weights, write_edge_csv
+from risk_core.graphs import (
+    PlatoonGraph,
+    as_graph,
+    graph_from_spec,
+    is_family_spec,
+    read_edge_csv,
+    with_random_weights,
+    write_edge_csv,
+)
 from risk_core.measures import MEASURES, chernoff_bound, cvar, evar, measure_factor, risk_from_threshold, threshold, var
 from risk_core.parameters import PlatoonParameters
-from risk_core.report import PairRisk, RiskReport, assess_risk
+from risk_core.report import INFINITE_RISK, PairRisk, RiskReport, assess_risk, infinite_risk_note
 from risk_core.sample_measures import sample_risk, sample_threshold
 from risk_core.serialization import json_ready
 from risk_core.spacing import SpacingCertificate, minimal_eps, minimal_spacing
@@ -27,6 +35,7 @@ from risk_core.stability import (
 from risk_core.statistics import SteadyState, distance_covariance, steady_state, variance_constant
 
 __all__ = [
+    "INFINITE_RISK",
     "MEASURES",
     "GraphError",
     "InvalidParameterError",
@@ -52,6 +61,8 @@ __all__ = [
     "evar",
     "graph_from_spec",
     "in_stability_region",
+    "infinite_risk_note",
+    "is_family_spec",
     "json_ready",
     "measure_factor",
     "minimal_eps",

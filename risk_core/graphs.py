@@ -25,6 +25,7 @@ __all__ = [
     "PlatoonGraph",
     "as_graph",
     "graph_from_spec",
+    "is_family_spec",
     "read_edge_csv",
     "with_random_weights",
     "write_edge_csv",
@@ -205,6 +206,14 @@ def _spec_int(spec: str, text: str, name: str, low: int, high: int | None = None
     return value
 
 
+_FAMILIES = {"complete": 1, "path": 1, "cycle": 1, "pcycle": 2, "band": 2}
+
+
+def is_family_spec(spec: str) -> bool:
+    """Whether ``spec`` names a graph family (``complete:N`` ...) rather than a CSV edge list."""
+    return str(spec).split(":")[0].lower() in _FAMILIES
+
+
 def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     """Build a graph from a SPEC string.
 
@@ -226,7 +235,7 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     """
     parts = spec.split(":")
     kind = parts[0].lower()
-    families = {"complete": 1, "path": 1, "cycle": 1, "pcycle": 2, "band": 2}
+    families = _FAMILIES
     if kind not in families:
         if spec.lower().endswith(".csv") or Path(spec).is_file():
             return read_edge_csv(spec)

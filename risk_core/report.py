@@ -9,17 +9,21 @@ import numpy as np
 from risk_core.bounds import SpectralBounds, spectral_bounds
 from risk_core.delay_integral import monotone_ceiling
 from risk_core.graphs import as_graph
-from risk_core.measures import cvar, evar, var
+from risk_core.measures import MEASURES, cvar, evar, measure_factor, var
 from risk_core.parameters import PlatoonParameters
 from risk_core.serialization import json_ready
 from risk_core.statistics import SteadyState, steady_state
 
-__all__ = ["PairRisk", "RiskReport", "assess_risk"]
+__all__ = ["INFINITE_RISK", "PairRisk", "RiskReport", "assess_risk", "infinite_risk_note"]
 
 
 @dataclass(frozen=True)
 class PairRisk:
-    """Risk of one pair j (1-based): vehicles j-1 and j."""
+    """Risk of one pair j (1-based): vehicles j-1 and j.
+
+    ``note`` says why a risk is infinite: the pair is unstable or in two components (infinite sigma), or
+    its finite sigma is too large for the spacing (see :func:`infinite_risk_note`); ``""`` otherwise.
+    """
 
     pair: int
     sigma: float
@@ -84,6 +88,27 @@ class RiskReport:
         })
 
 
+INFINITE_RISK = "infinite risk:"  # how every note of :func:`infinite_risk_note` begins
+
+
+def infinite_risk_note(sigma: float, p: PlatoonParameters) -> str:
+    """Why a pair with a finite ``sigma`` has an infinite risk, and the spacing that would make it finite.
+
+    A measure is infinite when its threshold ``d - k sigma`` is <= 0 (``k`` = :func:`measure_factor`);
+    it is finite for every spacing ``d > k sigma``. ``""`` when every measure is finite.
+    """
+    if not np.isfinite(sigma):
+        return ""
+    ks = {m: measure_factor(m, p.eps) for m in MEASURES}
+    bad = [m for m in MEASURES if p.d - ks[m] * sigma <= 0]
+    if not bad:
+        return ""
+    names = {"var": "VaR", "cvar": "CVaR", "evar": "EVaR"}
+    return (f"{INFINITE_RISK} sigma = {sigma:.4g} is too large for the spacing d = {p.d:g}: the threshold "
+            f"d - k sigma is <= 0 for " + ", ".join(f"{names[m]} (k = {ks[m]:.4g})" for m in bad)
+            + f" at eps = {p.eps:g}; finite for d > " + ", ".join(f"{ks[m] * sigma:.4g} ({names[m]})" for m in bad))
+
+
 def assess_risk(graph: object, params: PlatoonParameters | None = None, **overrides: float) -> RiskReport:
     """Exact steady-state risk of every inter-vehicle distance, with spectral bounds.
 
@@ -114,7 +139,8 @@ def assess_risk(graph: object, params: PlatoonParameters | None = None, **overri
     risk = {"var": var, "cvar": cvar, "evar": evar}
     values = {m: np.atleast_1d(fn(ss.sigma, d=p.d, c=p.c, eps=p.eps)) for m, fn in risk.items()}
     pairs = tuple(PairRisk(j + 1, float(ss.sigma[j]), float(values["var"][j]), float(values["cvar"][j]),
-                           float(values["evar"][j]), ss.pair_notes[j]) for j in range(pg.n - 1))
+                           float(values["evar"][j]), ss.pair_notes[j] or infinite_risk_note(ss.sigma[j], p))
+                  for j in range(pg.n - 1))
     known = ss.eigenvalues[np.isfinite(ss.eigenvalues)]  # all, unless instability was found before the eigh
     bounds = spectral_bounds(known, tau=p.tau, beta=p.beta, g=p.g, d=p.d, c=p.c, eps=p.eps)
     return RiskReport(p, ss.eigenvalues, ss.stability.stable, ss.stability.message, ss.stability.ceiling,

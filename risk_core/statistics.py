@@ -16,8 +16,8 @@ import scipy.linalg
 from risk_core._limits import check_memory, dense_eigh_bytes
 from risk_core._validation import check_platoon
 from risk_core.delay_integral import delay_integral
-from risk_core.graphs import PlatoonGraph, as_graph
 from risk_core.exceptions import InvalidParameterError
+from risk_core.graphs import PlatoonGraph, as_graph
 from risk_core.stability import StabilityReport, check_spectrum, stability_ceiling
 
 __all__ = ["SteadyState", "distance_covariance", "steady_state", "variance_constant"]

@@ -9,8 +9,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, replace
 
 import risk_core as rc
@@ -71,7 +73,11 @@ def add_platoon_options(p: argparse.ArgumentParser, *, graph: bool = True) -> No
 
 
 def resolve_problem(args: argparse.Namespace) -> Problem:
-    """The problem file (or the default case study) with command-line overrides applied."""
+    """The problem file (or the default case study) with command-line overrides applied.
+
+    ``--graph ''`` is an error (not the default graph); ``--weights`` on a CSV edge list is an error,
+    since the file carries its own weights.
+    """
     problem = load_problem(args.problem) if args.problem else load_problem("paper_case_study")
     overrides = {k: getattr(args, k) for k in ("tau", "beta", "g", "d", "c", "eps") if getattr(args, k, None) is not None}
     try:
@@ -79,16 +85,38 @@ def resolve_problem(args: argparse.Namespace) -> Problem:
     except rc.InvalidParameterError as exc:
         raise rc.InvalidParameterError(f"--{exc}") from None
     changes = {"params": params}
-    if getattr(args, "graph", None):
-        changes["graph_spec"] = args.graph
-    if getattr(args, "weights", None):
-        changes["weights"] = args.weights
+    graph = getattr(args, "graph", None)
+    if graph is not None:
+        if not graph.strip():
+            raise rc.InvalidParameterError(f"--graph must not be empty; {rc.graphs._SPEC_HELP}")
+        changes["graph_spec"] = graph
+    weights = getattr(args, "weights", None)
+    if weights is not None:
+        spec = changes.get("graph_spec", problem.graph_spec)
+        if spec is not None and not rc.is_family_spec(spec):
+            raise rc.InvalidParameterError(
+                f"--weights {weights!r}: the CSV edge list {spec!r} carries its own weights; --weights applies to "
+                "the named families (complete:N, path:N, cycle:N, pcycle:N:P, band:N:R): remove it or edit the file")
+        changes["weights"] = weights
     return replace(problem, **changes)
 
 
+def graph_spec(problem: Problem, args: argparse.Namespace) -> str:
+    """The SPEC of the network to assess; an error for a problem file without a ``[graph]`` table."""
+    if problem.graph_spec:
+        return problem.graph_spec
+    raise rc.InvalidParameterError(
+        f"problem {problem.name!r} has no [graph] table, so there is no network to assess; give one with "
+        f"--graph SPEC, or design one with `netdesign design {args.problem or ''}`".rstrip())
+
+
 def build_graph(spec: str, weights: float | str) -> rc.PlatoonGraph:
-    """The graph of ``spec`` with the weights option applied (CSV files keep their own weights)."""
+    """The graph of ``spec`` with the weights option applied (a CSV file keeps its own weights)."""
     kind, values = parse_weights(weights)
+    if not rc.is_family_spec(spec):
+        if (kind, values) != ("uniform", (1.0,)):
+            raise rc.InvalidParameterError(f"weights {weights!r}: the CSV edge list {spec!r} carries its own weights")
+        return rc.graph_from_spec(spec)
     graph = rc.graph_from_spec(spec, weight=values[0] if kind == "uniform" else 1.0)
     if kind == "random":
         graph = rc.with_random_weights(graph, values[0], values[1], seed=int(values[2]))
@@ -96,34 +124,99 @@ def build_graph(spec: str, weights: float | str) -> rc.PlatoonGraph:
 
 
 def _emit(obj: dict, args: argparse.Namespace, text: str) -> None:
+    """Write the report: under ``--json`` one strict JSON object on the real stdout (see :func:`json_stdout`)."""
     if args.json:
-        sys.stdout.write(json.dumps(rc.json_ready(obj), allow_nan=False) + "\n")
+        stream = getattr(args, "json_stream", None) or sys.stdout
+        stream.write(json.dumps(rc.json_ready(obj), allow_nan=False) + "\n")
+        stream.flush()
     else:
         sys.stdout.write(text.rstrip("\n") + "\n")
+
+
+@contextmanager
+def json_stdout(args: argparse.Namespace) -> Iterator[None]:
+    """Under ``--json``, send file descriptor 1 to stderr for the whole command; the JSON goes to the original.
+
+    Solvers' C code (SCS, Clarabel) writes to fd 1 directly, below Python's ``sys.stdout``. While the
+    command runs fd 1 is a duplicate of fd 2, and ``args.json_stream`` writes to the saved original
+    stdout, so nothing but the JSON object reaches it. When ``sys.stdout`` is not fd 1 (captured in a
+    test, say) nothing is redirected.
+    """
+    try:
+        real = bool(args.json) and sys.stdout.fileno() == 1
+    except (AttributeError, OSError, ValueError):
+        real = False
+    if not real:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    args.json_stream = os.fdopen(os.dup(saved), "w", encoding="utf-8")
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        args.json_stream.close()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 def _params_line(p: rc.PlatoonParameters) -> str:
     return f"tau={num(p.tau)}  beta={num(p.beta)}  g={num(p.g)}  d={num(p.d)}  c={num(p.c)}  eps={num(p.eps)}"
 
 
-def format_risk(report: rc.RiskReport, spec: str) -> str:
-    """Readable table of a :class:`risk_core.RiskReport`."""
+def format_risk(report: rc.RiskReport, spec: str, *, remedy: str = "") -> str:
+    """Readable table of a :class:`risk_core.RiskReport`.
+
+    ``remedy`` is added to the line that explains infinite risks (e.g. ``"or a larger budget"`` for a design).
+    """
     lam = report.eigenvalues
     b = report.bounds
     rows = [[p.pair, p.sigma, p.var, p.cvar, p.evar] for p in report.pairs]
+    lam2 = "not computed" if math.isnan(lam[1]) else num(lam[1])
     lines = [
         f"platoon of {lam.size} vehicles, graph {spec}",
         _params_line(report.parameters),
-        f"lambda_2 = {num(lam[1])}, lambda_n = {num(lam[-1])}; stability ceiling {num(report.stability_ceiling)}, "
+        f"lambda_2 = {lam2}, lambda_n = {num(lam[-1])}; stability ceiling {num(report.stability_ceiling)}, "
         f"monotone ceiling {num(report.monotone_ceiling)}",
         report.stability_message,
         "",
         table(["pair", "sigma", "VaR", "CVaR", "EVaR"], rows),
         "",
         f"EVaR bounds from lambda_2, lambda_n (Theorem 2, corrected): {num(b.lower)} <= EVaR_j <= {num(b.upper)}  "
-        + ("[valid: lambda_n <= monotone ceiling]" if b.theorem_valid else "[NOT valid: lambda_n above the monotone ceiling]"),
+        f"[{_theorem_status(report)}]",
         f"EVaR bounds from min/max f over the spectrum (always valid): {num(b.spectrum_lower)} <= EVaR_j <= {num(b.spectrum_upper)}",
     ]
-    notes = sorted({p.note for p in report.pairs if p.note})
+    lines += _infinite_summary(report, remedy)
+    notes = sorted({p.note for p in report.pairs if p.note and not p.note.startswith(rc.INFINITE_RISK)})
     lines += [f"note: {n}" for n in notes]
     return "\n".join(lines)
+
+
+def _theorem_status(report: rc.RiskReport) -> str:
+    """Why Theorem 2's bounds hold or do not: disconnected, unstable, or lambda_n above the monotone ceiling."""
+    if report.bounds.theorem_valid:
+        return "valid: lambda_n <= monotone ceiling"
+    if report.steady.n_components > 1:
+        return f"NOT valid: the graph is disconnected ({report.steady.n_components} components)"
+    if not report.stable:
+        return "NOT valid: the platoon is unstable"
+    return "NOT valid: lambda_n above the monotone ceiling"
+
+
+def _infinite_summary(report: rc.RiskReport, remedy: str) -> list[str]:
+    """One line on the pairs whose finite sigma is too large for the spacing (their risk is inf)."""
+    bad = [p for p in report.pairs if p.note.startswith(rc.INFINITE_RISK)]
+    if not bad:
+        return []
+    p = report.parameters
+    worst = max(q.sigma for q in bad)
+    k = {m: rc.measure_factor(m, p.eps) for m in rc.MEASURES}
+    finite = ", ".join(f"{num(k[m] * worst, 4)} ({_NAMES[m]})" for m in rc.MEASURES if k[m] * worst >= p.d)
+    return [f"infinite risk for {len(bad)} of {len(report.pairs)} pairs: sigma up to {num(worst, 4)} is too large for "
+            f"the spacing d = {num(p.d)} (the threshold d - k sigma is <= 0); every risk is finite for a spacing "
+            f"d > {finite}{f', {remedy}' if remedy else ''}"]
+
+
+_NAMES = {"var": "VaR", "cvar": "CVaR", "evar": "EVaR"}

@@ -149,5 +149,6 @@ def format_design(result, name: str = "") -> str:
     lines += ["", table(["u", "v", "weight"], rows)]
     if len(edges) > _MAX_WEIGHT_ROWS:
         lines.append(f"... {len(edges) - _MAX_WEIGHT_ROWS} more edges (write them all with --out FILE.csv)")
-    lines += ["", format_risk(c.risk, f"designed on {spec.label}")]
+    lines += ["", format_risk(c.risk, f"designed on {spec.label}", remedy="or a design with smaller sigma "
+                              "(a larger budget)")]
     return "\n".join(lines)

@@ -8,17 +8,18 @@ Each sub-command lives in a module of its own that registers its parser here.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
 import risk_core as rc
-from netdesign.cli import budgets, design, risk, simulate
-from netdesign.cli.common import _Parser
+from netdesign.cli import budgets, design, problems, risk, simulate
+from netdesign.cli.common import _Parser, json_stdout
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 
 __all__ = ["build_parser", "main"]
 
-_COMMANDS = (risk, design, budgets, simulate)
+_COMMANDS = (risk, design, budgets, simulate, problems)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,11 +33,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``netdesign`` console script."""
+    """Entry point of the ``netdesign`` console script.
+
+    Under ``--json`` file descriptor 1 is redirected to stderr for the whole command, so that solver
+    output written by C code cannot corrupt the JSON object (see :func:`netdesign.cli.common.json_stdout`).
+    An unexpected exception is reported in one line as an internal error (exit 1); set
+    ``NETDESIGN_DEBUG=1`` to see its traceback.
+    """
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-        return int(args.func(args))
+        with json_stdout(args):
+            return int(args.func(args))
     except InfeasibleDesignError as exc:
         sys.stderr.write(f"netdesign: infeasible: {exc}\n")
         return 1
@@ -44,13 +52,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.write(f"netdesign: solver error: {exc}\n")
         return 1
     except rc.NetdesignError as exc:
-        sys.stderr.write(f"netdesign: error: {exc}\n")
+        sys.stderr.write(f"netdesign: error: {_one_line(exc)}\n")
+        return 2
+    except MemoryError:
+        sys.stderr.write("netdesign: error: out of memory; try a smaller network or set NETDESIGN_MEMORY_LIMIT\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write("netdesign: error: interrupted\n")
         return 130
     except BrokenPipeError:
         return 0
+    except Exception as exc:  # a bug: one line, not a traceback, unless debugging
+        if os.environ.get("NETDESIGN_DEBUG"):
+            raise
+        sys.stderr.write(f"netdesign: internal error: {type(exc).__name__}: {_one_line(exc)} "
+                         "(please report it with the command line; NETDESIGN_DEBUG=1 shows the traceback)\n")
+        return 1
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -6,13 +6,13 @@ import argparse
 
 import risk_core as rc
 from netdesign.cli.common import (
-    DEFAULT_GRAPH,
     _emit,
     _number,
     _params_line,
     add_platoon_options,
     build_graph,
     format_risk,
+    graph_spec,
     num,
     resolve_problem,
 )
@@ -20,7 +20,7 @@ from netdesign.cli.common import (
 
 def cmd_risk(args: argparse.Namespace) -> int:
     problem = resolve_problem(args)
-    spec = problem.graph_spec or DEFAULT_GRAPH
+    spec = graph_spec(problem, args)
     report = rc.assess_risk(build_graph(spec, problem.weights), problem.params)
     _emit({"graph": spec, **report.to_dict()}, args, format_risk(report, spec))
     return 0
@@ -28,7 +28,7 @@ def cmd_risk(args: argparse.Namespace) -> int:
 
 def cmd_spacing(args: argparse.Namespace) -> int:
     problem = resolve_problem(args)
-    spec = problem.graph_spec or DEFAULT_GRAPH
+    spec = graph_spec(problem, args)
     p = problem.params
     ss = rc.steady_state(build_graph(spec, problem.weights), tau=p.tau, beta=p.beta, g=p.g)
     cert = rc.minimal_spacing(ss.sigma, target=args.target, eps=p.eps, c=p.c, measure=args.measure)
