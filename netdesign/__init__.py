@@ -4,59 +4,60 @@ Layers, each importing only the ones before it: :mod:`risk_core` (model numerics
 Monte Carlo simulator that validates them) -> :mod:`netdesign.problems` (canned problems)
 -> :mod:`netdesign.design` (programmes, certificates, budget sweeps) ->
 :mod:`netdesign.plots` (figures from plain data) -> :mod:`netdesign.cli` (the command line).
+
+The public names are imported on first use (:data:`_LAZY` maps each to its module), so that
+``import netdesign`` and every command line call do not pay for cvxpy, matplotlib or the
+simulator unless they use them. A new public name is one line in :data:`_LAZY` and one in
+``__all__``.
 """
 
-from netdesign.design.budgets import BudgetComparison, BudgetRow, compare_budgets
-from netdesign.design.certify import Certificate, Check, certify_design
-from netdesign.design.designer import (
-    Designer,
-    DesignResult,
-    design_from_problem,
-    maximize_lambda2,
-    minimize_budget,
-    minimize_budget_for_risk,
-)
-from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
-from netdesign.design.targets import required_lambda2, worst_case_evar_bound
-from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
-from netdesign.plots import plot_budgets, plot_design
-from risk_core.characteristic_roots import rightmost_roots
-from risk_core.simulation import (  # the simulator lives with the model numerics it validates
-    PairSimulation,
-    SimulationResult,
-    TailProbability,
-    euler_stationary_sigma,
-    simulate,
-    simulate_distances,
-)
+from __future__ import annotations
 
-__all__ = [
-    "BudgetComparison",
-    "BudgetRow",
-    "Certificate",
-    "Check",
-    "DesignResult",
-    "DesignSpec",
-    "Designer",
-    "InfeasibleDesignError",
-    "PairSimulation",
-    "SimulationResult",
-    "SolverFailedError",
-    "TailProbability",
-    "certify_design",
-    "compare_budgets",
-    "design_from_problem",
-    "euler_stationary_sigma",
-    "make_spec",
-    "maximize_lambda2",
-    "minimize_budget",
-    "minimize_budget_for_risk",
-    "plot_budgets",
-    "plot_design",
-    "required_lambda2",
-    "resolve_ceiling",
-    "rightmost_roots",
-    "simulate",
-    "simulate_distances",
-    "worst_case_evar_bound",
-]
+import importlib
+
+_LAZY = {
+    "BudgetComparison": "netdesign.design.budgets",
+    "BudgetRow": "netdesign.design.budgets",
+    "Certificate": "netdesign.design.certify",
+    "Check": "netdesign.design.certify",
+    "DesignResult": "netdesign.design.designer",
+    "DesignSpec": "netdesign.design.spec",
+    "Designer": "netdesign.design.designer",
+    "InfeasibleDesignError": "netdesign.exceptions",
+    "PairSimulation": "risk_core.simulation",  # the simulator lives with the model numerics it validates
+    "SimulationResult": "risk_core.simulation",
+    "SolverFailedError": "netdesign.exceptions",
+    "TailProbability": "risk_core.simulation",
+    "certify_design": "netdesign.design.certify",
+    "compare_budgets": "netdesign.design.budgets",
+    "design_from_problem": "netdesign.design.designer",
+    "euler_stationary_sigma": "risk_core.simulation",
+    "make_spec": "netdesign.design.spec",
+    "maximize_lambda2": "netdesign.design.designer",
+    "minimize_budget": "netdesign.design.designer",
+    "minimize_budget_for_risk": "netdesign.design.designer",
+    "plot_budgets": "netdesign.plots",
+    "plot_design": "netdesign.plots",
+    "required_lambda2": "netdesign.design.targets",
+    "resolve_ceiling": "netdesign.design.spec",
+    "rightmost_roots": "risk_core.characteristic_roots",
+    "simulate": "risk_core.simulation",
+    "simulate_distances": "risk_core.simulation",
+    "worst_case_evar_bound": "netdesign.design.targets",
+}
+
+__all__ = sorted(_LAZY)
+
+
+def __getattr__(name: str) -> object:
+    """Import a public name from its module on first use (PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'netdesign' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -2,37 +2,68 @@
 
 Pure numerics, no optimisation. See the README and ``../shared/PAPER-NOTES.md``
 for conventions.
+
+The public names are imported on first use (``_LAZY`` maps each to its module): a command that
+needs only the exact statistics does not load the simulator, scipy.optimize or scipy.special.
 """
 
-from risk_core.bounds import SpectralBounds, spectral_bounds
-from risk_core.characteristic_roots import rightmost_roots
-from risk_core.delay_integral import delay_integral, delay_integral_derivative, monotone_ceiling, monotone_ceiling_s1
-from risk_core.exceptions import GraphError, InvalidParameterError, NetdesignError, ProblemFileError
-from risk_core.graphs import (
-    PlatoonGraph,
-    as_graph,
-    graph_from_spec,
-    is_family_spec,
-    read_edge_csv,
-    with_random_weights,
-    write_edge_csv,
-)
-from risk_core.measures import MEASURES, chernoff_bound, cvar, evar, measure_factor, risk_from_threshold, threshold, var
-from risk_core.parameters import PlatoonParameters
-from risk_core.report import INFINITE_RISK, PairRisk, RiskReport, assess_risk, infinite_risk_note
-from risk_core.sample_measures import sample_risk, sample_threshold
-from risk_core.serialization import json_ready
-from risk_core.spacing import SpacingCertificate, minimal_eps, minimal_spacing
-from risk_core.stability import (
-    StabilityReport,
-    boundary_frequency,
-    check_spectrum,
-    in_stability_region,
-    stability_ceiling,
-    stability_limit_s1,
-    stability_limit_s1_array,
-)
-from risk_core.statistics import SteadyState, distance_covariance, steady_state, variance_constant
+from __future__ import annotations
+
+import importlib
+
+# Eager: the submodule of the same name would otherwise shadow the function once imported (numpy only).
+from risk_core.delay_integral import delay_integral
+
+_LAZY = {
+    "INFINITE_RISK": "risk_core.report",
+    "MEASURES": "risk_core.measures",
+    "GraphError": "risk_core.exceptions",
+    "InvalidParameterError": "risk_core.exceptions",
+    "NetdesignError": "risk_core.exceptions",
+    "PairRisk": "risk_core.report",
+    "PlatoonGraph": "risk_core.graphs",
+    "PlatoonParameters": "risk_core.parameters",
+    "ProblemFileError": "risk_core.exceptions",
+    "RiskReport": "risk_core.report",
+    "SpacingCertificate": "risk_core.spacing",
+    "SpectralBounds": "risk_core.bounds",
+    "StabilityReport": "risk_core.stability",
+    "SteadyState": "risk_core.statistics",
+    "as_graph": "risk_core.graphs",
+    "assess_risk": "risk_core.report",
+    "boundary_frequency": "risk_core.stability",
+    "check_spectrum": "risk_core.stability",
+    "chernoff_bound": "risk_core.measures",
+    "cvar": "risk_core.measures",
+    "delay_integral_derivative": "risk_core.delay_integral",
+    "distance_covariance": "risk_core.statistics",
+    "evar": "risk_core.measures",
+    "graph_from_spec": "risk_core.graphs",
+    "in_stability_region": "risk_core.stability",
+    "infinite_risk_note": "risk_core.report",
+    "is_family_spec": "risk_core.graphs",
+    "json_ready": "risk_core.serialization",
+    "measure_factor": "risk_core.measures",
+    "minimal_eps": "risk_core.spacing",
+    "minimal_spacing": "risk_core.spacing",
+    "monotone_ceiling": "risk_core.delay_integral",
+    "monotone_ceiling_s1": "risk_core.delay_integral",
+    "read_edge_csv": "risk_core.graphs",
+    "rightmost_roots": "risk_core.characteristic_roots",
+    "risk_from_threshold": "risk_core.measures",
+    "sample_risk": "risk_core.sample_measures",
+    "sample_threshold": "risk_core.sample_measures",
+    "spectral_bounds": "risk_core.bounds",
+    "stability_ceiling": "risk_core.stability",
+    "stability_limit_s1": "risk_core.stability",
+    "stability_limit_s1_array": "risk_core.stability",
+    "steady_state": "risk_core.statistics",
+    "threshold": "risk_core.measures",
+    "var": "risk_core.measures",
+    "variance_constant": "risk_core.statistics",
+    "with_random_weights": "risk_core.graphs",
+    "write_edge_csv": "risk_core.graphs",
+}
 
 __all__ = [
     "INFINITE_RISK",
@@ -85,3 +116,20 @@ __all__ = [
     "with_random_weights",
     "write_edge_csv",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """Import a public name (or a submodule such as ``_validation``) on first use (PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        try:
+            return importlib.import_module(f"risk_core.{name}")
+        except ModuleNotFoundError:
+            raise AttributeError(f"module 'risk_core' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})

@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
+from risk_core._roots import brentq
 from risk_core._validation import check_array, check_positive
 from risk_core.exceptions import InvalidParameterError
 from risk_core.stability import stability_limit_s1, stability_limit_s1_array

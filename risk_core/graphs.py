@@ -10,16 +10,20 @@ from __future__ import annotations
 
 import csv
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import networkx as nx
 import numpy as np
-import scipy.sparse as sp
 
 from risk_core._limits import check_memory, format_bytes
 from risk_core._validation import _plain
 from risk_core.exceptions import GraphError, InvalidParameterError, ProblemFileError
+
+if TYPE_CHECKING:
+    import networkx as nx
+    import scipy.sparse as sp
 
 __all__ = [
     "PlatoonGraph",
@@ -52,10 +56,21 @@ class PlatoonGraph:
 
     def laplacian(self) -> np.ndarray:
         """Dense Laplacian ``L = D - W``, shape (n, n)."""
-        return self.laplacian_sparse().toarray()
+        u, v = self.edges[:, 0], self.edges[:, 1]
+        lap = np.zeros((self.n, self.n))
+        lap[u, v] = -self.weights  # edges are unique, so plain assignment
+        lap[v, u] = -self.weights
+        lap[np.diag_indices(self.n)] = self.degrees()
+        return lap
+
+    def degrees(self) -> np.ndarray:
+        """Weighted degree of every vehicle, shape (n,)."""
+        return np.bincount(self.edges.ravel(), weights=np.repeat(self.weights, 2), minlength=self.n)
 
     def laplacian_sparse(self) -> sp.csr_matrix:
         """Sparse (CSR) Laplacian, shape (n, n)."""
+        import scipy.sparse as sp  # here: scipy.sparse costs 0.2 s to import
+
         u, v = self.edges[:, 0], self.edges[:, 1]
         w = self.weights
         rows = np.concatenate([u, v, u, v])
@@ -64,9 +79,26 @@ class PlatoonGraph:
         return sp.csr_matrix((vals, (rows, cols)), shape=(self.n, self.n))
 
     def components(self) -> np.ndarray:
-        """Connected-component label of every vehicle, shape (n,)."""
-        adj = sp.csr_matrix((np.ones(len(self.weights)), (self.edges[:, 0], self.edges[:, 1])), shape=(self.n, self.n))
-        return sp.csgraph.connected_components(adj, directed=False)[1]
+        """Connected-component label of every vehicle, shape (n,): 0, 1, ... in the order of their first vehicle.
+
+        Union-find by vectorised hooking and pointer jumping: every round links each edge's two roots
+        (the larger to the smaller), so O(log n) rounds of O(m) work suffice on the graphs met here.
+        """
+        u, v = self.edges[:, 0], self.edges[:, 1]
+        parent = np.arange(self.n)
+        while True:
+            pu, pv = parent[u], parent[v]
+            differ = pu != pv
+            if not differ.any():
+                break
+            lo, hi = np.minimum(pu[differ], pv[differ]), np.maximum(pu[differ], pv[differ])
+            np.minimum.at(parent, hi, lo)  # hi is a root, or was one: its smallest neighbour root wins
+            while True:
+                jumped = parent[parent]
+                if np.array_equal(jumped, parent):
+                    break
+                parent = jumped
+        return np.unique(parent, return_inverse=True)[1].reshape(self.n)
 
     def edge_list(self) -> list[tuple[int, int, float]]:
         """Edges as ``[(u, v, weight), ...]``."""
@@ -74,6 +106,8 @@ class PlatoonGraph:
 
     def to_networkx(self) -> nx.Graph:
         """The graph as ``networkx.Graph`` with a ``weight`` attribute."""
+        import networkx as nx  # here: networkx costs 0.2 s to import
+
         g = nx.Graph()
         g.add_nodes_from(range(self.n))
         g.add_weighted_edges_from(self.edge_list())
@@ -158,14 +192,16 @@ def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
         return graph
     if isinstance(graph, (str, Path)):
         return graph_from_spec(str(graph))
-    if isinstance(graph, nx.Graph):
+    nx = sys.modules.get("networkx")  # a networkx graph exists only if networkx was imported
+    if nx is not None and isinstance(graph, nx.Graph):
         if graph.is_directed() or graph.is_multigraph():
             raise GraphError("the networkx graph must be a simple undirected nx.Graph")
         count = graph.number_of_nodes() if n is None else n
         if set(graph.nodes) - set(range(count)):
             raise GraphError(f"networkx graph nodes must be the integers 0..{count - 1}, got {sorted(graph.nodes, key=str)!r}")
         return _from_edges(count, [(u, v, d.get("weight", 1.0)) for u, v, d in graph.edges(data=True)])
-    if sp.issparse(graph):
+    sparse = sys.modules.get("scipy.sparse")  # a sparse matrix exists only if scipy.sparse was imported
+    if sparse is not None and sparse.issparse(graph):
         return _from_matrix(graph.toarray().astype(float))
     if isinstance(graph, np.ndarray) and graph.ndim == 2 and graph.shape[0] == graph.shape[1]:
         # a 2x2 array is read as a matrix when symmetric, else as an edge list of two (u, v) rows

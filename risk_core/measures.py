@@ -7,10 +7,10 @@ below a threshold ``t`` on the distance: 0 if ``t >= d / c``, ``d / t - c`` if
 
 from __future__ import annotations
 
+from statistics import NormalDist
 from typing import Literal
 
 import numpy as np
-from scipy.special import ndtri
 
 from risk_core._validation import check_c, check_eps, check_positive
 from risk_core.exceptions import InvalidParameterError
@@ -47,16 +47,19 @@ def risk_from_threshold(t: np.ndarray | float, *, d: float, c: float) -> np.ndar
     return float(out) if out.ndim == 0 else out
 
 
+_STANDARD_NORMAL = NormalDist()
+
+
 def measure_factor(measure: str, eps: float) -> float:
     """The multiple ``k`` of sigma in the Gaussian threshold ``t = d - k sigma``.
 
     ``var``: ``z_{1-eps}``; ``cvar``: ``phi(z_{1-eps}) / eps``; ``evar``: ``sqrt(-2 ln eps)``.
     """
     eps = check_eps(eps)
+    z = -_STANDARD_NORMAL.inv_cdf(eps)  # z_{1-eps}; Wichura's AS241, about 1e-16 relative
     if measure == "var":
-        return float(-ndtri(eps))
+        return float(z)
     if measure == "cvar":
-        z = -ndtri(eps)
         return float(np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi) / eps)
     if measure == "evar":
         return float(np.sqrt(-2.0 * np.log(eps)))

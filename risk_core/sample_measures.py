@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 from scipy.special import logsumexp
 
 from risk_core._validation import check_array, check_c, check_eps, check_positive
@@ -53,6 +52,8 @@ def _evar_threshold(x: np.ndarray, eps: float) -> float:
         return -(log_eps - (float(logsumexp(-s * y)) - math.log(n))) / s
 
     # Unimodal in log u (convex in u); standardised data puts the optimum near u ~ 1.
+    from scipy.optimize import minimize_scalar  # here: scipy.optimize costs 0.4 s to import
+
     best = minimize_scalar(neg_objective, bounds=(math.log(1e-8), math.log(1e4)), method="bounded",
                            options={"xatol": 1e-12})
     t_y = -float(best.fun)

@@ -17,9 +17,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
-from scipy.special import log_ndtr, ndtr
 
+from risk_core._roots import brentq
 from risk_core._validation import check_c, check_eps, check_nonnegative, check_positive
 from risk_core.exceptions import InvalidParameterError
 from risk_core.measures import MEASURES, measure_factor
@@ -120,6 +119,8 @@ def minimal_eps(sigma: np.ndarray | float, *, d: float, target: float, c: float 
         return 0.0
     if math.isinf(s_max) or target + c - 1 <= 0:
         return 1.0
+    from scipy.special import log_ndtr, ndtr  # here: scipy.special costs 0.2 s to import
+
     big_k = d * (target + c - 1) / ((target + c) * s_max)
     if measure == "evar":
         return float(math.exp(-0.5 * big_k * big_k)) if big_k > 0 else 1.0

@@ -11,8 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
+from risk_core._roots import brentq
 from risk_core._validation import check_array, check_positive
 
 __all__ = [

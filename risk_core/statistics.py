@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
 from risk_core._limits import check_memory, dense_eigh_bytes
 from risk_core._validation import check_platoon
@@ -124,7 +123,7 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
         return early
     check_memory(f"the exact risk of {pg.n} vehicles (a dense {pg.n} x {pg.n} eigendecomposition)",
                  dense_eigh_bytes(pg.n), hint="the exact statistics need every eigenvector of the Laplacian")
-    lam, q = scipy.linalg.eigh(pg.laplacian(), driver="evr")
+    lam, q = np.linalg.eigh(pg.laplacian())
     labels = pg.components()
     n_comp = int(labels.max()) + 1
     lam[:n_comp] = 0.0  # exactly as many zero modes as components
@@ -184,7 +183,7 @@ def _unstable_before_eigh(pg: PlatoonGraph, *, tau: float, beta: float, g: float
     if pg.n < _EARLY_CHECK_MIN_N or len(pg.weights) == 0:
         return None
     ceiling = stability_ceiling(beta, tau)
-    degree = np.bincount(pg.edges.ravel(), weights=np.repeat(pg.weights, 2), minlength=pg.n)
+    degree = pg.degrees()
     if 0 < ceiling and 2.0 * degree.max() < ceiling:
         return None
     if int(pg.components().max()) > 0:

@@ -117,9 +117,18 @@ def test_invalid_input_exit_2(capsys, argv, message):
 
 
 def test_out_unwritable_is_exit_2(capsys, tmp_path):
+    (tmp_path / "a-file").write_text("x")
     code, _, err = run(capsys, "design", "--candidates", "complete:5", "--budget", "5", "--out",
-                       str(tmp_path / "missing" / "w.csv"))
-    assert code == 2 and "--out: cannot write" in err
+                       str(tmp_path / "a-file" / "w.csv"))
+    assert code == 2 and "--out: cannot write" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("option", ["--out", "--plot"])
+def test_out_and_plot_both_create_missing_directories(capsys, tmp_path, option):
+    target = tmp_path / "new" / "dir" / ("w.csv" if option == "--out" else "w.png")
+    code, _, err = run(capsys, "design", "--candidates", "complete:5", "--budget", "5", option, str(target))
+    assert code == 0, err
+    assert target.is_file() and target.stat().st_size > 0
 
 
 def test_budgets_command(capsys, tmp_path):

@@ -65,8 +65,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="minimise the budget subject to Theorem 2's worst-case EVaR bound <= DELTA "
                       "(forces the monotone ceiling)")
     design_options(p, _number)
-    p.add_argument("--out", metavar="FILE.csv", help="write the designed weights as an edge list u,v,weight")
-    p.add_argument("--plot", metavar="FILE.png", help="draw the designed network and its spectrum")
+    p.add_argument("--out", metavar="FILE.csv", help="write the designed weights as an edge list u,v,weight "
+                   "(missing directories are created)")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the designed network and its spectrum (missing "
+                   "directories are created)")
     p.set_defaults(func=cmd_design)
 
 
@@ -74,7 +76,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def write_output(path: str, what: str, action) -> None:
     import risk_core as rc
 
+    from pathlib import Path
+
     try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)  # like --plot, --out creates missing directories
         action(path)
     except OSError as exc:
         raise rc.InvalidParameterError(f"{what}: cannot write {path!r}: {exc.strerror or exc}") from None

@@ -13,22 +13,30 @@ import sys
 from collections.abc import Sequence
 
 import risk_core as rc
-from netdesign.cli import budgets, design, problems, risk, simulate
+import importlib
+
 from netdesign.cli.common import _Parser, json_stdout
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 
 __all__ = ["build_parser", "main"]
 
-_COMMANDS = (risk, design, budgets, simulate, problems)
+_COMMANDS = ("risk", "design", "budgets", "simulate", "problems")  # modules of netdesign.cli, in --help order
+_ALSO = {"spacing": "risk", "stability": "risk"}  # sub-commands registered by a module of another name
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The full argument parser (each sub-command module registers its parsers)."""
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The argument parser; each sub-command module registers its parsers.
+
+    Given ``argv`` whose first word is a known sub-command, only the module of that sub-command is
+    imported (start-up time: the simulator and the plots are not loaded for ``netdesign risk``).
+    """
     parser = _Parser(prog="netdesign", description="Collision risk and network design for delayed stochastic platoons.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for module in _COMMANDS:
-        module.register(sub)
+    first = argv[0] if argv else None
+    wanted = _ALSO.get(first, first)
+    for name in (wanted,) if wanted in _COMMANDS else _COMMANDS:
+        importlib.import_module(f"netdesign.cli.{name}").register(sub)
     return parser
 
 
@@ -40,7 +48,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     An unexpected exception is reported in one line as an internal error (exit 1); set
     ``NETDESIGN_DEBUG=1`` to see its traceback.
     """
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv)
     try:
         args = parser.parse_args(argv)
         with json_stdout(args):
