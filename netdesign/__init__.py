@@ -7,8 +7,8 @@ Monte Carlo simulator that validates them) -> :mod:`netdesign.problems` (canned 
 
 The public names are imported on first use (:data:`_LAZY` maps each to its module), so that
 ``import netdesign`` and every command line call do not pay for cvxpy, matplotlib or the
-simulator unless they use them. A new public name is one line in :data:`_LAZY` and one in
-``__all__``.
+simulator unless they use them. A new public name is one line in :data:`_LAZY` and one in the
+sorted ``__all__`` (a test checks that the two agree).
 """
 
 from __future__ import annotations
@@ -46,7 +46,36 @@ _LAZY = {
     "worst_case_evar_bound": "netdesign.design.targets",
 }
 
-__all__ = sorted(_LAZY)
+__all__ = [
+    "BudgetComparison",
+    "BudgetRow",
+    "Certificate",
+    "Check",
+    "DesignResult",
+    "DesignSpec",
+    "Designer",
+    "InfeasibleDesignError",
+    "PairSimulation",
+    "SimulationResult",
+    "SolverFailedError",
+    "TailProbability",
+    "certify_design",
+    "compare_budgets",
+    "design_from_problem",
+    "euler_stationary_sigma",
+    "make_spec",
+    "maximize_lambda2",
+    "minimize_budget",
+    "minimize_budget_for_risk",
+    "plot_budgets",
+    "plot_design",
+    "required_lambda2",
+    "resolve_ceiling",
+    "rightmost_roots",
+    "simulate",
+    "simulate_distances",
+    "worst_case_evar_bound",
+]
 
 
 def __getattr__(name: str) -> object:

@@ -131,11 +131,36 @@ def _variance(s1: np.ndarray, s2: np.ndarray, precise: np.ndarray) -> np.ndarray
     solve is amplified by about ``1 / ((1 - s1/limit) (1 - s2))``. Those points are
     computed entirely in long double (11 more bits on x86-64).
     """
-    out = _lyapunov_variance(s1, s2)
+    small = s1.real < _SMALL_S1 * (1.0 - s2)
+    out = np.empty(s1.shape, dtype=np.result_type(s1.dtype, s2.dtype))
+    if small.any():
+        out[small] = _small_s1_variance(s1[small], s2[small])
+    if small.all():
+        return out
+    big = ~small
+    out[big] = _lyapunov_variance(s1[big], s2[big])
+    precise = precise & big
     if precise.any():
         wide = np.clongdouble if np.iscomplexobj(s1) else np.longdouble
         out[precise] = _lyapunov_variance(s1[precise].astype(wide), s2[precise].astype(np.longdouble)).astype(out.dtype)
     return out
+
+
+# Below s1 = _SMALL_S1 (1 - s2) the variance comes from its small-s1 expansion (next term ~0.1 (s1/(1-s2))^2,
+# below 1e-15): there the Lyapunov solve loses the tiny s1 s2 entries (wrong by orders of magnitude once
+# s1 < 1e-18 and s2 < 1e-16).
+_SMALL_S1 = 1e-7
+
+
+def _small_s1_variance(s1: np.ndarray, s2: np.ndarray) -> np.ndarray:
+    """``Var z = f / (2 pi)`` for small s1: ``f = pi (1 + s1 s2 (1/2 + s2 / (3 (1 - s2)))) / (s1^2 s2 (1 - s2))``.
+
+    The leading term is PAPER-NOTES item 9. The first-order coefficient was identified from the exact
+    solve: with it the residual is second order, ~0.11 (s1 / (1 - s2))^2, for s1 in [1e-8, 1e-3] and
+    s2 in [1e-4, 0.999] (tests/test_risk_limits.py checks the switch between the two methods).
+    Analytic in s1, so the complex step of :func:`delay_integral_derivative` works through it.
+    """
+    return 0.5 * (1.0 + s1 * s2 * (0.5 + s2 / (3.0 * (1.0 - s2)))) / (s1 * s1 * s2 * (1.0 - s2))
 
 
 # Points with (1 - s1 / limit) * (1 - s2) below this get an extended-precision exponential:

@@ -23,8 +23,19 @@ __all__ = ["SteadyState", "distance_covariance", "steady_state", "variance_const
 
 
 def variance_constant(*, tau: float, g: float) -> float:
-    """``c1 = g**2 tau**3 / (2 pi)`` of eq. (steady_state_var)."""
-    return g * g * tau**3 / (2.0 * np.pi)
+    """``c1 = g**2 tau**3 / (2 pi)`` of eq. (steady_state_var).
+
+    Raises :class:`InvalidParameterError` when ``c1`` leaves the normal floating-point range
+    (``tau`` below about 1e-100 or ``g`` above about 1e150), where ``c1 f`` would be ``0 * inf``.
+    """
+    try:
+        c1 = g * g * tau**3 / (2.0 * np.pi)
+    except OverflowError:  # Python floats raise where numpy would give inf
+        c1 = float("inf")
+    if not 1e-300 < c1 < 1e300:
+        raise InvalidParameterError(f"tau = {tau:g} and g = {g:g} make c1 = g^2 tau^3 / (2 pi) = {c1:g}, outside the "
+                                    "floating-point range (1e-300, 1e300)")
+    return c1
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,8 +127,15 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
     True
     """
     tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
+    c1 = variance_constant(tau=tau, g=g)
     pg: PlatoonGraph = as_graph(graph)
-    check_memory(f"the sparse Laplacian of {pg.n} vehicles", 16.0 * pg.n + 64.0 * len(pg.weights))
+    check_memory(f"the sparse Laplacian of {pg.n} vehicles", 64.0 * pg.n + 64.0 * len(pg.weights),
+                 hint="vehicles are numbered 0..n-1, so n is the largest node number + 1")
+    degree = pg.degrees()
+    if not np.all(np.isfinite(degree)):
+        i = int(np.argmax(~np.isfinite(degree)))
+        raise InvalidParameterError(f"edge weights up to {pg.weights.max():.3g} overflow: the weighted degree of "
+                                    f"vehicle {i} is not finite in floating point; use smaller weights")
     early = _unstable_before_eigh(pg, tau=tau, beta=beta, g=g)
     if early is not None:
         return early
@@ -128,7 +146,6 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
     n_comp = int(labels.max()) + 1
     lam[:n_comp] = 0.0  # exactly as many zero modes as components
     lam = np.maximum(lam, 0.0)
-    c1 = variance_constant(tau=tau, g=g)
     modes = q[1:, :] - q[:-1, :]
     f = np.full(pg.n, np.inf)
     try:

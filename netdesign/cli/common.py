@@ -178,14 +178,14 @@ def format_risk(report: rc.RiskReport, spec: str, *, remedy: str = "") -> str:
     lines = [
         f"platoon of {lam.size} vehicles, graph {spec}",
         _params_line(report.parameters),
-        f"lambda_2 = {lam2}, lambda_n = {num(lam[-1])}; stability ceiling {num(report.stability_ceiling)}, "
-        f"monotone ceiling {num(report.monotone_ceiling)}",
+        (f"lambda_2 = {lam2}, lambda_n = {num(lam[-1])}; stability ceiling {num(report.stability_ceiling)}, "
+         f"monotone ceiling {num(report.monotone_ceiling)}"),
         report.stability_message,
         "",
         table(["pair", "sigma", "VaR", "CVaR", "EVaR"], rows),
         "",
-        f"EVaR bounds from lambda_2, lambda_n (Theorem 2, corrected): {num(b.lower)} <= EVaR_j <= {num(b.upper)}  "
-        f"[{_theorem_status(report)}]",
+        (f"EVaR bounds from lambda_2, lambda_n (Theorem 2, corrected): {num(b.lower)} <= EVaR_j <= {num(b.upper)}  "
+         f"[{_theorem_status(report)}]"),
         f"EVaR bounds from min/max f over the spectrum (always valid): {num(b.spectrum_lower)} <= EVaR_j <= {num(b.spectrum_upper)}",
     ]
     lines += _infinite_summary(report, remedy)
@@ -214,9 +214,9 @@ def _infinite_summary(report: rc.RiskReport, remedy: str) -> list[str]:
     worst = max(q.sigma for q in bad)
     k = {m: rc.measure_factor(m, p.eps) for m in rc.MEASURES}
     finite = ", ".join(f"{num(k[m] * worst, 4)} ({_NAMES[m]})" for m in rc.MEASURES if k[m] * worst >= p.d)
-    return [f"infinite risk for {len(bad)} of {len(report.pairs)} pairs: sigma up to {num(worst, 4)} is too large for "
-            f"the spacing d = {num(p.d)} (the threshold d - k sigma is <= 0); every risk is finite for a spacing "
-            f"d > {finite}{f', {remedy}' if remedy else ''}"]
+    return [(f"infinite risk for {len(bad)} of {len(report.pairs)} pairs: sigma up to {num(worst, 4)} is too large "
+             f"for the spacing d = {num(p.d)} (the threshold d - k sigma is <= 0); every risk is finite for a spacing "
+             f"d > {finite}{f', {remedy}' if remedy else ''}")]
 
 
 _NAMES = {"var": "VaR", "cvar": "CVaR", "evar": "EVaR"}

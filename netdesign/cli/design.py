@@ -74,9 +74,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def write_output(path: str, what: str, action) -> None:
-    import risk_core as rc
-
     from pathlib import Path
+
+    import risk_core as rc
 
     try:
         Path(path).parent.mkdir(parents=True, exist_ok=True)  # like --plot, --out creates missing directories

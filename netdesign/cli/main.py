@@ -8,13 +8,12 @@ Each sub-command lives in a module of its own that registers its parser here.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 from collections.abc import Sequence
 
 import risk_core as rc
-import importlib
-
 from netdesign.cli.common import _Parser, json_stdout
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 

@@ -1,0 +1,299 @@
+"""Hostile input on the command line: an answer or one line on stderr with exit 2, never a traceback.
+
+Issue 9, items 1.2, 1.4-1.7: memory refused before allocating, numerics for tiny beta*tau and tau,
+solver output kept off stdout under --json, no silent fallbacks, names and messages.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import risk_core as rc
+from netdesign.cli import main
+from netdesign.problems import available_problems
+
+
+@pytest.fixture(autouse=True)
+def _memory_limit(monkeypatch):
+    monkeypatch.setenv("NETDESIGN_MEMORY_LIMIT", "2e9")  # the same refusals on every machine
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_one_line_error(code, out, err, *fragments):
+    assert code == 2, (code, out, err)
+    assert out == "" and err.count("\n") == 1 and err.startswith("netdesign") and "error" in err, err
+    assert "Traceback" not in err and "np.float64" not in err
+    for fragment in fragments:
+        assert fragment in err, (fragment, err)
+
+
+@pytest.fixture
+def csv_files(tmp_path):
+    files = {
+        "node1e9": "u,v,weight\n0,1000000000,1\n",
+        "w1e308": "u,v,weight\n0,1,1e308\n1,2,1e308\n",
+        "nan": "u,v,weight\n0,1,nan\n",
+        "negative": "u,v,weight\n0,1,-1\n",
+        "no_header": "0,1,1\n",
+        "fields": "u,v,weight\n0,1\n",
+        "self_loop": "u,v,weight\n1,1,1\n",
+        "empty": "",
+        "tiny_weights": "u,v,weight\n0,1,1e-300\n1,2,1e-300\n",
+    }
+    paths = {}
+    for name, text in files.items():
+        paths[name] = tmp_path / f"{name}.csv"
+        paths[name].write_text(text)
+    return paths
+
+
+# --- named hostile inputs from the issue ------------------------------------------------------------
+
+@pytest.mark.parametrize(("argv", "fragments"), [
+    (["risk", "--graph", "complete:1000000000"], ["complete:1000000000", "of memory", "limit is 2 GB"]),
+    (["risk", "--graph", "path:100000"], ["dense 100000 x 100000", "320 GB", "limit is 2 GB"]),
+    (["risk", "--tau", "1e-300"], ["tau = 1e-300", "floating-point range"]),
+    (["risk", "--beta", "1e-300"], ["beta = 1e-300", "beyond floating point"]),
+    (["risk", "--graph", ""], ["--graph must not be empty", "complete:N"]),
+    (["risk", "path_fiedler"], ["'path-fiedler' has no [graph]", "--graph SPEC", "netdesign design path_fiedler"]),
+    (["risk", "no_such_problem"], ["unknown problem 'no_such_problem'", "paper_case_study", "netdesign problems"]),
+    (["spacing", "path_fiedler", "--target", "0.5"], ["has no [graph]"]),
+    (["stability", "--beta", "-1"], ["--beta must be positive", "-1.0"]),
+])
+def test_named_hostile_inputs(capsys, argv, fragments):
+    assert_one_line_error(*run(capsys, *argv), *fragments)
+
+
+def test_hostile_csv_files(capsys, csv_files):
+    expect = {"node1e9": "n is the largest node number + 1", "w1e308": "overflow", "tiny_weights": "too small",
+              "nan": "weight", "negative": "weight", "no_header": "header", "fields": "3 fields",
+              "self_loop": "self-loop", "empty": "header"}
+    for name, path in csv_files.items():
+        assert_one_line_error(*run(capsys, "risk", "--graph", str(path)), expect[name])
+
+
+def test_beta_and_tau_tiny_give_an_answer(capsys):
+    """``--beta 1e-15`` and ``--tau 1e-20`` used to end in a brentq sign error; now they are answered."""
+    for argv in (["--beta", "1e-15"], ["--tau", "1e-20"], ["--beta", "1e-200"]):
+        code, out, err = run(capsys, "risk", "--json", *argv)
+        assert code == 0, err
+        report = json.loads(out)
+        assert report["stable"] and report["stability_ceiling"] > 0 and report["monotone_ceiling"] > 0
+
+
+@pytest.mark.parametrize("tau", ["1e-8", "1e-20", "1e-60"])
+def test_tau_tiny_matches_the_delay_free_limit(capsys, tau):
+    """As tau -> 0, sigma_j^2 -> (g^2 / (2 beta)) sum_k (e_j^T q_k)^2 / lambda_k^2 (the delay-free platoon)."""
+    code, out, _ = run(capsys, "risk", "--json", "--tau", tau)
+    sigma = np.array([p["sigma"] for p in json.loads(out)["pairs"]])
+    lam, q = np.linalg.eigh(rc.graph_from_spec("pcycle:11:4").laplacian())
+    e = q[1:, 1:] - q[:-1, 1:]
+    beta = 1 / 3
+    expected = np.sqrt((e * e) @ (1.0 / lam[1:] ** 2) / (2 * beta))
+    np.testing.assert_allclose(sigma, expected, rtol=10 * float(tau) + 1e-13)  # the delay adds O(lambda tau)
+
+
+# --- a hypothesis sweep ------------------------------------------------------------------------------
+
+_BAD_NUMBERS = ["0", "-1", "nan", "inf", "-inf", "abc", "", "1e999", "0x10", "--"]
+_EDGE_NUMBERS = ["1e-300", "1e-20", "1e-15", "1e308", "0.999999", "1", "5e-324", "1e300", "2"]
+_GRAPHS = ["", " ", "complete:1000000000", "path:100000", "pcycle:11:3", "band:5:9", "complete:1", "cycle:2",
+           "complete:-1", "complete:1e3", "x", "x.csv", "pcycle:11", "path:5:5", "complete:3000", "path:3",
+           "band:20:3", "complete:200"]
+_WEIGHTS = ["0", "-1", "nan", "random:1:0", "random:0:1", "random:a:b", "2", "1e308", "1e-300", "random:0.8:1.2:7"]
+
+
+@st.composite
+def _argvs(draw):
+    command = draw(st.sampled_from(["risk", "spacing", "stability"]))
+    argv = [command]
+    options = ["--tau", "--beta"] if command == "stability" else ["--tau", "--beta", "--g", "--d", "--c", "--eps",
+                                                                   "--graph", "--weights"]
+    for option in draw(st.lists(st.sampled_from(options), min_size=1, max_size=3, unique=True)):
+        if option == "--graph":
+            value = draw(st.sampled_from(_GRAPHS))
+        elif option == "--weights":
+            value = draw(st.sampled_from(_WEIGHTS))
+        else:
+            value = draw(st.sampled_from(_BAD_NUMBERS + _EDGE_NUMBERS))
+        argv += [option, value]
+    if command == "spacing":
+        argv += ["--target", draw(st.sampled_from(["0.5", "-1", "nan", "1e308"]))]
+    return argv
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(argv=_argvs())
+def test_no_traceback_escapes(capsys, argv):
+    """Every combination of hostile values is either answered (exit 0, output) or one error line (exit 2)."""
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse rejects a value: its own one-line error, status 2
+        code = exc.code
+    out, err = capsys.readouterr()
+    assert code in (0, 2), (argv, code, err)
+    if code == 2:
+        assert out == "" and err.count("\n") == 1 and "error" in err, (argv, err)
+        assert "Traceback" not in err and "internal error" not in err and "np.float" not in err, (argv, err)
+    else:
+        assert out and "nan" not in out.split(), (argv, out)
+
+
+# --- --json keeps stdout clean --------------------------------------------------------------------
+
+_NOISY = """
+import os, sys
+import risk_core
+from netdesign.cli import main
+
+real = risk_core.assess_risk
+def noisy(*args, **kwargs):
+    os.write(1, b"C-level noise on fd 1\\n")  # what SCS and Clarabel do
+    print("python-level noise")
+    return real(*args, **kwargs)
+risk_core.assess_risk = noisy
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("argv", [["risk", "--json"], ["risk"]])
+def test_json_stdout_is_one_object_despite_fd1_writes(argv):
+    proc = subprocess.run([sys.executable, "-c", _NOISY, *argv], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    if "--json" in argv:
+        obj = json.loads(proc.stdout)  # exactly one JSON object: anything else fails to parse
+        assert proc.stdout.count("\n") == 1 and obj["graph"] == "pcycle:11:4"
+        assert "C-level noise on fd 1" in proc.stderr and "python-level noise" in proc.stderr
+    else:  # without --json nothing is redirected
+        assert "C-level noise on fd 1" in proc.stdout
+
+
+def test_json_under_solver_verbose_output(tmp_path):
+    """A real solver writing to fd 1 (SCS, verbose) during ``design --json``: stdout still parses."""
+    script = ("import sys, cvxpy as cp\n"
+              "from netdesign.design import sdp\n"
+              "real = cp.Problem.solve\n"
+              "def loud(self, *a, **k):\n"
+              "    k['verbose'] = True\n"
+              "    return real(self, *a, **k)\n"
+              "cp.Problem.solve = loud\n"
+              "from netdesign.cli import main\n"
+              "sys.exit(main(sys.argv[1:]))\n")
+    proc = subprocess.run([sys.executable, "-c", script, "design", "--candidates", "complete:5", "--budget", "5",
+                           "--solver", "scs", "--json"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    json.loads(proc.stdout)
+    assert proc.stdout.count("\n") == 1
+    assert "SCS" in proc.stderr or "CVXPY" in proc.stderr  # the solver did talk, on stderr
+
+
+# --- no silent fallbacks --------------------------------------------------------------------------
+
+def test_weights_on_a_csv_graph_are_an_error_both_ways(capsys, tmp_path):
+    path = tmp_path / "w.csv"
+    rc.write_edge_csv(rc.graph_from_spec("path:4", weight=2.0), path)
+    for weights in ("2", "random:0.8:1.2:3"):
+        assert_one_line_error(*run(capsys, "risk", "--graph", str(path), "--weights", weights),
+                              "carries its own weights")
+    code, out, _ = run(capsys, "risk", "--graph", str(path), "--json")  # without --weights: the file's weights
+    assert code == 0 and json.loads(out)["eigenvalues"][-1] == pytest.approx(2 * (2 + np.sqrt(2)), rel=1e-12)
+
+
+def test_problem_file_with_weights_on_a_csv_is_an_error(tmp_path):
+    rc.write_edge_csv(rc.graph_from_spec("path:4"), tmp_path / "g.csv")
+    (tmp_path / "p.toml").write_text('name = "x"\n[graph]\nspec = "g.csv"\nweights = 2.0\n')
+    with pytest.raises(rc.ProblemFileError, match="graph.weights.*carries its own weights"):
+        from netdesign.problems import load_problem
+        load_problem(tmp_path / "p.toml")
+
+
+def test_bom_csv_is_accepted(capsys, tmp_path):
+    plain, bom = tmp_path / "plain.csv", tmp_path / "bom.csv"
+    plain.write_text("u,v,weight\n0,1,1\n1,2,1.5\n", encoding="utf-8")
+    bom.write_text("u,v,weight\n0,1,1\n1,2,1.5\n", encoding="utf-8-sig")
+    assert bom.read_bytes().startswith(b"\xef\xbb\xbf")
+    outs = []
+    for path in (plain, bom):
+        code, out, err = run(capsys, "risk", "--graph", str(path), "--json")
+        assert code == 0, err
+        outs.append(json.loads(out)["pairs"])
+    assert outs[0] == outs[1]
+
+
+# --- names and messages ---------------------------------------------------------------------------
+
+def test_both_spellings_of_a_canned_problem_load(capsys):
+    code_a, out_a, _ = run(capsys, "risk", "paper-case-study", "--json")
+    code_b, out_b, _ = run(capsys, "risk", "paper_case_study", "--json")
+    assert code_a == code_b == 0 and out_a == out_b
+
+
+def test_problems_command_lists_every_canned_problem(capsys):
+    code, out, _ = run(capsys, "problems")
+    assert code == 0
+    names = available_problems()
+    assert len(names) >= 7
+    listed = [line.split()[0] for line in out.splitlines()[2:2 + len(names)]]
+    assert listed == names
+    code, out, _ = run(capsys, "problems", "--json")
+    rows = json.loads(out)["problems"]
+    assert [r["name"] for r in rows] == names
+    assert all(r["description"] and "\n" not in r["description"] for r in rows)
+    by_name = {r["name"]: r for r in rows}
+    assert by_name["paper_case_study"]["has"] == ["graph", "design"] and by_name["path_fiedler"]["has"] == ["design"]
+    for r in rows:  # every listed name loads under both spellings
+        assert run(capsys, "risk" if "graph" in r["has"] else "design", r["name"].replace("_", "-"), "--json",
+                   *([] if "graph" in r["has"] else ["--budget", "5"]))[0] in (0, 1)
+
+
+def test_numpy_scalars_are_plain_numbers_in_messages():
+    with pytest.raises(rc.InvalidParameterError) as info:
+        rc.PlatoonParameters(tau=np.float64(-1.0))
+    assert "-1.0" in str(info.value) and "np." not in str(info.value)
+    with pytest.raises(rc.GraphError) as info:
+        rc.as_graph([(np.int64(0), np.int64(7))], n=3)
+    assert "v=7" in str(info.value) and "np." not in str(info.value)
+    with pytest.raises(rc.InvalidParameterError) as info:
+        rc.check_spectrum(np.array([0.0, 1.0]), beta=np.float32(-2.0), tau=0.01)
+    assert "-2.0" in str(info.value) and "np." not in str(info.value)
+
+
+@pytest.mark.parametrize(("graph", "weights", "reason"), [
+    ("path:3", None, "disconnected"),  # replaced below by a disconnected CSV
+    ("complete:11", "20", "NOT valid: the platoon is unstable"),
+    ("complete:11", "14", "NOT valid: lambda_n above the monotone ceiling"),
+    ("complete:11", "1", "valid: lambda_n <= monotone ceiling"),
+])
+def test_bounds_line_says_why(capsys, tmp_path, graph, weights, reason):
+    if weights is None:
+        path = tmp_path / "two.csv"
+        path.write_text("u,v,weight\n0,1,1\n2,3,1\n")
+        argv = ["risk", "--graph", str(path)]
+        reason = "NOT valid: the graph is disconnected (2 components)"
+    else:
+        argv = ["risk", "--graph", graph, "--weights", weights]
+    code, out, _ = run(capsys, *argv)
+    assert code == 0
+    line = next(x for x in out.splitlines() if x.startswith("EVaR bounds from lambda_2"))
+    assert line.endswith(f"[{reason}]"), line
+
+
+def test_solver_hint_names_only_cli_options():
+    import inspect
+
+    from netdesign.design import designer
+
+    source = inspect.getsource(designer)
+    assert "looser rtol" not in source and "--solver clarabel|scs" in source
