@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from netdesign.problems import available_problems
 
 import risk_core as rc
 from netdesign.cli import main
-from netdesign.problems import available_problems
 
 
 @pytest.fixture(autouse=True)
@@ -96,7 +96,7 @@ def test_beta_and_tau_tiny_give_an_answer(capsys):
 @pytest.mark.parametrize("tau", ["1e-8", "1e-20", "1e-60"])
 def test_tau_tiny_matches_the_delay_free_limit(capsys, tau):
     """As tau -> 0, sigma_j^2 -> (g^2 / (2 beta)) sum_k (e_j^T q_k)^2 / lambda_k^2 (the delay-free platoon)."""
-    code, out, _ = run(capsys, "risk", "--json", "--tau", tau)
+    _, out, _ = run(capsys, "risk", "--json", "--tau", tau)
     sigma = np.array([p["sigma"] for p in json.loads(out)["pairs"]])
     lam, q = np.linalg.eigh(rc.graph_from_spec("pcycle:11:4").laplacian())
     e = q[1:, 1:] - q[:-1, 1:]
@@ -170,7 +170,7 @@ sys.exit(main(sys.argv[1:]))
 
 @pytest.mark.parametrize("argv", [["risk", "--json"], ["risk"]])
 def test_json_stdout_is_one_object_despite_fd1_writes(argv):
-    proc = subprocess.run([sys.executable, "-c", _NOISY, *argv], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-c", _NOISY, *argv], check=False, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     if "--json" in argv:
         obj = json.loads(proc.stdout)  # exactly one JSON object: anything else fails to parse
@@ -192,7 +192,7 @@ def test_json_under_solver_verbose_output(tmp_path):
               "from netdesign.cli import main\n"
               "sys.exit(main(sys.argv[1:]))\n")
     proc = subprocess.run([sys.executable, "-c", script, "design", "--candidates", "complete:5", "--budget", "5",
-                           "--solver", "scs", "--json"], capture_output=True, text=True, timeout=300)
+                           "--solver", "scs", "--json"], check=False, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     json.loads(proc.stdout)
     assert proc.stdout.count("\n") == 1

@@ -264,7 +264,7 @@ _HEAVY = ("cvxpy", "matplotlib", "scipy.optimize", "scipy.stats", "scipy.special
 def test_light_commands_import_nothing_heavy(argv):
     code = ("import sys\nfrom netdesign.cli import main\nrc = main(sys.argv[1:])\n"
             f"print(sorted(m for m in {_HEAVY!r} if m in sys.modules), file=sys.stderr)\nsys.exit(rc)\n")
-    proc = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-c", code, *argv], check=False, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and proc.stderr.strip().splitlines()[-1] == "[]", proc.stderr
 
 
