@@ -1,9 +1,9 @@
 """A certified lambda_2-maximising network drawn with edge widths proportional to weights.
 
 Designs the range-limited platoon of ``problems/data/band20_range_limited.toml``
-(20 vehicles whose radios reach 3 vehicles ahead and behind) with a budget of 600 and
-draws it as an arc diagram next to the uniform-weight band network with the same
-budget, with both networks' exact per-pair EVaR. Maximising lambda_2 improves
+(20 vehicles whose radios reach 3 vehicles ahead and behind: 54 candidate edges) with a
+budget of 600 (``--quick``: band:10:2 with the same weight per link, 600/54) and draws it
+as an arc diagram next to the uniform-weight band network with the same budget, with both networks' exact per-pair EVaR. Maximising lambda_2 improves
 Theorem 2's worst-case *bound*, not necessarily the actual risk of every pair: here
 the uniform network, whose larger eigenvalues damp neighbour distances better,
 has the lower worst-case EVaR.
@@ -27,15 +27,17 @@ import risk_core as rc
 from netdesign import maximize_lambda2
 from netdesign.plots import draw_network
 
+BAND_20_3_EDGES = 19 + 18 + 17  # pairs at distance 1, 2 and 3 among 20 vehicles: 54 edges
+
 
 def main(argv: list[str] | None = None) -> Path:
     args = example_parser(__doc__.split("\n\n")[0]).parse_args(argv)  # --quick: a 10-vehicle platoon
     n, reach = (10, 2) if args.quick else (20, 3)
     params = rc.PlatoonParameters()
     candidates = f"band:{n}:{reach}"
-    uniform = rc.graph_from_spec(candidates)
-    budget = 600.0 * uniform.weights.size / 57.0  # 600 on band:20:3, the same weight per link elsewhere
-    uniform = rc.graph_from_spec(candidates, weight=budget / uniform.weights.size)
+    per_link = 600.0 / BAND_20_3_EDGES  # a budget of 600 on band:20:3, the same weight per link elsewhere
+    uniform = rc.graph_from_spec(candidates, weight=per_link)
+    budget = per_link * uniform.weights.size
     result = maximize_lambda2(candidates, budget=budget, params=params)
     base = rc.assess_risk(uniform, params)
 

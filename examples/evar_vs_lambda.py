@@ -8,7 +8,8 @@ small ``lambda`` (the vertical asymptote the paper puts near 2.5; the theory put
 it at the root computed here, about 3.68 for the case study) and again just
 below the stability ceiling, where ``f`` blows up. Between them ``f`` is not
 monotone: it has its minimum at the monotone ceiling ``lambda*`` (PAPER-NOTES
-item 4), which is marked.
+item 4), which is marked. The paper's graphs are marked on the curve at their ``lambda_2``
+and ``lambda_n``, i.e. at the two bounds they get (one above the axis, or infinite, on its top edge).
 
     python examples/evar_vs_lambda.py --out figures
 """
@@ -92,12 +93,14 @@ def main() -> None:
                 xytext=(6, 0), textcoords="offset points", fontsize=8)
     ax.annotate(f"EVaR = 0 for\n{zero_low:.4g} $\\leq \\lambda \\leq$ {zero_high:.7g}",
                 (np.sqrt(zero_low * zero_high), 0.3), ha="center", fontsize=8)
-    # eigenvalues of the paper's graphs, one row each
-    for i, (top, mk) in enumerate(((2, "v"), (4, "^"), (6, "D"), (8, "s"), (10, "o"))):
+    # the paper's graphs: lambda_2 and lambda_n on the curve, at the bounds they give (Theorem 2: the
+    # worst-case bound at lambda_2, the inherent-risk bound at lambda_n); one above the axis (or inf) sits on the top edge
+    for top, mk in ((2, "v"), (4, "^"), (6, "D"), (8, "s"), (10, "o")):
         eig = np.linalg.eigvalsh(paper_graph(top).laplacian())[1:]
-        y = ymax * (0.94 - 0.065 * i)
-        ax.plot([eig.min(), eig.max()], [y, y], "-", color="0.5", lw=0.8)
-        ax.plot([eig.min(), eig.max()], [y, y], mk, color="k", mfc="w", ms=5,
+        ends = np.array([eig.min(), eig.max()])
+        b = rc.spectral_bounds(np.concatenate([[0.0], ends]), tau=p.tau, beta=p.beta, g=p.g, d=p.d, c=p.c, eps=p.eps)
+        heights = np.array([b.upper, b.lower])
+        ax.plot(ends, np.minimum(heights, 0.985 * ymax), mk, color="k", mfc="w", ms=6, clip_on=False, zorder=4,
                 label=f"$\\lambda_2$, $\\lambda_n$: {GRAPH_NAMES[top]}")
     ax.set_title("EVaR bound against $\\lambda$")
     zoom.set_title(f"zoom at the ceiling: EVaR jumps from 0\n(at {zero_high:.7g}) to $\\infty$ (at {inf_high:.7g})")

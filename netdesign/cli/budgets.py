@@ -81,7 +81,7 @@ def format_budgets(cmp, name: str = "") -> str:
     rows = [[r.budget, r.lambda2, r.lambda_max, r.edges_used,
              num(r.evar_upper) if r.theorem_valid else num(r.spectrum_upper) + "*",
              num(r.evar_lower) if r.theorem_valid else "-", r.worst_evar, r.d_min, r.status] for r in cmp.rows]
-    body = table(["budget", "lambda_2*", "lambda_n", "edges", "EVaR upper", "EVaR lower", "worst EVaR",
+    body = table(["budget", "lambda_2 (max)", "lambda_n", "edges", "EVaR upper", "EVaR lower", "worst EVaR",
                   f"d_min(EVaR<={num(cmp.spacing_target)})", "status"], rows)
     lines = [
         f"budget comparison{f' ({name})' if name else ''}: maximise lambda_2 on candidates {spec.label}",

@@ -7,6 +7,6 @@ layer whose results it draws.
 """
 
 from netdesign.plots.budgets import plot_budgets
-from netdesign.plots.design import draw_network, plot_design
+from netdesign.plots.design import draw_network, draw_weight_matrix, plot_design
 
-__all__ = ["draw_network", "plot_budgets", "plot_design"]
+__all__ = ["draw_network", "draw_weight_matrix", "plot_budgets", "plot_design"]

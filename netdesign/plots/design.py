@@ -1,4 +1,4 @@
-"""Figures of one designed network: the arc diagram of its weights and its Laplacian spectrum."""
+"""Figures of one designed network: its weights (arc diagram or weight matrix) and its Laplacian spectrum."""
 
 from __future__ import annotations
 
@@ -12,7 +12,10 @@ from matplotlib.patches import Arc
 import risk_core as rc
 from netdesign.plots._common import _plain, _save
 
-__all__ = ["draw_network", "plot_design"]
+__all__ = ["ARC_MAX_N", "draw_network", "draw_weight_matrix", "plot_design"]
+
+
+ARC_MAX_N = 40  # above this many vehicles the arc diagram is unreadable: plot_design draws the weight matrix
 
 
 def draw_network(ax, graph, *, max_width: float = 6.0, title: str | None = None) -> None:
@@ -29,24 +32,48 @@ def draw_network(ax, graph, *, max_width: float = 6.0, title: str | None = None)
         span = float(v - u)
         ax.add_patch(Arc(((u + v) / 2.0, 0.0), span, span, theta1=0, theta2=180,
                          linewidth=max(0.3, max_width * w / wmax), color=cmap(w / wmax), alpha=0.85))
-    ax.scatter(np.arange(n), np.zeros(n), s=60, color="black", zorder=3)
-    for i in range(n):
+    ax.scatter(np.arange(n), np.zeros(n), s=60 if n <= 25 else 20, color="black", zorder=3)
+    step = max(1, int(np.ceil(n / 25)))  # at most 25 labels
+    for i in range(0, n, step):
         ax.annotate(str(i), (i, 0), textcoords="offset points", xytext=(0, -14), ha="center", fontsize=8)
-    span = float((graph.edges[:, 1] - graph.edges[:, 0]).max()) if graph.edges.size else 1.0
+    top = 0.5 * (float((graph.edges[:, 1] - graph.edges[:, 0]).max()) if graph.edges.size else 1.0)
     ax.set_xlim(-0.8, n - 0.2)
-    ax.set_ylim(-0.08 * n - 0.6, 0.55 * span + 0.3)
+    ax.set_ylim(-0.12 * top - 0.4, 1.08 * top + 0.2)
     ax.set_yticks([])
+    ax.set_xticks([])
     ax.set_xlabel("vehicle (platoon order, 0 = leader)")
-    for side in ("left", "right", "top"):
+    for side in ("left", "right", "top", "bottom"):
         ax.spines[side].set_visible(False)
     sm = mpl.cm.ScalarMappable(cmap=cmap, norm=mpl.colors.Normalize(0, wmax))
     ax.figure.colorbar(sm, ax=ax, fraction=0.035, pad=0.02, label="edge weight (width and colour)")
     if title:
-        ax.set_title(title)
+        ax.set_title(title, fontsize=10)
+
+
+def draw_weight_matrix(ax, graph, *, title: str | None = None) -> None:
+    """Weighted adjacency matrix as a heat map (white: no edge): readable for any number of vehicles."""
+    import matplotlib as mpl
+
+    n = graph.n
+    w = np.full((n, n), np.nan)
+    w[graph.edges[:, 0], graph.edges[:, 1]] = graph.weights
+    w[graph.edges[:, 1], graph.edges[:, 0]] = graph.weights
+    cmap = mpl.colormaps["viridis"].with_extremes(bad="white")
+    image = ax.imshow(np.ma.masked_invalid(w), cmap=cmap, interpolation="nearest", vmin=0,
+                      extent=(-0.5, n - 0.5, n - 0.5, -0.5))
+    ax.set_xlabel("vehicle v (platoon order, 0 = leader)")
+    ax.set_ylabel("vehicle u")
+    ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.03, label="edge weight w_uv (white: no edge)")
+    if title:
+        ax.set_title(title, fontsize=10)
 
 
 def plot_design(design: Mapping | object, path: str | Path) -> Path:
-    """Designed network (arc diagram, widths proportional to weights) and its Laplacian spectrum.
+    """Designed network and its Laplacian spectrum.
+
+    The network is an arc diagram (widths proportional to weights) up to :data:`ARC_MAX_N` vehicles
+    and a weighted adjacency matrix (heat map) above. The spectrum ``lambda_2..lambda_n`` is on a log
+    axis, so that the eigenvalues near the ceiling lines and the small ones are both visible.
 
     Parameters
     ----------
@@ -64,20 +91,59 @@ def plot_design(design: Mapping | object, path: str | Path) -> Path:
     cert = c["certificate"]
     lam = np.asarray(c["eigenvalues"], dtype=float)
     graph = rc.as_graph([tuple(e) for e in c["weights"]], n=lam.size)
-    fig = Figure(figsize=(12, 4.8))
-    ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [2.2, 1]})
-    draw_network(ax1, graph, title=f"designed network on {c['candidates']}: {c['edges_used']} edges, "
-                 f"budget used {c['budget_used']:.4g}")
-    k = np.arange(1, lam.size + 1)
-    ax2.plot(k, lam, "o", color="C0", label="Laplacian eigenvalues")
-    ax2.axhline(c["ceiling"], color="C3", ls="--", label=f"design ceiling ({c['ceiling_mode']}) {c['ceiling']:.4g}")
-    ax2.axhline(cert["stability_ceiling"], color="C1", ls=":", label=f"stability ceiling {cert['stability_ceiling']:.4g}")
-    ax2.axhline(cert["monotone_ceiling"], color="C2", ls="-.", label=f"monotone ceiling {cert['monotone_ceiling']:.4g}")
-    ax2.set_xlabel("index k")
-    ax2.set_ylabel(r"$\lambda_k$ (1/s)")
-    ax2.set_title(f"spectrum: $\\lambda_2$ = {c['lambda2']:.5g}, $\\lambda_n$ = {c['lambda_max']:.5g} [{c['status']}]")
-    ax2.legend(fontsize=7, loc="center right")
-    fig.tight_layout()
+    fig = Figure(figsize=(13, 5.6), layout="constrained")
+    grid = fig.add_gridspec(2, 2, width_ratios=[1.6, 1] if graph.n > ARC_MAX_N else [2.2, 1], height_ratios=[1, 2.4])
+    ax1 = fig.add_subplot(grid[:, 0])
+    title = (f"designed network on {c['candidates']} [{c['status']}]\n{c['edges_used']} edges, budget used "
+             f"{c['budget_used']:.4g}")
+    if graph.n > ARC_MAX_N:
+        draw_weight_matrix(ax1, graph, title=title)
+    else:
+        draw_network(ax1, graph, title=title)
+    bar = cert["stability_ceiling"]
+    if bar > 0 and lam[-1] >= _ZOOM_ABOVE * bar:  # lambda_n near the ceiling: broken axis with a linear zoom
+        _draw_spectrum(fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1]), lam, c, cert)
+    else:
+        _draw_spectrum(None, fig.add_subplot(grid[:, 1]), lam, c, cert)
     return _save(fig, path)
 
 
+_ZOOM_ABOVE = 0.8  # lambda_n / stability ceiling above which the spectrum gets a zoom on the ceilings
+
+
+def _draw_spectrum(top, bottom, lam: np.ndarray, c: Mapping, cert: Mapping) -> None:
+    """lambda_2..lambda_n on a log axis; with ``top``, a broken axis whose upper part zooms (linear) on the ceilings."""
+    ceilings = [(c["ceiling"], "C3", "--", f"design ceiling ({c['ceiling_mode']}) {c['ceiling']:.5g}"),
+                (cert["stability_ceiling"], "C1", ":", f"stability ceiling {cert['stability_ceiling']:.5g}"),
+                (cert["monotone_ceiling"], "C2", "-.", f"monotone ceiling {cert['monotone_ceiling']:.5g}")]
+    bar = cert["stability_ceiling"] if cert["stability_ceiling"] > 0 else lam[-1]
+    near = min(lam[-1], c["ceiling"], bar)
+    gap = max(abs(bar - near), abs(bar - lam[-1]), 2e-3 * bar)  # the zoom shows lambda_n and the ceilings apart
+    hi = max(bar, lam[-1]) + gap
+    split = max(near - 2 * gap, 0.5 * near) if top is not None else 1.6 * max(lam[-1], bar)
+    k = np.arange(2, lam.size + 1)
+    size = 4 if lam.size > 40 else 6
+    for ax in (top, bottom) if top is not None else (bottom,):
+        ax.plot(k, lam[1:], "o", ms=size, color="C0", label=r"$\lambda_k$, k = 2..n")
+        for value, colour, style, label in ceilings:
+            ax.axhline(value, color=colour, ls=style, lw=1.2, label=label)
+        ax.grid(True, which="major", alpha=0.3)
+        ax.set_xlim(0.5, lam.size + 0.5)
+    bottom.set_yscale("log")
+    low = lam[1] if lam[1] > 0 else split / 1e3
+    bottom.set_ylim(min(low / 1.6, split / 2), split)
+    bottom.set_xlabel("index k")
+    bottom.set_ylabel(r"$\lambda_k$ (1/s, log scale)")
+    bottom.legend(fontsize=7, loc="lower right")
+    margin = 100 * (1 - lam[-1] / cert["stability_ceiling"]) if cert["stability_ceiling"] > 0 else float("nan")
+    title = (f"spectrum: $\\lambda_2$ = {c['lambda2']:.5g}, $\\lambda_n$ = {c['lambda_max']:.5g}\n"
+             f"$\\lambda_n$ is {margin:.2g}% below the stability ceiling")
+    if top is None:
+        bottom.set_title(title, fontsize=10)
+        return
+    top.set_ylim(split, hi)
+    top.tick_params(labelbottom=False)
+    top.spines["bottom"].set_linestyle((0, (4, 3)))
+    bottom.spines["top"].set_linestyle((0, (4, 3)))
+    top.set_ylabel("zoom (linear)", fontsize=8)
+    top.set_title(title, fontsize=10)
