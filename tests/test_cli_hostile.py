@@ -297,3 +297,10 @@ def test_solver_hint_names_only_cli_options():
 
     source = inspect.getsource(designer)
     assert "looser rtol" not in source and "--solver clarabel|scs" in source
+
+
+def test_budgets_header_does_not_clash_with_the_footnote_mark(capsys):
+    code, out, _ = run(capsys, "budgets", "--candidates", "complete:6", "--budgets", "5,10")
+    assert code == 0
+    header = next(line for line in out.splitlines() if line.split()[:1] == ["budget"] and "lambda_n" in line)
+    assert "lambda_2 (max)" in header and "*" not in header  # '*' marks rows outside the monotone regime
