@@ -134,6 +134,7 @@ def _argvs(draw):
     return argv
 
 
+@pytest.mark.slow
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(argv=_argvs())
 def test_no_traceback_escapes(capsys, argv):
