@@ -16,6 +16,7 @@ from netdesign.cli.common import (
     num,
     resolve_problem,
 )
+from risk_core.delay_integral import _SMALL_S2
 
 
 def cmd_risk(args: argparse.Namespace) -> int:
@@ -60,9 +61,12 @@ def cmd_stability(args: argparse.Namespace) -> int:
         text = "\n".join([
             f"beta = {num(beta)}, tau = {num(tau)}, beta*tau = {num(beta * tau)}",
             f"stability ceiling:  every lambda_k (k >= 2) must lie in (0, {num(ceiling, 10)})",
-            f"monotone ceiling:   f(lambda tau, beta tau) decreases in lambda up to lambda* = {num(mono, 10)} "
-            f"(minimum f = {num(fmin, 10)} at lambda tau = {num(s1, 10)})",
+            (f"monotone ceiling:   f(lambda tau, beta tau) decreases in lambda up to lambda* = {num(mono, 10)} "
+             f"(minimum f = {num(fmin, 10)} at lambda tau = {num(s1, 10)})"),
         ])
+        if beta * tau < _SMALL_S2:
+            text += (f"\n(beta*tau < {_SMALL_S2:g}: lambda* and the minimum of f from their small-beta*tau expansion, "
+                     "relative error about beta*tau)")
     _emit({"beta": beta, "tau": tau, "ceiling": ceiling, "monotone_ceiling": mono}, args, text)
     return 0
 
