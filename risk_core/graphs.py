@@ -225,7 +225,8 @@ def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
 
 
 _EDGE_BYTES = 80  # per edge while a named family is built (int64 pairs, their sort, the weights)
-_CSV_ROW_BYTES = 1000  # per CSV row while it is parsed and validated (Python objects)
+_CSV_TEXT_BYTES = 40  # per byte of a CSV file: its text, its lines and the parsed arrays
+_CSV_ROW_BYTES = 1000  # per CSV row while it is parsed and validated row by row (Python objects)
 
 _SPEC_HELP = ("allowed: complete:N, path:N, cycle:N, pcycle:N:P (P even), band:N:R, "
               "or the path of a CSV edge list with header u,v,weight")
@@ -322,15 +323,21 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
         size = path.stat().st_size
     except OSError as exc:
         raise ProblemFileError(f"cannot read edge list {str(path)!r}: {exc.strerror}") from None
-    check_memory(f"reading edge list {str(path)!r} ({format_bytes(size)})", _CSV_ROW_BYTES * size / 8,
-                 hint="edge lists are parsed row by row (about 1 kB per row)")
+    what = f"reading edge list {str(path)!r} ({format_bytes(size)})"
+    check_memory(what, _CSV_TEXT_BYTES * size)
     try:
         text = path.read_text(encoding="utf-8-sig")  # a byte-order mark, as spreadsheet programs write it, is fine
     except (OSError, UnicodeDecodeError) as exc:
         raise ProblemFileError(f"cannot read edge list {str(path)!r}: {exc.strerror if isinstance(exc, OSError) else exc}") from None
-    rows = list(csv.reader(line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")))
-    if not rows or [c.strip().lower() for c in rows[0]] != ["u", "v", "weight"]:
+    lines = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    if not lines or [c.strip().lower() for c in next(csv.reader(lines[:1]))] != ["u", "v", "weight"]:
         raise ProblemFileError(f"{path}: the first line must be the header 'u,v,weight'")
+    fast = _fast_edge_list(lines[1:], n)
+    if fast is not None:
+        return fast
+    # row by row, to name the first bad line
+    check_memory(what, _CSV_ROW_BYTES * size / 8, hint="edge lists with errors are parsed row by row (about 1 kB per row)")
+    rows = list(csv.reader(lines))
     triples: list[tuple[int, int, float]] = []
     where: list[str] = []
     for lineno, row in enumerate(rows[1:], start=2):
@@ -350,6 +357,33 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
         raise ProblemFileError(f"{path}: no edges after the header")
     count = n if n is not None else max(2, max(max(u, v) for u, v, _ in triples) + 1)
     return _from_edges(count, triples, where=where, error=ProblemFileError)
+
+
+def _fast_edge_list(body: list[str], n: int | None) -> PlatoonGraph | None:
+    """The edge list parsed and validated with numpy, or None when any row is not clean (then the row loop
+    of :func:`read_edge_csv` finds it and names its line)."""
+    if not body:
+        return None
+    try:
+        data = np.loadtxt(body, delimiter=",", ndmin=1,
+                          dtype={"names": ("u", "v", "w"), "formats": (np.int64, np.int64, np.float64)})
+    except (ValueError, TypeError):
+        return None
+    u, v, w = data["u"], data["v"], data["w"]
+    count = n if n is not None else max(2, int(max(u.max(), v.max())) + 1)
+    if not isinstance(count, (int, np.integer)) or not 2 <= count < 3_000_000_000:  # key = lo * count + hi fits int64
+        return None
+    if min(u.min(), v.min()) < 0 or max(u.max(), v.max()) >= count or np.any(u == v):
+        return None
+    if not np.all(np.isfinite(w)) or np.any(w < 0):
+        return None
+    lo, hi = np.minimum(u, v), np.maximum(u, v)
+    order = np.argsort(lo * count + hi, kind="stable")
+    key = (lo * count + hi)[order]
+    if np.any(key[1:] == key[:-1]):
+        return None  # a duplicate edge
+    keep = order[w[order] > 0]
+    return PlatoonGraph(int(count), np.stack([lo[keep], hi[keep]], axis=1).astype(int), w[keep].astype(float))
 
 
 def write_edge_csv(graph: PlatoonGraph, path: str | Path) -> None:

@@ -279,3 +279,32 @@ def test_lazy_public_names():
     for name in rc.__all__:
         assert getattr(rc, name) is not None
     assert callable(rc.delay_integral)  # not shadowed by the submodule of the same name
+
+
+def test_csv_fast_path_matches_the_row_by_row_reader(tmp_path):
+    """Clean edge lists are parsed with numpy; the result is the graph the validated row loop builds."""
+    from risk_core.graphs import _from_edges
+
+    rng = np.random.default_rng(11)
+    for trial in range(20):
+        n = int(rng.integers(2, 40))
+        pairs = sorted({tuple(sorted(rng.choice(n, 2, replace=False).tolist())) for _ in range(int(rng.integers(1, 3 * n)))})
+        weights = rng.choice([0.0, 0.5, 1.0, 2.25, 1e-3], size=len(pairs))
+        lines = ["# comment", " u , v , weight "] + [f"{u}, {v},{float(w)!r}" for (u, v), w in zip(pairs, weights)]
+        path = tmp_path / f"g{trial}.csv"
+        path.write_text("\n".join(lines) + "\n")
+        fast = rc.read_edge_csv(path)
+        slow = _from_edges(max(2, max(max(p) for p in pairs) + 1), [(u, v, float(w)) for (u, v), w in zip(pairs, weights)])
+        assert fast.n == slow.n
+        np.testing.assert_array_equal(fast.edges, slow.edges)
+        np.testing.assert_array_equal(fast.weights, slow.weights)
+        assert rc.read_edge_csv(path, n=fast.n + 3).n == fast.n + 3
+
+
+@pytest.mark.parametrize(("row", "message"), [("0,1,1\n1,0,2", "duplicate edge"), ("0,1.5,1", "nodes must be integers"),
+                                              ("0,1,-1", "weight"), ("0,1,inf", "weight"), ("0,1", "3 fields")])
+def test_csv_errors_still_name_the_line(tmp_path, row, message):
+    path = tmp_path / "bad.csv"
+    path.write_text("u,v,weight\n2,3,1\n" + row + "\n")
+    with pytest.raises(rc.ProblemFileError, match=f"line [34]: .*{message}"):
+        rc.read_edge_csv(path)
