@@ -10,19 +10,26 @@ from __future__ import annotations
 
 import csv
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import networkx as nx
 import numpy as np
-import scipy.sparse as sp
 
+from risk_core._limits import check_memory, format_bytes
+from risk_core._validation import _plain
 from risk_core.exceptions import GraphError, InvalidParameterError, ProblemFileError
+
+if TYPE_CHECKING:
+    import networkx as nx
+    import scipy.sparse as sp
 
 __all__ = [
     "PlatoonGraph",
     "as_graph",
     "graph_from_spec",
+    "is_family_spec",
     "read_edge_csv",
     "with_random_weights",
     "write_edge_csv",
@@ -49,10 +56,21 @@ class PlatoonGraph:
 
     def laplacian(self) -> np.ndarray:
         """Dense Laplacian ``L = D - W``, shape (n, n)."""
-        return self.laplacian_sparse().toarray()
+        u, v = self.edges[:, 0], self.edges[:, 1]
+        lap = np.zeros((self.n, self.n))
+        lap[u, v] = -self.weights  # edges are unique, so plain assignment
+        lap[v, u] = -self.weights
+        lap[np.diag_indices(self.n)] = self.degrees()
+        return lap
+
+    def degrees(self) -> np.ndarray:
+        """Weighted degree of every vehicle, shape (n,)."""
+        return np.bincount(self.edges.ravel(), weights=np.repeat(self.weights, 2), minlength=self.n)
 
     def laplacian_sparse(self) -> sp.csr_matrix:
         """Sparse (CSR) Laplacian, shape (n, n)."""
+        import scipy.sparse as sp  # here: scipy.sparse costs 0.2 s to import
+
         u, v = self.edges[:, 0], self.edges[:, 1]
         w = self.weights
         rows = np.concatenate([u, v, u, v])
@@ -61,9 +79,26 @@ class PlatoonGraph:
         return sp.csr_matrix((vals, (rows, cols)), shape=(self.n, self.n))
 
     def components(self) -> np.ndarray:
-        """Connected-component label of every vehicle, shape (n,)."""
-        adj = sp.csr_matrix((np.ones(len(self.weights)), (self.edges[:, 0], self.edges[:, 1])), shape=(self.n, self.n))
-        return sp.csgraph.connected_components(adj, directed=False)[1]
+        """Connected-component label of every vehicle, shape (n,): 0, 1, ... in the order of their first vehicle.
+
+        Union-find by vectorised hooking and pointer jumping: every round links each edge's two roots
+        (the larger to the smaller), so O(log n) rounds of O(m) work suffice on the graphs met here.
+        """
+        u, v = self.edges[:, 0], self.edges[:, 1]
+        parent = np.arange(self.n)
+        while True:
+            pu, pv = parent[u], parent[v]
+            differ = pu != pv
+            if not differ.any():
+                break
+            lo, hi = np.minimum(pu[differ], pv[differ]), np.maximum(pu[differ], pv[differ])
+            np.minimum.at(parent, hi, lo)  # hi is a root, or was one: its smallest neighbour root wins
+            while True:
+                jumped = parent[parent]
+                if np.array_equal(jumped, parent):
+                    break
+                parent = jumped
+        return np.unique(parent, return_inverse=True)[1].reshape(self.n)
 
     def edge_list(self) -> list[tuple[int, int, float]]:
         """Edges as ``[(u, v, weight), ...]``."""
@@ -71,6 +106,8 @@ class PlatoonGraph:
 
     def to_networkx(self) -> nx.Graph:
         """The graph as ``networkx.Graph`` with a ``weight`` attribute."""
+        import networkx as nx  # here: networkx costs 0.2 s to import
+
         g = nx.Graph()
         g.add_nodes_from(range(self.n))
         g.add_weighted_edges_from(self.edge_list())
@@ -81,20 +118,20 @@ def _from_edges(n: int, triples: list[tuple[object, object, object]], *, where: 
                 error: type[InvalidParameterError] = GraphError) -> PlatoonGraph:
     """Validate ``(u, v, weight)`` triples; ``where[i]`` locates entry i in messages."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise error(f"n (number of vehicles) must be an integer >= 2, got {n!r}")
+        raise error(f"n (number of vehicles) must be an integer >= 2, got {_plain(n)!r}")
     seen: dict[tuple[int, int], str] = {}
     edges, weights = [], []
     for i, (u, v, w) in enumerate(triples):
         at = where[i] if where else f"edges entry {i + 1}"
         for name, node in (("u", u), ("v", v)):
             if isinstance(node, bool) or not isinstance(node, (int, np.integer)):
-                raise error(f"{at}: node {name}={node!r} must be an integer in 0..{n - 1}")
+                raise error(f"{at}: node {name}={_plain(node)!r} must be an integer in 0..{n - 1}")
             if not 0 <= node < n:
-                raise error(f"{at}: node {name}={node!r} is outside 0..{n - 1}")
+                raise error(f"{at}: node {name}={_plain(node)!r} is outside 0..{n - 1}")
         if u == v:
             raise error(f"{at}: self-loop at node {u}; self-loops are not allowed")
         if isinstance(w, bool) or not isinstance(w, (int, float, np.integer, np.floating)):
-            raise error(f"{at}: weight {w!r} must be a number")
+            raise error(f"{at}: weight {_plain(w)!r} must be a number")
         w = float(w)
         if not math.isfinite(w) or w < 0:
             raise error(f"{at}: weight {w!r} must be finite and >= 0")
@@ -155,14 +192,16 @@ def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
         return graph
     if isinstance(graph, (str, Path)):
         return graph_from_spec(str(graph))
-    if isinstance(graph, nx.Graph):
+    nx = sys.modules.get("networkx")  # a networkx graph exists only if networkx was imported
+    if nx is not None and isinstance(graph, nx.Graph):
         if graph.is_directed() or graph.is_multigraph():
             raise GraphError("the networkx graph must be a simple undirected nx.Graph")
         count = graph.number_of_nodes() if n is None else n
         if set(graph.nodes) - set(range(count)):
             raise GraphError(f"networkx graph nodes must be the integers 0..{count - 1}, got {sorted(graph.nodes, key=str)!r}")
         return _from_edges(count, [(u, v, d.get("weight", 1.0)) for u, v, d in graph.edges(data=True)])
-    if sp.issparse(graph):
+    sparse = sys.modules.get("scipy.sparse")  # a sparse matrix exists only if scipy.sparse was imported
+    if sparse is not None and sparse.issparse(graph):
         return _from_matrix(graph.toarray().astype(float))
     if isinstance(graph, np.ndarray) and graph.ndim == 2 and graph.shape[0] == graph.shape[1]:
         # a 2x2 array is read as a matrix when symmetric, else as an edge list of two (u, v) rows
@@ -185,6 +224,10 @@ def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
                      "a networkx graph, an edge list or a SPEC string")
 
 
+_EDGE_BYTES = 80  # per edge while a named family is built (int64 pairs, their sort, the weights)
+_CSV_TEXT_BYTES = 40  # per byte of a CSV file: its text, its lines and the parsed arrays
+_CSV_ROW_BYTES = 1000  # per CSV row while it is parsed and validated row by row (Python objects)
+
 _SPEC_HELP = ("allowed: complete:N, path:N, cycle:N, pcycle:N:P (P even), band:N:R, "
               "or the path of a CSV edge list with header u,v,weight")
 
@@ -198,6 +241,14 @@ def _spec_int(spec: str, text: str, name: str, low: int, high: int | None = None
         rng = f">= {low}" if high is None else f"in {low}..{high}"
         raise GraphError(f"graph SPEC {spec!r}: {name} must be {rng}, got {value}")
     return value
+
+
+_FAMILIES = {"complete": 1, "path": 1, "cycle": 1, "pcycle": 2, "band": 2}
+
+
+def is_family_spec(spec: str) -> bool:
+    """Whether ``spec`` names a graph family (``complete:N`` ...) rather than a CSV edge list."""
+    return str(spec).split(":")[0].lower() in _FAMILIES
 
 
 def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
@@ -221,7 +272,7 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     """
     parts = spec.split(":")
     kind = parts[0].lower()
-    families = {"complete": 1, "path": 1, "cycle": 1, "pcycle": 2, "band": 2}
+    families = _FAMILIES
     if kind not in families:
         if spec.lower().endswith(".csv") or Path(spec).is_file():
             return read_edge_csv(spec)
@@ -229,28 +280,35 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     if len(parts) != families[kind] + 1:
         raise GraphError(f"graph SPEC {spec!r} has the wrong number of fields; {_SPEC_HELP}")
     n = _spec_int(spec, parts[1], "N", 3 if kind == "cycle" else 2)
-    if kind == "complete":
-        pairs = [(u, v) for u in range(n) for v in range(u + 1, n)]
-    elif kind == "path":
-        pairs = [(u, u + 1) for u in range(n - 1)]
-    elif kind == "cycle":
-        pairs = [(u, (u + 1) % n) for u in range(n)]
-    elif kind == "pcycle":
+    if kind == "pcycle":
         p = _spec_int(spec, parts[2], "P", 2, n - 1)
         if p % 2:
             raise GraphError(f"graph SPEC {spec!r}: P must be even (P/2 neighbours on each side), got {p}")
-        pairs = sorted({(min(u, (u + k) % n), max(u, (u + k) % n)) for u in range(n) for k in range(1, p // 2 + 1)})
+        offsets = range(1, p // 2 + 1)
+    elif kind == "band":
+        offsets = range(1, _spec_int(spec, parts[2], "R", 1, n - 1) + 1)
     else:
-        r = _spec_int(spec, parts[2], "R", 1, n - 1)
-        pairs = [(u, v) for u in range(n) for v in range(u + 1, min(n, u + r + 1))]
-    pairs = sorted({(min(a, b), max(a, b)) for a, b in pairs})
-    return _from_edges(n, [(a, b, float(weight)) for a, b in pairs])
+        offsets = {"complete": range(1, n), "path": range(1, 2), "cycle": range(1, 2)}[kind]
+    ring = kind in ("cycle", "pcycle")
+    m = len(offsets) * n - (0 if ring else (offsets[0] + offsets[-1]) * len(offsets) // 2)  # offsets: consecutive
+    check_memory(f"graph SPEC {spec!r} ({m} edges)", _EDGE_BYTES * m)
+    if not (isinstance(weight, (int, float, np.integer, np.floating)) and math.isfinite(weight) and weight >= 0):
+        raise GraphError(f"graph SPEC {spec!r}: weight {_plain(weight)!r} must be finite and >= 0")
+    # Each family is a set of offsets k: edges (u, u + k), modulo n on a ring. Valid by construction.
+    u = np.concatenate([np.arange(n if ring else n - k) for k in offsets])
+    v = np.concatenate([(np.arange(n if ring else n - k) + k) % n for k in offsets])
+    key = np.sort(np.minimum(u, v) * n + np.maximum(u, v))
+    key = key[np.concatenate([[True], key[1:] != key[:-1]])]  # without the duplicates of small rings
+    pairs = np.stack([key // n, key % n], axis=1)
+    if weight == 0:
+        pairs = pairs[:0]
+    return PlatoonGraph(int(n), pairs.astype(int), np.full(len(pairs), float(weight)))
 
 
 def with_random_weights(graph: PlatoonGraph, low: float = 0.8, high: float = 1.2, *, seed: int | None = 0) -> PlatoonGraph:
     """The same edges with weights drawn uniformly from ``[low, high]`` (seeded)."""
     if not (math.isfinite(low) and math.isfinite(high) and 0 < low <= high):
-        raise GraphError(f"random weights need 0 < low <= high, finite; got low={low!r}, high={high!r}")
+        raise GraphError(f"random weights need 0 < low <= high, finite; got low={_plain(low)!r}, high={_plain(high)!r}")
     rng = np.random.default_rng(seed)
     return PlatoonGraph(graph.n, graph.edges.copy(), rng.uniform(low, high, size=len(graph.weights)))
 
@@ -262,12 +320,24 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        size = path.stat().st_size
+    except OSError as exc:
+        raise ProblemFileError(f"cannot read edge list {str(path)!r}: {exc.strerror}") from None
+    what = f"reading edge list {str(path)!r} ({format_bytes(size)})"
+    check_memory(what, _CSV_TEXT_BYTES * size)
+    try:
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark, as spreadsheet programs write it, is fine
     except (OSError, UnicodeDecodeError) as exc:
         raise ProblemFileError(f"cannot read edge list {str(path)!r}: {exc.strerror if isinstance(exc, OSError) else exc}") from None
-    rows = list(csv.reader(line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")))
-    if not rows or [c.strip().lower() for c in rows[0]] != ["u", "v", "weight"]:
+    lines = [line for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+    if not lines or [c.strip().lower() for c in next(csv.reader(lines[:1]))] != ["u", "v", "weight"]:
         raise ProblemFileError(f"{path}: the first line must be the header 'u,v,weight'")
+    fast = _fast_edge_list(lines[1:], n)
+    if fast is not None:
+        return fast
+    # row by row, to name the first bad line
+    check_memory(what, _CSV_ROW_BYTES * size / 8, hint="edge lists with errors are parsed row by row (about 1 kB per row)")
+    rows = list(csv.reader(lines))
     triples: list[tuple[int, int, float]] = []
     where: list[str] = []
     for lineno, row in enumerate(rows[1:], start=2):
@@ -287,6 +357,33 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
         raise ProblemFileError(f"{path}: no edges after the header")
     count = n if n is not None else max(2, max(max(u, v) for u, v, _ in triples) + 1)
     return _from_edges(count, triples, where=where, error=ProblemFileError)
+
+
+def _fast_edge_list(body: list[str], n: int | None) -> PlatoonGraph | None:
+    """The edge list parsed and validated with numpy, or None when any row is not clean (then the row loop
+    of :func:`read_edge_csv` finds it and names its line)."""
+    if not body:
+        return None
+    try:
+        data = np.loadtxt(body, delimiter=",", ndmin=1,
+                          dtype={"names": ("u", "v", "w"), "formats": (np.int64, np.int64, np.float64)})
+    except (ValueError, TypeError):
+        return None
+    u, v, w = data["u"], data["v"], data["w"]
+    count = n if n is not None else max(2, int(max(u.max(), v.max())) + 1)
+    if not isinstance(count, (int, np.integer)) or not 2 <= count < 3_000_000_000:  # key = lo * count + hi fits int64
+        return None
+    if min(u.min(), v.min()) < 0 or max(u.max(), v.max()) >= count or np.any(u == v):
+        return None
+    if not np.all(np.isfinite(w)) or np.any(w < 0):
+        return None
+    lo, hi = np.minimum(u, v), np.maximum(u, v)
+    order = np.argsort(lo * count + hi, kind="stable")
+    key = (lo * count + hi)[order]
+    if np.any(key[1:] == key[:-1]):
+        return None  # a duplicate edge
+    keep = order[w[order] > 0]
+    return PlatoonGraph(int(count), np.stack([lo[keep], hi[keep]], axis=1).astype(int), w[keep].astype(float))
 
 
 def write_edge_csv(graph: PlatoonGraph, path: str | Path) -> None:

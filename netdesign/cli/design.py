@@ -65,16 +65,21 @@ def register(sub: argparse._SubParsersAction) -> None:
                       help="minimise the budget subject to Theorem 2's worst-case EVaR bound <= DELTA "
                       "(forces the monotone ceiling)")
     design_options(p, _number)
-    p.add_argument("--out", metavar="FILE.csv", help="write the designed weights as an edge list u,v,weight")
-    p.add_argument("--plot", metavar="FILE.png", help="draw the designed network and its spectrum")
+    p.add_argument("--out", metavar="FILE.csv", help="write the designed weights as an edge list u,v,weight "
+                   "(missing directories are created)")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the designed network and its spectrum (missing "
+                   "directories are created)")
     p.set_defaults(func=cmd_design)
 
 
 
 def write_output(path: str, what: str, action) -> None:
+    from pathlib import Path
+
     import risk_core as rc
 
     try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)  # like --plot, --out creates missing directories
         action(path)
     except OSError as exc:
         raise rc.InvalidParameterError(f"{what}: cannot write {path!r}: {exc.strerror or exc}") from None
@@ -149,5 +154,6 @@ def format_design(result, name: str = "") -> str:
     lines += ["", table(["u", "v", "weight"], rows)]
     if len(edges) > _MAX_WEIGHT_ROWS:
         lines.append(f"... {len(edges) - _MAX_WEIGHT_ROWS} more edges (write them all with --out FILE.csv)")
-    lines += ["", format_risk(c.risk, f"designed on {spec.label}")]
+    lines += ["", format_risk(c.risk, f"designed on {spec.label}", remedy="or a design with smaller sigma "
+                              "(a larger budget)")]
     return "\n".join(lines)

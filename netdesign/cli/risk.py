@@ -6,21 +6,22 @@ import argparse
 
 import risk_core as rc
 from netdesign.cli.common import (
-    DEFAULT_GRAPH,
     _emit,
     _number,
     _params_line,
     add_platoon_options,
     build_graph,
     format_risk,
+    graph_spec,
     num,
     resolve_problem,
 )
+from risk_core.delay_integral import _SMALL_S2
 
 
 def cmd_risk(args: argparse.Namespace) -> int:
     problem = resolve_problem(args)
-    spec = problem.graph_spec or DEFAULT_GRAPH
+    spec = graph_spec(problem, args)
     report = rc.assess_risk(build_graph(spec, problem.weights), problem.params)
     _emit({"graph": spec, **report.to_dict()}, args, format_risk(report, spec))
     return 0
@@ -28,7 +29,7 @@ def cmd_risk(args: argparse.Namespace) -> int:
 
 def cmd_spacing(args: argparse.Namespace) -> int:
     problem = resolve_problem(args)
-    spec = problem.graph_spec or DEFAULT_GRAPH
+    spec = graph_spec(problem, args)
     p = problem.params
     ss = rc.steady_state(build_graph(spec, problem.weights), tau=p.tau, beta=p.beta, g=p.g)
     cert = rc.minimal_spacing(ss.sigma, target=args.target, eps=p.eps, c=p.c, measure=args.measure)
@@ -60,9 +61,12 @@ def cmd_stability(args: argparse.Namespace) -> int:
         text = "\n".join([
             f"beta = {num(beta)}, tau = {num(tau)}, beta*tau = {num(beta * tau)}",
             f"stability ceiling:  every lambda_k (k >= 2) must lie in (0, {num(ceiling, 10)})",
-            f"monotone ceiling:   f(lambda tau, beta tau) decreases in lambda up to lambda* = {num(mono, 10)} "
-            f"(minimum f = {num(fmin, 10)} at lambda tau = {num(s1, 10)})",
+            (f"monotone ceiling:   f(lambda tau, beta tau) decreases in lambda up to lambda* = {num(mono, 10)} "
+             f"(minimum f = {num(fmin, 10)} at lambda tau = {num(s1, 10)})"),
         ])
+        if beta * tau < _SMALL_S2:
+            text += (f"\n(beta*tau < {_SMALL_S2:g}: lambda* and the minimum of f from their small-beta*tau expansion, "
+                     "relative error about beta*tau)")
     _emit({"beta": beta, "tau": tau, "ceiling": ceiling, "monotone_ceiling": mono}, args, text)
     return 0
 

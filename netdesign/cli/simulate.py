@@ -5,12 +5,12 @@ from __future__ import annotations
 import argparse
 
 from netdesign.cli.common import (
-    DEFAULT_GRAPH,
     _emit,
     _number,
     _params_line,
     add_platoon_options,
     build_graph,
+    graph_spec,
     num,
     resolve_problem,
     table,
@@ -82,7 +82,7 @@ def format_simulation(result: SimulationResult, spec: str) -> str:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     problem = resolve_problem(args)
-    spec = problem.graph_spec or DEFAULT_GRAPH
+    spec = graph_spec(problem, args)
     result = simulate(build_graph(spec, problem.weights), problem.params, paths=args.paths, horizon=args.horizon,
                       dt=args.dt, seed=args.seed, burn_in=args.burn_in, method=args.method)
     _emit({"graph": spec, **result.to_dict()}, args, format_simulation(result, spec))
