@@ -444,7 +444,7 @@ def _naive_modal_network(lap, *, tau, beta, g, k, steps, paths, seed):
     """
     n = lap.shape[0]
     h = tau / k
-    _, q = scipy.linalg.eigh(lap, driver="evr")  # the eigenvectors risk_core.steady_state uses
+    _, q = np.linalg.eigh(lap)  # the eigenvectors risk_core.steady_state uses
     xi = np.random.default_rng(seed).standard_normal((steps, n - 1, 2, paths))
     out = np.empty((steps, paths, n - 1))
     for p in range(paths):
