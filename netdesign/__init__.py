@@ -16,6 +16,7 @@ from netdesign.design.designer import (
     minimize_budget,
     minimize_budget_for_risk,
 )
+from netdesign.design.risk_bound import RiskLowerBound, risk_lower_bound
 from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
 from netdesign.design.targets import required_lambda2, worst_case_evar_bound
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
@@ -40,6 +41,7 @@ __all__ = [
     "Designer",
     "InfeasibleDesignError",
     "PairSimulation",
+    "RiskLowerBound",
     "SimulationResult",
     "SolverFailedError",
     "TailProbability",
@@ -56,6 +58,7 @@ __all__ = [
     "required_lambda2",
     "resolve_ceiling",
     "rightmost_roots",
+    "risk_lower_bound",
     "simulate",
     "simulate_distances",
     "worst_case_evar_bound",

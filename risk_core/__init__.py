@@ -10,6 +10,14 @@ from risk_core.delay_integral import delay_integral, delay_integral_derivative, 
 from risk_core.exceptions import GraphError, InvalidParameterError, NetdesignError, ProblemFileError
 from risk_core.graphs import PlatoonGraph, as_graph, graph_from_spec, read_edge_csv, with_random_weights, write_edge_csv
 from risk_core.measures import MEASURES, chernoff_bound, cvar, evar, measure_factor, risk_from_threshold, threshold, var
+from risk_core.minorants import (
+    Minorant,
+    MinorantGrid,
+    fit_minorant,
+    minorant_grid,
+    prove_minorant,
+    small_s1_lower_bound,
+)
 from risk_core.parameters import PlatoonParameters
 from risk_core.report import PairRisk, RiskReport, assess_risk
 from risk_core.sample_measures import sample_risk, sample_threshold
@@ -30,6 +38,8 @@ __all__ = [
     "MEASURES",
     "GraphError",
     "InvalidParameterError",
+    "Minorant",
+    "MinorantGrid",
     "NetdesignError",
     "PairRisk",
     "PlatoonGraph",
@@ -50,19 +60,23 @@ __all__ = [
     "delay_integral_derivative",
     "distance_covariance",
     "evar",
+    "fit_minorant",
     "graph_from_spec",
     "in_stability_region",
     "json_ready",
     "measure_factor",
     "minimal_eps",
     "minimal_spacing",
+    "minorant_grid",
     "monotone_ceiling",
     "monotone_ceiling_s1",
+    "prove_minorant",
     "read_edge_csv",
     "rightmost_roots",
     "risk_from_threshold",
     "sample_risk",
     "sample_threshold",
+    "small_s1_lower_bound",
     "spectral_bounds",
     "stability_ceiling",
     "stability_limit_s1",

@@ -16,6 +16,7 @@ from netdesign.design.designer import (
     minimize_budget,
     minimize_budget_for_risk,
 )
+from netdesign.design.risk_bound import RiskLowerBound, risk_lower_bound
 from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
 from netdesign.design.targets import required_lambda2, worst_case_evar_bound
 
@@ -27,6 +28,7 @@ __all__ = [
     "DesignResult",
     "DesignSpec",
     "Designer",
+    "RiskLowerBound",
     "certify_design",
     "compare_budgets",
     "design_from_problem",
@@ -36,5 +38,6 @@ __all__ = [
     "minimize_budget_for_risk",
     "required_lambda2",
     "resolve_ceiling",
+    "risk_lower_bound",
     "worst_case_evar_bound",
 ]
