@@ -231,10 +231,15 @@ def prove_minorant(psi: Minorant, grid: MinorantGrid, *, max_depth: int = 6) -> 
         cells += int(good.sum())
         if good.all():
             break
-        if depth == max_depth:
-            worst = min(worst, float(deficit.min()))
-            cells += int((~good).sum())
-            break
+        # cells short by more than 1% of F cannot be fixed by bisection: they go to the shift
+        hopeless = deficit < -1e-2 * f_lo
+        if depth == max_depth or hopeless.any():
+            final = hopeless if depth < max_depth else ~good
+            worst = min(worst, float(deficit[final].min()))
+            cells += int(final.sum())
+            good = good | final
+            if good.all():
+                break
         lo, hi, f_lo, f_hi = lo[~good], hi[~good], f_lo[~good], f_hi[~good]
         mid = np.sqrt(lo * hi)
         f_mid = grid.f(mid)

@@ -1,0 +1,209 @@
+"""The certified lower bound on the risk-minimal design (issue 7, section 2).
+
+Every check compares against an independent computation: ``risk_core.delay_integral`` for
+the minorant inequality, ``risk_core.steady_state`` for sigma of random and brute-force
+designs, and the exact closed form of the ceiling-binding case.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import risk_core as rc
+from netdesign.design import risk_bound as rb
+from netdesign.design.risk_bound import RiskLowerBound, risk_lower_bound
+from netdesign.design.spec import make_spec
+from netdesign.exceptions import InfeasibleDesignError
+from risk_core.minorants import fit_minorant, minorant_grid, prove_minorant, small_s1_lower_bound
+
+PARAMS = rc.PlatoonParameters()
+
+
+def _random_feasible(spec, budget, rng):
+    """Random free weights: Dirichlet share of a random fraction of the budget, scaled into the ceiling."""
+    w = rng.dirichlet(np.full(spec.m, 0.5)) * (budget - spec.fixed_sum) * rng.uniform(0.3, 1.0)
+    top = np.linalg.eigvalsh(spec.laplacian(w))[-1]
+    if top > spec.ceiling:
+        w *= spec.ceiling / top * (1 - 1e-9)
+    return w
+
+
+def _sigma(spec, w):
+    return rc.steady_state(spec.graph(w), tau=PARAMS.tau, beta=PARAMS.beta, g=PARAMS.g).sigma
+
+
+# ---------------------------------------------------------------- minorant proof, checked independently
+
+@pytest.mark.parametrize("s2", [1e-3, 1 / 300, 0.05, 0.2])
+def test_small_s1_lower_bound_below_f(s2):
+    rng = np.random.default_rng(1)
+    s1 = 10 ** rng.uniform(-9, np.log10(min(0.5, 1 / (4 * s2))), 400)
+    s1 = s1[s1 < rc.stability_limit_s1(s2)]
+    low = small_s1_lower_bound(s1, s2)
+    exact = rc.delay_integral(s1, s2)
+    assert np.all(low <= exact)
+    # and it is within a factor ~3 / (1 - s2) of the asymptote for small s1 (so it is useful)
+    tiny = s1 < 1e-6
+    assert np.all(low[tiny] >= 0.3 * (1 - s2) * exact[tiny])
+
+
+@pytest.fixture(scope="module")
+def band():
+    spec = make_spec("band:12:3")
+    return spec, 30.0
+
+
+@pytest.mark.parametrize("ceiling", ["stability", 20.0])
+def test_proven_minorant_below_f_on_dense_random_points(ceiling):
+    spec = make_spec("band:12:3", ceiling=ceiling)
+    grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
+    rng = np.random.default_rng(7)
+    w = _random_feasible(spec, 30.0, rng)
+    lam, q = np.linalg.eigh(spec.laplacian(w))
+    poles = rb._pole_family(lam, spec.ceiling, 10)
+    lam_points = np.r_[10 ** rng.uniform(-12, np.log10(spec.ceiling), 20000),
+                       spec.ceiling * (1 - 10 ** rng.uniform(-12, -1, 2000)), spec.ceiling]
+    exact = rc.delay_integral(lam_points * PARAMS.tau, PARAMS.beta * PARAMS.tau)
+    for j in (0, 5, 10):
+        psi = prove_minorant(fit_minorant(lam[1:], (q[j + 1, 1:] - q[j, 1:]) ** 2, grid, poles), grid)
+        assert psi is not None and psi.proven_on == spec.ceiling
+        assert np.all(psi(lam_points) <= exact)
+        # near its touching points it is tight: the fit loses little on the design's own spectrum
+        mass = (q[j + 1, 1:] - q[j, 1:]) ** 2
+        f = rc.delay_integral(lam[1:] * PARAMS.tau, PARAMS.beta * PARAMS.tau)
+        assert mass @ psi(lam[1:]) <= mass @ f
+        assert mass @ psi(lam[1:]) >= 0.5 * (mass @ f)
+
+
+def test_prove_minorant_lowers_an_invalid_minorant():
+    """A minorant that exceeds F somewhere is shifted down until the proof holds."""
+    grid = minorant_grid(PARAMS.tau, PARAMS.beta, 100.0)
+    f10 = float(grid.f(np.array([10.0]))[0])
+    psi = rc.Minorant(0.0, 0.0, np.array([0.0]), np.array([10.0 * f10 * 1.2]))  # 1.2 F(10) at lam = 10
+    proven = prove_minorant(psi, grid)
+    x = np.geomspace(1e-3, 100.0, 5000)
+    assert proven.shift > 0 and np.all(proven(x) <= grid.f(x))
+
+
+# ---------------------------------------------------------------- the bound against feasible designs
+
+@pytest.fixture(scope="module")
+def band_bound(band):
+    spec, budget = band
+    return risk_lower_bound(spec, budget)
+
+
+def test_bound_is_certified_and_below_uniform(band, band_bound):
+    spec, budget = band
+    r = band_bound
+    assert isinstance(r, RiskLowerBound) and r.status == "certified" and r.value > 0
+    w = rb._uniform_weights(spec, budget)
+    assert r.value <= _sigma(spec, w).max()
+    assert r.reference_sigma_max == pytest.approx(_sigma(spec, w).max(), rel=1e-12)
+    # the certified value never exceeds the solver's own optimum by more than its tolerance
+    assert r.value <= r.solver_values[-1] * (1 + 1e-6)
+    d = r.to_dict()
+    assert d["status"] == "certified" and d["value"] == r.value and len(d["sdp_weights"]) == spec.m
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_bound_below_sigma_max_of_random_feasible_designs(band, band_bound, seed):
+    spec, budget = band
+    w = _random_feasible(spec, budget, np.random.default_rng(seed))
+    assert band_bound.value <= _sigma(spec, w).max()
+
+
+def test_mean_bound_below_sum_of_variances(band):
+    spec, budget = band
+    r = risk_lower_bound(spec, budget, objective="mean")
+    assert r.status == "certified" and r.objective == "mean"
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        w = _random_feasible(spec, budget, rng)
+        assert r.value <= float(np.sum(_sigma(spec, w) ** 2))
+    assert r.value <= r.reference_sigma_max
+
+
+def test_bound_below_brute_force_optimum_on_tiny_instance():
+    """n = 4, complete candidates (6 edges): dense search over the budget simplex."""
+    spec = make_spec("complete:4")
+    budget = 4.0
+    r = risk_lower_bound(spec, budget)
+    steps = 12
+    grid = np.array([np.diff(np.r_[-1, c, steps + spec.m - 1]) - 1
+                     for c in itertools.combinations(range(steps + spec.m - 1), spec.m - 1)]) * budget / steps
+    laps = np.array([spec.laplacian(w) for w in grid])
+    lam, q = np.linalg.eigh(laps)
+    ok = lam[:, 1] > 1e-9
+    f = rc.delay_integral(lam[ok, 1:] * PARAMS.tau, PARAMS.beta * PARAMS.tau)
+    mass = (q[ok, 1:, 1:] - q[ok, :-1, 1:]) ** 2  # (designs, pairs, modes)
+    c1 = rc.variance_constant(tau=PARAMS.tau, g=PARAMS.g)
+    sig = np.sqrt(c1 * np.einsum("dpk,dk->dp", mass, f)).max(axis=1)
+    best = float(sig.min())
+    np.testing.assert_allclose(best, _sigma(spec, grid[ok][np.argmin(sig)]).max(), rtol=1e-10)
+    assert r.value <= best
+    assert r.value >= 0.8 * best  # and it is not a trivial bound
+
+
+def test_certificate_is_valid_for_any_dual_point(band, band_bound):
+    """The weak-duality bound holds for perturbed multipliers, points and ceiling duals."""
+    spec, budget = band
+    rows = rb._Rows()
+    grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
+    w0 = rb._uniform_weights(spec, budget)
+    poles = rb._pole_family(np.linalg.eigvalsh(spec.laplacian(w0)), spec.ceiling, 10)
+    rb._fit_round(spec, w0, grid, poles, rows)
+    c1 = rc.variance_constant(tau=PARAMS.tau, g=PARAMS.g)
+    rng = np.random.default_rng(11)
+    upper = min(_sigma(spec, _random_feasible(spec, budget, rng)).max() for _ in range(20))
+    upper = min(upper, _sigma(spec, w0).max())
+    n = spec.n
+    for _ in range(20):
+        p = rng.dirichlet(np.ones(len(rows.psi)))
+        w_at = _random_feasible(spec, budget, rng)
+        y = rng.normal(size=(n, n))
+        y = y @ y.T * rng.uniform(0, 1e3)
+        g = rb._certified(spec, budget, rows, poles, float(rng.uniform(0.1, 10)), p, w_at, y)
+        assert g <= upper**2 / c1
+
+
+def test_ceiling_binding_case_is_tight():
+    """complete:11, budget 55, ceiling 5: uniform weights 5/11 put every eigenvalue at 5."""
+    spec = make_spec("complete:11", ceiling=5.0)
+    r = risk_lower_bound(spec, 55.0)
+    w = np.full(spec.m, 5.0 / 11.0)
+    np.testing.assert_allclose(np.linalg.eigvalsh(spec.laplacian(w))[1:], 5.0, rtol=1e-12)
+    c1 = rc.variance_constant(tau=PARAMS.tau, g=PARAMS.g)
+    exact = np.sqrt(2.0 * c1 * rc.delay_integral(5.0 * PARAMS.tau, PARAMS.beta * PARAMS.tau))  # |e_j|^2 = 2
+    assert r.value <= exact
+    assert r.value >= exact * (1 - 1e-3)
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"budget": -1.0}, "budget must be positive and finite, got -1.0"),
+    ({"budget": 10.0, "objective": "median"}, "objective must be one of worst, mean, got 'median'"),
+    ({"budget": 10.0, "reference_weights": np.ones(3)}, r"reference_weights must have shape \(30,\)"),
+    ({"budget": 10.0, "reference_weights": -np.ones(30)}, "reference_weights must be finite and >= 0"),
+    ({"budget": 10.0, "solver": "mosek"}, "solver must be one of clarabel, scs, got 'mosek'"),
+    ({"budget": 10.0, "time_limit": 0.0}, "time_limit must be positive and finite, got 0.0"),
+])
+def test_bad_input_is_one_line_error(band, kwargs, match):
+    spec, _ = band
+    budget = kwargs.pop("budget")
+    with pytest.raises(rc.InvalidParameterError, match=match) as info:
+        risk_lower_bound(spec, budget, **kwargs)
+    assert "\n" not in str(info.value)
+
+
+def test_budget_below_the_fixed_weights_is_infeasible():
+    spec = make_spec("band:6:2", fixed=[(0, 1, 5.0)])
+    with pytest.raises(InfeasibleDesignError, match="budget 1 is below the minimum 5"):
+        risk_lower_bound(spec, 1.0)
+    with pytest.raises(rc.InvalidParameterError, match="spec must be a DesignSpec"):
+        risk_lower_bound("band:6:2", 1.0)
