@@ -68,10 +68,10 @@ __all__ = [
 
 #: Relative rounding allowance on computed values of ``f`` in the proof.
 F_RTOL = 1e-9
-#: Cells of the base proof grid per decade of ``lambda``.
-_CELLS_PER_DECADE = 2000
+#: Cells of the base proof grid per decade of ``lambda`` (neighbouring nodes differ by 0.023%).
+_CELLS_PER_DECADE = 10000
 #: Smallest ``lambda / ceiling`` covered by the base grid (below it, the analytic bound).
-_GRID_LOW = 1e-7
+_GRID_LOW = 1e-6
 
 
 def small_s1_lower_bound(s1: np.ndarray | float, s2: float) -> np.ndarray | float:
@@ -96,9 +96,14 @@ class Minorant:
     b, k : float
     poles, a : ndarray, shape (p,)
     proven_on : float
-        ``psi <= F`` has been proven on ``(0, proven_on]`` (0.0: not proven).
+        ``psi <= F**power`` has been proven up to ``proven_on`` (0.0: not proven).
     lam0 : float
-        Below ``lam0`` the proof is analytic (step 1), above it cell by cell.
+        The proof covers ``[lam0, proven_on]`` cell by cell; below ``lam0`` it is analytic
+        (step 1) when ``from_zero``, and nothing is claimed otherwise.
+    from_zero : bool
+        The proof covers ``(0, proven_on]``.
+    power : float
+        1.0: ``psi <= F``; 0.5: ``|psi| <= sqrt(F)`` (so ``psi**2 <= F``).
     cells : int
         Cells checked in step 2 (after bisection).
     shift : float
@@ -113,6 +118,8 @@ class Minorant:
     lam0: float = 0.0
     cells: int = 0
     shift: float = 0.0
+    from_zero: bool = False
+    power: float = 1.0
 
     def __call__(self, lam: np.ndarray | float) -> np.ndarray:
         x = np.asarray(lam, dtype=float)
@@ -124,7 +131,17 @@ class Minorant:
 
     def to_dict(self) -> dict:
         return {"b": self.b, "k": self.k, "poles": self.poles.tolist(), "a": self.a.tolist(),
-                "proven_on": self.proven_on, "lam0": self.lam0, "cells": self.cells, "shift": self.shift}
+                "proven_on": self.proven_on, "lam0": self.lam0, "cells": self.cells, "shift": self.shift,
+                "from_zero": self.from_zero, "power": self.power}
+
+    def derivative(self, lam: np.ndarray | float) -> np.ndarray:
+        """``psi'(lam)``."""
+        x = np.asarray(lam, dtype=float)
+        out = self.k + 0.0 * x
+        for c, a in zip(self.poles, self.a):
+            if a != 0.0:
+                out = out - a / (x + c) ** 2
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,6 +169,23 @@ class MinorantGrid:
 
     def f(self, lam: np.ndarray) -> np.ndarray:
         return np.asarray(delay_integral(np.asarray(lam, dtype=float) * self.tau, self.beta * self.tau))
+
+    def node_margin(self, power: float) -> np.ndarray:
+        """Relative margin per node so that ``psi <= T (1 - margin)`` at the nodes passes every cell check.
+
+        ``1 - min(T over the node's two cells) / T(node)`` (``T = F**power``, with ``f_min`` on the
+        cell holding ``lam*``), plus rounding allowance: a convex ``psi`` below that at both
+        ends of a cell is below the cell's lower bound of ``T``.
+        """
+        t = self.F**power
+        left = np.r_[t[0], t[:-1]]
+        right = np.r_[t[1:], t[-1]]
+        low = np.minimum(np.minimum(left, right), t)
+        star = np.searchsorted(self.lam, self.lam_star)
+        for i in (star - 1, star):
+            if 0 <= i < t.size:
+                low[i] = min(low[i], self.f_min**power)
+        return 1.0 - low / t + 4.0 * F_RTOL
 
 
 @lru_cache(maxsize=8)
@@ -181,58 +215,86 @@ def minorant_grid(tau: float, beta: float, ceiling: float) -> MinorantGrid:
     s1_star, f_min = monotone_ceiling_s1(s2)
     lam_star = s1_star / tau
     fv = np.asarray(delay_integral(lam * tau, s2))
-    deriv = np.asarray(delay_integral_derivative(lam * tau, s2))
-    expected = np.where(lam < lam_star, deriv < 0, deriv > 0)
-    near = np.abs(lam / lam_star - 1.0) < 1e-6
+    sub = lam[::10]
+    deriv = np.asarray(delay_integral_derivative(sub * tau, s2))
+    expected = np.where(sub < lam_star, deriv < 0, deriv > 0)
+    near = np.abs(sub / lam_star - 1.0) < 1e-6
     if not np.all(expected | near) or not np.all(np.isfinite(fv)):
         raise InvalidParameterError("f is not monotone on each side of its minimum on the proof grid; "
                                     "the minorant proof does not apply to these parameters")
     return MinorantGrid(tau, beta, ceiling, lam, fv, lam_star, f_min)
 
 
-def _cell_lower_f(grid: MinorantGrid, lo: np.ndarray, hi: np.ndarray, f_lo: np.ndarray,
-                  f_hi: np.ndarray) -> np.ndarray:
-    low = np.minimum(f_lo, f_hi)
-    low = np.where((lo <= grid.lam_star) & (grid.lam_star <= hi), np.minimum(low, grid.f_min), low)
+def _cell_lower(grid: MinorantGrid, lo: np.ndarray, hi: np.ndarray, t_lo: np.ndarray, t_hi: np.ndarray,
+                power: float) -> np.ndarray:
+    """Lower bound of ``T = F**power`` on cells ``[lo, hi]`` from its values at the ends (monotone pieces)."""
+    low = np.minimum(t_lo, t_hi)
+    low = np.where((lo <= grid.lam_star) & (grid.lam_star <= hi), np.minimum(low, grid.f_min**power), low)
     return low * (1.0 - F_RTOL)
 
 
-def prove_minorant(psi: Minorant, grid: MinorantGrid, *, max_depth: int = 6) -> Minorant | None:
-    """Prove ``psi <= F`` on ``(0, ceiling]`` (module notes); return the proven minorant.
+def prove_minorant(psi: Minorant, grid: MinorantGrid, *, power: float = 1.0, lower: float | None = None,
+                   max_depth: int = 6) -> Minorant | None:
+    """Prove ``psi <= F**power`` (module notes); return the proven minorant.
+
+    Parameters
+    ----------
+    psi : Minorant
+    grid : MinorantGrid
+    power : {1.0, 0.5}, default 1.0
+        0.5 proves ``-sqrt(F) <= psi <= sqrt(F)``, i.e. ``psi**2 <= F``.
+    lower : float, optional
+        Prove on ``[lower, ceiling]`` only (cells from the last grid node ``<= lower``).
+        Default: on ``(0, ceiling]``, with the analytic step near zero (``power`` 1 only).
 
     Returns
     -------
     Minorant or None
-        A copy with ``b`` lowered by whatever deficit the cells leave (``shift``), and
-        ``proven_on = grid.ceiling``; ``None`` when the analytic step near zero fails
-        (``a_0`` too large for every grid node).
+        A copy with ``b`` lowered by whatever deficit the cells leave (``shift``); ``None``
+        when the analytic step near zero fails, or (``power`` 0.5) ``psi < -sqrt(F)`` somewhere.
     """
     if np.any(psi.a < 0) or np.any(psi.poles < 0):
         raise InvalidParameterError("a minorant needs a >= 0 and poles >= 0")
-    s2 = grid.beta * grid.tau
-    zero = psi.poles == 0
-    a0 = float(psi.a[zero].sum())
-    pos_sum = float(np.sum(psi.a[~zero] / psi.poles[~zero]))
+    if power not in (1.0, 0.5):
+        raise InvalidParameterError(f"power must be 1.0 or 0.5, got {power!r}")
     lam = grid.lam
-    m0 = lam**2 * np.asarray(small_s1_lower_bound(lam * grid.tau, s2))
-    upper = a0 * lam + lam**2 * max(psi.b + pos_sum, 0.0) + lam**3 * max(psi.k, 0.0)
-    # The analytic step at lam0 alone covers (0, lam0]: take the largest node where it holds.
-    ok = np.flatnonzero(upper <= m0 * (1.0 - F_RTOL))
-    if ok.size == 0:
-        return None
-    i0 = min(int(ok[-1]), lam.size - 2)
+    if lower is None:
+        if power != 1.0:
+            raise InvalidParameterError("the analytic step near zero needs power 1.0; pass lower")
+        s2 = grid.beta * grid.tau
+        zero = psi.poles == 0
+        a0 = float(psi.a[zero].sum())
+        pos_sum = float(np.sum(psi.a[~zero] / psi.poles[~zero]))
+        m0 = lam**2 * np.asarray(small_s1_lower_bound(lam * grid.tau, s2))
+        upper = a0 * lam + lam**2 * max(psi.b + pos_sum, 0.0) + lam**3 * max(psi.k, 0.0)
+        # The analytic step at lam0 alone covers (0, lam0]: take the largest node where it holds.
+        ok = np.flatnonzero(upper <= m0 * (1.0 - F_RTOL))
+        if ok.size == 0:
+            return None
+        i0 = int(ok[-1])
+    else:
+        i0 = int(np.searchsorted(lam, lower, side="right")) - 1
+        if i0 < 0:
+            raise InvalidParameterError(f"lower must be at least {lam[0]:.6g} (the proof grid), got {lower!r}")
+    i0 = min(i0, lam.size - 2)
+    target = grid.F if power == 1.0 else np.sqrt(grid.F)
     lo, hi = lam[i0:-1], lam[i0 + 1:]
-    f_lo, f_hi = grid.F[i0:-1], grid.F[i0 + 1:]
+    t_lo, t_hi = target[i0:-1], target[i0 + 1:]
     worst = math.inf
     cells = 0
     for depth in range(max_depth + 1):
-        deficit = _cell_lower_f(grid, lo, hi, f_lo, f_hi) - np.maximum(psi(lo), psi(hi))
+        t_min = _cell_lower(grid, lo, hi, t_lo, t_hi, power)
+        deficit = t_min - np.maximum(psi(lo), psi(hi))
+        if power != 1.0:  # psi >= -sqrt(F): psi convex, above its tangent at lo
+            psi_min = psi(lo) + np.minimum(psi.derivative(lo), 0.0) * (hi - lo)
+            if np.any(psi_min < -t_min):
+                return None
         good = deficit >= 0
         cells += int(good.sum())
         if good.all():
             break
-        # cells short by more than 1% of F cannot be fixed by bisection: they go to the shift
-        hopeless = deficit < -1e-2 * f_lo
+        # cells short by more than 1% cannot be fixed by bisection: they go to the shift
+        hopeless = deficit < -1e-2 * t_lo
         if depth == max_depth or hopeless.any():
             final = hopeless if depth < max_depth else ~good
             worst = min(worst, float(deficit[final].min()))
@@ -240,18 +302,29 @@ def prove_minorant(psi: Minorant, grid: MinorantGrid, *, max_depth: int = 6) -> 
             good = good | final
             if good.all():
                 break
-        lo, hi, f_lo, f_hi = lo[~good], hi[~good], f_lo[~good], f_hi[~good]
+        lo, hi, t_lo, t_hi = lo[~good], hi[~good], t_lo[~good], t_hi[~good]
         mid = np.sqrt(lo * hi)
-        f_mid = grid.f(mid)
+        t_mid = grid.f(mid) ** power
         lo, hi = np.r_[lo, mid], np.r_[mid, hi]
-        f_lo, f_hi = np.r_[f_lo, f_mid], np.r_[f_mid, f_hi]
+        t_lo, t_hi = np.r_[t_lo, t_mid], np.r_[t_mid, t_hi]
     shift = 0.0 if worst >= 0 else -worst * (1.0 + 1e-12)
-    return Minorant(psi.b - shift, psi.k, psi.poles, psi.a, grid.ceiling, float(lam[i0]), cells, shift)
+    out = Minorant(psi.b - shift, psi.k, psi.poles, psi.a, grid.ceiling, float(lam[i0]), cells, shift,
+                   lower is None, power)
+    if power != 1.0 and shift > 0:  # the shift lowered psi: re-check psi >= -sqrt(F)
+        lo, hi = lam[i0:-1], lam[i0 + 1:]
+        t_min = _cell_lower(grid, lo, hi, target[i0:-1], target[i0 + 1:], power)
+        if np.any(out(lo) + np.minimum(out.derivative(lo), 0.0) * (hi - lo) < -t_min):
+            return None
+    return out
 
 
 def fit_minorant(support: np.ndarray, mass: np.ndarray, grid: MinorantGrid, poles: np.ndarray, *,
-                 margin: float = 1e-7, start_points: int = 300, max_passes: int = 8) -> Minorant | None:
-    """The minorant that maximises ``sum_k mass[k] psi(support[k])`` subject to ``psi <= F (1 - margin)``.
+                 power: float = 1.0, lower: float | None = None, margin: float = 1e-7, start_points: int = 300,
+                 max_passes: int = 8) -> Minorant | None:
+    """The minorant that maximises ``sum_k mass[k] psi(support[k])`` subject to ``psi <= F**power (1 - margin)``.
+
+    ``power`` 0.5 also imposes ``psi >= 0``; ``lower`` restricts the constraints to
+    ``lam >= lower`` (as :func:`prove_minorant`).
 
     An LP in ``(b, k, a)`` with ``a >= 0``, with the constraint imposed at the support and at
     every node of the proof grid (by constraint generation: start from ``start_points``
@@ -275,27 +348,34 @@ def fit_minorant(support: np.ndarray, mass: np.ndarray, grid: MinorantGrid, pole
     if support.size == 0:
         return None
     scale = float(np.sum(mass * support) / mass.sum())
-    f_support = grid.f(support)
+    f_support = grid.f(support) ** power
     f_scale = float(np.median(f_support))
+    nodes = np.arange(grid.lam.size)
+    if lower is not None:
+        nodes = nodes[max(int(np.searchsorted(grid.lam, lower, side="right")) - 1, 0):]
     poles = np.asarray(poles, dtype=float)
 
     def basis(x: np.ndarray) -> np.ndarray:
         return np.column_stack([np.ones_like(x), x / scale] + [scale / (x + c) for c in poles])
 
-    all_rows = basis(grid.lam) * (f_scale / grid.F)[:, None]  # psi(lam) / F(lam), per unit coefficient
+    all_rows = basis(grid.lam[nodes]) * (f_scale / grid.F[nodes] ** power)[:, None]  # psi / T per unit coefficient
     sup_rows = basis(support) * (f_scale / f_support)[:, None]
-    active = np.unique(np.round(np.linspace(0, grid.lam.size - 1, start_points)).astype(int))
+    node_cap = 1.0 - margin - grid.node_margin(power)[nodes]
+    active = np.unique(np.round(np.linspace(0, nodes.size - 1, start_points)).astype(int))
     obj = -(mass @ basis(support))
     bounds = [(None, None), (None, None)] + [(0, None)] * poles.size
     x = None
     for _ in range(max_passes):
         a_ub = np.vstack([all_rows[active], sup_rows])
-        res = linprog(obj, A_ub=a_ub, b_ub=np.full(a_ub.shape[0], 1.0 - margin), bounds=bounds, method="highs")
+        b_ub = np.r_[node_cap[active], np.full(sup_rows.shape[0], 1.0 - margin)]
+        if power != 1.0:  # psi >= 0 at the same nodes
+            a_ub, b_ub = np.vstack([a_ub, -all_rows[active]]), np.r_[b_ub, np.zeros(active.size)]
+        res = linprog(obj, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
         if res.status != 0:
             return None
         x = res.x
         ratio = all_rows @ x
-        bad = np.flatnonzero(ratio > 1.0 - margin / 2)
+        bad = np.flatnonzero(ratio > node_cap + margin / 2)
         if bad.size == 0:
             break
         active = np.union1d(active, bad)

@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np
+import scipy.optimize
 
 import risk_core as rc
 from netdesign.design.certify import _min_over_nu, _psd_part
@@ -63,7 +64,7 @@ from netdesign.design.sdp import check_solver, laplacian_operator
 from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import InfeasibleDesignError
 from risk_core._validation import check_positive
-from risk_core.minorants import Minorant, fit_minorant, minorant_grid, prove_minorant
+from risk_core.minorants import fit_minorant, minorant_grid, prove_minorant
 
 __all__ = ["OBJECTIVES", "VALUE_RTOL", "RiskLowerBound", "risk_lower_bound"]
 
@@ -71,6 +72,8 @@ OBJECTIVES = ("worst", "mean")
 #: Relative safety factor applied to the certified value (floating-point evaluation of the bound).
 VALUE_RTOL = 1e-9
 _MAX_ROUNDS = 4
+#: Stop the cutting-plane rounds once the bound is within this relative distance of the reference design.
+_CLOSE = 1e-3
 _DEFAULT_TIME = 60.0
 
 
@@ -122,6 +125,7 @@ class RiskLowerBound:
     sdp_weights: np.ndarray | None = field(default=None, repr=False)
     reference_sigma_max: float | None = None
     fit_ratio: float | None = None
+    lambda2_split: float = 0.0
 
     def gap(self, upper: float) -> float:
         """Relative gap ``1 - value / upper`` against an attained objective ``upper``."""
@@ -136,6 +140,7 @@ class RiskLowerBound:
             "minorants": self.minorants, "poles": list(self.poles),
             "sdp_weights": None if self.sdp_weights is None else self.sdp_weights.tolist(),
             "reference_sigma_max": self.reference_sigma_max, "fit_ratio": self.fit_ratio,
+            "lambda2_split": self.lambda2_split,
         })
 
 
@@ -148,6 +153,17 @@ def _pair_matrix(n: int) -> np.ndarray:
     return e
 
 
+def _edge_inner(edges: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """``<D, L_e>`` for every edge ``e = (u, v)``."""
+    u, v = edges[:, 0], edges[:, 1]
+    return d[u, u] + d[v, v] - 2.0 * d[u, v]
+
+
+def _fixed_inner(spec: DesignSpec, d: np.ndarray) -> float:
+    """``<D, L_F>``, ``L_F`` the Laplacian of the fixed edges."""
+    return float(spec.fixed_weights @ _edge_inner(spec.fixed_edges, d)) if spec.fixed_edges.size else 0.0
+
+
 def _uniform_weights(spec: DesignSpec, budget: float) -> np.ndarray:
     """Equal free weights spending the budget, clipped to the bounds and scaled into the ceiling."""
     room = budget - spec.fixed_sum
@@ -158,111 +174,199 @@ def _uniform_weights(spec: DesignSpec, budget: float) -> np.ndarray:
     return w
 
 
-def _spectrum(spec: DesignSpec, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eigenvalues and the pair measures ``(e_j^T q_k)^2``, shape (n-1, n), of a design."""
-    lam, q = np.linalg.eigh(spec.laplacian(w))
-    return lam, (q[1:, :] - q[:-1, :]) ** 2
-
-
 def _pole_family(lam: np.ndarray, ceiling: float, count: int) -> np.ndarray:
     lo = max(float(lam[1]), 1e-9 * ceiling)
     hi = max(float(lam[-1]), lo)
     return np.r_[0.0, np.geomspace(0.05 * lo, 20.0 * hi, count)] if count else np.zeros(1)
 
 
-@dataclass
-class _Rows:
-    """Minorants attached to pairs: one row per (pair, minorant)."""
+@dataclass(frozen=True, eq=False)
+class _Row:
+    """One convex minorant ``h(w) = const + lin @ w + sum_i a[i] tr(V^T M_i(w)^{-1} V)``.
 
-    pair: list[int] = field(default_factory=list)
-    psi: list[Minorant] = field(default_factory=list)
+    ``pair >= 0``: a per-pair row (``V = e_pair``, bounds ``sigma_pair^2 / c1``); ``pair == -1``:
+    an aggregate row (``V = vz``, bounds ``sum_j p_j sigma_j^2 / c1`` with ``sum p = 1``, or
+    ``sum_j sigma_j^2 / c1`` for the mean objective).
+    """
 
-    def add(self, j: int, psi: Minorant) -> None:
-        self.pair.append(j)
-        self.psi.append(psi)
-
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        b = np.array([p.b for p in self.psi])
-        k = np.array([p.k for p in self.psi])
-        a = np.array([p.a for p in self.psi])
-        return np.array(self.pair, dtype=int), b, k, a
+    pair: int
+    const: float
+    lin: np.ndarray
+    a: np.ndarray
+    vz: np.ndarray
 
 
-def _fit_round(spec: DesignSpec, w: np.ndarray, grid, poles: np.ndarray, rows: _Rows) -> int:
-    """Fit and prove one minorant per pair at design ``w``; append them; return how many were added."""
-    lam, mass = _spectrum(spec, w)
-    added = 0
+def _spectrum(spec: DesignSpec, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    lam, q = np.linalg.eigh(spec.laplacian(w))
+    return lam, q
+
+
+def _pair_rows(spec: DesignSpec, w: np.ndarray, grid, poles: np.ndarray) -> list[_Row]:
+    """One proven minorant ``psi_j <= F`` on ``(0, ceiling]`` per pair, fitted to its measure at ``w``."""
+    lam, q = _spectrum(spec, w)
     if lam[1] <= 1e-12 * max(1.0, lam[-1]):
-        return 0
+        return []
+    e = _pair_matrix(spec.n)
+    mass = (q[1:, 1:] - q[:-1, 1:]) ** 2
+    rows = []
     for j in range(spec.n - 1):
-        psi = fit_minorant(lam[1:], mass[j, 1:], grid, poles)
+        psi = fit_minorant(lam[1:], mass[j], grid, poles)
         psi = None if psi is None else prove_minorant(psi, grid)
-        if psi is not None:
-            rows.add(j, psi)
-            added += 1
-    return added
-
-
-def _phi_values(spec: DesignSpec, w: np.ndarray, rows: _Rows, poles: np.ndarray) -> np.ndarray:
-    """``phi_r(w)`` of every row, exactly (eigen-decomposition)."""
-    lam, mass = _spectrum(spec, w)
-    pair, b, k, a = rows.arrays()
-    nz = lam > 1e-12 * max(1.0, lam[-1])
-    if nz.sum() < spec.n - 1:
-        return np.full(pair.size, np.inf)
-    lin = mass[:, nz] @ lam[nz]
-    inv = np.stack([mass[:, nz] @ (1.0 / (lam[nz] + c)) for c in poles], axis=1)  # (n-1, p)
-    return 2.0 * b + k * lin[pair] + np.sum(a * inv[pair], axis=1)  # |e_j|^2 = 2
-
-
-def _certified(spec: DesignSpec, budget: float, rows: _Rows, poles: np.ndarray, mu: float, p: np.ndarray,
-               w_at: np.ndarray, y: np.ndarray | None) -> float:
-    """The weak-duality bound of the module notes on ``max_j sigma_j^2 / c1`` (or the sum, for ``mean``)."""
-    n = spec.n
-    e = _pair_matrix(n)
-    pair, b, k, a = rows.arrays()
-    lap = spec.laplacian(w_at)
-    ones = np.full((n, n), 1.0 / n)
-    d = np.zeros((len(poles), n - 1))
-    for i in range(len(poles)):
-        np.add.at(d[i], pair, p * a[:, i])
-    kmat = np.zeros((n, n))
-    kdiag = np.zeros(n - 1)
-    np.add.at(kdiag, pair, p * k)
-    kmat += (e * kdiag) @ e.T
-    alpha = 2.0 * float(p @ b)  # e_j^T (b I) e_j = 2 b
-    for i, c in enumerate(poles):
-        if not np.any(d[i] > 0):
+        if psi is None:
             continue
-        extra = mu * ones if c == 0 else c * np.eye(n)
-        u = np.linalg.solve(lap + extra, e)  # u_ij = M_i^{-1} e_j, columns
-        du = u * d[i]
-        alpha += float(2.0 * np.sum(du * e) - np.sum(du * (extra @ u)))
-        kmat -= du @ u.T
+        ee = np.outer(e[:, j], e[:, j])
+        gmat = _edge_inner(spec.edges, ee)
+        rows.append(_Row(j, 2.0 * psi.b + psi.k * _fixed_inner(spec, ee), psi.k * gmat, psi.a.copy(), e[:, [j]]))
+    return rows
+
+
+def _sigma2_gradient(spec: DesignSpec, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``sigma_j^2`` (shape (n-1,)) and ``d sigma_j^2 / d w_e`` (shape (n-1, m)), from divided differences."""
+    p = spec.params
+    c1 = rc.variance_constant(tau=p.tau, g=p.g)
+    lam, q = _spectrum(spec, w)
+    lam, q = lam[1:], q[:, 1:]
+    f = np.asarray(rc.delay_integral(lam * p.tau, p.beta * p.tau))
+    df = p.tau * np.asarray(rc.delay_integral_derivative(lam * p.tau, p.beta * p.tau))
+    gap = lam[:, None] - lam[None, :]
+    close = np.abs(gap) <= 1e-9 * max(1.0, float(lam[-1]))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dd = np.where(close, 0.5 * (df[:, None] + df[None, :]), (f[:, None] - f[None, :]) / gap)
+    ej = q[1:] - q[:-1]
+    be = q[spec.edges[:, 0]] - q[spec.edges[:, 1]]
+    sig2 = c1 * (ej**2) @ f
+    t = ej[:, None, :] * be[None, :, :]  # (pairs, edges, modes)
+    grad = c1 * np.einsum("jek,kl,jel->je", t, dd, t, optimize=True)
+    return sig2, grad
+
+
+def _pair_weights(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
+    """Multipliers ``p`` (simplex) of the worst-pair problem at ``w``: KKT fit by NNLS on the free edges.
+
+    Any ``p`` gives a valid bound; the KKT multipliers of a local optimum make it tight.
+    Falls back to weights concentrated on the largest ``sigma_j`` when ``w`` is far from KKT.
+    """
+    sig2, grad = _sigma2_gradient(spec, w)
+    hi = spec.implied_upper(budget)
+    free = (w > spec.lower + 1e-9 * max(1.0, w.max())) & (w < hi * (1 - 1e-9))
+    k = spec.n - 1
+    if free.sum() >= 1:
+        scale = float(np.abs(grad[:, free]).max()) or 1.0
+        amat = np.hstack([grad[:, free].T / scale, np.ones((free.sum(), 1)), -np.ones((free.sum(), 1))])
+        amat = np.vstack([amat, np.r_[np.ones(k), 0.0, 0.0] * 10.0])
+        rhs = np.r_[np.zeros(free.sum()), 10.0]
+        sol, resid = scipy.optimize.nnls(amat, rhs)
+        p = sol[:k]
+        if p.sum() > 0 and resid < 1e-2 * np.sqrt(free.sum()):
+            return 0.98 * p / p.sum() + 0.02 / k
+    p = (sig2 / sig2.max()) ** 20
+    return 0.98 * p / p.sum() + 0.02 / k
+
+
+def _aggregate_row(spec: DesignSpec, w: np.ndarray, p: np.ndarray, grid, poles: np.ndarray,
+                   lower: float) -> _Row | None:
+    """The aggregate minorant of ``tr(F(L) P)``, ``P = E diag(p) E^T``, tangent at ``w`` (module notes)."""
+    n = spec.n
+    lam, q = _spectrum(spec, w)
+    if lam[1] <= lower:
+        return None
+    lam_nz, q_nz = lam[1:], q[:, 1:]
+    e = _pair_matrix(n)
+    mass = ((e.T @ q_nz) ** 2 * p[:, None]).sum(axis=0)  # sum_j p_j (e_j^T q_k)^2
+    g = np.sqrt(grid.f(lam_nz))
+    psi = fit_minorant(lam_nz, mass * g, grid, poles, power=0.5, lower=lower)
+    psi = None if psi is None else prove_minorant(psi, grid, power=0.5, lower=lower)
+    if psi is None:
+        return None
+    big_psi = (q_nz * psi(lam_nz)) @ q_nz.T
+    pmat = (e * p) @ e.T
+    z0 = 0.5 * (big_psi @ pmat + pmat @ big_psi)
+    basis = q_nz  # orthonormal basis of the complement of 1
+    pr = basis.T @ pmat @ basis
+    zr = basis.T @ z0 @ basis
+    ev, vec = np.linalg.eigh(pr)
+    ph = (vec / np.sqrt(ev)) @ vec.T
+    shift = max(0.0, -float(np.linalg.eigvalsh(ph @ zr @ ph)[0]) * (1 + 1e-9))
+    x = big_psi + shift * (basis @ basis.T)  # X = Psi + t Pi: sym(X P) = Z0 + t P >= 0
+    z = z0 + shift * pmat
+    z = 0.5 * (z + z.T)
+    zev, zvec = np.linalg.eigh(z)
+    keep = zev > 1e-12 * zev.max()
+    if np.any(zev < -1e-9 * zev.max()):
+        return None
+    vz = zvec[:, keep] * np.sqrt(zev[keep])
+    z = vz @ vz.T  # the PSD matrix actually used (rounding-level clean-up of sym(XP))
+    const = 2.0 * psi.b * float(np.trace(z)) - float(np.trace(x @ x @ pmat)) + 2.0 * psi.k * _fixed_inner(spec, z)
+    return _Row(-1, const, 2.0 * psi.k * _edge_inner(spec.edges, z), 2.0 * psi.a, vz)
+
+
+def _shifted(n: int, c: float, mu: float) -> np.ndarray:
+    """``M_i - L``: ``c I``, or ``mu 11^T / n`` for the pole at 0."""
+    return np.full((n, n), mu / n) if c == 0 else c * np.eye(n)
+
+
+def _row_values(spec: DesignSpec, w: np.ndarray, rows: list[_Row], poles: np.ndarray, mu: float) -> np.ndarray:
+    """Every row's value at ``w``, exactly (dense solves)."""
+    lap = spec.laplacian(w)
+    n = spec.n
+    inv = [np.linalg.inv(lap + _shifted(n, c, mu)) for c in poles]
+    out = []
+    for r in rows:
+        val = r.const + float(r.lin @ w)
+        for i in np.flatnonzero(r.a > 0):
+            val += r.a[i] * float(np.sum(r.vz * (inv[i] @ r.vz)))
+        out.append(val)
+    return np.array(out)
+
+
+def _certified(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float, pi: np.ndarray,
+               w_at: np.ndarray, y: np.ndarray | None, zl: np.ndarray | None = None, ell: float = 0.0) -> float:
+    """The weak-duality bound of the module notes, for row weights ``pi`` (valid for any ``pi``, ``w_at``, ``Y``)."""
+    n = spec.n
+    lap = spec.laplacian(w_at)
+    kmat = np.zeros((n, n))
+    lin = np.zeros(spec.m)
+    alpha = 0.0
+    for r, wt in zip(rows, pi):
+        alpha += wt * r.const
+        lin += wt * r.lin
+    for i, c in enumerate(poles):
+        idx = [t for t, r in enumerate(rows) if r.a[i] > 0 and pi[t] > 0]
+        if not idx:
+            continue
+        extra = _shifted(n, c, mu)
+        m_inv = np.linalg.inv(lap + extra)
+        for t in idx:
+            r = rows[t]
+            d = pi[t] * r.a[i]
+            u = m_inv @ r.vz  # tr(V^T M^{-1} V) >= 2 tr(U^T V) - tr(U^T M U)
+            alpha += d * (2.0 * float(np.sum(u * r.vz)) - float(np.sum(u * (extra @ u))))
+            kmat -= d * (u @ u.T)
     best = -math.inf
-    for yy in ([None] if y is None else [None, y]):
-        g = kmat if yy is None else kmat + yy
-        const = alpha - (0.0 if yy is None else spec.ceiling * float(np.trace(yy)))
-        if spec.fixed_edges.size:
-            fu, fv = spec.fixed_edges[:, 0], spec.fixed_edges[:, 1]
-            const += float(spec.fixed_weights @ (g[fu, fu] + g[fv, fv] - 2 * g[fu, fv]))
-        u_, v_ = spec.edges[:, 0], spec.edges[:, 1]
-        ge = g[u_, u_] + g[v_, v_] - 2 * g[u_, v_]
+    duals = [(None, None)] + ([] if y is None and zl is None else [(y, zl)])
+    for yy, zz in duals:
+        g = kmat.copy()
+        const = alpha
+        if yy is not None:
+            g += yy
+            const -= spec.ceiling * float(np.trace(yy))
+        if zz is not None:  # <Z_l, L + mu 11^T/n - ell I> >= 0 on the restricted set
+            g -= zz
+            const += -mu * float(zz.sum()) / n + ell * float(np.trace(zz))
+        const += _fixed_inner(spec, g)
         if spec.m:
-            hi = spec.implied_upper(budget)
-            const -= _min_over_nu(-ge, spec.lower, hi, budget - spec.fixed_sum)
+            ge = _edge_inner(spec.edges, g) + lin
+            const -= _min_over_nu(-ge, spec.lower, spec.implied_upper(budget), budget - spec.fixed_sum)
         best = max(best, const)
     return best
 
 
 class _Relaxation:
-    """The convex programme of one round (scaled: weights by ``s``, objective by ``f_scale``)."""
+    """The convex programme over the rows (scaled: weights by ``s``, objective by ``f_scale``)."""
 
-    def __init__(self, spec: DesignSpec, budget: float, rows: _Rows, poles: np.ndarray, objective: str,
-                 s: float, f_scale: float) -> None:
+    def __init__(self, spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, objective: str,
+                 s: float, f_scale: float, ell: float) -> None:
         n, m = spec.n, spec.m
-        pair, b, k, a = rows.arrays()
-        used = np.flatnonzero(a.max(axis=0) > 0)
         self.w = cp.Variable(m, nonneg=True)
         vec = laplacian_operator(n, spec.edges) @ self.w
         if spec.fixed_edges.size:
@@ -270,46 +374,64 @@ class _Relaxation:
         lap = cp.reshape(vec, (n, n), order="F")
         e = _pair_matrix(n)
         cons: list[cp.Constraint] = []
-        diag_terms = 0
-        for i in used:
-            c = poles[i]
-            shift = np.full((n, n), 1.0 / n) if c == 0 else (c / s) * np.eye(n)
-            sv = cp.Variable((n - 1, n - 1), symmetric=True)
-            cons.append(cp.bmat([[lap + shift, e], [e.T, sv]]) >> 0)
-            # a / (lam + c) = (a / s) / (lam/s + c/s)
-            diag_terms = diag_terms + cp.multiply(a[:, i] / (s * f_scale), cp.diag(sv)[pair])
-        gmat = (e[spec.edges[:, 0], :] - e[spec.edges[:, 1], :]) ** 2  # (m, n-1): e_j^T L_e e_j
-        lin = gmat.T @ self.w
-        if spec.fixed_edges.size:
-            gf = (e[spec.fixed_edges[:, 0], :] - e[spec.fixed_edges[:, 1], :]) ** 2
-            lin = lin + (gf.T @ spec.fixed_weights) / s
-        phi = 2.0 * b / f_scale + cp.multiply(k * s / f_scale, lin[pair]) + diag_terms
+        pair_rows = [t for t, r in enumerate(rows) if r.pair >= 0]
+        agg_rows = [t for t, r in enumerate(rows) if r.pair < 0]
+        values: list[cp.Expression] = [None] * len(rows)  # type: ignore[list-item]
+        ones = np.full((n, n), 1.0 / n)
+        mu_hat = max(1.0, 2.0 * ell / s)
+        self.mu = mu_hat * s
+        for i, c in enumerate(poles):
+            shift = mu_hat * ones if c == 0 else (c / s) * np.eye(n)
+            users = [t for t in pair_rows if rows[t].a[i] > 0]
+            if users:
+                sv = cp.Variable((n - 1, n - 1), symmetric=True)
+                cons.append(cp.bmat([[lap + shift, e], [e.T, sv]]) >> 0)
+                diag = cp.diag(sv)
+                for t in users:
+                    term = rows[t].a[i] / (s * f_scale) * diag[rows[t].pair]
+                    values[t] = term if values[t] is None else values[t] + term
+            for t in agg_rows:
+                if rows[t].a[i] > 0:
+                    vz = rows[t].vz
+                    tv = cp.Variable((vz.shape[1], vz.shape[1]), symmetric=True)
+                    cons.append(cp.bmat([[lap + shift, vz], [vz.T, tv]]) >> 0)
+                    term = rows[t].a[i] / (s * f_scale) * cp.trace(tv)
+                    values[t] = term if values[t] is None else values[t] + term
+        lin = np.array([r.lin for r in rows]) * (s / f_scale)
+        const = np.array([r.const for r in rows]) / f_scale
+        phi = [const[t] + lin[t] @ self.w + (0 if values[t] is None else values[t]) for t in range(len(rows))]
         self.ceiling = spec.ceiling / s * np.eye(n) - lap >> 0
         cons.append(self.ceiling)
+        self.lower_lmi = lap + mu_hat * ones - (ell / s) * np.eye(n) >> 0
+        cons.append(self.lower_lmi)
         cons.append(cp.sum(self.w) <= (budget - spec.fixed_sum) / s)
         if np.any(spec.lower > 0):
             cons.append(self.w >= spec.lower / s)
         fin = np.isfinite(spec.upper)
         if fin.any():
             cons.append(self.w[np.flatnonzero(fin)] <= spec.upper[fin] / s)
+        self.rows = rows
+        self.objective = objective
         if objective == "worst":
             self.t = cp.Variable()
-            self.epi = self.t >= phi
+            self.epi = [self.t >= phi[t] for t in range(len(rows))]
             goal = self.t
         else:
-            self.t = cp.Variable(n - 1)
-            self.epi = self.t[pair] >= phi
-            goal = cp.sum(self.t)
-        cons.append(self.epi)
+            tp = cp.Variable(n - 1)
+            self.t = cp.Variable()
+            self.epi = [(tp[rows[t].pair] if rows[t].pair >= 0 else self.t) >= phi[t] for t in range(len(rows))]
+            self.sum_con = self.t >= cp.sum(tp) if pair_rows else None
+            if self.sum_con is not None:
+                cons.append(self.sum_con)
+            goal = self.t
+        cons.extend(self.epi)
         self.problem = cp.Problem(cp.Minimize(goal), cons)
-        self.pair = pair
-        self.objective = objective
         self.s, self.f_scale = s, f_scale
 
     def solve(self, solver: str, time_limit: float) -> tuple[str, str]:
         opts: dict[str, object] = {}
         if solver == "scs":
-            opts = {"eps_abs": 1e-6, "eps_rel": 1e-6, "max_iters": 100_000, "time_limit_secs": max(time_limit, 1.0)}
+            opts = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 100_000, "time_limit_secs": max(time_limit, 1.0)}
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -318,26 +440,63 @@ class _Relaxation:
             return "error", f"{type(exc).__name__}: {exc}"
         return str(self.problem.status), ""
 
-    def multipliers(self, n: int) -> np.ndarray | None:
-        p = self.epi.dual_value
-        if p is None:
+    def weights(self, n: int) -> np.ndarray | None:
+        """Row weights for the certificate from the solver's multipliers (clipped, normalised)."""
+        vals = [c.dual_value for c in self.epi]
+        if any(v is None for v in vals):
             return None
-        p = np.clip(np.asarray(p, dtype=float).ravel(), 0.0, None)
+        pi = np.clip(np.array([float(np.asarray(v).ravel()[0]) for v in vals]), 0.0, None)
         if self.objective == "worst":
-            tot = p.sum()
-            return p / tot if tot > 0 else None
-        tot = np.zeros(n - 1)
-        np.add.at(tot, self.pair, p)
-        if np.any(tot <= 0):
+            tot = pi.sum()
+            return pi / tot if tot > 0 else None
+        pair = np.array([r.pair for r in self.rows])
+        theta0 = 0.0
+        if self.sum_con is not None and self.sum_con.dual_value is not None:
+            theta0 = max(float(np.asarray(self.sum_con.dual_value).ravel()[0]), 0.0)
+        tot = theta0 + pi[pair < 0].sum()
+        if tot <= 0:
             return None
-        return p / tot[self.pair]
+        pi, theta0 = pi / tot, theta0 / tot
+        for j in range(n - 1):  # every pair's weights must sum to theta0
+            idx = np.flatnonzero(pair == j)
+            if idx.size == 0:
+                if theta0 > 0:
+                    return None
+                continue
+            ssum = pi[idx].sum()
+            pi[idx] = theta0 * (pi[idx] / ssum if ssum > 0 else np.eye(idx.size)[0])
+        return pi
 
-    def ceiling_dual(self) -> np.ndarray | None:
-        y = self.ceiling.dual_value
+    def pair_weights(self, pi: np.ndarray, n: int) -> np.ndarray:
+        """The pair weights ``p`` implied by row weights (aggregate rows spread theirs evenly)."""
+        p = np.zeros(n - 1)
+        for r, wt in zip(self.rows, pi):
+            if r.pair >= 0:
+                p[r.pair] += wt
+        rest = 1.0 - p.sum()
+        return p + max(rest, 0.0) / (n - 1)
+
+    def _scaled_dual(self, con: cp.Constraint) -> np.ndarray | None:
+        y = con.dual_value
         if y is None:
             return None
-        # scaled problem: <Y_hat, ceiling/s I - L/s> with objective t/f_scale -> Y = Y_hat f_scale / s
+        # scaled problem: <Y_hat, (.)/s> with objective value / f_scale -> Y = Y_hat f_scale / s
         return _psd_part(np.asarray(y, dtype=float)) * self.f_scale / self.s
+
+    def ceiling_dual(self) -> np.ndarray | None:
+        return self._scaled_dual(self.ceiling)
+
+    def lower_dual(self) -> np.ndarray | None:
+        return self._scaled_dual(self.lower_lmi)
+
+
+def _split_bound(spec: DesignSpec, ell: float, objective: str) -> float:
+    """Lower bound on the objective (``/ c1``) over designs with ``0 < lambda_2 < ell`` (module notes)."""
+    n = spec.n
+    p = spec.params
+    f_ell = float(rc.delay_integral(ell * p.tau, p.beta * p.tau))
+    path = 2.0 * (1.0 - math.cos(math.pi / n))  # lambda_2 of the unweighted path: q^T L_path q >= path
+    return f_ell * path / (n - 1) if objective == "worst" else f_ell * path
 
 
 def _check_inputs(spec: DesignSpec, budget: float, objective: str, reference_weights: np.ndarray | None,
@@ -403,59 +562,63 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     budget, ref, limit = _check_inputs(spec, budget, objective, reference_weights, time_limit)
     name = check_solver(solver, spec.n)
     p = spec.params
+    n = spec.n
     c1 = rc.variance_constant(tau=p.tau, g=p.g)
     grid = minorant_grid(p.tau, p.beta, spec.ceiling)
-    if ref is None or np.linalg.eigvalsh(spec.laplacian(ref))[1] <= 1e-12:
+    given = ref is not None and np.linalg.eigvalsh(spec.laplacian(ref))[1] > 1e-12
+    if not given:
         ref = _uniform_weights(spec, budget)
     lam_ref = np.linalg.eigvalsh(spec.laplacian(ref))
-    poles = _pole_family(lam_ref, spec.ceiling, 10 if spec.n <= 40 else 4)
-    s = max(2.0 * (budget) / (spec.n - 1), 1e-12)
-    s = min(s, spec.ceiling)
+    poles = _pole_family(lam_ref, spec.ceiling, 6 if n <= 40 else 3)
+    s = min(max(2.0 * budget / (n - 1), 1e-12), spec.ceiling)
     f_scale = float(grid.f(np.array([s]))[0])
-    mu = s
 
     def to_value(g: float) -> float:
         g = g * (1 - VALUE_RTOL)
-        if objective == "worst":
-            return math.sqrt(c1 * g) if g > 0 else 0.0
-        return c1 * g if g > 0 else 0.0
+        if g <= 0:
+            return 0.0
+        return math.sqrt(c1 * g) if objective == "worst" else c1 * g
 
-    rows = _Rows()
-    _fit_round(spec, ref, grid, poles, rows)
-    ref_sigma = fit_ratio = None
     state = rc.steady_state(spec.graph(ref), tau=p.tau, beta=p.beta, g=p.g)
+    ref_obj = float(state.sigma.max() ** 2 if objective == "worst" else np.sum(state.sigma**2)) / c1
     feasible_ref = (ref.sum() + spec.fixed_sum <= budget * (1 + 1e-9)
-                    and lam_ref[-1] <= spec.ceiling * (1 + 1e-9) and np.all(np.isfinite(state.sigma)))
-    if rows.psi:
-        phi_ref = _phi_values(spec, ref, rows, poles)
-        if objective == "worst":
-            ref_sigma = float(state.sigma.max())
-            fit_ratio = float(c1 * phi_ref.max() / ref_sigma**2)
-        else:
-            ref_sigma = float(np.sum(state.sigma**2))
-            best = np.full(spec.n - 1, -np.inf)
-            np.maximum.at(best, np.array(rows.pair), phi_ref)
-            fit_ratio = float(c1 * best.sum() / ref_sigma)
-        if not feasible_ref:
-            ref_sigma = None
+                    and lam_ref[-1] <= spec.ceiling * (1 + 1e-9) and np.isfinite(ref_obj))
+    # designs with lambda_2 < ell are bounded by _split_bound; the relaxation covers lambda_2 >= ell
+    ell = 0.25 * float(lam_ref[1])
+    while ell > grid.lam[0] * 2 and _split_bound(spec, ell, objective) < 4.0 * ref_obj:
+        ell *= 0.5
+    ell = max(ell, float(grid.lam[1]))
+    split = _split_bound(spec, ell, objective)
+
+    rows: list[_Row] = []
+    pair_rounds = not given  # with a (locally optimal) reference the aggregate rows are enough
+    p_ref = _pair_weights(spec, ref, budget) if objective == "worst" else np.ones(n - 1)
+    agg = _aggregate_row(spec, ref, p_ref, grid, poles, ell)
+    if agg is not None:
+        rows.append(agg)
+    if pair_rounds:
+        rows.extend(_pair_rows(spec, ref, grid, poles))
+    fit_ratio = None
+    if rows:
+        fit_ratio = float(np.max(_row_values(spec, ref, rows, poles, s)) / ref_obj)
     values: list[float] = []
     solver_values: list[float] = []
     best_value, best_w, message = 0.0, None, ""
     for _ in range(_MAX_ROUNDS):
-        if not rows.psi:
+        if not rows:
             message = "no minorant could be fitted and proven"
             break
-        prog = _Relaxation(spec, budget, rows, poles, objective, s, f_scale)
+        prog = _Relaxation(spec, budget, rows, poles, objective, s, f_scale, ell)
         status, msg = prog.solve(name, limit - (time.perf_counter() - start))
         if prog.w.value is None:
             message = f"solver {name} returned {status} {msg}".strip()
             break
         w_sdp = np.clip(np.asarray(prog.w.value, dtype=float) * s, spec.lower, spec.implied_upper(budget))
-        pm = prog.multipliers(spec.n)
+        pi = prog.weights(n)
         solver_values.append(to_value(float(prog.problem.value) * f_scale))
-        if pm is not None and np.linalg.eigvalsh(spec.laplacian(w_sdp))[1] > 0:
-            g = _certified(spec, budget, rows, poles, mu, pm, w_sdp, prog.ceiling_dual())
-            v = to_value(g)
+        if pi is not None and np.linalg.eigvalsh(spec.laplacian(w_sdp))[1] > 0:
+            g = _certified(spec, budget, rows, poles, prog.mu, pi, w_sdp, prog.ceiling_dual(), prog.lower_dual(), ell)
+            v = to_value(min(g, split))
             values.append(v)
             if v > best_value:
                 best_value, best_w = v, w_sdp
@@ -463,7 +626,21 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
             break
         if len(values) >= 2 and values[-1] <= values[-2] * (1 + 1e-3):
             break
-        if _fit_round(spec, w_sdp, grid, poles, rows) == 0:
+        if feasible_ref and best_value >= (1 - _CLOSE) * to_value(ref_obj):
+            break  # the bound meets the reference design: nothing left to gain
+        added = 0
+        if pi is not None and objective == "worst":
+            agg = _aggregate_row(spec, w_sdp, prog.pair_weights(pi, n), grid, poles, ell)
+        else:
+            agg = _aggregate_row(spec, w_sdp, p_ref, grid, poles, ell)
+        if agg is not None:
+            rows.append(agg)
+            added += 1
+        if pair_rounds:
+            new = _pair_rows(spec, w_sdp, grid, poles)
+            rows.extend(new)
+            added += len(new)
+        if added == 0:
             break
     seconds = time.perf_counter() - start
     status = "certified" if best_value > 0 else "failed"
@@ -471,5 +648,6 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
         message = (f"certified lower bound after {len(values)} round(s)" if status == "certified"
                    else "no round produced a positive certified bound")
     return RiskLowerBound(objective, best_value, status, message, seconds, name, len(values), tuple(values),
-                          tuple(solver_values), len(rows.psi), tuple(float(c) for c in poles), best_w,
-                          ref_sigma, fit_ratio)
+                          tuple(solver_values), len(rows), tuple(float(c) for c in poles), best_w,
+                          float(math.sqrt(c1 * ref_obj) if objective == "worst" else c1 * ref_obj)
+                          if feasible_ref else None, fit_ratio, ell)
