@@ -181,10 +181,11 @@ class MinorantGrid:
         left = np.r_[t[0], t[:-1]]
         right = np.r_[t[1:], t[-1]]
         low = np.minimum(np.minimum(left, right), t)
-        star = np.searchsorted(self.lam, self.lam_star)
-        for i in (star - 1, star):
-            if 0 <= i < t.size:
-                low[i] = min(low[i], self.f_min**power)
+        if self.lam[0] <= self.lam_star <= self.lam[-1]:  # the two nodes of the cell holding lam*
+            star = int(np.searchsorted(self.lam, self.lam_star))
+            for i in (star - 1, star):
+                if 0 <= i < t.size:
+                    low[i] = min(low[i], self.f_min**power)
         return 1.0 - low / t + 4.0 * F_RTOL
 
 

@@ -106,7 +106,11 @@ def test_bound_is_certified_and_below_uniform(band, band_bound):
     assert r.value <= _sigma(spec, w).max()
     assert r.reference_sigma_max == pytest.approx(_sigma(spec, w).max(), rel=1e-12)
     # the certified value never exceeds the solver's own optimum by more than its tolerance
-    assert r.value <= r.solver_values[-1] * (1 + 1e-6)
+    for certified, claimed in zip(r.round_values[1:], r.solver_values):
+        assert certified <= claimed * (1 + 1e-6)
+    # and the local search's designs it met are no better than the bound (the bound is close to them)
+    sdp = _sigma(spec, r.sdp_weights).max()
+    assert r.value <= sdp <= 1.05 * r.value
     d = r.to_dict()
     assert d["status"] == "certified" and d["value"] == r.value and len(d["sdp_weights"]) == spec.m
 
@@ -151,26 +155,101 @@ def test_bound_below_brute_force_optimum_on_tiny_instance():
     assert r.value >= 0.8 * best  # and it is not a trivial bound
 
 
-def test_certificate_is_valid_for_any_dual_point(band, band_bound):
-    """The weak-duality bound holds for perturbed multipliers, points and ceiling duals."""
+def test_certificate_is_valid_for_any_dual_point(band):
+    """The weak-duality bound holds for perturbed row weights, tangent points and ceiling duals."""
     spec, budget = band
-    rows = rb._Rows()
     grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
     w0 = rb._uniform_weights(spec, budget)
-    poles = rb._pole_family(np.linalg.eigvalsh(spec.laplacian(w0)), spec.ceiling, 10)
-    rb._fit_round(spec, w0, grid, poles, rows)
-    c1 = rc.variance_constant(tau=PARAMS.tau, g=PARAMS.g)
+    lam0 = np.linalg.eigvalsh(spec.laplacian(w0))
+    poles = rb._pole_family(lam0, spec.ceiling, 6)
     rng = np.random.default_rng(11)
+    ell = 0.25 * lam0[1]
+    rows = rb._pair_rows(spec, w0, grid, poles)
+    rows.append(rb._aggregate_row(spec, w0, rng.dirichlet(np.ones(spec.n - 1)), grid, poles, ell))
+    c1 = rc.variance_constant(tau=PARAMS.tau, g=PARAMS.g)
     upper = min(_sigma(spec, _random_feasible(spec, budget, rng)).max() for _ in range(20))
     upper = min(upper, _sigma(spec, w0).max())
     n = spec.n
     for _ in range(20):
-        p = rng.dirichlet(np.ones(len(rows.psi)))
+        pi = rng.dirichlet(np.ones(len(rows)))
         w_at = _random_feasible(spec, budget, rng)
         y = rng.normal(size=(n, n))
         y = y @ y.T * rng.uniform(0, 1e3)
-        g = rb._certified(spec, budget, rows, poles, float(rng.uniform(0.1, 10)), p, w_at, y)
+        zl = rng.normal(size=(n, n))
+        zl = zl @ zl.T * rng.uniform(0, 1e3)
+        g = rb._certified(spec, budget, rows, poles, float(rng.uniform(0.1, 10)), pi, w_at, y, zl, ell)
         assert g <= upper**2 / c1
+
+
+def test_aggregate_row_is_below_the_weighted_variance(band):
+    """h(w) <= sum_j p_j sigma_j(w)^2 / c1 for feasible designs with lambda_2 >= ell, and tight at its point."""
+    spec, budget = band
+    grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
+    rng = np.random.default_rng(5)
+    c1 = rc.variance_constant(tau=PARAMS.tau, g=PARAMS.g)
+    w0 = _random_feasible(spec, budget, rng)
+    lam0 = np.linalg.eigvalsh(spec.laplacian(w0))
+    poles = rb._pole_family(lam0, spec.ceiling, 6)
+    p = rng.dirichlet(np.ones(spec.n - 1))
+    ell = 0.25 * lam0[1]
+    row = rb._aggregate_row(spec, w0, p, grid, poles, ell)
+    assert rb._row_values(spec, w0, [row], poles, 1.0)[0] <= p @ _sigma(spec, w0) ** 2 / c1
+    checked = 0
+    for _ in range(100):
+        w = _random_feasible(spec, budget, rng)
+        if np.linalg.eigvalsh(spec.laplacian(w))[1] < ell:
+            continue
+        checked += 1
+        assert rb._row_values(spec, w, [row], poles, float(rng.uniform(0.1, 10)))[0] <= p @ _sigma(spec, w) ** 2 / c1
+    assert checked > 20
+
+
+def test_aggregate_row_is_tight_where_sym_psi_p_is_psd():
+    """Uniform complete graph: L commutes with every P, X = psi(L) is admissible and h = tr(psi(L)^2 P) ~ exact."""
+    spec = make_spec("complete:8")
+    grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
+    w = np.full(spec.m, 0.7)
+    lam = np.linalg.eigvalsh(spec.laplacian(w))
+    poles = rb._pole_family(lam, spec.ceiling, 6)
+    p = np.random.default_rng(4).dirichlet(np.ones(spec.n - 1))
+    row = rb._aggregate_row(spec, w, p, grid, poles, 0.25 * lam[1])
+    c1 = rc.variance_constant(tau=PARAMS.tau, g=PARAMS.g)
+    exact = p @ _sigma(spec, w) ** 2 / c1
+    h = rb._row_values(spec, w, [row], poles, 1.0)[0]
+    assert exact * (1 - 1e-3) <= h <= exact
+
+
+def test_split_bound_below_designs_with_small_lambda2():
+    """Designs with lambda_2 < ell have max_j sigma_j^2 / c1 >= the split bound."""
+    spec = make_spec("band:12:3")
+    c1 = rc.variance_constant(tau=PARAMS.tau, g=PARAMS.g)
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        w = rng.uniform(0.5, 2.0, spec.m)
+        cut = rng.integers(1, spec.n - 1)
+        across = (spec.edges[:, 0] < cut) & (spec.edges[:, 1] >= cut)
+        w[across] *= 10 ** rng.uniform(-6, -2)
+        lam2 = np.linalg.eigvalsh(spec.laplacian(w))[1]
+        ell = lam2 * rng.uniform(1.0, 3.0)
+        sig2 = _sigma(spec, w) ** 2 / c1
+        assert sig2.max() >= rb._split_bound(spec, ell, "worst")
+        assert sig2.sum() >= rb._split_bound(spec, ell, "mean")
+
+
+def test_proven_sqrt_minorant_squared_below_f():
+    spec = make_spec("band:12:3")
+    grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
+    rng = np.random.default_rng(8)
+    w = _random_feasible(spec, 30.0, rng)
+    lam = np.linalg.eigvalsh(spec.laplacian(w))
+    poles = rb._pole_family(lam, spec.ceiling, 6)
+    ell = 0.25 * lam[1]
+    mass = rng.dirichlet(np.ones(spec.n - 1))
+    psi = prove_minorant(fit_minorant(lam[1:], mass, grid, poles, power=0.5, lower=ell), grid, power=0.5, lower=ell)
+    assert psi is not None and psi.lam0 <= ell and not psi.from_zero
+    x = np.r_[10 ** rng.uniform(np.log10(ell), np.log10(spec.ceiling), 20000), spec.ceiling]
+    assert np.all(psi(x) >= 0)
+    assert np.all(psi(x) ** 2 <= rc.delay_integral(x * PARAMS.tau, PARAMS.beta * PARAMS.tau))
 
 
 def test_ceiling_binding_case_is_tight():

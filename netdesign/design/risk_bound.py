@@ -73,7 +73,7 @@ OBJECTIVES = ("worst", "mean")
 VALUE_RTOL = 1e-9
 _MAX_ROUNDS = 4
 #: Stop the cutting-plane rounds once the bound is within this relative distance of the reference design.
-_CLOSE = 1e-3
+_CLOSE = 5e-3
 _DEFAULT_TIME = 60.0
 
 
@@ -319,9 +319,13 @@ def _row_values(spec: DesignSpec, w: np.ndarray, rows: list[_Row], poles: np.nda
     return np.array(out)
 
 
-def _certified(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float, pi: np.ndarray,
-               w_at: np.ndarray, y: np.ndarray | None, zl: np.ndarray | None = None, ell: float = 0.0) -> float:
-    """The weak-duality bound of the module notes, for row weights ``pi`` (valid for any ``pi``, ``w_at``, ``Y``)."""
+def _tangent(spec: DesignSpec, rows: list[_Row], poles: np.ndarray, mu: float, pi: np.ndarray,
+             w_at: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """``(alpha, K, g)`` with ``sum_r pi_r h_r(w) >= alpha + <L(w), K> + g @ w`` for every ``w`` (tangent at ``w_at``).
+
+    Uses ``tr(V^T M^{-1} V) >= 2 tr(U^T V) - tr(U^T M U)`` with ``U = M(w_at)^{-1} V``; ``<L(w), K>``
+    includes the fixed edges.
+    """
     n = spec.n
     lap = spec.laplacian(w_at)
     kmat = np.zeros((n, n))
@@ -339,26 +343,64 @@ def _certified(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndar
         for t in idx:
             r = rows[t]
             d = pi[t] * r.a[i]
-            u = m_inv @ r.vz  # tr(V^T M^{-1} V) >= 2 tr(U^T V) - tr(U^T M U)
+            u = m_inv @ r.vz
             alpha += d * (2.0 * float(np.sum(u * r.vz)) - float(np.sum(u * (extra @ u))))
             kmat -= d * (u @ u.T)
-    best = -math.inf
-    duals = [(None, None)] + ([] if y is None and zl is None else [(y, zl)])
-    for yy, zz in duals:
-        g = kmat.copy()
-        const = alpha
-        if yy is not None:
-            g += yy
-            const -= spec.ceiling * float(np.trace(yy))
-        if zz is not None:  # <Z_l, L + mu 11^T/n - ell I> >= 0 on the restricted set
-            g -= zz
-            const += -mu * float(zz.sum()) / n + ell * float(np.trace(zz))
-        const += _fixed_inner(spec, g)
-        if spec.m:
-            ge = _edge_inner(spec.edges, g) + lin
-            const -= _min_over_nu(-ge, spec.lower, spec.implied_upper(budget), budget - spec.fixed_sum)
-        best = max(best, const)
+    return alpha, kmat, lin
+
+
+def _min_affine(spec: DesignSpec, budget: float, tangent: tuple[float, np.ndarray, np.ndarray], y: np.ndarray | None,
+                zl: np.ndarray | None, ell: float, mu: float) -> float:
+    """Exact minimum of the tangent minus ``<Y, ceiling I - L> + <Z_l, L + mu 11^T/n - ell I>`` over box and budget."""
+    alpha, kmat, lin = tangent
+    g = kmat.copy()
+    const = alpha
+    if y is not None:
+        g += y
+        const -= spec.ceiling * float(np.trace(y))
+    if zl is not None:
+        g -= zl
+        const += -mu * float(zl.sum()) / spec.n + ell * float(np.trace(zl))
+    const += _fixed_inner(spec, g)
+    if spec.m:
+        ge = _edge_inner(spec.edges, g) + lin
+        const -= _min_over_nu(-ge, spec.lower, spec.implied_upper(budget), budget - spec.fixed_sum)
+    return const
+
+
+def _certified(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float, pi: np.ndarray,
+               w_at: np.ndarray, y: np.ndarray | None, zl: np.ndarray | None = None, ell: float = 0.0) -> float:
+    """The weak-duality bound of the module notes, for row weights ``pi`` (valid for any ``pi``, ``w_at``, ``Y``)."""
+    tangent = _tangent(spec, rows, poles, mu, pi, w_at)
+    best = _min_affine(spec, budget, tangent, None, None, ell, mu)
+    if y is not None or zl is not None:
+        best = max(best, _min_affine(spec, budget, tangent, y, zl, ell, mu))
     return best
+
+
+def _certified_at(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float,
+                  w_at: np.ndarray) -> float:
+    """The bound of one row tangent at ``w_at``, with ``Y = gamma Q_t Q_t^T`` on the eigenspace of ``L(w_at)``
+    at the ceiling (``gamma`` by a search: the bound is concave in ``gamma``); no solver involved."""
+    tangent = _tangent(spec, rows, poles, mu, np.ones(len(rows)) / len(rows), w_at)
+    best = _min_affine(spec, budget, tangent, None, None, 0.0, mu)
+    lam, q = np.linalg.eigh(spec.laplacian(w_at))
+    top = q[:, lam >= spec.ceiling * (1 - 1e-5)]
+    if top.shape[1] == 0:
+        return best
+    proj = top @ top.T
+    scale = float(np.abs(_edge_inner(spec.edges, tangent[1]) + tangent[2]).max()) or 1.0
+
+    def bound(gamma: float) -> float:
+        return _min_affine(spec, budget, tangent, gamma * proj, None, 0.0, mu)
+
+    gammas = np.r_[0.0, np.geomspace(1e-6, 1e3, 46)] * scale
+    vals = np.array([bound(g) for g in gammas])
+    i = int(np.argmax(vals))
+    lo, hi = gammas[max(i - 1, 0)], gammas[min(i + 1, gammas.size - 1)]
+    res = scipy.optimize.minimize_scalar(lambda g: -bound(g), bounds=(lo, hi), method="bounded",
+                                         options={"xatol": 1e-10 * max(hi, 1e-300)})
+    return max(best, float(vals[i]), -float(res.fun))
 
 
 class _Relaxation:
@@ -591,23 +633,31 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     split = _split_bound(spec, ell, objective)
 
     rows: list[_Row] = []
-    pair_rounds = not given  # with a (locally optimal) reference the aggregate rows are enough
     p_ref = _pair_weights(spec, ref, budget) if objective == "worst" else np.ones(n - 1)
     agg = _aggregate_row(spec, ref, p_ref, grid, poles, ell)
-    if agg is not None:
-        rows.append(agg)
-    if pair_rounds:
-        rows.extend(_pair_rows(spec, ref, grid, poles))
+    # the per-pair minorants are the fallback when the aggregate one cannot be fitted or proven
+    pair_rounds = agg is None
+    rows = [agg] if agg is not None else _pair_rows(spec, ref, grid, poles)
     fit_ratio = None
     if rows:
         fit_ratio = float(np.max(_row_values(spec, ref, rows, poles, s)) / ref_obj)
     values: list[float] = []
     solver_values: list[float] = []
     best_value, best_w, message = 0.0, None, ""
+    used_solver = "none"
+    if agg is not None:  # the tangent certificate at the reference itself: no solver needed
+        v = to_value(min(_certified_at(spec, budget, rows, poles, s, ref), split))
+        values.append(v)
+        best_value, best_w = v, ref
     for _ in range(_MAX_ROUNDS):
         if not rows:
             message = "no minorant could be fitted and proven"
             break
+        if feasible_ref and best_value >= (1 - _CLOSE) * to_value(ref_obj):
+            break  # the bound meets the reference design: nothing left to gain
+        if time.perf_counter() - start > limit:
+            break
+        used_solver = name
         prog = _Relaxation(spec, budget, rows, poles, objective, s, f_scale, ell)
         status, msg = prog.solve(name, limit - (time.perf_counter() - start))
         if prog.w.value is None:
@@ -622,12 +672,8 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
             values.append(v)
             if v > best_value:
                 best_value, best_w = v, w_sdp
-        if time.perf_counter() - start > limit:
+        if len(values) >= 3 and values[-1] <= values[-2] * (1 + 1e-3):
             break
-        if len(values) >= 2 and values[-1] <= values[-2] * (1 + 1e-3):
-            break
-        if feasible_ref and best_value >= (1 - _CLOSE) * to_value(ref_obj):
-            break  # the bound meets the reference design: nothing left to gain
         added = 0
         if pi is not None and objective == "worst":
             agg = _aggregate_row(spec, w_sdp, prog.pair_weights(pi, n), grid, poles, ell)
@@ -647,7 +693,7 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     if not message:
         message = (f"certified lower bound after {len(values)} round(s)" if status == "certified"
                    else "no round produced a positive certified bound")
-    return RiskLowerBound(objective, best_value, status, message, seconds, name, len(values), tuple(values),
+    return RiskLowerBound(objective, best_value, status, message, seconds, used_solver, len(values), tuple(values),
                           tuple(solver_values), len(rows), tuple(float(c) for c in poles), best_w,
                           float(math.sqrt(c1 * ref_obj) if objective == "worst" else c1 * ref_obj)
                           if feasible_ref else None, fit_ratio, ell)
