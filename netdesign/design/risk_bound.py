@@ -6,44 +6,65 @@ Over every feasible weight vector ``w`` of a :class:`DesignSpec` (bounds, fixed 
 * ``objective="worst"``: ``min_w max_j sigma_j(w)``,
 * ``objective="mean"``: ``min_w sum_j sigma_j(w)^2``.
 
-Construction
-------------
-``sigma_j^2 = c1 e_j^T F(L) e_j`` with ``F(lam) = f(lam tau, beta tau)`` on the non-zero
-spectrum. Each *minorant* ``psi_r(lam) = b_r + k_r lam + sum_i a_ri / (lam + c_i)``
-(``a >= 0``, :mod:`risk_core.minorants`) is proven ``<= F`` on ``(0, ceiling]``, so
+Notation: ``sigma_j^2 = c1 e_j^T F(L) e_j``, ``F(lam) = f(lam tau, beta tau)`` on the non-zero
+spectrum, ``E = [e_1 .. e_{n-1}]``, ``P = E diag(p) E^T`` for pair weights ``p`` (``sum p = 1``
+for ``worst``, ``p = 1`` for ``mean``), so ``max_j sigma_j^2 >= sum_j p_j sigma_j^2 = c1 tr(F(L) P)``.
+Every matrix below lives on the complement of ``1``; ``M_i(w) = L + c_i I``, or ``L + mu 11^T/n``
+for the pole ``c_i = 0`` (the same inverse on that complement).
 
-.. math:: \sigma_j^2(w) \ge c_1 \phi_r(w) := c_1\bigl(2 b_r + k_r e_j^T L e_j
-          + \textstyle\sum_i a_{ri}\, e_j^T M_i(w)^{-1} e_j\bigr)
+Aggregate minorant (the main construction)
+------------------------------------------
+Let ``psi(lam) = b + k lam + sum_i a_i / (lam + c_i)`` (``a_i, c_i >= 0``) be proven
+``0 <= psi <= sqrt(F)`` on ``[ell, ceiling]`` (:func:`risk_core.minorants.prove_minorant` with
+``power=0.5``). For every feasible ``w`` with ``lambda_2 >= ell`` and every symmetric ``X``:
 
-for every feasible connected ``w`` and every minorant ``r`` attached to pair ``j``, with
-``M_i = L + c_i I`` (``M_i = L + mu 11^T/n`` for ``c_i = 0``: ``e_j`` is orthogonal to ``1``).
-Minorants are fitted per pair to the pair's spectral measure at the reference design
-(an LP), then re-fitted at the minimiser of the previous round (a cutting-plane
-iteration; the bound can only grow). The convex programme
+.. math:: \mathrm{tr}(F(L)P) \ge \mathrm{tr}(\psi(L)^2 P) \ge \mathrm{tr}((\psi X + X\psi - X^2)P)
+          = 2\,\mathrm{tr}(\psi(L) Z) - \mathrm{tr}(X^2 P),\qquad Z = (XP + PX)/2,
 
-.. math:: \min_{w, S_i, t}\ t \quad\text{s.t.}\quad t \ge \phi_r(w, S),\quad
-          \begin{bmatrix} M_i(w) & E \\ E^T & S_i \end{bmatrix} \succeq 0,\quad
-          \text{ceiling}\,I - L(w) \succeq 0,\quad w \in W
+(``F - psi^2 >= 0`` on the spectrum, ``(psi(L) - X)^2 >= 0``, ``P >= 0``). If ``Z >= 0`` the
+right side ``h(w) = 2 b tr Z + 2 k <L, Z> + 2 sum_i a_i tr(M_i^{-1} Z) - tr(X^2 P)`` is
+**convex** in ``w`` (``psi`` is operator convex). We fit ``psi`` to ``sqrt(F)`` on the spectral
+measure of ``P`` at the reference design ``w0`` (an LP) and take ``X = psi(L(w0)) + t Pi`` with
+the smallest ``t >= 0`` that makes ``Z = sym(psi(L0) P) + t P`` PSD; ``p`` are the KKT
+multipliers of the worst-pair problem at ``w0`` (an NNLS fit of the stationarity condition).
+Then ``h(w0) = tr(psi(L0)^2 P) - t^2 tr P``: at a local optimum with ``t = 0`` this is the
+optimum up to the fit (``psi^2 / F >= 1 - 5e-4`` on the grid), and since ``h`` touches
+``sum_j p_j sigma_j^2 / c1`` at ``w0`` with the same KKT multipliers, ``w0`` also minimises
+``h``: the bound certifies the local optimum as (nearly) global.
 
-(one LMI of size ``2n - 1`` per pole; ``S_i >= E^T M_i^{-1} E`` bounds every pair at once)
-is solved with Clarabel or SCS.
+Designs with ``lambda_2 < ell`` are covered separately: ``sigma_j^2 >= c1 (e_j^T q_2)^2 F(lambda_2)``,
+``sum_j (e_j^T q_2)^2 = q_2^T L_path q_2 >= 2 (1 - cos(pi/n))`` and ``F`` decreases on
+``(0, lam*]``, so ``max_j sigma_j^2 >= c1 F(ell) 2 (1 - cos(pi/n)) / (n - 1)`` there (``sum``: without
+the ``1/(n-1)``); ``ell`` is chosen so that this exceeds 4x the reference objective, and the
+reported bound is the smaller of the two.
 
-Certificate (independent of the solver's accuracy)
+Per-pair minorants (fallback)
+-----------------------------
+``psi_j <= F`` proven on ``(0, ceiling]`` gives ``sigma_j^2 >= c1 e_j^T psi_j(L) e_j`` (the
+construction of the issue); one LMI ``[[M_i, E], [E^T, S_i]] >= 0`` per pole bounds every pair.
+Used when no aggregate minorant can be fitted; it loses the Jensen gap of spread spectral
+measures (about 17% in sigma on band:20:3, see the note).
+
+Certificate (independent of any solver's accuracy)
 --------------------------------------------------
-For any ``p >= 0`` with ``sum p = 1`` (``worst``; for ``mean``: ``sum_r p_r = 1`` per pair),
-any vectors ``u_ij`` and any ``Y >= 0``, every feasible ``w`` satisfies
+Every row ``r`` (aggregate or per-pair) has the form ``h_r(w) = const_r + g_r @ w +
+sum_i a_ri tr(V_ri^T M_i(w)^{-1} V_ri)`` and bounds the objective ``/ c1``. For row weights
+``pi`` (a convex combination), any ``U_ri``, any ``Y >= 0`` and ``Z_l >= 0``, every feasible
+``w`` with ``lambda_2 >= ell`` satisfies
 
-.. math:: \max_j \sigma_j^2/c_1 \ \ge\ \sum_r p_r \phi_r(w) \ \ge\
-          \alpha - \text{ceiling}\,\mathrm{tr}\,Y + \langle L(w), K + Y\rangle,
+.. math:: \text{objective}/c_1 \ge \sum_r \pi_r h_r(w) \ge \alpha + g @ w + \langle L(w), K\rangle
+          - \langle Y, \text{ceiling}\,I - L\rangle - \langle Z_l, L + \mu 11^T/n - \ell I\rangle,
 
-because ``e^T M^{-1} e >= 2 u^T e - u^T M u`` for every ``u`` and ``<Y, ceiling I - L> >= 0``;
-here ``d_ij = sum_{r in pair j} p_r a_ri``, ``K = sum_r p_r k_r e_j e_j^T - sum_ij d_ij u_ij u_ij^T``
-and ``alpha = sum_r 2 p_r b_r + sum_ij d_ij (2 u_ij^T e_j - u_ij^T (M_i - L) u_ij)``. The right
-side is affine in ``w``; its exact minimum over the box and budget (implied finite upper
-bounds of :meth:`DesignSpec.implied_upper`) is the certified bound. We take ``p`` from the
-solver's multipliers of ``t >= phi_r`` (clipped, normalised), ``u_ij = M_i(w_sdp)^{-1} e_j``
-computed in numpy at the solver's minimiser, and ``Y`` from the ceiling LMI's multiplier
-(projected onto the PSD cone; ``Y = 0`` is also tried). Inexact duals only weaken the bound,
+because ``tr(V^T M^{-1} V) >= 2 tr(U^T V) - tr(U^T M U)`` for every ``U``. The right side is
+affine in ``w``; its exact minimum over the box and budget (finite implied upper bounds of
+:meth:`DesignSpec.implied_upper`) is the certified bound. With ``U = M_i(w_at)^{-1} V`` this is
+the tangent of the convex rows at ``w_at``. First ``w_at`` = the reference and ``Y = gamma Q_t Q_t^T``
+on its eigenspace at the ceiling (``gamma`` by a 1-D search): no solver at all. If that is not
+within ``_CLOSE`` of the reference, the convex programme ``min t s.t. t >= h_r(w)`` (LMIs
+``[[M_i, V], [V^T, T]] >= 0``, the ceiling LMI and ``L + mu 11^T/n >= ell I``) is solved by
+Clarabel or SCS, ``pi`` come from its multipliers, ``w_at`` from its minimiser and ``Y, Z_l``
+from its LMI multipliers (projected on the PSD cone, and also zero); new aggregate rows are
+added at the minimiser (cutting planes) for a few rounds. Inexact duals only weaken the bound,
 never invalidate it. Reported values are multiplied by ``1 - VALUE_RTOL`` against rounding.
 """
 
@@ -579,9 +600,11 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     objective : {"worst", "mean"}, default "worst"
         ``worst``: bound on ``min_w max_j sigma_j``; ``mean``: on ``min_w sum_j sigma_j^2``.
     reference_weights : ndarray of shape (m,), optional
-        Free weights of a good design (e.g. the optimiser's best local design); the
-        minorants are fitted to its spectrum first. Default: equal weights spending the
-        budget (scaled into the ceiling).
+        Free weights of a good design (e.g. the optimiser's best local design): the
+        minorant is fitted, and the certificate first evaluated, there. At a local optimum
+        the bound is within about 0.3% of it with no solver call. Default: equal weights
+        spending the budget (scaled into the ceiling), followed by cutting-plane rounds of
+        the convex relaxation; markedly weaker for large sparse problems (see the README).
     solver : {"clarabel", "scs"}, optional
         Default: Clarabel for up to 40 vehicles, SCS above.
     time_limit : float, optional
