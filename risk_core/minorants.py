@@ -330,7 +330,7 @@ def prove_minorant(psi: Minorant, grid: MinorantGrid, *, power: float = 1.0, low
 
 def fit_minorant(support: np.ndarray, mass: np.ndarray, grid: MinorantGrid, poles: np.ndarray, *,
                  power: float = 1.0, lower: float | None = None, margin: float = 1e-7, start_points: int = 300,
-                 max_passes: int = 8) -> Minorant | None:
+                 max_passes: int = 8, smooth: float = 1e-3) -> Minorant | None:
     """The minorant that maximises ``sum_k mass[k] psi(support[k])`` subject to ``psi <= F**power (1 - margin)``.
 
     ``power`` 0.5 also imposes ``psi >= 0``; ``lower`` restricts the constraints to
@@ -372,7 +372,12 @@ def fit_minorant(support: np.ndarray, mass: np.ndarray, grid: MinorantGrid, pole
     sup_rows = basis(support) * (f_scale / f_support)[:, None]
     node_cap = 1.0 - margin - grid.node_margin(power)[nodes]
     active = np.unique(np.round(np.linspace(0, nodes.size - 1, start_points)).astype(int))
-    obj = -(mass @ basis(support))
+    # a small share of each point's mass at +-2% around it (inside the proven range) selects, among the
+    # minorants that are equally good on the support, the one tangent to T there (a single support point
+    # otherwise leaves the slope free, and an increasing psi makes a poor convex minorant in w)
+    lo_node, hi_node = grid.lam[nodes[0]], grid.lam[-1]
+    near = np.concatenate([np.clip(support * f, lo_node, hi_node) for f in (0.98, 1.02)])
+    obj = -(mass @ basis(support) + smooth * np.r_[mass, mass] @ basis(near))
     bounds = [(None, None), (None, None)] + [(0, None)] * poles.size
     x = None
     for _ in range(max_passes):
