@@ -262,6 +262,9 @@ def test_ceiling_binding_case_is_tight():
     exact = np.sqrt(2.0 * c1 * rc.delay_integral(5.0 * PARAMS.tau, PARAMS.beta * PARAMS.tau))  # |e_j|^2 = 2
     assert r.value <= exact
     assert r.value >= exact * (1 - 1e-3)
+    # given the optimum as the reference, the tangent certificate alone (no solver) is as tight
+    given = risk_lower_bound(spec, 55.0, reference_weights=w * (1 - 1e-12))
+    assert given.solver == "none" and exact * (1 - 1e-3) <= given.value <= exact
 
 
 @pytest.mark.parametrize(("kwargs", "match"), [
