@@ -8,7 +8,7 @@ For each case, in the same run:
 * ``local`` (when :func:`netdesign.design.riskmin.minimize_risk` is available, i.e. after the
   riskmin branch is merged): its design's ``sigma_max`` and the bound with that design as the
   reference -- the way ``minimize_risk`` calls it;
-* the gap ``1 - sigma_lower / sigma_max`` against the best design of the run.
+* the gap ``1 - sigma_lower / sigma_max``: the larger of the two bounds against the better of the two designs.
 
 The proof grid of ``F`` is built once per process (cached), before the timings.
 

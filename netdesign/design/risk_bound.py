@@ -307,16 +307,21 @@ def _aggregate_row(spec: DesignSpec, w: np.ndarray, p: np.ndarray, grid, poles: 
     zr = basis.T @ z0 @ basis
     ev, vec = np.linalg.eigh(pr)
     ph = (vec / np.sqrt(ev)) @ vec.T
-    shift = max(0.0, -float(np.linalg.eigvalsh(ph @ zr @ ph)[0]) * (1 + 1e-9))
-    x = big_psi + shift * (basis @ basis.T)  # X = Psi + t Pi: sym(X P) = Z0 + t P >= 0
-    z = z0 + shift * pmat
-    z = 0.5 * (z + z.T)
-    zev, zvec = np.linalg.eigh(z)
-    keep = zev > 1e-12 * zev.max()
-    if np.any(zev < -1e-9 * zev.max()):
+    shift = max(0.0, -float(np.linalg.eigvalsh(ph @ zr @ ph)[0]))
+    # Z_r(t) = zr + t pr with pr >= ev[0] I: raise t until Z_r is PSD in floating point, then keep
+    # the positive part only (dropping PSD parts of Z lowers the row: still valid)
+    for _ in range(5):
+        zt = zr + shift * pr
+        zev, zvec = np.linalg.eigh(0.5 * (zt + zt.T))
+        if zev[0] >= 0:
+            break
+        shift += -2.0 * float(zev[0]) / float(ev[0]) + 1e-15 * max(shift, 1.0)
+    else:
         return None
-    vz = zvec[:, keep] * np.sqrt(zev[keep])
-    z = vz @ vz.T  # the PSD matrix actually used (rounding-level clean-up of sym(XP))
+    x = big_psi + shift * (basis @ basis.T)  # X = Psi + t Pi: sym(X P) = Z0 + t P >= 0
+    keep = zev > 1e-12 * zev[-1]
+    vz = basis @ (zvec[:, keep] * np.sqrt(zev[keep]))  # Z = vz vz^T, orthogonal to 1
+    z = vz @ vz.T
     const = 2.0 * psi.b * float(np.trace(z)) - float(np.trace(x @ x @ pmat)) + 2.0 * psi.k * _fixed_inner(spec, z)
     return _Row(-1, const, 2.0 * psi.k * _edge_inner(spec.edges, z), 2.0 * psi.a, vz)
 
