@@ -644,7 +644,7 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     f_scale = float(grid.f(np.array([s]))[0])
 
     def to_value(g: float) -> float:
-        g = g * (1 - VALUE_RTOL)
+        g = float(g) * (1 - VALUE_RTOL)
         if g <= 0:
             return 0.0
         return math.sqrt(c1 * g) if objective == "worst" else c1 * g
