@@ -134,6 +134,20 @@ def test_mean_bound_below_sum_of_variances(band):
     assert r.value <= r.reference_sigma_max
 
 
+def test_bound_with_fixed_edges_and_weight_bounds():
+    spec = make_spec("band:8:2", min_weight=0.1, max_weight=3.0, fixed=[(0, 1, 0.5), (2, 4, 0.0)])
+    budget = 12.0
+    r = risk_lower_bound(spec, budget)
+    assert r.status == "certified"
+    rng = np.random.default_rng(9)
+    room = budget - spec.fixed_sum - spec.lower.sum()
+    for _ in range(100):
+        w = spec.lower + rng.dirichlet(np.full(spec.m, 0.5)) * room * rng.uniform(0.3, 1.0)
+        w = np.minimum(w, spec.upper)
+        assert np.linalg.eigvalsh(spec.laplacian(w))[-1] <= spec.ceiling
+        assert r.value <= _sigma(spec, w).max()
+
+
 def test_bound_below_brute_force_optimum_on_tiny_instance():
     """n = 4, complete candidates (6 edges): dense search over the budget simplex."""
     spec = make_spec("complete:4")

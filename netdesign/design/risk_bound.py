@@ -299,28 +299,44 @@ def _aggregate_row(spec: DesignSpec, w: np.ndarray, p: np.ndarray, grid, poles: 
     psi = None if psi is None else prove_minorant(psi, grid, power=0.5, lower=lower)
     if psi is None:
         return None
-    big_psi = (q_nz * psi(lam_nz)) @ q_nz.T
+    # work in the eigenbasis of L(w) on the complement of 1, where psi(L) is diagonal
+    psi_d = psi(lam_nz)
     pmat = (e * p) @ e.T
-    z0 = 0.5 * (big_psi @ pmat + pmat @ big_psi)
-    basis = q_nz  # orthonormal basis of the complement of 1
-    pr = basis.T @ pmat @ basis
-    zr = basis.T @ z0 @ basis
+    pr = q_nz.T @ pmat @ q_nz
+    pr = 0.5 * (pr + pr.T)
     ev, vec = np.linalg.eigh(pr)
+
+    def sym_xp(xr: np.ndarray) -> np.ndarray:
+        return 0.5 * (xr @ pr + pr @ xr)
+
+    def value(xr: np.ndarray) -> float:  # 2 tr(psi Z) - tr(X^2 P)
+        return 2.0 * float(np.sum(psi_d * np.diag(sym_xp(xr)))) - float(np.sum((xr @ xr) * pr))
+
+    # X1 = psi(L) + t Pi with the least t making sym(X1 P) PSD (exact at a KKT point of the
+    # weighted problem), X2 = psi(L) pinched in the eigenbasis of P (always admissible); the best
+    # point of the segment (the objective is concave, the constraint convex)
     ph = (vec / np.sqrt(ev)) @ vec.T
-    shift = max(0.0, -float(np.linalg.eigvalsh(ph @ zr @ ph)[0]))
-    # Z_r(t) = zr + t pr with pr >= ev[0] I: raise t until Z_r is PSD in floating point, then keep
-    # the positive part only (dropping PSD parts of Z lowers the row: still valid)
+    x1 = np.diag(psi_d)
+    x1 = x1 + max(0.0, -float(np.linalg.eigvalsh(ph @ sym_xp(x1) @ ph)[0])) * np.eye(n - 1)
+    x2 = (vec * np.einsum("ki,k,ki->i", vec, psi_d, vec)) @ vec.T
+    h0, h1, hm = value(x2), value(x1), value(0.5 * (x1 + x2))
+    curv = 2.0 * (h0 + h1 - 2.0 * hm)  # h(theta) = h0 + slope theta + curv theta^2 / 2, curv <= 0
+    slope = h1 - h0 - 0.5 * curv
+    theta = 1.0 if curv >= 0 else float(np.clip(-slope / curv, 0.0, 1.0))
+    theta = max((0.0, 1.0, theta), key=lambda th: value(x2 + th * (x1 - x2)))
+    xr = x2 + theta * (x1 - x2)
+    # in floating point, raise X by delta Pi until sym(X P) is PSD; keep its positive part only
+    # (dropping PSD parts of Z lowers the row: still valid)
     for _ in range(5):
-        zt = zr + shift * pr
-        zev, zvec = np.linalg.eigh(0.5 * (zt + zt.T))
+        zev, zvec = np.linalg.eigh(sym_xp(xr))
         if zev[0] >= 0:
             break
-        shift += -2.0 * float(zev[0]) / float(ev[0]) + 1e-15 * max(shift, 1.0)
+        xr = xr + (-2.0 * float(zev[0]) / float(ev[0]) + 1e-300) * np.eye(n - 1)
     else:
         return None
-    x = big_psi + shift * (basis @ basis.T)  # X = Psi + t Pi: sym(X P) = Z0 + t P >= 0
+    x = q_nz @ xr @ q_nz.T
     keep = zev > 1e-12 * zev[-1]
-    vz = basis @ (zvec[:, keep] * np.sqrt(zev[keep]))  # Z = vz vz^T, orthogonal to 1
+    vz = q_nz @ (zvec[:, keep] * np.sqrt(zev[keep]))  # Z = vz vz^T, orthogonal to 1
     z = vz @ vz.T
     const = 2.0 * psi.b * float(np.trace(z)) - float(np.trace(x @ x @ pmat)) + 2.0 * psi.k * _fixed_inner(spec, z)
     return _Row(-1, const, 2.0 * psi.k * _edge_inner(spec.edges, z), 2.0 * psi.a, vz)
