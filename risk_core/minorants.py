@@ -87,6 +87,14 @@ def small_s1_lower_bound(s1: np.ndarray | float, s2: float) -> np.ndarray | floa
     """Rigorous lower bound on ``f(s1, s2)`` for small ``s1`` (step 1 of the module proof).
 
     Valid for ``s1 > 0``, ``0 < s2 < 1`` with ``4 s1 s2 <= 1``; ``0`` elsewhere.
+
+    Examples
+    --------
+    >>> from risk_core import delay_integral
+    >>> s1, s2 = 1e-5, 1 / 300
+    >>> low = small_s1_lower_bound(s1, s2)
+    >>> bool(0.3 * delay_integral(s1, s2) < low < delay_integral(s1, s2))
+    True
     """
     x = np.asarray(s1, dtype=float)
     kappa = 1.0 + 4.0 * s2 * s2 + 16.0 * x * s2 * s2 / 3.0
