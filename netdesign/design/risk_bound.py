@@ -24,10 +24,11 @@ Let ``psi(lam) = b + k lam + sum_i a_i / (lam + c_i)`` (``a_i, c_i >= 0``) be pr
 (``F - psi^2 >= 0`` on the spectrum, ``(psi(L) - X)^2 >= 0``, ``P >= 0``). If ``Z >= 0`` the
 right side ``h(w) = 2 b tr Z + 2 k <L, Z> + 2 sum_i a_i tr(M_i^{-1} Z) - tr(X^2 P)`` is
 **convex** in ``w`` (``psi`` is operator convex). We fit ``psi`` to ``sqrt(F)`` on the spectral
-measure of ``P`` at the reference design ``w0`` (an LP) and take ``X = psi(L(w0)) + t Pi`` with
-the smallest ``t >= 0`` that makes ``Z = sym(psi(L0) P) + t P`` PSD; ``p`` are the KKT
+measure of ``P`` at the reference design ``w0`` (an LP) and take ``X`` on the segment between
+``psi(L0) + t Pi`` (the smallest ``t >= 0`` that makes ``sym(XP)`` PSD) and ``psi(L0)`` pinched in
+the eigenbasis of ``P`` (always admissible), where ``h(w0)`` is largest; ``p`` are the KKT
 multipliers of the worst-pair problem at ``w0`` (an NNLS fit of the stationarity condition).
-Then ``h(w0) = tr(psi(L0)^2 P) - t^2 tr P``: at a local optimum with ``t = 0`` this is the
+With ``X = psi(L0)`` (``t = 0``), ``h(w0) = tr(psi(L0)^2 P)``: at a local optimum this is the
 optimum up to the fit (``psi^2 / F >= 1 - 5e-4`` on the grid), and since ``h`` touches
 ``sum_j p_j sigma_j^2 / c1`` at ``w0`` with the same KKT multipliers, ``w0`` also minimises
 ``h``: the bound certifies the local optimum as (nearly) global.
