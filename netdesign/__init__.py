@@ -6,7 +6,6 @@ Monte Carlo simulator that validates them) -> :mod:`netdesign.problems` (canned 
 :mod:`netdesign.plots` (figures from plain data) -> :mod:`netdesign.cli` (the command line).
 """
 
-from netdesign.design.budgets import BudgetComparison, BudgetRow, compare_budgets
 from netdesign.design.certify import Certificate, Check, certify_design
 from netdesign.design.designer import (
     Designer,
@@ -19,7 +18,7 @@ from netdesign.design.designer import (
 from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
 from netdesign.design.targets import required_lambda2, worst_case_evar_bound
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
-from netdesign.plots import plot_budgets, plot_design
+from netdesign.plots import plot_budgets, plot_design, plot_study
 from risk_core.characteristic_roots import rightmost_roots
 from risk_core.simulation import (  # the simulator lives with the model numerics it validates
     PairSimulation,
@@ -47,16 +46,32 @@ __all__ = [
     "compare_budgets",
     "design_from_problem",
     "euler_stationary_sigma",
+    "load_study",
     "make_spec",
     "maximize_lambda2",
     "minimize_budget",
     "minimize_budget_for_risk",
     "plot_budgets",
     "plot_design",
+    "plot_study",
     "required_lambda2",
     "resolve_ceiling",
     "rightmost_roots",
+    "run_study",
     "simulate",
     "simulate_distances",
     "worst_case_evar_bound",
 ]
+
+#: Names loaded on first use (the study engine imports pandas, pyarrow and Dask).
+_LAZY = {"BudgetComparison": "netdesign.study.budgets", "BudgetRow": "netdesign.study.budgets",
+         "compare_budgets": "netdesign.study.budgets", "load_study": "netdesign.study.store",
+         "run_study": "netdesign.study.engine"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

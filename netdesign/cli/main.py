@@ -12,13 +12,13 @@ import sys
 from collections.abc import Sequence
 
 import risk_core as rc
-from netdesign.cli import budgets, design, risk, simulate
+from netdesign.cli import budgets, design, risk, simulate, study
 from netdesign.cli.common import _Parser
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 
 __all__ = ["build_parser", "main"]
 
-_COMMANDS = (risk, design, budgets, simulate)
+_COMMANDS = (risk, design, budgets, simulate, study)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -3,10 +3,10 @@
 Data flows one way: :mod:`~netdesign.design.spec` (validated problem) ->
 :mod:`~netdesign.design.sdp` (cvxpy programmes) -> :mod:`~netdesign.design.certify`
 (independent certificate with :mod:`risk_core`) -> :mod:`~netdesign.design.designer`
-(solve, retry, certify) -> :mod:`~netdesign.design.budgets` (several budgets).
+(solve, retry, certify). The budget comparison is a study (:mod:`netdesign.study.budgets`);
+its names stay importable from here, loaded on first use.
 """
 
-from netdesign.design.budgets import BudgetComparison, BudgetRow, compare_budgets
 from netdesign.design.certify import Certificate, Check, certify_design
 from netdesign.design.designer import (
     Designer,
@@ -38,3 +38,11 @@ __all__ = [
     "resolve_ceiling",
     "worst_case_evar_bound",
 ]
+
+
+def __getattr__(name: str):
+    if name in ("BudgetComparison", "BudgetRow", "compare_budgets"):
+        from netdesign.study import budgets
+
+        return getattr(budgets, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -8,5 +8,6 @@ layer whose results it draws.
 
 from netdesign.plots.budgets import plot_budgets
 from netdesign.plots.design import draw_network, plot_design
+from netdesign.plots.study import plot_study
 
-__all__ = ["draw_network", "plot_budgets", "plot_design"]
+__all__ = ["draw_network", "plot_budgets", "plot_design", "plot_study"]

@@ -1,4 +1,4 @@
-"""Figures of a budget comparison: connectivity, risk and certified spacing against the budget."""
+"""Figures of a budget comparison: connectivity, sigma_max with the certified band, risk and spacing."""
 
 from __future__ import annotations
 
@@ -7,28 +7,54 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from netdesign.plots._common import _plain, _save
 
-__all__ = ["plot_budgets"]
+__all__ = ["draw_budget_sigma", "plot_budgets"]
+
+#: Colour and label of each design of a comparison.
+STYLE = {"risk": ("C0", "risk-minimal"), "lambda2": ("C1", r"$\lambda_2$-max"), "uniform": ("C2", "uniform")}
 
 
-def _finite(x: list[float]) -> np.ndarray:
-    a = np.array([np.nan if v is None else v for v in x], dtype=float)
+def _finite(x: list) -> np.ndarray:
+    a = np.array([np.nan if (v is None or v == "inf") else v for v in x], dtype=float)
     return np.where(np.isfinite(a), a, np.nan)
 
 
-class _Row:
-    """Attribute access to one row dict of a budget comparison."""
+def _column(rows: list[Mapping], key: str) -> list:
+    return [r.get(key) for r in rows]
 
-    def __init__(self, row: Mapping) -> None:
-        self.__dict__.update({k: (math.inf if v == "inf" else v) for k, v in row.items()})
+
+def draw_budget_sigma(ax: Axes, rows: list[Mapping], *, label: str = "", colours: Mapping | None = None) -> None:
+    """``max_j sigma_j`` of each design against the budget, the risk design's certified band shaded.
+
+    The band runs from the certified lower bound on the optimal ``max_j sigma_j`` (over all
+    feasible weights) to the risk-minimal design's value: the optimum lies inside it.
+    """
+    colours = colours or {k: v[0] for k, v in STYLE.items()}
+    b = np.array([r["budget"] for r in rows], dtype=float)
+    prefix = f"{label}: " if label else ""
+    series = {"risk": "risk_sigma_max", "lambda2": "sigma_max", "uniform": "uniform_sigma_max"}
+    marks = {"risk": "o-", "lambda2": "s--", "uniform": "^:"}
+    for obj, key in series.items():
+        y = _finite(_column(rows, key))
+        if np.any(np.isfinite(y)):
+            ax.plot(b, y, marks[obj], color=colours[obj], label=f"{prefix}{STYLE[obj][1]}")
+    lower = _finite(_column(rows, "risk_sigma_lower"))
+    upper = _finite(_column(rows, "risk_sigma_max"))
+    ok = np.isfinite(lower) & np.isfinite(upper)
+    if np.any(ok):
+        ax.fill_between(b[ok], lower[ok], upper[ok], color=colours["risk"], alpha=0.2, lw=0,
+                        label=f"{prefix}certified band [lower bound, risk-minimal]")
 
 
 def plot_budgets(comparison: Mapping | object, path: str | Path) -> Path:
-    """Three panels against the budget: ``lambda_2`` and ``lambda_n``; EVaR bounds and the
-    actual worst-case EVaR; the certified minimal spacing. Infinite values are left out.
+    """Four panels against the budget: ``lambda_2`` and ``lambda_n`` of the lambda_2 design;
+    ``max_j sigma_j`` of the risk-minimal, lambda_2-max and uniform designs with the certified
+    lower-bound band; the worst-pair EVaR of each design with Theorem 2's bounds; the
+    certified minimal spacing of each design. Infinite values are left out.
 
     Parameters
     ----------
@@ -43,38 +69,50 @@ def plot_budgets(comparison: Mapping | object, path: str | Path) -> Path:
     Path
     """
     data = _plain(comparison)
-    rows = [_Row(r) for r in data["rows"]]
-    b = np.array([r.budget for r in rows])
-    fig = Figure(figsize=(14, 4.4))
-    ax1, ax2, ax3 = fig.subplots(1, 3)
-    ax1.plot(b, [r.lambda2 for r in rows], "o-", label=r"$\lambda_2^*$ (certified)")
-    ax1.plot(b, [r.lambda_max for r in rows], "s--", label=r"$\lambda_n$ of the design")
+    rows = list(data["rows"])
+    b = np.array([r["budget"] for r in rows], dtype=float)
+    fig = Figure(figsize=(12, 8.4))
+    (ax1, ax2), (ax3, ax4) = fig.subplots(2, 2)
+    ax1.plot(b, _finite(_column(rows, "lambda2")), "o-", color="C1", label=r"$\lambda_2^*$ (certified)")
+    ax1.plot(b, _finite(_column(rows, "lambda_max")), "s--", color="C1", alpha=0.6, label=r"$\lambda_n$ of the design")
     ax1.axhline(data["ceiling"], color="C3", ls=":", label=f"ceiling ({data['ceiling_mode']})")
-    ax1.set_xlabel("budget $\\sum_e w_e$")
     ax1.set_ylabel("eigenvalue (1/s)")
-    ax1.set_title("algebraic connectivity vs budget")
-    ax1.legend(fontsize=8)
+    ax1.set_title(r"$\lambda_2$-max design: spectrum vs budget")
 
-    valid = np.array([r.theorem_valid for r in rows])
-    upper = _finite([r.evar_upper if r.theorem_valid else r.spectrum_upper for r in rows])
-    ax2.plot(b, upper, "^-", color="C3", label="upper bound (Theorem 2; spectrum bound where invalid)")
-    ax2.plot(b[~valid], upper[~valid], "^", color="C3", mfc="white", ms=9, label="  ... Theorem 2 not valid here")
-    ax2.plot(b, _finite([r.evar_lower for r in rows]), "v-", color="C2", label=r"lower bound (from $\lambda_n$)")
-    ax2.plot(b, _finite([r.worst_evar for r in rows]), "o-", color="C0", label="actual worst-case EVaR")
-    ax2.set_xlabel("budget $\\sum_e w_e$")
-    ax2.set_ylabel("EVaR (dimensionless)")
-    ax2.set_title("collision risk vs budget")
-    ax2.legend(fontsize=7)
+    draw_budget_sigma(ax2, rows)
+    ax2.set_ylabel(r"$\max_j \sigma_j$")
+    ax2.set_yscale("log")
+    ax2.set_title(r"worst-pair $\sigma$ of the three designs")
 
-    ax3.plot(b, _finite([r.d_min for r in rows]), "o-", color="C4")
-    ax3.set_xlabel("budget $\\sum_e w_e$")
-    ax3.set_ylabel("minimal spacing d")
-    ax3.set_title(f"certified spacing for max EVaR <= {data['spacing_target']:g}")
-    for ax in (ax1, ax2, ax3):
+    for obj, key in (("risk", "risk_worst_evar"), ("lambda2", "worst_evar"), ("uniform", "uniform_worst_evar")):
+        y = _finite(_column(rows, key))
+        if np.any(np.isfinite(y)):
+            ax3.plot(b, y, "o-" if obj == "risk" else "s--" if obj == "lambda2" else "^:", color=STYLE[obj][0],
+                     label=f"{STYLE[obj][1]}: worst-pair EVaR")
+    valid = np.array([bool(r.get("theorem_valid")) for r in rows])
+    upper = _finite([r.get("evar_upper") if r.get("theorem_valid") else r.get("spectrum_upper") for r in rows])
+    ax3.plot(b, upper, "v", color="C1", mfc="white", label=r"$\lambda_2$-max: upper bound (Theorem 2)")
+    if np.any(~valid):
+        ax3.plot(b[~valid], upper[~valid], "x", color="C3", label="  ... spectrum bound (Theorem 2 not valid)")
+    ax3.set_ylabel("EVaR (dimensionless)")
+    ax3.set_yscale("symlog", linthresh=1e-3)
+    ax3.set_title("collision risk vs budget")
+
+    for obj, key in (("risk", "risk_d_min"), ("lambda2", "d_min"), ("uniform", "uniform_d_min")):
+        y = _finite(_column(rows, key))
+        if np.any(np.isfinite(y)):
+            ax4.plot(b, y, "o-", color=STYLE[obj][0], label=STYLE[obj][1])
+    ax4.set_ylabel("minimal spacing d")
+    ax4.set_title(f"certified spacing for max EVaR <= {data['spacing_target']:g}")
+    for ax in (ax1, ax2, ax3, ax4):
         ax.grid(alpha=0.3)
+        ax.set_xlabel("budget $\\sum_e w_e$")
         if b.size > 1 and b.max() / b.min() > 20:
             ax.set_xscale("log")
-    if any(math.isinf(r.worst_evar) for r in rows):
-        ax2.text(0.02, 0.02, "infinite values omitted", transform=ax2.transAxes, fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    if any(v is not None and (v == "inf" or (isinstance(v, float) and math.isinf(v)))
+           for r in rows for v in (r.get("worst_evar"), r.get("risk_worst_evar"), r.get("uniform_worst_evar"))):
+        ax3.text(0.02, 0.02, "infinite values omitted", transform=ax3.transAxes, fontsize=7)
     fig.tight_layout()
     return _save(fig, path)

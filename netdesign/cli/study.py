@@ -1,0 +1,152 @@
+"""``netdesign study``: a grid of designs on Dask, with tidy Parquet results, resume and progress.
+
+``netdesign study STUDY.toml [--workers N | --scheduler tcp://HOST:PORT] [--out DIR] [--resume]
+[--plot [FILE.png]] [--heatmap X,Y] [--json]``
+
+Exit status: 0 when every point has a result; 1 when some points failed (they are rows with
+their status and message); 2 for an invalid study file or option (before any work); 130
+when interrupted (finished points are kept, ``--resume`` continues).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+__all__ = ["add_engine_options", "connect", "format_study", "register", "sigterm_as_interrupt"]
+
+_TABLE_ROWS = 60
+
+
+def _positive_int(name: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}")
+        return value
+    return parse
+
+
+def _axes_pair(text: str) -> tuple[str, str]:
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != 2 or not all(parts):
+        raise argparse.ArgumentTypeError(f"--heatmap must be two axes X,Y (e.g. budget,tau), got {text!r}")
+    return parts[0], parts[1]
+
+
+def add_engine_options(p: argparse.ArgumentParser, *, default_workers: str) -> None:
+    """``--workers``, ``--scheduler``, ``--out`` and ``--resume`` (shared by ``study`` and ``budgets``)."""
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_positive_int("--workers"), metavar="N",
+                       help=f"worker processes of an embedded Dask LocalCluster, one thread each; 1 runs in-process "
+                       f"(default: {default_workers})")
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="run on an existing Dask cluster (dask scheduler + dask worker, dask-jobqueue, Kubernetes)")
+    p.add_argument("--resume", action="store_true",
+                   help="reuse the finished points in --out even if it holds another study (a rerun of the same "
+                   "study always skips finished points)")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``study`` to the ``netdesign`` sub-command parser."""
+    p = sub.add_parser("study", help="run a grid of designs (STUDY.toml) on Dask; tidy Parquet results, resume",
+                       description="Run every point of a study file (a base problem plus sweep axes) as one Dask "
+                       "task, store one tidy row per point as Parquet in --out as tasks finish, and skip finished "
+                       "points when run again.")
+    p.add_argument("study", help="the study file (TOML)")
+    add_engine_options(p, default_workers="one per core")
+    p.add_argument("--out", metavar="DIR", default="study-results",
+                   help="results directory: Parquet parts, study.toml, manifest.json (default: study-results)")
+    p.add_argument("--plot", nargs="?", const="", metavar="FILE.png",
+                   help="summary figures (default file: DIR/study.png)")
+    p.add_argument("--heatmap", type=_axes_pair, metavar="X,Y", help="axes of the sigma_max heat map of --plot")
+    p.add_argument("--json", action="store_true", help="print one strict JSON object on stdout")
+    p.set_defaults(func=cmd_study)
+
+
+def sigterm_as_interrupt() -> None:
+    """Make SIGTERM behave like Ctrl-C (finished points are already on disk)."""
+    def handler(signum, frame):  # noqa: ARG001
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        pass
+
+
+def connect(address: str):
+    """A Dask client of the scheduler at ``address`` (exit 2 with one line if it does not answer)."""
+    import risk_core as rc
+
+    try:
+        from distributed import Client
+
+        return Client(address, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise rc.InvalidParameterError(f"--scheduler: cannot connect to {address!r}: {exc}") from None
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    from netdesign.cli.common import _emit
+    from netdesign.study.engine import run_study
+    from netdesign.study.spec import load_study_file
+    from netdesign.study.task import FAILED
+
+    study = load_study_file(args.study)  # the whole file is validated before any work
+    sigterm_as_interrupt()
+    client = connect(args.scheduler) if args.scheduler else None
+    lines: list[str] = []
+    try:
+        df = run_study(study, client, workers=args.workers, out=args.out, resume=args.resume, summary=lines.append)
+    finally:
+        if client is not None:
+            client.close()
+    for line in lines:
+        sys.stderr.write(f"{line}\n")
+    if args.plot is not None:
+        from netdesign.cli.design import write_output
+        from netdesign.plots.study import plot_study
+
+        target = args.plot or str(Path(args.out) / "study.png")
+        write_output(target, "--plot", lambda path: plot_study(df, path, heatmap=args.heatmap))
+    records = [{k: (None if _missing(v) else v) for k, v in r.items()} for r in df.astype(object).to_dict("records")]
+    counts = df["status"].value_counts().to_dict()
+    _emit({"study": study.name, "out": str(Path(args.out).resolve()), "points": len(df),
+           "counts": {str(k): int(v) for k, v in sorted(counts.items())}, "rows": records}, args,
+          format_study(df, study.name, args.out))
+    failed = df[df["status"].isin(FAILED)]
+    if len(failed):
+        first = failed.iloc[0]
+        sys.stderr.write(f"netdesign: {len(failed)} of {len(df)} point(s) failed; first: {first['status']}: "
+                         f"{first['message']}\n")
+        return 1
+    return 0
+
+
+def _missing(v: object) -> bool:
+    import pandas as pd
+
+    return v is None or v is pd.NA
+
+
+def format_study(df, name: str, out: str) -> str:
+    """Readable summary table of a study's rows (the first rows when there are many)."""
+    from netdesign.cli.common import table
+
+    cols = ["candidates", "objective", "budget", "tau", "status", "lambda2", "sigma_max", "sigma_lower_bound", "gap",
+            "worst_evar", "d_min", "seconds"]
+    shown = df.head(_TABLE_ROWS)
+    rows = [[("-" if _missing(r[c]) else r[c] if not isinstance(r[c], float) else float(r[c])) for c in cols]
+            for _, r in shown.astype(object).iterrows()]
+    lines = [f"study {name}: {len(df)} points, results in {out}/ (netdesign.load_study({out!r}))", "",
+             table(["candidates", "objective", "budget", "tau", "status", "lambda_2", "sigma_max", "sigma_lower",
+                    "gap", "worst EVaR", "d_min", "s"], rows)]
+    if len(df) > _TABLE_ROWS:
+        lines.append(f"... {len(df) - _TABLE_ROWS} more rows in the Parquet results")
+    return "\n".join(lines)

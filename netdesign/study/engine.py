@@ -1,0 +1,236 @@
+"""The study engine on Dask distributed: one task per grid point, rows stored as they finish.
+
+* ``client`` given: the tasks run on that Dask cluster (a ``dask scheduler`` with
+  ``dask worker`` processes, dask-jobqueue on SLURM, Kubernetes, ...).
+* ``workers=1``: in-process, one point after the other (easy to debug, no Dask).
+* otherwise: an embedded :class:`distributed.LocalCluster` with ``workers`` single-threaded
+  worker processes (default: one per core), closed at the end.
+
+Each worker pins its BLAS/OpenMP thread pools to one thread (threadpoolctl), so that
+``workers`` processes use ``workers`` cores. A worker that dies is retried by Dask on
+another worker (at most ``retries`` deaths per task, the scheduler's ``allowed-failures``
+for an embedded cluster), after which the point is a row with status ``worker_lost``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import uuid
+from collections import Counter
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+import risk_core as rc
+from netdesign.study.spec import Study, load_study_file, parse_study
+from netdesign.study.store import ResultStore, frame
+from netdesign.study.task import failed_row, run_point
+
+__all__ = ["Task", "as_study", "execute", "run_study"]
+
+#: One unit of work: (key, point, spec or None).
+Task = tuple[str, dict[str, Any], Any]
+_PINNED = False
+
+
+def as_study(study: Study | str | Path | dict) -> Study:
+    """A :class:`Study` from a Study, a STUDY.toml path or a dict (the parsed TOML)."""
+    if isinstance(study, Study):
+        return study
+    if isinstance(study, dict):
+        return parse_study(study)
+    if isinstance(study, (str, Path)):
+        return load_study_file(study)
+    raise rc.InvalidParameterError(f"study must be a Study, a STUDY.toml path or a dict, got {type(study).__name__}")
+
+
+def _pin_blas() -> None:
+    """Limit BLAS/OpenMP to one thread in this (worker) process, once."""
+    global _PINNED
+    if not _PINNED:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(limits=1)
+        _PINNED = True
+
+
+def _remote(point: dict[str, Any], key: str, spec: Any, keep_result: bool):
+    """The task a Dask worker runs."""
+    _pin_blas()
+    return run_point(point, key, spec=spec, keep_result=keep_result)
+
+
+_WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def _local_cluster(workers: int):
+    import dask
+    from distributed import Client, LocalCluster
+
+    with dask.config.set({"distributed.worker.daemon": False, "distributed.scheduler.allowed-failures": 2,
+                          "distributed.admin.system-monitor.gil.enabled": False}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                               env=_WORKER_ENV, silence_logs=logging.CRITICAL)
+        return cluster, Client(cluster)
+
+
+def execute(tasks: list[Task], *, client=None, workers: int | None = None, keep_result: bool = False,
+            on_done: Callable[[list[tuple[dict, Any]]], None] | None = None, retries: int = 2) -> None:
+    """Run ``tasks`` and hand every batch of finished ``(row, result)`` pairs to ``on_done``.
+
+    Parameters
+    ----------
+    tasks : list of (key, point, spec)
+    client : distributed.Client, optional
+        Run on this cluster; otherwise ``workers`` decides (1: in-process; default: a
+        LocalCluster with one worker per core).
+    keep_result : bool
+        Ship the design result objects back with the rows.
+    on_done : callable
+        Called in the calling process with each batch, as soon as it is finished.
+    retries : int, default 2
+        Retries of a task whose execution raised on the worker (not an error of the design:
+        those are rows); worker deaths are bounded by the scheduler's ``allowed-failures``.
+    """
+    if not tasks:
+        return
+    done = on_done or (lambda batch: None)
+    if client is None and workers is not None and int(workers) < 1:
+        raise rc.InvalidParameterError(f"--workers must be a positive integer, got {workers!r}")
+    if client is None and (workers == 1 or (workers is None and (os.cpu_count() or 1) == 1)):
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1):
+            for key, point, spec in tasks:
+                out = run_point(point, key, spec=spec, keep_result=keep_result)
+                done([out if keep_result else (out, None)])
+        return
+    own = None
+    if client is None:
+        own = _local_cluster(int(workers or os.cpu_count() or 1))
+        client = own[1]
+    try:
+        _run_dask(client, tasks, keep_result, done, retries)
+    finally:
+        if own is not None:
+            cluster, own_client = own
+            own_client.close()
+            cluster.close()
+
+
+def _run_dask(client, tasks: list[Task], keep_result: bool, done, retries: int) -> None:
+    from distributed import as_completed
+
+    token = uuid.uuid4().hex[:8]
+    pending = {}
+    for key, point, spec in tasks:
+        f = client.submit(_remote, point, key, spec, keep_result, key=f"netdesign-point-{key}-{token}", pure=False,
+                          retries=retries)
+        pending[f.key] = (f, key, point)
+    try:
+        for batch in as_completed([f for f, _, _ in pending.values()], with_results=False).batches():
+            out = []
+            for f in batch:
+                _, key, point = pending.pop(f.key)
+                if f.status == "finished":
+                    res = f.result()
+                    out.append(res if keep_result else (res, None))
+                else:
+                    exc = f.exception()
+                    status = "worker_lost" if type(exc).__name__ == "KilledWorker" else "error"
+                    out.append((failed_row(point, key, status, f"{type(exc).__name__}: {exc}"), None))
+                f.release()
+            done(out)
+    finally:
+        if pending:  # interrupted: the tasks in flight are lost, nothing else
+            client.cancel([f for f, _, _ in pending.values()], force=True)
+
+
+def _summary(counts: Counter, reused: int) -> list[str]:
+    lines = [f"{status}: {n}" for status, n in sorted(counts.items())]
+    if reused:
+        lines.append(f"reused from earlier runs: {reused}")
+    return lines
+
+
+def run_study(study: Study | str | Path | dict, client=None, *, workers: int | None = None,
+              out: str | Path | None = None, resume: bool = False, progress: bool | None = None,
+              summary: Callable[[str], None] | None = None) -> pd.DataFrame:
+    """Run every point of a study and return the tidy results.
+
+    Parameters
+    ----------
+    study : Study, str, Path or dict
+        A validated :class:`Study`, a STUDY.toml path or the parsed TOML as a dict.
+    client : distributed.Client, optional
+        An existing Dask client (any cluster); default: ``workers`` decides.
+    workers : int, optional
+        1: in-process; N > 1: an embedded LocalCluster with N single-threaded worker
+        processes; default: one per core. Ignored when ``client`` is given.
+    out : str or Path, optional
+        Results directory (Parquet parts, ``study.toml``, ``manifest.json``). Without it the
+        results are only returned.
+    resume : bool, default False
+        Allow ``out`` to hold another study's results (points with the same key are reused).
+        Finished points of the same study are always reused.
+    progress : bool, optional
+        A tqdm progress bar on stderr; default: when stderr is a terminal.
+    summary : callable, optional
+        Receives one line per status when the study is done.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per point in grid order; columns of :data:`netdesign.study.task.COLUMNS`
+        with nullable dtypes (``<NA>`` where a value does not apply).
+
+    Examples
+    --------
+    >>> df = run_study({"name": "doc", "design": {"candidates": "complete:5", "objective": "lambda2"},
+    ...                 "sweep": {"budget": [2.0, 4.0]}}, workers=1)
+    >>> [round(x, 6) for x in df["lambda2"]]  # 2B/(n-1)
+    [1.0, 2.0]
+    """
+    from tqdm.auto import tqdm
+
+    st = as_study(study)
+    store = ResultStore(out, st, resume=resume) if out is not None else None
+    done_df = store.done() if store is not None else frame([])
+    finished = set(done_df["key"])
+    tasks = [(k, p, None) for k, p in zip(st.keys, st.points) if k not in finished]
+    counts = Counter(done_df["status"].astype(str))
+    rows: list[dict] = []
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    bar = tqdm(total=len(tasks), desc=st.name, unit="pt", file=sys.stderr, disable=not show, dynamic_ncols=True,
+               smoothing=0.1)
+
+    def on_done(batch: list[tuple[dict, Any]]) -> None:
+        new = [r for r, _ in batch]
+        if store is not None:
+            store.write(new)
+        rows.extend(new)
+        counts.update(r["status"] for r in new)
+        bar.update(len(new))
+        bar.set_postfix_str(", ".join(f"{s} {n}" for s, n in sorted(counts.items())), refresh=False)
+
+    complete = False
+    try:
+        execute(tasks, client=client, workers=workers, on_done=on_done)
+        complete = True
+    finally:
+        bar.close()
+        if store is not None:
+            if complete:
+                store.compact()
+            store.write_manifest(complete=complete, counts=dict(counts))
+    if summary is not None:
+        for line in _summary(counts, len(done_df)):
+            summary(line)
+    df = pd.concat([done_df, frame(rows)], ignore_index=True) if len(done_df) else frame(rows)
+    order = {k: i for i, k in enumerate(st.keys)}
+    df = df.drop_duplicates("key", keep="last")
+    return df.iloc[df["key"].map(order).argsort()].reset_index(drop=True)
