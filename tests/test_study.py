@@ -240,3 +240,27 @@ def test_plot_study_takes_plain_rows(tmp_path):
             for t in (0.01, 0.02)]
     path = plot_study(rows, tmp_path / "s.png", heatmap=("budget", "tau"))
     assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_interrupted_run_keeps_finished_points(tmp_path, monkeypatch):
+    path = write(tmp_path, BASIC)
+    out = tmp_path / "res"
+    original = engine.run_point
+    calls = []
+
+    def interrupted(p, k, **kw):
+        calls.append(k)
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # Ctrl-C while the third point is in flight
+        return original(p, k, **kw)
+
+    monkeypatch.setattr(engine, "run_point", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_study(path, workers=1, out=out)
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert not manifest["complete"] and sum(manifest["counts"].values()) == 2
+    assert len(load_study(out)) == 2  # the two finished points are on disk, the one in flight is lost
+    monkeypatch.setattr(engine, "run_point", original)
+    df = run_study(path, workers=1, out=out)
+    raw = pq.read_table(out / "parts").to_pandas()
+    assert len(df) == 6 and sorted(raw["key"]) == sorted(load_study_file(path).keys)  # every row exactly once

@@ -18,6 +18,8 @@ from pathlib import Path
 __all__ = ["add_engine_options", "connect", "format_study", "register", "sigterm_as_interrupt"]
 
 _TABLE_ROWS = 60
+#: How long ``--scheduler`` waits for the scheduler to answer.
+CONNECT_TIMEOUT = "10s"
 
 
 def _positive_int(name: str):
@@ -87,7 +89,7 @@ def connect(address: str):
     try:
         from distributed import Client
 
-        return Client(address, timeout="10s")
+        return Client(address, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as exc:
         raise rc.InvalidParameterError(f"--scheduler: cannot connect to {address!r}: {exc}") from None
 
