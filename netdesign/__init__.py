@@ -16,6 +16,8 @@ from netdesign.design.designer import (
     minimize_budget,
     minimize_budget_for_risk,
 )
+from netdesign.design.risk_budget import RiskBudgetResult, minimum_budget_for_risk
+from netdesign.design.riskmin import RiskDesignResult, RiskStart, minimize_risk, uniform_design
 from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
 from netdesign.design.targets import required_lambda2, worst_case_evar_bound
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
@@ -40,6 +42,9 @@ __all__ = [
     "Designer",
     "InfeasibleDesignError",
     "PairSimulation",
+    "RiskBudgetResult",
+    "RiskDesignResult",
+    "RiskStart",
     "SimulationResult",
     "SolverFailedError",
     "TailProbability",
@@ -51,6 +56,8 @@ __all__ = [
     "maximize_lambda2",
     "minimize_budget",
     "minimize_budget_for_risk",
+    "minimize_risk",
+    "minimum_budget_for_risk",
     "plot_budgets",
     "plot_design",
     "required_lambda2",
@@ -58,5 +65,6 @@ __all__ = [
     "rightmost_roots",
     "simulate",
     "simulate_distances",
+    "uniform_design",
     "worst_case_evar_bound",
 ]

@@ -6,13 +6,20 @@ for conventions.
 
 from risk_core.bounds import SpectralBounds, spectral_bounds
 from risk_core.characteristic_roots import rightmost_roots
-from risk_core.delay_integral import delay_integral, delay_integral_derivative, monotone_ceiling, monotone_ceiling_s1
+from risk_core.delay_integral import (
+    delay_integral,
+    delay_integral_and_derivative,
+    delay_integral_derivative,
+    monotone_ceiling,
+    monotone_ceiling_s1,
+)
 from risk_core.exceptions import GraphError, InvalidParameterError, NetdesignError, ProblemFileError
 from risk_core.graphs import PlatoonGraph, as_graph, graph_from_spec, read_edge_csv, with_random_weights, write_edge_csv
 from risk_core.measures import MEASURES, chernoff_bound, cvar, evar, measure_factor, risk_from_threshold, threshold, var
 from risk_core.parameters import PlatoonParameters
 from risk_core.report import PairRisk, RiskReport, assess_risk
 from risk_core.sample_measures import sample_risk, sample_threshold
+from risk_core.sensitivity import VarianceGradient, divided_differences, variance_gradient
 from risk_core.serialization import json_ready
 from risk_core.spacing import SpacingCertificate, minimal_eps, minimal_spacing
 from risk_core.stability import (
@@ -40,6 +47,7 @@ __all__ = [
     "SpectralBounds",
     "StabilityReport",
     "SteadyState",
+    "VarianceGradient",
     "as_graph",
     "assess_risk",
     "boundary_frequency",
@@ -47,8 +55,10 @@ __all__ = [
     "chernoff_bound",
     "cvar",
     "delay_integral",
+    "delay_integral_and_derivative",
     "delay_integral_derivative",
     "distance_covariance",
+    "divided_differences",
     "evar",
     "graph_from_spec",
     "in_stability_region",
@@ -71,6 +81,7 @@ __all__ = [
     "threshold",
     "var",
     "variance_constant",
+    "variance_gradient",
     "with_random_weights",
     "write_edge_csv",
 ]

@@ -20,7 +20,13 @@ from scipy.optimize import brentq
 from risk_core._validation import check_array, check_positive
 from risk_core.stability import stability_limit_s1, stability_limit_s1_array
 
-__all__ = ["delay_integral", "delay_integral_derivative", "monotone_ceiling", "monotone_ceiling_s1"]
+__all__ = [
+    "delay_integral",
+    "delay_integral_and_derivative",
+    "delay_integral_derivative",
+    "monotone_ceiling",
+    "monotone_ceiling_s1",
+]
 
 _I2 = np.eye(2)
 
@@ -212,6 +218,23 @@ def delay_integral_derivative(s1: np.ndarray | float, s2: np.ndarray | float) ->
         out[ok] = 2.0 * np.pi * _variance(flat1[ok] + 1j * h, flat2[ok], precise[ok]).imag / h
     out = out.reshape(shape)
     return float(out) if out.ndim == 0 else out
+
+
+def delay_integral_and_derivative(s1: np.ndarray, s2: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """``f`` and ``df/ds1`` together from one complex-step evaluation (arrays only).
+
+    The real part of ``f(s1 + ih)`` is ``f(s1) + O(h**2)`` with ``h = 1e-20``: exact to
+    rounding. ``(inf, nan)`` outside S.
+    """
+    flat1, flat2, shape, ok, precise = _prepare(s1, s2)
+    val = np.full(flat1.shape, np.inf)
+    der = np.full(flat1.shape, np.nan)
+    if ok.any():
+        h = 1e-20
+        z = 2.0 * np.pi * _variance(flat1[ok] + 1j * h, flat2[ok], precise[ok])
+        val[ok] = z.real
+        der[ok] = z.imag / h
+    return val.reshape(shape), der.reshape(shape)
 
 
 def monotone_ceiling_s1(s2: float) -> tuple[float, float]:

@@ -16,6 +16,8 @@ from netdesign.design.designer import (
     minimize_budget,
     minimize_budget_for_risk,
 )
+from netdesign.design.risk_budget import RiskBudgetResult, minimum_budget_for_risk
+from netdesign.design.riskmin import RiskDesignResult, RiskStart, minimize_risk, uniform_design
 from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
 from netdesign.design.targets import required_lambda2, worst_case_evar_bound
 
@@ -27,6 +29,9 @@ __all__ = [
     "DesignResult",
     "DesignSpec",
     "Designer",
+    "RiskBudgetResult",
+    "RiskDesignResult",
+    "RiskStart",
     "certify_design",
     "compare_budgets",
     "design_from_problem",
@@ -34,7 +39,10 @@ __all__ = [
     "maximize_lambda2",
     "minimize_budget",
     "minimize_budget_for_risk",
+    "minimize_risk",
+    "minimum_budget_for_risk",
     "required_lambda2",
     "resolve_ceiling",
+    "uniform_design",
     "worst_case_evar_bound",
 ]

@@ -1,0 +1,232 @@
+"""The smallest budget whose risk-minimal design meets a risk target, with a certified bracket.
+
+A risk target ``delta`` on a measure (VaR, CVaR or EVaR at the spec's ``d``, ``eps``,
+``c``) is a threshold on sigma: for ``N(d, sigma**2)`` distances every measure is
+``risk <= delta`` iff ``sigma <= sigma_delta = d (delta + c - 1) / ((delta + c) k)`` with
+``k = k(measure, eps)`` (:func:`risk_core.measure_factor`; see :mod:`risk_core.spacing`).
+The optimal worst-pair sigma is non-increasing in the budget (the feasible set grows), so:
+
+* a budget whose risk-minimal design has exact ``sigma_max <= sigma_delta`` is enough
+  (the upper end of the bracket; its design is returned);
+* a budget whose *certified lower bound* ``sigma_lower > sigma_delta`` is proven too small,
+  and so is every smaller budget (the lower end).
+
+Bisection on the budget (in log scale) narrows the bracket; the designs of smaller budgets
+are fed as starts to larger ones so the designs found are monotone in the budget.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+import risk_core as rc
+from netdesign.design.riskmin import RiskDesignResult, minimize_risk
+from netdesign.design.spec import make_spec
+from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
+from risk_core._validation import check_nonnegative, check_positive
+
+__all__ = ["BudgetProbe", "RiskBudgetResult", "minimum_budget_for_risk", "sigma_threshold"]
+
+
+def sigma_threshold(target_risk: float, params: rc.PlatoonParameters, measure: str = "evar") -> float:
+    """The largest sigma whose risk is at most ``target_risk``: ``d (delta + c - 1) / ((delta + c) k)``.
+
+    ``inf`` when ``k(measure, eps) <= 0`` (every sigma meets the target), 0 when
+    ``delta + c = 1`` (no positive sigma does).
+
+    Examples
+    --------
+    >>> import risk_core as rc
+    >>> s = sigma_threshold(0.52896, rc.PlatoonParameters())  # EVaR(0.2) = 0.52896
+    >>> round(s, 4)
+    0.2
+    """
+    delta = check_nonnegative("target_risk", target_risk)
+    k = rc.measure_factor(measure, params.eps) if measure in rc.MEASURES else None
+    if k is None:
+        raise rc.InvalidParameterError(f"measure must be one of {', '.join(rc.MEASURES)}, got {measure!r}")
+    if k <= 0:
+        return math.inf
+    return params.d * (delta + params.c - 1.0) / ((delta + params.c) * k)
+
+
+@dataclass(frozen=True)
+class BudgetProbe:
+    """One budget tried by the bisection: exact sigma_max of its design, its lower bound, the verdict."""
+
+    budget: float
+    sigma_max: float
+    sigma_lower_bound: float | None
+    verdict: str  # "enough", "proven insufficient" or "undecided"
+
+
+@dataclass(frozen=True, eq=False)
+class RiskBudgetResult:
+    """The minimum budget for a risk target, bracketed.
+
+    Attributes
+    ----------
+    target_risk : float
+    measure : str
+    sigma_target : float
+        The sigma threshold equivalent to the target.
+    budget : float
+        Upper end: a budget whose design meets the target (exactly, re-evaluated by risk_core).
+    budget_lower_bound : float or None
+        Lower end: the largest budget tried that is *proven* insufficient by the certified
+        lower bound (None if none was proven). The minimum budget lies in
+        ``(budget_lower_bound, budget]``.
+    design : RiskDesignResult
+        The risk-minimal design at ``budget``.
+    probes : tuple of BudgetProbe
+    seconds : float
+    """
+
+    target_risk: float
+    measure: str
+    sigma_target: float
+    budget: float
+    budget_lower_bound: float | None
+    design: RiskDesignResult
+    probes: tuple[BudgetProbe, ...]
+    seconds: float
+
+    @property
+    def relative_gap(self) -> float | None:
+        """``1 - budget_lower_bound / budget`` (None without a proven lower end)."""
+        if self.budget_lower_bound is None:
+            return None
+        return 1.0 - self.budget_lower_bound / self.budget
+
+    def to_dict(self) -> dict:
+        return rc.json_ready({
+            "target_risk": self.target_risk, "measure": self.measure, "sigma_target": self.sigma_target,
+            "budget": self.budget, "budget_lower_bound": self.budget_lower_bound,
+            "budget_gap": self.relative_gap, "seconds": self.seconds,
+            "probes": [{"budget": p.budget, "sigma_max": p.sigma_max, "sigma_lower_bound": p.sigma_lower_bound,
+                        "verdict": p.verdict} for p in self.probes],
+        })
+
+
+def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: str = "evar",
+                            params: rc.PlatoonParameters | None = None, ceiling: str | float = "stability",
+                            min_weight: float | np.ndarray = 0.0, max_weight: float | np.ndarray | None = None,
+                            fixed: object = (), solver: str | None = None, seed: int = 0, random_starts: int = 0,
+                            lower_bound: bool = True, rtol: float = 1e-3,
+                            time_limit: float | None = None) -> RiskBudgetResult:
+    """The smallest budget whose risk-minimal design has exact worst-pair risk <= ``target_risk``.
+
+    Parameters
+    ----------
+    candidates : str or graph-like
+        Candidate edges.
+    target_risk : float
+        delta >= 0 for the measure at the platoon's ``d``, ``eps``, ``c``.
+    measure : {"evar", "cvar", "var"}, default "evar"
+    rtol : float, default 1e-3
+        Stop when the bisection interval is below ``rtol`` of the budget.
+    lower_bound : bool, default True
+        Certify the lower end with :func:`netdesign.design.risk_bound.risk_lower_bound`.
+
+    Other parameters are those of :func:`netdesign.minimize_risk`.
+
+    Returns
+    -------
+    RiskBudgetResult
+
+    Raises
+    ------
+    InfeasibleDesignError
+        The target is proven unreachable whatever the budget (the lower bound at the
+        largest useful budget exceeds it), or ``sigma_target = 0``.
+    SolverFailedError
+        No design found meets the target, but the bound does not rule it out.
+    """
+    start = time.perf_counter()
+    p = params or rc.PlatoonParameters()
+    thr = sigma_threshold(target_risk, p, measure)
+    rtol = check_positive("rtol", rtol)
+    spec = make_spec(candidates, params=p, ceiling=ceiling, min_weight=min_weight, max_weight=max_weight, fixed=fixed)
+    if thr <= 0:
+        raise InfeasibleDesignError(f"target_risk = {target_risk:g} with c = {p.c:g} needs sigma = 0, which no "
+                                    "network achieves; raise the target or c")
+    probes: list[BudgetProbe] = []
+    designs: list[RiskDesignResult] = []
+
+    def probe(budget: float) -> tuple[RiskDesignResult, str]:
+        prior = [d.weights for d in designs if d.budget <= budget]
+        r = minimize_risk(spec, budget=budget, solver=solver, seed=seed, random_starts=random_starts,
+                          lower_bound=False, initial_weights=prior[-2:], time_limit=time_limit)
+        if r.sigma_max <= thr:
+            verdict = "enough"
+        else:
+            verdict = "undecided"
+            if lower_bound:
+                from netdesign.design.riskmin import _lower_bound
+
+                bound = _lower_bound(spec, budget, "worst", r.weights, solver, time_limit)
+                if bound is not None and bound.get("status") == "certified":
+                    r = _with_bound(r, bound)
+                    if r.sigma_lower_bound > thr:
+                        verdict = "proven insufficient"
+        probes.append(BudgetProbe(budget, r.sigma_max, r.sigma_lower_bound, verdict))
+        designs.append(r)
+        designs.sort(key=lambda d: d.budget)
+        return r, verdict
+
+    roomiest = spec.fixed_sum + float(spec.implied_upper(None).sum())  # no design can use more
+    top, verdict = probe(roomiest)
+    if verdict != "enough":
+        how = (f"the certified lower bound sigma >= {top.sigma_lower_bound:.6g} at budget {roomiest:.6g} "
+               "(beyond it the ceiling binds every weight)")
+        if verdict == "proven insufficient":
+            raise InfeasibleDesignError(
+                f"target_risk = {target_risk:g} ({measure}) needs sigma_max <= {thr:.6g}, but {how}; no budget "
+                "reaches it: add candidate edges, raise the ceiling or the spacing d, or lower the target")
+        raise SolverFailedError(
+            f"target_risk = {target_risk:g} ({measure}) needs sigma_max <= {thr:.6g}; the best design found at the "
+            f"largest useful budget {roomiest:.6g} has sigma_max = {top.sigma_max:.6g} and no certified bound rules "
+            "the target out; try more random starts")
+    hi, best = roomiest, top
+    lo = spec.min_budget
+    proven: float | None = None
+    if lo > 0:
+        r, verdict = probe(lo)
+        if verdict == "enough":
+            return RiskBudgetResult(float(target_risk), measure, thr, lo, None, r, tuple(probes),
+                                    time.perf_counter() - start)
+        if verdict == "proven insufficient":
+            proven = lo
+    else:  # walk down until a budget fails
+        lo = hi
+        while True:
+            lo /= 4.0
+            r, verdict = probe(lo)
+            if verdict != "enough":
+                if verdict == "proven insufficient":
+                    proven = lo
+                break
+            hi, best = lo, r
+    while (hi - lo) > rtol * hi:
+        mid = math.sqrt(lo * hi) if lo > 0 else 0.5 * hi
+        r, verdict = probe(mid)
+        if verdict == "enough":
+            hi, best = mid, r
+        else:
+            lo = mid
+            if verdict == "proven insufficient":
+                proven = mid
+    return RiskBudgetResult(float(target_risk), measure, thr, hi, proven, best, tuple(probes),
+                            time.perf_counter() - start)
+
+
+def _with_bound(r: RiskDesignResult, bound: dict) -> RiskDesignResult:
+    from dataclasses import replace
+
+    lower = float(bound["value"])
+    gap = max(0.0, 1.0 - lower / r.sigma_max) if r.sigma_max > 0 else 0.0
+    return replace(r, bound=bound, sigma_lower_bound=lower, objective_lower_bound=lower, gap=gap)
