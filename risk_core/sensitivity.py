@@ -119,8 +119,8 @@ def variance_gradient(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: fl
     --------
     >>> import numpy as np
     >>> vg = variance_gradient(3, np.array([[0, 1], [1, 2]]), np.array([1.0, 1.0]))
-    >>> bool(np.all(vg.gradient < 0))  # more weight, less variance (far below the monotone ceiling)
-    True
+    >>> vg.gradient.shape, bool(np.all(np.diag(vg.gradient) < 0))  # a pair's own edge lowers its variance
+    ((2, 2), True)
     """
     tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
     edges = np.asarray(edges, dtype=int).reshape(-1, 2)
