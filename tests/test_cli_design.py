@@ -32,8 +32,8 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
 
 
 def test_design_without_arguments_solves_the_case_study_console_script():
-    proc = subprocess.run([sys.executable, "-m", "netdesign.cli", "design", "--json"], capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run([sys.executable, "-m", "netdesign.cli", "design", "--objective", "lambda2", "--json"],
+                          capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     d = strict(proc.stdout)
     assert DESIGN_KEYS <= set(d)
@@ -46,7 +46,8 @@ def test_design_without_arguments_solves_the_case_study_console_script():
 
 def test_design_json_matches_risk_json_of_the_design(capsys, tmp_path):
     csv = tmp_path / "w.csv"
-    code, out, _ = run(capsys, "design", "--candidates", "band:8:3", "--budget", "40", "--json", "--out", str(csv))
+    code, out, _ = run(capsys, "design", "--objective", "lambda2", "--candidates", "band:8:3", "--budget", "40", "--json",
+                          "--out", str(csv))
     assert code == 0
     d = strict(out)
     # weights file == JSON weights; and `netdesign risk` of that file gives the same pairs and bounds
@@ -64,7 +65,8 @@ def test_design_json_matches_risk_json_of_the_design(capsys, tmp_path):
 
 def test_design_text_table_and_plot(capsys, tmp_path):
     png = tmp_path / "design.png"
-    code, out, err = run(capsys, "design", "--candidates", "complete:6", "--budget", "15", "--plot", str(png))
+    code, out, err = run(capsys, "design", "--objective", "lambda2", "--candidates", "complete:6", "--budget", "15",
+                         "--plot", str(png))
     assert code == 0 and err == ""
     assert "status: optimal" in out and "lambda_2 = 6 (independent eigendecomposition)" in out
     header = next(line for line in out.splitlines() if line.split() == ["u", "v", "weight"])
@@ -78,7 +80,8 @@ def test_target_lambda2_and_target_risk(capsys):
     assert code == 0 and d["kind"] == "min_budget"
     np.testing.assert_allclose(d["budget_used"], 15.0, rtol=1e-5, atol=0)
     assert d["lambda2_upper_bound"] is None and d["budget_lower_bound"] <= d["budget_used"]
-    code, out, _ = run(capsys, "design", "--candidates", "complete:6", "--target-risk", "0.1", "--json")
+    code, out, _ = run(capsys, "design", "--objective", "lambda2", "--candidates", "complete:6", "--target-risk", "0.1",
+                          "--json")
     d = strict(out)
     assert code == 0 and d["kind"] == "min_budget_risk" and d["ceiling_mode"] == "monotone"
     assert d["bounds"]["theorem_valid"] and d["bounds"]["evar_upper"] <= 0.1 * (1 + 1e-9)
@@ -87,7 +90,8 @@ def test_target_lambda2_and_target_risk(capsys):
 @pytest.mark.parametrize("argv, message", [
     (["design", "--candidates", "complete:6", "--target-lambda2", "500"], "above the stability ceiling"),
     (["design", "--candidates", "path:6", "--target-lambda2", "2", "--max-weight", "1"], "allow at most lambda_2"),
-    (["design", "--candidates", "complete:6", "--target-risk", "1", "--d", "0.03"], "cannot be certified"),
+    (["design", "--objective", "lambda2", "--candidates", "complete:6", "--target-risk", "1", "--d", "0.03"],
+     "cannot be certified"),
     (["design", "--candidates", "complete:6", "--budget", "1", "--min-weight", "1"], "smaller than the fixed"),
 ])
 def test_infeasible_exit_1(capsys, argv, message):
@@ -144,7 +148,7 @@ def test_budgets_without_budgets(capsys, tmp_path):
 
 
 def test_problem_file_design(capsys):
-    code, out, _ = run(capsys, "design", "stability_ceiling_binds", "--json")
+    code, out, _ = run(capsys, "design", "--objective", "lambda2", "stability_ceiling_binds", "--json")
     d = strict(out)
     assert code == 0 and d["problem"] == "stability-ceiling-binds"
     np.testing.assert_allclose(d["lambda2"], 0.999 * rc.stability_ceiling(1 / 3, 0.05), rtol=1e-6, atol=0)
@@ -162,7 +166,7 @@ def test_inaccurate_design_is_printed_and_exits_1(capsys, monkeypatch):
         return dataclasses.replace(out, weights=out.weights * 0.98)
 
     monkeypatch.setattr(MaxLambda2Program, "solve", short)
-    code, out, err = run(capsys, "design", "--candidates", "complete:5", "--budget", "10", "--json")
+    code, out, err = run(capsys, "design", "--objective", "lambda2", "--candidates", "complete:5", "--budget", "10", "--json")
     assert code == 1 and strict(out)["status"] == "inaccurate"
     assert err.startswith("netdesign: solver error: the design is only inaccurate") and "dual_gap" in err
     assert err.count("\n") == 1

@@ -1,13 +1,17 @@
 """The ``design`` sub-command of the ``netdesign`` command line.
 
-``netdesign design [PROBLEM] [--candidates SPEC] [--budget B | --target-lambda2 X |
---target-risk DELTA] [--ceiling stability|monotone|VALUE] [--solver clarabel|scs]
+``netdesign design [PROBLEM] [--objective risk|lambda2] [--risk-objective worst|mean]
+[--candidates SPEC] [--budget B | --target-lambda2 X | --target-risk DELTA]
+[--spacing-target DELTA] [--ceiling stability|monotone|VALUE] [--solver clarabel|scs]
 [platoon options] [--out weights.csv] [--plot design.png] [--json]``
 
 Without a problem file it uses the paper's case study (``problems/data/paper_case_study.toml``).
-Exit status: 0 for a design certified ``optimal``; 1 for an infeasible problem, a
-failed solve or a design that is only ``inaccurate`` (it is still printed); 2 for
-invalid input.
+``--objective risk`` (the default) minimises the exact worst-pair sigma (or the total
+variance) and reports a certified lower bound and the gap; ``--objective lambda2`` is the
+certified lambda_2 SDP of the paper. ``--target-lambda2`` is always a lambda_2 goal.
+Exit status: 0 for a design certified ``optimal`` (lambda2) or a ``certified``/``local``
+risk design; 1 for an infeasible problem, a failed solve or a design that is only
+``inaccurate``/``unconverged`` (it is still printed); 2 for invalid input.
 """
 
 from __future__ import annotations
@@ -15,7 +19,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-__all__ = ["design_options", "format_design", "register", "write_output"]
+import numpy as np
+
+from netdesign.cli.common import num
+
+__all__ = ["design_options", "format_design", "format_risk_design", "register", "write_output"]
 
 _MAX_WEIGHT_ROWS = 40
 
@@ -52,18 +60,30 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``design`` to the ``netdesign`` sub-command parser."""
     from netdesign.cli.common import _number, add_platoon_options
 
-    p = sub.add_parser("design", help="certified edge weights maximising lambda_2, or the minimum budget for a target",
-                       description="Maximise lambda_2 under a budget, or find the minimum budget for a target lambda_2 "
-                       "or a certified worst-case EVaR, under an eigenvalue ceiling; every design is certified "
-                       "independently of the solver.")
+    p = sub.add_parser("design", help="risk-minimal edge weights (or lambda_2-max), or the minimum budget for a "
+                       "target", description="Minimise the exact worst-pair collision risk (default) or maximise "
+                       "lambda_2 under a budget and an eigenvalue ceiling, or find the minimum budget for a target; "
+                       "every number is re-evaluated independently of the optimiser, with a certified bound and gap.")
     add_platoon_options(p, graph=False)
+    p.add_argument("--objective", choices=("risk", "lambda2"),
+                   help="risk (default): minimise the exact worst-pair risk; lambda2: maximise lambda_2 (the "
+                   "paper's proxy, a certified SDP); --target-lambda2 implies lambda2")
+    p.add_argument("--risk-objective", choices=("worst", "mean"), default="worst",
+                   help="with --objective risk: minimise max_j sigma_j (worst, default; minimises VaR, CVaR and "
+                   "EVaR of the worst pair at once) or sum_j sigma_j^2 (mean)")
     goal = p.add_mutually_exclusive_group()
-    goal.add_argument("--budget", type=_number("--budget"), help="maximise lambda_2 with sum(w) <= B")
+    goal.add_argument("--budget", type=_number("--budget"),
+                      help="the budget sum(w) <= B (default: the problem's)")
     goal.add_argument("--target-lambda2", type=_number("--target-lambda2"),
-                      help="minimise the budget subject to lambda_2 >= X")
+                      help="minimise the budget subject to lambda_2 >= X (lambda_2 SDP)")
     goal.add_argument("--target-risk", type=_number("--target-risk"),
-                      help="minimise the budget subject to Theorem 2's worst-case EVaR bound <= DELTA "
-                      "(forces the monotone ceiling)")
+                      help="risk: the smallest budget whose design has exact worst-pair EVaR <= DELTA (bisection, "
+                      "certified bracket); lambda2: the budget for Theorem 2's EVaR bound <= DELTA (monotone ceiling)")
+    p.add_argument("--spacing-target", type=_number("--spacing-target"), metavar="DELTA",
+                   help="also report d_min, the smallest spacing with worst-pair EVaR <= DELTA for the design")
+    p.add_argument("--random-starts", type=int, default=3, metavar="N",
+                   help="risk objective: seeded random starts besides the lambda_2 and uniform ones (default 3)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
     design_options(p, _number)
     p.add_argument("--out", metavar="FILE.csv", help="write the designed weights as an edge list u,v,weight")
     p.add_argument("--plot", metavar="FILE.png", help="draw the designed network and its spectrum")
@@ -87,22 +107,111 @@ def cmd_design(args: argparse.Namespace) -> int:
     from netdesign.plots import plot_design
 
     problem = resolve_problem(args)
+    objective = args.objective or ("lambda2" if args.target_lambda2 is not None else "risk")
+    if objective == "risk" and args.target_lambda2 is not None:
+        raise rc.InvalidParameterError("--target-lambda2 is a lambda_2 goal: use it with --objective lambda2 "
+                                       "(or give --budget / --target-risk for the risk objective)")
+    if args.random_starts < 0:
+        raise rc.InvalidParameterError(f"--random-starts must be >= 0, got {args.random_starts}")
+    if args.spacing_target is not None and args.spacing_target < 0:
+        raise rc.InvalidParameterError(f"--spacing-target must be >= 0, got {args.spacing_target:g}")
     result = design_from_problem(problem, candidates=args.candidates, budget=args.budget,
                                  target_lambda2=args.target_lambda2, target_risk=args.target_risk,
                                  ceiling=args.ceiling, solver=args.solver, min_weight=args.min_weight,
-                                 max_weight=args.max_weight)
+                                 max_weight=args.max_weight, objective=objective,
+                                 risk_objective=args.risk_objective, random_starts=args.random_starts, seed=args.seed)
+    search = None
+    if hasattr(result, "probes"):  # RiskBudgetResult: the design at the upper end of the bracket
+        search, result = result, result.design
+    d_min = None
+    if args.spacing_target is not None:
+        p = result.spec.params
+        d_min = rc.minimal_spacing(result.risk.sigma, target=args.spacing_target, eps=p.eps, c=p.c).d_min
     if args.out:
         write_output(args.out, "--out", lambda path: rc.write_edge_csv(result.graph, path))
     if args.plot:
         write_output(args.plot, "--plot", lambda path: plot_design(result, path))
-    _emit({"problem": problem.name, **result.to_dict()}, args, format_design(result, problem.name))
-    if result.status != "optimal":
+    data = {"problem": problem.name, **result.to_dict()}
+    if objective == "lambda2":
+        data.update({"objective": "lambda2", "sigma_max": float(np.max(result.risk.sigma)),
+                     "sigma_lower_bound": None, "kkt_residual": None})
+    if search is not None:
+        data["budget_search"] = search.to_dict()
+    data["d_min"] = d_min
+    data["spacing_target"] = args.spacing_target
+    text = format_design(result, problem.name) if objective == "lambda2" else format_risk_design(
+        result, problem.name, search)
+    if d_min is not None:
+        text += (f"\nd_min = {num(d_min)}: the smallest spacing d with worst-pair EVaR <= {num(args.spacing_target)} "
+                 "for this design (exact, from sigma_max)")
+    _emit(data, args, text)
+    if objective == "lambda2" and result.status != "optimal":
         failed = "; ".join(f"{c.name}: {c.detail}" for c in result.certificate.failed())
         sys.stderr.write(f"netdesign: solver error: the design is only {result.status} ({failed}); "
                          "try the other --solver, fewer vehicles or candidate edges, or use the design with its "
                          "certified gap\n")
         return 1
+    if objective == "risk" and result.status not in ("certified", "local"):
+        sys.stderr.write(f"netdesign: solver error: the risk design is only {result.status} (KKT residual "
+                         f"{result.kkt_residual:.2g}); try --random-starts, or use it with its reported values\n")
+        return 1
     return 0
+
+
+def format_risk_design(result, name: str = "", search=None) -> str:
+    """Readable report of a :class:`netdesign.RiskDesignResult` (and of the budget search that found it)."""
+    from netdesign.cli.common import _params_line, format_risk, table
+    from netdesign.design.riskmin import CERTIFIED_GAP
+
+    spec = result.spec
+    what = "max_j sigma_j (worst pair)" if result.objective == "worst" else "sum_j sigma_j^2 (all pairs)"
+    goal = (f"minimise {what} with budget {num(result.budget)}" if search is None else
+            f"smallest budget with exact worst-pair {search.measure.upper()} <= {num(search.target_risk)} "
+            f"(sigma_max <= {num(search.sigma_target)})")
+    status = {"certified": f"certified: within {100 * CERTIFIED_GAP:g} % of the global optimum (certified lower bound)",
+              "local": "local optimum (KKT point); NOT proven optimal"
+              + ("" if result.gap is None else f": gap {100 * result.gap:.3g} % to the certified lower bound"),
+              "unconverged": "unconverged: the best point found, KKT residual above tolerance"}.get(result.status,
+                                                                                                 result.status)
+    lines = [
+        f"risk design{f' ({name})' if name else ''}: {goal}",
+        f"candidates {spec.label}: {spec.m} free edges"
+        + (f", {spec.fixed_edges.shape[0]} fixed" if spec.fixed_edges.size else ""),
+        _params_line(spec.params),
+        f"ceiling: lambda_n <= {num(spec.ceiling)} ({spec.ceiling_mode})",
+        f"status: {status}  ({result.seconds:.2f} s)",
+        f"sigma_max = {num(result.sigma_max, 10)}  (exact: every sigma_j re-evaluated by risk_core from the weights)",
+    ]
+    if result.objective == "mean":
+        lines.append(f"sum_j sigma_j^2 = {num(result.objective_value, 10)} (exact)")
+    if result.objective_lower_bound is not None:
+        which = "sigma_max" if result.objective == "worst" else "sum_j sigma_j^2"
+        lines.append(f"certified lower bound on the optimal {which} over all feasible weights: "
+                     f"{num(result.objective_lower_bound, 10)}  (gap {100 * result.gap:.3g} %)")
+    else:
+        reason = (result.bound or {}).get("message", "not computed")
+        lines.append(f"certified lower bound: none ({reason}); the design is a local optimum without a gap")
+    lines.append(f"KKT residual {result.kkt_residual:.2g} (relative; local certificate)"
+                 if result.kkt_residual is not None else "KKT residual: none")
+    lines.append(f"worst-pair EVaR = {num(result.risk.worst('evar'))}, CVaR = {num(result.risk.worst('cvar'))}, "
+                 f"VaR = {num(result.risk.worst('var'))} (exact); lambda_2 = {num(result.lambda2)}, lambda_n = "
+                 f"{num(result.lambda_max)}; budget used {num(result.budget_used, 10)} of {num(result.budget)}; "
+                 f"{result.graph.edges.shape[0]} edges used")
+    if search is not None:
+        lo = "none proven" if search.budget_lower_bound is None else num(search.budget_lower_bound, 8)
+        lines.append(f"budget bracket: proven insufficient <= {lo} < minimum budget <= {num(search.budget, 8)} "
+                     f"(achieved by this design; {len(search.probes)} budgets tried)")
+    if result.starts:
+        rows = [[s.name, s.start_sigma_max, s.sigma_max, s.iterations, f"{s.seconds:.2f}"] for s in result.starts]
+        lines += ["", "starts (exact sigma_max before and after the local search):",
+                  table(["start", "sigma_max start", "sigma_max end", "iterations", "seconds"], rows)]
+    edges = result.edge_list()
+    rows = [[u, v, w] for u, v, w in edges[:_MAX_WEIGHT_ROWS]]
+    lines += ["", table(["u", "v", "weight"], rows)]
+    if len(edges) > _MAX_WEIGHT_ROWS:
+        lines.append(f"... {len(edges) - _MAX_WEIGHT_ROWS} more edges (write them all with --out FILE.csv)")
+    lines += ["", format_risk(result.risk, f"designed on {spec.label}")]
+    return "\n".join(lines)
 
 
 def format_design(result, name: str = "") -> str:

@@ -490,7 +490,8 @@ def design_from_problem(problem: object, *, candidates: str | None = None, budge
                         target_lambda2: float | None = None, target_risk: float | None = None,
                         ceiling: str | float | None = None, solver: str | None = None,
                         min_weight: float | None = None, max_weight: float | None = None,
-                        rtol: float = DEFAULT_RTOL) -> DesignResult:
+                        rtol: float = DEFAULT_RTOL, objective: str = "lambda2", risk_objective: str = "worst",
+                        random_starts: int = 3, seed: int = 0, lower_bound: bool = True):
     """Solve the ``[design]`` table of a problem file, with optional overrides.
 
     Parameters
@@ -500,6 +501,20 @@ def design_from_problem(problem: object, *, candidates: str | None = None, budge
     candidates, budget, target_lambda2, target_risk, ceiling, solver, min_weight, max_weight
         Override the file's values; at most one goal may be given (it replaces the file's goal).
         Without candidates anywhere, the complete graph on the problem's vehicles is used.
+    objective : {"lambda2", "risk"}, default "lambda2"
+        ``lambda2``: the certified ``lambda_2`` SDP (:func:`maximize_lambda2`; a target risk
+        then inverts Theorem 2's bound). ``risk``: the risk-minimal design
+        (:func:`netdesign.minimize_risk`; a target risk is then the exact minimum budget,
+        :func:`netdesign.minimum_budget_for_risk`). A ``target_lambda2`` is always a
+        ``lambda_2`` goal.
+    risk_objective, random_starts, seed, lower_bound
+        Options of :func:`netdesign.minimize_risk` (objective ``risk`` only).
+
+    Returns
+    -------
+    DesignResult, RiskDesignResult or RiskBudgetResult
+        ``DesignResult`` for ``lambda2`` goals; ``RiskDesignResult`` for a budget with
+        objective ``risk``; ``RiskBudgetResult`` for a target risk with objective ``risk``.
 
     Examples
     --------
@@ -521,10 +536,21 @@ def design_from_problem(problem: object, *, candidates: str | None = None, budge
     if not goals:
         raise rc.InvalidParameterError(f"problem {prob.name!r} has no design goal: give a budget, a target_lambda2 "
                                        "or a target_risk")
+    if objective not in ("lambda2", "risk"):
+        raise rc.InvalidParameterError(f"objective must be 'lambda2' or 'risk', got {objective!r}")
     settings = problem_settings(prob, candidates=candidates, ceiling=ceiling, solver=solver, min_weight=min_weight,
                                 max_weight=max_weight)
     cand, ceil = settings.pop("candidates"), settings.pop("ceiling")
     (goal, value), = goals.items()
+    if objective == "risk" and goal != "target_lambda2":
+        from netdesign.design.risk_budget import minimum_budget_for_risk
+        from netdesign.design.riskmin import minimize_risk
+
+        if goal == "target_risk":
+            return minimum_budget_for_risk(cand, target_risk=value, ceiling=ceil or "stability", seed=seed,
+                                           lower_bound=lower_bound, **settings)
+        return minimize_risk(cand, budget=value, ceiling=ceil or "stability", objective=risk_objective, seed=seed,
+                             random_starts=random_starts, lower_bound=lower_bound, **settings)
     if goal == "target_risk":
         return minimize_budget_for_risk(cand, target_risk=value, ceiling=ceil or "monotone", rtol=rtol, **settings)
     if goal == "target_lambda2":

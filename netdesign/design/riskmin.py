@@ -486,14 +486,19 @@ def _descend(model: _Model, w0: np.ndarray, budget: float, deadline: float) -> _
     for _ in range(_ROUNDS):
         if local.message.startswith("converged") or time.perf_counter() > deadline:
             break
+        radius = None
         if local.vg.eigenvalues[-1] < _LMI_FROM * model.spec.ceiling:
-            local = _sqp_polish(model, local, budget)
-        local = _local_search(model, local.w, budget, deadline, max_iter=_SLP_WARMUP * 4)
+            polished = _sqp_polish(model, local, budget)
+            if polished is not local:  # near a KKT point: confirm with small steps first
+                radius = 1e-4 * max(budget - model.spec.fixed_sum, 1e-12) / max(model.spec.m, 1)
+            local = polished
+        local = _local_search(model, local.w, budget, deadline, max_iter=_SLP_WARMUP * 4, radius=radius)
         iterations += local.iterations
     return _Local(local.w, local.vg, local.value, iterations, local.message)
 
 
-def _local_search(model: _Model, w0: np.ndarray, budget: float, deadline: float, max_iter: int = _MAX_ITER) -> _Local:
+def _local_search(model: _Model, w0: np.ndarray, budget: float, deadline: float, max_iter: int = _MAX_ITER,
+                  radius: float | None = None) -> _Local:
     spec = model.spec
     w = w0.copy()
     vg = model.evaluate(w)
@@ -503,7 +508,8 @@ def _local_search(model: _Model, w0: np.ndarray, budget: float, deadline: float,
     if vg.eigenvalues[-1] >= 0.9 * spec.ceiling:
         model.add_cuts(vg.eigenvalues, vg.eigenvectors, above=spec.ceiling * (1 - _ACTIVE_RTOL))
     unit = max(budget - spec.fixed_sum, 1e-12) / max(spec.m, 1)
-    radius = 0.5 * max(unit, float(w.max(initial=0.0)))
+    if radius is None:
+        radius = 0.5 * max(unit, float(w.max(initial=0.0)))
     floor = 1e-10 * unit
     message = "iteration limit"
     it = 0

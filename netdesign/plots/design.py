@@ -61,7 +61,7 @@ def plot_design(design: Mapping | object, path: str | Path) -> Path:
     Path
     """
     c = _plain(design)
-    cert = c["certificate"]
+    cert = c.get("certificate", c)  # lambda_2 designs nest the ceilings in their certificate
     lam = np.asarray(c["eigenvalues"], dtype=float)
     graph = rc.as_graph([tuple(e) for e in c["weights"]], n=lam.size)
     fig = Figure(figsize=(12, 4.8))
@@ -75,7 +75,9 @@ def plot_design(design: Mapping | object, path: str | Path) -> Path:
     ax2.axhline(cert["monotone_ceiling"], color="C2", ls="-.", label=f"monotone ceiling {cert['monotone_ceiling']:.4g}")
     ax2.set_xlabel("index k")
     ax2.set_ylabel(r"$\lambda_k$ (1/s)")
-    ax2.set_title(f"spectrum: $\\lambda_2$ = {c['lambda2']:.5g}, $\\lambda_n$ = {c['lambda_max']:.5g} [{c['status']}]")
+    sigma = f", $\\sigma_{{max}}$ = {c['sigma_max']:.4g}" if c.get("sigma_max") is not None else ""
+    ax2.set_title(f"spectrum: $\\lambda_2$ = {c['lambda2']:.5g}, $\\lambda_n$ = {c['lambda_max']:.5g}{sigma} "
+                  f"[{c['status']}]")
     ax2.legend(fontsize=7, loc="center right")
     fig.tight_layout()
     return _save(fig, path)
