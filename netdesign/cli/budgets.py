@@ -107,7 +107,7 @@ def cmd_budgets(args: argparse.Namespace) -> int:
 
 
 #: Statuses of a budget's designs that need no warning (the risk design's statuses are netdesign.minimize_risk's).
-_GOOD = ("optimal", "evaluated", "local_optimum", "converged", "certified")
+_GOOD = ("optimal", "evaluated", "certified", "local")
 
 
 def format_budgets(cmp, name: str = "") -> str:

@@ -117,24 +117,6 @@ def spec_hash(spec) -> str:
     return h.hexdigest()[:20]
 
 
-def _uniform_weights(spec, budget: float) -> np.ndarray:
-    """Equal weights on the free candidate edges, clipped to the bounds, scaled into budget and ceiling."""
-    from netdesign.design.designer import _restore_max
-
-    share = (budget - spec.fixed_sum) / max(spec.m, 1)
-    w = np.clip(np.full(spec.m, share), spec.lower, spec.upper)
-    return _restore_max(spec, w, budget)
-
-
-def _risk_kwargs(spec) -> dict[str, Any]:
-    """Keywords of :func:`netdesign.minimize_risk` that rebuild ``spec``'s constraints."""
-    upper = spec.upper if np.all(np.isfinite(spec.upper)) else (None if np.all(np.isinf(spec.upper)) else spec.upper)
-    fixed = [(int(u), int(v), float(w)) for (u, v), w in zip(spec.fixed_edges, spec.fixed_weights)]
-    ceiling = spec.ceiling if spec.ceiling_mode == "value" else spec.ceiling_mode
-    return {"params": spec.params, "ceiling": ceiling, "min_weight": spec.lower, "max_weight": upper,
-            "fixed": fixed}
-
-
 def _fill_risk(row: dict[str, Any], report: rc.RiskReport, point: dict[str, Any]) -> None:
     sigma = report.sigma
     row["sigma_max"] = float(np.max(sigma))
@@ -226,31 +208,31 @@ def _compute(point: dict[str, Any], row: dict[str, Any], spec):
         row["status"] = c.status
         return result
     if objective == "uniform":
-        if budget < spec.min_budget:
-            from netdesign.exceptions import InfeasibleDesignError
+        from netdesign.design.riskmin import uniform_design
 
-            raise InfeasibleDesignError(f"budget {budget:g} is smaller than the fixed and minimum weights "
-                                        f"{spec.min_budget:g}")
-        graph = spec.graph(_uniform_weights(spec, budget))
-        report = rc.assess_risk(graph, params)
-        _fill_risk(row, report, point)
-        _fill_graph(row, graph, point)
-        row["status"] = "evaluated" if report.stable else "unstable"
-        return report
-    from netdesign import minimize_risk  # the risk-minimal design (issue 7)
+        result = uniform_design(spec, budget)
+        _fill_risk(row, result.risk, point)
+        _fill_graph(row, result.graph, point)
+        row["status"] = "evaluated" if result.risk.stable else "unstable"
+        return result
+    from netdesign.design.riskmin import minimize_risk  # the risk-minimal design (issue 7)
 
-    kwargs = _risk_kwargs(spec)
-    candidates = rc.PlatoonGraph(spec.n, spec.edges.copy(), np.ones(spec.m))
-    result = minimize_risk(candidates, budget=budget, objective=point["risk_objective"], solver=point["solver"],
+    result = minimize_risk(spec, budget=budget, objective=point["risk_objective"], solver=point["solver"],
                            seed=point["weights_seed"] or 0, random_starts=point["random_starts"],
-                           time_limit=point["time_limit"], **kwargs)
-    report = result.risk
-    _fill_risk(row, report, point)  # the independent re-evaluation of every sigma_j by risk_core
+                           time_limit=point["time_limit"])
+    _fill_risk(row, result.risk, point)  # risk_core's independent re-evaluation of every sigma_j
     _fill_graph(row, result.graph, point)
     row.update(sigma_lower_bound=_opt(result.sigma_lower_bound), gap=_opt(result.gap),
-               kkt_residual=_opt(result.kkt_residual), status=str(result.status),
-               solver=getattr(result, "solver", None) or point["solver"])
+               kkt_residual=_opt(result.kkt_residual), status=str(result.status), solver=_solver(point, spec),
+               message=result.message or None)
     return result
+
+
+def _solver(point: dict[str, Any], spec) -> str:
+    """The SDP solver of the lambda_2 start and the lower bound (the default when not given)."""
+    from netdesign.design.sdp import check_solver
+
+    return check_solver(point["solver"], spec.n)
 
 
 def _opt(x: object) -> float | None:
