@@ -264,3 +264,11 @@ def test_interrupted_run_keeps_finished_points(tmp_path, monkeypatch):
     df = run_study(path, workers=1, out=out)
     raw = pq.read_table(out / "parts").to_pandas()
     assert len(df) == 6 and sorted(raw["key"]) == sorted(load_study_file(path).keys)  # every row exactly once
+
+
+def test_example_study_file_is_valid():
+    from pathlib import Path
+
+    study = load_study_file(Path(__file__).resolve().parents[1] / "examples" / "study.toml")
+    assert len(study) == 60 and set(study.axes) == {"candidates", "budget", "objective", "tau"}
+    assert {p["objective"] for p in study.points} == {"risk", "lambda2", "uniform"}

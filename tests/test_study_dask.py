@@ -67,16 +67,13 @@ def external_cluster(tmp_path):
     """``dask scheduler`` and two ``dask worker`` processes on random free ports, torn down after."""
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
-    logs = tmp_path / "logs"
-    logs.mkdir()
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": ENV}
     procs = [subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
-                               "--port", str(port), "--dashboard-address", ":0", "--no-show"],
-                              stdout=subprocess.DEVNULL, stderr=open(logs / "scheduler.log", "w"), env=ENV)]
+                               "--port", str(port), "--dashboard-address", ":0", "--no-show"], **quiet)]
     for i in range(2):
         procs.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads",
                                        "1", "--no-nanny", "--host", "127.0.0.1", "--no-dashboard",
-                                       "--name", f"w{i}"],
-                                      stdout=subprocess.DEVNULL, stderr=open(logs / f"worker{i}.log", "w"), env=ENV))
+                                       "--name", f"w{i}"], **quiet))
     try:
         from distributed import Client
 
@@ -167,7 +164,7 @@ def test_killed_study_resumes_every_row_once(tmp_path):
     assert 3 <= len(partial) < 24 and partial["key"].is_unique
     assert not list((out / "parts").glob("*.tmp"))  # no half-written part
     cmd[cmd.index("--workers") + 1] = "1"
-    proc = subprocess.run(cmd + ["--resume"], capture_output=True, env=ENV, cwd=tmp_path, timeout=4 * WAIT)
+    proc = subprocess.run(cmd + ["--resume"], check=False, capture_output=True, env=ENV, cwd=tmp_path, timeout=4 * WAIT)
     assert proc.returncode == 0, proc.stderr
     assert f"reused from earlier runs: {len(partial)}" in proc.stderr.decode()
     raw = pq.read_table(out / "parts").to_pandas()

@@ -141,23 +141,23 @@ def format_budgets(cmp, name: str = "") -> str:
                f(r.risk_d_min) if "risk" in objs else "-", r.status] for r in cmp.rows]
     what = {"risk": "risk-minimal", "lambda2": "lambda_2-max", "uniform": "uniform"}
     lines = [
-        f"budget comparison{f' ({name})' if name else ''}: {', '.join(what[o] for o in objs)} designs on "
-        f"candidates {spec.label}",
+        (f"budget comparison{f' ({name})' if name else ''}: {', '.join(what[o] for o in objs)} designs on "
+         f"candidates {spec.label}"),
         _params_line(spec.params),
         f"ceiling: lambda_n <= {num(spec.ceiling)} ({spec.ceiling_mode})",
         "",
         table(head, rows),
         "",
-        "sigma = max_j sigma_j (exact, from the weights); sigma lower = certified lower bound on the optimal "
-        "sigma over all feasible weights, gap = 1 - lower/sigma; EVaR = worst-pair EVaR (exact). Status: "
-        + "/".join(o for o in ("risk", "lambda2", "uniform") if o in objs) + ".",
+        ("sigma = max_j sigma_j (exact, from the weights); sigma lower = certified lower bound on the optimal "
+         "sigma over all feasible weights, gap = 1 - lower/sigma; EVaR = worst-pair EVaR (exact). Status: "
+         + "/".join(o for o in ("risk", "lambda2", "uniform") if o in objs) + "."),
         "",
         "lambda_2-max design (certified):",
         table(["budget", "lambda_2 opt", "lambda_n", "edges", "EVaR upper", "EVaR lower", "worst EVaR",
                f"d_min(EVaR<={num(cmp.spacing_target)})", "d_min risk", "status"], detail),
         "",
-        "EVaR upper/lower: Theorem 2 (corrected) from lambda_2 and lambda_n; * = lambda_n above the monotone "
-        "ceiling, so the always-valid spectrum bound is shown and no lower bound.",
+        ("EVaR upper/lower: Theorem 2 (corrected) from lambda_2 and lambda_n; * = lambda_n above the monotone "
+         "ceiling, so the always-valid spectrum bound is shown and no lower bound."),
     ]
     lines += [f"budget {r.budget:g}: {r.message}" for r in cmp.rows if r.message]
     lines.append(f"total {cmp.seconds:.2f} s")

@@ -73,7 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def sigterm_as_interrupt() -> None:
     """Make SIGTERM behave like Ctrl-C (finished points are already on disk)."""
-    def handler(signum, frame):  # noqa: ARG001
+    def handler(signum, frame):
         raise KeyboardInterrupt
 
     try:

@@ -6,7 +6,7 @@ engine sits above the design layer (risk_core -> problems -> design -> study -> 
 
 from __future__ import annotations
 
-__all__ = ["BudgetComparison", "BudgetRow", "compare_budgets"]
+__all__ = ["BudgetComparison", "BudgetRow", "compare_budgets"]  # noqa: F822 - loaded by __getattr__
 
 
 def __getattr__(name: str):

@@ -200,7 +200,7 @@ def _points(spec: DesignSpec, budgets: list[float], objectives: tuple[str, ...],
 def _study_text(spec: DesignSpec, budgets: list[float], objectives: tuple[str, ...], spacing_target: float) -> str:
     p = spec.params
     ceiling = json.dumps(spec.ceiling_mode if spec.ceiling_mode != "value" else spec.ceiling)
-    lines = [f"# netdesign budgets on {spec.label}: the same comparison as a study", f"name = \"budgets\"",
+    lines = [f"# netdesign budgets on {spec.label}: the same comparison as a study", "name = \"budgets\"",
              "", "[platoon]", *(f"{k} = {v!r}" for k, v in asdict(p).items()), "", "[design]",
              f"candidates = {json.dumps(spec.label)}", f"ceiling = {ceiling}", "", "[sweep]",
              f"budget = {json.dumps(budgets)}", f"objective = {json.dumps(list(objectives))}", "", "[compute]",

@@ -71,8 +71,10 @@ def _local_cluster(workers: int):
     import dask
     from distributed import Client, LocalCluster
 
-    with dask.config.set({"distributed.worker.daemon": False, "distributed.scheduler.allowed-failures": 2,
-                          "distributed.admin.system-monitor.gil.enabled": False}):
+    quiet = {"distributed.worker.daemon": False, "distributed.scheduler.allowed-failures": 2,
+             "distributed.admin.system-monitor.gil.enabled": False,  # no GIL sampling thread
+             "distributed.worker.profile.enabled": False}  # no 10 ms stack sampler stealing CPU from designs
+    with dask.config.set(quiet):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                                env=_WORKER_ENV, silence_logs=logging.CRITICAL)
         return cluster, Client(cluster)
