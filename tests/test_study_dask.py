@@ -171,3 +171,35 @@ def test_killed_study_resumes_every_row_once(tmp_path):
     study = load_study_file(path)
     assert sorted(raw["key"]) == sorted(study.keys)  # every row exactly once
     assert (raw["status"] == "optimal").all()
+
+
+def _die(*args, **kwargs):  # a task that kills its worker process
+    os._exit(3)
+
+
+@pytest.mark.slow
+def test_dead_worker_is_retried_then_a_row(tmp_path, monkeypatch):
+    import cloudpickle
+
+    from netdesign.study import engine
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import this test module
+    try:
+        path = tmp_path / "study.toml"
+        path.write_text(STUDY.replace("budget = [4.0, 8.0, 16.0]", "budget = [4.0]").replace(
+            'objective = ["lambda2", "uniform"]', 'objective = ["lambda2"]'), encoding="utf-8")
+        study = load_study_file(path)
+        cluster, client = engine._local_cluster(1)
+        try:
+            monkeypatch.setattr(engine, "_remote", _die)
+            df = run_study(study, client, out=tmp_path / "res")
+        finally:
+            client.close()
+            cluster.close()
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert list(df["status"]) == ["worker_lost"]  # after 1 + allowed-failures (2) deaths
+    assert df["message"].str.startswith("KilledWorker").all()
+    monkeypatch.undo()
+    again = run_study(study, workers=1, out=tmp_path / "res")  # lost points are re-run on resume
+    assert list(again["status"]) == ["optimal"]

@@ -68,7 +68,7 @@ def _dmin_vs_tau(ax: Axes, frame) -> None:
     ax.set_xlabel(r"delay $\tau$ (ms)")
     ax.set_ylabel(r"certified $d_{min}$")
     target = frame["spacing_target"].dropna()
-    ax.set_title(f"certified spacing vs delay (EVaR <= {float(target.iloc[0]):g})" if len(target) else
+    ax.set_title(f"certified spacing vs delay (EVaR <= {float(target.iloc[0]):g}; min over other axes)" if len(target) else
                  "certified spacing vs delay")
 
 
