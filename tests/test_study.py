@@ -48,8 +48,9 @@ def no_nan(df: pd.DataFrame) -> None:
             assert not np.any(np.isnan(values)), col
 
 
-def test_grid_rows_against_closed_forms(tmp_path):
+def test_grid_rows_against_closed_forms(tmp_path, capsys):
     df = run_study(load_study_file(write(tmp_path, BASIC)), workers=1)
+    assert capsys.readouterr().err == ""  # the progress bar is for terminals only
     assert list(df["budget"]) == [5.0, 5.0, 10.0, 10.0, 20.0, 20.0]  # log range, end points exact
     assert list(df["objective"]) == ["lambda2", "uniform"] * 3
     no_nan(df)
@@ -230,6 +231,12 @@ def test_study_cli_json_and_plot(tmp_path, capsys):
     code = main(["study", str(path), "--workers", "1", "--out", str(out)])
     stdout, err = capsys.readouterr()
     assert code == 0 and "study basic: 8 points" in stdout and "reused from earlier runs: 8" in err
+
+
+def test_progress_bar_when_asked(tmp_path, capsys):
+    run_study(load_study_file(write(tmp_path, BASIC)), workers=1, progress=True)
+    err = capsys.readouterr().err
+    assert "basic: 100%" in err and "6/6" in err and "optimal 3" in err  # counts, rate and ETA by tqdm
 
 
 def test_plot_study_takes_plain_rows(tmp_path):

@@ -7,9 +7,9 @@
   worker processes (default: one per core), closed at the end.
 
 Each worker pins its BLAS/OpenMP thread pools to one thread (threadpoolctl), so that
-``workers`` processes use ``workers`` cores. A worker that dies is retried by Dask on
-another worker (at most ``retries`` deaths per task, the scheduler's ``allowed-failures``
-for an embedded cluster), after which the point is a row with status ``worker_lost``.
+``workers`` processes use ``workers`` cores. The task of a worker that dies is rescheduled
+by Dask on another worker, up to the scheduler's ``allowed-failures`` (2 on the embedded
+cluster), after which the point is a row with status ``worker_lost``.
 """
 
 from __future__ import annotations
@@ -81,7 +81,7 @@ def _local_cluster(workers: int):
 
 
 def execute(tasks: list[Task], *, client=None, workers: int | None = None, keep_result: bool = False,
-            on_done: Callable[[list[tuple[dict, Any]]], None] | None = None, retries: int = 2) -> None:
+            on_done: Callable[[list[tuple[dict, Any]]], None] | None = None) -> None:
     """Run ``tasks`` and hand every batch of finished ``(row, result)`` pairs to ``on_done``.
 
     Parameters
@@ -94,9 +94,13 @@ def execute(tasks: list[Task], *, client=None, workers: int | None = None, keep_
         Ship the design result objects back with the rows.
     on_done : callable
         Called in the calling process with each batch, as soon as it is finished.
-    retries : int, default 2
-        Retries of a task whose execution raised on the worker (not an error of the design:
-        those are rows); worker deaths are bounded by the scheduler's ``allowed-failures``.
+
+    Notes
+    -----
+    A task never raises (every failure of a design is a row), so Dask's ``retries`` are not
+    used; a task whose worker dies is rescheduled by Dask until the scheduler's
+    ``allowed-failures`` (2 on the embedded cluster, 3 by default elsewhere) is exhausted,
+    then it is a ``worker_lost`` row.
     """
     if not tasks:
         return
@@ -116,7 +120,7 @@ def execute(tasks: list[Task], *, client=None, workers: int | None = None, keep_
         own = _local_cluster(int(workers or os.cpu_count() or 1))
         client = own[1]
     try:
-        _run_dask(client, tasks, keep_result, done, retries)
+        _run_dask(client, tasks, keep_result, done)
     finally:
         if own is not None:
             cluster, own_client = own
@@ -124,14 +128,13 @@ def execute(tasks: list[Task], *, client=None, workers: int | None = None, keep_
             cluster.close()
 
 
-def _run_dask(client, tasks: list[Task], keep_result: bool, done, retries: int) -> None:
+def _run_dask(client, tasks: list[Task], keep_result: bool, done) -> None:
     from distributed import as_completed
 
     token = uuid.uuid4().hex[:8]
     pending = {}
     for key, point, spec in tasks:
-        f = client.submit(_remote, point, key, spec, keep_result, key=f"netdesign-point-{key}-{token}", pure=False,
-                          retries=retries)
+        f = client.submit(_remote, point, key, spec, keep_result, key=f"netdesign-point-{key}-{token}", pure=False)
         pending[f.key] = (f, key, point)
     try:
         for batch in as_completed([f for f, _, _ in pending.values()], with_results=False).batches():
