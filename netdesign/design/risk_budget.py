@@ -179,47 +179,68 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
         return r, verdict
 
     roomiest = spec.fixed_sum + float(spec.implied_upper(None).sum())  # no design can use more
-    top, verdict = probe(roomiest)
-    if verdict != "enough":
-        how = (f"the certified lower bound sigma >= {top.sigma_lower_bound:.6g} at budget {roomiest:.6g} "
-               "(beyond it the ceiling binds every weight)")
-        if verdict == "proven insufficient":
-            raise InfeasibleDesignError(
-                f"target_risk = {target_risk:g} ({measure}) needs sigma_max <= {thr:.6g}, but {how}; no budget "
-                "reaches it: add candidate edges, raise the ceiling or the spacing d, or lower the target")
-        raise SolverFailedError(
-            f"target_risk = {target_risk:g} ({measure}) needs sigma_max <= {thr:.6g}; the best design found at the "
-            f"largest useful budget {roomiest:.6g} has sigma_max = {top.sigma_max:.6g} and no certified bound rules "
-            "the target out; try more random starts")
-    hi, best = roomiest, top
     lo = spec.min_budget
-    proven: float | None = None
     if lo > 0:
         r, verdict = probe(lo)
         if verdict == "enough":
             return RiskBudgetResult(float(target_risk), measure, thr, lo, None, r, tuple(probes),
                                     time.perf_counter() - start)
-        if verdict == "proven insufficient":
-            proven = lo
-    else:  # walk down until a budget fails
-        lo = hi
-        while True:
-            lo /= 4.0
-            r, verdict = probe(lo)
-            if verdict != "enough":
-                if verdict == "proven insufficient":
-                    proven = lo
-                break
-            hi, best = lo, r
-    while (hi - lo) > rtol * hi:
-        mid = math.sqrt(lo * hi) if lo > 0 else 0.5 * hi
-        r, verdict = probe(mid)
+    # A first guess from sigma ~ 1/B (slow modes, f ~ 1/lambda^2), then a bracket by growing factors.
+    guess = max(lo, 1e-9) * 2 if lo > 0 else float(spec.m)
+    r, verdict = probe(min(guess, roomiest))
+    if math.isfinite(r.sigma_max) and r.sigma_max > 0:
+        guess = min(max(guess * r.sigma_max / thr, lo * (1 + 1e-6)), roomiest)
+        r, verdict = probe(guess)
+    b_ok = b_bad = None
+    factor = 1.0 + max(5 * rtol, 0.005)  # the guess is good to ~1 %: widen by growing factors
+    for _ in range(60):
+        b = probes[-1].budget
         if verdict == "enough":
-            hi, best = mid, r
+            b_ok, best = b, r
+            if b_bad is not None:
+                break
+            nxt = max(b / factor, lo * (1 + 1e-6)) if lo > 0 else b / factor
+            if lo > 0 and b <= lo * (1 + 2e-6):
+                b_bad = lo
+                break
         else:
-            lo = mid
-            if verdict == "proven insufficient":
-                proven = mid
+            b_bad = b
+            if b_ok is not None:
+                break
+            if b >= roomiest:
+                how = (f"the certified lower bound sigma >= {r.sigma_lower_bound:.6g} at budget {roomiest:.6g} "
+                       "(beyond it the ceiling binds every weight)")
+                if verdict == "proven insufficient":
+                    raise InfeasibleDesignError(
+                        f"target_risk = {target_risk:g} ({measure}) needs sigma_max <= {thr:.6g}, but {how}; no "
+                        "budget reaches it: add candidate edges, raise the ceiling or the spacing d, or lower the "
+                        "target")
+                raise SolverFailedError(
+                    f"target_risk = {target_risk:g} ({measure}) needs sigma_max <= {thr:.6g}; the best design found "
+                    f"at the largest useful budget {roomiest:.6g} has sigma_max = {r.sigma_max:.6g} and no "
+                    "certified bound rules the target out; try more random starts")
+            nxt = min(b * factor, roomiest)
+        factor *= factor
+        r, verdict = probe(nxt)
+    hi, lo = b_ok, b_bad
+    # Bisection in log budget, the next point by regula falsi on log sigma (Illinois), kept inside the middle 80 %.
+    s_hi = math.log(best.sigma_max / thr)
+    s_lo = math.log(max(min(p.sigma_max for p in probes if p.budget == lo), 1e-300) / thr) if lo > 0 else math.inf
+    while hi - lo > rtol * hi:
+        a, b = math.log(max(lo, 1e-300)), math.log(hi)
+        t = s_lo / (s_lo - s_hi) if math.isfinite(s_lo) and s_lo > s_hi else 0.5
+        t = min(max(t, 0.1), 0.9)
+        mid = math.exp(a + t * (b - a))
+        r, verdict = probe(mid)
+        val = math.log(max(r.sigma_max, 1e-300) / thr) if math.isfinite(r.sigma_max) else math.inf
+        if verdict == "enough":
+            hi, best, s_hi = mid, r, val
+            s_lo = s_lo / 2 if math.isfinite(s_lo) else s_lo  # Illinois: the stale end counts half
+        else:
+            lo, s_lo = mid, val
+            s_hi /= 2
+    proven_budgets = [p.budget for p in probes if p.verdict == "proven insufficient"]
+    proven = max(proven_budgets) if proven_budgets else None
     return RiskBudgetResult(float(target_risk), measure, thr, hi, proven, best, tuple(probes),
                             time.perf_counter() - start)
 
