@@ -112,8 +112,7 @@ def variance_gradient(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: fl
 
     Notes
     -----
-    Cost ``O(n^2 |pairs| m)``; the contraction is one matrix product of ``Gamma``
-    with an ``n x |pairs| m`` array.
+    Cost ``O(n^2 |pairs| m)``: per pair one ``(m x n) @ (n x n)`` product with ``Gamma``.
 
     Examples
     --------
@@ -153,8 +152,7 @@ def variance_gradient(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: fl
     gamma = divided_differences(lam_nz, f, df)
     ub = q_nz[u, :] - q_nz[v, :]  # (m, n-1): U^T
     grad = np.zeros((n - 1, m))
-    if rows.size and m:
-        x = p[rows, None, :] * ub[None, :, :]  # (|pairs|, m, modes): P_kj U_ke
-        gx = x @ gamma  # gamma symmetric
-        grad[rows] = c1 * np.einsum("jek,jek->je", x, gx)
+    for j in rows if m else ():
+        a = ub * p[j]  # (m, modes): P_kj U_ke
+        grad[j] = c1 * np.einsum("ek,ek->e", a @ gamma, a)
     return VarianceGradient(variance, grad, lam, q)

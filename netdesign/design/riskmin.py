@@ -400,7 +400,7 @@ def _solve_lp(model: _Model, vg: VarianceGradient, w: np.ndarray, budget: float,
         c = grad.sum(axis=0)
         bounds = list(zip(lo, hi))
     rhs.append(np.array([budget - spec.fixed_sum - w.sum()]))
-    res = linprog(c, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs), bounds=bounds, method="highs")
+    res = linprog(c, A_ub=np.vstack(rows), b_ub=np.concatenate(rhs), bounds=bounds, method="highs-ds")
     if res.status != 0:
         return None
     d = res.x[:m]
@@ -466,7 +466,7 @@ def _sqp_polish(model: _Model, local: _Local, budget: float) -> _Local:
     with np.errstate(all="ignore"):
         try:
             res = minimize(fun, x0, jac=jac, constraints=cons, bounds=bounds, method="SLSQP",
-                           options={"maxiter": 200, "ftol": 1e-12})
+                           options={"maxiter": 100, "ftol": 1e-12})
         except (ValueError, np.linalg.LinAlgError):
             return local
     w = np.clip(res.x[:m], spec.lower, spec.upper)
