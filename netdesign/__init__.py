@@ -16,6 +16,7 @@ from netdesign.design.designer import (
     minimize_budget,
     minimize_budget_for_risk,
 )
+from netdesign.design.risk_bound import RiskLowerBound, risk_lower_bound
 from netdesign.design.risk_budget import RiskBudgetResult, minimum_budget_for_risk
 from netdesign.design.riskmin import RiskDesignResult, RiskStart, minimize_risk, uniform_design
 from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
@@ -44,6 +45,7 @@ __all__ = [
     "PairSimulation",
     "RiskBudgetResult",
     "RiskDesignResult",
+    "RiskLowerBound",
     "RiskStart",
     "SimulationResult",
     "SolverFailedError",
@@ -63,6 +65,7 @@ __all__ = [
     "required_lambda2",
     "resolve_ceiling",
     "rightmost_roots",
+    "risk_lower_bound",
     "simulate",
     "simulate_distances",
     "uniform_design",
