@@ -15,6 +15,7 @@ from netdesign.design.designer import (
     minimize_budget,
     minimize_budget_for_risk,
 )
+from netdesign.design.risk_bound import RiskLowerBound, risk_lower_bound
 from netdesign.design.risk_budget import RiskBudgetResult, minimum_budget_for_risk
 from netdesign.design.riskmin import RiskDesignResult, RiskStart, minimize_risk, uniform_design
 from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
@@ -43,6 +44,7 @@ __all__ = [
     "PairSimulation",
     "RiskBudgetResult",
     "RiskDesignResult",
+    "RiskLowerBound",
     "RiskStart",
     "SimulationResult",
     "SolverFailedError",
@@ -64,6 +66,7 @@ __all__ = [
     "required_lambda2",
     "resolve_ceiling",
     "rightmost_roots",
+    "risk_lower_bound",
     "run_study",
     "simulate",
     "simulate_distances",

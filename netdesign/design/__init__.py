@@ -16,6 +16,7 @@ from netdesign.design.designer import (
     minimize_budget,
     minimize_budget_for_risk,
 )
+from netdesign.design.risk_bound import RiskLowerBound, risk_lower_bound
 from netdesign.design.risk_budget import RiskBudgetResult, minimum_budget_for_risk
 from netdesign.design.riskmin import RiskDesignResult, RiskStart, minimize_risk, uniform_design
 from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
@@ -31,6 +32,7 @@ __all__ = [
     "Designer",
     "RiskBudgetResult",
     "RiskDesignResult",
+    "RiskLowerBound",
     "RiskStart",
     "certify_design",
     "compare_budgets",
@@ -43,6 +45,7 @@ __all__ = [
     "minimum_budget_for_risk",
     "required_lambda2",
     "resolve_ceiling",
+    "risk_lower_bound",
     "uniform_design",
     "worst_case_evar_bound",
 ]
