@@ -1,7 +1,8 @@
 """Benchmark of the study engine (issue 10): scaling, per-task overhead and resume time.
 
 A study of ``--points`` risk-minimal designs (default 40, band:N:3 candidates at n = 20,
-budgets log-spaced) is run, in the same process and on the same machine:
+budgets log-spaced, one random start, without the global lower bound: the local designs
+alone) is run, in the same process and on the same machine:
 
 1. directly: :func:`netdesign.minimize_risk` in a loop (the baseline of the overhead);
 2. by the engine in-process (``workers=1``) with the Parquet store;
@@ -28,7 +29,7 @@ from pathlib import Path
 
 def study(points: int, n: int) -> dict:
     return {"name": f"bench-{points}x-n{n}",
-            "design": {"candidates": f"band:{n}:3", "objective": "risk", "random_starts": 1},
+            "design": {"candidates": f"band:{n}:3", "objective": "risk", "random_starts": 1, "lower_bound": False},
             "sweep": {"budget": {"start": 1.5 * n, "stop": 30.0 * n, "num": points, "scale": "log"}}}
 
 
@@ -62,7 +63,7 @@ def main() -> None:
     for point in st.points:
         spec = _spec(point, _params(point))
         s = time.perf_counter()
-        r = minimize_risk(spec, budget=point["budget"], random_starts=1, seed=0)
+        r = minimize_risk(spec, budget=point["budget"], random_starts=1, seed=0, lower_bound=False)
         direct.append((time.perf_counter() - s, r.sigma_max))
     t_direct = time.perf_counter() - t0
 

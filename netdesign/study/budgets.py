@@ -190,7 +190,8 @@ def _points(spec: DesignSpec, budgets: list[float], objectives: tuple[str, ...],
                      "solver": solver if obj != "uniform" else None,
                      "random_starts": random_starts if obj == "risk" else None,
                      "time_limit": time_limit if obj == "risk" else None,
-                     "risk_objective": "worst" if obj == "risk" else None, "weights": None, "weights_seed": None,
+                     "risk_objective": "worst" if obj == "risk" else None,
+                     "lower_bound": True if obj == "risk" else None, "weights": None, "weights_seed": None,
                      "compute_risk": True, "spacing_target": spacing_target, "keep_weights": True,
                      "rtol": rtol if obj == "lambda2" else None}
             out.append((point_key({**point, "spec": sid}, version), point))

@@ -15,6 +15,7 @@ starting from another problem file with ``problem = "NAME-or-PATH"``) plus two t
     random_starts = 3                    # risk objective: seeded random starts
     time_limit = 60.0                    # risk objective: seconds per design (optional)
     risk_objective = "worst"             # risk objective: "worst" (max_j sigma_j) or "mean"
+    lower_bound = true                   # risk objective: the certified global lower bound (an SDP)
 
     [sweep]                              # the axes; each a list or {start, stop, num, scale}
     grid = "product"                     # or "zip" (all axes the same length)
@@ -62,7 +63,7 @@ RANGE_AXES = ("budget", "tau", "beta", "g", "d", "c", "eps")
 _PLATOON = ("tau", "beta", "g", "d", "c", "eps")
 _TOP = ("name", "description", "source", "problem", "platoon", "graph", "design", "sweep", "compute", "expected")
 _DESIGN = ("candidates", "budget", "ceiling", "objective", "min_weight", "max_weight", "fixed", "solver",
-           "random_starts", "time_limit", "risk_objective", "weights_seed")
+           "random_starts", "time_limit", "risk_objective", "lower_bound", "weights_seed")
 _COMPUTE = ("risk", "spacing_target", "weights")
 _RANGE_KEYS = ("start", "stop", "num", "scale")
 _MAX_POINTS = 1_000_000
@@ -306,7 +307,7 @@ def _base(fail: _Where, raw: dict, base_dir: Path) -> dict[str, Any]:
     """The base point: the base problem file, then this file's [platoon], [graph], [design]."""
     base: dict[str, Any] = {"objective": "risk", "ceiling": "stability", "budget": None, "weights": 1.0,
                             "min_weight": 0.0, "max_weight": None, "fixed": [], "solver": None, "random_starts": 3,
-                            "time_limit": None, "risk_objective": "worst", "weights_seed": None,
+                            "time_limit": None, "risk_objective": "worst", "lower_bound": True, "weights_seed": None,
                             **{k: getattr(rc.PlatoonParameters(), k) for k in _PLATOON}}
     graph_spec = None
     if "problem" in raw:
@@ -354,6 +355,10 @@ def _base(fail: _Where, raw: dict, base_dir: Path) -> dict[str, Any]:
             base[k] = v
         elif k == "random_starts":
             base[k] = _integer(fail, key, v)
+        elif k == "lower_bound":
+            if not isinstance(v, bool):
+                raise fail(key, f"must be true or false, got {v!r}")
+            base[k] = v
         elif k == "risk_objective":
             if v not in ("worst", "mean"):
                 raise fail(key, f"must be 'worst' or 'mean', got {v!r}")
@@ -404,6 +409,7 @@ def _canonical(fail: _Where, values: dict[str, Any], settings: dict[str, Any], c
         "random_starts": values["random_starts"] if objective == "risk" else None,
         "time_limit": values["time_limit"] if objective == "risk" else None,
         "risk_objective": values["risk_objective"] if objective == "risk" else None,
+        "lower_bound": values["lower_bound"] if objective == "risk" else None,
         "weights": (str(values["weights"]) if values["weights_seed"] is None else None) if not design else None,
         "weights_seed": values["weights_seed"] if objective in ("risk", "given") else None,
         **settings,

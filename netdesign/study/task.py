@@ -38,6 +38,7 @@ COLUMNS: dict[str, str] = {
     "tau": "float64", "beta": "float64", "g": "float64", "d": "float64", "c": "float64", "eps": "float64",
     "ceiling": "string", "min_weight": "float64", "max_weight": "float64", "fixed": "string",
     "solver_option": "string", "random_starts": "int64", "time_limit": "float64", "risk_objective": "string",
+    "lower_bound": "bool",
     "weights": "string", "weights_seed": "int64", "spacing_target": "float64", "compute_risk": "bool",
     "keep_weights": "bool",
     "status": "string", "message": "string", "ceiling_value": "float64", "lambda2": "float64",
@@ -219,7 +220,7 @@ def _compute(point: dict[str, Any], row: dict[str, Any], spec):
 
     result = minimize_risk(spec, budget=budget, objective=point["risk_objective"], solver=point["solver"],
                            seed=point["weights_seed"] or 0, random_starts=point["random_starts"],
-                           time_limit=point["time_limit"])
+                           time_limit=point["time_limit"], lower_bound=point.get("lower_bound", True))
     _fill_risk(row, result.risk, point)  # risk_core's independent re-evaluation of every sigma_j
     _fill_graph(row, result.graph, point)
     row.update(sigma_lower_bound=_opt(result.sigma_lower_bound), gap=_opt(result.gap),
