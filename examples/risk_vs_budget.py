@@ -37,12 +37,12 @@ def main(argv: list[str] | None = None) -> Path:
                         help="EVaR target of the reverse problem (default 0.1)")
     parser.add_argument("--workers", type=int, default=1, help="Dask worker processes (default 1: in-process)")
     args = parser.parse_args(argv)
-    n = 7 if args.quick else 11
+    n = 6 if args.quick else 11
     params = rc.PlatoonParameters()
-    budgets = np.geomspace(1.5 * (n - 1), 60.0 * (n - 1), 4 if args.quick else 10)
+    budgets = np.geomspace(1.5 * (n - 1), 60.0 * (n - 1), 3 if args.quick else 10)
     sets = (f"complete:{n}", f"band:{n}:3")
     comparisons = {spec: compare_budgets(spec, budgets, params=params, workers=args.workers,
-                                         random_starts=1 if args.quick else 3) for spec in sets}
+                                         random_starts=0 if args.quick else 3) for spec in sets}
     reverse = minimize_budget_for_risk(f"complete:{n}", target_risk=args.target_risk, params=params)
 
     fig = Figure(figsize=(15, 4.6))

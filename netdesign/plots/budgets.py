@@ -46,8 +46,10 @@ def draw_budget_sigma(ax: Axes, rows: list[Mapping], *, label: str = "", colours
     upper = _finite(_column(rows, "risk_sigma_max"))
     ok = np.isfinite(lower) & np.isfinite(upper)
     if np.any(ok):
-        ax.fill_between(b[ok], lower[ok], upper[ok], color=colours["risk"], alpha=0.2, lw=0,
+        ax.fill_between(b[ok], lower[ok], upper[ok], color=colours["risk"], alpha=0.3, lw=0,
                         label=f"{prefix}certified band [lower bound, risk-minimal]")
+        ax.plot(b[ok], lower[ok], "_", color=colours["risk"], ms=10, mew=1.5,
+                label=f"{prefix}certified lower bound on the optimum")
 
 
 def plot_budgets(comparison: Mapping | object, path: str | Path) -> Path:
