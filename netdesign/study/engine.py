@@ -197,7 +197,7 @@ def run_study(study: Study | str | Path | dict, client=None, *, workers: int | N
     --------
     >>> df = run_study({"name": "doc", "design": {"candidates": "complete:5", "objective": "lambda2"},
     ...                 "sweep": {"budget": [2.0, 4.0]}}, workers=1)
-    >>> [round(x, 6) for x in df["lambda2"]]  # 2B/(n-1)
+    >>> [round(float(x), 6) for x in df["lambda2"]]  # 2B/(n-1)
     [1.0, 2.0]
     """
     from tqdm.auto import tqdm
