@@ -278,11 +278,10 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
     check_solver(solver, spec.n)
     start = time.perf_counter()
     pairs = _points(spec, values, objectives, solver, spacing_target, rtol, random_starts, time_limit)
-    study = Study(f"budgets {spec.label}", tuple(p for _, p in pairs), tuple(k for k, _ in pairs),
+    keys = tuple(k for k, _ in pairs)
+    study = Study(f"budgets {spec.label}", tuple(p for _, p in pairs), keys,
                   {"budget": tuple(values), "objective": objectives}, "product",
-                  _study_text(spec, values, objectives, spacing_target))
-    study = Study(study.name, study.points, study.keys, study.axes, study.grid, study.text, None,
-                  point_key({"keys": list(study.keys)}))
+                  _study_text(spec, values, objectives, spacing_target), None, point_key({"keys": list(keys)}))
     store = ResultStore(out, study, resume=resume) if out is not None else None
     done = store.done() if store is not None else frame([])
     rows: dict[str, dict] = {k: r for k, r in zip(done["key"], _records(done))}
