@@ -279,3 +279,16 @@ def test_example_study_file_is_valid():
     study = load_study_file(Path(__file__).resolve().parents[1] / "examples" / "study.toml")
     assert len(study) == 60 and set(study.axes) == {"candidates", "budget", "objective", "tau"}
     assert {p["objective"] for p in study.points} == {"risk", "lambda2", "uniform"}
+
+
+def test_parts_of_an_older_schema_are_read(tmp_path):
+    import pyarrow as pa
+
+    from netdesign.study.store import read_parts
+
+    (tmp_path / "parts").mkdir()
+    pq.write_table(pa.table({"key": ["a"], "status": ["optimal"], "sigma_max": [0.5], "gone": [1]}),
+                   tmp_path / "parts" / "part-1.parquet")
+    df = read_parts(tmp_path)
+    assert list(df["key"]) == ["a"] and df["sigma_max"].iloc[0] == 0.5 and df["lambda2"].iloc[0] is pd.NA
+    assert "gone" not in df

@@ -55,14 +55,22 @@ def frame(rows: list[dict[str, Any]]) -> pd.DataFrame:
     return _to_frame(rows_to_table(rows))
 
 
+def _conform(table: pa.Table) -> pa.Table:
+    """A part in the current schema: columns added since it was written are null, unknown ones dropped."""
+    for name in SCHEMA.names:
+        if name not in table.column_names:
+            table = table.append_column(name, pa.nulls(len(table), SCHEMA.field(name).type))
+    return table.select(SCHEMA.names).cast(SCHEMA)
+
+
 def read_parts(directory: str | Path) -> pd.DataFrame:
     """Every row in ``DIR/parts``, merged, the last written row per key (empty frame if none)."""
     parts = sorted((Path(directory) / "parts").glob("*.parquet"))
     tables = []
     for f in parts:
         try:
-            tables.append(pq.read_table(f, schema=SCHEMA))
-        except (OSError, pa.ArrowInvalid) as exc:
+            tables.append(_conform(pq.read_table(f)))
+        except (OSError, pa.ArrowInvalid, pa.ArrowTypeError) as exc:
             raise rc.InvalidParameterError(f"results directory {str(directory)!r}: unreadable part {f.name}: {exc}") \
                 from None
     if not tables:
