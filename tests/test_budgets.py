@@ -167,3 +167,20 @@ def test_two_workers_give_the_same_table():
         np.testing.assert_allclose([a.lambda2, a.sigma_max, a.uniform_sigma_max],
                                    [b.lambda2, b.sigma_max, b.uniform_sigma_max], rtol=1e-6)
     assert all(r is not None for r in two.results)  # the design objects come back from the workers
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--objectives", "risk,fast"], "--objectives must be a comma-separated subset of risk,lambda2,uniform"),
+    (["--objectives", "risk,uniform"], "containing lambda2"),
+    (["--random-starts", "-1"], "--random-starts must be an integer >= 0"),
+    (["--workers", "0"], "--workers must be a positive integer"),
+])
+def test_budgets_cli_new_options_exit_2(capsys, argv, message):
+    from netdesign.cli import main
+
+    try:
+        code = main(["budgets", "--candidates", "complete:5", "--budgets", "2", *argv])
+    except SystemExit as exc:
+        code = int(exc.code)
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and message in err and err.count("\n") == 1
