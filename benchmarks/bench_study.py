@@ -33,6 +33,26 @@ def study(points: int, n: int) -> dict:
             "sweep": {"budget": {"start": 1.5 * n, "stop": 30.0 * n, "num": points, "scale": "log"}}}
 
 
+def _spin(seconds: float) -> int:
+    end, k = time.perf_counter() + seconds, 0
+    while time.perf_counter() < end:
+        k += 1
+    return k
+
+
+def machine_parallelism(seconds: float = 3.0) -> float:
+    """How many cores this process can get now: busy-loop throughput of 2 processes over 1.
+
+    On a shared machine the speed-up of the engine cannot exceed this ratio.
+    """
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(2) as pool:
+        one = pool.submit(_spin, seconds).result()
+        two = sum(f.result() for f in [pool.submit(_spin, seconds) for _ in range(2)])
+    return two / one
+
+
 def warm_cluster(workers: int):
     from netdesign.study.engine import _local_cluster
 
@@ -54,6 +74,7 @@ def main() -> None:
     from netdesign.study.task import _params, _spec
 
     st = parse_study(study(args.points, args.n))
+    capacity = machine_parallelism()
     out = args.out or Path(tempfile.mkdtemp(prefix="bench-study-"))
     print(f"study: {len(st)} risk-minimal designs on band:{args.n}:3, budgets "
           f"{st.points[0]['budget']:g}..{st.points[-1]['budget']:g} (log); machine shared with other work")
@@ -101,7 +122,8 @@ def main() -> None:
               f"{times[w][0] / len(st):11.3f}")
     print(f"{'resume of the finished study':44s} {t_resume:9.2f}")
     print()
-    print(f"speed-up 2 workers vs 1 worker: {speedup:.2f}x (target >= 1.7)")
+    print(f"speed-up 2 workers vs 1 worker: {speedup:.2f}x (target >= 1.7); the machine offered "
+          f"{capacity:.2f}x to 2 busy processes vs 1 at the start of this run")
     print(f"speed-up 2 workers vs the direct loop: {t_direct / times[2][0]:.2f}x")
     print(f"engine overhead per task vs the direct call: {100 * overhead:+.1f} % (target <= 5 %)")
     print(f"resume time of a finished study: {t_resume:.2f} s (target <= 2 s)")
