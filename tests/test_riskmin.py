@@ -83,7 +83,7 @@ def test_tiny_instances_against_brute_force(n, edges, budget):
 def test_ceiling_binding_complete_graph_closed_form():
     # budget 55 cannot be spent: lambda_n <= 5 binds, the optimum is uniform 5/11 with every eigenvalue 5,
     # and then sigma_j^2 = c1 * 2 * f(5 tau, beta tau) (the projections of e_j sum to |e_j|^2 = 2).
-    r = minimize_risk("complete:11", budget=55.0, ceiling=5.0, random_starts=1)
+    r = minimize_risk("complete:11", budget=55.0, ceiling=5.0, random_starts=1, lower_bound=False)
     np.testing.assert_allclose(r.weights, 5 / 11, rtol=1e-6, atol=0)
     np.testing.assert_allclose(r.risk.eigenvalues[1:], 5.0, rtol=1e-7, atol=0)
     exact = np.sqrt(rc.variance_constant(tau=P.tau, g=P.g) * 2 * rc.delay_integral(5 * P.tau, P.beta * P.tau))
@@ -97,7 +97,7 @@ def test_ceiling_binding_complete_graph_closed_form():
 @pytest.mark.parametrize("objective", ["worst", "mean"])
 def test_never_worse_than_lambda2_and_uniform(objective):
     cand, budget = "band:10:2", 15.0
-    r = minimize_risk(cand, budget=budget, objective=objective, random_starts=1, seed=3)
+    r = minimize_risk(cand, budget=budget, objective=objective, random_starts=1, seed=3, lower_bound=False)
     lam2 = maximize_lambda2(cand, budget=budget)
     uni = uniform_design(cand, budget)
     s_l2 = rc.assess_risk(lam2.graph).sigma  # independent of the optimiser
@@ -117,7 +117,7 @@ def test_never_worse_than_lambda2_and_uniform(objective):
 
 def test_issue_reference_value_band20():
     # issue 7: a prototype local minimum of max_j sigma_j on band:20:3 at budget 60 is 0.2805
-    r = minimize_risk("band:20:3", budget=60.0, random_starts=0)
+    r = minimize_risk("band:20:3", budget=60.0, random_starts=0, lower_bound=False)
     np.testing.assert_allclose(r.sigma_max, 0.2805, rtol=0, atol=5e-4)
     assert r.sigma_max < 0.3747 and r.kkt_residual <= KKT_TOL  # better than uniform weights (0.3747)
 
@@ -158,8 +158,8 @@ def test_minimum_budget_is_monotone_and_bracketed():
     cand = "band:6:2"
     spec = make_spec(cand)
     found = {}
-    for delta in (0.3, 1.0):
-        res = minimum_budget_for_risk(cand, target_risk=delta, rtol=1e-3)
+    for delta, bound in ((0.3, True), (1.0, False)):
+        res = minimum_budget_for_risk(cand, target_risk=delta, rtol=1e-3, lower_bound=bound)
         found[delta] = res.budget
         # the upper end is achieved: the returned design's exact worst-pair EVaR meets the target
         assert rc.assess_risk(res.design.graph).worst("evar") <= delta * (1 + 1e-9)

@@ -241,8 +241,40 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
             s_hi /= 2
     proven_budgets = [p.budget for p in probes if p.verdict == "proven insufficient"]
     proven = max(proven_budgets) if proven_budgets else None
+    if lower_bound and proven is not None:
+        proven = _raise_lower_end(spec, proven, lo, thr, best, solver, time_limit, probes)
     return RiskBudgetResult(float(target_risk), measure, thr, hi, proven, best, tuple(probes),
                             time.perf_counter() - start)
+
+
+def _raise_lower_end(spec, proven: float, lo: float, thr: float, best: RiskDesignResult, solver, time_limit,
+                     probes: list[BudgetProbe]) -> float:
+    """Push the proven lower end up by bisection on the certified bound alone (``_LOWER_END_STEPS`` solves).
+
+    The bound at a budget needs no design; the design at the upper end (scaled into the
+    smaller budget) tailors its minorants.
+    """
+    from netdesign.design.riskmin import _into_ceiling, _lower_bound
+
+    a, b = proven, lo
+    for _ in range(_LOWER_END_STEPS):
+        if b <= a * (1 + 1e-3):
+            break
+        mid = math.sqrt(a * b)
+        ref = _into_ceiling(spec, best.weights * (mid / best.budget), mid)
+        bound = _lower_bound(spec, mid, "worst", ref, solver, time_limit)
+        value = float(bound["value"]) if bound is not None and bound.get("status") == "certified" else None
+        if value is not None and value > thr:
+            a = mid
+            probes.append(BudgetProbe(mid, math.nan, value, "proven insufficient"))
+        else:
+            b = mid
+            probes.append(BudgetProbe(mid, math.nan, value, "undecided"))
+    return a
+
+
+#: Bound-only bisection steps that raise the proven lower end of the bracket.
+_LOWER_END_STEPS = 4
 
 
 def _with_bound(r: RiskDesignResult, bound: dict) -> RiskDesignResult:
