@@ -278,8 +278,11 @@ class _Model:
         self.cuts_b: list[float] = []
         self.ceiling_step: _CeilingStep | None = None
 
-    def evaluate(self, w: np.ndarray) -> VarianceGradient:
-        return variance_gradient(self.spec.n, self.spec.edges, w, extra_laplacian=self.fixed_lap, **self._kw)
+    def evaluate(self, w: np.ndarray, *, gradient: bool = True) -> VarianceGradient:
+        """Exact variances at ``w``, with their gradient (or zero rows when ``gradient`` is False: cheap)."""
+        pairs = None if gradient else np.zeros(0, dtype=int)
+        return variance_gradient(self.spec.n, self.spec.edges, w, extra_laplacian=self.fixed_lap, pairs=pairs,
+                                 **self._kw)
 
     def value(self, vg: VarianceGradient) -> float:
         """The objective in variance units: max_j sigma_j^2 or sum_j sigma_j^2."""
@@ -422,13 +425,16 @@ def _sqp_polish(model: _Model, local: _Local, budget: float) -> _Local:
     spec = model.spec
     m = spec.m
     scale = local.value
-    cache: dict[bytes, VarianceGradient] = {}
+    cache: dict[tuple[bytes, bool], VarianceGradient] = {}
 
-    def ev(w: np.ndarray) -> VarianceGradient:
-        key = w.tobytes()
+    def ev(w: np.ndarray, gradient: bool = False) -> VarianceGradient:
+        """Variances (for constraint values) or variances and gradient (for Jacobians), cached at one point."""
+        key = (w.tobytes(), gradient)
         if key not in cache:
+            if (w.tobytes(), True) in cache:
+                return cache[(w.tobytes(), True)]
             cache.clear()
-            cache[key] = model.evaluate(np.maximum(w, 0.0))
+            cache[key] = model.evaluate(np.maximum(w, 0.0), gradient=gradient)
         return cache[key]
 
     def lam_top(w: np.ndarray) -> tuple[float, np.ndarray]:
@@ -455,14 +461,14 @@ def _sqp_polish(model: _Model, local: _Local, budget: float) -> _Local:
     bounds = list(zip(spec.lower, np.where(np.isfinite(spec.upper), spec.upper, None)))
     if model.objective == "worst":
         cons.append({"type": "ineq", "fun": lambda x: x[m] - ev(x[:m]).variance / scale,
-                     "jac": lambda x: np.hstack([-ev(x[:m]).gradient / scale, np.ones((spec.n - 1, 1))])})
+                     "jac": lambda x: np.hstack([-ev(x[:m], True).gradient / scale, np.ones((spec.n - 1, 1))])})
         x0 = np.append(local.w, 1.0)
         bounds.append((None, None))
         fun, jac = (lambda x: x[m]), (lambda x: np.append(np.zeros(m), 1.0))
     else:
         x0 = local.w.copy()
         fun = lambda x: float(ev(x).variance.sum()) / scale
-        jac = lambda x: ev(x).gradient.sum(axis=0) / scale
+        jac = lambda x: ev(x, True).gradient.sum(axis=0) / scale
     with np.errstate(all="ignore"):
         try:
             res = minimize(fun, x0, jac=jac, constraints=cons, bounds=bounds, method="SLSQP",
@@ -552,12 +558,12 @@ def _local_search(model: _Model, w0: np.ndarray, budget: float, deadline: float,
                     message = "converged: trust region below 1e-10 of the mean weight"
                     break
                 continue
-        vg_new = model.evaluate(cand)
+        vg_new = model.evaluate(cand, gradient=False)  # the gradient only if the step is accepted
         new = model.value(vg_new)
         rho = (value - new) / pred if math.isfinite(new) else -math.inf
         step = float(np.abs(cand - w).max())
         if rho > 0.1:
-            w, vg, value = cand, vg_new, new
+            w, vg, value = cand, model.evaluate(cand), new
             if vg.eigenvalues[-1] >= 0.9 * spec.ceiling:
                 model.add_cuts(vg.eigenvalues, vg.eigenvectors, above=spec.ceiling * (1 - _ACTIVE_RTOL))
             if rho > 0.75 and step >= 0.99 * radius:
@@ -833,7 +839,7 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
         if w0 is None:
             starts.append(RiskStart(name, math.nan, math.nan, math.nan, 0, 0.0, note))
             continue
-        s0 = float(np.sqrt(model.evaluate(w0).variance.max()))
+        s0 = float(np.sqrt(model.evaluate(w0, gradient=False).variance.max()))
         if not math.isfinite(s0):
             starts.append(RiskStart(name, math.nan, math.inf, math.inf, 0, time.perf_counter() - t0,
                                     "start point is disconnected or unstable; skipped"))
