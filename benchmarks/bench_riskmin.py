@@ -64,8 +64,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="only the cases with n <= 20")
     ap.add_argument("--json", action="store_true", help="print the rows as JSON")
+    ap.add_argument("--case", nargs=2, metavar=("SPEC", "BUDGET"), help="run one case only")
     args = ap.parse_args()
     cases = [c for c in CASES if not args.quick or int(c[0].split(":")[1]) <= 20]
+    if args.case:
+        cases = [(args.case[0], float(args.case[1]))]
     rows = []
     for cand, budget in cases:
         rows.append(run_case(cand, budget))

@@ -82,12 +82,17 @@ KKT_TOL = 1e-3
 #: Relative tolerance that makes a pair, a bound, the budget or an eigenvalue "active".
 _ACTIVE_RTOL = 1e-3
 _MAX_ITER = 400
+#: The SLP stops when the predicted relative decrease of the objective (in variance) is below this.
+_STOP_RTOL = 1e-9
 #: SLP steps before the SQP polish.
 _SLP_WARMUP = 15
 #: The subproblem uses the exact ceiling LMI once lambda_n >= _LMI_FROM * ceiling.
 _LMI_FROM = 0.9
 #: Rounds of (SQP polish, SLP) after the warm-up.
 _ROUNDS = 4
+#: Every start is descended fully up to this many free edges; above, only the best _FINISH_BEST.
+_FINISH_ALL_MAX_EDGES = 150
+_FINISH_BEST = 2
 
 
 @dataclass(frozen=True)
@@ -485,9 +490,8 @@ def _sqp_polish(model: _Model, local: _Local, budget: float) -> _Local:
     return _Local(w, vg, value, local.iterations + int(res.nit), "SQP polish")
 
 
-def _descend(model: _Model, w0: np.ndarray, budget: float, deadline: float) -> _Local:
-    """Rounds of SLP steps and an SQP polish until the SLP finds no decrease (or the limits hit)."""
-    local = _local_search(model, w0, budget, deadline, max_iter=_SLP_WARMUP)
+def _finish(model: _Model, local: _Local, budget: float, deadline: float) -> _Local:
+    """Rounds of an SQP polish and SLP steps after the warm-up, until the SLP finds no decrease."""
     iterations = local.iterations
     for _ in range(_ROUNDS):
         if local.message.startswith("converged") or time.perf_counter() > deadline:
@@ -498,7 +502,7 @@ def _descend(model: _Model, w0: np.ndarray, budget: float, deadline: float) -> _
             if polished is not local:  # near a KKT point: confirm with small steps first
                 radius = 1e-4 * max(budget - model.spec.fixed_sum, 1e-12) / max(model.spec.m, 1)
             local = polished
-        local = _local_search(model, local.w, budget, deadline, max_iter=_SLP_WARMUP * 4, radius=radius)
+        local = _local_search(model, local.w, budget, deadline, max_iter=_SLP_WARMUP * 2, radius=radius)
         iterations += local.iterations
     return _Local(local.w, local.vg, local.value, iterations, local.message)
 
@@ -529,7 +533,7 @@ def _local_search(model: _Model, w0: np.ndarray, budget: float, deadline: float,
             break
         d, predicted = sol
         pred = value - predicted
-        if pred <= 1e-10 * value:
+        if pred <= _STOP_RTOL * value:
             message = "converged: no predicted decrease"
             break
         cand = np.clip(w + d, spec.lower, spec.upper)
@@ -833,7 +837,9 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
         points.append((f"given-{i}", _into_ceiling(spec, w, budget), ""))
 
     starts: list[RiskStart] = []
-    best: _Local | None = None
+    # Phase 1: a short SLP warm-up from every start; phase 2: the full descent from the most promising
+    # ones (all of them for up to _FINISH_ALL_MAX_EDGES free edges, else the best _FINISH_BEST).
+    warm: list[tuple[int, _Local, float]] = []
     for name, w0, note in points:
         t0 = time.perf_counter()
         if w0 is None:
@@ -844,10 +850,23 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
             starts.append(RiskStart(name, math.nan, math.inf, math.inf, 0, time.perf_counter() - t0,
                                     "start point is disconnected or unstable; skipped"))
             continue
-        local = _descend(model, w0, budget, deadline)
+        local = _local_search(model, w0, budget, deadline, max_iter=_SLP_WARMUP)
+        starts.append(RiskStart(name, math.nan, math.nan, s0, 0, time.perf_counter() - t0))
+        warm.append((len(starts) - 1, local, s0))
+    keep = len(warm) if spec.m <= _FINISH_ALL_MAX_EDGES else _FINISH_BEST
+    ranked = sorted(warm, key=lambda item: item[1].value)
+    best: _Local | None = None
+    for rank, (i, local, s0) in enumerate(ranked):
+        t0 = time.perf_counter()
+        note = ""
+        if rank < keep:
+            local = _finish(model, local, budget, deadline)
+            note = local.message
+        else:
+            note = f"warm-up only ({keep} starts were better after {_SLP_WARMUP} steps)"
         value = math.sqrt(local.value) if objective == "worst" else local.value
-        starts.append(RiskStart(name, value, float(np.sqrt(local.vg.variance.max())), s0, local.iterations,
-                                time.perf_counter() - t0, local.message))
+        starts[i] = RiskStart(starts[i].name, value, float(np.sqrt(local.vg.variance.max())), s0, local.iterations,
+                              starts[i].seconds + time.perf_counter() - t0, note)
         if best is None or local.value < best.value:
             best = local
     if best is None:
