@@ -202,7 +202,8 @@ def format_risk_design(result, name: str = "", search=None) -> str:
         lines.append(f"budget bracket: proven insufficient <= {lo} < minimum budget <= {num(search.budget, 8)} "
                      f"(achieved by this design; {len(search.probes)} budgets tried)")
     if result.starts:
-        rows = [[s.name, s.start_sigma_max, s.sigma_max, s.iterations, f"{s.seconds:.2f}"] for s in result.starts]
+        rows = [[s.name, "-" if s.start_sigma_max is None else s.start_sigma_max,
+                 "-" if s.sigma_max is None else s.sigma_max, s.iterations, f"{s.seconds:.2f}"] for s in result.starts]
         lines += ["", "starts (exact sigma_max before and after the local search):",
                   table(["start", "sigma_max start", "sigma_max end", "iterations", "seconds"], rows)]
     edges = result.edge_list()

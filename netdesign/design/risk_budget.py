@@ -56,10 +56,10 @@ def sigma_threshold(target_risk: float, params: rc.PlatoonParameters, measure: s
 
 @dataclass(frozen=True)
 class BudgetProbe:
-    """One budget tried by the bisection: exact sigma_max of its design, its lower bound, the verdict."""
+    """One budget tried: exact sigma_max of its design (None: bound only), its certified lower bound, the verdict."""
 
     budget: float
-    sigma_max: float
+    sigma_max: float | None
     sigma_lower_bound: float | None
     verdict: str  # "enough", "proven insufficient" or "undecided"
 
@@ -225,7 +225,8 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
     hi, lo = b_ok, b_bad
     # Bisection in log budget, the next point by regula falsi on log sigma (Illinois), kept inside the middle 80 %.
     s_hi = math.log(best.sigma_max / thr)
-    s_lo = math.log(max(min(p.sigma_max for p in probes if p.budget == lo), 1e-300) / thr) if lo > 0 else math.inf
+    s_lo = math.log(max(min(p.sigma_max for p in probes if p.budget == lo and p.sigma_max is not None), 1e-300) / thr) \
+        if lo > 0 else math.inf
     while hi - lo > rtol * hi:
         a, b = math.log(max(lo, 1e-300)), math.log(hi)
         t = s_lo / (s_lo - s_hi) if math.isfinite(s_lo) and s_lo > s_hi else 0.5
@@ -266,10 +267,10 @@ def _raise_lower_end(spec, proven: float, lo: float, thr: float, best: RiskDesig
         value = float(bound["value"]) if bound is not None and bound.get("status") == "certified" else None
         if value is not None and value > thr:
             a = mid
-            probes.append(BudgetProbe(mid, math.nan, value, "proven insufficient"))
+            probes.append(BudgetProbe(mid, None, value, "proven insufficient"))
         else:
             b = mid
-            probes.append(BudgetProbe(mid, math.nan, value, "undecided"))
+            probes.append(BudgetProbe(mid, None, value, "undecided"))
     return a
 
 

@@ -97,12 +97,12 @@ _FINISH_BEST = 2
 
 @dataclass(frozen=True)
 class RiskStart:
-    """One start of the local search: its name, the value reached, its sigma_max and time."""
+    """One start of the local search: its name, the value reached, its sigma_max and time (None: not run)."""
 
     name: str
-    objective_value: float
-    sigma_max: float
-    start_sigma_max: float
+    objective_value: float | None
+    sigma_max: float | None
+    start_sigma_max: float | None
     iterations: int
     seconds: float
     message: str = ""
@@ -843,15 +843,15 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
     for name, w0, note in points:
         t0 = time.perf_counter()
         if w0 is None:
-            starts.append(RiskStart(name, math.nan, math.nan, math.nan, 0, 0.0, note))
+            starts.append(RiskStart(name, None, None, None, 0, 0.0, note))
             continue
         s0 = float(np.sqrt(model.evaluate(w0, gradient=False).variance.max()))
         if not math.isfinite(s0):
-            starts.append(RiskStart(name, math.nan, math.inf, math.inf, 0, time.perf_counter() - t0,
+            starts.append(RiskStart(name, None, None, math.inf, 0, time.perf_counter() - t0,
                                     "start point is disconnected or unstable; skipped"))
             continue
         local = _local_search(model, w0, budget, deadline, max_iter=_SLP_WARMUP)
-        starts.append(RiskStart(name, math.nan, math.nan, s0, 0, time.perf_counter() - t0))
+        starts.append(RiskStart(name, None, None, s0, 0, time.perf_counter() - t0))
         warm.append((len(starts) - 1, local, s0))
     keep = len(warm) if spec.m <= _FINISH_ALL_MAX_EDGES else _FINISH_BEST
     ranked = sorted(warm, key=lambda item: item[1].value)
