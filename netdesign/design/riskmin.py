@@ -21,11 +21,16 @@ the ceiling is imposed through cuts ``v^T L(w) v <= C`` at the top eigenvectors 
 every point visited (valid for every feasible ``w`` because ``lambda_n`` is the maximum of
 ``v^T L v``), and every accepted point is checked exactly by an eigendecomposition (a step
 that leaves the set is cut again, then pulled back along the segment, which stays feasible
-by convexity of ``lambda_n``). Steps are accepted on the exact objective and the region
-grows or shrinks with the ratio of actual to predicted decrease. Starts: the
-``lambda_2``-max design (:func:`netdesign.maximize_lambda2`), uniform weights, and seeded
-random points; every start only ever decreases, so the result is never worse than the
-``lambda_2`` and uniform designs.
+by convexity of ``lambda_n``). Once ``lambda_n`` is within 10 % of the ceiling the
+subproblem takes the exact LMI ``C I - L(w + d) >= 0`` instead (cvxpy/Clarabel, compiled
+once): the cuts zig-zag on the face of a multiple top eigenvalue. Steps are accepted on the
+exact objective and the region grows or shrinks with the ratio of actual to predicted
+decrease. Where the ceiling is inactive a quasi-Newton SQP (SLSQP) polishes the SLP point
+(the SLP alone converges linearly when fewer pairs are active than weights are free).
+Starts: the ``lambda_2``-max design (:func:`netdesign.maximize_lambda2`), uniform weights,
+and seeded random points, each warmed up by a few SLP steps; the best ``_FINISH_BEST`` are
+descended to convergence. Every start only ever decreases, so the result is never worse
+than the ``lambda_2`` and uniform designs.
 
 Certificates
 ------------
@@ -90,9 +95,8 @@ _SLP_WARMUP = 15
 _LMI_FROM = 0.9
 #: Rounds of (SQP polish, SLP) after the warm-up.
 _ROUNDS = 4
-#: Every start is descended fully up to this many free edges; above, only the best _FINISH_BEST.
-_FINISH_ALL_MAX_EDGES = 150
-_FINISH_BEST = 2
+#: After the warm-up only the _FINISH_BEST best starts are descended to convergence.
+_FINISH_BEST = 3
 
 
 @dataclass(frozen=True)
@@ -837,8 +841,8 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
         points.append((f"given-{i}", _into_ceiling(spec, w, budget), ""))
 
     starts: list[RiskStart] = []
-    # Phase 1: a short SLP warm-up from every start; phase 2: the full descent from the most promising
-    # ones (all of them for up to _FINISH_ALL_MAX_EDGES free edges, else the best _FINISH_BEST).
+    # Phase 1: a short SLP warm-up from every start; phase 2: the full descent from the _FINISH_BEST most
+    # promising ones (the others keep their warm-up point; every start only descends).
     warm: list[tuple[int, _Local, float]] = []
     for name, w0, note in points:
         t0 = time.perf_counter()
@@ -853,7 +857,7 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
         local = _local_search(model, w0, budget, deadline, max_iter=_SLP_WARMUP)
         starts.append(RiskStart(name, None, None, s0, 0, time.perf_counter() - t0))
         warm.append((len(starts) - 1, local, s0))
-    keep = len(warm) if spec.m <= _FINISH_ALL_MAX_EDGES else _FINISH_BEST
+    keep = _FINISH_BEST
     ranked = sorted(warm, key=lambda item: item[1].value)
     best: _Local | None = None
     for rank, (i, local, s0) in enumerate(ranked):
