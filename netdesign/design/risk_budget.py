@@ -56,10 +56,10 @@ def sigma_threshold(target_risk: float, params: rc.PlatoonParameters, measure: s
 
 @dataclass(frozen=True)
 class BudgetProbe:
-    """One budget tried by the bisection: exact sigma_max of its design, its lower bound, the verdict."""
+    """One budget tried: exact sigma_max of its design (None: bound only), its certified lower bound, the verdict."""
 
     budget: float
-    sigma_max: float
+    sigma_max: float | None
     sigma_lower_bound: float | None
     verdict: str  # "enough", "proven insufficient" or "undecided"
 
@@ -225,7 +225,8 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
     hi, lo = b_ok, b_bad
     # Bisection in log budget, the next point by regula falsi on log sigma (Illinois), kept inside the middle 80 %.
     s_hi = math.log(best.sigma_max / thr)
-    s_lo = math.log(max(min(p.sigma_max for p in probes if p.budget == lo), 1e-300) / thr) if lo > 0 else math.inf
+    s_lo = math.log(max(min(p.sigma_max for p in probes if p.budget == lo and p.sigma_max is not None), 1e-300) / thr) \
+        if lo > 0 else math.inf
     while hi - lo > rtol * hi:
         a, b = math.log(max(lo, 1e-300)), math.log(hi)
         t = s_lo / (s_lo - s_hi) if math.isfinite(s_lo) and s_lo > s_hi else 0.5
@@ -241,8 +242,40 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
             s_hi /= 2
     proven_budgets = [p.budget for p in probes if p.verdict == "proven insufficient"]
     proven = max(proven_budgets) if proven_budgets else None
+    if lower_bound and proven is not None:
+        proven = _raise_lower_end(spec, proven, lo, thr, best, solver, time_limit, probes)
     return RiskBudgetResult(float(target_risk), measure, thr, hi, proven, best, tuple(probes),
                             time.perf_counter() - start)
+
+
+def _raise_lower_end(spec, proven: float, lo: float, thr: float, best: RiskDesignResult, solver, time_limit,
+                     probes: list[BudgetProbe]) -> float:
+    """Push the proven lower end up by bisection on the certified bound alone (``_LOWER_END_STEPS`` solves).
+
+    The bound at a budget needs no design; the design at the upper end (scaled into the
+    smaller budget) tailors its minorants.
+    """
+    from netdesign.design.riskmin import _into_ceiling, _lower_bound
+
+    a, b = proven, lo
+    for _ in range(_LOWER_END_STEPS):
+        if b <= a * (1 + 1e-3):
+            break
+        mid = math.sqrt(a * b)
+        ref = _into_ceiling(spec, best.weights * (mid / best.budget), mid)
+        bound = _lower_bound(spec, mid, "worst", ref, solver, time_limit)
+        value = float(bound["value"]) if bound is not None and bound.get("status") == "certified" else None
+        if value is not None and value > thr:
+            a = mid
+            probes.append(BudgetProbe(mid, None, value, "proven insufficient"))
+        else:
+            b = mid
+            probes.append(BudgetProbe(mid, None, value, "undecided"))
+    return a
+
+
+#: Bound-only bisection steps that raise the proven lower end of the bracket.
+_LOWER_END_STEPS = 4
 
 
 def _with_bound(r: RiskDesignResult, bound: dict) -> RiskDesignResult:

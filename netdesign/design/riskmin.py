@@ -21,11 +21,16 @@ the ceiling is imposed through cuts ``v^T L(w) v <= C`` at the top eigenvectors 
 every point visited (valid for every feasible ``w`` because ``lambda_n`` is the maximum of
 ``v^T L v``), and every accepted point is checked exactly by an eigendecomposition (a step
 that leaves the set is cut again, then pulled back along the segment, which stays feasible
-by convexity of ``lambda_n``). Steps are accepted on the exact objective and the region
-grows or shrinks with the ratio of actual to predicted decrease. Starts: the
-``lambda_2``-max design (:func:`netdesign.maximize_lambda2`), uniform weights, and seeded
-random points; every start only ever decreases, so the result is never worse than the
-``lambda_2`` and uniform designs.
+by convexity of ``lambda_n``). Once ``lambda_n`` is within 10 % of the ceiling the
+subproblem takes the exact LMI ``C I - L(w + d) >= 0`` instead (cvxpy/Clarabel, compiled
+once): the cuts zig-zag on the face of a multiple top eigenvalue. Steps are accepted on the
+exact objective and the region grows or shrinks with the ratio of actual to predicted
+decrease. Where the ceiling is inactive a quasi-Newton SQP (SLSQP) polishes the SLP point
+(the SLP alone converges linearly when fewer pairs are active than weights are free).
+Starts: the ``lambda_2``-max design (:func:`netdesign.maximize_lambda2`), uniform weights,
+and seeded random points, each warmed up by a few SLP steps; the best ``_FINISH_BEST`` are
+descended to convergence. Every start only ever decreases, so the result is never worse
+than the ``lambda_2`` and uniform designs.
 
 Certificates
 ------------
@@ -82,22 +87,26 @@ KKT_TOL = 1e-3
 #: Relative tolerance that makes a pair, a bound, the budget or an eigenvalue "active".
 _ACTIVE_RTOL = 1e-3
 _MAX_ITER = 400
+#: The SLP stops when the predicted relative decrease of the objective (in variance) is below this.
+_STOP_RTOL = 1e-9
 #: SLP steps before the SQP polish.
 _SLP_WARMUP = 15
 #: The subproblem uses the exact ceiling LMI once lambda_n >= _LMI_FROM * ceiling.
 _LMI_FROM = 0.9
 #: Rounds of (SQP polish, SLP) after the warm-up.
 _ROUNDS = 4
+#: After the warm-up only the _FINISH_BEST best starts are descended to convergence.
+_FINISH_BEST = 3
 
 
 @dataclass(frozen=True)
 class RiskStart:
-    """One start of the local search: its name, the value reached, its sigma_max and time."""
+    """One start of the local search: its name, the value reached, its sigma_max and time (None: not run)."""
 
     name: str
-    objective_value: float
-    sigma_max: float
-    start_sigma_max: float
+    objective_value: float | None
+    sigma_max: float | None
+    start_sigma_max: float | None
     iterations: int
     seconds: float
     message: str = ""
@@ -278,8 +287,11 @@ class _Model:
         self.cuts_b: list[float] = []
         self.ceiling_step: _CeilingStep | None = None
 
-    def evaluate(self, w: np.ndarray) -> VarianceGradient:
-        return variance_gradient(self.spec.n, self.spec.edges, w, extra_laplacian=self.fixed_lap, **self._kw)
+    def evaluate(self, w: np.ndarray, *, gradient: bool = True) -> VarianceGradient:
+        """Exact variances at ``w``, with their gradient (or zero rows when ``gradient`` is False: cheap)."""
+        pairs = None if gradient else np.zeros(0, dtype=int)
+        return variance_gradient(self.spec.n, self.spec.edges, w, extra_laplacian=self.fixed_lap, pairs=pairs,
+                                 **self._kw)
 
     def value(self, vg: VarianceGradient) -> float:
         """The objective in variance units: max_j sigma_j^2 or sum_j sigma_j^2."""
@@ -422,13 +434,16 @@ def _sqp_polish(model: _Model, local: _Local, budget: float) -> _Local:
     spec = model.spec
     m = spec.m
     scale = local.value
-    cache: dict[bytes, VarianceGradient] = {}
+    cache: dict[tuple[bytes, bool], VarianceGradient] = {}
 
-    def ev(w: np.ndarray) -> VarianceGradient:
-        key = w.tobytes()
+    def ev(w: np.ndarray, gradient: bool = False) -> VarianceGradient:
+        """Variances (for constraint values) or variances and gradient (for Jacobians), cached at one point."""
+        key = (w.tobytes(), gradient)
         if key not in cache:
+            if (w.tobytes(), True) in cache:
+                return cache[(w.tobytes(), True)]
             cache.clear()
-            cache[key] = model.evaluate(np.maximum(w, 0.0))
+            cache[key] = model.evaluate(np.maximum(w, 0.0), gradient=gradient)
         return cache[key]
 
     def lam_top(w: np.ndarray) -> tuple[float, np.ndarray]:
@@ -455,14 +470,14 @@ def _sqp_polish(model: _Model, local: _Local, budget: float) -> _Local:
     bounds = list(zip(spec.lower, np.where(np.isfinite(spec.upper), spec.upper, None)))
     if model.objective == "worst":
         cons.append({"type": "ineq", "fun": lambda x: x[m] - ev(x[:m]).variance / scale,
-                     "jac": lambda x: np.hstack([-ev(x[:m]).gradient / scale, np.ones((spec.n - 1, 1))])})
+                     "jac": lambda x: np.hstack([-ev(x[:m], True).gradient / scale, np.ones((spec.n - 1, 1))])})
         x0 = np.append(local.w, 1.0)
         bounds.append((None, None))
         fun, jac = (lambda x: x[m]), (lambda x: np.append(np.zeros(m), 1.0))
     else:
         x0 = local.w.copy()
         fun = lambda x: float(ev(x).variance.sum()) / scale
-        jac = lambda x: ev(x).gradient.sum(axis=0) / scale
+        jac = lambda x: ev(x, True).gradient.sum(axis=0) / scale
     with np.errstate(all="ignore"):
         try:
             res = minimize(fun, x0, jac=jac, constraints=cons, bounds=bounds, method="SLSQP",
@@ -479,9 +494,8 @@ def _sqp_polish(model: _Model, local: _Local, budget: float) -> _Local:
     return _Local(w, vg, value, local.iterations + int(res.nit), "SQP polish")
 
 
-def _descend(model: _Model, w0: np.ndarray, budget: float, deadline: float) -> _Local:
-    """Rounds of SLP steps and an SQP polish until the SLP finds no decrease (or the limits hit)."""
-    local = _local_search(model, w0, budget, deadline, max_iter=_SLP_WARMUP)
+def _finish(model: _Model, local: _Local, budget: float, deadline: float) -> _Local:
+    """Rounds of an SQP polish and SLP steps after the warm-up, until the SLP finds no decrease."""
     iterations = local.iterations
     for _ in range(_ROUNDS):
         if local.message.startswith("converged") or time.perf_counter() > deadline:
@@ -492,7 +506,7 @@ def _descend(model: _Model, w0: np.ndarray, budget: float, deadline: float) -> _
             if polished is not local:  # near a KKT point: confirm with small steps first
                 radius = 1e-4 * max(budget - model.spec.fixed_sum, 1e-12) / max(model.spec.m, 1)
             local = polished
-        local = _local_search(model, local.w, budget, deadline, max_iter=_SLP_WARMUP * 4, radius=radius)
+        local = _local_search(model, local.w, budget, deadline, max_iter=_SLP_WARMUP * 2, radius=radius)
         iterations += local.iterations
     return _Local(local.w, local.vg, local.value, iterations, local.message)
 
@@ -523,7 +537,7 @@ def _local_search(model: _Model, w0: np.ndarray, budget: float, deadline: float,
             break
         d, predicted = sol
         pred = value - predicted
-        if pred <= 1e-10 * value:
+        if pred <= _STOP_RTOL * value:
             message = "converged: no predicted decrease"
             break
         cand = np.clip(w + d, spec.lower, spec.upper)
@@ -552,12 +566,12 @@ def _local_search(model: _Model, w0: np.ndarray, budget: float, deadline: float,
                     message = "converged: trust region below 1e-10 of the mean weight"
                     break
                 continue
-        vg_new = model.evaluate(cand)
+        vg_new = model.evaluate(cand, gradient=False)  # the gradient only if the step is accepted
         new = model.value(vg_new)
         rho = (value - new) / pred if math.isfinite(new) else -math.inf
         step = float(np.abs(cand - w).max())
         if rho > 0.1:
-            w, vg, value = cand, vg_new, new
+            w, vg, value = cand, model.evaluate(cand), new
             if vg.eigenvalues[-1] >= 0.9 * spec.ceiling:
                 model.add_cuts(vg.eigenvalues, vg.eigenvectors, above=spec.ceiling * (1 - _ACTIVE_RTOL))
             if rho > 0.75 and step >= 0.99 * radius:
@@ -827,21 +841,36 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
         points.append((f"given-{i}", _into_ceiling(spec, w, budget), ""))
 
     starts: list[RiskStart] = []
-    best: _Local | None = None
+    # Phase 1: a short SLP warm-up from every start; phase 2: the full descent from the _FINISH_BEST most
+    # promising ones (the others keep their warm-up point; every start only descends).
+    warm: list[tuple[int, _Local, float]] = []
     for name, w0, note in points:
         t0 = time.perf_counter()
         if w0 is None:
-            starts.append(RiskStart(name, math.nan, math.nan, math.nan, 0, 0.0, note))
+            starts.append(RiskStart(name, None, None, None, 0, 0.0, note))
             continue
-        s0 = float(np.sqrt(model.evaluate(w0).variance.max()))
+        s0 = float(np.sqrt(model.evaluate(w0, gradient=False).variance.max()))
         if not math.isfinite(s0):
-            starts.append(RiskStart(name, math.nan, math.inf, math.inf, 0, time.perf_counter() - t0,
+            starts.append(RiskStart(name, None, None, math.inf, 0, time.perf_counter() - t0,
                                     "start point is disconnected or unstable; skipped"))
             continue
-        local = _descend(model, w0, budget, deadline)
+        local = _local_search(model, w0, budget, deadline, max_iter=_SLP_WARMUP)
+        starts.append(RiskStart(name, None, None, s0, 0, time.perf_counter() - t0))
+        warm.append((len(starts) - 1, local, s0))
+    keep = _FINISH_BEST
+    ranked = sorted(warm, key=lambda item: item[1].value)
+    best: _Local | None = None
+    for rank, (i, local, s0) in enumerate(ranked):
+        t0 = time.perf_counter()
+        note = ""
+        if rank < keep:
+            local = _finish(model, local, budget, deadline)
+            note = local.message
+        else:
+            note = f"warm-up only ({keep} starts were better after {_SLP_WARMUP} steps)"
         value = math.sqrt(local.value) if objective == "worst" else local.value
-        starts.append(RiskStart(name, value, float(np.sqrt(local.vg.variance.max())), s0, local.iterations,
-                                time.perf_counter() - t0, local.message))
+        starts[i] = RiskStart(starts[i].name, value, float(np.sqrt(local.vg.variance.max())), s0, local.iterations,
+                              starts[i].seconds + time.perf_counter() - t0, note)
         if best is None or local.value < best.value:
             best = local
     if best is None:
