@@ -60,6 +60,7 @@ import scipy.linalg
 from scipy.optimize import linprog
 
 import risk_core as rc
+from netdesign.design.risk_bound import risk_lower_bound
 from netdesign.design.spec import DesignSpec, make_spec
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 from risk_core._validation import check_nonnegative, check_positive
@@ -95,8 +96,11 @@ _SLP_WARMUP = 15
 _LMI_FROM = 0.9
 #: Rounds of (SQP polish, SLP) after the warm-up.
 _ROUNDS = 4
-#: After the warm-up only the _FINISH_BEST best starts are descended to convergence.
+#: After the warm-up only the _FINISH_BEST best starts are descended to convergence (_FINISH_BEST_LARGE above
+#: _LARGE_EDGES free edges, where one SQP polish costs seconds).
 _FINISH_BEST = 3
+_FINISH_BEST_LARGE = 2
+_LARGE_EDGES = 150
 
 
 @dataclass(frozen=True)
@@ -668,11 +672,7 @@ def _kkt_residual(spec: DesignSpec, objective: RiskObjective, w: np.ndarray, vg:
 
 def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: np.ndarray, solver: str | None,
                  time_limit: float | None) -> dict | None:
-    """The global lower bound of :mod:`netdesign.design.risk_bound`, or None where it is not available."""
-    try:
-        from netdesign.design.risk_bound import risk_lower_bound
-    except ImportError:
-        return None
+    """The certified global lower bound of :mod:`netdesign.design.risk_bound`, as its dict."""
     b = risk_lower_bound(spec, budget, objective=objective, reference_weights=w, solver=solver, time_limit=time_limit)
     return b.to_dict()
 
@@ -819,6 +819,9 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
     spec = candidates if isinstance(candidates, DesignSpec) else make_spec(
         candidates, params=params, ceiling=ceiling, min_weight=min_weight, max_weight=max_weight, fixed=fixed)
     budget = _check_budget(spec, budget)
+    if spec.m == 0:
+        raise rc.InvalidParameterError("every candidate edge is fixed: there is no free weight to optimise "
+                                       "(use risk_core.assess_risk on the fixed network)")
     deadline = start + (time_limit if time_limit is not None else math.inf)
     model = _Model(spec, objective)
 
@@ -857,7 +860,7 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
         local = _local_search(model, w0, budget, deadline, max_iter=_SLP_WARMUP)
         starts.append(RiskStart(name, None, None, s0, 0, time.perf_counter() - t0))
         warm.append((len(starts) - 1, local, s0))
-    keep = _FINISH_BEST
+    keep = _FINISH_BEST if spec.m <= _LARGE_EDGES else _FINISH_BEST_LARGE
     ranked = sorted(warm, key=lambda item: item[1].value)
     best: _Local | None = None
     for rank, (i, local, s0) in enumerate(ranked):
