@@ -19,7 +19,7 @@ from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 
 __all__ = ["build_parser", "main"]
 
-_COMMANDS = ("risk", "design", "budgets", "simulate", "problems")  # modules of netdesign.cli, in --help order
+_COMMANDS = ("risk", "design", "budgets", "simulate", "study", "problems")  # modules of netdesign.cli, in --help order
 _ALSO = {"spacing": "risk", "stability": "risk"}  # sub-commands registered by a module of another name
 
 

@@ -2,7 +2,7 @@
 
 A :class:`DesignSpec` is validated once and shared by the SDP (:mod:`netdesign.design.sdp`),
 the certificate (:mod:`netdesign.design.certify`) and the budget comparison
-(:mod:`netdesign.design.budgets`). The goal (a budget, a target ``lambda_2`` or a risk
+(:mod:`netdesign.study.budgets`). The goal (a budget, a target ``lambda_2`` or a risk
 target) is *not* part of it, so one spec serves a whole budget sweep.
 
 Conventions

@@ -88,7 +88,7 @@ def plot_design(design: Mapping | object, path: str | Path) -> Path:
     Path
     """
     c = _plain(design)
-    cert = c["certificate"]
+    cert = c.get("certificate", c)  # lambda_2 designs nest the ceilings in their certificate
     lam = np.asarray(c["eigenvalues"], dtype=float)
     graph = rc.as_graph([tuple(e) for e in c["weights"]], n=lam.size)
     fig = Figure(figsize=(13, 5.6), layout="constrained")
@@ -136,7 +136,8 @@ def _draw_spectrum(top, bottom, lam: np.ndarray, c: Mapping, cert: Mapping) -> N
     bottom.set_ylabel(r"$\lambda_k$ (1/s, log scale)")
     bottom.legend(fontsize=7, loc="lower right")
     margin = 100 * (1 - lam[-1] / cert["stability_ceiling"]) if cert["stability_ceiling"] > 0 else float("nan")
-    title = (f"spectrum: $\\lambda_2$ = {c['lambda2']:.5g}, $\\lambda_n$ = {c['lambda_max']:.5g}\n"
+    sigma = f", $\\sigma_{{max}}$ = {c['sigma_max']:.4g}" if c.get("sigma_max") is not None else ""
+    title = (f"spectrum: $\\lambda_2$ = {c['lambda2']:.5g}, $\\lambda_n$ = {c['lambda_max']:.5g}{sigma}\n"
              f"$\\lambda_n$ is {margin:.2g}% below the stability ceiling")
     if top is None:
         bottom.set_title(title, fontsize=10)
