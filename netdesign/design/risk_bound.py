@@ -24,10 +24,11 @@ Let ``psi(lam) = b + k lam + sum_i a_i / (lam + c_i)`` (``a_i, c_i >= 0``) be pr
 (``F - psi^2 >= 0`` on the spectrum, ``(psi(L) - X)^2 >= 0``, ``P >= 0``). If ``Z >= 0`` the
 right side ``h(w) = 2 b tr Z + 2 k <L, Z> + 2 sum_i a_i tr(M_i^{-1} Z) - tr(X^2 P)`` is
 **convex** in ``w`` (``psi`` is operator convex). We fit ``psi`` to ``sqrt(F)`` on the spectral
-measure of ``P`` at the reference design ``w0`` (an LP) and take ``X = psi(L(w0)) + t Pi`` with
-the smallest ``t >= 0`` that makes ``Z = sym(psi(L0) P) + t P`` PSD; ``p`` are the KKT
+measure of ``P`` at the reference design ``w0`` (an LP) and take ``X`` on the segment between
+``psi(L0) + t Pi`` (the smallest ``t >= 0`` that makes ``sym(XP)`` PSD) and ``psi(L0)`` pinched in
+the eigenbasis of ``P`` (always admissible), where ``h(w0)`` is largest; ``p`` are the KKT
 multipliers of the worst-pair problem at ``w0`` (an NNLS fit of the stationarity condition).
-Then ``h(w0) = tr(psi(L0)^2 P) - t^2 tr P``: at a local optimum with ``t = 0`` this is the
+With ``X = psi(L0)`` (``t = 0``), ``h(w0) = tr(psi(L0)^2 P)``: at a local optimum this is the
 optimum up to the fit (``psi^2 / F >= 1 - 5e-4`` on the grid), and since ``h`` touches
 ``sum_j p_j sigma_j^2 / c1`` at ``w0`` with the same KKT multipliers, ``w0`` also minimises
 ``h``: the bound certifies the local optimum as (nearly) global.
@@ -299,24 +300,45 @@ def _aggregate_row(spec: DesignSpec, w: np.ndarray, p: np.ndarray, grid, poles: 
     psi = None if psi is None else prove_minorant(psi, grid, power=0.5, lower=lower)
     if psi is None:
         return None
-    big_psi = (q_nz * psi(lam_nz)) @ q_nz.T
+    # work in the eigenbasis of L(w) on the complement of 1, where psi(L) is diagonal
+    psi_d = psi(lam_nz)
     pmat = (e * p) @ e.T
-    z0 = 0.5 * (big_psi @ pmat + pmat @ big_psi)
-    basis = q_nz  # orthonormal basis of the complement of 1
-    pr = basis.T @ pmat @ basis
-    zr = basis.T @ z0 @ basis
+    pr = q_nz.T @ pmat @ q_nz
+    pr = 0.5 * (pr + pr.T)
     ev, vec = np.linalg.eigh(pr)
+
+    def sym_xp(xr: np.ndarray) -> np.ndarray:
+        return 0.5 * (xr @ pr + pr @ xr)
+
+    def value(xr: np.ndarray) -> float:  # 2 tr(psi Z) - tr(X^2 P)
+        return 2.0 * float(np.sum(psi_d * np.diag(sym_xp(xr)))) - float(np.sum((xr @ xr) * pr))
+
+    # X1 = psi(L) + t Pi with the least t making sym(X1 P) PSD (exact at a KKT point of the
+    # weighted problem), X2 = psi(L) pinched in the eigenbasis of P (always admissible); the best
+    # point of the segment (the objective is concave, the constraint convex)
     ph = (vec / np.sqrt(ev)) @ vec.T
-    shift = max(0.0, -float(np.linalg.eigvalsh(ph @ zr @ ph)[0]) * (1 + 1e-9))
-    x = big_psi + shift * (basis @ basis.T)  # X = Psi + t Pi: sym(X P) = Z0 + t P >= 0
-    z = z0 + shift * pmat
-    z = 0.5 * (z + z.T)
-    zev, zvec = np.linalg.eigh(z)
-    keep = zev > 1e-12 * zev.max()
-    if np.any(zev < -1e-9 * zev.max()):
+    x1 = np.diag(psi_d)
+    x1 = x1 + max(0.0, -float(np.linalg.eigvalsh(ph @ sym_xp(x1) @ ph)[0])) * np.eye(n - 1)
+    x2 = (vec * np.einsum("ki,k,ki->i", vec, psi_d, vec)) @ vec.T
+    h0, h1, hm = value(x2), value(x1), value(0.5 * (x1 + x2))
+    curv = 2.0 * (h0 + h1 - 2.0 * hm)  # h(theta) = h0 + slope theta + curv theta^2 / 2, curv <= 0
+    slope = h1 - h0 - 0.5 * curv
+    theta = 1.0 if curv >= 0 else float(np.clip(-slope / curv, 0.0, 1.0))
+    theta = max((0.0, 1.0, theta), key=lambda th: value(x2 + th * (x1 - x2)))
+    xr = x2 + theta * (x1 - x2)
+    # in floating point, raise X by delta Pi until sym(X P) is PSD; keep its positive part only
+    # (dropping PSD parts of Z lowers the row: still valid)
+    for _ in range(5):
+        zev, zvec = np.linalg.eigh(sym_xp(xr))
+        if zev[0] >= 0:
+            break
+        xr = xr + (-2.0 * float(zev[0]) / float(ev[0]) + 1e-300) * np.eye(n - 1)
+    else:
         return None
-    vz = zvec[:, keep] * np.sqrt(zev[keep])
-    z = vz @ vz.T  # the PSD matrix actually used (rounding-level clean-up of sym(XP))
+    x = q_nz @ xr @ q_nz.T
+    keep = zev > 1e-12 * zev[-1]
+    vz = q_nz @ (zvec[:, keep] * np.sqrt(zev[keep]))  # Z = vz vz^T, orthogonal to 1
+    z = vz @ vz.T
     const = 2.0 * psi.b * float(np.trace(z)) - float(np.trace(x @ x @ pmat)) + 2.0 * psi.k * _fixed_inner(spec, z)
     return _Row(-1, const, 2.0 * psi.k * _edge_inner(spec.edges, z), 2.0 * psi.a, vz)
 
@@ -639,7 +661,7 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     f_scale = float(grid.f(np.array([s]))[0])
 
     def to_value(g: float) -> float:
-        g = g * (1 - VALUE_RTOL)
+        g = float(g) * (1 - VALUE_RTOL)
         if g <= 0:
             return 0.0
         return math.sqrt(c1 * g) if objective == "worst" else c1 * g
