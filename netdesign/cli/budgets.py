@@ -163,7 +163,7 @@ def format_budgets(cmp, name: str = "") -> str:
          + "/".join(o for o in ("risk", "lambda2", "uniform") if o in objs) + "."),
         "",
         "lambda_2-max design (certified):",
-        table(["budget", "lambda_2 opt", "lambda_n", "edges", "EVaR upper", "EVaR lower", "worst EVaR",
+        table(["budget", "lambda_2 (max)", "lambda_n", "edges", "EVaR upper", "EVaR lower", "worst EVaR",
                f"d_min(EVaR<={num(cmp.spacing_target)})", "d_min risk", "status"], detail),
         "",
         ("EVaR upper/lower: Theorem 2 (corrected) from lambda_2 and lambda_n; * = lambda_n above the monotone "
