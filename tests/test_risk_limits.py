@@ -247,7 +247,7 @@ def test_infinite_risk_note_names_the_spacing_that_makes_it_finite():
 def test_design_with_infinite_risk_says_why(capsys):
     from netdesign.cli import main
 
-    code = main(["design", "--candidates", "band:20:3", "--budget", "40"])
+    code = main(["design", "--objective", "lambda2", "--candidates", "band:20:3", "--budget", "40"])
     out = capsys.readouterr().out
     assert code == 0 and "status: optimal" in out
     line = next(x for x in out.splitlines() if x.startswith("infinite risk for 19 of 19 pairs"))

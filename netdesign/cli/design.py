@@ -26,6 +26,7 @@ from netdesign.cli.common import num
 __all__ = ["design_options", "format_design", "format_risk_design", "register", "write_output"]
 
 _MAX_WEIGHT_ROWS = 40
+_REMEDY = "or a design with smaller sigma (a larger budget)"
 
 
 def _ceiling(text: str) -> str | float:
@@ -216,7 +217,7 @@ def format_risk_design(result, name: str = "", search=None) -> str:
     lines += ["", table(["u", "v", "weight"], rows)]
     if len(edges) > _MAX_WEIGHT_ROWS:
         lines.append(f"... {len(edges) - _MAX_WEIGHT_ROWS} more edges (write them all with --out FILE.csv)")
-    lines += ["", format_risk(result.risk, f"designed on {spec.label}")]
+    lines += ["", format_risk(result.risk, f"designed on {spec.label}", remedy=_REMEDY)]
     return "\n".join(lines)
 
 
@@ -264,6 +265,5 @@ def format_design(result, name: str = "") -> str:
     lines += ["", table(["u", "v", "weight"], rows)]
     if len(edges) > _MAX_WEIGHT_ROWS:
         lines.append(f"... {len(edges) - _MAX_WEIGHT_ROWS} more edges (write them all with --out FILE.csv)")
-    lines += ["", format_risk(c.risk, f"designed on {spec.label}", remedy="or a design with smaller sigma "
-                              "(a larger budget)")]
+    lines += ["", format_risk(c.risk, f"designed on {spec.label}", remedy=_REMEDY)]
     return "\n".join(lines)
