@@ -44,6 +44,7 @@ from typing import Literal
 import numpy as np
 
 import risk_core as rc
+from netdesign.design.eigen import DENSE_EIG_MAX_N, certified_extremes, sparse_laplacian
 from netdesign.design.sdp import Duals, SolverOutput
 from netdesign.design.spec import DesignSpec
 
@@ -52,8 +53,10 @@ __all__ = [
     "FEASIBILITY_RTOL",
     "Certificate",
     "Check",
+    "FactorDuals",
     "budget_lower_bound",
     "certify_design",
+    "design_spectrum",
     "lambda2_upper_bound",
 ]
 
@@ -113,6 +116,14 @@ class Certificate:
     checks : tuple of Check
     risk : RiskReport
         :func:`risk_core.assess_risk` of the designed network.
+    eigen_method : {"dense", "sparse"}
+        How ``lambda2`` and ``lambda_max`` were computed: ``eigvalsh`` (n <= 400), or
+        ARPACK Ritz pairs with residual and Sylvester-inertia enclosures
+        (:func:`netdesign.design.eigen.certified_extremes`). Every check uses the
+        conservative end of the enclosure (``lambda2_low``, ``lambda_max_high``).
+    lambda2_low, lambda_max_high : float
+        Certified lower bound on ``lambda_2`` and upper bound on ``lambda_n`` (equal to
+        ``lambda2`` and ``lambda_max`` with the dense method).
     """
 
     status: Status
@@ -138,6 +149,9 @@ class Certificate:
     rtol: float
     checks: tuple[Check, ...]
     risk: rc.RiskReport
+    eigen_method: str = "dense"
+    lambda2_low: float | None = None
+    lambda_max_high: float | None = None
 
     def failed(self) -> tuple[Check, ...]:
         """The checks that did not pass."""
@@ -159,7 +173,56 @@ class Certificate:
             "target_lambda2": self.target_lambda2, "target_risk": self.target_risk, "rtol": self.rtol,
             "checks": [{"name": c.name, "passed": c.passed, "detail": c.detail} for c in self.checks],
             "eigenvalues": risk["eigenvalues"], "pairs": risk["pairs"], "bounds": risk["bounds"],
+            "eigen_method": self.eigen_method, "lambda2_low": self.lambda2_low,
+            "lambda_max_high": self.lambda_max_high,
         })
+
+
+@dataclass(frozen=True, eq=False)
+class FactorDuals:
+    """A dual point given by low-rank factors: ``Z = F F^T``, ``Y = G G^T`` (PSD by construction).
+
+    The sparse formulation (:mod:`netdesign.design.bundle`) produces these; every bound
+    of this module accepts them in place of :class:`~netdesign.design.sdp.Duals` and
+    never forms an ``n x n`` matrix.
+
+    Attributes
+    ----------
+    lower_factor : ndarray, shape (n, r)
+        ``F`` (the multiplier of ``lambda_2 >= t``).
+    ceiling_factor : ndarray, shape (n, q)
+        ``G`` (the multiplier of ``L(w) <= ceiling I``); ``q = 0`` when none.
+    budget : float
+        Unused by the bounds (``nu`` is optimised exactly); kept for symmetry with ``Duals``.
+    mu : float
+        The shift ``mu`` of the lower LMI (at least every attainable ``lambda_2``).
+    """
+
+    lower_factor: np.ndarray
+    ceiling_factor: np.ndarray
+    budget: float
+    mu: float
+
+
+def _edge_quad(edges: np.ndarray, f: np.ndarray) -> np.ndarray:
+    if f.shape[1] == 0 or edges.size == 0:
+        return np.zeros(edges.shape[0])
+    d = f[edges[:, 0]] - f[edges[:, 1]]
+    return np.einsum("ij,ij->i", d, d)
+
+
+def _dual_terms(spec: DesignSpec, duals: Duals | FactorDuals) -> tuple[float, float, float, float, np.ndarray]:
+    """``(tr Z, <Z, 11^T>, tr Y, <Z - Y, L_F>, a)`` with ``a_e = <Z - Y, L_e>``; Z, Y PSD-projected."""
+    if isinstance(duals, FactorDuals):
+        f = np.asarray(duals.lower_factor, dtype=float).reshape(spec.n, -1)
+        g = np.asarray(duals.ceiling_factor, dtype=float).reshape(spec.n, -1)
+        a = _edge_quad(spec.edges, f) - _edge_quad(spec.edges, g)
+        fixed = float(spec.fixed_weights @ (_edge_quad(spec.fixed_edges, f) - _edge_quad(spec.fixed_edges, g))) \
+            if spec.fixed_edges.size else 0.0
+        return float(np.sum(f * f)), float(np.sum(f.sum(axis=0) ** 2)), float(np.sum(g * g)), fixed, a
+    z, y = _psd_part(duals.lower_lmi), _psd_part(duals.ceiling_lmi)
+    d = z - y
+    return float(np.trace(z)), float(z.sum()), float(np.trace(y)), _fixed_inner(spec, d), _edge_inner(spec, d)
 
 
 def _psd_part(m: np.ndarray) -> np.ndarray:
@@ -207,7 +270,7 @@ def _min_over_nu(a: np.ndarray, lo: np.ndarray, hi: np.ndarray, room: float) -> 
     return best
 
 
-def lambda2_upper_bound(spec: DesignSpec, duals: Duals, budget: float) -> float:
+def lambda2_upper_bound(spec: DesignSpec, duals: Duals | FactorDuals, budget: float) -> float:
     """Lagrangian upper bound on the max-``lambda_2`` optimum from (approximate) duals.
 
     Valid for any dual point (see the module notes); ``inf`` if ``Z`` has no positive part.
@@ -215,35 +278,29 @@ def lambda2_upper_bound(spec: DesignSpec, duals: Duals, budget: float) -> float:
     Parameters
     ----------
     spec : DesignSpec
-    duals : Duals
-        From :meth:`netdesign.design.sdp.MaxLambda2Program.solve` (``mu`` must be at least
-        every attainable ``lambda_2``, which that programme guarantees).
+    duals : Duals or FactorDuals
+        From :meth:`netdesign.design.sdp.MaxLambda2Program.solve` or the sparse formulation
+        (``mu`` must be at least every attainable ``lambda_2``, which both guarantee).
     budget : float
         Total budget, fixed edges included.
     """
-    z, y = _psd_part(duals.lower_lmi), _psd_part(duals.ceiling_lmi)
-    tr = float(np.trace(z))
+    tr, zj, tr_y, fixed, a = _dual_terms(spec, duals)
     if not tr > 0:
         return math.inf
-    z, y = z / tr, y / tr
-    d = z - y
-    n = spec.n
-    const = duals.mu * float(z.sum()) / n + spec.ceiling * float(np.trace(y)) + _fixed_inner(spec, d)
+    const = (duals.mu * zj / spec.n + spec.ceiling * tr_y + fixed) / tr
     if spec.m == 0:
         return const
     hi = spec.implied_upper(budget)
-    return const + _min_over_nu(_edge_inner(spec, d), spec.lower, hi, budget - spec.fixed_sum)
+    return const + _min_over_nu(a / tr, spec.lower, hi, budget - spec.fixed_sum)
 
 
-def budget_lower_bound(spec: DesignSpec, duals: Duals, target: float) -> float:
+def budget_lower_bound(spec: DesignSpec, duals: Duals | FactorDuals, target: float) -> float:
     """Lagrangian lower bound on the minimum budget for ``lambda_2 >= target`` (fixed edges included)."""
-    z, y = _psd_part(duals.lower_lmi), _psd_part(duals.ceiling_lmi)
-    d = z - y
-    const = (spec.fixed_sum - _fixed_inner(spec, d) - duals.mu * float(z.sum()) / spec.n
-             + target * float(np.trace(z)) - spec.ceiling * float(np.trace(y)))
+    tr, zj, tr_y, fixed, a = _dual_terms(spec, duals)
+    const = spec.fixed_sum - fixed - duals.mu * zj / spec.n + target * tr - spec.ceiling * tr_y
     if spec.m == 0:
         return const
-    s = 1.0 - _edge_inner(spec, d)
+    s = 1.0 - a
     hi = spec.implied_upper(None)
     return const + float(np.sum(np.minimum(s * spec.lower, s * hi)))
 
@@ -283,30 +340,32 @@ def certify_design(spec: DesignSpec, weights: np.ndarray, *, budget: float | Non
         raise rc.InvalidParameterError(f"weights must have shape ({spec.m},), got {w.shape}")
     p = spec.params
     kind: Kind = "max_lambda2" if budget is not None else "min_budget"
-    lam = np.linalg.eigvalsh(spec.laplacian(w))
-    lam2, lam_n = float(lam[1]), float(lam[-1])
+    spectrum = design_spectrum(spec, w)
+    lam2, lam_n = spectrum.lambda2, spectrum.lambda_max
+    lam2_lo, lam_n_hi = spectrum.lambda2_low, spectrum.lambda_max_high
     used = float(w.sum()) + spec.fixed_sum
     checks: list[Check] = []
 
     def check(name: str, ok: bool, detail: str) -> None:
         checks.append(Check(name, bool(ok), detail))
 
-    check("connected", lam2 > 1e-12 * max(1.0, lam_n), f"lambda_2 = {lam2:.10g}")
+    enclosure = "" if spectrum.method == "dense" else f" (certified >= {lam2_lo:.10g}, sparse eigensolver)"
+    check("connected", lam2_lo > 1e-12 * max(1.0, lam_n), f"lambda_2 = {lam2:.10g}{enclosure}")
     if budget is not None:
         check("budget", used <= budget * (1 + FEASIBILITY_RTOL), f"sum(w) = {used:.10g} <= budget {budget:.10g}")
     viol = float(max(0.0, np.max(spec.lower - w, initial=0.0), np.max(w - spec.upper, initial=0.0)))
     scale = max(1.0, float(np.max(np.abs(w), initial=0.0)))
     check("bounds", viol <= FEASIBILITY_RTOL * scale, f"largest bound violation {viol:.3g}")
-    check("ceiling", lam_n <= spec.ceiling * (1 + FEASIBILITY_RTOL),
-          f"lambda_n = {lam_n:.10g} <= {spec.ceiling_mode} ceiling {spec.ceiling:.10g}")
+    check("ceiling", lam_n_hi <= spec.ceiling * (1 + FEASIBILITY_RTOL),
+          f"lambda_n = {lam_n_hi:.10g} <= {spec.ceiling_mode} ceiling {spec.ceiling:.10g}")
     report = rc.assess_risk(spec.graph(w), p)
     check("stable", report.stable, report.stability_message)
     lam_star = report.monotone_ceiling
-    monotone = lam_n <= lam_star
+    monotone = lam_n_hi <= lam_star
     if spec.ceiling_mode == "monotone" or target_risk is not None:
         check("monotone_regime", monotone, f"lambda_n = {lam_n:.10g} <= lambda* = {lam_star:.10g}")
     if target_lambda2 is not None:
-        check("target_lambda2", lam2 >= target_lambda2 * (1 - FEASIBILITY_RTOL),
+        check("target_lambda2", lam2_lo >= target_lambda2 * (1 - FEASIBILITY_RTOL),
               f"lambda_2 = {lam2:.10g} >= target {target_lambda2:.10g}")
     if target_risk is not None:
         b = report.bounds
@@ -322,7 +381,7 @@ def certify_design(spec: DesignSpec, weights: np.ndarray, *, budget: float | Non
         else:
             lb = budget_lower_bound(spec, output.duals, target_lambda2)  # type: ignore[arg-type]
     if kind == "max_lambda2":
-        gap = (ub - lam2) / lam2 if ub is not None and lam2 > 0 else math.inf
+        gap = (ub - lam2_lo) / lam2_lo if ub is not None and lam2_lo > 0 else math.inf
         agree = solver_value is not None and abs(lam2 - solver_value) <= rtol * max(lam2, 1e-300)
         check("solver_agreement", agree, f"independent lambda_2 {lam2:.10g} vs solver t "
               + ("none" if solver_value is None else f"{solver_value:.10g}"))
@@ -342,4 +401,16 @@ def certify_design(spec: DesignSpec, weights: np.ndarray, *, budget: float | Non
     edges_used = int(np.count_nonzero(w > 0) + np.count_nonzero(spec.fixed_weights > 0))
     return Certificate(status, kind, lam2, lam_n, solver_value, ub, lb, gap, budget, used, spec.ceiling,
                        spec.ceiling_mode, report.stability_ceiling, lam_star, report.stable, bool(monotone), viol,
-                       edges_used, target_lambda2, target_risk, rtol, tuple(checks), report)
+                       edges_used, target_lambda2, target_risk, rtol, tuple(checks), report, spectrum.method, lam2_lo,
+                       lam_n_hi)
+
+
+def design_spectrum(spec: DesignSpec, weights: np.ndarray, *, dense_max_n: int = DENSE_EIG_MAX_N):
+    """Certified ``lambda_2`` and ``lambda_n`` of the design ``weights`` (fixed edges included).
+
+    Dense ``eigvalsh`` up to ``dense_max_n`` vehicles, sparse Ritz pairs with certified
+    enclosures above (:func:`netdesign.design.eigen.certified_extremes`).
+    """
+    w = np.concatenate([np.asarray(weights, dtype=float), spec.fixed_weights])
+    lap = sparse_laplacian(spec.n, np.vstack([spec.edges, spec.fixed_edges]), w)
+    return certified_extremes(lap, dense_max_n=dense_max_n)

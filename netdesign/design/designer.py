@@ -14,6 +14,7 @@ constraints raise :class:`InfeasibleDesignError` naming them.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 from typing import Literal
@@ -21,15 +22,18 @@ from typing import Literal
 import numpy as np
 
 import risk_core as rc
-from netdesign.design.certify import DEFAULT_RTOL, Certificate, certify_design
+from netdesign.design.certify import DEFAULT_RTOL, Certificate, certify_design, design_spectrum
+from netdesign.design.eigen import DENSE_EIG_MAX_N, gershgorin_max, sparse_laplacian
 from netdesign.design.sdp import (
     CLARABEL_MAX_N,
+    SCS_TIME_LIMIT,
     MaxLambda2Program,
     MinBudgetProgram,
     SolverName,
     SolverOutput,
     check_solver,
 )
+from netdesign.design.sdp_sparse import SPARSE_TIME_LIMIT, SparseMaxLambda2Program, SparseMinBudgetProgram
 from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
 from netdesign.design.targets import required_lambda2
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
@@ -37,11 +41,18 @@ from risk_core._validation import check_positive
 
 __all__ = [
     "CLARABEL_RETRY_MAX_N",
+    "ESTIMATE_NOTICE_SECONDS",
+    "FORMULATIONS",
     "PRUNE_RTOL",
+    "SPARSE_MAX_DENSITY",
+    "SPARSE_MIN_N",
+    "SPARSE_PRUNE_RTOL",
     "Attempt",
     "DesignResult",
     "Designer",
+    "choose_formulation",
     "design_from_problem",
+    "estimate_seconds",
     "maximize_lambda2",
     "minimize_budget",
     "minimize_budget_for_risk",
@@ -51,6 +62,9 @@ __all__ = [
 #: Free weights below ``PRUNE_RTOL * max(w)`` are set to zero (solvers leave ~1e-9..1e-7
 #: relative residue on edges the optimum does not use); the design is certified after pruning.
 PRUNE_RTOL = 1e-6
+#: The same for the sparse formulation: its optima spread weight over many edges, some of them
+#: legitimately ~1e-5 of the largest, and Clarabel's residue on unused edges is ~1e-9 relative.
+SPARSE_PRUNE_RTOL = 1e-9
 #: Clarabel is tried as a fallback only up to this many vehicles (its cost grows like n^6).
 CLARABEL_RETRY_MAX_N = 2 * CLARABEL_MAX_N
 #: Relative margin by which the min-budget problems tighten the target and the ceiling
@@ -59,6 +73,38 @@ CLARABEL_RETRY_MAX_N = 2 * CLARABEL_MAX_N
 _MARGIN = {"clarabel": 1e-7, "scs": 1e-6}
 
 Kind = Literal["max_lambda2", "min_budget", "min_budget_risk"]
+Formulation = Literal["dense", "sparse"]
+FORMULATIONS: tuple[Formulation, ...] = ("dense", "sparse")
+
+#: The sparse formulation is chosen automatically from this many vehicles on ...
+SPARSE_MIN_N = 30
+#: ... for candidate sets with at most this fraction of the n(n-1)/2 possible edges.
+SPARSE_MAX_DENSITY = 0.25
+#: Designs estimated to take longer than this print a one-line estimate on stderr first.
+ESTIMATE_NOTICE_SECONDS = 10.0
+
+
+def _density(spec: DesignSpec) -> float:
+    m = spec.m + int(np.count_nonzero(spec.fixed_weights > 0))
+    return m / (spec.n * (spec.n - 1) / 2)
+
+
+def choose_formulation(spec: DesignSpec) -> Formulation:
+    """``"sparse"`` for sparse candidate sets (``n >= SPARSE_MIN_N``, density <= ``SPARSE_MAX_DENSITY``), else ``"dense"``.
+
+    Measured in ``benchmarks/bench_design.py``: the sparse formulation is 50-100x faster
+    on band candidates; on complete candidates its LMI has no sparsity to exploit and the
+    dense one (with SCS) is faster.
+    """
+    return "sparse" if spec.n >= SPARSE_MIN_N and _density(spec) <= SPARSE_MAX_DENSITY else "dense"
+
+
+def estimate_seconds(spec: DesignSpec, formulation: Formulation) -> float:
+    """A rough wall-time estimate of one design (2 shared cores; fitted to the benchmark's runs)."""
+    m = spec.m
+    if formulation == "sparse":
+        return 0.5 + 2e-6 * m ** 2 * max(1.0, 2.0 * m / spec.n / 10.0) ** 2
+    return 2.0 + 7e-5 * spec.n ** 2 * max(1.0, 4.0 / max(_density(spec), 1e-3)) ** 0.5
 
 
 @dataclass(frozen=True)
@@ -71,6 +117,7 @@ class Attempt:
     certificate_status: str
     seconds: float
     message: str = ""
+    formulation: str = "dense"
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,6 +141,8 @@ class DesignResult:
     budget : float or None
         The budget (max problem) or the certified minimum budget found (min problems).
     target_lambda2, target_risk : float or None
+    formulation : {"dense", "sparse"}
+        The SDP formulation of the returned design (see :func:`choose_formulation`).
     """
 
     kind: Kind
@@ -107,6 +156,7 @@ class DesignResult:
     budget: float | None
     target_lambda2: float | None = None
     target_risk: float | None = None
+    formulation: str = "dense"
 
     @property
     def status(self) -> str:
@@ -148,6 +198,7 @@ class DesignResult:
             "target_lambda2": self.target_lambda2,
             "target_risk": self.target_risk,
             "solver": self.solver,
+            "formulation": self.formulation,
             "seconds": self.seconds,
             "edges_used": c.edges_used,
             "weights": [[u, v, w] for u, v, w in self.edge_list()],
@@ -155,6 +206,7 @@ class DesignResult:
                                                    "monotone_ceiling", "bound_violation", "rtol", "checks")},
             "attempts": [{"solver": a.solver, "tight": a.tight, "solver_status": a.solver_status,
                           "certificate_status": a.certificate_status, "seconds": a.seconds,
+                          "formulation": a.formulation,
                           **({"message": a.message} if a.message else {})} for a in self.attempts],
             "parameters": risk["parameters"],
             "eigenvalues": cert["eigenvalues"],
@@ -163,16 +215,25 @@ class DesignResult:
         })
 
 
-def _prune(spec: DesignSpec, w: np.ndarray) -> np.ndarray:
+def _prune(spec: DesignSpec, w: np.ndarray, rtol: float = PRUNE_RTOL) -> np.ndarray:
     w = np.clip(w, spec.lower, spec.upper)
     top = float(w.max(initial=0.0))
     if top > 0:
-        w = np.where((w < PRUNE_RTOL * top) & (spec.lower == 0), 0.0, w)
+        w = np.where((w < rtol * top) & (spec.lower == 0), 0.0, w)
     return w
 
 
 def _blend(spec: DesignSpec, w: np.ndarray, alpha: float) -> np.ndarray:
     return np.minimum(spec.lower + alpha * (w - spec.lower), spec.upper)
+
+
+def _lambda_max(spec: DesignSpec, w: np.ndarray) -> float:
+    """An upper bound on ``lambda_n`` that the certificate accepts: exact for small n, else certified."""
+    if spec.n <= DENSE_EIG_MAX_N:
+        return float(np.linalg.eigvalsh(spec.laplacian(w))[-1])
+    lap = sparse_laplacian(spec.n, np.vstack([spec.edges, spec.fixed_edges]), np.concatenate([w, spec.fixed_weights]))
+    top = gershgorin_max(lap)
+    return top if top <= spec.ceiling * (1 - 1e-12) else design_spectrum(spec, w).lambda_max_high
 
 
 def _restore_max(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
@@ -187,7 +248,7 @@ def _restore_max(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
     target = spec.ceiling * (1 - 1e-12)
 
     def lam_n(a: float) -> float:
-        return float(np.linalg.eigvalsh(spec.laplacian(_blend(spec, w, a)))[-1])
+        return _lambda_max(spec, _blend(spec, w, a))
 
     top = lam_n(alpha)
     if top > target:
@@ -206,7 +267,7 @@ def _restore_max(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
 def _restore_min(spec: DesignSpec, w: np.ndarray, target: float) -> np.ndarray:
     """Scale up (at most by 1e-4) if ``lambda_2`` is a hair short of the target."""
     def lam2(a: float) -> float:
-        return float(np.linalg.eigvalsh(spec.laplacian(_blend(spec, w, a)))[1])
+        return design_spectrum(spec, _blend(spec, w, a)).lambda2_low
 
     now = lam2(1.0)
     if now >= target or now <= 0:
@@ -220,23 +281,51 @@ def _restore_min(spec: DesignSpec, w: np.ndarray, target: float) -> np.ndarray:
 
 
 class Designer:
-    """Solve several design problems on one spec, compiling each SDP once.
+    """Solve several design problems on one spec, building each SDP once.
 
     Parameters
     ----------
     spec : DesignSpec
     solver : {"clarabel", "scs"}, optional
-        Default: Clarabel up to ``CLARABEL_MAX_N`` vehicles, SCS above.
+        Default: Clarabel up to ``CLARABEL_MAX_N`` vehicles, SCS above (dense
+        formulation); the sparse formulation always uses Clarabel, so ``solver="scs"``
+        selects the dense formulation unless ``formulation="sparse"``.
     rtol : float, default DEFAULT_RTOL
         Tolerance of the certificate (solver agreement and certified gap).
+    formulation : {"dense", "sparse"}, optional
+        Default: :func:`choose_formulation` (sparse for sparse candidate sets).
+    progress : bool, optional
+        A progress bar (tqdm) over the attempts and a one-line estimate for long designs,
+        on stderr; default: when stderr is a terminal.
+
+    Notes
+    -----
+    The programmes are built once per Designer (:attr:`max_program`, :attr:`min_program`
+    and their sparse counterparts) and re-solved for every budget or target with new
+    parameter values, so a budget sweep pays the construction once.
     """
 
-    def __init__(self, spec: DesignSpec, *, solver: str | None = None, rtol: float = DEFAULT_RTOL) -> None:
+    def __init__(self, spec: DesignSpec, *, solver: str | None = None, rtol: float = DEFAULT_RTOL,
+                 formulation: str | None = None, progress: bool | None = None) -> None:
         self.spec = spec
-        self.solver = check_solver(solver, spec.n)
+        if formulation is None:
+            auto = choose_formulation(spec)
+            self.formulation: Formulation = "dense" if (auto == "sparse" and solver is not None
+                                                       and str(solver).lower() == "scs") else auto
+        elif str(formulation).lower() in FORMULATIONS:
+            self.formulation = str(formulation).lower()  # type: ignore[assignment]
+        else:
+            raise rc.InvalidParameterError(f"formulation must be one of {', '.join(FORMULATIONS)}, "
+                                           f"got {formulation!r}")
+        self.solver = check_solver(solver, spec.n) if self.formulation == "dense" else check_solver(
+            solver or "clarabel", spec.n)
         self.rtol = check_positive("rtol", rtol)
+        self.progress = progress
         self._max: MaxLambda2Program | None = None
         self._min: MinBudgetProgram | None = None
+        self._smax: SparseMaxLambda2Program | None = None
+        self._smin: SparseMinBudgetProgram | None = None
+        self._noticed = False
 
     @property
     def max_program(self) -> MaxLambda2Program:
@@ -252,16 +341,39 @@ class Designer:
             self._min = MinBudgetProgram(self.spec)
         return self._min
 
-    def _plan(self) -> list[tuple[SolverName, bool]]:
-        first = self.solver
-        plan: list[tuple[SolverName, bool]] = [(first, False)]
-        if first == "clarabel":
-            plan.append(("scs", True))
-        else:
-            plan.append(("scs", True))
+    @property
+    def sparse_max_program(self) -> SparseMaxLambda2Program:
+        """The sparse max-``lambda_2`` programme (built on first use)."""
+        if self._smax is None:
+            self._smax = SparseMaxLambda2Program(self.spec)
+        return self._smax
+
+    @property
+    def sparse_min_program(self) -> SparseMinBudgetProgram:
+        """The sparse min-budget programme (built on first use)."""
+        if self._smin is None:
+            self._smin = SparseMinBudgetProgram(self.spec)
+        return self._smin
+
+    def _plan(self) -> list[tuple[SolverName, bool, Formulation]]:
+        if self.formulation == "sparse":
+            plan: list[tuple[SolverName, bool, Formulation]] = [("clarabel", False, "sparse"),
+                                                                  ("clarabel", True, "sparse")]
             if self.spec.n <= CLARABEL_RETRY_MAX_N:
-                plan.append(("clarabel", False))
+                plan.append(("scs", True, "dense"))
+            return plan
+        first = self.solver
+        plan = [(first, False, "dense")]
+        if first == "clarabel":
+            plan.append(("scs", True, "dense"))
+        else:
+            plan.append(("scs", True, "dense"))
+            if self.spec.n <= CLARABEL_RETRY_MAX_N:
+                plan.append(("clarabel", False, "dense"))
         return plan
+
+    def _lambda_max(self, w: np.ndarray) -> float:
+        return _lambda_max(self.spec, w)
 
     def maximize(self, budget: float) -> DesignResult:
         """Maximise ``lambda_2`` subject to ``sum(w) <= budget`` (fixed edges included)."""
@@ -272,11 +384,16 @@ class Designer:
                 f"budget {budget:g} is smaller than the fixed edge weights ({spec.fixed_sum:g}) plus the minimum "
                 f"weights ({spec.min_budget - spec.fixed_sum:g}) = {spec.min_budget:g}; raise the budget or lower them")
 
-        def solve(solver: SolverName, tight: bool) -> tuple[SolverOutput, np.ndarray | None]:
-            out = self.max_program.solve(budget, solver=solver, tight=tight)
+        def solve(solver: SolverName, tight: bool, formulation: Formulation) -> tuple[SolverOutput, np.ndarray | None]:
+            if formulation == "sparse":
+                out = self.sparse_max_program.solve(budget, tight=tight, lambda_max=self._lambda_max,
+                                                    time_limit=SPARSE_TIME_LIMIT)
+            else:
+                out = self.max_program.solve(budget, solver=solver, tight=tight)
             if out.weights is None:
                 return out, None
-            return out, _restore_max(spec, _prune(spec, out.weights), budget)
+            prune = SPARSE_PRUNE_RTOL if formulation == "sparse" else PRUNE_RTOL
+            return out, _restore_max(spec, _prune(spec, out.weights, prune), budget)
 
         def cert(w: np.ndarray, out: SolverOutput) -> Certificate:
             return certify_design(spec, w, budget=budget, output=out, rtol=self.rtol)
@@ -292,13 +409,18 @@ class Designer:
                 f"target lambda_2 = {target:.6g} is above the {spec.ceiling_mode} ceiling {spec.ceiling:.6g}: "
                 "lambda_2 <= lambda_n <= ceiling for every design; lower the target or raise the ceiling")
 
-        def solve(solver: SolverName, tight: bool) -> tuple[SolverOutput, np.ndarray | None]:
+        def solve(solver: SolverName, tight: bool, formulation: Formulation) -> tuple[SolverOutput, np.ndarray | None]:
             margin = _MARGIN[solver] / (10.0 if tight else 1.0)
             t_solve = min(target * (1 + margin), spec.ceiling * (1 - margin))
-            out = self.min_program.solve(t_solve, solver=solver, tight=tight, ceiling=spec.ceiling * (1 - margin))
+            if formulation == "sparse":
+                out = self.sparse_min_program.solve(t_solve, tight=tight, ceiling=spec.ceiling * (1 - margin),
+                                                    lambda_max=self._lambda_max, time_limit=SPARSE_TIME_LIMIT)
+            else:
+                out = self.min_program.solve(t_solve, solver=solver, tight=tight, ceiling=spec.ceiling * (1 - margin))
             if out.weights is None:
                 return out, None
-            return out, _restore_min(spec, _prune(spec, out.weights), target)
+            prune = SPARSE_PRUNE_RTOL if formulation == "sparse" else PRUNE_RTOL
+            return out, _restore_min(spec, _prune(spec, out.weights, prune), target)
 
         def cert(w: np.ndarray, out: SolverOutput) -> Certificate:
             # The Lagrangian bound is for the problem as posed (target and ceiling without margins).
@@ -307,28 +429,60 @@ class Designer:
         kind: Kind = "min_budget" if target_risk is None else "min_budget_risk"
         return self._run(kind, solve, cert, target_lambda2=target, target_risk=target_risk)
 
+    def _show(self) -> bool:
+        return sys.stderr.isatty() if self.progress is None else bool(self.progress)
+
+    def _notice(self) -> None:
+        """One line on stderr before a long design (once per Designer)."""
+        if self._noticed or not self._show():
+            return
+        self._noticed = True
+        est = estimate_seconds(self.spec, self.formulation)
+        if est >= ESTIMATE_NOTICE_SECONDS:
+            limit = SPARSE_TIME_LIMIT if self.formulation == "sparse" else SCS_TIME_LIMIT
+            sys.stderr.write(f"netdesign: {self.spec.n} vehicles, {self.spec.m} candidate edges, {self.formulation} "
+                             f"formulation: estimated {est:.0f} s per design (time limit {limit:.0f} s per attempt)\n")
+            sys.stderr.flush()
+
     def _run(self, kind: Kind, solve, cert, *, budget: float | None = None, target_lambda2: float | None = None,
              target_risk: float | None = None) -> DesignResult:
         start = time.perf_counter()
         attempts: list[Attempt] = []
-        best: tuple[Certificate, np.ndarray, str] | None = None
+        best: tuple[Certificate, np.ndarray, str, str] | None = None
         said_infeasible = []
-        for solver, tight in self._plan():
-            if tight and any(a.solver == "scs" and a.solver_status != "optimal" for a in attempts):
-                continue  # SCS stopped at its iteration or time limit: a tighter tolerance cannot help
-            out, w = solve(solver, tight)
-            if w is None:
-                attempts.append(Attempt(solver, tight, out.status, "none", out.seconds, out.message))
-                if out.status.startswith("infeasible"):
-                    said_infeasible.append(solver)
-                continue
-            c = cert(w, out)
-            attempts.append(Attempt(solver, tight, out.status, c.status, out.seconds, out.message))
-            if c.status == "optimal":
-                best = (c, w, solver)
-                break
-            if c.status == "inaccurate" and (best is None or c.gap < best[0].gap):
-                best = (c, w, solver)
+        self._notice()
+        plan = self._plan()
+        bar = None
+        if self._show():
+            from tqdm import tqdm
+
+            bar = tqdm(total=len(plan), desc=f"design ({self.formulation})", unit="attempt", file=sys.stderr,
+                       leave=False)
+        try:
+            for solver, tight, formulation in plan:
+                if bar is not None:
+                    bar.set_postfix_str(f"{formulation}/{solver}{' tight' if tight else ''}")
+                if tight and any(a.solver == "scs" and a.solver_status != "optimal" and a.formulation == formulation
+                                 for a in attempts):
+                    continue  # SCS stopped at its iteration or time limit: a tighter tolerance cannot help
+                out, w = solve(solver, tight, formulation)
+                if bar is not None:
+                    bar.update(1)
+                if w is None:
+                    attempts.append(Attempt(solver, tight, out.status, "none", out.seconds, out.message, formulation))
+                    if out.status.startswith("infeasible"):
+                        said_infeasible.append(solver)
+                    continue
+                c = cert(w, out)
+                attempts.append(Attempt(solver, tight, out.status, c.status, out.seconds, out.message, formulation))
+                if c.status == "optimal":
+                    best = (c, w, solver, formulation)
+                    break
+                if c.status == "inaccurate" and (best is None or c.gap < best[0].gap):
+                    best = (c, w, solver, formulation)
+        finally:
+            if bar is not None:
+                bar.close()
         if best is None:
             if said_infeasible and kind != "max_lambda2":
                 self._explain_infeasible(target_lambda2, target_risk)  # raises if certified infeasible
@@ -337,10 +491,10 @@ class Designer:
             raise SolverFailedError(
                 f"no solver produced a design that passes the certificate ({tried}); try the other solver with "
                 "--solver, a looser rtol, rescaling the budget, or fewer candidate edges")
-        c, w, solver = best
+        c, w, solver, formulation = best
         found_budget = budget if kind == "max_lambda2" else c.budget_used
         return DesignResult(kind, self.spec, w, self.spec.graph(w), c, solver, tuple(attempts),
-                            time.perf_counter() - start, found_budget, target_lambda2, target_risk)
+                            time.perf_counter() - start, found_budget, target_lambda2, target_risk, formulation)
 
     def _explain_infeasible(self, target: float | None, target_risk: float | None) -> None:
         """Certify that ``target`` is out of reach (solver said infeasible) and raise with the reason."""
