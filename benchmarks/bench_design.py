@@ -27,6 +27,17 @@ Usage::
 
 Targets (issue 3): n = 100 at least 5x faster than the fastest straightforward
 formulation; n = 200 within 60 s on 2 cores; lambda_2 within 1e-4 relative of the optimum.
+
+Issue 8 (``--sparse``): sparse candidate sets, B = 10 N, each design in a fresh worker
+(peak RSS from ``resource.getrusage``): the automatic choice (sparse formulation on
+sparse candidates) against the dense formulation (today's implementation, SCS) as
+baseline, alternated, with ``--baseline-timeout`` on the baseline (a timed-out baseline
+gives a lower bound on the ratio). Cases: band:100:5, band:200:5, band:1000:5, a
+seeded random geometric graph of 500 vehicles with mean degree ~8 (``rgg:500:8``), and
+complete:400 / complete:800 (dense candidates: the automatic choice is the dense one).
+Targets: band:200:5 <= 5 s and band:1000:5 <= 60 s certified (gap <= 1e-4), rgg:500:8 <= 60 s,
+band:100:5 >= 50x faster than the baseline with the same lambda_2 within 1e-4,
+complete:400 <= 14 s, peak RSS of band:1000:5 < 2 GiB.
 """
 
 from __future__ import annotations
@@ -46,8 +57,51 @@ def budget(n: int) -> float:
     return LAMBDA2 * (n - 1) / 2.0
 
 
+def geometric_candidates(n: int, degree: float, seed: int = 1):
+    """Seeded random geometric graph in the unit square (radius grown by 5% until connected)."""
+    import math
+
+    import numpy as np
+
+    import risk_core as rc
+
+    rng = np.random.default_rng(seed)
+    pts = rng.random((n, 2))
+    dist = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    iu = np.triu_indices(n, 1)
+    radius = math.sqrt(degree / (math.pi * n))
+    while True:
+        keep = dist[iu] <= radius
+        g = rc.PlatoonGraph(n, np.stack([iu[0][keep], iu[1][keep]], axis=1), np.ones(int(keep.sum())))
+        if np.unique(g.components()).size == 1:
+            return g
+        radius *= 1.05
+
+
+def candidates(name: str):
+    if name.startswith("rgg:"):
+        _, n, degree = name.split(":")
+        return geometric_candidates(int(n), float(degree))
+    return name
+
+
+def sparse_worker(task: dict) -> dict:
+    from netdesign.design import Designer, make_spec
+
+    start = time.perf_counter()
+    spec = make_spec(candidates(task["candidates"]))
+    r = Designer(spec, formulation=task["formulation"], progress=False).maximize(task["budget"])
+    seconds = time.perf_counter() - start
+    return {"seconds": seconds, "lambda2": r.lambda2, "status": r.status, "solver": r.solver,
+            "formulation": r.formulation, "gap": r.certificate.gap, "m": spec.m, "n": spec.n,
+            "rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
 def worker(task: dict) -> dict:
     import warnings
+
+    if task.get("method") == "issue8":
+        return sparse_worker(task)
 
     import numpy as np
 
@@ -109,12 +163,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--memory-gb", type=float, default=None, help="address-space limit per worker "
                         "(default: 80%% of physical memory)")
     parser.add_argument("--timeout", type=float, default=1800.0, help="seconds per worker (default 1800)")
+    parser.add_argument("--sparse", action="store_true", help="issue 8: sparse candidate sets (see the notes)")
+    parser.add_argument("--cases", help="--sparse: comma-separated candidate sets (default: all of issue 8)")
+    parser.add_argument("--baseline-timeout", type=float, default=300.0,
+                        help="--sparse: seconds for the dense baseline (default 300)")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
         print(json.dumps(worker(json.loads(args.worker))))
         return 0
     memory = args.memory_gb or 0.8 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    if args.sparse:
+        return sparse_main(args, memory)
     sizes = [60] if args.quick else (args.sizes or [60, 100, 200])
     import cvxpy
     from netdesign.design.sdp import SCS_EPS
@@ -178,6 +238,73 @@ def main(argv: list[str] | None = None) -> int:
             ok &= ours["seconds"] <= 60
     if unverified:
         print(f"speed-up not measurable for n = {', '.join(map(str, unverified))}: every projected run failed")
+    print("targets met" if ok else "TARGETS NOT MET")
+    return 0 if ok else 1
+
+
+SPARSE_CASES = ["band:100:5", "band:200:5", "band:1000:5", "rgg:500:8", "complete:400", "complete:800"]
+_BASELINE_UP_TO = {"band:100:5", "band:200:5", "rgg:500:8", "complete:400"}
+
+
+def sparse_main(args, memory: float) -> int:
+    import cvxpy
+
+    cases = args.cases.split(",") if args.cases else SPARSE_CASES
+    print(f"# bench_design --sparse: B = 10 N; cores {os.cpu_count()} (shared); cvxpy {cvxpy.__version__}; "
+          f"worker limits {memory:.1f} GB, {args.timeout:.0f} s (baseline {args.baseline_timeout:.0f} s)", flush=True)
+    header = (f"{'candidates':<13} {'n':>5} {'m':>6}  {'formulation':<11} {'solver':<9} {'seconds':>9} "
+              f"{'lambda_2':>14} {'cert.gap':>8} {'RSS MB':>7}  status")
+    print(header)
+    print("-" * len(header), flush=True)
+    results: dict[tuple[str, str], dict] = {}
+    for name in cases:
+        n = int(name.split(":")[1])
+        budget = 10.0 * n
+        runs = [("auto", args.timeout)]
+        if name in _BASELINE_UP_TO:
+            runs.append(("dense", args.baseline_timeout))
+        for formulation, timeout in runs:
+            task = {"method": "issue8", "candidates": name, "budget": budget,
+                    "formulation": None if formulation == "auto" else formulation}
+            r = run_task(task, memory_gb=memory, timeout=timeout)
+            results[(name, formulation)] = r
+            label = "auto" if formulation == "auto" else "dense (base)"
+            if "failed" in r:
+                print(f"{name:<13} {n:>5} {'':>6}  {label:<11} {'':<9} {r['seconds']:>9.2f}  FAILED: {r['failed']}",
+                      flush=True)
+                continue
+            label = r["formulation"] + ("" if formulation == "auto" else " (base)")
+            print(f"{name:<13} {r['n']:>5} {r['m']:>6}  {label:<11} {r['solver']:<9} {r['seconds']:>9.2f} "
+                  f"{r['lambda2']:>14.9f} {r['gap']:>8.1e} {r['rss_mb']:>7.0f}  {r['status']}", flush=True)
+    print()
+    ok = True
+    limits = {"band:200:5": 5.0, "band:1000:5": 60.0, "rgg:500:8": 60.0, "complete:400": 14.0}
+    for name in cases:
+        new, base = results.get((name, "auto")), results.get((name, "dense"))
+        if new is None or "failed" in new:
+            print(f"{name}: FAILED")
+            ok = False
+            continue
+        line = f"{name}: {new['seconds']:.2f} s ({new['formulation']}, {new['status']}, gap {new['gap']:.1e})"
+        good = new["status"] == "optimal" and new["gap"] <= 1e-4
+        if name in limits:
+            good &= new["seconds"] <= limits[name]
+            line += f", limit {limits[name]:g} s"
+        if base is not None:
+            if "failed" in base:
+                line += f"; baseline failed after {base['seconds']:.0f} s ({base['failed']}): >= " \
+                        f"{base['seconds'] / new['seconds']:.0f}x"
+            else:
+                ratio = base["seconds"] / new["seconds"]
+                diff = abs(base["lambda2"] - new["lambda2"]) / new["lambda2"]
+                line += f"; baseline {base['seconds']:.2f} s ({base['status']}) = {ratio:.1f}x, lambda_2 diff {diff:.1e}"
+                if name == "band:100:5":
+                    good &= ratio >= 50 and diff <= 1e-4
+        if name == "band:1000:5":
+            good &= new["rss_mb"] < 2048
+            line += f", peak RSS {new['rss_mb']:.0f} MB"
+        print(line + ("" if good else "  <- TARGET NOT MET"))
+        ok &= good
     print("targets met" if ok else "TARGETS NOT MET")
     return 0 if ok else 1
 

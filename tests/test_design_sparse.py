@@ -1,0 +1,200 @@
+"""The sparse formulation (issue 8): agreement with the dense one, closed forms, dual bounds, eigen-enclosures."""
+
+from __future__ import annotations
+
+import math
+
+import networkx as nx
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import risk_core as rc
+from netdesign.design import Designer, make_spec
+from netdesign.design.certify import FactorDuals, budget_lower_bound, lambda2_upper_bound
+from netdesign.design.designer import choose_formulation
+from netdesign.design.eigen import certified_extremes, inertia_below, sparse_laplacian
+from netdesign.design.sdp_sparse import haar_basis
+
+
+def geometric_candidates(n: int, degree: float, seed: int) -> rc.PlatoonGraph:
+    """Random geometric graph in the unit square, mean degree ~``degree``, radius grown until connected."""
+    rng = np.random.default_rng(seed)
+    pts = rng.random((n, 2))
+    dist = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    iu = np.triu_indices(n, 1)
+    radius = math.sqrt(degree / (math.pi * n))
+    while True:
+        keep = dist[iu] <= radius
+        g = rc.PlatoonGraph(n, np.stack([iu[0][keep], iu[1][keep]], axis=1), np.ones(int(keep.sum())))
+        if np.unique(g.components()).size == 1:
+            return g
+        radius *= 1.05
+
+
+def networkx_spectrum(spec, weights):
+    """Independent eigenvalues: networkx Laplacian + numpy."""
+    g = nx.Graph()
+    g.add_nodes_from(range(spec.n))
+    for (u, v), w in zip(np.vstack([spec.edges, spec.fixed_edges]), np.r_[weights, spec.fixed_weights]):
+        if w > 0:
+            g.add_edge(int(u), int(v), weight=float(w))
+    return np.linalg.eigvalsh(nx.laplacian_matrix(g, nodelist=range(spec.n), weight="weight").toarray().astype(float))
+
+
+@pytest.mark.parametrize("cands", ["band:37:4", "path:16", "cycle:20"])
+def test_haar_basis_is_orthonormal_and_sparse(cands):
+    g = rc.graph_from_spec(cands)
+    h = haar_basis(g.n, g.edges)
+    dense = h.toarray()
+    np.testing.assert_allclose(dense.T @ dense, np.eye(g.n - 1), atol=1e-12)
+    np.testing.assert_allclose(dense.sum(axis=0), 0.0, atol=1e-12)
+    assert h.nnz <= g.n * (math.ceil(math.log2(g.n)) + 1)
+
+
+def test_haar_basis_spectral_bisection_for_unordered_graphs():
+    g = geometric_candidates(60, 8.0, seed=3)
+    h = haar_basis(g.n, g.edges).toarray()
+    np.testing.assert_allclose(h.T @ h, np.eye(g.n - 1), atol=1e-12)
+    # H^T L H has the eigenvalues lambda_2..lambda_n of L
+    lap = g.laplacian()
+    np.testing.assert_allclose(np.linalg.eigvalsh(h.T @ lap @ h), np.linalg.eigvalsh(lap)[1:], atol=1e-10)
+
+
+def test_formulation_choice_by_structure():
+    assert choose_formulation(make_spec("band:100:5")) == "sparse"
+    assert choose_formulation(make_spec("complete:100")) == "dense"
+    assert choose_formulation(make_spec("band:10:2")) == "dense"  # small: the dense SDP is as fast
+    assert Designer(make_spec("band:100:5"), solver="scs").formulation == "dense"  # SCS only poses the dense one
+    with pytest.raises(rc.InvalidParameterError, match="formulation must be one of dense, sparse, got 'chordal'"):
+        Designer(make_spec("path:5"), formulation="chordal")
+
+
+@st.composite
+def sparse_candidates(draw):
+    n = draw(st.integers(6, 12))
+    seed = draw(st.integers(0, 10_000))
+    rng = np.random.default_rng(seed)
+    edges = {(i, i + 1) for i in range(n - 1)}  # connected
+    for _ in range(draw(st.integers(0, n))):
+        u, v = sorted(rng.choice(n, size=2, replace=False))
+        edges.add((int(u), int(v)))
+    budget = draw(st.floats(1.0, 50.0))
+    return rc.PlatoonGraph(n, np.array(sorted(edges)), np.ones(len(edges))), budget
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(sparse_candidates())
+def test_sparse_and_dense_formulations_agree(case):
+    graph, budget = case
+    spec = make_spec(graph)
+    dense = Designer(spec, solver="clarabel", formulation="dense").maximize(budget)
+    sparse = Designer(spec, formulation="sparse").maximize(budget)
+    assert sparse.formulation == "sparse" and sparse.status == "optimal"
+    np.testing.assert_allclose(sparse.lambda2, dense.lambda2, rtol=1e-5)
+    np.testing.assert_allclose(networkx_spectrum(spec, sparse.weights)[1], sparse.lambda2, rtol=1e-9)
+    # and the reverse problem: the budget that reaches the optimum is the budget
+    back = Designer(spec, formulation="sparse").minimize(0.999 * sparse.lambda2)
+    assert back.status == "optimal"
+    np.testing.assert_allclose(back.budget, Designer(spec, solver="clarabel", formulation="dense").minimize(
+        0.999 * sparse.lambda2).budget, rtol=1e-5)
+
+
+def test_path_closed_form_sparse():
+    n, budget = 40, 50.0
+    r = Designer(make_spec(f"path:{n}")).maximize(budget)
+    assert r.formulation == "sparse" and r.status == "optimal"
+    np.testing.assert_allclose(r.lambda2, 12 * budget / (n * (n * n - 1)), rtol=1e-6)
+    # the optimal path weights are w_i = 6 B i (n - i) / (n (n^2 - 1)) (Fiedler vector linear)
+    i = np.arange(1, n)
+    np.testing.assert_allclose(r.weights, 6 * budget * i * (n - i) / (n * (n * n - 1)), rtol=1e-4)
+
+
+@pytest.mark.parametrize("budget", [20.0, 2000.0])
+def test_complete_closed_form_sparse_with_ceiling(budget):
+    n, ceiling = 10, 30.0
+    r = Designer(make_spec(f"complete:{n}", ceiling=ceiling), formulation="sparse").maximize(budget)
+    assert r.status == "optimal"
+    np.testing.assert_allclose(r.lambda2, min(2 * budget / (n - 1), ceiling), rtol=1e-6)
+    assert r.certificate.lambda_max <= ceiling * (1 + 1e-9)
+
+
+def test_fixed_edges_and_ceiling_exact_in_sparse_formulation():
+    fixed = [(0, 1, 2.0), (5, 6, 0.0), (3, 20, 1.5)]  # a fixed weight, a forbidden candidate, an added edge
+    kw = {"ceiling": 12.0, "min_weight": 0.05, "max_weight": 3.0, "fixed": fixed}
+    spec = make_spec("band:40:3", **kw)
+    sparse = Designer(spec).maximize(150.0)
+    dense = Designer(spec, solver="clarabel", formulation="dense").maximize(150.0)
+    assert sparse.formulation == "sparse" and sparse.status == "optimal"
+    np.testing.assert_allclose(sparse.lambda2, dense.lambda2, rtol=1e-5)
+    lam = networkx_spectrum(spec, sparse.weights)
+    assert lam[-1] <= 12.0 * (1 + 1e-9)
+    assert lam[-1] >= 12.0 * (1 - 1e-4)  # the ceiling binds at this budget
+    w = {(u, v): x for u, v, x in sparse.edge_list()}
+    assert w[(0, 1)] == 2.0 and (5, 6) not in w and w[(3, 20)] == 1.5
+    assert np.all(sparse.weights >= 0.05 - 1e-12) and np.all(sparse.weights <= 3.0 + 1e-12)
+    assert sparse.certificate.budget_used <= 150.0 * (1 + 1e-9)
+
+
+def test_dual_bounds_valid_for_arbitrary_dual_points():
+    spec = make_spec("band:30:3", ceiling=20.0, fixed=[(0, 2, 0.5)])
+    budget = 40.0
+    best = Designer(spec).maximize(budget)
+    assert best.status == "optimal" and best.formulation == "sparse"
+    opt = best.lambda2
+    target = 0.9 * opt
+    low = Designer(spec).minimize(target)
+    rng = np.random.default_rng(0)
+    for trial in range(200):
+        r = int(rng.integers(1, 6))
+        f = rng.normal(size=(spec.n, r)) * rng.exponential()
+        g = rng.normal(size=(spec.n, int(rng.integers(0, 4)))) * rng.exponential() * (trial % 2)
+        duals = FactorDuals(f, g, 0.0, 1.5 * min(spec.ceiling, 2 * budget / (spec.n - 1)))
+        assert lambda2_upper_bound(spec, duals, budget) >= opt * (1 - 1e-9)
+        assert budget_lower_bound(spec, FactorDuals(f, g, 0.0, 2 * target), target) <= low.budget * (1 + 1e-9)
+    # perturbations of the solver's own (near-optimal) dual point stay valid too
+    out = Designer(spec).sparse_max_program.solve(budget, lambda_max=lambda w: float(
+        np.linalg.eigvalsh(spec.laplacian(w))[-1]))
+    for _ in range(50):
+        f = out.duals.lower_factor + 1e-3 * rng.normal(size=out.duals.lower_factor.shape)
+        g = out.duals.ceiling_factor + 1e-3 * rng.normal(size=out.duals.ceiling_factor.shape)
+        assert lambda2_upper_bound(spec, FactorDuals(f, g, 0.0, out.duals.mu), budget) >= opt * (1 - 1e-9)
+    assert lambda2_upper_bound(spec, out.duals, budget) <= opt * (1 + 1e-4)
+
+
+def test_band_300_in_ci_time():
+    spec = make_spec("band:300:5")
+    r = Designer(spec).maximize(3000.0)
+    assert r.formulation == "sparse" and r.status == "optimal" and r.certificate.gap <= 1e-4
+    lam = np.linalg.eigvalsh(spec.laplacian(r.weights))
+    np.testing.assert_allclose(lam[1], r.lambda2, rtol=1e-9)
+    assert r.certificate.lambda2_upper_bound >= r.lambda2
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_sparse_eigen_certificate_against_dense(seed):
+    g = rc.with_random_weights(geometric_candidates(500, 8.0, seed=seed), 0.2, 3.0, seed=seed)
+    lap = g.laplacian_sparse()
+    c = certified_extremes(lap)
+    lam = np.linalg.eigvalsh(lap.toarray())
+    assert c.method == "sparse"
+    assert c.lambda2_low <= lam[1] * (1 + 1e-12) and lam[1] <= c.lambda2_high * (1 + 1e-12)
+    assert c.lambda_max_low <= lam[-1] * (1 + 1e-12) and lam[-1] <= c.lambda_max_high * (1 + 1e-12)
+    np.testing.assert_allclose([c.lambda2, c.lambda_max], [lam[1], lam[-1]], rtol=1e-8)
+    assert certified_extremes(lap, dense_max_n=1000).method == "dense"
+
+
+def test_inertia_counts_match_eigenvalues():
+    g = rc.with_random_weights(rc.graph_from_spec("band:200:4"), seed=2)
+    lap = g.laplacian_sparse()
+    lam = np.linalg.eigvalsh(lap.toarray())
+    for sigma in (lam[1] * 0.5, 0.5 * (lam[5] + lam[6]), lam[-1] * 1.01):
+        count = inertia_below(lap - sigma * sp.identity(200))
+        assert count == int(np.count_nonzero(lam < sigma))
+
+
+def test_sparse_laplacian_matches_graph():
+    g = rc.with_random_weights(rc.graph_from_spec("band:12:3"), seed=4)
+    np.testing.assert_allclose(sparse_laplacian(g.n, g.edges, g.weights).toarray(), g.laplacian())
