@@ -243,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 SPARSE_CASES = ["band:100:5", "band:200:5", "band:1000:5", "rgg:500:8", "complete:400", "complete:800"]
-_BASELINE_UP_TO = {"band:100:5", "band:200:5", "rgg:500:8", "complete:400"}
+_BASELINE_UP_TO = {"band:100:5", "band:200:5"}  # complete: the automatic choice is the dense one itself
 
 
 def sparse_main(args, memory: float) -> int:

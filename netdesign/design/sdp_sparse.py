@@ -378,13 +378,13 @@ def subspace_dual(spec: DesignSpec, weights: np.ndarray, *, ceiling: float, with
     programme (a ``k x k`` PSD cone) replaces the completion of Clarabel's chordal dual,
     which is not PSD to working accuracy when the optimal multiplier is singular.
 
-    ``k`` is doubled (up to three times) while the relaxation's value is more than
+    ``k`` is doubled once if the relaxation's value is more than
     ``DUAL_SUBSPACE_RTOL`` (relative) from the design's.
 
     Returns ``(F, G, seconds)`` with ``Z = F F^T`` and ``Y = G G^T`` in original units.
     """
     start = time.perf_counter()
-    for _ in range(4):
+    for _ in range(2):
         f, g, gap = _subspace_dual(spec, weights, ceiling=ceiling, with_ceiling=with_ceiling, lambda_max=lambda_max,
                                    budget=budget, target=target, k=k)
         if gap <= DUAL_SUBSPACE_RTOL or k >= spec.n - 1:
@@ -453,6 +453,7 @@ def _subspace_dual(spec: DesignSpec, weights: np.ndarray, *, ceiling: float, wit
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
     settings.max_iter = 400
+    settings.time_limit = 60.0
     try:
         sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, a, bvec, cones, settings).solve()
         z = np.asarray(sol.z)
