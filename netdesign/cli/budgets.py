@@ -82,9 +82,9 @@ def _objectives(text: str) -> tuple[str, ...]:
 def cmd_budgets(args: argparse.Namespace) -> int:
     import risk_core as rc
     from netdesign.cli.common import _emit, resolve_problem
-    from netdesign.study.budgets import compare_budgets
     from netdesign.design.designer import problem_settings
     from netdesign.design.spec import make_spec
+    from netdesign.study.budgets import compare_budgets
 
     problem = resolve_problem(args)
     budgets = args.budgets or problem.design.get("budgets")

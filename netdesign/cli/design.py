@@ -164,6 +164,16 @@ def cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
+def _weight_lines(edges: list[tuple[int, int, float]]) -> list[str]:
+    """The designed weights as a table, cut at ``_MAX_WEIGHT_ROWS`` rows."""
+    from netdesign.cli.common import table
+
+    lines = [table(["u", "v", "weight"], [[u, v, w] for u, v, w in edges[:_MAX_WEIGHT_ROWS]])]
+    if len(edges) > _MAX_WEIGHT_ROWS:
+        lines.append(f"... {len(edges) - _MAX_WEIGHT_ROWS} more edges (write them all with --out FILE.csv)")
+    return lines
+
+
 def format_risk_design(result, name: str = "", search=None) -> str:
     """Readable report of a :class:`netdesign.RiskDesignResult` (and of the budget search that found it)."""
     from netdesign.cli.common import _params_line, format_risk, table
@@ -212,18 +222,14 @@ def format_risk_design(result, name: str = "", search=None) -> str:
                  "-" if s.sigma_max is None else s.sigma_max, s.iterations, f"{s.seconds:.2f}"] for s in result.starts]
         lines += ["", "starts (exact sigma_max before and after the local search):",
                   table(["start", "sigma_max start", "sigma_max end", "iterations", "seconds"], rows)]
-    edges = result.edge_list()
-    rows = [[u, v, w] for u, v, w in edges[:_MAX_WEIGHT_ROWS]]
-    lines += ["", table(["u", "v", "weight"], rows)]
-    if len(edges) > _MAX_WEIGHT_ROWS:
-        lines.append(f"... {len(edges) - _MAX_WEIGHT_ROWS} more edges (write them all with --out FILE.csv)")
+    lines += ["", *_weight_lines(result.edge_list())]
     lines += ["", format_risk(result.risk, f"designed on {spec.label}", remedy=_REMEDY)]
     return "\n".join(lines)
 
 
 def format_design(result, name: str = "") -> str:
     """Readable report of a :class:`netdesign.DesignResult`."""
-    from netdesign.cli.common import _params_line, format_risk, num, table
+    from netdesign.cli.common import _params_line, format_risk, num
 
     c = result.certificate
     spec = result.spec
@@ -260,10 +266,6 @@ def format_design(result, name: str = "") -> str:
                      f"{num(c.lambda_max, 10)}; {c.edges_used} edges used")
     for chk in c.failed():
         lines.append(f"FAILED check {chk.name}: {chk.detail}")
-    edges = result.edge_list()
-    rows = [[u, v, w] for u, v, w in edges[:_MAX_WEIGHT_ROWS]]
-    lines += ["", table(["u", "v", "weight"], rows)]
-    if len(edges) > _MAX_WEIGHT_ROWS:
-        lines.append(f"... {len(edges) - _MAX_WEIGHT_ROWS} more edges (write them all with --out FILE.csv)")
+    lines += ["", *_weight_lines(result.edge_list())]
     lines += ["", format_risk(c.risk, f"designed on {spec.label}", remedy=_REMEDY)]
     return "\n".join(lines)

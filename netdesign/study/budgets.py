@@ -263,7 +263,7 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
     """
     from tqdm.auto import tqdm
 
-    from netdesign.study.engine import execute
+    from netdesign.study.engine import execute_into_store
     from netdesign.study.store import ResultStore, frame
 
     values = _check_budgets(budgets)
@@ -319,16 +319,8 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
         report()
 
     report()
-    complete = False
-    try:
-        execute(tasks, client=client, workers=workers, keep_result=True, on_done=on_done)
-        complete = True
-    finally:
-        bar.close()
-        if store is not None:
-            if complete:
-                store.compact()
-            store.write_manifest(complete=complete, counts=_counts(rows.values()))
+    execute_into_store(tasks, store, bar, lambda: _counts(rows.values()), client=client, workers=workers,
+                       keep_result=True, on_done=on_done)
     table, kept = [], []
     for b in values:
         got = {rows[k]["objective"]: rows[k] for k in by_budget[b]}

@@ -162,6 +162,25 @@ def _summary(counts: Counter, reused: int) -> list[str]:
     return lines
 
 
+def execute_into_store(tasks: list, store, bar, counts, *, client=None, workers: int | None = None,
+                       on_done, keep_result: bool = False) -> None:
+    """:func:`execute` the tasks, then close the progress bar and finish the store.
+
+    The store (if any) is compacted when every task finished, and its manifest written either way
+    (``counts()`` gives the counts by status), so an interrupted run keeps what it finished.
+    """
+    complete = False
+    try:
+        execute(tasks, client=client, workers=workers, keep_result=keep_result, on_done=on_done)
+        complete = True
+    finally:
+        bar.close()
+        if store is not None:
+            if complete:
+                store.compact()
+            store.write_manifest(complete=complete, counts=counts())
+
+
 def run_study(study: Study | str | Path | dict, client=None, *, workers: int | None = None,
               out: str | Path | None = None, resume: bool = False, progress: bool | None = None,
               summary: Callable[[str], None] | None = None) -> pd.DataFrame:
@@ -222,16 +241,7 @@ def run_study(study: Study | str | Path | dict, client=None, *, workers: int | N
         bar.update(len(new))
         bar.set_postfix_str(", ".join(f"{s} {n}" for s, n in sorted(counts.items())), refresh=False)
 
-    complete = False
-    try:
-        execute(tasks, client=client, workers=workers, on_done=on_done)
-        complete = True
-    finally:
-        bar.close()
-        if store is not None:
-            if complete:
-                store.compact()
-            store.write_manifest(complete=complete, counts=dict(counts))
+    execute_into_store(tasks, store, bar, lambda: dict(counts), client=client, workers=workers, on_done=on_done)
     if summary is not None:
         for line in _summary(counts, len(done_df)):
             summary(line)
