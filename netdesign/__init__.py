@@ -34,7 +34,7 @@ _LAZY = {
     "TailProbability": "risk_core.simulation",
     "certify_design": "netdesign.design.certify",
     "compare_budgets": "netdesign.study.budgets",
-    "design_from_problem": "netdesign.design.designer",
+    "design_from_problem": "netdesign.design.from_problem",
     "euler_stationary_sigma": "risk_core.simulation",
     "load_study": "netdesign.study.store",
     "make_spec": "netdesign.design.spec",

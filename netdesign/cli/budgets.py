@@ -82,7 +82,7 @@ def _objectives(text: str) -> tuple[str, ...]:
 def cmd_budgets(args: argparse.Namespace) -> int:
     import risk_core as rc
     from netdesign.cli.common import _emit, resolve_problem
-    from netdesign.design.designer import problem_settings
+    from netdesign.design.from_problem import problem_settings
     from netdesign.design.spec import make_spec
     from netdesign.study.budgets import compare_budgets
 

@@ -109,7 +109,7 @@ def write_output(path: str, what: str, action) -> None:
 def cmd_design(args: argparse.Namespace) -> int:
     import risk_core as rc
     from netdesign.cli.common import _emit, resolve_problem
-    from netdesign.design.designer import design_from_problem
+    from netdesign.design.from_problem import design_from_problem
     from netdesign.plots import plot_design
 
     problem = resolve_problem(args)

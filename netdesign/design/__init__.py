@@ -1,22 +1,23 @@
-"""The design pipeline: specification, semidefinite programmes, certificates, targets, budget sweeps.
+"""The design pipeline: specification, semidefinite programmes, certificates, targets, risk-minimal designs.
 
 Data flows one way: :mod:`~netdesign.design.spec` (validated problem) ->
 :mod:`~netdesign.design.sdp` (cvxpy programmes) -> :mod:`~netdesign.design.certify`
 (independent certificate with :mod:`risk_core`) -> :mod:`~netdesign.design.designer`
 (solve, retry, certify); :mod:`~netdesign.design.riskmin` (the risk-minimal design, certified by
 :mod:`~netdesign.design.risk_bound`) and :mod:`~netdesign.design.risk_budget` (the smallest budget
-for a risk target). Sweeps over budgets and other parameters are studies (:mod:`netdesign.study`).
+for a risk target); :mod:`~netdesign.design.from_problem` (designs from problem files, above
+both). Sweeps over budgets and other parameters are studies (:mod:`netdesign.study`).
 """
 
 from netdesign.design.certify import Certificate, Check, certify_design
 from netdesign.design.designer import (
     Designer,
     DesignResult,
-    design_from_problem,
     maximize_lambda2,
     minimize_budget,
     minimize_budget_for_risk,
 )
+from netdesign.design.from_problem import design_from_problem
 from netdesign.design.risk_bound import RiskLowerBound, risk_lower_bound
 from netdesign.design.risk_budget import RiskBudgetResult, minimum_budget_for_risk
 from netdesign.design.riskmin import RiskDesignResult, RiskStart, minimize_risk, uniform_design
