@@ -17,6 +17,7 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Literal
 
 import numpy as np
@@ -319,39 +320,27 @@ class Designer:
             solver or "clarabel", spec.n)
         self.rtol = check_positive("rtol", rtol)
         self.progress = progress
-        self._max: MaxLambda2Program | None = None
-        self._min: MinBudgetProgram | None = None
-        self._smax: SparseMaxLambda2Program | None = None
-        self._smin: SparseMinBudgetProgram | None = None
         self._noticed = False
 
-    @property
+    @cached_property
     def max_program(self) -> MaxLambda2Program:
         """The compiled max-``lambda_2`` programme (built on first use)."""
-        if self._max is None:
-            self._max = MaxLambda2Program(self.spec)
-        return self._max
+        return MaxLambda2Program(self.spec)
 
-    @property
+    @cached_property
     def min_program(self) -> MinBudgetProgram:
         """The compiled min-budget programme (built on first use)."""
-        if self._min is None:
-            self._min = MinBudgetProgram(self.spec)
-        return self._min
+        return MinBudgetProgram(self.spec)
 
-    @property
+    @cached_property
     def sparse_max_program(self) -> SparseMaxLambda2Program:
         """The sparse max-``lambda_2`` programme (built on first use)."""
-        if self._smax is None:
-            self._smax = SparseMaxLambda2Program(self.spec)
-        return self._smax
+        return SparseMaxLambda2Program(self.spec)
 
-    @property
+    @cached_property
     def sparse_min_program(self) -> SparseMinBudgetProgram:
         """The sparse min-budget programme (built on first use)."""
-        if self._smin is None:
-            self._smin = SparseMinBudgetProgram(self.spec)
-        return self._smin
+        return SparseMinBudgetProgram(self.spec)
 
     def _plan(self) -> list[tuple[SolverName, bool, Formulation]]:
         if self.formulation == "sparse":
