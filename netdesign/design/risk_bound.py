@@ -81,7 +81,7 @@ import numpy as np
 import scipy.optimize
 
 import risk_core as rc
-from netdesign.design.certify import _min_over_nu, _psd_part
+from netdesign.design.certify import _edge_inner, _fixed_inner, _min_over_nu, _psd_part
 from netdesign.design.sdp import check_solver, laplacian_operator
 from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import InfeasibleDesignError
@@ -175,17 +175,6 @@ def _pair_matrix(n: int) -> np.ndarray:
     return e
 
 
-def _edge_inner(edges: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """``<D, L_e>`` for every edge ``e = (u, v)``."""
-    u, v = edges[:, 0], edges[:, 1]
-    return d[u, u] + d[v, v] - 2.0 * d[u, v]
-
-
-def _fixed_inner(spec: DesignSpec, d: np.ndarray) -> float:
-    """``<D, L_F>``, ``L_F`` the Laplacian of the fixed edges."""
-    return float(spec.fixed_weights @ _edge_inner(spec.fixed_edges, d)) if spec.fixed_edges.size else 0.0
-
-
 def _uniform_weights(spec: DesignSpec, budget: float) -> np.ndarray:
     """Equal free weights spending the budget, clipped to the bounds and scaled into the ceiling."""
     room = budget - spec.fixed_sum
@@ -237,29 +226,17 @@ def _pair_rows(spec: DesignSpec, w: np.ndarray, grid, poles: np.ndarray) -> list
         if psi is None:
             continue
         ee = np.outer(e[:, j], e[:, j])
-        gmat = _edge_inner(spec.edges, ee)
+        gmat = _edge_inner(spec, ee)
         rows.append(_Row(j, 2.0 * psi.b + psi.k * _fixed_inner(spec, ee), psi.k * gmat, psi.a.copy(), e[:, [j]]))
     return rows
 
 
 def _sigma2_gradient(spec: DesignSpec, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``sigma_j^2`` (shape (n-1,)) and ``d sigma_j^2 / d w_e`` (shape (n-1, m)), from divided differences."""
+    """``sigma_j^2`` (shape (n-1,)) and ``d sigma_j^2 / d w_e`` (shape (n-1, m)) at ``w``, fixed edges included."""
     p = spec.params
-    c1 = rc.variance_constant(tau=p.tau, g=p.g)
-    lam, q = _spectrum(spec, w)
-    lam, q = lam[1:], q[:, 1:]
-    f = np.asarray(rc.delay_integral(lam * p.tau, p.beta * p.tau))
-    df = p.tau * np.asarray(rc.delay_integral_derivative(lam * p.tau, p.beta * p.tau))
-    gap = lam[:, None] - lam[None, :]
-    close = np.abs(gap) <= 1e-9 * max(1.0, float(lam[-1]))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dd = np.where(close, 0.5 * (df[:, None] + df[None, :]), (f[:, None] - f[None, :]) / gap)
-    ej = q[1:] - q[:-1]
-    be = q[spec.edges[:, 0]] - q[spec.edges[:, 1]]
-    sig2 = c1 * (ej**2) @ f
-    t = ej[:, None, :] * be[None, :, :]  # (pairs, edges, modes)
-    grad = c1 * np.einsum("jek,kl,jel->je", t, dd, t, optimize=True)
-    return sig2, grad
+    vg = rc.variance_gradient(spec.n, spec.edges, w, tau=p.tau, beta=p.beta, g=p.g,
+                              extra_laplacian=spec.laplacian(np.zeros(spec.m)))
+    return vg.variance, vg.gradient
 
 
 def _pair_weights(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
@@ -340,7 +317,7 @@ def _aggregate_row(spec: DesignSpec, w: np.ndarray, p: np.ndarray, grid, poles: 
     vz = q_nz @ (zvec[:, keep] * np.sqrt(zev[keep]))  # Z = vz vz^T, orthogonal to 1
     z = vz @ vz.T
     const = 2.0 * psi.b * float(np.trace(z)) - float(np.trace(x @ x @ pmat)) + 2.0 * psi.k * _fixed_inner(spec, z)
-    return _Row(-1, const, 2.0 * psi.k * _edge_inner(spec.edges, z), 2.0 * psi.a, vz)
+    return _Row(-1, const, 2.0 * psi.k * _edge_inner(spec, z), 2.0 * psi.a, vz)
 
 
 def _shifted(n: int, c: float, mu: float) -> np.ndarray:
@@ -406,7 +383,7 @@ def _min_affine(spec: DesignSpec, budget: float, tangent: tuple[float, np.ndarra
         const += -mu * float(zl.sum()) / spec.n + ell * float(np.trace(zl))
     const += _fixed_inner(spec, g)
     if spec.m:
-        ge = _edge_inner(spec.edges, g) + lin
+        ge = _edge_inner(spec, g) + lin
         const -= _min_over_nu(-ge, spec.lower, spec.implied_upper(budget), budget - spec.fixed_sum)
     return const
 
@@ -432,7 +409,7 @@ def _certified_at(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.n
     if top.shape[1] == 0:
         return best
     proj = top @ top.T
-    scale = float(np.abs(_edge_inner(spec.edges, tangent[1]) + tangent[2]).max()) or 1.0
+    scale = float(np.abs(_edge_inner(spec, tangent[1]) + tangent[2]).max()) or 1.0
 
     def bound(gamma: float) -> float:
         return _min_affine(spec, budget, tangent, gamma * proj, None, 0.0, mu)
