@@ -35,7 +35,7 @@ def _budget_list(text: str) -> list[float]:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``budgets`` to the ``netdesign`` sub-command parser."""
-    from netdesign.cli.common import _number, add_platoon_options
+    from netdesign.cli.common import _count, _number, add_platoon_options
 
     p = sub.add_parser("budgets", help="compare the risk-minimal, lambda_2-max and uniform designs across budgets",
                        description="For each budget: the risk-minimal design (sigma_max, its certified lower bound "
@@ -51,23 +51,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="EVaR target delta of the minimal-spacing column (default 0)")
     p.add_argument("--objectives", type=_objectives, default=("risk", "lambda2", "uniform"),
                    metavar="risk,lambda2,uniform", help="designs to compare (default all three; lambda2 required)")
-    p.add_argument("--random-starts", type=_starts, default=3, metavar="K",
+    p.add_argument("--random-starts", type=_count("--random-starts", 0), default=3, metavar="K",
                    help="seeded random starts of the risk-minimal design (default 3)")
     add_engine_options(p, default_workers="1, in-process")
     p.add_argument("--out", metavar="DIR", help="also write the rows as Parquet in DIR (study.toml, manifest.json); "
                    "a rerun skips finished budgets")
     p.add_argument("--plot", metavar="FILE.png", help="plot the comparison")
     p.set_defaults(func=cmd_budgets)
-
-
-def _starts(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"--random-starts must be an integer >= 0, got {text!r}")
-    return value
 
 
 def _objectives(text: str) -> tuple[str, ...]:

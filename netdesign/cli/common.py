@@ -58,6 +58,20 @@ def _number(name: str) -> Callable[[str], float]:
     return parse
 
 
+def _count(name: str, low: int) -> Callable[[str], int]:
+    """An argparse type: an integer ``>= low``, with a one-line error naming the option."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer >= {low}, got {text!r}")
+        return value
+    return parse
+
+
 def add_platoon_options(p: argparse.ArgumentParser, *, graph: bool = True) -> None:
     """The options shared by ``risk``, ``spacing``, ``design``, ``budgets`` and ``simulate``."""
     p.add_argument("problem", nargs="?", help="problem file (TOML) or canned problem name; default: the paper's case study")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from netdesign.cli.common import (
+    _count,
     _emit,
     _number,
     _params_line,
@@ -18,18 +19,6 @@ from netdesign.cli.common import (
 from risk_core.simulation import DEFAULT_HORIZON, DEFAULT_PATHS, METHODS, SimulationResult, simulate
 
 __all__ = ["format_simulation", "register"]
-
-
-def _count(name: str, low: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer >= {low}, got {text!r}")
-        return value
-    return parse
 
 
 def _positive(name: str, *, allow_zero: bool = False):
