@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 
 import risk_core as rc
 from netdesign.design import Designer, make_spec
-from netdesign.design.certify import FactorDuals, budget_lower_bound, lambda2_upper_bound
+from netdesign.design.certify import CliqueDuals, budget_lower_bound, lambda2_upper_bound
+from netdesign.design.chordal import clique_lambda_min, clique_psd_part, maximal_cliques
 from netdesign.design.designer import choose_formulation
 from netdesign.design.eigen import certified_extremes, inertia_below, sparse_laplacian
 from netdesign.design.sdp_sparse import haar_basis
@@ -138,6 +139,18 @@ def test_fixed_edges_and_ceiling_exact_in_sparse_formulation():
     assert sparse.certificate.budget_used <= 150.0 * (1 + 1e-9)
 
 
+def _lambda_max(spec):
+    return lambda w: float(np.linalg.eigvalsh(spec.laplacian(w))[-1])
+
+
+def _symmetric_on(pattern: sp.spmatrix, rng, scale: float) -> sp.csr_matrix:
+    """A random symmetric matrix with the given pattern (diagonal included)."""
+    upper = sp.triu(abs(sp.csr_matrix(pattern)) + sp.identity(pattern.shape[0]), format="coo")
+    vals = rng.normal(size=upper.nnz) * scale
+    m = sp.csr_matrix((vals, (upper.row, upper.col)), shape=pattern.shape)
+    return (m + sp.triu(m, 1).T).tocsr()
+
+
 def test_dual_bounds_valid_for_arbitrary_dual_points():
     spec = make_spec("band:30:3", ceiling=20.0, fixed=[(0, 2, 0.5)])
     budget = 40.0
@@ -146,29 +159,68 @@ def test_dual_bounds_valid_for_arbitrary_dual_points():
     opt = best.lambda2
     target = 0.9 * opt
     low = Designer(spec).minimize(target)
+    assert low.status == "optimal"
+    out = Designer(spec).sparse_max_program.solve(budget, lambda_max=_lambda_max(spec))
+    h, pat_z = out.duals.basis, out.duals.lower
+    pat_y = out.duals.ceiling if out.duals.ceiling is not None else sp.csr_matrix(spec.laplacian(np.ones(spec.m)))
     rng = np.random.default_rng(0)
+    k = h.shape[1]
     for trial in range(200):
-        r = int(rng.integers(1, 6))
-        f = rng.normal(size=(spec.n, r)) * rng.exponential()
-        g = rng.normal(size=(spec.n, int(rng.integers(0, 4)))) * rng.exponential() * (trial % 2)
-        duals = FactorDuals(f, g, 0.0, 1.5 * min(spec.ceiling, 2 * budget / (spec.n - 1)))
+        # random matrices on the solver's (chordal) patterns, dense ones, and indefinite ones
+        if trial % 3 == 0:
+            f = rng.normal(size=(k, int(rng.integers(1, 6))))
+            z = sp.csr_matrix(f @ f.T)
+        else:
+            z = _symmetric_on(pat_z, rng, rng.exponential())
+        y = None if trial % 2 else _symmetric_on(pat_y, rng, rng.exponential()) @ sp.identity(spec.n)
+        duals = CliqueDuals(h, z, y)
         assert lambda2_upper_bound(spec, duals, budget) >= opt * (1 - 1e-9)
-        assert budget_lower_bound(spec, FactorDuals(f, g, 0.0, 2 * target), target) <= low.budget * (1 + 1e-9)
-    # perturbations of the solver's own (near-optimal) dual point stay valid too
-    out = Designer(spec).sparse_max_program.solve(budget, lambda_max=lambda w: float(
-        np.linalg.eigvalsh(spec.laplacian(w))[-1]))
+        assert budget_lower_bound(spec, duals, target) <= low.budget * (1 + 1e-9)
+    # perturbations of the solver's own (near-optimal) dual point stay valid too, and it is tight
     for _ in range(50):
-        f = out.duals.lower_factor + 1e-3 * rng.normal(size=out.duals.lower_factor.shape)
-        g = out.duals.ceiling_factor + 1e-3 * rng.normal(size=out.duals.ceiling_factor.shape)
-        assert lambda2_upper_bound(spec, FactorDuals(f, g, 0.0, out.duals.mu), budget) >= opt * (1 - 1e-9)
+        z = out.duals.lower + _symmetric_on(pat_z, rng, 1e-3 * abs(out.duals.lower).max())
+        assert lambda2_upper_bound(spec, CliqueDuals(h, z, out.duals.ceiling), budget) >= opt * (1 - 1e-9)
     assert lambda2_upper_bound(spec, out.duals, budget) <= opt * (1 + 1e-4)
 
 
+def test_dual_bound_refuses_unusable_patterns():
+    spec = make_spec("band:30:3")
+    out = Designer(spec).sparse_max_program.solve(40.0, lambda_max=_lambda_max(spec))
+    h = out.duals.basis
+    k = h.shape[1]
+    cycle = sp.diags([1.0, 1.0], [-1, 1], shape=(k, k)).tolil()
+    cycle[0, k - 1] = cycle[k - 1, 0] = 1.0  # a k-cycle: not chordal
+    assert math.isinf(lambda2_upper_bound(spec, CliqueDuals(h, sp.csr_matrix(cycle) + sp.identity(k)), 40.0))
+    diag = sp.identity(k, format="csr")  # chordal, but misses the entries of H^T L_e H
+    assert math.isinf(lambda2_upper_bound(spec, CliqueDuals(h, diag), 40.0))
+    skew = sp.csr_matrix(h.toarray() * 1.01)  # not orthonormal: the rounding allowance grows accordingly
+    assert lambda2_upper_bound(spec, CliqueDuals(skew, out.duals.lower), 40.0) >= 0.99 * lambda2_upper_bound(
+        spec, out.duals, 40.0)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_maximal_cliques_match_networkx(seed):
+    rng = np.random.default_rng(seed)
+    g = nx.gnp_random_graph(40, 0.08, seed=seed)
+    chordal, _ = nx.complete_to_chordal_graph(g)
+    for graph in (g, chordal):
+        pat = nx.to_scipy_sparse_array(graph, nodelist=range(40), format="csr")
+        cliques = maximal_cliques(pat)
+        if not nx.is_chordal(graph):
+            assert cliques is None
+            continue
+        assert {frozenset(c.tolist()) for c in cliques} == set(nx.chordal_graph_cliques(graph))
+        z = _symmetric_on(pat, rng, 1.0)
+        fixed = clique_psd_part(z, cliques)
+        assert clique_lambda_min(fixed, cliques) >= -1e-12
+        assert clique_lambda_min(z, cliques) < 0  # it had something to fix
+        assert np.all((fixed.toarray() != 0) <= (z.toarray() + np.eye(40) != 0))  # no entry outside the pattern
+
+
 @pytest.mark.slow
-def test_band_200_in_ci_time():
-    # band:300:5 is solved too, but certified only to ~4e-4 (see the note): not yet "optimal"
-    spec = make_spec("band:200:5")
-    r = Designer(spec).maximize(2000.0)
+def test_band_300_in_ci_time():
+    spec = make_spec("band:300:5")
+    r = Designer(spec).maximize(3000.0)
     assert r.formulation == "sparse" and r.status == "optimal" and r.certificate.gap <= 1e-4
     lam = np.linalg.eigvalsh(spec.laplacian(r.weights))
     np.testing.assert_allclose(lam[1], r.lambda2, rtol=1e-9)

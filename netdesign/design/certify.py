@@ -42,8 +42,10 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+import scipy.sparse as sp
 
 import risk_core as rc
+from netdesign.design.chordal import clique_lambda_min, maximal_cliques
 from netdesign.design.eigen import DENSE_EIG_MAX_N, certified_extremes, sparse_laplacian
 from netdesign.design.sdp import Duals, SolverOutput
 from netdesign.design.spec import DesignSpec
@@ -53,7 +55,7 @@ __all__ = [
     "FEASIBILITY_RTOL",
     "Certificate",
     "Check",
-    "FactorDuals",
+    "CliqueDuals",
     "budget_lower_bound",
     "certify_design",
     "design_spectrum",
@@ -179,50 +181,102 @@ class Certificate:
 
 
 @dataclass(frozen=True, eq=False)
-class FactorDuals:
-    """A dual point given by low-rank factors: ``Z = F F^T``, ``Y = G G^T`` (PSD by construction).
+class CliqueDuals:
+    r"""A dual point of the sparse formulation, given on chordal sparsity patterns only.
 
-    The sparse formulation (:mod:`netdesign.design.bundle`) produces these; every bound
-    of this module accepts them in place of :class:`~netdesign.design.sdp.Duals` and
-    never forms an ``n x n`` matrix.
+    The sparse formulation (:mod:`netdesign.design.sdp_sparse`) poses
+    ``lambda_2(L) >= t`` as ``H^T L(w) H - t I >= 0`` for an orthonormal basis ``H`` of
+    ``1^perp``, and the ceiling as ``ceiling I - L(w) >= 0``. Their multipliers are
+    needed only on the (chordal) patterns of these matrices, and only their clique
+    blocks need to be PSD (:mod:`netdesign.design.chordal`); the bounds of this module
+    find the cliques themselves, shift each multiplier by its most negative clique
+    eigenvalue and allow for the rounding in ``H^T H = I``, ``H^T 1 = 0``, so they are
+    valid for any matrices given here.
 
     Attributes
     ----------
-    lower_factor : ndarray, shape (n, r)
-        ``F`` (the multiplier of ``lambda_2 >= t``).
-    ceiling_factor : ndarray, shape (n, q)
-        ``G`` (the multiplier of ``L(w) <= ceiling I``); ``q = 0`` when none.
-    budget : float
-        Unused by the bounds (``nu`` is optimised exactly); kept for symmetry with ``Duals``.
-    mu : float
-        The shift ``mu`` of the lower LMI (at least every attainable ``lambda_2``).
+    basis : scipy.sparse matrix, shape (n, k)
+        ``H``.
+    lower : scipy.sparse matrix, shape (k, k)
+        The multiplier of ``H^T L(w) H >= t I`` on a chordal pattern containing that of
+        every ``H^T L_e H``.
+    ceiling : scipy.sparse matrix, shape (n, n), or None
+        The multiplier of ``L(w) <= ceiling I`` on a chordal pattern containing the
+        candidate graph's; ``None`` when the ceiling was not imposed.
     """
 
-    lower_factor: np.ndarray
-    ceiling_factor: np.ndarray
-    budget: float
-    mu: float
+    basis: sp.spmatrix
+    lower: sp.spmatrix
+    ceiling: sp.spmatrix | None = None
 
 
-def _edge_quad(edges: np.ndarray, f: np.ndarray) -> np.ndarray:
-    if f.shape[1] == 0 or edges.size == 0:
-        return np.zeros(edges.shape[0])
-    d = f[edges[:, 0]] - f[edges[:, 1]]
-    return np.einsum("ij,ij->i", d, d)
+def _shifted(mat: sp.spmatrix, must_cover: sp.spmatrix) -> sp.csr_matrix | None:
+    """``mat + max(0, -lambda_min over its cliques) I``, or ``None`` if its pattern is unusable.
+
+    Unusable: not chordal, or missing an entry of ``must_cover`` (then the clique
+    decomposition of the primal matrix would not exist on ``mat``'s pattern).
+    """
+    k = mat.shape[0]
+    pattern = (abs(sp.csr_matrix(mat)) + sp.identity(k, format="csr")).astype(bool).astype(float)
+    cover = abs(sp.csr_matrix(must_cover)).astype(bool).astype(float)
+    if (cover - cover.multiply(pattern)).count_nonzero():
+        return None
+    cliques = maximal_cliques(pattern)
+    if cliques is None:
+        return None
+    shift = max(0.0, -clique_lambda_min(mat, cliques))
+    return (sp.csr_matrix(mat, dtype=float) + shift * sp.identity(k, format="csr")).tocsr()
 
 
-def _dual_terms(spec: DesignSpec, duals: Duals | FactorDuals) -> tuple[float, float, float, float, np.ndarray]:
-    """``(tr Z, <Z, 11^T>, tr Y, <Z - Y, L_F>, a)`` with ``a_e = <Z - Y, L_e>``; Z, Y PSD-projected."""
-    if isinstance(duals, FactorDuals):
-        f = np.asarray(duals.lower_factor, dtype=float).reshape(spec.n, -1)
-        g = np.asarray(duals.ceiling_factor, dtype=float).reshape(spec.n, -1)
-        a = _edge_quad(spec.edges, f) - _edge_quad(spec.edges, g)
-        fixed = float(spec.fixed_weights @ (_edge_quad(spec.fixed_edges, f) - _edge_quad(spec.fixed_edges, g))) \
-            if spec.fixed_edges.size else 0.0
-        return float(np.sum(f * f)), float(np.sum(f.sum(axis=0) ** 2)), float(np.sum(g * g)), fixed, a
+def _incidence(n: int, edges: np.ndarray) -> sp.csc_matrix:
+    m = edges.shape[0]
+    return sp.csc_matrix((np.r_[np.ones(m), -np.ones(m)], (np.r_[edges[:, 0], edges[:, 1]],
+                                                           np.r_[np.arange(m), np.arange(m)])), shape=(n, m))
+
+
+def _clique_dual_terms(spec: DesignSpec, duals: CliqueDuals) -> tuple[float, float, float, float, np.ndarray]:
+    n = spec.n
+    h = sp.csc_matrix(duals.basis, dtype=float)
+    k = h.shape[1]
+    # H^T H = I and H^T 1 = 0 hold to rounding: H^T L H >= lambda_2 (1 - eta) I with
+    eta = float(abs(h.T @ h - sp.identity(k)).sum() + np.sum((h.T @ np.ones(n)) ** 2) / n)
+    if not eta < 0.5:
+        return 0.0, 0.0, 0.0, 0.0, np.zeros(spec.m)
+    b = (h.T @ _incidence(n, spec.edges)).tocsc()
+    bf = (h.T @ _incidence(n, spec.fixed_edges.reshape(-1, 2))).tocsc()
+    cover = abs(b) @ abs(b).T + abs(bf) @ abs(bf).T + sp.identity(k)
+    z = _shifted(duals.lower, cover)
+    if z is None:
+        return 0.0, 0.0, 0.0, 0.0, np.zeros(spec.m)
+    a = np.asarray(b.multiply(z @ b).sum(axis=0)).ravel()
+    fixed = float(spec.fixed_weights @ np.asarray(bf.multiply(z @ bf).sum(axis=0)).ravel()) if bf.shape[1] else 0.0
+    tr_y = 0.0
+    if duals.ceiling is not None:
+        inc = _incidence(n, spec.edges)
+        incf = _incidence(n, spec.fixed_edges.reshape(-1, 2))
+        y = _shifted(duals.ceiling, abs(inc) @ abs(inc).T + abs(incf) @ abs(incf).T + sp.identity(n))
+        if y is None:
+            return 0.0, 0.0, 0.0, 0.0, np.zeros(spec.m)
+        a = a - np.asarray(inc.multiply(y @ inc).sum(axis=0)).ravel()
+        if incf.shape[1]:
+            fixed -= float(spec.fixed_weights @ np.asarray(incf.multiply(y @ incf).sum(axis=0)).ravel())
+        tr_y = float(y.diagonal().sum())
+    return (1.0 - eta) * float(z.diagonal().sum()), 0.0, tr_y, fixed, a
+
+
+def _dual_terms(spec: DesignSpec, duals: Duals | CliqueDuals) -> tuple[float, float, float, float, np.ndarray]:
+    """``(tr Z, mu <Z, 11^T> / n, tr Y, <Z - Y, L_F>, a)`` with ``a_e = <Z - Y, L_e>``; Z, Y made PSD.
+
+    For :class:`CliqueDuals`, ``Z`` stands for ``H Z H^T`` (so ``<Z, 11^T> = 0``) and
+    ``tr Z`` already carries the factor ``1 - eta`` of the basis' rounding; an unusable
+    dual point gives ``tr Z = 0`` (no bound).
+    """
+    if isinstance(duals, CliqueDuals):
+        return _clique_dual_terms(spec, duals)
     z, y = _psd_part(duals.lower_lmi), _psd_part(duals.ceiling_lmi)
     d = z - y
-    return float(np.trace(z)), float(z.sum()), float(np.trace(y)), _fixed_inner(spec, d), _edge_inner(spec, d)
+    return (float(np.trace(z)), duals.mu * float(z.sum()) / spec.n, float(np.trace(y)), _fixed_inner(spec, d),
+            _edge_inner(spec, d))
 
 
 def _psd_part(m: np.ndarray) -> np.ndarray:
@@ -270,7 +324,7 @@ def _min_over_nu(a: np.ndarray, lo: np.ndarray, hi: np.ndarray, room: float) -> 
     return best
 
 
-def lambda2_upper_bound(spec: DesignSpec, duals: Duals | FactorDuals, budget: float) -> float:
+def lambda2_upper_bound(spec: DesignSpec, duals: Duals | CliqueDuals, budget: float) -> float:
     """Lagrangian upper bound on the max-``lambda_2`` optimum from (approximate) duals.
 
     Valid for any dual point (see the module notes); ``inf`` if ``Z`` has no positive part.
@@ -278,26 +332,26 @@ def lambda2_upper_bound(spec: DesignSpec, duals: Duals | FactorDuals, budget: fl
     Parameters
     ----------
     spec : DesignSpec
-    duals : Duals or FactorDuals
+    duals : Duals or CliqueDuals
         From :meth:`netdesign.design.sdp.MaxLambda2Program.solve` or the sparse formulation
         (``mu`` must be at least every attainable ``lambda_2``, which both guarantee).
     budget : float
         Total budget, fixed edges included.
     """
-    tr, zj, tr_y, fixed, a = _dual_terms(spec, duals)
+    tr, shift, tr_y, fixed, a = _dual_terms(spec, duals)
     if not tr > 0:
         return math.inf
-    const = (duals.mu * zj / spec.n + spec.ceiling * tr_y + fixed) / tr
+    const = (shift + spec.ceiling * tr_y + fixed) / tr
     if spec.m == 0:
         return const
     hi = spec.implied_upper(budget)
     return const + _min_over_nu(a / tr, spec.lower, hi, budget - spec.fixed_sum)
 
 
-def budget_lower_bound(spec: DesignSpec, duals: Duals | FactorDuals, target: float) -> float:
+def budget_lower_bound(spec: DesignSpec, duals: Duals | CliqueDuals, target: float) -> float:
     """Lagrangian lower bound on the minimum budget for ``lambda_2 >= target`` (fixed edges included)."""
-    tr, zj, tr_y, fixed, a = _dual_terms(spec, duals)
-    const = spec.fixed_sum - fixed - duals.mu * zj / spec.n + target * tr - spec.ceiling * tr_y
+    tr, shift, tr_y, fixed, a = _dual_terms(spec, duals)
+    const = spec.fixed_sum - fixed - shift + target * tr - spec.ceiling * tr_y
     if spec.m == 0:
         return const
     s = 1.0 - a

@@ -28,13 +28,27 @@ the programme is first solved without it; if the design violates the ceiling, it
 solved again with it (a relaxation's optimum that satisfies the ceiling is optimal, and
 its multipliers are a dual point of the full problem with ``Y = 0``).
 
+Scaling
+-------
+The LMI is posed as ``D (H^T L(w) H - t I) D >= 0`` (a congruence, so equivalent) with
+the Jacobi scaling ``D = diag(H^T L_ref H)^{-1/2}`` of unit weights on the candidates.
+Without it the slack's diagonal spans ``lambda_2`` (coarse Haar columns) to
+``lambda_n`` (fine ones), ``~n^2`` apart on band candidates, and Clarabel stops at
+points that are measurably suboptimal (band:1000:5: ``lambda_2`` 0.002681 reported
+``Solved``; with the scaling 0.0029998, certified to 2e-8) and whose multipliers
+cannot certify them (a dual error ``delta`` costs ``~delta lambda_n / lambda_2`` in the
+bound). Hierarchical bases with a diagonal scaling are classical preconditioners of
+Laplacians; here they make the multiplier accurate enough to certify to ~1e-7.
+
 Duals
 -----
-The multiplier ``Z_H`` of the LMI gives the dual point ``Z = H Z_H H^T`` of the
-max-``lambda_2`` problem (PSD and orthogonal to ``1`` after ``Z_H`` is projected onto
-the PSD cone); it is passed on as the low-rank factor ``F = H Q Lambda_+^{1/2}``
-(:class:`~netdesign.design.certify.FactorDuals`), and the certificate evaluates its
-Lagrangian bound itself, valid for any dual point.
+Clarabel's chordal decomposition gives the multiplier ``Z'`` of the scaled LMI only on
+its (chordal) pattern, with PSD clique blocks up to its tolerance. The clique blocks
+are made PSD exactly by :func:`netdesign.design.chordal.clique_psd_part` and
+unscaled (``Z = D Z' D``); with the ceiling's multiplier, treated likewise, they form a
+:class:`~netdesign.design.certify.CliqueDuals`, whose Lagrangian bound the
+certificate evaluates itself, valid for any such dual point. (The *completed* dual is
+not used: completing a singular multiplier is unstable, ``||Z|| ~ 1e18`` at band:300:5.)
 """
 
 from __future__ import annotations
@@ -49,20 +63,16 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from netdesign.design.certify import FactorDuals
-from netdesign.design.eigen import lowest_on_complement, sparse_laplacian, top_eigenpairs
+from netdesign.design.certify import CliqueDuals
+from netdesign.design.chordal import clique_psd_part, maximal_cliques
+from netdesign.design.eigen import lowest_on_complement
 from netdesign.design.sdp import SolverOutput
 from netdesign.design.spec import DesignSpec
 
-__all__ = ["DUAL_SUBSPACE", "DUAL_SUBSPACE_RTOL", "SPARSE_TIME_LIMIT", "SparseMaxLambda2Program", "SparseMinBudgetProgram", "haar_basis",
-           "subspace_dual"]
+__all__ = ["SPARSE_TIME_LIMIT", "SparseMaxLambda2Program", "SparseMinBudgetProgram", "haar_basis"]
 
 #: Wall-time limit of one Clarabel solve of the sparse formulation, seconds.
 SPARSE_TIME_LIMIT = 600.0
-#: Eigenvectors of the design spanning the dual point (see :func:`subspace_dual`).
-DUAL_SUBSPACE = 12
-#: ... doubled while the subspace relaxation is looser than this (relative).
-DUAL_SUBSPACE_RTOL = 1e-5
 _SQRT2 = math.sqrt(2.0)
 
 
@@ -164,14 +174,22 @@ def _svec_sparse(mat: sp.spmatrix) -> tuple[np.ndarray, np.ndarray]:
     return _svec_pos(c.row, c.col), c.data * np.where(c.row == c.col, 1.0, _SQRT2)
 
 
-def _smat_dense(vec: np.ndarray, k: int) -> np.ndarray:
-    i, j = np.triu_indices(k)
-    pos = _svec_pos(i, j)
-    out = np.zeros((k, k))
+def _svec_to_sparse(vec: np.ndarray, k: int) -> sp.csr_matrix:
+    """The symmetric ``k x k`` matrix of a Clarabel PSD-triangle vector, keeping only its nonzeros."""
+    pos = np.flatnonzero(vec)
+    j = np.floor((np.sqrt(8.0 * pos + 1.0) - 1.0) / 2.0).astype(np.int64)
+    j[(j + 1) * (j + 2) // 2 <= pos] += 1  # guard the float square root
+    j[j * (j + 1) // 2 > pos] -= 1
+    i = pos - j * (j + 1) // 2
     val = vec[pos] / np.where(i == j, 1.0, _SQRT2)
-    out[i, j] = val
-    out[j, i] = val
-    return out
+    off = i != j
+    return sp.csr_matrix((np.r_[val, val[off]], (np.r_[i, j[off]], np.r_[j, i[off]])), shape=(k, k))
+
+
+def _clique_psd(mat: sp.csr_matrix) -> sp.csr_matrix:
+    """:func:`clique_psd_part` on the cliques of ``mat``'s own pattern (unchanged if it is not chordal)."""
+    cliques = maximal_cliques(abs(mat) + sp.identity(mat.shape[0], format="csr"))
+    return mat if cliques is None else clique_psd_part(mat, cliques)
 
 
 class _SparseProgram:
@@ -187,9 +205,13 @@ class _SparseProgram:
         b.data[np.abs(b.data) < 1e-13] = 0.0
         b.eliminate_zeros()
         self.k = n - 1
-        self.outer = _outer_columns(b)                      # svec(H^T L_e H), (K, m)
         self.lap_fixed = _fixed_laplacian(spec)             # sparse n x n
-        self.g_fixed = (self.h.T @ self.lap_fixed @ self.h).tocsr() if self.lap_fixed.nnz else None
+        g_fixed = (self.h.T @ self.lap_fixed @ self.h).tocsr()
+        # Jacobi scaling D of H^T L H at unit weights (see the module notes)
+        self.d = 1.0 / np.sqrt(np.asarray(b.multiply(b).sum(axis=1)).ravel() + g_fixed.diagonal())
+        scale = sp.diags(self.d)
+        self.outer = _outer_columns((scale @ b).tocsc())    # svec(D H^T L_e H D), (K, m)
+        self.g_fixed = (scale @ g_fixed @ scale).tocsr() if self.lap_fixed.nnz else None
         u, v = spec.edges[:, 0], spec.edges[:, 1]
         self.ceil_op = sp.csc_matrix((np.r_[np.ones(2 * m), -_SQRT2 * np.ones(m)],
                                       (np.r_[_svec_pos(u, u), _svec_pos(v, v), _svec_pos(u, v)],
@@ -219,15 +241,15 @@ class _SparseProgram:
             blocks.append(sp.hstack([eye[finite], extra[finite]]))
             rhs.append(upper[finite] / w_scale)
         n_nonneg = sum(blk.shape[0] for blk in blocks)
-        # svec(H^T L(w) H - t I) / t_scale in the PSD cone
+        # svec(D (H^T L(w) H - t I) D) / t_scale in the PSD cone
         big = k * (k + 1) // 2
         lmi = [-(w_scale / t_scale) * self.outer]
         b_lmi = np.zeros(big)
         diag = _svec_pos(np.arange(k), np.arange(k))
         if obj_t:
-            lmi.append(sp.csc_matrix((np.ones(k), (diag, np.zeros(k, dtype=int))), shape=(big, 1)))
+            lmi.append(sp.csc_matrix((self.d ** 2, (diag, np.zeros(k, dtype=int))), shape=(big, 1)))
         else:
-            b_lmi[diag] -= t_fixed / t_scale
+            b_lmi[diag] -= self.d ** 2 * (t_fixed / t_scale)
         if self.g_fixed is not None:
             pos, val = _svec_sparse(self.g_fixed)
             np.add.at(b_lmi, pos, val / t_scale)
@@ -249,11 +271,25 @@ class _SparseProgram:
         settings = clarabel.DefaultSettings()
         settings.verbose = False
         settings.chordal_decomposition_enable = True
+        settings.chordal_decomposition_complete_dual = False  # the clique blocks are what the bound needs
         settings.time_limit = time_limit
         if tight:
             settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
             settings.max_iter = 400
         return a, bvec, cones, settings
+
+    def duals(self, sol, scale: float) -> CliqueDuals:
+        """The clique duals of a solve: ``Z = scale D Z' D`` and ``Y = scale Y'`` (see the module notes)."""
+        z = np.asarray(sol.z)
+        k, n = self.k, self.spec.n
+        n_nonneg = z.size - k * (k + 1) // 2 - (n * (n + 1) // 2 if self.with_ceiling else 0)
+        start = n_nonneg + k * (k + 1) // 2
+        dz = sp.diags(self.d * math.sqrt(scale))
+        lower = (dz @ _clique_psd(_svec_to_sparse(z[n_nonneg:start], k)) @ dz).tocsr()
+        ceiling = None
+        if self.with_ceiling:
+            ceiling = scale * _clique_psd(_svec_to_sparse(z[start:start + n * (n + 1) // 2], n))
+        return CliqueDuals(self.h, lower, ceiling)
 
     def _solve(self, q: np.ndarray, a, bvec, cones, settings) -> tuple[str, object, float, str]:
         start = time.perf_counter()
@@ -306,12 +342,10 @@ class SparseMaxLambda2Program(_SparseProgram):
                 break
             self.with_ceiling = True
             message = "ceiling LMI added"
-        w_ok = np.clip(w, spec.lower, upper)
-        mu = 1.5 * min(spec.ceiling, 2.0 * budget / (spec.n - 1))
-        f, g, more = subspace_dual(spec, w_ok, budget=budget, ceiling=spec.ceiling,
-                                   with_ceiling=self.with_ceiling, lambda_max=lambda_max)
-        return SolverOutput("clarabel", status, w, float(x[spec.m]) * t_scale, FactorDuals(f, g, 0.0, mu),
-                            seconds + more, message)
+        start = time.perf_counter()
+        duals = self.duals(sol, 1.0)
+        return SolverOutput("clarabel", status, w, float(x[spec.m]) * t_scale, duals,
+                            seconds + time.perf_counter() - start, message)
 
 
 class SparseMinBudgetProgram(_SparseProgram):
@@ -338,145 +372,7 @@ class SparseMinBudgetProgram(_SparseProgram):
                 break
             self.with_ceiling = True
             message = "ceiling LMI added"
-        f, g, more = subspace_dual(spec, np.clip(w, spec.lower, upper), target=target, ceiling=ceiling,
-                                   with_ceiling=self.with_ceiling, lambda_max=lambda_max)
-        seconds += more
+        start = time.perf_counter()
+        duals = self.duals(sol, w_scale / t_scale)
         used = float(w.sum()) + spec.fixed_sum
-        return SolverOutput("clarabel", status, w, used, FactorDuals(f, g, 0.0, 2.0 * target), seconds, message)
-
-
-def _svec_upper(mat: np.ndarray) -> np.ndarray:
-    i, j = np.triu_indices(mat.shape[0])
-    pos = _svec_pos(i, j)
-    out = np.zeros(i.size)
-    out[pos] = mat[i, j] * np.where(i == j, 1.0, _SQRT2)
-    return out
-
-
-def _outer_dense(b: np.ndarray) -> np.ndarray:
-    """Columns ``svec(b_e b_e^T)`` for the rows ``b_e`` of ``b``: shape (k(k+1)/2, m)."""
-    k = b.shape[1]
-    i, j = np.triu_indices(k)
-    pos = _svec_pos(i, j)
-    out = np.zeros((i.size, b.shape[0]))
-    out[pos] = (b[:, i] * b[:, j] * np.where(i == j, 1.0, _SQRT2)).T
-    return out
-
-
-def subspace_dual(spec: DesignSpec, weights: np.ndarray, *, ceiling: float, with_ceiling: bool,
-                  lambda_max: Callable[[np.ndarray], float], budget: float | None = None,
-                  target: float | None = None, k: int = DUAL_SUBSPACE) -> tuple[np.ndarray, np.ndarray, float]:
-    """The best dual point supported on the extreme eigenvectors of a (near-)optimal design.
-
-    At the optimum the multiplier of the lower LMI lives on the ``lambda_2`` eigenspace of
-    ``L(w*)`` (complementary slackness), that of the ceiling on the ``lambda_n`` one. With
-    ``V`` the ``k`` lowest eigenvectors of ``L(w)`` on ``1^perp`` (and ``U`` the top ones
-    when the ceiling is active), the restricted problem (``V^T L(w) V >= t I``,
-    ``U^T L(w) U <= C I``, budget and box) is a relaxation; its multipliers ``W, S``
-    give ``Z = V W V^T``, ``Y = U S U^T``, whose Lagrangian bound equals the relaxation's
-    value and is tight when ``V`` spans the optimal eigenspace. This small conic
-    programme (a ``k x k`` PSD cone) replaces the completion of Clarabel's chordal dual,
-    which is not PSD to working accuracy when the optimal multiplier is singular.
-
-    ``k`` is doubled once if the relaxation's value is more than
-    ``DUAL_SUBSPACE_RTOL`` (relative) from the design's.
-
-    Returns ``(F, G, seconds)`` with ``Z = F F^T`` and ``Y = G G^T`` in original units.
-    """
-    start = time.perf_counter()
-    for _ in range(2):
-        f, g, gap = _subspace_dual(spec, weights, ceiling=ceiling, with_ceiling=with_ceiling, lambda_max=lambda_max,
-                                   budget=budget, target=target, k=k)
-        if gap <= DUAL_SUBSPACE_RTOL or k >= spec.n - 1:
-            break
-        k = min(2 * k, spec.n - 1)
-    return f, g, time.perf_counter() - start
-
-
-def _subspace_dual(spec: DesignSpec, weights: np.ndarray, *, ceiling: float, with_ceiling: bool,
-                   lambda_max: Callable[[np.ndarray], float], budget: float | None, target: float | None,
-                   k: int) -> tuple[np.ndarray, np.ndarray, float]:
-    n, m = spec.n, spec.m
-    w_all = np.concatenate([weights, spec.fixed_weights])
-    lap = sparse_laplacian(n, np.vstack([spec.edges, spec.fixed_edges]), w_all)
-    vals, v = lowest_on_complement(lap, k)
-    u = np.zeros((n, 0))
-    if with_ceiling or lambda_max(weights) >= ceiling * (1 - 1e-3):
-        u = top_eigenpairs(lap, k)[1]
-    edges, fe, fw = spec.edges, spec.fixed_edges, spec.fixed_weights
-    lam2 = max(float(vals[0]), 1e-300)
-    maximise = budget is not None
-    room = budget - spec.fixed_sum if maximise else None
-    upper = spec.implied_upper(budget)
-    w_scale = max(float(np.mean(weights)) if weights.size else 1.0, 1e-300)
-    t_scale = lam2
-    c = w_scale / t_scale
-    nv = m + (1 if maximise else 0)
-    blocks, rhs = [], []
-    eye = sp.identity(m, format="csc")
-    extra = sp.csc_matrix((m, nv - m))
-    if maximise:
-        blocks.append(sp.csc_matrix(np.r_[np.ones(m), 0.0].reshape(1, -1)))
-        rhs.append([room / w_scale])
-    blocks += [sp.hstack([-eye, extra]), sp.hstack([eye, extra])]
-    rhs += [-spec.lower / w_scale, upper / w_scale]
-    n_nonneg = sum(blk.shape[0] for blk in blocks)
-    kk = v.shape[1]
-    bv = v[edges[:, 0]] - v[edges[:, 1]]
-    gf = np.zeros((kk, kk))
-    if fe.size:
-        df = v[fe[:, 0]] - v[fe[:, 1]]
-        gf = (df * fw[:, None]).T @ df
-    cols = [-c * _outer_dense(bv)]
-    b_lmi = _svec_upper(gf) / t_scale
-    if maximise:
-        cols.append(_svec_upper(np.eye(kk))[:, None])
-    else:
-        b_lmi = b_lmi - _svec_upper(np.eye(kk)) * (target / t_scale)
-    blocks.append(sp.csc_matrix(np.hstack(cols)))
-    rhs.append(b_lmi)
-    cones = [clarabel.NonnegativeConeT(n_nonneg), clarabel.PSDTriangleConeT(kk)]
-    p = u.shape[1]
-    if p:
-        bu = u[edges[:, 0]] - u[edges[:, 1]]
-        hf = np.zeros((p, p))
-        if fe.size:
-            du = u[fe[:, 0]] - u[fe[:, 1]]
-            hf = (du * fw[:, None]).T @ du
-        blocks.append(sp.csc_matrix(np.hstack([c * _outer_dense(bu), np.zeros((p * (p + 1) // 2, nv - m))])))
-        rhs.append(_svec_upper(ceiling * np.eye(p) - hf) / t_scale)
-        cones.append(clarabel.PSDTriangleConeT(p))
-    a = sp.vstack(blocks, format="csc")
-    bvec = np.concatenate([np.asarray(r, dtype=float) for r in rhs])
-    q = np.r_[np.zeros(m), -1.0] if maximise else np.ones(m)
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
-    settings.max_iter = 400
-    settings.time_limit = 60.0
-    try:
-        sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, a, bvec, cones, settings).solve()
-        z = np.asarray(sol.z)
-    except (RuntimeError, ValueError, ArithmeticError):  # pragma: no cover - solver crash
-        return np.zeros((n, 0)), np.zeros((n, 0)), math.inf
-    x = np.asarray(sol.x)
-    if maximise:
-        gap = (float(x[m]) * t_scale - lam2) / lam2
-    else:
-        used = float(weights.sum())
-        gap = (used - float(x[:m].sum()) * w_scale) / max(used, 1e-300)
-    # Lagrangian in original units: max problem -t - <W, L - tI> ... (W as is); min problem scaled by w_scale/t_scale
-    scale = 1.0 if maximise else w_scale / t_scale
-    f = _factor_of(_smat_dense(z[n_nonneg:n_nonneg + kk * (kk + 1) // 2], kk), v, scale)
-    g = np.zeros((n, 0))
-    if p:
-        start_c = n_nonneg + kk * (kk + 1) // 2
-        g = _factor_of(_smat_dense(z[start_c:start_c + p * (p + 1) // 2], p), u, scale)
-    return f, g, gap if math.isfinite(gap) else math.inf
-
-
-def _factor_of(mat: np.ndarray, basis: np.ndarray, scale: float) -> np.ndarray:
-    """``basis Q Lambda_+^{1/2} sqrt(scale)``: a factor of ``basis P_+(mat) basis^T`` times ``scale``."""
-    lam, vec = np.linalg.eigh(mat)
-    keep = lam > 0
-    return (basis @ vec[:, keep]) * np.sqrt(lam[keep] * scale)
+        return SolverOutput("clarabel", status, w, used, duals, seconds + time.perf_counter() - start, message)
