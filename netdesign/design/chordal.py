@@ -48,8 +48,8 @@ def maximal_cliques(pattern: sp.spmatrix) -> list[np.ndarray] | None:
     Examples
     --------
     >>> import scipy.sparse as sp
-    >>> path = sp.diags([1, 1], [-1, 1], shape=(4, 4))
-    >>> [c.tolist() for c in maximal_cliques(path)]
+    >>> path = sp.diags([1.0, 1.0], [-1, 1], shape=(4, 4))
+    >>> sorted(c.tolist() for c in maximal_cliques(path))
     [[0, 1], [1, 2], [2, 3]]
     >>> cycle = path + sp.coo_matrix(([1, 1], ([0, 3], [3, 0])), shape=(4, 4))
     >>> maximal_cliques(cycle) is None
