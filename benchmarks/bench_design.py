@@ -33,9 +33,9 @@ Issue 8 (``--sparse``): sparse candidate sets, B = 10 N, each design in a fresh 
 sparse candidates) against the dense formulation (today's implementation, SCS) as
 baseline, alternated, with ``--baseline-timeout`` on the baseline (a timed-out baseline
 gives a lower bound on the ratio). Cases: band:100:5, band:200:5, band:1000:5, a
-seeded random geometric graph of 500 vehicles with mean degree ~8 (``rgg:500:8``), and
+seeded random geometric graph of 500 vehicles with mean degree ~8 (``geometric:500:8:1``), and
 complete:400 / complete:800 (dense candidates: the automatic choice is the dense one).
-Targets: band:200:5 <= 5 s and band:1000:5 <= 60 s certified (gap <= 1e-4), rgg:500:8 <= 60 s,
+Targets: band:200:5 <= 5 s and band:1000:5 <= 60 s certified (gap <= 1e-4), geometric:500:8:1 <= 60 s,
 band:100:5 >= 50x faster than the baseline with the same lambda_2 within 1e-4,
 complete:400 <= 14 s, peak RSS of band:1000:5 < 2 GiB.
 """
@@ -57,39 +57,11 @@ def budget(n: int) -> float:
     return LAMBDA2 * (n - 1) / 2.0
 
 
-def geometric_candidates(n: int, degree: float, seed: int = 1):
-    """Seeded random geometric graph in the unit square (radius grown by 5% until connected)."""
-    import math
-
-    import numpy as np
-
-    import risk_core as rc
-
-    rng = np.random.default_rng(seed)
-    pts = rng.random((n, 2))
-    dist = np.linalg.norm(pts[:, None] - pts[None], axis=2)
-    iu = np.triu_indices(n, 1)
-    radius = math.sqrt(degree / (math.pi * n))
-    while True:
-        keep = dist[iu] <= radius
-        g = rc.PlatoonGraph(n, np.stack([iu[0][keep], iu[1][keep]], axis=1), np.ones(int(keep.sum())))
-        if np.unique(g.components()).size == 1:
-            return g
-        radius *= 1.05
-
-
-def candidates(name: str):
-    if name.startswith("rgg:"):
-        _, n, degree = name.split(":")
-        return geometric_candidates(int(n), float(degree))
-    return name
-
-
 def sparse_worker(task: dict) -> dict:
     from netdesign.design import Designer, make_spec
 
     start = time.perf_counter()
-    spec = make_spec(candidates(task["candidates"]))
+    spec = make_spec(task["candidates"])
     r = Designer(spec, formulation=task["formulation"], progress=False).maximize(task["budget"])
     seconds = time.perf_counter() - start
     return {"seconds": seconds, "lambda2": r.lambda2, "status": r.status, "solver": r.solver,
@@ -242,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0 if ok else 1
 
 
-SPARSE_CASES = ["band:100:5", "band:200:5", "band:1000:5", "rgg:500:8", "complete:400", "complete:800"]
+SPARSE_CASES = ["band:100:5", "band:200:5", "band:1000:5", "geometric:500:8:1", "complete:400", "complete:800"]
 _BASELINE_UP_TO = {"band:100:5", "band:200:5"}  # complete: the automatic choice is the dense one itself
 
 
@@ -278,7 +250,7 @@ def sparse_main(args, memory: float) -> int:
                   f"{r['lambda2']:>14.9f} {r['gap']:>8.1e} {r['rss_mb']:>7.0f}  {r['status']}", flush=True)
     print()
     ok = True
-    limits = {"band:200:5": 5.0, "band:1000:5": 60.0, "rgg:500:8": 60.0, "complete:400": 14.0}
+    limits = {"band:200:5": 5.0, "band:1000:5": 60.0, "geometric:500:8:1": 60.0, "complete:400": 14.0}
     for name in cases:
         new, base = results.get((name, "auto")), results.get((name, "dense"))
         if new is None or "failed" in new:

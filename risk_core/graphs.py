@@ -228,7 +228,7 @@ _EDGE_BYTES = 80  # per edge while a named family is built (int64 pairs, their s
 _CSV_TEXT_BYTES = 40  # per byte of a CSV file: its text, its lines and the parsed arrays
 _CSV_ROW_BYTES = 1000  # per CSV row while it is parsed and validated row by row (Python objects)
 
-_SPEC_HELP = ("allowed: complete:N, path:N, cycle:N, pcycle:N:P (P even), band:N:R, "
+_SPEC_HELP = ("allowed: complete:N, path:N, cycle:N, pcycle:N:P (P even), band:N:R, geometric:N:D:SEED, "
               "or the path of a CSV edge list with header u,v,weight")
 
 
@@ -243,7 +243,9 @@ def _spec_int(spec: str, text: str, name: str, low: int, high: int | None = None
     return value
 
 
-_FAMILIES = {"complete": 1, "path": 1, "cycle": 1, "pcycle": 2, "band": 2}
+_FAMILIES = {"complete": 1, "path": 1, "cycle": 1, "pcycle": 2, "band": 2, "geometric": 3}
+#: Seeds ``SEED, SEED + 1, ...`` tried by ``geometric:N:D:SEED`` for a connected graph.
+GEOMETRIC_TRIES = 100
 
 
 def is_family_spec(spec: str) -> bool:
@@ -261,6 +263,10 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
         ``pcycle:N:P``: each vehicle linked to its P nearest vehicles on a ring,
         P/2 on each side (P even, 2 <= P <= N-1; ``pcycle:N:2`` is the ring);
         ``band:N:R``: vehicles at most R positions apart, no wrap-around;
+        ``geometric:N:D:SEED``: a random geometric graph (vehicles of a swarm, or a radio
+        range): N points uniform in the unit square, linked when closer than the radius
+        whose expected mean degree is D (boundary effects included); the first of the
+        seeds SEED, SEED + 1, ... (at most ``GEOMETRIC_TRIES``) that gives a connected graph;
         otherwise the path of a CSV edge list (see :func:`read_edge_csv`).
     weight : float, default 1.0
         Weight of every edge of a named family (ignored for CSV files).
@@ -280,6 +286,8 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     if len(parts) != families[kind] + 1:
         raise GraphError(f"graph SPEC {spec!r} has the wrong number of fields; {_SPEC_HELP}")
     n = _spec_int(spec, parts[1], "N", 3 if kind == "cycle" else 2)
+    if kind == "geometric":
+        return _geometric(spec, n, parts[2], _spec_int(spec, parts[3], "SEED", 0), weight)
     if kind == "pcycle":
         p = _spec_int(spec, parts[2], "P", 2, n - 1)
         if p % 2:
@@ -303,6 +311,34 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     if weight == 0:
         pairs = pairs[:0]
     return PlatoonGraph(int(n), pairs.astype(int), np.full(len(pairs), float(weight)))
+
+
+def _geometric(spec: str, n: int, degree_text: str, seed: int, weight: float) -> PlatoonGraph:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    try:
+        degree = float(degree_text)
+    except ValueError:
+        degree = math.nan
+    if not 0 < degree <= n - 1:
+        raise GraphError(f"graph SPEC {spec!r}: D must be a mean degree in (0, {n - 1}], got {degree_text!r}")
+    check_memory(f"graph SPEC {spec!r} (about {degree * n / 2:.0f} edges)", _EDGE_BYTES * degree * n)
+    # E[degree] = (n - 1) p(r) with p(r) = pi r^2 - 8 r^3 / 3 + r^4 / 2 (r <= 1) for two uniform points
+    radius = math.sqrt(degree / (math.pi * (n - 1)))
+    for _ in range(100):
+        p = math.pi * radius**2 - 8 * radius**3 / 3 + radius**4 / 2
+        radius = min(radius * math.sqrt(degree / ((n - 1) * p)), math.sqrt(2.0))
+    for s in range(seed, seed + GEOMETRIC_TRIES):
+        pts = np.random.default_rng(s).random((n, 2))
+        pairs = cKDTree(pts).query_pairs(radius, output_type="ndarray").astype(int).reshape(-1, 2)
+        adj = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        if connected_components(adj, directed=False)[0] == 1:
+            order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+            return PlatoonGraph(n, pairs[order], np.full(len(pairs), float(weight)))
+    raise GraphError(f"graph SPEC {spec!r}: no connected graph for seeds {seed}..{seed + GEOMETRIC_TRIES - 1}; "
+                     f"raise the mean degree D (connected graphs need about D >= ln N = {math.log(n):.1f})")
 
 
 def with_random_weights(graph: PlatoonGraph, low: float = 0.8, high: float = 1.2, *, seed: int | None = 0) -> PlatoonGraph:

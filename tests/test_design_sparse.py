@@ -20,21 +20,6 @@ from netdesign.design.eigen import certified_extremes, inertia_below, sparse_lap
 from netdesign.design.sdp_sparse import haar_basis
 
 
-def geometric_candidates(n: int, degree: float, seed: int) -> rc.PlatoonGraph:
-    """Random geometric graph in the unit square, mean degree ~``degree``, radius grown until connected."""
-    rng = np.random.default_rng(seed)
-    pts = rng.random((n, 2))
-    dist = np.linalg.norm(pts[:, None] - pts[None], axis=2)
-    iu = np.triu_indices(n, 1)
-    radius = math.sqrt(degree / (math.pi * n))
-    while True:
-        keep = dist[iu] <= radius
-        g = rc.PlatoonGraph(n, np.stack([iu[0][keep], iu[1][keep]], axis=1), np.ones(int(keep.sum())))
-        if np.unique(g.components()).size == 1:
-            return g
-        radius *= 1.05
-
-
 def networkx_spectrum(spec, weights):
     """Independent eigenvalues: networkx Laplacian + numpy."""
     g = nx.Graph()
@@ -56,7 +41,7 @@ def test_haar_basis_is_orthonormal_and_sparse(cands):
 
 
 def test_haar_basis_spectral_bisection_for_unordered_graphs():
-    g = geometric_candidates(60, 8.0, seed=3)
+    g = rc.graph_from_spec("geometric:60:8:3")
     h = haar_basis(g.n, g.edges).toarray()
     np.testing.assert_allclose(h.T @ h, np.eye(g.n - 1), atol=1e-12)
     # H^T L H has the eigenvalues lambda_2..lambda_n of L
@@ -229,7 +214,7 @@ def test_band_300_in_ci_time():
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_sparse_eigen_certificate_against_dense(seed):
-    g = rc.with_random_weights(geometric_candidates(500, 8.0, seed=seed), 0.2, 3.0, seed=seed)
+    g = rc.with_random_weights(rc.graph_from_spec(f"geometric:500:8:{seed}"), 0.2, 3.0, seed=seed)
     lap = g.laplacian_sparse()
     c = certified_extremes(lap)
     lam = np.linalg.eigvalsh(lap.toarray())

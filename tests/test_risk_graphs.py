@@ -107,3 +107,22 @@ def test_two_by_two_arrays():
     assert rc.as_graph(lap).edge_list() == [(0, 1, 1.5)]
     assert rc.as_graph(np.array([[0.0, 2.0], [2.0, 0.0]])).edge_list() == [(0, 1, 2.0)]
     assert rc.as_graph(np.array([[0, 1], [2, 3]])).edge_list() == [(0, 1, 1.0), (2, 3, 1.0)]  # not symmetric: edges
+
+
+def test_geometric_family_is_a_disc_graph_of_the_seeded_points_with_the_asked_mean_degree():
+    g = rc.graph_from_spec("geometric:300:20:5")  # dense enough that seed 5 itself is connected
+    pts = np.random.default_rng(5).random((300, 2))
+    dist = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    linked = np.zeros((300, 300), dtype=bool)
+    linked[g.edges[:, 0], g.edges[:, 1]] = True
+    iu = np.triu_indices(300, 1)
+    radius = 0.5 * (dist[iu][linked[iu]].max() + dist[iu][~linked[iu]].min())
+    assert dist[iu][linked[iu]].max() < dist[iu][~linked[iu]].min()  # exactly the pairs within a radius
+    ref = nx.random_geometric_graph(300, radius, pos={i: tuple(p) for i, p in enumerate(pts)})
+    assert nx.utils.edges_equal(g.to_networkx().edges, ref.edges) and nx.is_connected(ref)
+    assert np.array_equal(g.edges, rc.graph_from_spec("geometric:300:20:5").edges)  # reproducible
+    # the radius gives the asked mean degree, the square's boundary included (Monte Carlo over seeds)
+    degrees = [2 * rc.graph_from_spec(f"geometric:2000:10:{s}").edges.shape[0] / 2000 for s in range(5)]
+    assert abs(np.mean(degrees) - 10) < 0.3
+    with pytest.raises(rc.GraphError, match="raise the mean degree"):
+        rc.graph_from_spec("geometric:200:1:0")

@@ -76,7 +76,8 @@ def add_platoon_options(p: argparse.ArgumentParser, *, graph: bool = True) -> No
     """The options shared by ``risk``, ``spacing``, ``design``, ``budgets`` and ``simulate``."""
     p.add_argument("problem", nargs="?", help="problem file (TOML) or canned problem name; default: the paper's case study")
     if graph:
-        p.add_argument("--graph", metavar="SPEC", help="complete:N, path:N, cycle:N, pcycle:N:P, band:N:R or a CSV edge "
+        p.add_argument("--graph", metavar="SPEC", help="complete:N, path:N, cycle:N, pcycle:N:P, band:N:R, "
+                       "geometric:N:D:SEED or a CSV edge "
                        f"list with header u,v,weight (default: the problem's graph, else {DEFAULT_GRAPH})")
         p.add_argument("--weights", metavar="W", help="edge weight of a named family: a number or random:LO:HI:SEED")
     for name, help_ in (("tau", "communication delay (default 0.01)"), ("beta", "position gain (default 1/3)"),
@@ -110,7 +111,7 @@ def resolve_problem(args: argparse.Namespace) -> Problem:
         if spec is not None and not rc.is_family_spec(spec):
             raise rc.InvalidParameterError(
                 f"--weights {weights!r}: the CSV edge list {spec!r} carries its own weights; --weights applies to "
-                "the named families (complete:N, path:N, cycle:N, pcycle:N:P, band:N:R): remove it or edit the file")
+                "the named families (complete:N, ..., geometric:N:D:SEED): remove it or edit the file")
         changes["weights"] = weights
     return replace(problem, **changes)
 

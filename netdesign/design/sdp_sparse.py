@@ -241,29 +241,29 @@ class _SparseProgram:
             blocks.append(sp.hstack([eye[finite], extra[finite]]))
             rhs.append(upper[finite] / w_scale)
         n_nonneg = sum(blk.shape[0] for blk in blocks)
-        # svec(D (H^T L(w) H - t I) D) / t_scale in the PSD cone
+        # svec(D (H^T L(w) H - t I) D) / w_scale in the PSD cone: O(1) entries at uniform weights
         big = k * (k + 1) // 2
-        lmi = [-(w_scale / t_scale) * self.outer]
+        lmi = [-self.outer]
         b_lmi = np.zeros(big)
         diag = _svec_pos(np.arange(k), np.arange(k))
         if obj_t:
-            lmi.append(sp.csc_matrix((self.d ** 2, (diag, np.zeros(k, dtype=int))), shape=(big, 1)))
+            lmi.append(sp.csc_matrix((self.d ** 2 * (t_scale / w_scale), (diag, np.zeros(k, dtype=int))), shape=(big, 1)))
         else:
-            b_lmi[diag] -= self.d ** 2 * (t_fixed / t_scale)
+            b_lmi[diag] -= self.d ** 2 * (t_fixed / w_scale)
         if self.g_fixed is not None:
             pos, val = _svec_sparse(self.g_fixed)
-            np.add.at(b_lmi, pos, val / t_scale)
+            np.add.at(b_lmi, pos, val / w_scale)
         blocks.append(sp.hstack(lmi))
         rhs.append(b_lmi)
         cones = [clarabel.NonnegativeConeT(n_nonneg), clarabel.PSDTriangleConeT(k)]
         if self.with_ceiling:
             cbig = n * (n + 1) // 2
             b_c = np.zeros(cbig)
-            b_c[_svec_pos(np.arange(n), np.arange(n))] = ceiling / t_scale
+            b_c[_svec_pos(np.arange(n), np.arange(n))] = ceiling / w_scale
             if self.lap_fixed.nnz:
                 pos, val = _svec_sparse(self.lap_fixed)
-                np.add.at(b_c, pos, -val / t_scale)
-            blocks.append(sp.hstack([(w_scale / t_scale) * self.ceil_op, sp.csc_matrix((cbig, nv - m))]))
+                np.add.at(b_c, pos, -val / w_scale)
+            blocks.append(sp.hstack([self.ceil_op, sp.csc_matrix((cbig, nv - m))]))
             rhs.append(b_c)
             cones.append(clarabel.PSDTriangleConeT(n))
         a = sp.vstack(blocks, format="csc")
@@ -272,23 +272,30 @@ class _SparseProgram:
         settings.verbose = False
         settings.chordal_decomposition_enable = True
         settings.chordal_decomposition_complete_dual = False  # the clique blocks are what the bound needs
+        # one thread: on 2 shared cores the threaded factorisation is 1.7-3x slower than one thread
+        # (band:100:5 0.41 s vs 1.18 s, band:1000:5 15 s vs 27 s, benchmarks/bench_design.py)
+        settings.max_threads = 1
         settings.time_limit = time_limit
         if tight:
             settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
             settings.max_iter = 400
         return a, bvec, cones, settings
 
-    def duals(self, sol, scale: float) -> CliqueDuals:
-        """The clique duals of a solve: ``Z = scale D Z' D`` and ``Y = scale Y'`` (see the module notes)."""
+    def duals(self, sol) -> CliqueDuals:
+        """The clique duals of a solve: ``Z = D Z' D`` and ``Y = Y'`` (see the module notes).
+
+        Both cones' rows are divided by ``w_scale`` and the objectives are ``-t`` and
+        ``sum(w) / w_scale``, so these are the multipliers of the unscaled problems.
+        """
         z = np.asarray(sol.z)
         k, n = self.k, self.spec.n
         n_nonneg = z.size - k * (k + 1) // 2 - (n * (n + 1) // 2 if self.with_ceiling else 0)
         start = n_nonneg + k * (k + 1) // 2
-        dz = sp.diags(self.d * math.sqrt(scale))
+        dz = sp.diags(self.d)
         lower = (dz @ _clique_psd(_svec_to_sparse(z[n_nonneg:start], k)) @ dz).tocsr()
         ceiling = None
         if self.with_ceiling:
-            ceiling = scale * _clique_psd(_svec_to_sparse(z[start:start + n * (n + 1) // 2], n))
+            ceiling = _clique_psd(_svec_to_sparse(z[start:start + n * (n + 1) // 2], n))
         return CliqueDuals(self.h, lower, ceiling)
 
     def _solve(self, q: np.ndarray, a, bvec, cones, settings) -> tuple[str, object, float, str]:
@@ -343,7 +350,7 @@ class SparseMaxLambda2Program(_SparseProgram):
             self.with_ceiling = True
             message = "ceiling LMI added"
         start = time.perf_counter()
-        duals = self.duals(sol, 1.0)
+        duals = self.duals(sol)
         return SolverOutput("clarabel", status, w, float(x[spec.m]) * t_scale, duals,
                             seconds + time.perf_counter() - start, message)
 
@@ -373,6 +380,6 @@ class SparseMinBudgetProgram(_SparseProgram):
             self.with_ceiling = True
             message = "ceiling LMI added"
         start = time.perf_counter()
-        duals = self.duals(sol, w_scale / t_scale)
+        duals = self.duals(sol)
         used = float(w.sum()) + spec.fixed_sum
         return SolverOutput("clarabel", status, w, used, duals, seconds + time.perf_counter() - start, message)
