@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 import risk_core as rc
 from netdesign.design import Designer, make_spec
 from netdesign.design.certify import CliqueDuals, budget_lower_bound, lambda2_upper_bound
-from netdesign.design.chordal import clique_lambda_min, clique_psd_part, maximal_cliques
+from netdesign.design.chordal import clique_lambda_min, clique_psd_part, elimination_cliques, maximal_cliques
 from netdesign.design.designer import choose_formulation
 from netdesign.design.eigen import certified_extremes, inertia_below, sparse_laplacian
 from netdesign.design.sdp_sparse import haar_basis
@@ -200,6 +200,14 @@ def test_maximal_cliques_match_networkx(seed):
         assert clique_lambda_min(fixed, cliques) >= -1e-12
         assert clique_lambda_min(z, cliques) < 0  # it had something to fix
         assert np.all((fixed.toarray() != 0) <= (z.toarray() + np.eye(40) != 0))  # no entry outside the pattern
+    # minimum-degree elimination: the maximal cliques of a chordal graph containing g
+    filled = nx.Graph()
+    filled.add_nodes_from(range(40))
+    cliques = elimination_cliques(nx.to_scipy_sparse_array(g, nodelist=range(40), format="csr"))
+    for c in cliques:
+        filled.add_edges_from((int(u), int(v)) for i, u in enumerate(c) for v in c[i + 1:])
+    assert nx.is_chordal(filled) and all(filled.has_edge(u, v) for u, v in g.edges)
+    assert {frozenset(c.tolist()) for c in cliques} == set(nx.chordal_graph_cliques(filled))
 
 
 @pytest.mark.slow

@@ -98,11 +98,16 @@ def choose_formulation(spec: DesignSpec) -> Formulation:
     return "sparse" if spec.n >= SPARSE_MIN_N and _density(spec) <= SPARSE_MAX_DENSITY else "dense"
 
 
-def estimate_seconds(spec: DesignSpec, formulation: Formulation) -> float:
-    """A rough wall-time estimate of one design (2 shared cores; fitted to the benchmark's runs)."""
-    m = spec.m
+def estimate_seconds(spec: DesignSpec, formulation: Formulation, *,
+                     program: SparseMaxLambda2Program | None = None) -> float:
+    """A rough wall-time estimate of one design (2 shared cores; fitted to the benchmark's runs).
+
+    The sparse formulation's cost is set by the cliques of its LMI
+    (:meth:`SparseMaxLambda2Program.estimated_seconds`; ``program``: an already built one);
+    the dense one's by ``n``.
+    """
     if formulation == "sparse":
-        return 0.5 + 2e-6 * m ** 2 * max(1.0, 2.0 * m / spec.n / 10.0) ** 2
+        return 0.2 + (program or SparseMaxLambda2Program(spec)).estimated_seconds()
     return 2.0 + 7e-5 * spec.n ** 2 * max(1.0, 4.0 / max(_density(spec), 1e-3)) ** 0.5
 
 
@@ -424,7 +429,8 @@ class Designer:
         if self._noticed or not self._show():
             return
         self._noticed = True
-        est = estimate_seconds(self.spec, self.formulation)
+        sparse = self.formulation == "sparse"
+        est = estimate_seconds(self.spec, self.formulation, program=self.sparse_max_program if sparse else None)
         if est >= ESTIMATE_NOTICE_SECONDS:
             limit = SPARSE_TIME_LIMIT if self.formulation == "sparse" else SCS_TIME_LIMIT
             sys.stderr.write(f"netdesign: {self.spec.n} vehicles, {self.spec.m} candidate edges, {self.formulation} "

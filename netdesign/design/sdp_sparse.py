@@ -64,7 +64,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from netdesign.design.certify import CliqueDuals
-from netdesign.design.chordal import clique_psd_part, maximal_cliques
+from netdesign.design.chordal import clique_psd_part, elimination_cliques, maximal_cliques
 from netdesign.design.eigen import lowest_on_complement
 from netdesign.design.sdp import SolverOutput
 from netdesign.design.spec import DesignSpec
@@ -204,6 +204,7 @@ class _SparseProgram:
         b = (self.h.T @ inc).tocsc()
         b.data[np.abs(b.data) < 1e-13] = 0.0
         b.eliminate_zeros()
+        self.b = b                                          # H^T (e_u - e_v) per edge, (n - 1, m)
         self.k = n - 1
         self.lap_fixed = _fixed_laplacian(spec)             # sparse n x n
         g_fixed = (self.h.T @ self.lap_fixed @ self.h).tocsr()
@@ -280,6 +281,18 @@ class _SparseProgram:
             settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
             settings.max_iter = 400
         return a, bvec, cones, settings
+
+    def estimated_seconds(self) -> float:
+        """A rough wall time of one solve (2 shared cores), from the chordal cliques of the LMI.
+
+        Clarabel's cost per iteration grows with ``sum_c (|C|(|C|+1)/2)^2`` over the
+        cliques (the dense blocks of its KKT system); fitted on band:100:5 to band:1000:5
+        and geometric:500:8:1 (0.4 s to 135 s), within about 2x.
+        """
+        pattern = abs(self.b) @ abs(self.b).T
+        sizes = np.array([c.size for c in elimination_cliques(pattern)], dtype=float)
+        cost = float(np.sum((sizes * (sizes + 1) / 2) ** 2))
+        return 3.8e-7 * cost ** 1.146
 
     def duals(self, sol) -> CliqueDuals:
         """The clique duals of a solve: ``Z = D Z' D`` and ``Y = Y'`` (see the module notes).
