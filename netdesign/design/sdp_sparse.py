@@ -15,9 +15,14 @@ orthogonal to ``1`` and to every column of the sub-groups). ``L(w) h`` vanishes 
 ``b_e = H^T (e_u - e_v)`` non-zero only on the splits that separate ``u`` from ``v``
 (about ``log2`` of the edge length plus one for band graphs): the LMI is sparse and
 Clarabel's chordal decomposition splits it into cliques of size ~20 (band candidates)
-or ~50 (random geometric graphs). For candidates that are banded in the given order
-the halves are contiguous; otherwise each group is split at the median of its
-Fiedler vector (spectral bisection).
+or ~45 (random geometric graphs). For candidates that are banded in the given order
+the halves are contiguous; otherwise the vehicles are laid out in 2-D by the
+eigenvectors 2 and 3 of the candidates' Laplacian and each group is sorted along its
+principal axis there and split where the fewest candidate edges cross, within 20 % of
+the median (the split need not be even: ``H`` stays orthonormal). On geometric:500:8:1
+this cuts the estimated solve time (:meth:`_SparseProgram.estimated_seconds`) from 135 s
+with recursive Fiedler bisection at the median to ~36 s (90-120 s at the median of the
+principal axis, depending on arbitrary tie-breaks).
 
 (Consecutive differences ``e_j - e_{j-1}`` also span ``1^perp`` sparsely, as the issue
 suggests, but ``D^T D`` has condition ~n^2: Clarabel stalls at ``AlmostSolved`` from
@@ -80,21 +85,34 @@ def _all_edges(spec: DesignSpec) -> np.ndarray:
     return np.vstack([spec.edges, spec.fixed_edges[spec.fixed_weights > 0]]).astype(int).reshape(-1, 2)
 
 
-def _fiedler_order(adj: sp.csr_matrix, nodes: np.ndarray) -> np.ndarray:
-    """``nodes`` sorted by the Fiedler vector of their induced subgraph."""
-    sub = adj[nodes][:, nodes]
-    lap = sp.diags(np.asarray(sub.sum(axis=1)).ravel()) - sub
+def _spectral_embedding(adj: sp.csr_matrix) -> np.ndarray:
+    """Eigenvectors 2 and 3 of the graph's (unweighted) Laplacian: a 2-D layout of the vehicles."""
+    n = adj.shape[0]
+    lap = sp.diags(np.asarray(adj.sum(axis=1)).ravel()) - adj
     try:
-        if nodes.size <= 400:
-            _, vec = sla.eigh(lap.toarray(), subset_by_index=[1, 1])
-            f = vec[:, 0]
-        else:
-            start = np.cos(np.arange(nodes.size) * 0.7071) + 0.1
-            vals, vec = spla.eigsh(sp.csc_matrix(lap), k=2, sigma=-1e-3, which="LM", v0=start)
-            f = vec[:, int(np.argmax(vals))]
+        if n <= 400:
+            return sla.eigh(lap.toarray(), subset_by_index=[1, 2])[1]
+        start = np.cos(np.arange(n) * 0.7071) + 0.1
+        vals, vec = spla.eigsh(sp.csc_matrix(lap), k=3, sigma=-1e-3, which="LM", v0=start)
+        return vec[:, np.argsort(vals)[1:]]
     except (spla.ArpackNoConvergence, RuntimeError, ValueError, np.linalg.LinAlgError):
-        f = np.arange(nodes.size, dtype=float)
-    return nodes[np.argsort(f, kind="stable")]
+        return np.arange(n, dtype=float)[:, None] * np.ones((1, 2))
+
+
+#: Non-banded candidates: a group is split within this fraction of its median, where fewest edges cross.
+SPLIT_SLACK = 0.2
+
+
+def _fewest_cut(adj: sp.csr_matrix, nodes: np.ndarray) -> int:
+    """The split ``nodes[:k] | nodes[k:]`` cut by the fewest edges, ``k`` within ``SPLIT_SLACK`` of the median."""
+    size = nodes.size
+    lo, hi = max(1, int(size * (0.5 - SPLIT_SLACK))), min(size - 1, math.ceil(size * (0.5 + SPLIT_SLACK)))
+    sub = sp.triu(adj[nodes][:, nodes], format="coo")
+    first, last = np.minimum(sub.row, sub.col), np.maximum(sub.row, sub.col)
+    # edge (i, j), i < j in the order, crosses the split at k when i < k <= j
+    cut = np.cumsum(np.bincount(first + 1, minlength=size + 1) - np.bincount(last + 1, minlength=size + 1))
+    ks = np.arange(lo, hi + 1)
+    return int(ks[np.lexsort((np.abs(ks - size // 2), cut[ks]))[0]])
 
 
 def haar_basis(n: int, edges: np.ndarray) -> sp.csc_matrix:
@@ -124,6 +142,7 @@ def haar_basis(n: int, edges: np.ndarray) -> sp.csc_matrix:
     if not banded:
         a = sp.csr_matrix((np.ones(edges.shape[0]), (edges[:, 0], edges[:, 1])), shape=(n, n))
         adj = (a + a.T).tocsr()
+    layout = None if adj is None else _spectral_embedding(adj)
     rows, cols, vals = [], [], []
     stack = [np.arange(n)]
     col = 0
@@ -131,9 +150,12 @@ def haar_basis(n: int, edges: np.ndarray) -> sp.csc_matrix:
         nodes = stack.pop()
         if nodes.size < 2:
             continue
-        if adj is not None and nodes.size > 2:
-            nodes = _fiedler_order(adj, nodes)
         half = nodes.size // 2
+        if layout is not None and nodes.size > 2:  # split across the group's principal axis in the layout
+            x = layout[nodes] - layout[nodes].mean(axis=0)
+            axis = np.linalg.eigh(x.T @ x)[1][:, -1]
+            nodes = nodes[np.argsort(x @ axis, kind="stable")]
+            half = _fewest_cut(adj, nodes)
         left, right = nodes[:half], nodes[half:]
         nl, nr = left.size, right.size
         s = math.sqrt(nl * nr / (nl + nr))
