@@ -82,7 +82,7 @@ import scipy.optimize
 
 import risk_core as rc
 from netdesign.design.certify import _edge_inner, _fixed_inner, _min_over_nu, _psd_part
-from netdesign.design.sdp import check_solver, laplacian_operator
+from netdesign.design.sdp import CLARABEL_OPTIONS, check_solver, laplacian_operator
 from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import InfeasibleDesignError
 from risk_core._validation import check_positive
@@ -491,7 +491,7 @@ class _Relaxation:
         self.s, self.f_scale = s, f_scale
 
     def solve(self, solver: str, time_limit: float) -> tuple[str, str]:
-        opts: dict[str, object] = {}
+        opts: dict[str, object] = dict(CLARABEL_OPTIONS)
         if solver == "scs":
             opts = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 100_000, "time_limit_secs": max(time_limit, 1.0)}
         try:

@@ -61,6 +61,7 @@ from scipy.optimize import linprog
 
 import risk_core as rc
 from netdesign.design.risk_bound import risk_lower_bound
+from netdesign.design.sdp import CLARABEL_OPTIONS
 from netdesign.design.spec import DesignSpec, make_spec
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 from risk_core._validation import check_nonnegative, check_positive
@@ -367,7 +368,7 @@ class _CeilingStep:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # an inaccurate step is checked exactly like any other
-                self.problem.solve(solver="CLARABEL")
+                self.problem.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
         except self.cp.SolverError:
             return None
         if self.problem.status not in ("optimal", "optimal_inaccurate") or self.d.value is None:
@@ -654,7 +655,7 @@ def _kkt_residual(spec: DesignSpec, objective: RiskObjective, w: np.ndarray, vg:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            stat.solve(solver="CLARABEL")
+            stat.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
         stationarity = float(stat.value) / max(norm, 1e-300)
         comp = float(np.abs(mu.value) @ slack) if slack is not None and mu.value is not None else 0.0
     except (cp.SolverError, TypeError):

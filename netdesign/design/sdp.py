@@ -67,6 +67,7 @@ from netdesign.design.spec import DesignSpec
 
 __all__ = [
     "CLARABEL_MAX_N",
+    "CLARABEL_OPTIONS",
     "SCS_EPS",
     "SCS_MAX_ITERS",
     "SCS_TIME_LIMIT",
@@ -87,6 +88,9 @@ SOLVERS: tuple[SolverName, ...] = ("clarabel", "scs")
 
 #: Largest number of vehicles for which Clarabel is the automatic choice.
 CLARABEL_MAX_N = 40
+#: Options of every Clarabel solve (cvxpy and direct): one thread. On 2 shared cores its threaded
+#: factorisation is 1.7-3x slower than one thread (benchmarks/bench_design.py, bench_riskmin.py).
+CLARABEL_OPTIONS: dict[str, object] = {"max_threads": 1}
 #: SCS primal/dual tolerances (absolute and relative) in the scaled problem.
 SCS_EPS = 1e-8
 #: SCS iteration limit.
@@ -241,7 +245,8 @@ class _Program:
             opts = {"eps_abs": eps, "eps_rel": eps, "max_iters": SCS_MAX_ITERS * (2 if tight else 1),
                     "time_limit_secs": SCS_TIME_LIMIT}
         else:
-            opts = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "max_iter": 400} if tight else {}
+            opts = {**CLARABEL_OPTIONS, **({"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10,
+                                            "max_iter": 400} if tight else {})}
         message = ""
         try:
             with warnings.catch_warnings():

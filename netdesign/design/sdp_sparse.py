@@ -71,7 +71,7 @@ import scipy.sparse.linalg as spla
 from netdesign.design.certify import CliqueDuals
 from netdesign.design.chordal import clique_psd_part, elimination_cliques, maximal_cliques
 from netdesign.design.eigen import lowest_on_complement
-from netdesign.design.sdp import SolverOutput
+from netdesign.design.sdp import CLARABEL_OPTIONS, SolverOutput
 from netdesign.design.spec import DesignSpec
 
 __all__ = ["SPARSE_TIME_LIMIT", "SparseMaxLambda2Program", "SparseMinBudgetProgram", "haar_basis"]
@@ -295,9 +295,8 @@ class _SparseProgram:
         settings.verbose = False
         settings.chordal_decomposition_enable = True
         settings.chordal_decomposition_complete_dual = False  # the clique blocks are what the bound needs
-        # one thread: on 2 shared cores the threaded factorisation is 1.7-3x slower than one thread
-        # (band:100:5 0.41 s vs 1.18 s, band:1000:5 15 s vs 27 s, benchmarks/bench_design.py)
-        settings.max_threads = 1
+        for key, value in CLARABEL_OPTIONS.items():  # one thread (band:100:5 0.41 s vs 1.18 s threaded)
+            setattr(settings, key, value)
         settings.time_limit = time_limit
         if tight:
             settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
