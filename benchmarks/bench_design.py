@@ -224,7 +224,7 @@ def sparse_main(args, memory: float) -> int:
     cases = args.cases.split(",") if args.cases else SPARSE_CASES
     print(f"# bench_design --sparse: B = 10 N; cores {os.cpu_count()} (shared); cvxpy {cvxpy.__version__}; "
           f"worker limits {memory:.1f} GB, {args.timeout:.0f} s (baseline {args.baseline_timeout:.0f} s)", flush=True)
-    header = (f"{'candidates':<13} {'n':>5} {'m':>6}  {'formulation':<11} {'solver':<9} {'seconds':>9} "
+    header = (f"{'candidates':<17} {'n':>5} {'m':>6}  {'formulation':<11} {'solver':<9} {'seconds':>9} "
               f"{'lambda_2':>14} {'cert.gap':>8} {'RSS MB':>7}  status")
     print(header)
     print("-" * len(header), flush=True)
@@ -242,11 +242,11 @@ def sparse_main(args, memory: float) -> int:
             results[(name, formulation)] = r
             label = "auto" if formulation == "auto" else "dense (base)"
             if "failed" in r:
-                print(f"{name:<13} {n:>5} {'':>6}  {label:<11} {'':<9} {r['seconds']:>9.2f}  FAILED: {r['failed']}",
+                print(f"{name:<17} {n:>5} {'':>6}  {label:<11} {'':<9} {r['seconds']:>9.2f}  FAILED: {r['failed']}",
                       flush=True)
                 continue
             label = r["formulation"] + ("" if formulation == "auto" else " (base)")
-            print(f"{name:<13} {r['n']:>5} {r['m']:>6}  {label:<11} {r['solver']:<9} {r['seconds']:>9.2f} "
+            print(f"{name:<17} {r['n']:>5} {r['m']:>6}  {label:<11} {r['solver']:<9} {r['seconds']:>9.2f} "
                   f"{r['lambda2']:>14.9f} {r['gap']:>8.1e} {r['rss_mb']:>7.0f}  {r['status']}", flush=True)
     print()
     ok = True

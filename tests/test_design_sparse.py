@@ -15,7 +15,7 @@ import risk_core as rc
 from netdesign.design import Designer, make_spec
 from netdesign.design.certify import CliqueDuals, budget_lower_bound, lambda2_upper_bound
 from netdesign.design.chordal import clique_lambda_min, clique_psd_part, elimination_cliques, maximal_cliques
-from netdesign.design.designer import choose_formulation
+from netdesign.design.designer import ESTIMATE_NOTICE_SECONDS, choose_formulation, estimate_seconds
 from netdesign.design.eigen import certified_extremes, inertia_below, sparse_laplacian
 from netdesign.design.sdp_sparse import haar_basis
 
@@ -168,19 +168,25 @@ def test_dual_bounds_valid_for_arbitrary_dual_points():
     assert lambda2_upper_bound(spec, out.duals, budget) <= opt * (1 + 1e-4)
 
 
-def test_dual_bound_refuses_unusable_patterns():
+def test_dual_bound_valid_on_any_pattern_and_basis():
     spec = make_spec("band:30:3")
-    out = Designer(spec).sparse_max_program.solve(40.0, lambda_max=_lambda_max(spec))
+    budget = 40.0
+    opt = Designer(spec).maximize(budget).lambda2
+    out = Designer(spec).sparse_max_program.solve(budget, lambda_max=_lambda_max(spec))
     h = out.duals.basis
     k = h.shape[1]
+    rng = np.random.default_rng(1)
     cycle = sp.diags([1.0, 1.0], [-1, 1], shape=(k, k)).tolil()
-    cycle[0, k - 1] = cycle[k - 1, 0] = 1.0  # a k-cycle: not chordal
-    assert math.isinf(lambda2_upper_bound(spec, CliqueDuals(h, sp.csr_matrix(cycle) + sp.identity(k)), 40.0))
-    diag = sp.identity(k, format="csr")  # chordal, but misses the entries of H^T L_e H
-    assert math.isinf(lambda2_upper_bound(spec, CliqueDuals(h, diag), 40.0))
-    skew = sp.csr_matrix(h.toarray() * 1.01)  # not orthonormal: the rounding allowance grows accordingly
-    assert lambda2_upper_bound(spec, CliqueDuals(skew, out.duals.lower), 40.0) >= 0.99 * lambda2_upper_bound(
-        spec, out.duals, 40.0)
+    cycle[0, k - 1] = cycle[k - 1, 0] = 1.0  # a k-cycle: not chordal, so a chordal extension is used
+    for pattern in (sp.csr_matrix(cycle), sp.identity(k, format="csr"), out.duals.lower):
+        for _ in range(20):
+            z = _symmetric_on(pattern, rng, 1.0)
+            assert lambda2_upper_bound(spec, CliqueDuals(h, z), budget) >= opt * (1 - 1e-9)
+    # a basis that is not orthonormal: the allowance for it keeps the bound valid
+    for factor in (1 - 1e-4, 1 + 1e-4):  # uncorrected, 1 - 1e-4 would give opt (1 - 2e-4): invalid
+        bound = lambda2_upper_bound(spec, CliqueDuals(h * factor, out.duals.lower), budget)
+        assert opt * (1 - 1e-9) <= bound < math.inf
+    assert math.isinf(lambda2_upper_bound(spec, CliqueDuals(h * 2.0, out.duals.lower), budget))
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -245,3 +251,11 @@ def test_inertia_counts_match_eigenvalues():
 def test_sparse_laplacian_matches_graph():
     g = rc.with_random_weights(rc.graph_from_spec("band:12:3"), seed=4)
     np.testing.assert_allclose(sparse_laplacian(g.n, g.edges, g.weights).toarray(), g.laplacian())
+
+
+def test_sparse_estimate_against_measured_times():
+    # measured on 2 cores (bench_design.py --sparse): band:100:5 0.4 s, band:1000:5 11-15 s, geometric:500:8:1 45-50 s
+    est = {c: estimate_seconds(make_spec(c), "sparse") for c in ("band:100:5", "band:1000:5", "geometric:500:8:1")}
+    assert est["band:100:5"] < 1.5
+    assert 5.0 < est["band:1000:5"] < 45.0
+    assert ESTIMATE_NOTICE_SECONDS < est["geometric:500:8:1"] < 150.0  # a notice is printed before it

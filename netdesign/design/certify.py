@@ -45,7 +45,7 @@ import numpy as np
 import scipy.sparse as sp
 
 import risk_core as rc
-from netdesign.design.chordal import clique_lambda_min, maximal_cliques
+from netdesign.design.chordal import clique_lambda_min, elimination_cliques, maximal_cliques
 from netdesign.design.eigen import DENSE_EIG_MAX_N, certified_extremes, sparse_laplacian
 from netdesign.design.sdp import Duals, SolverOutput
 from netdesign.design.spec import DesignSpec
@@ -189,9 +189,10 @@ class CliqueDuals:
     ``1^perp``, and the ceiling as ``ceiling I - L(w) >= 0``. Their multipliers are
     needed only on the (chordal) patterns of these matrices, and only their clique
     blocks need to be PSD (:mod:`netdesign.design.chordal`); the bounds of this module
-    find the cliques themselves, shift each multiplier by its most negative clique
-    eigenvalue and allow for the rounding in ``H^T H = I``, ``H^T 1 = 0``, so they are
-    valid for any matrices given here.
+    find the cliques themselves (of a chordal extension if the pattern is not chordal),
+    shift each multiplier by its most negative clique eigenvalue and allow for the
+    rounding in ``H^T H = I``, ``H^T 1 = 0``, so they are valid for any symmetric
+    matrices given here.
 
     Attributes
     ----------
@@ -210,20 +211,16 @@ class CliqueDuals:
     ceiling: sp.spmatrix | None = None
 
 
-def _shifted(mat: sp.spmatrix, must_cover: sp.spmatrix) -> sp.csr_matrix | None:
-    """``mat + max(0, -lambda_min over its cliques) I``, or ``None`` if its pattern is unusable.
+def _shifted(mat: sp.spmatrix, cover: sp.spmatrix) -> sp.csr_matrix:
+    """``mat + max(0, -lambda_min over the cliques) I`` on a chordal pattern containing ``mat``'s and ``cover``'s.
 
-    Unusable: not chordal, or missing an entry of ``must_cover`` (then the clique
-    decomposition of the primal matrix would not exist on ``mat``'s pattern).
+    The pattern's maximal cliques if it is chordal, else those of a chordal extension
+    (minimum-degree fill): either way Agler's decomposition of a PSD matrix supported on
+    ``cover`` exists on these cliques (see :mod:`netdesign.design.chordal`).
     """
     k = mat.shape[0]
-    pattern = (abs(sp.csr_matrix(mat)) + sp.identity(k, format="csr")).astype(bool).astype(float)
-    cover = abs(sp.csr_matrix(must_cover)).astype(bool).astype(float)
-    if (cover - cover.multiply(pattern)).count_nonzero():
-        return None
-    cliques = maximal_cliques(pattern)
-    if cliques is None:
-        return None
+    pattern = abs(sp.csr_matrix(mat)) + abs(sp.csr_matrix(cover)) + sp.identity(k, format="csr")
+    cliques = maximal_cliques(pattern) or elimination_cliques(pattern)
     shift = max(0.0, -clique_lambda_min(mat, cliques))
     return (sp.csr_matrix(mat, dtype=float) + shift * sp.identity(k, format="csr")).tocsr()
 
@@ -244,19 +241,15 @@ def _clique_dual_terms(spec: DesignSpec, duals: CliqueDuals) -> tuple[float, flo
         return 0.0, 0.0, 0.0, 0.0, np.zeros(spec.m)
     b = (h.T @ _incidence(n, spec.edges)).tocsc()
     bf = (h.T @ _incidence(n, spec.fixed_edges.reshape(-1, 2))).tocsc()
-    cover = abs(b) @ abs(b).T + abs(bf) @ abs(bf).T + sp.identity(k)
+    cover = abs(b) @ abs(b).T + abs(bf) @ abs(bf).T
     z = _shifted(duals.lower, cover)
-    if z is None:
-        return 0.0, 0.0, 0.0, 0.0, np.zeros(spec.m)
     a = np.asarray(b.multiply(z @ b).sum(axis=0)).ravel()
     fixed = float(spec.fixed_weights @ np.asarray(bf.multiply(z @ bf).sum(axis=0)).ravel()) if bf.shape[1] else 0.0
     tr_y = 0.0
     if duals.ceiling is not None:
         inc = _incidence(n, spec.edges)
         incf = _incidence(n, spec.fixed_edges.reshape(-1, 2))
-        y = _shifted(duals.ceiling, abs(inc) @ abs(inc).T + abs(incf) @ abs(incf).T + sp.identity(n))
-        if y is None:
-            return 0.0, 0.0, 0.0, 0.0, np.zeros(spec.m)
+        y = _shifted(duals.ceiling, abs(inc) @ abs(inc).T + abs(incf) @ abs(incf).T)
         a = a - np.asarray(inc.multiply(y @ inc).sum(axis=0)).ravel()
         if incf.shape[1]:
             fixed -= float(spec.fixed_weights @ np.asarray(incf.multiply(y @ incf).sum(axis=0)).ravel())
@@ -268,8 +261,8 @@ def _dual_terms(spec: DesignSpec, duals: Duals | CliqueDuals) -> tuple[float, fl
     """``(tr Z, mu <Z, 11^T> / n, tr Y, <Z - Y, L_F>, a)`` with ``a_e = <Z - Y, L_e>``; Z, Y made PSD.
 
     For :class:`CliqueDuals`, ``Z`` stands for ``H Z H^T`` (so ``<Z, 11^T> = 0``) and
-    ``tr Z`` already carries the factor ``1 - eta`` of the basis' rounding; an unusable
-    dual point gives ``tr Z = 0`` (no bound).
+    ``tr Z`` already carries the factor ``1 - eta`` of the basis' rounding; a basis far
+    from orthonormal gives ``tr Z = 0`` (no bound).
     """
     if isinstance(duals, CliqueDuals):
         return _clique_dual_terms(spec, duals)

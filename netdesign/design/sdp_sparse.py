@@ -25,7 +25,7 @@ with recursive Fiedler bisection at the median to ~36 s (90-120 s at the median 
 principal axis, depending on arbitrary tie-breaks).
 
 (Consecutive differences ``e_j - e_{j-1}`` also span ``1^perp`` sparsely, as the issue
-suggests, but ``D^T D`` has condition ~n^2: Clarabel stalls at ``AlmostSolved`` from
+suggests, but their Gram matrix has condition ~n^2: Clarabel stalls at ``AlmostSolved`` from
 n = 100 and returns a wrong ``t`` at n = 400; the Haar basis is orthonormal.)
 
 The ceiling ``L(w) <= C I`` has the sparsity of ``L`` and is added only when needed:
@@ -40,10 +40,11 @@ the Jacobi scaling ``D = diag(H^T L_ref H)^{-1/2}`` of unit weights on the candi
 Without it the slack's diagonal spans ``lambda_2`` (coarse Haar columns) to
 ``lambda_n`` (fine ones), ``~n^2`` apart on band candidates, and Clarabel stops at
 points that are measurably suboptimal (band:1000:5: ``lambda_2`` 0.002681 reported
-``Solved``; with the scaling 0.0029998, certified to 2e-8) and whose multipliers
-cannot certify them (a dual error ``delta`` costs ``~delta lambda_n / lambda_2`` in the
-bound). Hierarchical bases with a diagonal scaling are classical preconditioners of
-Laplacians; here they make the multiplier accurate enough to certify to ~1e-7.
+``Solved``, 10.6 % below the optimum 0.0029998 that the scaled programme reaches and
+certifies to 4e-8) and whose multipliers cannot certify better than ~1e-3 (a dual error
+``delta`` costs ``~delta lambda_n / lambda_2`` in the bound). Hierarchical bases with a
+diagonal scaling are classical preconditioners of Laplacians; here the certified gaps
+are 1e-6 to 4e-8.
 
 Duals
 -----
@@ -270,7 +271,8 @@ class _SparseProgram:
         b_lmi = np.zeros(big)
         diag = _svec_pos(np.arange(k), np.arange(k))
         if obj_t:
-            lmi.append(sp.csc_matrix((self.d ** 2 * (t_scale / w_scale), (diag, np.zeros(k, dtype=int))), shape=(big, 1)))
+            t_col = self.d ** 2 * (t_scale / w_scale)
+            lmi.append(sp.csc_matrix((t_col, (diag, np.zeros(k, dtype=int))), shape=(big, 1)))
         else:
             b_lmi[diag] -= self.d ** 2 * (t_fixed / w_scale)
         if self.g_fixed is not None:
