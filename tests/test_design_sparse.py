@@ -118,6 +118,7 @@ def test_fixed_edges_and_ceiling_exact_in_sparse_formulation():
     lam = networkx_spectrum(spec, sparse.weights)
     assert lam[-1] <= 12.0 * (1 + 1e-9)
     assert lam[-1] >= 12.0 * (1 - 1e-4)  # the ceiling binds at this budget
+    assert [a.message for a in sparse.attempts][-1] == "ceiling LMI added"
     w = {(u, v): x for u, v, x in sparse.edge_list()}
     assert w[(0, 1)] == 2.0 and (5, 6) not in w and w[(3, 20)] == 1.5
     assert np.all(sparse.weights >= 0.05 - 1e-12) and np.all(sparse.weights <= 3.0 + 1e-12)

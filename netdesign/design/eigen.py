@@ -1,6 +1,6 @@
 r"""Extreme Laplacian eigenpairs without dense eigendecompositions, with certified error bounds.
 
-Used by the sparse formulation (:mod:`netdesign.design.bundle`) and the certificate
+Used by the sparse formulation (:mod:`netdesign.design.sdp_sparse`) and the certificate
 (:mod:`netdesign.design.certify`). Small problems (``n <= DENSE_EIG_MAX_N``) use
 ``numpy``/``scipy`` dense solvers, which are faster there and exact to rounding.
 
@@ -29,7 +29,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 __all__ = ["DENSE_EIG_MAX_N", "CertifiedSpectrum", "certified_extremes", "gershgorin_max", "inertia_below",
-           "lowest_on_complement", "sparse_laplacian", "top_eigenpairs"]
+           "lowest_on_complement", "sparse_laplacian"]
 
 #: Up to this many vehicles the dense symmetric eigensolver is used (faster and exact to rounding).
 DENSE_EIG_MAX_N = 400
@@ -62,13 +62,6 @@ def lowest_on_complement(lap: sp.spmatrix, k: int, *, shift: float | None = None
     vecs = vecs - vecs.mean(axis=0)
     q, _ = np.linalg.qr(vecs)
     return vals, q
-
-
-def top_eigenpairs(lap: sp.spmatrix, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """The ``k`` largest eigenpairs (dense solver: Lanczos is slow on the clustered top of a Laplacian)."""
-    n = lap.shape[0]
-    k = min(k, n - 1)
-    return sla.eigh(lap.toarray(), subset_by_index=[n - k, n - 1], driver="evr")
 
 
 def inertia_below(mat: sp.spmatrix) -> int | None:

@@ -370,12 +370,13 @@ class SparseMaxLambda2Program(_SparseProgram):
         w_scale = max(room / max(spec.m, 1), 1e-300)
         t_scale = max(w_scale * self.unit_lambda2, 1e-300)  # lambda_2 of the uniform design, roughly
         upper = spec.implied_upper(budget)
-        seconds, message = 0.0, ""
+        seconds = 0.0
         while True:
             a, bvec, cones, settings = self._assemble(True, w_scale, t_scale, None, room, spec.ceiling,
                                                                 spec.lower, upper, tight, time_limit)
             q = np.r_[np.zeros(spec.m), -1.0]
-            status, sol, secs, message = self._solve(q, a, bvec, cones, settings)
+            status, sol, secs, error = self._solve(q, a, bvec, cones, settings)
+            message = "; ".join(x for x in (error, "ceiling LMI added" if self.with_ceiling else "") if x)
             seconds += secs
             if sol is None or status.startswith("infeasible") or status == "unbounded":
                 return SolverOutput("clarabel", status, None, None, None, seconds, message)
@@ -384,7 +385,6 @@ class SparseMaxLambda2Program(_SparseProgram):
             if self.with_ceiling or lambda_max(np.clip(w, spec.lower, spec.upper)) <= spec.ceiling * (1 - 1e-9):
                 break
             self.with_ceiling = True
-            message = "ceiling LMI added"
         start = time.perf_counter()
         duals = self.duals(sol)
         return SolverOutput("clarabel", status, w, float(x[spec.m]) * t_scale, duals,
@@ -401,12 +401,13 @@ class SparseMinBudgetProgram(_SparseProgram):
         w_scale = max(target / self.unit_lambda2, 1e-300)  # uniform weights reaching the target, roughly
         t_scale = target
         upper = spec.implied_upper(None)
-        seconds, message = 0.0, ""
+        seconds = 0.0
         while True:
             a, bvec, cones, settings = self._assemble(False, w_scale, t_scale, target, None, ceiling,
                                                                 spec.lower, upper, tight, time_limit)
             q = np.ones(spec.m)
-            status, sol, secs, message = self._solve(q, a, bvec, cones, settings)
+            status, sol, secs, error = self._solve(q, a, bvec, cones, settings)
+            message = "; ".join(x for x in (error, "ceiling LMI added" if self.with_ceiling else "") if x)
             seconds += secs
             if sol is None or status.startswith("infeasible") or status == "unbounded":
                 return SolverOutput("clarabel", status, None, None, None, seconds, message)
@@ -414,7 +415,6 @@ class SparseMinBudgetProgram(_SparseProgram):
             if self.with_ceiling or lambda_max(np.clip(w, spec.lower, spec.upper)) <= ceiling * (1 - 1e-9):
                 break
             self.with_ceiling = True
-            message = "ceiling LMI added"
         start = time.perf_counter()
         duals = self.duals(sol)
         used = float(w.sum()) + spec.fixed_sum
