@@ -26,6 +26,13 @@ For the min-budget problem, ``sum(w) >= sum_e w_e (1 - a_e) - <Z - Y, L_F>
 - mu <Z, 11^T/n> + T tr Z - c tr Y + w_F``, minimised over the box, is a lower bound on
 the budget.
 
+The sparse formulation's dual points (:class:`CliqueDuals`) enter the same formulas with
+``Z = H Z_H H^T`` (so ``<Z, 11^T> = 0``): ``Z_H`` and ``Y`` are needed only on chordal
+patterns containing those of ``H^T L_e H`` and ``L_e``, with PSD clique blocks, because a
+PSD matrix on a chordal pattern is a sum of PSD matrices on its cliques
+(:mod:`netdesign.design.chordal`); here the cliques are found and every block is made PSD by
+a shift, so these bounds too are valid for any matrices.
+
 Status
 ------
 ``optimal``: every feasibility check passes (to ``FEASIBILITY_RTOL``, rounding level),
