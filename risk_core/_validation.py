@@ -75,3 +75,11 @@ def check_array(name: str, value: object, *, ndim: int | None = None) -> np.ndar
     if not np.all(np.isfinite(arr)):
         raise InvalidParameterError(f"{name} must contain only finite numbers (no NaN or inf)")
     return arr
+
+
+def duration_text(seconds: float) -> str:
+    """``"about 3.2 s"``, ``"about 5 min"``, ... ``"about 2.22 years"`` for run-time estimates."""
+    for unit, scale in (("years", 3.15576e7), ("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 2 * scale:
+            return f"about {seconds / scale:.3g} {unit}"
+    return f"about {seconds:.2g} s"

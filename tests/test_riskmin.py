@@ -237,3 +237,19 @@ def test_cli_target_risk_is_the_exact_minimum_budget(capsys):
 def test_cli_errors(capsys, argv, code, message):
     got, out, err = _run(capsys, *argv)
     assert got == code and out == "" and message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_run_time_estimate_against_measured_times_and_the_notice(capsys):
+    from netdesign.design import make_spec
+    from netdesign.design.riskmin import _risk_notice, estimate_risk_seconds
+
+    # measured (bench_riskmin.py, 2 cores): band:20:3 0.8-1.9 s, band:100:5 54 s
+    assert estimate_risk_seconds(make_spec("band:20:3")) < 5.0
+    assert 20.0 < estimate_risk_seconds(make_spec("band:100:5")) < 150.0
+    _risk_notice(make_spec("band:20:3"), 3)
+    assert capsys.readouterr().err == ""
+    _risk_notice(make_spec("band:1000:5"), 3)
+    err = capsys.readouterr().err
+    assert "risk-minimal design of 1000 vehicles, 4985 candidate edges: estimated about" in err and "days" in err
+    r = minimize_risk("band:6:2", budget=10.0, random_starts=0, lower_bound=False, progress=True)
+    assert r.status in ("certified", "local") and "risk-minimal design of" not in capsys.readouterr().err

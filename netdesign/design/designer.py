@@ -38,7 +38,7 @@ from netdesign.design.sdp_sparse import SPARSE_TIME_LIMIT, SparseMaxLambda2Progr
 from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
 from netdesign.design.targets import required_lambda2
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
-from risk_core._validation import check_positive
+from risk_core._validation import check_positive, duration_text
 
 __all__ = [
     "CLARABEL_RETRY_MAX_N",
@@ -434,7 +434,8 @@ class Designer:
         if est >= ESTIMATE_NOTICE_SECONDS:
             limit = SPARSE_TIME_LIMIT if self.formulation == "sparse" else SCS_TIME_LIMIT
             sys.stderr.write(f"netdesign: {self.spec.n} vehicles, {self.spec.m} candidate edges, {self.formulation} "
-                             f"formulation: estimated {est:.0f} s per design (time limit {limit:.0f} s per attempt)\n")
+                             f"formulation: estimated {duration_text(est)} per design "
+                             f"(time limit {limit:.0f} s per attempt)\n")
             sys.stderr.flush()
 
     def _run(self, kind: Kind, solve, cert, *, budget: float | None = None, target_lambda2: float | None = None,

@@ -160,7 +160,7 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
     def probe(budget: float) -> tuple[RiskDesignResult, str]:
         prior = [d.weights for d in designs if d.budget <= budget]
         r = minimize_risk(spec, budget=budget, solver=solver, seed=seed, random_starts=random_starts,
-                          lower_bound=False, initial_weights=prior[-2:], time_limit=time_limit)
+                          lower_bound=False, initial_weights=prior[-2:], time_limit=time_limit, progress=False)
         if r.sigma_max <= thr:
             verdict = "enough"
         else:

@@ -49,6 +49,7 @@ Certificates
 from __future__ import annotations
 
 import math
+import sys
 import time
 import warnings
 from collections.abc import Sequence
@@ -64,7 +65,7 @@ from netdesign.design.risk_bound import risk_lower_bound
 from netdesign.design.sdp import CLARABEL_OPTIONS
 from netdesign.design.spec import DesignSpec, make_spec
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
-from risk_core._validation import check_nonnegative, check_positive
+from risk_core._validation import check_nonnegative, check_positive, duration_text
 from risk_core.sensitivity import VarianceGradient, variance_gradient
 
 __all__ = [
@@ -74,6 +75,7 @@ __all__ = [
     "RiskDesignResult",
     "RiskObjective",
     "RiskStart",
+    "estimate_risk_seconds",
     "minimize_risk",
     "risk_design_at",
     "uniform_design",
@@ -754,11 +756,33 @@ def _random_start(spec: DesignSpec, budget: float, rng: np.random.Generator) -> 
     return _into_ceiling(spec, w, budget)
 
 
+def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3) -> float:
+    """A rough wall time of :func:`minimize_risk` (2 shared cores), within about 2x.
+
+    The exact gradients cost ``O(n^3 m)`` per step (``n - 1`` pairs, each an ``(m x n) @ (n x n)``
+    product), and they dominate; fitted on ``benchmarks/bench_riskmin.py`` (band:20:3 1-2 s,
+    band:50:4 3 s, band:100:5 54 s with 3 random starts).
+    """
+    return 1.0 + 1.1e-7 * spec.n ** 3 * spec.m * (random_starts + 2) / 5
+
+
+def _risk_notice(spec: DesignSpec, random_starts: int) -> None:
+    from netdesign.design.designer import ESTIMATE_NOTICE_SECONDS
+
+    est = estimate_risk_seconds(spec, random_starts)
+    if est >= ESTIMATE_NOTICE_SECONDS:
+        sys.stderr.write(f"netdesign: risk-minimal design of {spec.n} vehicles, {spec.m} candidate edges: estimated "
+                         f"{duration_text(est)} (exact gradients cost ~n^3 m per step); the certified lambda_2 design "
+                         "(--objective lambda2, maximize_lambda2) is much faster\n")
+        sys.stderr.flush()
+
+
 def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParameters | None = None,
                   ceiling: str | float = "stability", objective: str = "worst", min_weight: float | np.ndarray = 0.0,
                   max_weight: float | np.ndarray | None = None, fixed: object = (), solver: str | None = None,
                   seed: int = 0, random_starts: int = 3, lower_bound: bool = True,
-                  time_limit: float | None = None, initial_weights: Sequence[np.ndarray] = ()) -> RiskDesignResult:
+                  time_limit: float | None = None, initial_weights: Sequence[np.ndarray] = (),
+                  progress: bool | None = None) -> RiskDesignResult:
     """Edge weights that minimise the exact worst-pair sigma (or the total variance) under a budget.
 
     Parameters
@@ -790,6 +814,9 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
         Wall-time budget (seconds) of the local searches; the lower bound gets its own.
     initial_weights : sequence of ndarray of shape (m,), optional
         Further starts (free weights, scaled into the feasible set), named ``given-i``.
+    progress : bool, optional
+        Print the run-time estimate (:func:`estimate_risk_seconds`) on stderr first when it is
+        10 s or more; default: when stderr is a terminal.
 
     Returns
     -------
@@ -824,13 +851,15 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
         raise rc.InvalidParameterError("every candidate edge is fixed: there is no free weight to optimise "
                                        "(use risk_core.assess_risk on the fixed network)")
     deadline = start + (time_limit if time_limit is not None else math.inf)
+    if sys.stderr.isatty() if progress is None else progress:
+        _risk_notice(spec, n_random)
     model = _Model(spec, objective)
 
     points: list[tuple[str, np.ndarray | None, str]] = []
     from netdesign.design.designer import Designer
 
     try:
-        lam2 = Designer(spec, solver=solver).maximize(budget)
+        lam2 = Designer(spec, solver=solver, progress=progress).maximize(budget)
         points.append(("lambda2", _into_ceiling(spec, lam2.weights, budget), ""))
     except SolverFailedError as exc:
         points.append(("lambda2", None, f"lambda_2 SDP failed: {exc}"))

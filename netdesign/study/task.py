@@ -220,7 +220,8 @@ def _compute(point: dict[str, Any], row: dict[str, Any], spec):
 
     result = minimize_risk(spec, budget=budget, objective=point["risk_objective"], solver=point["solver"],
                            seed=point["weights_seed"] or 0, random_starts=point["random_starts"],
-                           time_limit=point["time_limit"], lower_bound=point.get("lower_bound", True))
+                           time_limit=point["time_limit"], lower_bound=point.get("lower_bound", True),
+                           progress=False)
     _fill_risk(row, result.risk, point)  # risk_core's independent re-evaluation of every sigma_j
     _fill_graph(row, result.graph, point)
     row.update(sigma_lower_bound=_opt(result.sigma_lower_bound), gap=_opt(result.gap),

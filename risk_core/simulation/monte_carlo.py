@@ -36,7 +36,7 @@ from scipy.stats import t as student_t
 from tqdm import tqdm
 
 import risk_core as rc
-from risk_core._validation import check_nonnegative, check_positive
+from risk_core._validation import check_nonnegative, check_positive, duration_text
 from risk_core.characteristic_roots import rightmost_roots
 from risk_core.simulation.constants import (
     _CHUNK_ELEMENTS,
@@ -120,14 +120,7 @@ class _Plan:
                  else f"output dt = tau/{self.k_out}, modes at tau/{int(self.ks.min())}..tau/{int(self.ks.max())}")
         return (f"simulate: {self.method} scheme, {paths} paths x {self.meas_steps * self.h:.4g} time units "
                 f"(+ burn-in up to {max(self.burn) * self.h:.4g}), {steps}; estimated run time "
-                f"{_duration(self.seconds)}")
-
-
-def _duration(seconds: float) -> str:
-    for unit, scale in (("years", 3.15576e7), ("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
-        if seconds >= 2 * scale:
-            return f"about {seconds / scale:.3g} {unit}"
-    return f"about {seconds:.2g} s"
+                f"{duration_text(self.seconds)}")
 
 
 def _steps(p: rc.PlatoonParameters, ss: rc.SteadyState, method: str,
