@@ -242,7 +242,8 @@ def _clique_dual_terms(spec: DesignSpec, duals: CliqueDuals) -> tuple[float, flo
     n = spec.n
     h = sp.csc_matrix(duals.basis, dtype=float)
     k = h.shape[1]
-    # H^T H = I and H^T 1 = 0 hold to rounding: H^T L H >= lambda_2 (1 - eta) I with
+    # H^T H = I and H^T 1 = 0 hold to rounding only: y^T H^T L H y >= lambda_2 ||P H y||^2 >= lambda_2 (1 - eta)
+    # ||y||^2 (P the projector onto 1^perp), with eta bounding ||H^T H - I||_2 + ||H^T 1||^2 / n
     eta = float(abs(h.T @ h - sp.identity(k)).sum() + np.sum((h.T @ np.ones(n)) ** 2) / n)
     if not eta < 0.5:
         return 0.0, 0.0, 0.0, 0.0, np.zeros(spec.m)
@@ -333,8 +334,8 @@ def lambda2_upper_bound(spec: DesignSpec, duals: Duals | CliqueDuals, budget: fl
     ----------
     spec : DesignSpec
     duals : Duals or CliqueDuals
-        From :meth:`netdesign.design.sdp.MaxLambda2Program.solve` or the sparse formulation
-        (``mu`` must be at least every attainable ``lambda_2``, which both guarantee).
+        From :meth:`netdesign.design.sdp.MaxLambda2Program.solve` (its ``mu`` must be at least
+        every attainable ``lambda_2``, which it guarantees) or the sparse formulation.
     budget : float
         Total budget, fixed edges included.
     """
