@@ -53,7 +53,7 @@ import scipy.sparse as sp
 
 import risk_core as rc
 from netdesign.design.chordal import clique_lambda_min, elimination_cliques, maximal_cliques
-from netdesign.design.eigen import DENSE_EIG_MAX_N, certified_extremes, sparse_laplacian
+from netdesign.design.eigen import DENSE_EIG_MAX_N, certified_extremes, incidence_matrix, sparse_laplacian
 from netdesign.design.sdp import Duals, SolverOutput
 from netdesign.design.spec import DesignSpec
 
@@ -232,12 +232,6 @@ def _shifted(mat: sp.spmatrix, cover: sp.spmatrix) -> sp.csr_matrix:
     return (sp.csr_matrix(mat, dtype=float) + shift * sp.identity(k, format="csr")).tocsr()
 
 
-def _incidence(n: int, edges: np.ndarray) -> sp.csc_matrix:
-    m = edges.shape[0]
-    return sp.csc_matrix((np.r_[np.ones(m), -np.ones(m)], (np.r_[edges[:, 0], edges[:, 1]],
-                                                           np.r_[np.arange(m), np.arange(m)])), shape=(n, m))
-
-
 def _clique_dual_terms(spec: DesignSpec, duals: CliqueDuals) -> tuple[float, float, float, float, np.ndarray]:
     n = spec.n
     h = sp.csc_matrix(duals.basis, dtype=float)
@@ -247,16 +241,14 @@ def _clique_dual_terms(spec: DesignSpec, duals: CliqueDuals) -> tuple[float, flo
     eta = float(abs(h.T @ h - sp.identity(k)).sum() + np.sum((h.T @ np.ones(n)) ** 2) / n)
     if not eta < 0.5:
         return 0.0, 0.0, 0.0, 0.0, np.zeros(spec.m)
-    b = (h.T @ _incidence(n, spec.edges)).tocsc()
-    bf = (h.T @ _incidence(n, spec.fixed_edges.reshape(-1, 2))).tocsc()
+    inc, incf = incidence_matrix(n, spec.edges), incidence_matrix(n, spec.fixed_edges)
+    b, bf = (h.T @ inc).tocsc(), (h.T @ incf).tocsc()
     cover = abs(b) @ abs(b).T + abs(bf) @ abs(bf).T
     z = _shifted(duals.lower, cover)
     a = np.asarray(b.multiply(z @ b).sum(axis=0)).ravel()
     fixed = float(spec.fixed_weights @ np.asarray(bf.multiply(z @ bf).sum(axis=0)).ravel()) if bf.shape[1] else 0.0
     tr_y = 0.0
     if duals.ceiling is not None:
-        inc = _incidence(n, spec.edges)
-        incf = _incidence(n, spec.fixed_edges.reshape(-1, 2))
         y = _shifted(duals.ceiling, abs(inc) @ abs(inc).T + abs(incf) @ abs(incf).T)
         a = a - np.asarray(inc.multiply(y @ inc).sum(axis=0)).ravel()
         if incf.shape[1]:

@@ -99,7 +99,7 @@ def choose_formulation(spec: DesignSpec) -> Formulation:
 
 
 def estimate_seconds(spec: DesignSpec, formulation: Formulation, *,
-                     program: SparseMaxLambda2Program | None = None) -> float:
+                     program: SparseMaxLambda2Program | SparseMinBudgetProgram | None = None) -> float:
     """A rough wall-time estimate of one design (2 shared cores; fitted to the benchmark's runs).
 
     The sparse formulation's cost is set by the cliques of its LMI
@@ -424,13 +424,15 @@ class Designer:
     def _show(self) -> bool:
         return sys.stderr.isatty() if self.progress is None else bool(self.progress)
 
-    def _notice(self) -> None:
+    def _notice(self, kind: Kind) -> None:
         """One line on stderr before a long design (once per Designer)."""
         if self._noticed or not self._show():
             return
         self._noticed = True
-        sparse = self.formulation == "sparse"
-        est = estimate_seconds(self.spec, self.formulation, program=self.sparse_max_program if sparse else None)
+        program = None  # the sparse programme this design solves, so that it is built once
+        if self.formulation == "sparse":
+            program = self.sparse_max_program if kind == "max_lambda2" else self.sparse_min_program
+        est = estimate_seconds(self.spec, self.formulation, program=program)
         if est >= ESTIMATE_NOTICE_SECONDS:
             limit = SPARSE_TIME_LIMIT if self.formulation == "sparse" else SCS_TIME_LIMIT
             sys.stderr.write(f"netdesign: {self.spec.n} vehicles, {self.spec.m} candidate edges, {self.formulation} "
@@ -444,7 +446,7 @@ class Designer:
         attempts: list[Attempt] = []
         best: tuple[Certificate, np.ndarray, str, str] | None = None
         said_infeasible = []
-        self._notice()
+        self._notice(kind)
         plan = self._plan()
         bar = None
         if self._show():

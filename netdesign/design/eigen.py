@@ -29,7 +29,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 __all__ = ["DENSE_EIG_MAX_N", "CertifiedSpectrum", "certified_extremes", "gershgorin_max", "inertia_below",
-           "lowest_on_complement", "sparse_laplacian"]
+           "incidence_matrix", "lowest_on_complement", "sparse_laplacian"]
 
 #: Up to this many vehicles the dense symmetric eigensolver is used (faster and exact to rounding).
 DENSE_EIG_MAX_N = 400
@@ -152,6 +152,14 @@ def certified_extremes(lap: sp.spmatrix, *, dense_max_n: int = DENSE_EIG_MAX_N) 
     if not (ok2 and okn):
         return _dense(lap)
     return CertifiedSpectrum(rho2, low2, rho2, rhon, rhon, highn, "sparse")
+
+
+def incidence_matrix(n: int, edges: np.ndarray) -> sp.csc_matrix:
+    """Signed incidence matrix, shape (n, m): column e is ``e_u - e_v`` for edge ``(u, v)``."""
+    e = np.asarray(edges, dtype=int).reshape(-1, 2)
+    m = e.shape[0]
+    cols = np.r_[np.arange(m), np.arange(m)]
+    return sp.csc_matrix((np.r_[np.ones(m), -np.ones(m)], (np.r_[e[:, 0], e[:, 1]], cols)), shape=(n, m))
 
 
 def sparse_laplacian(n: int, edges: np.ndarray, weights: np.ndarray) -> sp.csr_matrix:

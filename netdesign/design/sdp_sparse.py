@@ -71,7 +71,7 @@ import scipy.sparse.linalg as spla
 
 from netdesign.design.certify import CliqueDuals
 from netdesign.design.chordal import clique_psd_part, elimination_cliques, maximal_cliques
-from netdesign.design.eigen import lowest_on_complement
+from netdesign.design.eigen import incidence_matrix, lowest_on_complement, sparse_laplacian
 from netdesign.design.sdp import CLARABEL_OPTIONS, SolverOutput
 from netdesign.design.spec import DesignSpec
 
@@ -222,14 +222,12 @@ class _SparseProgram:
         self.spec = spec
         n, m = spec.n, spec.m
         self.h = haar_basis(n, _all_edges(spec))
-        inc = sp.csc_matrix((np.r_[np.ones(m), -np.ones(m)], (np.r_[spec.edges[:, 0], spec.edges[:, 1]],
-                                                               np.r_[np.arange(m), np.arange(m)])), shape=(n, m))
-        b = (self.h.T @ inc).tocsc()
+        b = (self.h.T @ incidence_matrix(n, spec.edges)).tocsc()
         b.data[np.abs(b.data) < 1e-13] = 0.0
         b.eliminate_zeros()
         self.b = b                                          # H^T (e_u - e_v) per edge, (n - 1, m)
         self.k = n - 1
-        self.lap_fixed = _fixed_laplacian(spec)             # sparse n x n
+        self.lap_fixed = sparse_laplacian(n, spec.fixed_edges, spec.fixed_weights)  # sparse n x n
         g_fixed = (self.h.T @ self.lap_fixed @ self.h).tocsr()
         # Jacobi scaling D of H^T L H at unit weights (see the module notes)
         self.d = 1.0 / np.sqrt(np.asarray(b.multiply(b).sum(axis=1)).ravel() + g_fixed.diagonal())
@@ -241,8 +239,7 @@ class _SparseProgram:
                                       (np.r_[_svec_pos(u, u), _svec_pos(v, v), _svec_pos(u, v)],
                                        np.r_[np.arange(m), np.arange(m), np.arange(m)])), shape=(n * (n + 1) // 2, m))
         self.with_ceiling = False
-        unit = sp.csr_matrix((np.r_[-np.ones(2 * m), np.ones(2 * m)], (np.r_[u, v, u, v], np.r_[v, u, u, v])),
-                             shape=(n, n))
+        unit = sparse_laplacian(n, spec.edges, np.ones(m))
         #: lambda_2 of unit weights on the candidates (sets the units of t)
         self.unit_lambda2 = float(lowest_on_complement(unit + self.lap_fixed, 1)[0][0])
 
@@ -345,15 +342,6 @@ class _SparseProgram:
                   "AlmostPrimalInfeasible": "infeasible_inaccurate", "DualInfeasible": "unbounded",
                   "MaxTime": "time_limit", "MaxIterations": "iteration_limit"}.get(str(sol.status), str(sol.status))
         return status, sol, time.perf_counter() - start, ""
-
-
-def _fixed_laplacian(spec: DesignSpec) -> sp.csr_matrix:
-    n = spec.n
-    e, w = spec.fixed_edges, spec.fixed_weights
-    if e.size == 0:
-        return sp.csr_matrix((n, n))
-    u, v = e[:, 0], e[:, 1]
-    return sp.csr_matrix((np.r_[-w, -w, w, w], (np.r_[u, v, u, v], np.r_[v, u, u, v])), shape=(n, n))
 
 
 class SparseMaxLambda2Program(_SparseProgram):
