@@ -38,10 +38,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from risk_core import PlatoonParameters, ProblemFileError, is_family_spec
+from risk_core import PlatoonGraph, PlatoonParameters, ProblemFileError, is_family_spec
 from risk_core.exceptions import InvalidParameterError
 
-__all__ = ["DATA_DIR", "Problem", "available_problems", "load_problem", "parse_weights"]
+__all__ = ["DATA_DIR", "Problem", "available_problems", "load_problem", "parse_weights", "weighted_graph"]
 
 DATA_DIR = Path(__file__).with_name("data")
 
@@ -124,6 +124,17 @@ def parse_weights(text: float | str, *, where: str = "--weights") -> tuple[str, 
     except ValueError:
         pass
     raise InvalidParameterError(f"{where} must be a positive number or 'random:LO:HI:SEED' with 0 < LO <= HI, got {text!r}")
+
+
+def weighted_graph(spec: str, weights: float | str = 1.0, *, where: str = "--weights") -> PlatoonGraph:
+    """The graph of a family SPEC with a weights option applied: every edge ``w``, or ``random:LO:HI:SEED``."""
+    from risk_core import graph_from_spec, with_random_weights
+
+    kind, values = parse_weights(weights, where=where)
+    graph = graph_from_spec(spec, weight=values[0] if kind == "uniform" else 1.0)
+    if kind == "random":
+        graph = with_random_weights(graph, values[0], values[1], seed=int(values[2]))
+    return graph
 
 
 def _fail(path: Path, key: str, what: str) -> ProblemFileError:

@@ -16,7 +16,7 @@ from contextlib import contextmanager
 from dataclasses import asdict, replace
 
 import risk_core as rc
-from netdesign.problems import Problem, load_problem, parse_weights
+from netdesign.problems import Problem, load_problem, parse_weights, weighted_graph
 
 
 def num(x: float, digits: int = 6) -> str:
@@ -132,10 +132,7 @@ def build_graph(spec: str, weights: float | str) -> rc.PlatoonGraph:
         if (kind, values) != ("uniform", (1.0,)):
             raise rc.InvalidParameterError(f"weights {weights!r}: the CSV edge list {spec!r} carries its own weights")
         return rc.graph_from_spec(spec)
-    graph = rc.graph_from_spec(spec, weight=values[0] if kind == "uniform" else 1.0)
-    if kind == "random":
-        graph = rc.with_random_weights(graph, values[0], values[1], seed=int(values[2]))
-    return graph
+    return weighted_graph(spec, weights)
 
 
 def _emit(obj: dict, args: argparse.Namespace, text: str) -> None:

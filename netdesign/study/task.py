@@ -242,13 +242,9 @@ def _opt(x: object) -> float | None:
 
 
 def _given_graph(point: dict[str, Any]) -> rc.PlatoonGraph:
-    from netdesign.problems import parse_weights
+    from netdesign.problems import weighted_graph
 
     if point["weights_seed"] is not None:
         graph = rc.graph_from_spec(point["candidates"])
         return rc.with_random_weights(graph, 0.8, 1.2, seed=int(point["weights_seed"]))
-    kind, values = parse_weights(point["weights"], where="graph.weights")
-    graph = rc.graph_from_spec(point["candidates"], weight=values[0] if kind == "uniform" else 1.0)
-    if kind == "random":
-        graph = rc.with_random_weights(graph, values[0], values[1], seed=int(values[2]))
-    return graph
+    return weighted_graph(point["candidates"], point["weights"], where="graph.weights")
