@@ -79,7 +79,8 @@ def worker(task: dict) -> dict:
 
     import risk_core as rc
     from netdesign import maximize_lambda2
-    from netdesign.design.sdp import SCS_EPS, projected_max_lambda2_problem
+    from netdesign.design.lambda2.sdp import projected_max_lambda2_problem
+    from netdesign.design.solvers import SCS_EPS
 
     n, solver = task["n"], task["solver"]
     if task["method"] == "ours":
@@ -149,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         return sparse_main(args, memory)
     sizes = [60] if args.quick else (args.sizes or [60, 100, 200])
     import cvxpy
-    from netdesign.design.sdp import SCS_EPS
+    from netdesign.design.solvers import SCS_EPS
     print(f"# bench_design: complete candidates, B = 25 (n-1), lambda_2* = {LAMBDA2:g}; cores {os.cpu_count()}; "
           f"cvxpy {cvxpy.__version__}; SCS eps {SCS_EPS:g}; worker limits {memory:.1f} GB, {args.timeout:.0f} s",
           flush=True)

@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 import risk_core as rc
-from netdesign.design.risk_bound import _uniform_weights, risk_lower_bound
+from netdesign.design.riskmin.lower_bound import _uniform_weights, risk_lower_bound
 from netdesign.design.spec import make_spec
 from risk_core.minorants import minorant_grid
 
@@ -36,7 +36,7 @@ CASES = [("complete:11", 22.0), ("band:20:3", 60.0), ("band:20:3", 200.0), ("ban
 
 def _local_design(candidates: str, budget: float):
     try:
-        from netdesign.design.riskmin import minimize_risk
+        from netdesign.design.riskmin.minimize import minimize_risk
     except ImportError:
         return None
     start = time.perf_counter()

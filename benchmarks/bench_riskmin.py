@@ -5,7 +5,7 @@ measures, in the same process:
 
 * ``risk``: :func:`netdesign.minimize_risk` (objective ``worst``, default starts: the
   lambda_2-max design, uniform weights, 3 seeded random points), with the certified global
-  lower bound of :mod:`netdesign.design.risk_bound` when it is available: wall and CPU
+  lower bound of :mod:`netdesign.design.riskmin.lower_bound` when it is available: wall and CPU
   time, exact ``sigma_max`` (re-evaluated by risk_core), ``sigma_lower``, the gap
   ``1 - sigma_lower / sigma_max``, the KKT residual and the time of the bound alone;
 * ``lambda2``: :func:`netdesign.maximize_lambda2` (certified SDP), its exact sigma_max;

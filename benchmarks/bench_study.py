@@ -58,7 +58,7 @@ def warm_cluster(workers: int):
 
     t0 = time.perf_counter()
     cluster, client = _local_cluster(workers)
-    client.run(lambda: __import__("netdesign.design.riskmin"))  # the import every worker pays once
+    client.run(lambda: __import__("netdesign.design.riskmin.minimize"))  # the import every worker pays once
     return cluster, client, time.perf_counter() - t0
 
 

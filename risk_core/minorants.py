@@ -40,7 +40,7 @@ Proof of ``psi <= F`` on ``(0, C]`` (:func:`prove_minorant`)
 ``power=0.5`` proves ``0 <= psi <= sqrt(F)`` (hence ``psi^2 <= F``) the same way on ``[lower, C]``
 (``sqrt(F)`` has the same monotone pieces; ``psi >= -sqrt(F)`` from the tangent of the convex
 ``psi`` at each cell's left end); designs with eigenvalues below ``lower`` are the caller's
-business (:mod:`netdesign.design.risk_bound` bounds them separately). The LP of
+business (:mod:`netdesign.design.riskmin.lower_bound` bounds them separately). The LP of
 :func:`fit_minorant` imposes ``psi <= T (1 - m_i)`` at every node with the node's relative
 margin ``m_i = 1 - min(T over its two cells) / T_i`` (:meth:`MinorantGrid.node_margin`), so a
 convex ``psi`` passes every cell check without bisection; this costs ``2.3e-4`` relative at

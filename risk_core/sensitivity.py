@@ -11,6 +11,15 @@ with ``P = Q^T E~`` (pair vectors in the eigenbasis), ``U = Q^T B`` (edge vector
 ``Gamma`` the first divided differences of F: ``Gamma_kl = (F_k - F_l) / (lambda_k -
 lambda_l)``, ``Gamma_kk = F'(lambda_k) = tau df/ds1``. The formula is independent of the
 basis chosen inside a repeated eigenvalue, so it holds for complete graphs and cycles.
+
+A minimax method needs the gradient of a *weighted sum* ``sum_j p_j sigma_j**2`` (the active
+pairs weighted by their multipliers) far more often than the whole Jacobian. Summed over j the
+formula collapses to one congruence: with ``S = P diag(p) P^T`` (modes x modes) and
+``N = Q (Gamma o S) Q^T``,
+
+    d (sum_j p_j sigma_j**2) / d w_e = c1 b_e^T N b_e = c1 (N_uu + N_vv - 2 N_uv),
+
+``O(n^3)`` for every edge at once instead of ``O(n^2 m)`` per pair (:meth:`PairSpectrum.weighted_gradient`).
 """
 
 from __future__ import annotations
@@ -25,7 +34,14 @@ from risk_core.delay_integral import delay_integral_and_derivative
 from risk_core.exceptions import InvalidParameterError
 from risk_core.statistics import variance_constant
 
-__all__ = ["NEAR_EQUAL_RTOL", "VarianceGradient", "divided_differences", "variance_gradient"]
+__all__ = [
+    "NEAR_EQUAL_RTOL",
+    "PairSpectrum",
+    "VarianceGradient",
+    "divided_differences",
+    "pair_spectrum",
+    "variance_gradient",
+]
 
 #: Eigenvalues closer than ``NEAR_EQUAL_RTOL * lambda_n`` use the mean of the two derivatives
 #: instead of the divided difference (whose rounding error grows like ``1e-13 F / gap``); the
@@ -85,6 +101,130 @@ def divided_differences(lam: np.ndarray, values: np.ndarray, derivatives: np.nda
     return np.where(close, mean, gamma)
 
 
+@dataclass(frozen=True, eq=False)
+class PairSpectrum:
+    """One eigendecomposition of ``L(w)`` with what every variance gradient needs.
+
+    Attributes
+    ----------
+    eigenvalues : ndarray, shape (n,)
+        Ascending Laplacian eigenvalues.
+    eigenvectors : ndarray, shape (n, n)
+        Matching orthonormal eigenvectors (columns).
+    variance : ndarray, shape (n-1,)
+        ``sigma_j**2`` (``inf`` for every pair when the network is unstable or disconnected).
+    finite : bool
+        Whether ``variance`` is finite (then the fields below are set).
+    pair_coordinates : ndarray, shape (n-1, n-1) or None
+        ``P^T``: row j holds the pair vector ``e_j`` in the eigenbasis of the non-zero modes.
+    divided : ndarray, shape (n-1, n-1) or None
+        ``Gamma``, the first divided differences of ``F`` at the non-zero eigenvalues.
+    c1 : float
+        The variance constant ``g^2 tau^3 / (2 pi)``.
+    """
+
+    eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    variance: np.ndarray
+    finite: bool
+    pair_coordinates: np.ndarray | None
+    divided: np.ndarray | None
+    c1: float
+
+    def weighted_gradient(self, edges: np.ndarray, pair_weights: np.ndarray) -> np.ndarray:
+        """Exact gradient of ``sum_j p_j sigma_j**2`` in the weights of ``edges``, ``O(n^3)``.
+
+        Parameters
+        ----------
+        edges : ndarray of int, shape (m, 2)
+        pair_weights : ndarray, shape (n-1,)
+            ``p_j`` (any real numbers; zeros skip their pairs).
+
+        Returns
+        -------
+        ndarray, shape (m,)
+            ``nan`` when the variances are infinite.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> edges = np.array([[0, 1], [1, 2], [0, 2]])
+        >>> ps = pair_spectrum(3, edges, np.array([1.0, 2.0, 0.5]))
+        >>> full = variance_gradient(3, edges, np.array([1.0, 2.0, 0.5])).gradient
+        >>> bool(np.allclose(ps.weighted_gradient(edges, np.array([0.3, 0.7])), 0.3 * full[0] + 0.7 * full[1]))
+        True
+        """
+        edges = np.asarray(edges, dtype=int).reshape(-1, 2)
+        p = np.asarray(pair_weights, dtype=float)
+        if not self.finite:
+            return np.full(edges.shape[0], np.nan)
+        active = np.flatnonzero(p)
+        coords = self.pair_coordinates[active]  # (k, modes)
+        s = coords.T @ (p[active, None] * coords)  # P diag(p) P^T, O(k n^2)
+        q = self.eigenvectors[:, 1:]
+        n_mat = (q @ (self.divided * s)) @ q.T
+        u, v = edges[:, 0], edges[:, 1]
+        return self.c1 * (n_mat[u, u] + n_mat[v, v] - 2.0 * n_mat[u, v])
+
+
+def _laplacian(n: int, edges: np.ndarray, w: np.ndarray, extra_laplacian: np.ndarray | None) -> np.ndarray:
+    u, v = edges[:, 0], edges[:, 1]
+    lap = np.zeros((n, n)) if extra_laplacian is None else np.array(extra_laplacian, dtype=float)
+    np.add.at(lap, (u, v), -w)
+    np.add.at(lap, (v, u), -w)
+    np.add.at(lap, (u, u), w)
+    np.add.at(lap, (v, v), w)
+    return lap
+
+
+def _checked(edges: np.ndarray, weights: np.ndarray, tau: float, beta: float, g: float):
+    tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
+    edges = np.asarray(edges, dtype=int).reshape(-1, 2)
+    w = check_array("weights", weights, ndim=1)
+    if w.shape[0] != edges.shape[0]:
+        raise InvalidParameterError(f"weights must have one entry per edge ({edges.shape[0]}), got {w.shape[0]}")
+    if np.any(w < 0):
+        raise InvalidParameterError("weights must be >= 0")
+    return edges, w, tau, beta, g
+
+
+def pair_spectrum(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: float = 0.01, beta: float = 1 / 3,
+                  g: float = 1.0, extra_laplacian: np.ndarray | None = None) -> PairSpectrum:
+    """Eigendecompose ``L(w)`` once: pair variances and the data of their gradients.
+
+    Parameters
+    ----------
+    n : int
+        Number of vehicles.
+    edges : ndarray of int, shape (m, 2)
+    weights : ndarray, shape (m,)
+        Their weights (>= 0).
+    tau, beta, g : float
+        Platoon parameters.
+    extra_laplacian : ndarray, shape (n, n), optional
+        A constant Laplacian added to ``L(w)`` (fixed edges).
+
+    Returns
+    -------
+    PairSpectrum
+    """
+    edges, w, tau, beta, g = _checked(edges, weights, tau, beta, g)
+    lam, q = scipy.linalg.eigh(_laplacian(n, edges, w, extra_laplacian), driver="evr")
+    c1 = variance_constant(tau=tau, g=g)
+    infinite = PairSpectrum(lam, q, np.full(n - 1, np.inf), False, None, None, c1)
+    # The constant vector is always an eigenvector for 0; a connected graph has only one zero mode.
+    scale = max(float(lam[-1]), 1.0)
+    if n < 2 or lam[1] <= 1e-12 * scale:
+        return infinite
+    lam_nz, q_nz = lam[1:], q[:, 1:]
+    f, df = delay_integral_and_derivative(lam_nz * tau, beta * tau)
+    if not np.all(np.isfinite(f)):
+        return infinite
+    coords = q_nz[1:, :] - q_nz[:-1, :]  # (n-1 pairs, n-1 modes): P^T
+    variance = c1 * (coords * coords) @ f
+    return PairSpectrum(lam, q, variance, True, coords, divided_differences(lam_nz, f, tau * df), c1)
+
+
 def variance_gradient(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: float = 0.01, beta: float = 1 / 3,
                       g: float = 1.0, extra_laplacian: np.ndarray | None = None,
                       pairs: np.ndarray | None = None) -> VarianceGradient:
@@ -112,7 +252,8 @@ def variance_gradient(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: fl
 
     Notes
     -----
-    Cost ``O(n^2 |pairs| m)``: per pair one ``(m x n) @ (n x n)`` product with ``Gamma``.
+    Cost ``O(n^2 |pairs| m)``: per pair one ``(m x n) @ (n x n)`` product with ``Gamma``. For
+    the gradient of a weighted sum of variances use :meth:`PairSpectrum.weighted_gradient` (``O(n^3)``).
 
     Examples
     --------
@@ -121,38 +262,17 @@ def variance_gradient(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: fl
     >>> vg.gradient.shape, bool(np.all(np.diag(vg.gradient) < 0))  # a pair's own edge lowers its variance
     ((2, 2), True)
     """
-    tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
-    edges = np.asarray(edges, dtype=int).reshape(-1, 2)
-    w = check_array("weights", weights, ndim=1)
-    if w.shape[0] != edges.shape[0]:
-        raise InvalidParameterError(f"weights must have one entry per edge ({edges.shape[0]}), got {w.shape[0]}")
-    if np.any(w < 0):
-        raise InvalidParameterError("weights must be >= 0")
-    u, v = edges[:, 0], edges[:, 1]
-    lap = np.zeros((n, n)) if extra_laplacian is None else np.array(extra_laplacian, dtype=float)
-    np.add.at(lap, (u, v), -w)
-    np.add.at(lap, (v, u), -w)
-    np.add.at(lap, (u, u), w)
-    np.add.at(lap, (v, v), w)
-    lam, q = scipy.linalg.eigh(lap, driver="evr")
+    edges, w, tau, beta, g = _checked(edges, weights, tau, beta, g)
+    ps = pair_spectrum(n, edges, w, tau=tau, beta=beta, g=g, extra_laplacian=extra_laplacian)
     m = edges.shape[0]
+    lam, q = ps.eigenvalues, ps.eigenvectors
+    if not ps.finite:
+        return VarianceGradient(ps.variance, np.full((n - 1, m), np.nan), lam, q)
     rows = np.arange(n - 1) if pairs is None else np.asarray(pairs, dtype=int)
-    c1 = variance_constant(tau=tau, g=g)
-    # The constant vector is always an eigenvector for 0; a connected graph has only one zero mode.
-    scale = max(float(lam[-1]), 1.0)
-    if n < 2 or lam[1] <= 1e-12 * scale:
-        return VarianceGradient(np.full(n - 1, np.inf), np.full((n - 1, m), np.nan), lam, q)
-    lam_nz, q_nz = lam[1:], q[:, 1:]
-    f, df = delay_integral_and_derivative(lam_nz * tau, beta * tau)
-    if not np.all(np.isfinite(f)):
-        return VarianceGradient(np.full(n - 1, np.inf), np.full((n - 1, m), np.nan), lam, q)
-    df = tau * df
-    p = q_nz[1:, :] - q_nz[:-1, :]  # (n-1 pairs, n-1 modes): P^T
-    variance = c1 * (p * p) @ f
-    gamma = divided_differences(lam_nz, f, df)
-    ub = q_nz[u, :] - q_nz[v, :]  # (m, n-1): U^T
+    u, v = edges[:, 0], edges[:, 1]
+    ub = q[u, 1:] - q[v, 1:]  # (m, n-1): U^T
     grad = np.zeros((n - 1, m))
     for j in rows if m else ():
-        a = ub * p[j]  # (m, modes): P_kj U_ke
-        grad[j] = c1 * np.einsum("ek,ek->e", a @ gamma, a)
-    return VarianceGradient(variance, grad, lam, q)
+        a = ub * ps.pair_coordinates[j]  # (m, modes): P_kj U_ke
+        grad[j] = ps.c1 * np.einsum("ek,ek->e", a @ ps.divided, a)
+    return VarianceGradient(ps.variance, grad, lam, q)

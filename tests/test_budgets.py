@@ -10,7 +10,7 @@ import pytest
 
 import risk_core as rc
 from netdesign import compare_budgets, make_spec
-from netdesign.design.sdp import MaxLambda2Program
+from netdesign.design.lambda2.sdp import MaxLambda2Program
 
 PARAMS = rc.PlatoonParameters()
 

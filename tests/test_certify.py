@@ -21,7 +21,8 @@ from netdesign import (
     minimize_budget_for_risk,
 )
 from netdesign.design.certify import budget_lower_bound, lambda2_upper_bound
-from netdesign.design.sdp import Duals, MaxLambda2Program, projected_max_lambda2_problem
+from netdesign.design.lambda2.sdp import MaxLambda2Program, projected_max_lambda2_problem
+from netdesign.design.solvers import Duals
 from reference_quadrature import reference_f
 
 PARAMS = rc.PlatoonParameters()
@@ -207,7 +208,7 @@ def test_retry_with_other_solver(monkeypatch):
 
 def test_all_solvers_fail(monkeypatch):
     def broken(self, budget, *, solver, tight=False):
-        from netdesign.design.sdp import SolverOutput
+        from netdesign.design.solvers import SolverOutput
         return SolverOutput(solver, "error", None, None, None, 0.0, "SolverError: boom")
 
     monkeypatch.setattr(MaxLambda2Program, "solve", broken)

@@ -166,7 +166,7 @@ def test_problem_file_design(capsys):
 def test_inaccurate_design_is_printed_and_exits_1(capsys, monkeypatch):
     import dataclasses
 
-    from netdesign.design.sdp import MaxLambda2Program
+    from netdesign.design.lambda2.sdp import MaxLambda2Program
 
     original = MaxLambda2Program.solve
 

@@ -184,7 +184,7 @@ def test_json_stdout_is_one_object_despite_fd1_writes(argv):
 def test_json_under_solver_verbose_output(tmp_path):
     """A real solver writing to fd 1 (SCS, verbose) during ``design --json``: stdout still parses."""
     script = ("import sys, cvxpy as cp\n"
-              "from netdesign.design import sdp\n"
+              "from netdesign.design.lambda2 import sdp\n"
               "real = cp.Problem.solve\n"
               "def loud(self, *a, **k):\n"
               "    k['verbose'] = True\n"
@@ -294,7 +294,7 @@ def test_bounds_line_says_why(capsys, tmp_path, graph, weights, reason):
 def test_solver_hint_names_only_cli_options():
     import inspect
 
-    from netdesign.design import designer
+    from netdesign.design.lambda2 import designer
 
     source = inspect.getsource(designer)
     assert "looser rtol" not in source and "--solver clarabel|scs" in source

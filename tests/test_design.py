@@ -18,12 +18,8 @@ from netdesign import (
     minimize_budget,
     resolve_ceiling,
 )
-from netdesign.design.sdp import (
-    MaxLambda2Program,
-    choose_solver,
-    laplacian_operator,
-    projected_max_lambda2_problem,
-)
+from netdesign.design.lambda2.sdp import MaxLambda2Program, projected_max_lambda2_problem
+from netdesign.design.solvers import choose_solver, laplacian_operator
 from netdesign.design.spec import STABILITY_MARGIN
 
 SOLVERS = ["clarabel", "scs"]

@@ -15,8 +15,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import risk_core as rc
-from netdesign.design import risk_bound as rb
-from netdesign.design.risk_bound import RiskLowerBound, risk_lower_bound
+from netdesign.design.riskmin import lower_bound as rb
+from netdesign.design.riskmin.lower_bound import RiskLowerBound, risk_lower_bound
 from netdesign.design.spec import make_spec
 from netdesign.exceptions import InfeasibleDesignError
 from risk_core.minorants import fit_minorant, minorant_grid, prove_minorant, small_s1_lower_bound

@@ -18,8 +18,8 @@ from netdesign import (
     uniform_design,
 )
 from netdesign.cli import main
-from netdesign.design.risk_budget import sigma_threshold
-from netdesign.design.riskmin import KKT_TOL
+from netdesign.design.riskmin.budget import sigma_threshold
+from netdesign.design.riskmin.minimize import KKT_TOL
 
 P = rc.PlatoonParameters()
 
@@ -241,7 +241,7 @@ def test_cli_errors(capsys, argv, code, message):
 
 def test_run_time_estimate_against_measured_times_and_the_notice(capsys):
     from netdesign.design import make_spec
-    from netdesign.design.riskmin import _risk_notice, estimate_risk_seconds
+    from netdesign.design.riskmin.minimize import _risk_notice, estimate_risk_seconds
 
     # measured (bench_riskmin.py, 2 cores): band:20:3 0.8-1.9 s, band:100:5 54 s
     assert estimate_risk_seconds(make_spec("band:20:3")) < 5.0

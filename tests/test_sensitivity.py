@@ -99,3 +99,30 @@ def test_bad_input():
         variance_gradient(3, np.array([[0, 1], [1, 2]]), np.array([1.0, -2.0]))
     with pytest.raises(rc.InvalidParameterError, match="tau must be positive"):
         variance_gradient(3, np.array([[0, 1], [1, 2]]), np.array([1.0, 2.0]), tau=0.0)
+
+
+@pytest.mark.parametrize("spec", ["complete:6", "cycle:8", "band:12:3", "path:9"])
+def test_weighted_gradient_is_the_weighted_sum_of_the_jacobian(spec):
+    """The O(n^3) congruence against the per-pair Daleckii-Krein rows (repeated eigenvalues included)."""
+    from risk_core.sensitivity import pair_spectrum
+
+    g = rc.graph_from_spec(spec)
+    rng = np.random.default_rng(7)
+    w = g.weights if spec.startswith(("complete", "cycle")) else rng.uniform(0.5, 1.5, g.weights.size)
+    full = variance_gradient(g.n, g.edges, w).gradient
+    ps = pair_spectrum(g.n, g.edges, w)
+    for p in (rng.uniform(0, 1, g.n - 1), np.eye(g.n - 1)[2], rng.normal(size=g.n - 1)):
+        np.testing.assert_allclose(ps.weighted_gradient(g.edges, p), p @ full, rtol=1e-9,
+                                   atol=1e-12 * np.abs(full).max())
+
+
+def test_weighted_gradient_against_central_differences_near_equal_eigenvalues():
+    """Weights 1 +- 1e-9 on a cycle: near-equal eigenvalue pairs, checked against finite differences."""
+    from risk_core.sensitivity import pair_spectrum
+
+    g = rc.graph_from_spec("cycle:7")
+    w = 1.0 + 1e-9 * np.random.default_rng(3).normal(size=g.weights.size)
+    p = np.random.default_rng(4).uniform(0, 1, g.n - 1)
+    fd = p @ _central(g.n, g.edges, w)
+    got = pair_spectrum(g.n, g.edges, w).weighted_gradient(g.edges, p)
+    np.testing.assert_allclose(got, fd, rtol=0, atol=1e-6 * np.abs(fd).max())

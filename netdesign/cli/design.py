@@ -178,7 +178,7 @@ def _weight_lines(edges: list[tuple[int, int, float]]) -> list[str]:
 def format_risk_design(result, name: str = "", search=None) -> str:
     """Readable report of a :class:`netdesign.RiskDesignResult` (and of the budget search that found it)."""
     from netdesign.cli.common import _params_line, format_risk, table
-    from netdesign.design.riskmin import CERTIFIED_GAP
+    from netdesign.design.riskmin.minimize import CERTIFIED_GAP
 
     spec = result.spec
     what = "max_j sigma_j (worst pair)" if result.objective == "worst" else "sum_j sigma_j^2 (all pairs)"

@@ -10,7 +10,7 @@ dual variables.
 
 Lagrangian bounds
 -----------------
-For the max-``lambda_2`` problem (see :mod:`netdesign.design.sdp`) and any ``Z, Y >= 0`` with
+For the max-``lambda_2`` problem (see :mod:`netdesign.design.lambda2.sdp`) and any ``Z, Y >= 0`` with
 ``tr Z = 1`` and ``nu >= 0``, every feasible ``(t, w)`` satisfies
 
 .. math:: t \le \mu\langle Z, 11^T/n\rangle + c\,\mathrm{tr}\,Y + \langle Z - Y, L_F\rangle
@@ -54,7 +54,7 @@ import scipy.sparse as sp
 import risk_core as rc
 from netdesign.design.chordal import clique_lambda_min, elimination_cliques, maximal_cliques
 from netdesign.design.eigen import DENSE_EIG_MAX_N, certified_extremes, incidence_matrix, sparse_laplacian
-from netdesign.design.sdp import Duals, SolverOutput
+from netdesign.design.solvers import Duals, SolverOutput
 from netdesign.design.spec import DesignSpec
 
 __all__ = [
@@ -191,7 +191,7 @@ class Certificate:
 class CliqueDuals:
     r"""A dual point of the sparse formulation, given on chordal sparsity patterns only.
 
-    The sparse formulation (:mod:`netdesign.design.sdp_sparse`) poses
+    The sparse formulation (:mod:`netdesign.design.lambda2.sdp_sparse`) poses
     ``lambda_2(L) >= t`` as ``H^T L(w) H - t I >= 0`` for an orthonormal basis ``H`` of
     ``1^perp``, and the ceiling as ``ceiling I - L(w) >= 0``. Their multipliers are
     needed only on the (chordal) patterns of these matrices, and only their clique

@@ -1,6 +1,6 @@
 r"""Extreme Laplacian eigenpairs without dense eigendecompositions, with certified error bounds.
 
-Used by the sparse formulation (:mod:`netdesign.design.sdp_sparse`) and the certificate
+Used by the sparse formulation (:mod:`netdesign.design.lambda2.sdp_sparse`) and the certificate
 (:mod:`netdesign.design.certify`). Small problems (``n <= DENSE_EIG_MAX_N``) use
 ``numpy``/``scipy`` dense solvers, which are faster there and exact to rounding.
 

@@ -2,17 +2,17 @@
 
 The entry point of the command line's ``design`` and ``budgets``: it reads the goal and the
 constraints of a problem and dispatches to the ``lambda_2`` programme
-(:mod:`netdesign.design.designer`) or the risk-minimal design (:mod:`netdesign.design.riskmin`,
-:mod:`netdesign.design.risk_budget`), so it sits above both.
+(:mod:`netdesign.design.lambda2.designer`) or the risk-minimal design (:mod:`netdesign.design.riskmin.minimize`,
+:mod:`netdesign.design.riskmin.budget`), so it sits above both.
 """
 
 from __future__ import annotations
 
 import risk_core as rc
 from netdesign.design.certify import DEFAULT_RTOL
-from netdesign.design.designer import maximize_lambda2, minimize_budget, minimize_budget_for_risk
-from netdesign.design.risk_budget import minimum_budget_for_risk
-from netdesign.design.riskmin import minimize_risk
+from netdesign.design.lambda2.designer import maximize_lambda2, minimize_budget, minimize_budget_for_risk
+from netdesign.design.riskmin.budget import minimum_budget_for_risk
+from netdesign.design.riskmin.minimize import minimize_risk
 from netdesign.problems import Problem, load_problem
 
 __all__ = ["design_from_problem", "problem_settings"]

@@ -1,6 +1,6 @@
 """The design problem as data: candidate edges, weight bounds, fixed edges and the ceiling.
 
-A :class:`DesignSpec` is validated once and shared by the SDP (:mod:`netdesign.design.sdp`),
+A :class:`DesignSpec` is validated once and shared by the SDP (:mod:`netdesign.design.lambda2.sdp`),
 the certificate (:mod:`netdesign.design.certify`) and the budget comparison
 (:mod:`netdesign.study.budgets`). The goal (a budget, a target ``lambda_2`` or a risk
 target) is *not* part of it, so one spec serves a whole budget sweep.

@@ -22,7 +22,7 @@ import pandas as pd
 
 import risk_core as rc
 from netdesign.design.certify import DEFAULT_RTOL
-from netdesign.design.designer import DesignResult
+from netdesign.design.lambda2.designer import DesignResult
 from netdesign.design.spec import DesignSpec, make_spec
 from netdesign.study.grid import package_version, point_key
 from netdesign.study.spec import Study
@@ -273,7 +273,7 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
     if spec is None:
         spec = make_spec(candidates, params=params, ceiling=ceiling, min_weight=min_weight, max_weight=max_weight,
                          fixed=fixed)
-    from netdesign.design.sdp import check_solver
+    from netdesign.design.solvers import check_solver
 
     check_solver(solver, spec.n)
     start = time.perf_counter()

@@ -97,7 +97,7 @@ def _spec(point: dict[str, Any], params: rc.PlatoonParameters):
 
 def _designer(spec, solver: str | None, rtol: float | None):
     from netdesign.design.certify import DEFAULT_RTOL
-    from netdesign.design.designer import Designer
+    from netdesign.design.lambda2.designer import Designer
 
     key = json.dumps([spec_hash(spec), solver, rtol])
     if key not in _DESIGNERS:
@@ -209,14 +209,14 @@ def _compute(point: dict[str, Any], row: dict[str, Any], spec):
         row["status"] = c.status
         return result
     if objective == "uniform":
-        from netdesign.design.riskmin import uniform_design
+        from netdesign.design.riskmin.minimize import uniform_design
 
         result = uniform_design(spec, budget)
         _fill_risk(row, result.risk, point)
         _fill_graph(row, result.graph, point)
         row["status"] = "evaluated" if result.risk.stable else "unstable"
         return result
-    from netdesign.design.riskmin import minimize_risk  # the risk-minimal design (issue 7)
+    from netdesign.design.riskmin.minimize import minimize_risk  # the risk-minimal design (issue 7)
 
     result = minimize_risk(spec, budget=budget, objective=point["risk_objective"], solver=point["solver"],
                            seed=point["weights_seed"] or 0, random_starts=point["random_starts"],
@@ -232,7 +232,7 @@ def _compute(point: dict[str, Any], row: dict[str, Any], spec):
 
 def _solver(point: dict[str, Any], spec) -> str:
     """The SDP solver of the lambda_2 start and the lower bound (the default when not given)."""
-    from netdesign.design.sdp import check_solver
+    from netdesign.design.solvers import check_solver
 
     return check_solver(point["solver"], spec.n)
 

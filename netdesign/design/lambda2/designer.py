@@ -1,6 +1,6 @@
 """Certified network design: maximise ``lambda_2``, or minimise the budget for a target.
 
-Every design goes through the same pipeline: solve the SDP of :mod:`netdesign.design.sdp`;
+Every design goes through the same pipeline: solve the SDP of :mod:`netdesign.design.lambda2.sdp`;
 clean the weights (clip to the bounds, prune negligible weights, restore exact
 feasibility by a scaling that only loses rounding-level accuracy); certify them
 independently with :func:`netdesign.design.certify.certify_design`. A design that is not
@@ -25,18 +25,11 @@ import numpy as np
 import risk_core as rc
 from netdesign.design.certify import DEFAULT_RTOL, Certificate, certify_design, design_spectrum
 from netdesign.design.eigen import DENSE_EIG_MAX_N, gershgorin_max, sparse_laplacian
-from netdesign.design.sdp import (
-    CLARABEL_MAX_N,
-    SCS_TIME_LIMIT,
-    MaxLambda2Program,
-    MinBudgetProgram,
-    SolverName,
-    SolverOutput,
-    check_solver,
-)
-from netdesign.design.sdp_sparse import SPARSE_TIME_LIMIT, SparseMaxLambda2Program, SparseMinBudgetProgram
+from netdesign.design.lambda2.sdp import MaxLambda2Program, MinBudgetProgram
+from netdesign.design.solvers import CLARABEL_MAX_N, SCS_TIME_LIMIT, SolverName, SolverOutput, check_solver
+from netdesign.design.lambda2.sdp_sparse import SPARSE_TIME_LIMIT, SparseMaxLambda2Program, SparseMinBudgetProgram
 from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
-from netdesign.design.targets import required_lambda2
+from netdesign.design.lambda2.targets import required_lambda2
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 from risk_core._validation import check_positive, duration_text
 

@@ -82,7 +82,7 @@ import scipy.optimize
 
 import risk_core as rc
 from netdesign.design.certify import _edge_inner, _fixed_inner, _min_over_nu, _psd_part
-from netdesign.design.sdp import CLARABEL_OPTIONS, check_solver, laplacian_operator
+from netdesign.design.solvers import CLARABEL_OPTIONS, check_solver, laplacian_operator
 from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import InfeasibleDesignError
 from risk_core._validation import check_positive

@@ -1,6 +1,6 @@
 r"""The sparse formulation of the design SDPs: a Haar basis of ``1^perp`` and chordal sparsity.
 
-The dense programmes of :mod:`netdesign.design.sdp` pose ``L(w) + mu 11^T/n - t I >= 0``,
+The dense programmes of :mod:`netdesign.design.lambda2.sdp` pose ``L(w) + mu 11^T/n - t I >= 0``,
 a dense ``n x n`` LMI whatever the candidates. Here ``lambda_2(L) >= t`` is posed as
 
 .. math:: H^T L(w) H - t I \succeq 0,
@@ -72,7 +72,7 @@ import scipy.sparse.linalg as spla
 from netdesign.design.certify import CliqueDuals
 from netdesign.design.chordal import clique_psd_part, elimination_cliques, maximal_cliques
 from netdesign.design.eigen import incidence_matrix, lowest_on_complement, sparse_laplacian
-from netdesign.design.sdp import CLARABEL_OPTIONS, SolverOutput
+from netdesign.design.solvers import CLARABEL_OPTIONS, SolverOutput
 from netdesign.design.spec import DesignSpec
 
 __all__ = ["SPARSE_TIME_LIMIT", "SparseMaxLambda2Program", "SparseMinBudgetProgram", "haar_basis"]

@@ -61,8 +61,8 @@ import scipy.linalg
 from scipy.optimize import linprog
 
 import risk_core as rc
-from netdesign.design.risk_bound import risk_lower_bound
-from netdesign.design.sdp import CLARABEL_OPTIONS
+from netdesign.design.riskmin.lower_bound import risk_lower_bound
+from netdesign.design.solvers import CLARABEL_OPTIONS
 from netdesign.design.spec import DesignSpec, make_spec
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 from risk_core._validation import check_nonnegative, check_positive, duration_text
@@ -258,7 +258,7 @@ def _lam_max(spec: DesignSpec, w: np.ndarray) -> float:
 
 def _into_ceiling(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
     """Clip to the bounds and scale the part above the lower bounds into budget and ceiling."""
-    from netdesign.design.designer import _restore_max
+    from netdesign.design.lambda2.designer import _restore_max
 
     return _restore_max(spec, np.clip(np.asarray(w, dtype=float), spec.lower, spec.upper), budget)
 
@@ -336,7 +336,7 @@ class _CeilingStep:
     def __init__(self, model: _Model) -> None:
         import cvxpy as cp
 
-        from netdesign.design.sdp import laplacian_operator
+        from netdesign.design.solvers import laplacian_operator
 
         spec = model.spec
         n, m, p = spec.n, spec.m, spec.n - 1
@@ -675,7 +675,7 @@ def _kkt_residual(spec: DesignSpec, objective: RiskObjective, w: np.ndarray, vg:
 
 def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: np.ndarray, solver: str | None,
                  time_limit: float | None) -> dict | None:
-    """The certified global lower bound of :mod:`netdesign.design.risk_bound`, as its dict."""
+    """The certified global lower bound of :mod:`netdesign.design.riskmin.lower_bound`, as its dict."""
     b = risk_lower_bound(spec, budget, objective=objective, reference_weights=w, solver=solver, time_limit=time_limit)
     return b.to_dict()
 
@@ -767,7 +767,7 @@ def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3) -> float:
 
 
 def _risk_notice(spec: DesignSpec, random_starts: int) -> None:
-    from netdesign.design.designer import ESTIMATE_NOTICE_SECONDS
+    from netdesign.design.lambda2.designer import ESTIMATE_NOTICE_SECONDS
 
     est = estimate_risk_seconds(spec, random_starts)
     if est >= ESTIMATE_NOTICE_SECONDS:
@@ -856,7 +856,7 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
     model = _Model(spec, objective)
 
     points: list[tuple[str, np.ndarray | None, str]] = []
-    from netdesign.design.designer import Designer
+    from netdesign.design.lambda2.designer import Designer
 
     try:
         lam2 = Designer(spec, solver=solver, progress=progress).maximize(budget)

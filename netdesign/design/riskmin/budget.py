@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import risk_core as rc
-from netdesign.design.riskmin import RiskDesignResult, minimize_risk
+from netdesign.design.riskmin.minimize import RiskDesignResult, minimize_risk
 from netdesign.design.spec import make_spec
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 from risk_core._validation import check_nonnegative, check_positive
@@ -166,7 +166,7 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
         else:
             verdict = "undecided"
             if lower_bound:
-                from netdesign.design.riskmin import _lower_bound
+                from netdesign.design.riskmin.minimize import _lower_bound
 
                 bound = _lower_bound(spec, budget, "worst", r.weights, solver, time_limit)
                 if bound is not None and bound.get("status") == "certified":
@@ -255,7 +255,7 @@ def _raise_lower_end(spec, proven: float, lo: float, thr: float, best: RiskDesig
     The bound at a budget needs no design; the design at the upper end (scaled into the
     smaller budget) tailors its minorants.
     """
-    from netdesign.design.riskmin import _into_ceiling, _lower_bound
+    from netdesign.design.riskmin.minimize import _into_ceiling, _lower_bound
 
     a, b = proven, lo
     for _ in range(_LOWER_END_STEPS):
