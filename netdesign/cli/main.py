@@ -30,6 +30,8 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     imported (start-up time: the simulator and the plots are not loaded for ``netdesign risk``).
     """
     parser = _Parser(prog="netdesign", description="Collision risk and network design for delayed stochastic platoons.")
+    parser.add_argument("--version", action=_VersionAction, nargs=0,
+                        help="print the version (with a hash of the source for a development install) and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     first = argv[0] if argv else None
@@ -37,6 +39,16 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     for name in (wanted,) if wanted in _COMMANDS else _COMMANDS:
         importlib.import_module(f"netdesign.cli.{name}").register(sub)
     return parser
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: the version is computed only when asked (the source hash reads every module)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from netdesign.study.grid import code_version
+
+        sys.stdout.write(f"netdesign {code_version()}\n")
+        parser.exit()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -24,7 +24,7 @@ import risk_core as rc
 from netdesign.design.certify import DEFAULT_RTOL
 from netdesign.design.lambda2.designer import DesignResult
 from netdesign.design.spec import DesignSpec, make_spec
-from netdesign.study.grid import package_version, point_key
+from netdesign.study.grid import code_version, point_key
 from netdesign.study.spec import Study
 from netdesign.study.task import FAILED, spec_hash
 from risk_core._validation import check_nonnegative, check_positive
@@ -179,7 +179,7 @@ def _points(spec: DesignSpec, budgets: list[float], objectives: tuple[str, ...],
     p = asdict(spec.params)
     ceiling = spec.ceiling_mode if spec.ceiling_mode != "value" else float(spec.ceiling)
     sid = spec_hash(spec)
-    version = package_version()
+    version = code_version()
     out = []
     for b in budgets:
         for obj in objectives:

@@ -2,19 +2,22 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["combinations", "package_version", "point_key", "product_size", "range_values"]
+__all__ = ["code_version", "combinations", "package_version", "point_key", "product_size", "range_values",
+           "source_hash"]
 
 
 def package_version() -> str:
-    """The installed version of netdesign (part of every point's key)."""
+    """The installed version of netdesign (the release number, as in ``netdesign --version``)."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -23,15 +26,75 @@ def package_version() -> str:
         return "0+unknown"
 
 
+#: File types whose content is part of :func:`source_hash` (code and the canned problem files).
+SOURCE_SUFFIXES = (".py", ".toml", ".csv")
+
+
+def source_hash(roots: list[Path] | tuple[Path, ...] | None = None) -> str:
+    """Hash (12 hex digits) of the source files under ``roots`` (default: the installed packages).
+
+    Every ``*.py``, ``*.toml`` and ``*.csv`` file below each root counts, by its path relative to the
+    root and its bytes (``__pycache__`` is skipped), so any edit of the code or of a canned problem
+    changes the hash.
+
+    Examples
+    --------
+    >>> len(source_hash()) == 12
+    True
+    """
+    h = hashlib.sha256()
+    for root in _package_roots() if roots is None else [Path(r) for r in roots]:
+        files = sorted(f for f in root.rglob("*") if f.suffix in SOURCE_SUFFIXES and f.is_file()
+                       and "__pycache__" not in f.parts)
+        for f in files:
+            h.update(f.relative_to(root).as_posix().encode())
+            h.update(b"\0")
+            h.update(f.read_bytes())
+            h.update(b"\0")
+    return h.hexdigest()[:12]
+
+
+def _package_roots() -> list[Path]:
+    import netdesign
+    import netdesign.problems
+    import risk_core
+
+    return [Path(m.__file__).parent for m in (risk_core, netdesign, netdesign.problems)]
+
+
+def _is_development_install() -> bool:
+    """Whether the code runs from a checkout (``pip install -e``, or a source tree on ``sys.path``).
+
+    A release install places the packages in a ``site-packages`` (or ``dist-packages``) folder; an
+    editable install leaves them in the checkout, whatever its metadata says.
+    """
+    return not any(set(root.parts) & {"site-packages", "dist-packages"} for root in _package_roots())
+
+
+@functools.cache
+def code_version() -> str:
+    """The version that identifies the code behind a result (part of every point's key).
+
+    A release install: its version (``"0.1.0"``). A development install (``pip install -e``, or
+    a source tree; see :func:`_is_development_install`): the version and a hash of the packages' source, ``"0.1.0+src.1a2b3c4d5e6f"``,
+    so that results computed by other code are never reused by ``--resume`` even when the
+    version number was not bumped. Computed once per process.
+    """
+    version = package_version()
+    if _is_development_install():
+        return f"{version}+src.{source_hash()}"
+    return version
+
+
 def point_key(point: dict[str, Any], version: str | None = None) -> str:
-    """Hash (20 hex digits) of a point's canonical parameters and the package version.
+    """Hash (20 hex digits) of a point's canonical parameters and the code version (:func:`code_version`).
 
     Examples
     --------
     >>> point_key({"budget": 1.0}, "1") == point_key({"budget": 1.0}, "1") != point_key({"budget": 2.0}, "1")
     True
     """
-    text = json.dumps({"point": point, "version": version or package_version()}, sort_keys=True)
+    text = json.dumps({"point": point, "version": version or code_version()}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 

@@ -49,7 +49,7 @@ from pathlib import Path
 from typing import Any
 
 import risk_core as rc
-from netdesign.study.grid import combinations, package_version, point_key, product_size, range_values
+from netdesign.study.grid import code_version, combinations, point_key, product_size, range_values
 from risk_core import ProblemFileError
 
 __all__ = ["AXES", "OBJECTIVES", "RANGE_AXES", "Study", "load_study_file", "parse_study"]
@@ -292,7 +292,7 @@ def parse_study(raw: dict[str, Any], *, path: Path | None = None, text: str = ""
         raise fail("sweep.grid", f"'zip' needs every axis to have the same length, got {lengths}")
     combos = _combinations(fail, axes, grid)
     points, keys, seen = [], [], set()
-    version = package_version()
+    version = code_version()
     for combo in combos:
         point = _canonical(fail, {**base, **combo}, settings, combo)
         key = point_key(point, version)

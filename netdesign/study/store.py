@@ -3,7 +3,7 @@
 Layout of a results directory::
 
     DIR/study.toml          the study file as written
-    DIR/manifest.json       package version, study hash, point keys, counts by status
+    DIR/manifest.json       package and code version, study hash, point keys, counts by status
     DIR/parts/*.parquet     one file per batch of finished rows (merged on read)
 
 Every part is written to a temporary name and renamed, so a killed run never leaves a
@@ -27,7 +27,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 import risk_core as rc
-from netdesign.study.grid import package_version
+from netdesign.study.grid import code_version, package_version
 from netdesign.study.spec import Study
 from netdesign.study.task import COLUMNS, RETRY_ON_RESUME
 
@@ -185,7 +185,7 @@ class ResultStore:
             df = self.previous
             counts = dict(Counter(df.loc[df["key"].isin(set(self.study.keys)), "status"].astype(str)))
         data = {"name": self.study.name, "study_hash": self.study.hash, "version": package_version(),
-                "points": len(self.study), "complete": complete, "counts": dict(sorted(counts.items())),
+                "code_version": code_version(), "points": len(self.study), "complete": complete, "counts": dict(sorted(counts.items())),
                 "updated": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "keys": list(self.study.keys)}
         tmp = self.directory / "manifest.json.tmp"
         tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")

@@ -70,9 +70,9 @@ def _inputs(point: dict[str, Any], key: str) -> dict[str, Any]:
         elif k in row:
             row[k] = v
     row["key"] = key
-    from netdesign.study.grid import package_version
+    from netdesign.study.grid import code_version
 
-    row["version"] = package_version()
+    row["version"] = code_version()
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return row
 
