@@ -11,9 +11,11 @@ import json
 import math
 import os
 import sys
+import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, replace
+from pathlib import Path
 
 import risk_core as rc
 from netdesign.problems import Problem, load_problem, parse_weights, weighted_graph
@@ -232,3 +234,102 @@ def _infinite_summary(report: rc.RiskReport, remedy: str) -> list[str]:
 
 
 _NAMES = {"var": "VaR", "cvar": "CVaR", "evar": "EVaR"}
+
+
+#: Output options of each sub-command: attribute -> ("file", suffix or None) or ("dir", None).
+#: :func:`check_outputs` validates them all before the command does any work.
+OUTPUTS: dict[str, dict[str, tuple[str, str | None]]] = {
+    "design": {"out": ("file", None), "plot": ("file", ".png")},
+    "budgets": {"out": ("dir", None), "plot": ("file", ".png")},
+    "study": {"out": ("dir", None), "plot": ("file", ".png")},
+}
+
+
+def display_path(path: str | os.PathLike) -> str:
+    """A path as printed to the user: normalised (``results/`` and ``results//`` are ``results``)."""
+    return os.path.normpath(os.fspath(path))
+
+
+def _probe(folder: Path) -> str | None:
+    """Why no file can be created in the existing folder ``folder`` (None when one can: tried, not guessed)."""
+    try:
+        fd, name = tempfile.mkstemp(dir=folder, prefix=".netdesign-probe-")
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    os.close(fd)
+    os.unlink(name)
+    return None
+
+
+def check_output_path(path: str | os.PathLike, option: str, *, kind: str = "file", suffix: str | None = None) -> Path:
+    """Validate an output path before any work, so that a long run never ends in a write error.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The path given on the command line (missing parent folders are allowed: they are created).
+    option : str
+        The option's name for messages (``"--plot"``).
+    kind : {"file", "dir"}
+        A file to be written, or a results directory.
+    suffix : str, optional
+        The required file-name suffix (``".png"``); checked case-insensitively.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    risk_core.InvalidParameterError
+        Empty path, wrong suffix, an existing path of the other kind, a parent that is a file, or a
+        folder where a file cannot be created (tried with a temporary file that is removed again).
+
+    Examples
+    --------
+    >>> check_output_path("figures/out.png", "--plot", suffix=".png").name
+    'out.png'
+    >>> check_output_path("out.xyz", "--plot", suffix=".png")
+    Traceback (most recent call last):
+    ...
+    risk_core.exceptions.InvalidParameterError: --plot 'out.xyz': must be a .png file
+    """
+    text = os.fspath(path)
+    if not str(text).strip():
+        raise rc.InvalidParameterError(f"{option} must not be empty; give a {'file' if kind == 'file' else 'directory'}")
+    p = Path(text)
+    if kind == "file" and suffix and p.suffix.lower() != suffix:
+        raise rc.InvalidParameterError(f"{option} {text!r}: must be a {suffix} file")
+    if kind == "file" and p.is_dir():
+        raise rc.InvalidParameterError(f"{option} {text!r}: is a directory, not a file")
+    if kind == "dir" and p.exists() and not p.is_dir():
+        raise rc.InvalidParameterError(f"{option} {text!r}: exists and is not a directory")
+    if kind == "file" and p.exists() and not os.access(p, os.W_OK):
+        raise rc.InvalidParameterError(f"{option}: cannot write {text!r}: the file exists and is not writable")
+    folder = p if kind == "dir" else p.parent
+    folder = Path(os.path.abspath(folder))
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir():
+        raise rc.InvalidParameterError(f"{option}: cannot write {text!r}: {display_path(folder)!r} is a file, not a "
+                                       "directory")
+    why = _probe(folder)
+    if why is not None:
+        raise rc.InvalidParameterError(f"{option}: cannot write {text!r}: no file can be created in "
+                                       f"{display_path(folder)!r} ({why})")
+    return p
+
+
+def check_outputs(args: argparse.Namespace) -> None:
+    """Validate every output path of the command (see :data:`OUTPUTS`) and ``--resume`` needing ``--out``.
+
+    Called by :func:`netdesign.cli.main.main` after parsing and before the command runs.
+    """
+    options = OUTPUTS.get(getattr(args, "command", None) or "", {})
+    for name, (kind, suffix) in options.items():
+        value = getattr(args, name, None)
+        if value:  # None: not given; "" (study --plot without a file): DIR/study.png, checked with --out
+            check_output_path(value, f"--{name}", kind=kind, suffix=suffix)
+    if getattr(args, "resume", False) and not getattr(args, "out", None):
+        raise rc.InvalidParameterError("--resume needs --out DIR (the results directory whose finished points are "
+                                       "reused)")

@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 import risk_core as rc
-from netdesign.cli.common import _Parser, json_stdout
+from netdesign.cli.common import _Parser, check_outputs, json_stdout
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 
 __all__ = ["build_parser", "main"]
@@ -63,6 +63,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser(argv)
     try:
         args = parser.parse_args(argv)
+        check_outputs(args)  # every output path, before any work
         with json_stdout(args):
             return int(args.func(args))
     except InfeasibleDesignError as exc:

@@ -11,18 +11,27 @@ when interrupted (finished points are kept, ``--resume`` continues).
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from pathlib import Path
 
-__all__ = ["add_engine_options", "connect", "format_study", "register", "sigterm_as_interrupt"]
+__all__ = ["add_engine_options", "available_cores", "connect", "format_study", "register", "sigterm_as_interrupt"]
 
 _TABLE_ROWS = 60
 #: How long ``--scheduler`` waits for the scheduler to answer.
 CONNECT_TIMEOUT = "10s"
 
 
-def _positive_int(name: str):
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the system reports it)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _positive_int(name: str, *, cores: bool = False):
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -30,6 +39,11 @@ def _positive_int(name: str):
             raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}") from None
         if value < 1:
             raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}")
+        if cores and value > available_cores():
+            raise argparse.ArgumentTypeError(
+                f"{name} {value}: this machine has {available_cores()} core(s) and each worker process uses one; give "
+                f"at most {available_cores()} (more processes only compete for the cores), or --scheduler for a "
+                "cluster")
         return value
     return parse
 
@@ -44,7 +58,7 @@ def _axes_pair(text: str) -> tuple[str, str]:
 def add_engine_options(p: argparse.ArgumentParser, *, default_workers: str) -> None:
     """``--workers``, ``--scheduler``, ``--out`` and ``--resume`` (shared by ``study`` and ``budgets``)."""
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_positive_int("--workers"), metavar="N",
+    where.add_argument("--workers", type=_positive_int("--workers", cores=True), metavar="N",
                        help=f"worker processes of an embedded Dask LocalCluster, one thread each; 1 runs in-process "
                        f"(default: {default_workers})")
     where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
@@ -115,7 +129,7 @@ def cmd_study(args: argparse.Namespace) -> int:
         from netdesign.cli.design import write_output
         from netdesign.plots.study import plot_study
 
-        target = args.plot or str(Path(args.out) / "study.png")
+        target = args.plot or str(Path(args.out) / "study.png")  # the folder was checked with --out
         write_output(target, "--plot", lambda path: plot_study(df, path, heatmap=args.heatmap))
     records = [{k: (None if _missing(v) else v) for k, v in r.items()} for r in df.astype(object).to_dict("records")]
     counts = df["status"].value_counts().to_dict()
@@ -146,7 +160,10 @@ def format_study(df, name: str, out: str) -> str:
     shown = df.head(_TABLE_ROWS)
     rows = [[("-" if _missing(r[c]) else r[c] if not isinstance(r[c], float) else float(r[c])) for c in cols]
             for _, r in shown.astype(object).iterrows()]
-    lines = [f"study {name}: {len(df)} points, results in {out}/ (netdesign.load_study({out!r}))", "",
+    from netdesign.cli.common import display_path
+
+    out = display_path(out)
+    lines = [f"study {name}: {len(df)} points, results in {out} (netdesign.load_study({out!r}))", "",
              table(["candidates", "objective", "budget", "tau", "status", "lambda_2", "sigma_max", "sigma_lower",
                     "gap", "worst EVaR", "d_min", "s"], rows)]
     if len(df) > _TABLE_ROWS:

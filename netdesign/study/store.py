@@ -96,10 +96,9 @@ def load_study(directory: str | Path, *, all_rows: bool = False) -> pd.DataFrame
         Nullable dtypes (``<NA>`` where a value does not apply), in grid order.
     """
     d = Path(directory)
-    manifest = d / "manifest.json"
-    if not manifest.is_file():
-        raise rc.InvalidParameterError(f"{str(d)!r} is not a study results directory (no manifest.json)")
-    keys = json.loads(manifest.read_text(encoding="utf-8")).get("keys", [])
+    if not (d / "manifest.json").is_file():
+        raise rc.InvalidParameterError(f"{_shown(d)!r} is not a study results directory (no manifest.json)")
+    keys = _own_manifest(d).get("keys", [])
     df = read_parts(d)
     if all_rows:
         return df
@@ -129,13 +128,11 @@ class ResultStore:
     def __init__(self, directory: str | Path, study: Study, *, resume: bool = False) -> None:
         self.directory = Path(directory)
         self.study = study
-        manifest = self.directory / "manifest.json"
-        if manifest.is_file():
-            old = json.loads(manifest.read_text(encoding="utf-8"))
-            if old.get("study_hash") != study.hash and not resume:
-                raise rc.InvalidParameterError(
-                    f"--out {str(self.directory)!r} holds the results of another study ({old.get('name')!r}, hash "
-                    f"{old.get('study_hash')}); pass --resume to reuse its finished points, or choose another --out")
+        old = _own_manifest(self.directory)
+        if old is not None and old.get("study_hash") != study.hash and not resume:
+            raise rc.InvalidParameterError(
+                f"--out {_shown(self.directory)!r} holds the results of another study ({old.get('name')!r}, hash "
+                f"{old.get('study_hash')}); pass --resume to reuse its finished points, or choose another --out")
         try:
             (self.directory / "parts").mkdir(parents=True, exist_ok=True)
             (self.directory / "study.toml").write_text(study.text or _toml_comment(study), encoding="utf-8")
@@ -184,12 +181,46 @@ class ResultStore:
         if counts is None:
             df = self.previous
             counts = dict(Counter(df.loc[df["key"].isin(set(self.study.keys)), "status"].astype(str)))
-        data = {"name": self.study.name, "study_hash": self.study.hash, "version": package_version(),
+        data = {"format": MANIFEST_FORMAT, "name": self.study.name, "study_hash": self.study.hash, "version": package_version(),
                 "code_version": code_version(), "points": len(self.study), "complete": complete, "counts": dict(sorted(counts.items())),
                 "updated": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "keys": list(self.study.keys)}
         tmp = self.directory / "manifest.json.tmp"
         tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
         os.replace(tmp, self.directory / "manifest.json")
+
+
+#: Marks a manifest written by netdesign (older manifests are recognised by their keys).
+MANIFEST_FORMAT = "netdesign-study-results"
+
+
+def _shown(path: Path) -> str:
+    return os.path.normpath(str(path))
+
+
+def _own_manifest(directory: Path) -> dict | None:
+    """The manifest of a netdesign results directory; None for a new (or empty) one.
+
+    Refuses, before anything is written, a directory whose ``manifest.json`` or ``study.toml``
+    were not written by netdesign: another program's files are never overwritten.
+    """
+    manifest = directory / "manifest.json"
+    if not manifest.exists():
+        if (directory / "study.toml").exists():
+            raise rc.InvalidParameterError(
+                f"--out {_shown(directory)!r} holds a study.toml but no manifest.json, so it is not a netdesign "
+                "results directory; choose another --out (nothing was written)")
+        return None
+    try:
+        data = json.loads(manifest.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        data = None
+    ours = isinstance(data, dict) and (data.get("format") == MANIFEST_FORMAT or (
+        isinstance(data.get("study_hash"), str) and isinstance(data.get("keys"), list) and "name" in data))
+    if not ours:
+        raise rc.InvalidParameterError(
+            f"--out {_shown(directory)!r} holds a manifest.json that netdesign did not write, so it is not a "
+            "netdesign results directory (--resume does not change that); choose another --out (nothing was written)")
+    return data
 
 
 def _toml_comment(study: Study) -> str:
