@@ -14,12 +14,17 @@ cluster), after which the point is a row with status ``worker_lost``.
 
 from __future__ import annotations
 
+import ast
 import logging
 import os
+import signal
 import sys
+import threading
 import uuid
+import warnings
 from collections import Counter
 from collections.abc import Callable
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +72,59 @@ def _remote(point: dict[str, Any], key: str, spec: Any, keep_result: bool):
 _WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
+def _ignore_sigint() -> Callable[[], None]:
+    """Ignore SIGINT while the embedded cluster starts its worker processes; returns the restoring call.
+
+    A process started meanwhile inherits the ignored SIGINT (an ignored signal stays ignored
+    across ``exec``, and Python then installs no KeyboardInterrupt handler), so Ctrl-C reaches
+    only this process, which stops the study once with "interrupted" instead of a
+    KeyboardInterrupt traceback from every worker. A Ctrl-C during the start-up itself (a few
+    seconds) is ignored; the workers are stopped by the cluster's close.
+    """
+    if threading.current_thread() is not threading.main_thread():  # pragma: no cover - signal needs the main thread
+        return lambda: None
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return lambda: signal.signal(signal.SIGINT, old)
+
+
+def _unguarded_script() -> str | None:
+    """The script whose unguarded top-level code is calling us, if any.
+
+    Worker processes are started with the ``spawn`` method, which re-imports the main script in
+    each of them: a call of :func:`run_study` at the top level of a script, outside
+    ``if __name__ == "__main__":``, would start the study again in every worker. Returns the
+    script's path when the script's own top-level frame is at a line outside such a block.
+    """
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if not path or not str(path).endswith(".py"):
+        return None  # an interactive session, a notebook, python -c: nothing to re-import
+    frame, line = sys._getframe(1), None
+    while frame is not None:
+        if frame.f_code.co_name == "<module>" and os.path.abspath(frame.f_code.co_filename) == os.path.abspath(path):
+            line = frame.f_lineno
+        frame = frame.f_back
+    if line is None:
+        return None
+    try:
+        tree = ast.parse(Path(path).read_text(encoding="utf-8"))
+    except (OSError, SyntaxError, UnicodeDecodeError, ValueError):
+        return None
+    for node in tree.body:
+        if isinstance(node, ast.If) and _is_main_test(node.test) and node.lineno <= line <= node.end_lineno:
+            return None
+    return str(path)
+
+
+def _is_main_test(test: ast.expr) -> bool:
+    """``__name__ == "__main__"`` (either order)."""
+    if not (isinstance(test, ast.Compare) and len(test.ops) == 1 and isinstance(test.ops[0], ast.Eq)):
+        return False
+    sides = [test.left, test.comparators[0]]
+    return (any(isinstance(x, ast.Name) and x.id == "__name__" for x in sides)
+            and any(isinstance(x, ast.Constant) and x.value == "__main__" for x in sides))
+
+
 def _local_cluster(workers: int):
     import dask
     from distributed import Client, LocalCluster
@@ -108,16 +166,21 @@ def execute(tasks: list[Task], *, client=None, workers: int | None = None, keep_
     if client is None and workers is not None and int(workers) < 1:
         raise rc.InvalidParameterError(f"--workers must be a positive integer, got {workers!r}")
     if client is None and (workers == 1 or (workers is None and (os.cpu_count() or 1) == 1)):
-        from threadpoolctl import threadpool_limits
-
-        with threadpool_limits(limits=1):
-            for key, point, spec in tasks:
-                out = run_point(point, key, spec=spec, keep_result=keep_result)
-                done([out if keep_result else (out, None)])
-        return
+        return _in_process(tasks, keep_result, done)
     own = None
     if client is None:
-        own = _local_cluster(int(workers or os.cpu_count() or 1))
+        script = _unguarded_script()
+        if script is not None:
+            warnings.warn(f"netdesign: the study is run at the top level of {script} without "
+                          "`if __name__ == \"__main__\":`, so worker processes (which re-import the script) cannot be "
+                          "used: running its points in this process; put the call under that guard to use the cores",
+                          RuntimeWarning, stacklevel=3)
+            return _in_process(tasks, keep_result, done)
+        restore = _ignore_sigint()
+        try:
+            own = _local_cluster(int(workers or os.cpu_count() or 1))
+        finally:
+            restore()
         client = own[1]
     try:
         _run_dask(client, tasks, keep_result, done)
@@ -126,6 +189,16 @@ def execute(tasks: list[Task], *, client=None, workers: int | None = None, keep_
             cluster, own_client = own
             own_client.close()
             cluster.close()
+
+
+def _in_process(tasks: list[Task], keep_result: bool, done) -> None:
+    """Every task in this process, one after the other (BLAS pinned to one thread, as on a worker)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        for key, point, spec in tasks:
+            out = run_point(point, key, spec=spec, keep_result=keep_result)
+            done([out if keep_result else (out, None)])
 
 
 def _run_dask(client, tasks: list[Task], keep_result: bool, done) -> None:

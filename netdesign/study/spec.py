@@ -66,7 +66,8 @@ _DESIGN = ("candidates", "budget", "ceiling", "objective", "min_weight", "max_we
            "random_starts", "time_limit", "risk_objective", "lower_bound", "weights_seed")
 _COMPUTE = ("risk", "spacing_target", "weights")
 _RANGE_KEYS = ("start", "stop", "num", "scale")
-_MAX_POINTS = 1_000_000
+#: The most points a study may have (each point is a task and a row: 100 000 rows take ~0.3 GB).
+_MAX_POINTS = 100_000
 
 
 @dataclass(frozen=True)
@@ -202,6 +203,8 @@ def _axis(fail: _Where, name: str, raw: object, base_dir: Path | None) -> tuple:
         start = _axis_value(fail, name, f"{key}.start", raw["start"], base_dir)
         stop = _axis_value(fail, name, f"{key}.stop", raw["stop"], base_dir)
         num = _integer(fail, f"{key}.num", raw["num"], low=1)
+        if num > _MAX_POINTS:  # refused before a single value is made
+            raise fail(f"{key}.num", f"must be at most {_MAX_POINTS} (the limit of points of a study), got {num}")
         scale = raw.get("scale", "linear")
         if scale not in ("linear", "log"):
             raise fail(f"{key}.scale", f"must be 'linear' or 'log', got {scale!r}")
@@ -287,6 +290,8 @@ def parse_study(raw: dict[str, Any], *, path: Path | None = None, text: str = ""
         spacing = _number(fail, "compute.spacing_target", spacing, nonneg=True)
     settings = {"compute_risk": compute.get("risk", True), "spacing_target": spacing,
                 "keep_weights": compute.get("weights", False)}
+    if grid == "zip" and any(len(v) > _MAX_POINTS for v in axes.values()):
+        raise fail("sweep", f"an axis has more than {_MAX_POINTS} values (the limit of points of a study)")
     if grid == "zip" and len({len(v) for v in axes.values()}) > 1:
         lengths = ", ".join(f"{k}: {len(v)}" for k, v in axes.items())
         raise fail("sweep.grid", f"'zip' needs every axis to have the same length, got {lengths}")

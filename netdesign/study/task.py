@@ -174,14 +174,23 @@ def run_point(point: dict[str, Any], key: str = "", *, spec=None, keep_result: b
         row.update(status="solver_failed", message=str(exc))
     except rc.InvalidParameterError as exc:
         row.update(status="invalid", message=str(exc))
-    except Exception as exc:  # noqa: BLE001 - a task never stops the study; the row says what happened
-        row.update(status="error", message=f"{type(exc).__name__}: {exc}")
+    except (KeyboardInterrupt, SystemExit, GeneratorExit):
+        raise
+    except BaseException as exc:  # noqa: BLE001 - a task never stops the study; the row says what happened
+        # BaseException: a Rust panic in a solver (pyo3's PanicException) is not an Exception.
+        row.update(status="error", message=f"{type(exc).__name__}: {_first_line(exc)}")
     row["seconds"] = time.perf_counter() - start
     for k, v in row.items():  # no NaN reaches a row: a NaN here is a bug, said as such
         if isinstance(v, float) and math.isnan(v):
             row[k] = None
             row["message"] = (row["message"] or "") + f" [internal: {k} was NaN]"
     return (row, result) if keep_result else row
+
+
+def _first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (a solver panic can carry a whole backtrace)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else ""
 
 
 def _compute(point: dict[str, Any], row: dict[str, Any], spec):
