@@ -83,3 +83,24 @@ def duration_text(seconds: float) -> str:
         if seconds >= 2 * scale:
             return f"about {seconds / scale:.3g} {unit}"
     return f"about {seconds:.2g} s"
+
+
+#: Estimated run time (seconds) above which a command refuses to start unless asked (``--yes``, ``--time-limit``).
+LONG_RUN_SECONDS = 3600.0
+
+
+def check_run_time(what: str, seconds: float, limit: float | None, *,
+                   how: str = "pass --yes to run it anyway, or --time-limit SECONDS to accept a longer estimate") -> None:
+    """Refuse a run whose estimated wall time exceeds ``limit`` (None or inf: no limit), before it starts.
+
+    Examples
+    --------
+    >>> check_run_time("simulate", 10.0, 3600.0)
+    >>> check_run_time("simulate", 7.2e6, 3600.0)
+    Traceback (most recent call last):
+    ...
+    risk_core.exceptions.InvalidParameterError: simulate: estimated run time about 83.3 days, above the limit of about 1 h; pass --yes to run it anyway, or --time-limit SECONDS to accept a longer estimate
+    """
+    if limit is not None and seconds > limit:
+        raise InvalidParameterError(f"{what}: estimated run time {duration_text(seconds)}, above the limit of "
+                                    f"{duration_text(limit)}; {how}")

@@ -675,3 +675,48 @@ def test_progress_prints_the_plan_and_estimate(capsys):
 def test_unknown_method_is_an_error():
     with pytest.raises(rc.InvalidParameterError, match="method must be one of 'modal', 'euler', got 'rk4'"):
         simulate("complete:3", paths=5, horizon=1.0, progress=False, method="rk4")
+
+
+# --- long runs: the estimate on every run, a refusal above the limit unless asked (issue 16) ---
+
+
+@pytest.mark.parametrize("argv", [["--horizon", "1e9"], ["--burn-in", "1e9"], ["--tau", "1e-8"],
+                                  ["--horizon", "1e6", "--time-limit", "10"]])
+def test_simulate_refuses_a_run_estimated_beyond_the_limit(capsys, argv):
+    """Estimates of days (hours above --time-limit) used to start anyway; now one error line before any step."""
+    code = main(["simulate", *argv])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and err.count("\n") == 1, err
+    assert re.match(r"netdesign: error: simulate: estimated run time about [0-9.]+ (days|h|years), above the limit of "
+                    r"about \S+ \S+; pass --yes to run it anyway, or --time-limit SECONDS", err), err
+
+
+def test_simulate_prints_its_estimate_when_not_on_a_terminal(capsys):
+    code = main(["simulate", "--paths", "20", "--horizon", "10", "--time-limit", "600", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0 and json.loads(out)["settings"]["paths"] == 20
+    assert re.fullmatch(r"netdesign: simulate: modal scheme, 20 paths x 10 time units .*; estimated run time about "
+                        r"\S+ s\n", err), err
+
+
+def test_simulate_max_seconds_in_python():
+    with pytest.raises(rc.InvalidParameterError, match=r"estimated run time about .* days, above the limit of about "
+                                                        r"1 s; raise max_seconds"):
+        simulate("complete:3", horizon=1e9, max_seconds=1.0)
+    seen = []
+    r = simulate("complete:3", paths=20, horizon=5.0, on_plan=lambda line, s: seen.append((line, s)))
+    assert r.paths == 20 and len(seen) == 1 and "estimated run time" in seen[0][0] and 0 < seen[0][1] < 60
+
+
+def test_yes_and_time_limit_set_the_accepted_estimate():
+    import argparse
+
+    from netdesign.cli.common import run_time_limit
+    from risk_core._validation import LONG_RUN_SECONDS
+
+    def ns(**kw):
+        return argparse.Namespace(**{"yes": False, "time_limit": None, **kw})
+
+    assert LONG_RUN_SECONDS == 3600.0
+    assert run_time_limit(ns()) == 3600.0 and run_time_limit(ns(time_limit=5.0)) == 5.0
+    assert run_time_limit(ns(yes=True)) is None and run_time_limit(ns(yes=True, time_limit=5.0)) is None

@@ -18,6 +18,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 import risk_core as rc
+from risk_core._validation import LONG_RUN_SECONDS, check_run_time
 from netdesign.problems import Problem, load_problem, parse_weights, weighted_graph
 
 
@@ -333,3 +334,48 @@ def check_outputs(args: argparse.Namespace) -> None:
     if getattr(args, "resume", False) and not getattr(args, "out", None):
         raise rc.InvalidParameterError("--resume needs --out DIR (the results directory whose finished points are "
                                        "reused)")
+
+
+def add_long_run_options(p: argparse.ArgumentParser) -> None:
+    """``--yes`` and ``--time-limit``: the shared rule for runs estimated beyond :data:`LONG_RUN_SECONDS`.
+
+    Every command with a run-time estimate prints it on stderr before it starts (terminal or not),
+    and refuses an estimate above the limit (default an hour) unless asked.
+    """
+    p.add_argument("--time-limit", type=_positive_seconds, metavar="SECONDS",
+                   help=f"accept runs estimated up to SECONDS (default {LONG_RUN_SECONDS:g}); a longer estimate is "
+                   "refused before the run starts")
+    p.add_argument("--yes", action="store_true", help="run even when the estimated run time exceeds the limit")
+
+
+def _positive_seconds(text: str) -> float:
+    value = _number("--time-limit")(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"--time-limit must be a positive number of seconds, got {text!r}")
+    return value
+
+
+def run_time_limit(args: argparse.Namespace) -> float | None:
+    """The estimate a run may have: none with ``--yes``, else ``--time-limit``, else :data:`LONG_RUN_SECONDS`."""
+    if getattr(args, "yes", False):
+        return None
+    limit = getattr(args, "time_limit", None)
+    return LONG_RUN_SECONDS if limit is None else float(limit)
+
+
+def estimate_gate(args: argparse.Namespace, what: str) -> Callable[[str, float], None]:
+    """A callback for a plan: the estimate line to stderr (every run), then the long-run rule.
+
+    Examples
+    --------
+    >>> gate = estimate_gate(argparse.Namespace(yes=False, time_limit=None), "simulate")
+    >>> gate("simulate: ...; estimated run time about 5 s", 5.0)  # doctest: +SKIP
+    """
+    limit = run_time_limit(args)
+
+    def gate(line: str, seconds: float) -> None:
+        check_run_time(what, seconds, limit)  # a refusal is one error line, which carries the estimate
+        sys.stderr.write(f"netdesign: {line}\n")
+        sys.stderr.flush()
+
+    return gate

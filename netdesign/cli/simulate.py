@@ -9,8 +9,10 @@ from netdesign.cli.common import (
     _emit,
     _number,
     _params_line,
+    add_long_run_options,
     add_platoon_options,
     build_graph,
+    estimate_gate,
     graph_spec,
     num,
     resolve_problem,
@@ -73,7 +75,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     problem = resolve_problem(args)
     spec = graph_spec(problem, args)
     result = simulate(build_graph(spec, problem.weights), problem.params, paths=args.paths, horizon=args.horizon,
-                      dt=args.dt, seed=args.seed, burn_in=args.burn_in, method=args.method)
+                      dt=args.dt, seed=args.seed, burn_in=args.burn_in, method=args.method,
+                      on_plan=estimate_gate(args, "simulate"))
     _emit({"graph": spec, **result.to_dict()}, args, format_simulation(result, spec))
     return 0
 
@@ -96,4 +99,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--burn-in", type=_positive("--burn-in", allow_zero=True), default=None,
                    help="discarded time per path (default: 7 slowest time constants)")
     p.add_argument("--seed", type=_count("--seed", 0), default=0, help="random seed (default 0)")
+    add_long_run_options(p)
     p.set_defaults(func=cmd_simulate)

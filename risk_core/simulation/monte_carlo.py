@@ -28,6 +28,7 @@ import itertools
 import math
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +37,7 @@ from scipy.stats import t as student_t
 from tqdm import tqdm
 
 import risk_core as rc
-from risk_core._validation import check_nonnegative, check_positive, duration_text
+from risk_core._validation import check_nonnegative, check_positive, check_run_time, duration_text
 from risk_core.characteristic_roots import rightmost_roots
 from risk_core.simulation.constants import (
     _CHUNK_ELEMENTS,
@@ -234,8 +235,8 @@ def _measure(kern: _Euler | _Modal, plan: _Plan, bar: tqdm, s1: np.ndarray, s2: 
         bar.update(per_step * (plan.batch_steps % _UPDATE_EVERY))
 
 
-def _run(plan: _Plan, *, paths: int, seed: int | None,
-         progress: bool | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+def _run(plan: _Plan, *, paths: int, seed: int | None, progress: bool | None,
+         describe: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
     """Integrate every chunk of paths; returns the per-unit sums, the record and the integration seconds."""
     n = plan.n
     starts = list(range(0, paths, plan.chunk))
@@ -244,7 +245,7 @@ def _run(plan: _Plan, *, paths: int, seed: int | None,
     s2 = np.zeros((plan.batches, n - 1, paths))
     record = np.empty((plan.batches, plan.recs_per_batch, n - 1, paths))
     enabled = sys.stderr.isatty() if progress is None else bool(progress)
-    if enabled:
+    if enabled and describe:
         sys.stderr.write(plan.describe(paths) + "\n")
     t0 = time.perf_counter()
     with tqdm(total=plan.work, disable=not enabled, file=sys.stderr, desc="simulate", unit="step", unit_scale=True,
@@ -319,7 +320,8 @@ def simulate(graph: object, params: rc.PlatoonParameters | None = None, *, paths
              horizon: float = DEFAULT_HORIZON, dt: float | None = None, seed: int | None = 0,
              burn_in: float | None = None, sample_interval: float | None = None,
              thresholds: tuple[float, ...] | None = None, progress: bool | None = None,
-             return_samples: bool = False, method: str = "modal") -> SimulationResult:
+             return_samples: bool = False, method: str = "modal", max_seconds: float | None = None,
+             on_plan: Callable[[str, float], None] | None = None) -> SimulationResult:
     """Monte Carlo estimate of the stationary distance statistics and risks.
 
     Parameters
@@ -358,6 +360,14 @@ def simulate(graph: object, params: rc.PlatoonParameters | None = None, *, paths
         Keep the recorded distances in ``SimulationResult.samples``.
     method : {"modal", "euler"}, default "modal"
         The per-mode scheme, or Euler--Maruyama on the whole network (independent of the decoupling).
+    max_seconds : float, optional
+        Refuse (before the first step) a run whose estimated wall time exceeds this many seconds;
+        default: no limit. ``netdesign simulate`` refuses estimates above an hour unless given
+        ``--yes`` or ``--time-limit``.
+    on_plan : callable, optional
+        Called with the plan's one-line description (scheme, paths, steps, estimated run time) and
+        the estimate in seconds, after the set-up and before the first step; it may raise to stop
+        the run. When given, the plan is not printed again with the progress bar.
 
     Returns
     -------
@@ -403,7 +413,11 @@ def simulate(graph: object, params: rc.PlatoonParameters | None = None, *, paths
     method = _check_method(method)
     plan = _plan(graph, p, paths=paths, horizon=horizon, dt=dt, burn_in=burn_in, sample_interval=sample_interval,
                  method=method)
-    s1, s2, record, t_int = _run(plan, paths=paths, seed=seed, progress=progress)
+    if on_plan is not None:
+        on_plan(plan.describe(paths), plan.seconds)
+    check_run_time("simulate", plan.seconds, max_seconds,
+                   how="raise max_seconds, or use fewer paths, a shorter horizon or burn-in, or a coarser dt")
+    s1, s2, record, t_int = _run(plan, paths=paths, seed=seed, progress=progress, describe=on_plan is None)
     pairs, flat = _statistics(plan, s1, s2, record, thresholds)
     n, h = plan.n, plan.h
     return SimulationResult(
