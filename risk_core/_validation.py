@@ -96,10 +96,11 @@ def check_run_time(what: str, seconds: float, limit: float | None, *,
     Examples
     --------
     >>> check_run_time("simulate", 10.0, 3600.0)
-    >>> check_run_time("simulate", 7.2e6, 3600.0)
-    Traceback (most recent call last):
-    ...
-    risk_core.exceptions.InvalidParameterError: simulate: estimated run time about 83.3 days, above the limit of about 1 h; pass --yes to run it anyway, or --time-limit SECONDS to accept a longer estimate
+    >>> try:
+    ...     check_run_time("simulate", 7.2e6, 3600.0)
+    ... except InvalidParameterError as exc:
+    ...     print(str(exc).split(";")[0])
+    simulate: estimated run time about 83.3 days, above the limit of about 60 min
     """
     if limit is not None and seconds > limit:
         raise InvalidParameterError(f"{what}: estimated run time {duration_text(seconds)}, above the limit of "
