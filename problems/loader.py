@@ -127,10 +127,40 @@ def parse_weights(text: float | str, *, where: str = "--weights") -> tuple[str, 
 
 
 def weighted_graph(spec: str, weights: float | str = 1.0, *, where: str = "--weights") -> PlatoonGraph:
-    """The graph of a family SPEC with a weights option applied: every edge ``w``, or ``random:LO:HI:SEED``."""
+    """The graph of a SPEC with a weights option applied: the one builder of the CLI and the studies.
+
+    Parameters
+    ----------
+    spec : str
+        A family SPEC (``complete:N``, ``band:N:R``, ...) or the path of a CSV edge list.
+    weights : float or str, default 1.0
+        For a family: every edge ``w``, or ``random:LO:HI:SEED`` (U[LO, HI], seeded). A CSV edge list
+        carries its own weights: only the default (1, "no option") is allowed with it.
+    where : str
+        The option's name in messages (``--weights`` on the command line, ``graph.weights`` in a file).
+
+    Raises
+    ------
+    InvalidParameterError
+        A bad weights option, or any weights option other than 1 with a CSV edge list.
+
+    Examples
+    --------
+    >>> weighted_graph("path:3", 2.5).weights.tolist()
+    [2.5, 2.5]
+    >>> w = weighted_graph("complete:3", "random:0.8:1.2:7").weights
+    >>> bool(((0.8 <= w) & (w <= 1.2)).all())
+    True
+    """
     from risk_core import graph_from_spec, with_random_weights
 
     kind, values = parse_weights(weights, where=where)
+    if not is_family_spec(spec):
+        if (kind, values) != ("uniform", (1.0,)):
+            raise InvalidParameterError(
+                f"{where} {weights!r}: the CSV edge list {spec!r} carries its own weights; {where} applies to the "
+                "named families (complete:N, ..., geometric:N:D:SEED): remove it or edit the file")
+        return graph_from_spec(spec)
     graph = graph_from_spec(spec, weight=values[0] if kind == "uniform" else 1.0)
     if kind == "random":
         graph = with_random_weights(graph, values[0], values[1], seed=int(values[2]))

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import risk_core as rc
 from risk_core._validation import LONG_RUN_SECONDS, check_run_time
-from netdesign.problems import Problem, load_problem, parse_weights, weighted_graph
+from netdesign.problems import Problem, load_problem, weighted_graph
 
 
 def num(x: float, digits: int = 6) -> str:
@@ -128,14 +128,9 @@ def graph_spec(problem: Problem, args: argparse.Namespace) -> str:
         f"--graph SPEC, or design one with `netdesign design {args.problem or ''}`".rstrip())
 
 
-def build_graph(spec: str, weights: float | str) -> rc.PlatoonGraph:
-    """The graph of ``spec`` with the weights option applied (a CSV file keeps its own weights)."""
-    kind, values = parse_weights(weights)
-    if not rc.is_family_spec(spec):
-        if (kind, values) != ("uniform", (1.0,)):
-            raise rc.InvalidParameterError(f"weights {weights!r}: the CSV edge list {spec!r} carries its own weights")
-        return rc.graph_from_spec(spec)
-    return weighted_graph(spec, weights)
+#: The graph of a SPEC with the weights option applied: :func:`netdesign.problems.weighted_graph`, the
+#: builder the studies use too (a CSV file keeps its own weights; a weights option with it is an error).
+build_graph = weighted_graph
 
 
 def _emit(obj: dict, args: argparse.Namespace, text: str) -> None:

@@ -420,4 +420,19 @@ def _canonical(fail: _Where, values: dict[str, Any], settings: dict[str, Any], c
         "weights_seed": values["weights_seed"] if objective in ("risk", "given") else None,
         **settings,
     }
+    if not design and not rc.is_family_spec(point["candidates"]):
+        _csv_keeps_its_weights(fail, point, combo)
     return point
+
+
+def _csv_keeps_its_weights(fail: _Where, point: dict[str, Any], combo: dict[str, Any]) -> None:
+    """A CSV edge list carries its own weights (as on the command line): no weights option with it."""
+    from netdesign.problems import parse_weights
+
+    if point["weights_seed"] is not None:
+        key = "sweep.weights_seed" if "weights_seed" in combo else "design.weights_seed"
+        raise fail(key, f"the CSV edge list {point['candidates']!r} carries its own weights; weights_seed (random "
+                   "weights U[0.8, 1.2]) applies to the named families (complete:N, ...): remove it or edit the file")
+    if parse_weights(point["weights"], where="graph.weights") != ("uniform", (1.0,)):
+        raise fail("graph.weights", f"{point['weights']!r}: the CSV edge list {point['candidates']!r} carries its own "
+                   "weights; graph.weights applies to the named families (complete:N, ...): remove it or edit the file")

@@ -251,9 +251,13 @@ def _opt(x: object) -> float | None:
 
 
 def _given_graph(point: dict[str, Any]) -> rc.PlatoonGraph:
+    """The given graph through :func:`netdesign.problems.weighted_graph`, as on the command line.
+
+    ``weights_seed`` is the paper's random weights U[0.8, 1.2]: the weights option ``random:0.8:1.2:SEED``.
+    """
     from netdesign.problems import weighted_graph
 
     if point["weights_seed"] is not None:
-        graph = rc.graph_from_spec(point["candidates"])
-        return rc.with_random_weights(graph, 0.8, 1.2, seed=int(point["weights_seed"]))
+        return weighted_graph(point["candidates"], f"random:0.8:1.2:{int(point['weights_seed'])}",
+                              where="design.weights_seed")
     return weighted_graph(point["candidates"], point["weights"], where="graph.weights")
