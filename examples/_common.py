@@ -15,7 +15,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 import risk_core as rc  # noqa: E402
 
-__all__ = ["CASE", "COLORS", "GRAPH_NAMES", "LABELS", "example_parser", "paper_graph", "plt", "save", "set_style"]
+__all__ = ["CASE", "COLORS", "GRAPH_NAMES", "LABELS", "example_parser", "integer_ticks", "paper_graph", "plt", "save",
+           "set_style"]
 
 CASE = rc.PlatoonParameters()  # the paper's case study (Section VI)
 COLORS = {"var": "#0072BD", "cvar": "#D95319", "evar": "#77AC30"}  # the paper's Fig. 3 colours
@@ -44,8 +45,23 @@ def set_style() -> None:
                          "figure.dpi": 100, "savefig.dpi": 200, "savefig.bbox": "tight"})
 
 
+#: Axis labels that count things (pairs, vehicles, eigenvalue indices): their ticks are integers.
+COUNTED = ("pair", "vehicle", "index")
+
+
+def integer_ticks(fig: plt.Figure) -> None:
+    """Integer ticks on every axis labelled by :data:`COUNTED` (no 2.5 or 7.5 on a pair axis)."""
+    from matplotlib.ticker import MaxNLocator
+
+    for ax in fig.axes:
+        for axis, label in ((ax.xaxis, ax.get_xlabel()), (ax.yaxis, ax.get_ylabel())):
+            if label.strip().lower().startswith(COUNTED) and axis.get_scale() == "linear":
+                axis.set_major_locator(MaxNLocator(integer=True))
+
+
 def save(fig: plt.Figure, out: Path, name: str, *, dpi: float | None = None, summary: str = "") -> Path:
     """Write ``out/name`` (creating ``out``), close the figure and print ``wrote PATH[; summary]``."""
+    integer_ticks(fig)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / name

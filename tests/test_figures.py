@@ -113,3 +113,127 @@ def test_fig4b_markers_sit_at_the_bounds_of_each_graph(tmp_path, monkeypatch):
         x, y = markers[mk].get_data()
         np.testing.assert_allclose(x, [lam[1], lam[-1]], rtol=1e-12)
         np.testing.assert_allclose(y, np.minimum([b.upper, b.lower], 0.985 * ymax), rtol=1e-9)
+
+
+# --- issue 16: integer ticks, one budget range on every panel, no empty legend entries, notes, errors ---
+
+
+def _counted_axes(fig):
+    for ax in fig.axes:
+        for axis, label in ((ax.xaxis, ax.get_xlabel()), (ax.yaxis, ax.get_ylabel())):
+            if label.lower().startswith(("pair", "vehicle", "index")):
+                yield ax, axis
+
+
+def _integer_ticks_only(fig) -> int:
+    FigureCanvasAgg(fig).draw()
+    seen = 0
+    for ax, axis in _counted_axes(fig):
+        lo, hi = sorted(axis.get_view_interval())
+        ticks = [t for t in axis.get_majorticklocs() if lo <= t <= hi]
+        assert all(float(t).is_integer() for t in ticks), (axis.get_label_text(), ticks)
+        seen += bool(ticks)  # the arc diagram labels its vehicles itself, without ticks
+    return seen
+
+
+@pytest.mark.parametrize("spec", ["path:5", "band:9:2", "band:60:2"])
+def test_vehicle_and_index_axes_have_integer_ticks(captured, spec):
+    design_plots.plot_design(_design_dict(rc.graph_from_spec(spec)), "unused.png")
+    assert _integer_ticks_only(captured[0]) >= 1
+
+
+def test_example_pair_axes_get_integer_ticks():
+    common = _load("_common")
+    fig = common.plt.figure()
+    ax = fig.add_subplot()
+    ax.bar(np.arange(1, 5), [1.0, 2.0, 1.5, 0.5])  # 4 pairs: matplotlib alone puts ticks at 1.5, 2.5, ...
+    ax.set_xlabel("pair j (vehicles j-1, j)")
+    common.integer_ticks(fig)
+    assert _integer_ticks_only(fig) == 1
+    common.plt.close(fig)
+
+
+def _budget_rows(evar_finite: bool = True) -> dict:
+    rows = []
+    for i, b in enumerate([2.0, 5.0, 10.0, 20.0, 40.0, 80.0]):
+        evar = (0.5 / b if i >= 3 else float("inf")) if evar_finite else float("inf")
+        rows.append({"budget": b, "lambda2": 0.045 * b, "lambda_max": 0.5 * b, "sigma_max": 20 / b,
+                     "risk_sigma_max": 8 / b, "risk_sigma_lower": 7.9 / b, "uniform_sigma_max": 10 / b,
+                     "worst_evar": evar, "risk_worst_evar": evar, "uniform_worst_evar": evar,
+                     "theorem_valid": True, "evar_upper": float("inf"), "spectrum_upper": float("inf"),
+                     "d_min": 60 / b, "risk_d_min": 50 / b, "uniform_d_min": 55 / b})
+    return {"rows": rows, "ceiling": 156.7, "ceiling_mode": "stability", "spacing_target": 0.0}
+
+
+@pytest.fixture
+def captured_any(monkeypatch):
+    from netdesign.plots import budgets as budget_plots
+    from netdesign.plots import study as study_plots
+
+    figures = []
+
+    def keep(fig, path):
+        figures.append(fig)
+        return Path(path)
+
+    monkeypatch.setattr(budget_plots, "_save", keep)
+    monkeypatch.setattr(study_plots, "_save", keep)
+    return figures
+
+
+def _texts(ax) -> str:
+    return " ".join(t.get_text() for t in ax.texts)
+
+
+def test_budgets_figure_panels_share_the_budgets_and_show_the_spectrum(captured_any):
+    from netdesign.plots import plot_budgets
+
+    plot_budgets(_budget_rows(), "unused.png")
+    fig = captured_any[0]
+    axes = [ax for ax in fig.axes if ax.get_xlabel() or ax.get_title()]
+    assert len(axes) == 4
+    FigureCanvasAgg(fig).draw()
+    limits = {tuple(np.round(ax.get_xlim(), 9)) for ax in axes}
+    assert len(limits) == 1  # the EVaR panel (finite from budget 20 on) starts where the others do
+    lo, hi = limits.pop()
+    assert lo < 2.0 and hi > 80.0
+    spectrum = axes[0]
+    assert spectrum.get_yscale() == "log"  # lambda_2 = 0.09..3.6 below a ceiling of 156.7 is not a flat line
+    for ax in axes:  # every legend entry has points
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            if hasattr(handle, "get_xydata") and not label.startswith("ceiling"):
+                xy = np.asarray(handle.get_xydata(), dtype=float)
+                assert np.isfinite(xy).all(axis=1).any(), label
+    assert "infinite value(s) omitted" in _texts(axes[2])
+    ticks = [t.get_text() for t in axes[2].get_xticklabels() if t.get_text()]
+    assert "2" in ticks and "80" in ticks  # the budgets themselves, not 2x10^0, 3x10^0, ...
+
+
+def test_budgets_figure_says_when_every_evar_is_infinite(captured_any):
+    from netdesign.plots import plot_budgets
+
+    plot_budgets(_budget_rows(evar_finite=False), "unused.png")
+    evar = captured_any[0].axes[2]
+    assert not evar.lines and "no finite worst-pair EVaR" in _texts(evar)
+
+
+def test_empty_tables_are_an_error_not_a_figure_of_placeholders(tmp_path):
+    from netdesign.plots import plot_budgets, plot_study
+
+    with pytest.raises(rc.InvalidParameterError, match="no rows"):
+        plot_study([], tmp_path / "s.png")
+    with pytest.raises(rc.InvalidParameterError, match="no rows"):
+        plot_budgets({"rows": [], "ceiling": 1.0, "ceiling_mode": "stability", "spacing_target": 0.0},
+                     tmp_path / "b.png")
+    assert not list(tmp_path.iterdir())
+
+
+def test_study_evar_panel_says_when_every_value_is_infinite(captured_any):
+    from netdesign.plots import plot_study
+
+    rows = [{"candidates": "band:12:3", "objective": "lambda2", "status": "optimal", "budget": b, "tau": 0.01,
+             "worst_evar": float("inf"), "sigma_max": 1.0 / b, "d_min": None, "spacing_target": None}
+            for b in (12.0, 24.0, 48.0)]
+    plot_study(rows, "unused.png")
+    ax = captured_any[0].axes[0]
+    assert not ax.lines and "every worst-pair EVaR is infinite" in _texts(ax)

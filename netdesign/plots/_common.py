@@ -21,3 +21,46 @@ def _save(fig: Figure, path: str | Path) -> Path:
 def _plain(data: object) -> Mapping:
     """The JSON-ready dict of a result (its ``to_dict()``), or ``data`` itself when it is one."""
     return data.to_dict() if hasattr(data, "to_dict") else data
+
+
+def _integer_ticks(axis) -> None:
+    """Integer tick positions only (vehicle, pair and index axes: no 2.5 or 7.5)."""
+    from matplotlib.ticker import MaxNLocator
+
+    axis.set_major_locator(MaxNLocator(integer=True))
+
+
+def _value_ticks(ax, values, *, most: int = 10) -> None:
+    """On a log x axis, ticks at the swept values themselves, labelled plainly (no 2x10^0 3x10^0 clutter)."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
+
+    import numpy as np
+
+    v = np.unique(np.asarray(values, dtype=float))
+    v = v[np.isfinite(v) & (v > 0)]
+    if v.size == 0:
+        return
+    if v.size > most:
+        v = v[np.unique(np.linspace(0, v.size - 1, most).round().astype(int))]
+    ax.xaxis.set_major_locator(FixedLocator(v))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _pos: f"{x:.4g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
+def _plot_finite(ax, x, y, fmt: str, **kwargs) -> bool:
+    """Plot only the finite points of ``y``; nothing (and no legend entry) when there are none."""
+    import numpy as np
+
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if not np.any(ok):
+        return False
+    ax.plot(x[ok], y[ok], fmt, **kwargs)
+    return True
+
+
+def _note(ax, text: str) -> None:
+    """A small note in the lower left corner of a panel (what was left out, and why)."""
+    ax.text(0.02, 0.02, text, transform=ax.transAxes, fontsize=7, va="bottom", ha="left",
+            bbox={"boxstyle": "round", "fc": "white", "ec": "0.8", "alpha": 0.9})

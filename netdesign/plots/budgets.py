@@ -10,7 +10,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from netdesign.plots._common import _plain, _save
+from netdesign.plots._common import _note, _plain, _plot_finite, _save, _value_ticks
 
 __all__ = ["draw_budget_sigma", "plot_budgets"]
 
@@ -71,14 +71,20 @@ def plot_budgets(comparison: Mapping | object, path: str | Path) -> Path:
     Path
     """
     data = _plain(comparison)
-    rows = list(data["rows"])
+    rows = list(data.get("rows") or [])
+    if not rows:
+        from risk_core import InvalidParameterError
+
+        raise InvalidParameterError("plot_budgets: the comparison has no rows (no budget), nothing to plot")
     b = np.array([r["budget"] for r in rows], dtype=float)
     fig = Figure(figsize=(12, 8.4))
-    (ax1, ax2), (ax3, ax4) = fig.subplots(2, 2)
-    ax1.plot(b, _finite(_column(rows, "lambda2")), "o-", color="C1", label=r"$\lambda_2^*$ (certified)")
-    ax1.plot(b, _finite(_column(rows, "lambda_max")), "s--", color="C1", alpha=0.6, label=r"$\lambda_n$ of the design")
-    ax1.axhline(data["ceiling"], color="C3", ls=":", label=f"ceiling ({data['ceiling_mode']})")
-    ax1.set_ylabel("eigenvalue (1/s)")
+    (ax1, ax2), (ax3, ax4) = fig.subplots(2, 2, sharex=True)  # every panel over the same budgets
+    _plot_finite(ax1, b, _finite(_column(rows, "lambda2")), "o-", color="C1", label=r"$\lambda_2^*$ (certified)")
+    _plot_finite(ax1, b, _finite(_column(rows, "lambda_max")), "s--", color="C1", alpha=0.6,
+                 label=r"$\lambda_n$ of the design")
+    ax1.axhline(data["ceiling"], color="C3", ls=":", label=f"ceiling ({data['ceiling_mode']}) {data['ceiling']:.4g}")
+    ax1.set_yscale("log")  # lambda_2 and lambda_n far below the ceiling stay visible
+    ax1.set_ylabel("eigenvalue (1/s, log scale)")
     ax1.set_title(r"$\lambda_2$-max design: spectrum vs budget")
 
     draw_budget_sigma(ax2, rows)
@@ -86,35 +92,46 @@ def plot_budgets(comparison: Mapping | object, path: str | Path) -> Path:
     ax2.set_yscale("log")
     ax2.set_title(r"worst-pair $\sigma$ of the three designs")
 
+    any_evar = False
     for obj, key in (("risk", "risk_worst_evar"), ("lambda2", "worst_evar"), ("uniform", "uniform_worst_evar")):
-        y = _finite(_column(rows, key))
-        if np.any(np.isfinite(y)):
-            ax3.plot(b, y, "o-" if obj == "risk" else "s--" if obj == "lambda2" else "^:", color=STYLE[obj][0],
-                     label=f"{STYLE[obj][1]}: worst-pair EVaR")
+        any_evar |= _plot_finite(ax3, b, _finite(_column(rows, key)),
+                                 "o-" if obj == "risk" else "s--" if obj == "lambda2" else "^:", color=STYLE[obj][0],
+                                 label=f"{STYLE[obj][1]}: worst-pair EVaR")
     valid = np.array([bool(r.get("theorem_valid")) for r in rows])
     upper = _finite([r.get("evar_upper") if r.get("theorem_valid") else r.get("spectrum_upper") for r in rows])
-    ax3.plot(b, upper, "v", color="C1", mfc="white", label=r"$\lambda_2$-max: upper bound (Theorem 2)")
-    if np.any(~valid):
-        ax3.plot(b[~valid], upper[~valid], "x", color="C3", label="  ... spectrum bound (Theorem 2 not valid)")
+    _plot_finite(ax3, b[valid], upper[valid], "v", color="C1", mfc="white",
+                 label=r"$\lambda_2$-max: upper bound (Theorem 2)")
+    _plot_finite(ax3, b[~valid], upper[~valid], "x", color="C3",
+                 label=r"$\lambda_2$-max: spectrum bound (Theorem 2 not valid)")
     ax3.set_ylabel("EVaR (dimensionless)")
     ax3.set_yscale("symlog", linthresh=1e-3)
     ax3.set_title("collision risk vs budget")
 
     for obj, key in (("risk", "risk_d_min"), ("lambda2", "d_min"), ("uniform", "uniform_d_min")):
-        y = _finite(_column(rows, key))
-        if np.any(np.isfinite(y)):
-            ax4.plot(b, y, "o-", color=STYLE[obj][0], label=STYLE[obj][1])
+        _plot_finite(ax4, b, _finite(_column(rows, key)), "o-", color=STYLE[obj][0], label=STYLE[obj][1])
     ax4.set_ylabel("minimal spacing d")
     ax4.set_title(f"certified spacing for max EVaR <= {data['spacing_target']:g}")
+    if b.size > 1 and b.max() / b.min() > 20:
+        ax1.set_xscale("log")  # shared by the four panels
+        _value_ticks(ax1, b)
+    pad = 0.05 * (np.log(b.max() / b.min()) if ax1.get_xscale() == "log" else b.max() - b.min()) if b.size > 1 else 0
+    if b.size > 1:
+        lo, hi = ((b.min() * np.exp(-pad), b.max() * np.exp(pad)) if ax1.get_xscale() == "log"
+                  else (b.min() - pad, b.max() + pad))
+        ax1.set_xlim(lo, hi)
     for ax in (ax1, ax2, ax3, ax4):
         ax.grid(alpha=0.3)
-        ax.set_xlabel("budget $\\sum_e w_e$")
-        if b.size > 1 and b.max() / b.min() > 20:
-            ax.set_xscale("log")
+        if ax in (ax3, ax4):
+            ax.set_xlabel("budget $\\sum_e w_e$")
+        ax.tick_params(labelbottom=True)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
-    if any(v is not None and (v == "inf" or (isinstance(v, float) and math.isinf(v)))
-           for r in rows for v in (r.get("worst_evar"), r.get("risk_worst_evar"), r.get("uniform_worst_evar"))):
-        ax3.text(0.02, 0.02, "infinite values omitted", transform=ax3.transAxes, fontsize=7)
+    infinite = [v is not None and (v == "inf" or (isinstance(v, float) and math.isinf(v)))
+                for r in rows for v in (r.get("worst_evar"), r.get("risk_worst_evar"), r.get("uniform_worst_evar"))]
+    if not any_evar:
+        _note(ax3, "no finite worst-pair EVaR: every design's risk is infinite\n"
+                   "at this spacing d (see the minimal spacing panel)")
+    elif any(infinite):
+        _note(ax3, f"{sum(infinite)} infinite value(s) omitted (spacing d too small for that design)")
     fig.tight_layout()
     return _save(fig, path)

@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Arc
 
 import risk_core as rc
-from netdesign.plots._common import _plain, _save
+from netdesign.plots._common import _integer_ticks, _plain, _save
 
 __all__ = ["ARC_MAX_N", "draw_network", "draw_weight_matrix", "plot_design"]
 
@@ -63,6 +63,8 @@ def draw_weight_matrix(ax, graph, *, title: str | None = None) -> None:
                       extent=(-0.5, n - 0.5, n - 0.5, -0.5))
     ax.set_xlabel("vehicle v (platoon order, 0 = leader)")
     ax.set_ylabel("vehicle u")
+    _integer_ticks(ax.xaxis)
+    _integer_ticks(ax.yaxis)
     ax.figure.colorbar(image, ax=ax, fraction=0.046, pad=0.03, label="edge weight w_uv (white: no edge)")
     if title:
         ax.set_title(title, fontsize=10)
@@ -129,6 +131,7 @@ def _draw_spectrum(top, bottom, lam: np.ndarray, c: Mapping, cert: Mapping) -> N
             ax.axhline(value, color=colour, ls=style, lw=1.2, label=label)
         ax.grid(True, which="major", alpha=0.3)
         ax.set_xlim(0.5, lam.size + 0.5)
+        _integer_ticks(ax.xaxis)
     bottom.set_yscale("log")
     low = lam[1] if lam[1] > 0 else split / 1e3
     bottom.set_ylim(min(low / 1.6, split / 2), split)

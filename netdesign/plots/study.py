@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from netdesign.plots._common import _save
+from netdesign.plots._common import _note, _save, _value_ticks
 
 __all__ = ["plot_study"]
 
@@ -50,9 +50,19 @@ def _evar_vs_budget(ax: Axes, frame) -> None:
     if not _varying(frame, "budget") or "worst_evar" not in frame or frame["worst_evar"].isna().all():
         _message(ax, "no budget axis or no risk column\n(sweep budget, compute.risk = true)")
         return
-    for label, x, y in _groups(frame, "budget", "worst_evar"):
+    curves = list(_groups(frame, "budget", "worst_evar"))
+    if not curves:
+        _message(ax, "every worst-pair EVaR is infinite (or 0):\nthe spacing d is too small for these designs\n"
+                 "(see d_min, or set compute.spacing_target)")
+        return
+    for label, x, y in curves:
         ax.plot(x, y, "o-", label=label)
+    values = frame["worst_evar"].dropna().astype(float)
+    left_out = int((~np.isfinite(values)).sum() + (values == 0).sum())
+    if left_out:
+        _note(ax, f"{left_out} point(s) with infinite or zero EVaR left out")
     ax.set_xscale("log")
+    _value_ticks(ax, frame["budget"].dropna().astype(float))
     ax.set_yscale("log")
     ax.set_xlabel(r"budget $\sum_e w_e$")
     ax.set_ylabel("worst-pair EVaR (finite, > 0)")
@@ -117,6 +127,16 @@ def plot_study(df, path: str | Path, *, heatmap: tuple[str, str] | None = None) 
     Path
     """
     frame = _frame(df)  # failed points have null outputs and drop out of every panel
+    if frame.empty:
+        from risk_core import InvalidParameterError
+
+        raise InvalidParameterError("plot_study: the study table has no rows, nothing to plot")
+    missing = [c for c in ("candidates", "objective") if c not in frame]
+    if missing:
+        from risk_core import InvalidParameterError
+
+        raise InvalidParameterError(f"plot_study: the table lacks the study column(s) {', '.join(missing)} "
+                                    "(give the table of netdesign.run_study or netdesign.load_study)")
     fig = Figure(figsize=(16, 4.8))
     ax1, ax2, ax3 = fig.subplots(1, 3)
     _evar_vs_budget(ax1, frame)
