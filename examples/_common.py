@@ -55,7 +55,8 @@ def integer_ticks(fig: plt.Figure) -> None:
 
     for ax in fig.axes:
         for axis, label in ((ax.xaxis, ax.get_xlabel()), (ax.yaxis, ax.get_ylabel())):
-            if label.strip().lower().startswith(COUNTED) and axis.get_scale() == "linear":
+            shown = len(axis.get_majorticklocs()) > 0  # an arc diagram labels its vehicles without ticks
+            if shown and label.strip().lower().startswith(COUNTED) and axis.get_scale() == "linear":
                 axis.set_major_locator(MaxNLocator(integer=True))
 
 

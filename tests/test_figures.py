@@ -148,8 +148,11 @@ def test_example_pair_axes_get_integer_ticks():
     ax = fig.add_subplot()
     ax.bar(np.arange(1, 5), [1.0, 2.0, 1.5, 0.5])  # 4 pairs: matplotlib alone puts ticks at 1.5, 2.5, ...
     ax.set_xlabel("pair j (vehicles j-1, j)")
+    arcs = fig.add_subplot(2, 1, 2)
+    arcs.set_xticks([])  # an arc diagram labels its vehicles itself: no tick axis added under it
+    arcs.set_xlabel("vehicle (platoon order, 0 = leader)")
     common.integer_ticks(fig)
-    assert _integer_ticks_only(fig) == 1
+    assert _integer_ticks_only(fig) == 1 and len(arcs.get_xticks()) == 0
     common.plt.close(fig)
 
 
