@@ -15,6 +15,7 @@ from netdesign.design.lambda2.sdp import MaxLambda2Program
 PARAMS = rc.PlatoonParameters()
 
 
+@pytest.mark.slow
 def test_complete_rows_closed_form_and_risk_columns():
     n = 6
     budgets = [40.0, 5.0, 10.0, 10.0, 20.0]
@@ -67,6 +68,7 @@ def test_resolve_matches_fresh_solves_and_ceiling_saturates():
     np.testing.assert_allclose(cmp.rows[-1].lambda_max, 30.0, rtol=1e-6, atol=0)
 
 
+@pytest.mark.slow
 def test_plot_json_and_progress(tmp_path, capsys):
     cmp = compare_budgets("complete:5", [2.0, 8.0, 40.0], progress=True)
     err = capsys.readouterr().err
@@ -92,6 +94,7 @@ def test_invalid_budgets(budgets, message):
         compare_budgets("complete:5", budgets)
 
 
+@pytest.mark.slow
 def test_three_designs_side_by_side_and_independent():
     cmp = compare_budgets("band:8:2", [4.0, 16.0], spacing_target=0.1, random_starts=1)
     assert cmp.objectives == ("risk", "lambda2", "uniform")

@@ -127,6 +127,7 @@ def test_out_unwritable_is_exit_2(capsys, tmp_path):
     assert code == 2 and "--out: cannot write" in err and err.count("\n") == 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("option", ["--out", "--plot"])
 def test_out_and_plot_both_create_missing_directories(capsys, tmp_path, option):
     target = tmp_path / "new" / "dir" / ("w.csv" if option == "--out" else "w.png")
@@ -135,6 +136,7 @@ def test_out_and_plot_both_create_missing_directories(capsys, tmp_path, option):
     assert target.is_file() and target.stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_budgets_command(capsys, tmp_path):
     png = tmp_path / "b.png"
     code, out, err = run(capsys, "budgets", "--candidates", "complete:6", "--budgets", "5,10,20", "--json",

@@ -181,6 +181,7 @@ def test_json_stdout_is_one_object_despite_fd1_writes(argv):
         assert "C-level noise on fd 1" in proc.stdout
 
 
+@pytest.mark.slow
 def test_json_under_solver_verbose_output(tmp_path):
     """A real solver writing to fd 1 (SCS, verbose) during ``design --json``: stdout still parses."""
     script = ("import sys, cvxpy as cp\n"
@@ -241,6 +242,7 @@ def test_both_spellings_of_a_canned_problem_load(capsys):
     assert code_a == code_b == 0 and out_a == out_b
 
 
+@pytest.mark.slow
 def test_problems_command_lists_every_canned_problem(capsys):
     code, out, _ = run(capsys, "problems")
     assert code == 0
@@ -300,6 +302,7 @@ def test_solver_hint_names_only_cli_options():
     assert "looser rtol" not in source and "--solver clarabel|scs" in source
 
 
+@pytest.mark.slow
 def test_budgets_header_does_not_clash_with_the_footnote_mark(capsys):
     code, out, _ = run(capsys, "budgets", "--candidates", "complete:6", "--budgets", "5,10")
     assert code == 0

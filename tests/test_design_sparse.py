@@ -137,6 +137,7 @@ def _symmetric_on(pattern: sp.spmatrix, rng, scale: float) -> sp.csr_matrix:
     return (m + sp.triu(m, 1).T).tocsr()
 
 
+@pytest.mark.slow
 def test_dual_bounds_valid_for_arbitrary_dual_points():
     spec = make_spec("band:30:3", ceiling=20.0, fixed=[(0, 2, 0.5)])
     budget = 40.0
@@ -254,6 +255,7 @@ def test_sparse_laplacian_matches_graph():
     np.testing.assert_allclose(sparse_laplacian(g.n, g.edges, g.weights).toarray(), g.laplacian())
 
 
+@pytest.mark.slow
 def test_sparse_estimate_against_measured_times():
     # measured on 2 cores (bench_design.py --sparse): band:100:5 0.4 s, band:1000:5 11-15 s, geometric:500:8:1 45-50 s
     est = {c: estimate_seconds(make_spec(c), "sparse") for c in ("band:100:5", "band:1000:5", "geometric:500:8:1")}
