@@ -1,157 +1,25 @@
-r"""Extreme Laplacian eigenpairs without dense eigendecompositions, with certified error bounds.
+"""Sparse incidence and Laplacian builders of the design layer, and the certified extreme eigenvalues.
 
-Used by the sparse formulation (:mod:`netdesign.design.lambda2.sdp_sparse`) and the certificate
-(:mod:`netdesign.design.certify`). Small problems (``n <= DENSE_EIG_MAX_N``) use
-``numpy``/``scipy`` dense solvers, which are faster there and exact to rounding.
-
-Certified bounds (:func:`certified_extremes`)
----------------------------------------------
-For a symmetric ``L`` with ``L 1 = 0`` and a Ritz pair ``(theta, v)``:
-
-* ``lambda_2 <= rho(v)`` for the Rayleigh quotient ``rho`` of ``v`` projected onto
-  ``1^perp`` (Courant-Fischer), and ``lambda_n >= rho(v_n)``;
-* ``lambda_2 >= sigma`` if ``L - sigma I`` has exactly one negative eigenvalue (the
-  zero one), and ``lambda_n <= sigma`` if ``L - sigma I`` has ``n`` negative
-  eigenvalues. The counts come from Sylvester's law of inertia applied to a sparse
-  ``L D L^T`` factorisation (SuperLU with diagonal pivots and a symmetric ordering;
-  the factorisation is rejected, and the dense solver used instead, if SuperLU had to
-  pivot off the diagonal). ``sigma`` is the Ritz value minus (plus) its residual
-  norm ``||L v - theta v||``, which bounds the distance to the nearest eigenvalue.
+The certified ``lambda_2`` / ``lambda_n`` enclosures live in :mod:`risk_core.extreme_eigenvalues` (model
+numerics, also used by the sparse exact risk); their names are re-exported here unchanged.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+
+from risk_core.extreme_eigenvalues import (
+    DENSE_EIG_MAX_N,
+    CertifiedSpectrum,
+    certified_extremes,
+    gershgorin_max,
+    inertia_below,
+    lowest_on_complement,
+)
 
 __all__ = ["DENSE_EIG_MAX_N", "CertifiedSpectrum", "certified_extremes", "gershgorin_max", "inertia_below",
            "incidence_matrix", "lowest_on_complement", "sparse_laplacian"]
-
-#: Up to this many vehicles the dense symmetric eigensolver is used (faster and exact to rounding).
-DENSE_EIG_MAX_N = 400
-
-
-def gershgorin_max(lap: sp.spmatrix) -> float:
-    """``max_i 2 L_ii >= lambda_n`` for a Laplacian (Gershgorin discs)."""
-    return float(2.0 * lap.diagonal().max(initial=0.0))
-
-
-def _start_vector(n: int) -> np.ndarray:
-    return np.cos(np.arange(n) * 0.7071) + 0.1  # deterministic ARPACK start (no hidden randomness)
-
-
-def lowest_on_complement(lap: sp.spmatrix, k: int, *, shift: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The ``k`` smallest eigenpairs of a connected graph's Laplacian on ``1^perp``.
-
-    Returns ``(values, vectors)``; vectors are orthonormal and orthogonal to ``1``.
-    ``shift > 0``: the shift-invert pole is ``-shift`` (a guess of ``lambda_2`` helps).
-    """
-    n = lap.shape[0]
-    k = min(k, n - 1)
-    if n <= DENSE_EIG_MAX_N or k >= n // 3:
-        vals, vecs = sla.eigh(lap.toarray(), subset_by_index=[1, k], driver="evr")
-    else:
-        sigma = -(shift if shift and shift > 0 else 1e-3 * float(lap.diagonal().mean()))
-        vals, vecs = spla.eigsh(lap.tocsc(), k=k + 1, sigma=sigma, which="LM", v0=_start_vector(n), tol=1e-12)
-        order = np.argsort(vals)
-        vals, vecs = vals[order][1:], vecs[:, order][:, 1:]
-    vecs = vecs - vecs.mean(axis=0)
-    q, _ = np.linalg.qr(vecs)
-    return vals, q
-
-
-def inertia_below(mat: sp.spmatrix) -> int | None:
-    """Number of negative eigenvalues of a sparse symmetric matrix (Sylvester), or ``None``.
-
-    ``None`` when SuperLU could not keep a symmetric, diagonal pivoting (then the
-    triangular factors do not give the inertia) or the matrix is singular.
-    """
-    try:
-        lu = spla.splu(sp.csc_matrix(mat), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                       options={"SymmetricMode": True})
-    except RuntimeError:
-        return None
-    if not np.array_equal(lu.perm_r, lu.perm_c):
-        return None
-    d = lu.U.diagonal()
-    if np.any(d == 0) or not np.all(np.isfinite(d)):
-        return None
-    return int(np.count_nonzero(d < 0))
-
-
-@dataclass(frozen=True)
-class CertifiedSpectrum:
-    """``lambda_2`` and ``lambda_n`` with certified enclosures.
-
-    Attributes
-    ----------
-    lambda2, lambda_max : float
-        Best estimates (Rayleigh quotients, or dense eigenvalues).
-    lambda2_low, lambda2_high, lambda_max_low, lambda_max_high : float
-        Certified enclosures (equal to the estimates, up to rounding, for the dense method).
-    method : str
-        ``"dense"`` (``numpy.linalg.eigvalsh``) or ``"sparse"`` (ARPACK + residual + inertia).
-    """
-
-    lambda2: float
-    lambda2_low: float
-    lambda2_high: float
-    lambda_max: float
-    lambda_max_low: float
-    lambda_max_high: float
-    method: str
-
-
-def _dense(lap: sp.spmatrix) -> CertifiedSpectrum:
-    lam = np.linalg.eigvalsh(lap.toarray())
-    return CertifiedSpectrum(float(lam[1]), float(lam[1]), float(lam[1]), float(lam[-1]), float(lam[-1]),
-                             float(lam[-1]), "dense")
-
-
-def certified_extremes(lap: sp.spmatrix, *, dense_max_n: int = DENSE_EIG_MAX_N) -> CertifiedSpectrum:
-    """``lambda_2`` and ``lambda_n`` of a Laplacian with certified error bounds (see the module notes).
-
-    Falls back to the dense solver when an inertia count is not available or does not
-    confirm the Ritz values (e.g. a disconnected graph).
-    """
-    n = lap.shape[0]
-    if n <= dense_max_n:
-        return _dense(lap)
-    lap = sp.csc_matrix(lap)
-    ones = np.ones(n) / np.sqrt(n)
-    try:
-        _, v2 = lowest_on_complement(lap, 1)
-    except (spla.ArpackNoConvergence, RuntimeError, ValueError):
-        return _dense(lap)
-    v = v2[:, 0] - ones * (ones @ v2[:, 0])
-    v /= np.linalg.norm(v)
-    rho2 = float(v @ (lap @ v))
-    res2 = float(np.linalg.norm(lap @ v - rho2 * v))
-    try:
-        _, vn = spla.eigsh(lap, k=1, sigma=1.01 * gershgorin_max(lap) + 1e-300, which="LM", v0=_start_vector(n),
-                              tol=1e-12)
-        x = vn[:, 0] / np.linalg.norm(vn[:, 0])
-    except spla.ArpackNoConvergence as exc:
-        if exc.eigenvectors.shape[1] == 0:
-            return _dense(lap)
-        x = exc.eigenvectors[:, 0] / np.linalg.norm(exc.eigenvectors[:, 0])
-    rhon = float(x @ (lap @ x))
-    resn = float(np.linalg.norm(lap @ x - rhon * x))
-    top = gershgorin_max(lap)
-    eps = 64 * np.finfo(float).eps * max(top, 1e-300)
-    low2 = rho2 - res2 - eps
-    eye = sp.identity(n, format="csc")
-    # lambda_2 >= low2: exactly one eigenvalue (0) below low2.
-    ok2 = low2 > 0 and inertia_below(lap - low2 * eye) == 1
-    highn = min(rhon + resn + eps, top)
-    okn = highn == top or inertia_below(lap - highn * eye) == n
-    if not (ok2 and okn):
-        return _dense(lap)
-    return CertifiedSpectrum(rho2, low2, rho2, rhon, rhon, highn, "sparse")
 
 
 def incidence_matrix(n: int, edges: np.ndarray) -> sp.csc_matrix:
