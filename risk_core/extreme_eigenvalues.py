@@ -30,7 +30,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 __all__ = ["DENSE_EIG_MAX_N", "CertifiedSpectrum", "certified_extremes", "gershgorin_max", "inertia_below",
-           "lowest_on_complement"]
+           "lowest_on_complement", "spectrum_enclosure"]
 
 #: Up to this many vehicles the dense symmetric eigensolver is used (faster and exact to rounding).
 DENSE_EIG_MAX_N = 400
@@ -153,3 +153,89 @@ def certified_extremes(lap: sp.spmatrix, *, dense_max_n: int = DENSE_EIG_MAX_N) 
     if not (ok2 and okn):
         return _dense(lap)
     return CertifiedSpectrum(rho2, low2, rho2, rhon, rhon, highn, "sparse")
+
+
+def _lambda2_operator(lap: sp.csc_matrix) -> spla.LinearOperator:
+    """``L^+`` on ``1^perp`` of a connected graph's Laplacian: ground vehicle 0, solve, centre."""
+    n = lap.shape[0]
+    lu = spla.splu(sp.csc_matrix(lap[1:, 1:]), permc_spec="MMD_AT_PLUS_A")
+
+    def matvec(x: np.ndarray) -> np.ndarray:
+        x = np.ravel(x) - np.mean(x)
+        y = np.concatenate([[0.0], lu.solve(x[1:])])
+        return y - y.mean()
+
+    return spla.LinearOperator((n, n), matvec=matvec, dtype=float)
+
+
+def _mohar_lower(lap: sp.csr_matrix) -> float:
+    """``lambda_2 >= 4 w_min / (n (n - 1))`` for a connected graph (Mohar's ``4 / (n D)``, ``D <= n - 1``)."""
+    n = lap.shape[0]
+    off = -sp.triu(lap, 1).data
+    off = off[off > 0]
+    return 4.0 * float(off.min()) / (n * (n - 1.0)) if off.size else 0.0
+
+
+def _top_by_inertia(lap: sp.csc_matrix, top: float, rtol: float) -> tuple[float, float]:
+    """``(low, high)`` with ``low <= lambda_n <= high``, ``high - low <= rtol high``, by inertia bisection."""
+    n = lap.shape[0]
+    eye = sp.identity(n, format="csc")
+    x = _start_vector(n) * np.where(np.arange(n) % 2, -1.0, 1.0)
+    for _ in range(30):  # power steps on L: a Rayleigh quotient, a lower bound on lambda_n
+        x = lap @ x
+        x /= np.linalg.norm(x)
+    low, high = float(x @ (lap @ x)), top
+    for _ in range(60):
+        if high - low <= rtol * high:
+            break
+        mid = 0.5 * (low + high)
+        count = inertia_below(lap - mid * eye)
+        if count is None:
+            break
+        if count == n:
+            high = mid
+        else:
+            low = mid
+    return low, high
+
+
+def spectrum_enclosure(lap: sp.spmatrix, *, rtol: float = 1e-7) -> CertifiedSpectrum:
+    """A certified enclosure of ``lambda_2`` and ``lambda_n`` of a **connected** graph, cheaply.
+
+    ``lambda_2`` as in :func:`certified_extremes` (Rayleigh quotient, residual bound, Sylvester inertia),
+    but from the largest eigenvalue of ``L^+`` on ``1^perp`` (a grounded sparse LU, tolerance ``rtol``), which
+    converges fast even when ``lambda_2`` is tiny; if the inertia does not confirm it, Mohar's analytic
+    ``lambda_2 >= 4 w_min / (n (n - 1))``. ``lambda_n`` by bisection on Sylvester inertia counts between a
+    Rayleigh quotient and Gershgorin's bound, to relative width ``rtol`` (Lanczos converges slowly on the
+    clustered top of a long path's spectrum).
+    ``method`` is ``"enclosure"``.
+
+    Examples
+    --------
+    >>> import numpy as np, scipy.sparse as sp
+    >>> n = 500
+    >>> lap = sp.diags([-np.ones(n - 1), np.r_[1, 2 * np.ones(n - 2), 1], -np.ones(n - 1)], [-1, 0, 1])
+    >>> c = spectrum_enclosure(lap)  # path: lambda_k = 2 - 2 cos(pi (k - 1) / n)
+    >>> bool(c.lambda2_low <= 2 - 2 * np.cos(np.pi / n) <= c.lambda2_high)
+    True
+    >>> bool(c.lambda_max_low <= 2 - 2 * np.cos(np.pi * (n - 1) / n) <= c.lambda_max_high)
+    True
+    """
+    lap = sp.csc_matrix(lap)
+    n = lap.shape[0]
+    eye = sp.identity(n, format="csc")
+    top = gershgorin_max(lap)
+    slack = 64 * np.finfo(float).eps * max(top, 1e-300)
+    start = _start_vector(n)
+    try:
+        _, vec = spla.eigsh(_lambda2_operator(lap), k=1, which="LA", v0=start - start.mean(), tol=rtol)
+        v = vec[:, 0] - vec[:, 0].mean()
+        v /= np.linalg.norm(v)
+        rho2 = float(v @ (lap @ v))
+        low2 = rho2 - float(np.linalg.norm(lap @ v - rho2 * v)) - slack
+        if not (low2 > 0 and inertia_below(lap - low2 * eye) == 1):
+            low2 = _mohar_lower(lap.tocsr())
+    except (spla.ArpackNoConvergence, RuntimeError, ValueError):
+        rho2, low2 = float("nan"), _mohar_lower(lap.tocsr())
+    rhon, highn = _top_by_inertia(lap, top, rtol)
+    return CertifiedSpectrum(rho2, low2, rho2, rhon, rhon, highn, "enclosure")

@@ -9,6 +9,7 @@ and covariance ``Sigma = c1 E diag(f_k) E^T``, ``E[j, k] = q_k[j] - q_k[j-1]``,
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,7 +20,16 @@ from risk_core.exceptions import InvalidParameterError
 from risk_core.graphs import PlatoonGraph, as_graph
 from risk_core.stability import StabilityReport, check_spectrum, stability_ceiling
 
-__all__ = ["SteadyState", "distance_covariance", "steady_state", "variance_constant"]
+if TYPE_CHECKING:
+    from risk_core.expansion import CertifiedExpansion
+    from risk_core.extreme_eigenvalues import CertifiedSpectrum
+
+__all__ = ["METHODS", "SPARSE_MIN_N", "SteadyState", "distance_covariance", "steady_state", "variance_constant"]
+
+#: ``method=`` values of :func:`steady_state`.
+METHODS = ("auto", "dense", "sparse")
+#: ``method="auto"`` uses the sparse method from this many vehicles on (when it applies).
+SPARSE_MIN_N = 1500
 
 
 def variance_constant(*, tau: float, g: float) -> float:
@@ -58,6 +68,20 @@ class SteadyState:
         For each pair, ``""`` or why its variance is infinite.
     n_components : int
         Number of connected components of the graph.
+    method : str
+        ``"dense"`` (eigendecomposition, exact to rounding) or ``"sparse"`` (pair coordinates with the
+        certified expansion of f, :mod:`risk_core.sparse_statistics`).
+    error_bound : float
+        Proven relative bound on every ``sigma_j**2`` from the method (``0.0`` for the dense method:
+        exact to rounding); rounding aside.
+    rounding_check : float
+        Sparse method: largest relative difference of ``sigma_j**2`` to an independent solve at a few pairs
+        (an estimate of the rounding); ``0.0`` for the dense method.
+    spectrum : CertifiedSpectrum or None
+        Sparse method: the certified enclosure of ``lambda_2`` and ``lambda_n`` (of the component with the
+        widest spectrum interval when disconnected).
+    expansion : CertifiedExpansion or None
+        Sparse method: the expansion of f used (of the last component when disconnected).
     """
 
     eigenvalues: np.ndarray
@@ -68,6 +92,11 @@ class SteadyState:
     n_components: int
     _modes: np.ndarray  # E[j, k] = q_k[j] - q_k[j-1], shape (n-1, n)
     _c1: float
+    method: str = "dense"
+    error_bound: float = 0.0
+    rounding_check: float = 0.0
+    spectrum: CertifiedSpectrum | None = None
+    expansion: CertifiedExpansion | None = None
 
     @property
     def variance(self) -> np.ndarray:
@@ -75,7 +104,16 @@ class SteadyState:
         return self.sigma**2
 
     def covariance(self) -> np.ndarray:
-        """Full covariance of the n-1 distances, shape (n-1, n-1); ``inf`` rows/columns for infinite pairs."""
+        """Full covariance of the n-1 distances, shape (n-1, n-1); ``inf`` rows/columns for infinite pairs.
+
+        Only from the dense method (the sparse method computes the variances, not the n x n covariance).
+        """
+        if self.method != "dense" and np.isfinite(self.sigma).any():
+            n = self.sigma.size + 1
+            raise InvalidParameterError(
+                f"the covariance of all {n - 1} distances is not available from method='sparse' (it computes "
+                f"each pair's variance, not the dense {n - 1} x {n - 1} matrix); use steady_state(..., "
+                f"method='dense'), which needs about {dense_eigh_bytes(n) / 1e9:.3g} GB")
         if not np.isfinite(self.sigma).any():
             return np.full((self.sigma.size, self.sigma.size), np.inf)
         finite = np.isfinite(self.f_values)
@@ -87,7 +125,8 @@ class SteadyState:
         return cov
 
 
-def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: float = 1.0) -> SteadyState:
+def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: float = 1.0,
+                 method: str = "auto") -> SteadyState:
     """Stationary statistics of every inter-vehicle distance (eq. steady_state_var).
 
     Parameters
@@ -101,6 +140,13 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
         Position-feedback gain.
     g : float, default 1.0
         Disturbance intensity.
+    method : {"auto", "dense", "sparse"}, default "auto"
+        ``"dense"``: eigendecomposition of the Laplacian, ``O(n^3)`` time and ``O(n^2)`` memory, exact to
+        rounding. ``"sparse"``: pair coordinates with a certified expansion of f
+        (:mod:`risk_core.sparse_statistics`), ``O(n b^2)`` for graphs whose edges link vehicles at most
+        :data:`risk_core.sparse_statistics.MAX_SPAN` places apart (plus a few long edges), every sigma_j^2
+        within a proven relative ``error_bound`` (about 1e-10). ``"auto"``: sparse from
+        :data:`SPARSE_MIN_N` vehicles on where it applies, dense otherwise.
 
     Returns
     -------
@@ -127,6 +173,8 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
     True
     """
     tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
+    if method not in METHODS:
+        raise InvalidParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     c1 = variance_constant(tau=tau, g=g)
     pg: PlatoonGraph = as_graph(graph)
     check_memory(f"the sparse Laplacian of {pg.n} vehicles", 64.0 * pg.n + 64.0 * len(pg.weights),
@@ -136,6 +184,13 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
         i = int(np.argmax(~np.isfinite(degree)))
         raise InvalidParameterError(f"edge weights up to {pg.weights.max():.3g} overflow: the weighted degree of "
                                     f"vehicle {i} is not finite in floating point; use smaller weights")
+    if method != "dense" and pg.n > 2 and len(pg.weights):
+        from risk_core.sparse_steady_state import sparse_steady_state  # scipy only when needed
+
+        sparse = sparse_steady_state(pg, tau=tau, beta=beta, g=g, c1=c1, forced=method == "sparse",
+                                     min_n=0 if method == "sparse" else SPARSE_MIN_N)
+        if sparse is not None:
+            return sparse
     early = _unstable_before_eigh(pg, tau=tau, beta=beta, g=g)
     if early is not None:
         return early
@@ -208,6 +263,13 @@ def _unstable_before_eigh(pg: PlatoonGraph, *, tau: float, beta: float, g: float
     lam_n = _largest_eigenvalue(pg)
     if lam_n is None or (ceiling > 0 and lam_n < ceiling * (1 + 1e-9)):
         return None
+    return _unstable_state(pg, lam_n, tau=tau, beta=beta, g=g)
+
+
+def _unstable_state(pg: PlatoonGraph, lam_n: float, *, tau: float, beta: float, g: float,
+                    method: str = "dense") -> SteadyState:
+    """The steady state of a connected graph whose ``lambda_n`` is at or above the ceiling (or ``beta tau >= 1``)."""
+    ceiling = stability_ceiling(beta, tau)
     if ceiling > 0:
         message = f"lambda_{pg.n} = {lam_n:.6g} is at or above the stability ceiling {ceiling:.6g}"
     else:
@@ -217,9 +279,9 @@ def _unstable_before_eigh(pg: PlatoonGraph, *, tau: float, beta: float, g: float
     report = StabilityReport(False, ceiling, pg.n if ceiling > 0 else 2, lam_n if ceiling > 0 else None, message)
     return SteadyState(lam, np.full(pg.n, np.inf), np.full(pg.n - 1, np.inf), report,
                        tuple([f"unstable: {message}"] * (pg.n - 1)), 1, np.zeros((pg.n - 1, 0)),
-                       variance_constant(tau=tau, g=g))
+                       variance_constant(tau=tau, g=g), method)
 
 
 def distance_covariance(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: float = 1.0) -> np.ndarray:
-    """Covariance of the n-1 inter-vehicle distances, shape (n-1, n-1). See :func:`steady_state`."""
-    return steady_state(graph, tau=tau, beta=beta, g=g).covariance()
+    """Covariance of the n-1 inter-vehicle distances, shape (n-1, n-1), by the dense method. See :func:`steady_state`."""
+    return steady_state(graph, tau=tau, beta=beta, g=g, method="dense").covariance()
