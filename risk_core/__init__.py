@@ -15,6 +15,11 @@ import importlib
 from risk_core.delay_integral import delay_integral
 
 _LAZY = {
+    "CertifiedExpansion": "risk_core.expansion",
+    "CertifiedSpectrum": "risk_core.extreme_eigenvalues",
+    "certified_expansion": "risk_core.expansion",
+    "certified_extremes": "risk_core.extreme_eigenvalues",
+    "spectrum_enclosure": "risk_core.extreme_eigenvalues",
     "GraphError": "risk_core.exceptions",
     "INFINITE_RISK": "risk_core.report",
     "InvalidParameterError": "risk_core.exceptions",
@@ -78,6 +83,8 @@ _LAZY = {
 }
 
 __all__ = [
+    "CertifiedExpansion",
+    "CertifiedSpectrum",
     "GraphError",
     "INFINITE_RISK",
     "InvalidParameterError",
@@ -99,6 +106,8 @@ __all__ = [
     "as_graph",
     "assess_risk",
     "boundary_frequency",
+    "certified_expansion",
+    "certified_extremes",
     "check_spectrum",
     "chernoff_bound",
     "cvar",
@@ -129,6 +138,7 @@ __all__ = [
     "sample_threshold",
     "small_s1_lower_bound",
     "spectral_bounds",
+    "spectrum_enclosure",
     "stability_ceiling",
     "stability_limit_s1",
     "stability_limit_s1_array",

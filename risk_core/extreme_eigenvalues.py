@@ -65,14 +65,15 @@ def lowest_on_complement(lap: sp.spmatrix, k: int, *, shift: float | None = None
     return vals, q
 
 
-def inertia_below(mat: sp.spmatrix) -> int | None:
+def inertia_below(mat: sp.spmatrix, *, ordering: str = "MMD_AT_PLUS_A") -> int | None:
     """Number of negative eigenvalues of a sparse symmetric matrix (Sylvester), or ``None``.
 
     ``None`` when SuperLU could not keep a symmetric, diagonal pivoting (then the
-    triangular factors do not give the inertia) or the matrix is singular.
+    triangular factors do not give the inertia) or the matrix is singular. ``ordering`` is
+    SuperLU's ``permc_spec`` (``"NATURAL"`` is faster for matrices that are already banded).
     """
     try:
-        lu = spla.splu(sp.csc_matrix(mat), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+        lu = spla.splu(sp.csc_matrix(mat), permc_spec=ordering, diag_pivot_thresh=0.0,
                        options={"SymmetricMode": True})
     except RuntimeError:
         return None
@@ -176,26 +177,54 @@ def _mohar_lower(lap: sp.csr_matrix) -> float:
     return 4.0 * float(off.min()) / (n * (n - 1.0)) if off.size else 0.0
 
 
+def _lanczos_top(lap: sp.csc_matrix, steps: int = 80) -> float:
+    """Largest Ritz value of ``steps`` plain Lanczos steps: an estimate of ``lambda_n`` (checked by the caller)."""
+    n = lap.shape[0]
+    q = _start_vector(n) * np.where(np.arange(n) % 2, -1.0, 1.0)
+    q /= np.linalg.norm(q)
+    q_prev, beta_prev = np.zeros(n), 0.0
+    alphas, betas = [], []
+    for _ in range(min(steps, n)):
+        w = lap @ q - beta_prev * q_prev
+        alpha = float(q @ w)
+        w -= alpha * q
+        beta = float(np.linalg.norm(w))
+        alphas.append(alpha)
+        if beta <= 1e-14 * max(abs(alpha), 1e-300):
+            break
+        betas.append(beta)
+        q_prev, q, beta_prev = q, w / beta, beta
+    return float(sla.eigvalsh_tridiagonal(np.array(alphas), np.array(betas[:len(alphas) - 1]))[-1])
+
+
 def _top_by_inertia(lap: sp.csc_matrix, top: float, rtol: float) -> tuple[float, float]:
-    """``(low, high)`` with ``low <= lambda_n <= high``, ``high - low <= rtol high``, by inertia bisection."""
+    """``(low, high)`` with ``low <= lambda_n <= high`` and ``high - low <= rtol high`` where the inertia counts
+    allow it: a Lanczos estimate, a bracket confirmed by inertia counts, then bisection."""
     n = lap.shape[0]
     eye = sp.identity(n, format="csc")
-    x = _start_vector(n) * np.where(np.arange(n) % 2, -1.0, 1.0)
-    for _ in range(30):  # power steps on L: a Rayleigh quotient, a lower bound on lambda_n
-        x = lap @ x
-        x /= np.linalg.norm(x)
-    low, high = float(x @ (lap @ x)), top
-    for _ in range(60):
-        if high - low <= rtol * high:
+
+    def count(sigma: float) -> int | None:
+        return inertia_below(lap - sigma * eye, ordering="NATURAL")
+
+    guess = min(_lanczos_top(lap), top)
+    low = guess * (1 - 1e-9)
+    if count(low) == n:
+        low = 0.0  # the estimate was above lambda_n (rounding): fall back to the whole range
+    high, gap = top, 1e-6 * guess
+    while gap < top - low:
+        c = count(low + gap)
+        if c == n:
+            high = low + gap
             break
+        if c is not None:
+            low = low + gap
+        gap *= 16
+    while high - low > rtol * high:
         mid = 0.5 * (low + high)
-        count = inertia_below(lap - mid * eye)
-        if count is None:
+        c = count(mid)
+        if c is None:
             break
-        if count == n:
-            high = mid
-        else:
-            low = mid
+        low, high = (low, mid) if c == n else (mid, high)
     return low, high
 
 

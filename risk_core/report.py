@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -14,7 +15,8 @@ from risk_core.parameters import PlatoonParameters
 from risk_core.serialization import json_ready
 from risk_core.statistics import SteadyState, steady_state
 
-__all__ = ["INFINITE_RISK", "PairRisk", "RiskReport", "assess_risk", "infinite_risk_note"]
+__all__ = ["INFINITE_RISK", "PairRisk", "RiskReport", "assess_risk", "infinite_risk_note", "method_line",
+           "method_summary"]
 
 
 @dataclass(frozen=True)
@@ -85,10 +87,60 @@ class RiskReport:
             "bounds": {"evar_upper": b.upper, "evar_lower": b.lower, "theorem_valid": b.theorem_valid,
                        "spectrum_upper": b.spectrum_upper, "spectrum_lower": b.spectrum_lower,
                        "kappa_upper": b.kappa_upper, "kappa_lower": b.kappa_lower},
+            "method": method_summary(self.steady),
         })
 
 
+def method_summary(ss: SteadyState) -> dict:
+    """How the sigmas were computed and how exact they are (the ``method`` key of the JSON report).
+
+    ``error_bound_variance`` is the proven relative bound on every ``sigma_j**2`` from the method (``0`` for
+    the dense method: exact to rounding), ``error_bound_sigma`` the implied bound on ``sigma_j``;
+    ``rounding_check`` the sparse method's measured difference to an independent solve at a few pairs.
+    """
+    out: dict = {"name": ss.method, "error_bound_variance": ss.error_bound,
+                 "error_bound_sigma": 1.0 - float(np.sqrt(1.0 - ss.error_bound)), "rounding_check": ss.rounding_check}
+    if ss.spectrum is not None:
+        sp = ss.spectrum
+        out["spectrum_enclosure"] = {"lambda2_low": sp.lambda2_low, "lambda2_high": sp.lambda2_high,
+                                     "lambda_n_low": sp.lambda_max_low, "lambda_n_high": sp.lambda_max_high}
+    if ss.expansion is not None:
+        out["expansion"] = ss.expansion.to_dict()
+    return out
+
+
+def method_line(ss: SteadyState) -> str:
+    """One line for the text report: the method and its error bound."""
+    if ss.method == "dense":
+        return "sigma_j: exact (dense eigendecomposition, to rounding)"
+    if ss.expansion is None:
+        return "sigma_j: sparse method (unstable: no variance to compute)"
+    e = ss.expansion
+    return (f"sigma_j: sparse method (pair coordinates, certified expansion of f of degree {e.degree} on the "
+            f"certified spectrum interval [{e.s_low / e.tau:.6g}, {e.s_high / e.tau:.6g}]); proven relative "
+            f"error of sigma_j^2 <= {ss.error_bound:.2g}, rounding check {ss.rounding_check:.2g}")
+
+
+def _bound_eigenvalues(ss: SteadyState, lam_star: float) -> np.ndarray:
+    """Eigenvalues for :func:`spectral_bounds`: all known ones (dense), or the certified interval ends (sparse).
+
+    f decreases up to ``lambda*`` and increases after, so over ``[lambda2_low, lambda_n_high]`` its maximum is
+    at an end and its minimum at an end or at ``lambda*``: adding ``lambda*`` when it lies inside keeps the
+    always-valid spectrum bounds valid when only the interval is known.
+    """
+    if ss.spectrum is None or ss.n_components > 1:
+        return ss.eigenvalues[np.isfinite(ss.eigenvalues)]  # all, unless instability was found before the eigh
+    lo, hi = ss.spectrum.lambda2_low, ss.spectrum.lambda_max_high
+    return np.array([0.0, lo, *([lam_star] if lo < lam_star < hi else []), hi])
+
+
 INFINITE_RISK = "infinite risk:"  # how every note of :func:`infinite_risk_note` begins
+
+
+@lru_cache(maxsize=16)
+def _factors(eps: float) -> dict[str, float]:
+    """:func:`measure_factor` of every measure at ``eps`` (cached: one report asks for it once per pair)."""
+    return {m: measure_factor(m, eps) for m in MEASURES}
 
 
 def infinite_risk_note(sigma: float, p: PlatoonParameters) -> str:
@@ -99,7 +151,7 @@ def infinite_risk_note(sigma: float, p: PlatoonParameters) -> str:
     """
     if not np.isfinite(sigma):
         return ""
-    ks = {m: measure_factor(m, p.eps) for m in MEASURES}
+    ks = _factors(p.eps)
     bad = [m for m in MEASURES if p.d - ks[m] * sigma <= 0]
     if not bad:
         return ""
@@ -109,7 +161,8 @@ def infinite_risk_note(sigma: float, p: PlatoonParameters) -> str:
             + f" at eps = {p.eps:g}; finite for d > " + ", ".join(f"{ks[m] * sigma:.4g} ({names[m]})" for m in bad))
 
 
-def assess_risk(graph: object, params: PlatoonParameters | None = None, **overrides: float) -> RiskReport:
+def assess_risk(graph: object, params: PlatoonParameters | None = None, *, method: str = "auto",
+                **overrides: float) -> RiskReport:
     """Exact steady-state risk of every inter-vehicle distance, with spectral bounds.
 
     Parameters
@@ -118,6 +171,11 @@ def assess_risk(graph: object, params: PlatoonParameters | None = None, **overri
         Anything :func:`risk_core.as_graph` accepts.
     params : PlatoonParameters, optional
         Defaults to the paper's case study.
+    method : {"auto", "dense", "sparse"}, default "auto"
+        How the exact sigmas are computed (:func:`risk_core.steady_state`): the dense eigendecomposition, or
+        for large sparse graphs the pair-coordinate method with a proven relative error bound (reported in
+        ``to_dict()["method"]``). In the sparse method the spectral bounds use the certified enclosures of
+        ``lambda_2`` and ``lambda_n`` (conservative by at most their width).
     **overrides : float
         Individual parameters (``tau``, ``beta``, ``g``, ``d``, ``c``, ``eps``).
 
@@ -135,13 +193,13 @@ def assess_risk(graph: object, params: PlatoonParameters | None = None, **overri
     if overrides:
         p = PlatoonParameters(**{**asdict(p), **overrides})
     pg = as_graph(graph)
-    ss = steady_state(pg, tau=p.tau, beta=p.beta, g=p.g)
+    ss = steady_state(pg, tau=p.tau, beta=p.beta, g=p.g, method=method)
     risk = {"var": var, "cvar": cvar, "evar": evar}
     values = {m: np.atleast_1d(fn(ss.sigma, d=p.d, c=p.c, eps=p.eps)) for m, fn in risk.items()}
     pairs = tuple(PairRisk(j + 1, float(ss.sigma[j]), float(values["var"][j]), float(values["cvar"][j]),
                            float(values["evar"][j]), ss.pair_notes[j] or infinite_risk_note(ss.sigma[j], p))
                   for j in range(pg.n - 1))
-    known = ss.eigenvalues[np.isfinite(ss.eigenvalues)]  # all, unless instability was found before the eigh
+    known = _bound_eigenvalues(ss, monotone_ceiling(p.beta, p.tau))
     bounds = spectral_bounds(known, tau=p.tau, beta=p.beta, g=p.g, d=p.d, c=p.c, eps=p.eps)
     return RiskReport(p, ss.eigenvalues, ss.stability.stable, ss.stability.message, ss.stability.ceiling,
                       monotone_ceiling(p.beta, p.tau), pairs, bounds, ss)

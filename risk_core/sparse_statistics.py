@@ -18,7 +18,7 @@ With the certified expansion ``F ~ a0/(lambda tau)^2 + a1/(lambda tau) + Q(lambd
    + [D\,Q(\tau L)\,D^T]_{pp}\right),
 
 and since ``sigma_p^2`` is a positive combination of ``F(lambda_k)``, the same ``eta`` bounds every pair.
-The diagonals of ``M^{-1}`` and ``(MTM)^{-1}`` come from banded Cholesky factors by the Takahashi
+The diagonals of ``M^{-1}`` and ``(MTM)^{-1}`` come from banded Cholesky factors by the (block) Takahashi
 recurrence (selected inversion), long edges by Woodbury, and ``Q(tau L)`` is a sparse matrix polynomial
 (Clenshaw). Cost ``O(n b^2 + n b deg)``; memory ``O(n b deg)``.
 
@@ -129,29 +129,36 @@ def _sparse_to_band(mat: sp.spmatrix, bw: int) -> np.ndarray:
 
 
 def _inverse_diagonal(chol: np.ndarray) -> np.ndarray:
-    """``diag(A^{-1})`` from the upper banded Cholesky factor ``A = U^T U`` (Takahashi recurrence).
+    """``diag(A^{-1})`` from the upper banded Cholesky factor ``A = U^T U`` (block Takahashi recurrence).
 
-    ``Z = A^{-1}`` satisfies ``U Z = U^{-T}``; row i of it, for columns ``j >= i``, gives
-    ``Z[i, j] = (delta_ij / U_ii - sum_{k=i+1}^{i+b} U_ik Z[k, j]) / U_ii``: only entries of ``Z`` inside the
-    band are needed, computed from the last row up.
+    In blocks of ``nb >= b`` rows ``U`` is block upper bidiagonal, and ``Z = A^{-1}`` satisfies ``U Z = U^{-T}``:
+    from the last block up, ``Z_{i,i+1} = -U_ii^{-1} U_{i,i+1} Z_{i+1,i+1}`` and
+    ``Z_ii = U_ii^{-1} (U_ii^{-T} - U_{i,i+1} Z_{i+1,i})``. Only the diagonal blocks of ``Z`` are kept:
+    ``O(n nb^2)`` work in dense level-3 operations.
     """
     bw, m = chol.shape[0] - 1, chol.shape[1]
-    diag = chol[bw].copy()
     if bw == 0:
-        return 1.0 / (diag * diag)
-    rows = np.zeros((m + bw, bw))  # rows[i, k-1] = U[i, i+k], zero beyond the matrix
-    for k in range(1, bw + 1):
-        rows[:m - k, k - 1] = chol[bw - k, k:]
-    zb = np.zeros((m + bw, bw + 1))  # zb[i, k] = Z[i, i+k]
-    a, b = np.meshgrid(np.arange(bw), np.arange(bw), indexing="ij")
-    lo, gap = np.minimum(a, b), np.abs(a - b)
-    for i in range(m - 1, -1, -1):
-        u = rows[i]
-        block = zb[i + 1 + lo, gap]
-        zrow = -(u @ block) / diag[i]
-        zb[i, 1:] = zrow
-        zb[i, 0] = (1.0 / diag[i] - u @ zrow) / diag[i]
-    return zb[:m, 0]
+        return 1.0 / (chol[0] * chol[0])
+    nb = max(64, bw)
+    upper = sp.diags([chol[bw - k, k:] for k in range(bw + 1)], list(range(bw + 1)), shape=(m, m)).tocsr()
+    starts = list(range(0, m, nb))
+    out = np.empty(m)
+    z_next = None
+    for idx in range(len(starts) - 1, -1, -1):
+        r0, r1 = starts[idx], min(starts[idx] + nb, m)
+        u_ii = upper[r0:r1, r0:r1].toarray()
+        inv_t = sla.solve_triangular(u_ii, np.eye(r1 - r0), trans="T", lower=False, check_finite=False)
+        if z_next is None:
+            z_ii = sla.solve_triangular(u_ii, inv_t, lower=False, check_finite=False)
+        else:
+            r2 = min(r1 + nb, m)
+            u_next = upper[r0:r1, r1:r2].toarray()
+            z_off = -sla.solve_triangular(u_ii, u_next @ z_next, lower=False, check_finite=False)
+            z_ii = sla.solve_triangular(u_ii, inv_t - u_next @ z_off.T, lower=False, check_finite=False)
+        z_ii = 0.5 * (z_ii + z_ii.T)
+        out[r0:r1] = np.diag(z_ii)
+        z_next = z_ii
+    return out
 
 
 class _Woodbury:
@@ -269,12 +276,15 @@ def sparse_pair_variances(pg: PlatoonGraph, expansion: CertifiedExpansion, *, c1
     >>> bool(np.allclose(v.variance, exact, rtol=1e-10))
     True
     """
+    from threadpoolctl import threadpool_limits
+
     problem = pair_structure_problem(pg)
     if problem:
         raise InvalidParameterError(f"method='sparse' does not apply: {problem}")
-    m_sys, k_sys, bw, n_long = _pair_systems(pg)
-    t1 = m_sys.inverse_diagonal()
-    t2 = k_sys.inverse_diagonal()
+    with threadpool_limits(limits=1):  # small dense blocks: BLAS threads only contend (100x slower under load)
+        m_sys, k_sys, bw, n_long = _pair_systems(pg)
+        t1 = m_sys.inverse_diagonal()
+        t2 = k_sys.inverse_diagonal()
     t3 = _polynomial_part(pg, expansion)
     tau = expansion.tau
     variance = c1 * (expansion.a0 / tau**2 * t2 + expansion.a1 / tau * t1 + t3)

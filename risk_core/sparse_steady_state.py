@@ -37,7 +37,7 @@ def eigenvalue_by_inertia(lap: sp.spmatrix, k: int, low: float, high: float, *,
         if high - low <= rtol * max(abs(high), 1e-300):
             break
         mid = 0.5 * (low + high)
-        count = inertia_below(lap - mid * eye)
+        count = inertia_below(lap - mid * eye, ordering="NATURAL")
         if count is None:
             break
         low, high = (low, mid) if count > k else (mid, high)

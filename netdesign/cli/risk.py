@@ -22,8 +22,9 @@ from risk_core.delay_integral import _SMALL_S2
 def cmd_risk(args: argparse.Namespace) -> int:
     problem = resolve_problem(args)
     spec = graph_spec(problem, args)
-    report = rc.assess_risk(build_graph(spec, problem.weights), problem.params)
-    _emit({"graph": spec, **report.to_dict()}, args, format_risk(report, spec))
+    report = rc.assess_risk(build_graph(spec, problem.weights), problem.params, method=args.method)
+    text = format_risk(report, spec) + "\n" + rc.report.method_line(report.steady)
+    _emit({"graph": spec, **report.to_dict()}, args, text)
     return 0
 
 
@@ -75,6 +76,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``risk``, ``spacing`` and ``stability`` to the sub-command parser ``sub``."""
     p = sub.add_parser("risk", help="exact steady-state risk (VaR, CVaR, EVaR) of every pair, with spectral bounds")
     add_platoon_options(p)
+    p.add_argument("--method", choices=("auto", "dense", "sparse"), default="auto",
+                   help="dense eigendecomposition, or the sparse method for large sparse graphs (proven error "
+                        "bound, reported); default auto: sparse from 1500 vehicles where it applies")
     p.set_defaults(func=cmd_risk)
 
     p = sub.add_parser("spacing", help="smallest spacing d that certifies a risk target")
