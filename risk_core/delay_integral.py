@@ -36,14 +36,18 @@ def _expm(m: np.ndarray, target: float = 0.5) -> np.ndarray:
     """Batched matrix exponential: degree-16 Taylor polynomial with scaling and squaring.
 
     Our matrices have 1-norm below 5 (``s1 < pi/2``, ``s2 < 1``); after scaling to
-    norm <= 1/2 the degree-16 Taylor truncation is below ``0.5**17 / 17! ~ 2e-19``.
+    norm <= 1/2 the degree-16 Taylor truncation is below ``0.5**17 / 17! ~ 2e-19``. The scaling is
+    chosen per matrix, so each point's value does not depend on the rest of the batch (chunking
+    changes nothing).
     The polynomial is evaluated by Paterson-Stockmeyer (powers up to ``A**4``, then
     Horner in ``A**4``): 6 products instead of 16. Works for any float dtype
     (``longdouble`` near the stability boundary) and for complex input (complex step).
     """
-    norm = float(np.abs(m).sum(axis=-2).max()) if m.size else 0.0
-    squarings = max(0, int(np.ceil(np.log2(norm / target)))) if norm > 0 else 0
-    a1 = m / m.dtype.type(2.0**squarings)
+    norms = np.abs(m).sum(axis=-2).max(axis=-1)  # per point: the result does not depend on the batch
+    with np.errstate(divide="ignore"):
+        counts = np.where(norms > 0, np.maximum(0, np.ceil(np.log2(norms / target))), 0).astype(int)
+    squarings = int(counts.max()) if counts.size else 0
+    a1 = m / (2.0 ** counts.astype(m.real.dtype))[:, None, None]
     a2 = a1 @ a1
     a3 = a2 @ a1
     a4 = a2 @ a2
@@ -56,8 +60,9 @@ def _expm(m: np.ndarray, target: float = 0.5) -> np.ndarray:
     result = block(3) + coef[16] * a4
     for j in (2, 1, 0):
         result = block(j) + a4 @ result
-    for _ in range(squarings):
-        result = result @ result
+    for k in range(squarings):
+        active = counts > k
+        result[active] = result[active] @ result[active]
     return result
 
 
@@ -129,7 +134,28 @@ def _gauss_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
-def _variance(s1: np.ndarray, s2: np.ndarray, precise: np.ndarray) -> np.ndarray:
+#: Points per batch of 8x8 matrices in :func:`_variance` (about 4 KB of temporaries per point): memory stays
+#: flat at a few tens of MB whatever the number of points.
+CHUNK_SIZE = 8192
+
+
+def _variance(s1: np.ndarray, s2: np.ndarray, precise: np.ndarray, *, chunk_size: int | None = None) -> np.ndarray:
+    """:func:`_variance_batch` over chunks of at most ``chunk_size`` points (default :data:`CHUNK_SIZE`).
+
+    Each point is computed independently of the others (the exponential scales each matrix by its own
+    norm), so chunked and unchunked values agree bit for bit.
+    """
+    size = CHUNK_SIZE if chunk_size is None else int(chunk_size)
+    if s1.size <= size:
+        return _variance_batch(s1, s2, precise)
+    out = np.empty(s1.shape, dtype=np.result_type(s1.dtype, s2.dtype))
+    for start in range(0, s1.size, size):
+        part = slice(start, start + size)
+        out[part] = _variance_batch(s1[part], s2[part], precise[part])
+    return out
+
+
+def _variance_batch(s1: np.ndarray, s2: np.ndarray, precise: np.ndarray) -> np.ndarray:
     """:func:`_lyapunov_variance` in float64, and in 80-bit long double where ``precise``.
 
     Near the boundary, and more so as ``s2 -> 1``, the boundary-value problem is

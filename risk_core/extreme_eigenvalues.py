@@ -267,4 +267,4 @@ def spectrum_enclosure(lap: sp.spmatrix, *, rtol: float = 1e-7) -> CertifiedSpec
     except (spla.ArpackNoConvergence, RuntimeError, ValueError):
         rho2, low2 = float("nan"), _mohar_lower(lap.tocsr())
     rhon, highn = _top_by_inertia(lap, top, rtol)
-    return CertifiedSpectrum(rho2, low2, rho2, rhon, rhon, highn, "enclosure")
+    return CertifiedSpectrum(rho2, low2, rho2 + slack, rhon, rhon, highn, "enclosure")

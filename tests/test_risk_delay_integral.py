@@ -96,3 +96,30 @@ def test_monotone_ceiling_is_the_minimum_of_f():
     assert np.all(np.diff(f[before]) < 0) and np.all(np.diff(f[~before]) > 0)
     assert rc.monotone_ceiling(1 / 3, 0.01) == pytest.approx(s1_star / 0.01, rel=1e-12)
     assert rc.monotone_ceiling_s1(1.5) == (0.0, math.inf)
+
+
+def test_chunked_equals_unchunked():
+    """Chunks of 7 points against one batch of 500: the same values."""
+    from risk_core.delay_integral import _prepare, _variance
+
+    rng = np.random.default_rng(11)
+    s2 = rng.uniform(1e-3, 0.99, 500)
+    s1 = rng.uniform(1e-9, 1.0, 500) * rc.stability_limit_s1_array(s2)
+    s1[:20] = rc.stability_limit_s1_array(s2[:20]) * (1 - 1e-7)  # long-double points near the boundary
+    flat1, flat2, _, ok, precise = _prepare(s1, s2)
+    whole = _variance(flat1[ok], flat2[ok], precise[ok], chunk_size=10**6)
+    chunked = _variance(flat1[ok], flat2[ok], precise[ok], chunk_size=7)
+    np.testing.assert_array_equal(chunked, whole)  # bit for bit: each point is scaled on its own
+    assert np.array_equal(rc.delay_integral(s1, s2)[ok], 2 * np.pi * _variance(flat1[ok], flat2[ok], precise[ok]))
+
+
+def test_memory_stays_flat_on_many_points():
+    """2e5 points in one call: the peak of traced allocations stays far below the ~4 KB/point of one batch."""
+    import tracemalloc
+
+    s1 = np.linspace(1e-3, 1.5, 200_000)
+    tracemalloc.start()
+    out = rc.delay_integral(s1, 1 / 300)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert np.all(np.isfinite(out)) and peak < 150e6  # unchunked: about 800 MB
