@@ -272,7 +272,7 @@ def sparse_pair_variances(pg: PlatoonGraph, expansion: CertifiedExpansion, *, c1
     >>> e = certified_expansion(0.5, 3.5, tau=0.01, beta=1/3)
     >>> v = sparse_pair_variances(pg, e, c1=0.01**3 / (2 * np.pi))
     >>> f1, f3 = delay_integral(np.array([0.01, 0.03]), 0.01 / 3)
-    >>> exact = 0.01**3 / (2 * np.pi) * (f1 + f3)  # (e_j^T q_2)^2 = (e_j^T q_3)^2 = 1 for both pairs
+    >>> exact = 0.01**3 / (2 * np.pi) * (0.5 * f1 + 1.5 * f3)  # (e_j^T q_2)^2 = 1/2, (e_j^T q_3)^2 = 3/2
     >>> bool(np.allclose(v.variance, exact, rtol=1e-10))
     True
     """

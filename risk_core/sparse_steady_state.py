@@ -15,7 +15,14 @@ import scipy.sparse as sp
 
 from risk_core.exceptions import InvalidParameterError
 from risk_core.expansion import CertifiedExpansion, certified_expansion
-from risk_core.extreme_eigenvalues import CertifiedSpectrum, gershgorin_max, inertia_below, spectrum_enclosure
+from risk_core.extreme_eigenvalues import (
+    DENSE_EIG_MAX_N,
+    CertifiedSpectrum,
+    certified_extremes,
+    gershgorin_max,
+    inertia_below,
+    spectrum_enclosure,
+)
 from risk_core.graphs import PlatoonGraph
 from risk_core.sparse_statistics import pair_structure_problem, sparse_pair_variances
 from risk_core.stability import StabilityReport, stability_ceiling
@@ -61,7 +68,14 @@ def _component_variances(pg: PlatoonGraph, *, tau: float, beta: float, c1: float
                          forced: bool) -> tuple[np.ndarray, CertifiedSpectrum, CertifiedExpansion, float] | None:
     """Variances of a connected component's consecutive pairs, its enclosure, expansion and rounding check."""
     lap = pg.laplacian_sparse()
-    spectrum = spectrum_enclosure(lap)
+    if pg.n <= DENSE_EIG_MAX_N:  # small component: dense eigenvalues, widened by their rounding
+        spectrum = certified_extremes(lap)
+        pad = 64 * np.finfo(float).eps * spectrum.lambda_max
+        spectrum = CertifiedSpectrum(spectrum.lambda2, spectrum.lambda2 - pad, spectrum.lambda2 + pad,
+                                     spectrum.lambda_max, spectrum.lambda_max - pad, spectrum.lambda_max + pad,
+                                     "dense")
+    else:
+        spectrum = spectrum_enclosure(lap)
     high = spectrum.lambda_max_high
     if high >= ceiling:  # lambda_n < ceiling is known (inertia): tighten the upper end below the ceiling
         high = eigenvalue_by_inertia(lap, pg.n - 1, spectrum.lambda_max_low, ceiling, rtol=1e-12)[1]
