@@ -36,6 +36,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 from numpy.polynomial import chebyshev as cheb
 
+from risk_core._limits import check_memory
 from risk_core.exceptions import InvalidParameterError
 from risk_core.expansion import CertifiedExpansion
 from risk_core.graphs import PlatoonGraph
@@ -219,6 +220,11 @@ def _pair_systems(pg: PlatoonGraph) -> tuple[_Woodbury, _Woodbury, int, int]:
 def _polynomial_part(pg: PlatoonGraph, expansion: CertifiedExpansion) -> np.ndarray:
     """``[D Q(tau L) D^T]_pp`` for every pair: Clenshaw on sparse matrices."""
     n = pg.n
+    spans = np.abs(np.diff(pg.edges, axis=1)).ravel()
+    span = int(spans[spans <= MAX_SPAN].max())  # long edges add fill only near their ends (a ring's corners)
+    reach = min(n, 2 * span * max(len(expansion.q_coef) - 1, 1) + 1)  # band of Q(tau L)
+    check_memory(f"the sparse method's matrix polynomial of degree {len(expansion.q_coef) - 1} on {n} vehicles",
+                 3 * 12.0 * n * reach, hint="use fewer vehicles, or method='dense' for a small dense graph")
     lap = pg.laplacian_sparse().tocsr()
     x = (2.0 * expansion.tau / expansion.s_high) * lap - sp.identity(n, format="csr")
     coef = expansion.q_coef

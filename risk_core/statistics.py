@@ -55,11 +55,13 @@ class SteadyState:
     Attributes
     ----------
     eigenvalues : ndarray, shape (n,)
-        Laplacian eigenvalues, ascending. NaN for the eigenvalues that were not computed because
+        Laplacian eigenvalues, ascending. NaN for the eigenvalues that were not computed: because
         ``lambda_n`` alone proved the platoon unstable before the dense eigendecomposition
-        (``lambda_1`` and ``lambda_n`` are then known).
+        (``lambda_1`` and ``lambda_n`` are then known), or by the sparse method (which knows the zero
+        eigenvalues, ``lambda_2`` and ``lambda_n``; their certified enclosures are in ``spectrum``).
     f_values : ndarray, shape (n,)
-        ``f(lambda_k tau, beta tau)``; ``inf`` for zero modes and modes outside S.
+        ``f(lambda_k tau, beta tau)``; ``inf`` for zero modes and modes outside S; NaN where the
+        eigenvalue was not computed.
     sigma : ndarray, shape (n-1,)
         Standard deviation of each distance; ``inf`` where no stationary law exists.
     stability : StabilityReport

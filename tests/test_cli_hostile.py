@@ -63,7 +63,7 @@ def csv_files(tmp_path):
 
 @pytest.mark.parametrize(("argv", "fragments"), [
     (["risk", "--graph", "complete:1000000000"], ["complete:1000000000", "of memory", "limit is 2 GB"]),
-    (["risk", "--graph", "path:100000"], ["dense 100000 x 100000", "320 GB", "limit is 2 GB"]),
+    (["risk", "--graph", "path:100000", "--method", "dense"], ["dense 100000 x 100000", "320 GB", "limit is 2 GB"]),
     (["risk", "--tau", "1e-300"], ["tau = 1e-300", "floating-point range"]),
     (["risk", "--beta", "1e-300"], ["beta = 1e-300", "beyond floating point"]),
     (["risk", "--graph", ""], ["--graph must not be empty", "complete:N"]),

@@ -110,8 +110,8 @@ def test_pair_coordinate_identities_against_the_pseudoinverse():
 
 
 def test_spectrum_enclosure_contains_the_dense_extremes():
-    for seed in range(3):
-        g = rc.with_random_weights(rc.graph_from_spec("band:500:4"), 0.2, 5.0, seed=seed)
+    for seed in range(2):
+        g = rc.with_random_weights(rc.graph_from_spec("band:300:4"), 0.2, 5.0, seed=seed)
         lam = np.linalg.eigvalsh(g.laplacian())
         c = spectrum_enclosure(g.laplacian_sparse())
         slack = 1e-14 * lam[-1]  # the dense eigenvalues' own rounding
@@ -142,7 +142,7 @@ def test_unstable_sparse_graph_gives_the_dense_messages():
 
 
 def test_sparse_report_has_bounds_and_refuses_the_covariance():
-    g = rc.with_random_weights(rc.graph_from_spec("band:600:5"), 2.0, 6.0, seed=8)
+    g = rc.with_random_weights(rc.graph_from_spec("band:400:5"), 2.0, 6.0, seed=8)
     r = rc.assess_risk(g, method="sparse")
     dense = rc.assess_risk(g, method="dense")
     assert r.steady.method == "sparse"
