@@ -3,7 +3,8 @@
 Vehicles are nodes ``0..n-1`` in platoon order. A graph can be given as a
 Laplacian, an adjacency matrix, a networkx graph, an edge list or a SPEC
 string (``complete:N``, ``path:N``, ``cycle:N``, ``pcycle:N:P``, ``band:N:R``,
-or the path of a CSV edge list with header ``u,v,weight``).
+``geometric:N:D:SEED``, ``communities:N:B:SEED``, or the path of a CSV edge list
+with header ``u,v,weight``).
 """
 
 from __future__ import annotations
@@ -229,7 +230,7 @@ _CSV_TEXT_BYTES = 40  # per byte of a CSV file: its text, its lines and the pars
 _CSV_ROW_BYTES = 1000  # per CSV row while it is parsed and validated row by row (Python objects)
 
 _SPEC_HELP = ("allowed: complete:N, path:N, cycle:N, pcycle:N:P (P even), band:N:R, geometric:N:D:SEED, "
-              "or the path of a CSV edge list with header u,v,weight")
+              "communities:N:B:SEED, or the path of a CSV edge list with header u,v,weight")
 
 
 def _spec_int(spec: str, text: str, name: str, low: int, high: int | None = None) -> int:
@@ -243,7 +244,7 @@ def _spec_int(spec: str, text: str, name: str, low: int, high: int | None = None
     return value
 
 
-_FAMILIES = {"complete": 1, "path": 1, "cycle": 1, "pcycle": 2, "band": 2, "geometric": 3}
+_FAMILIES = {"complete": 1, "path": 1, "cycle": 1, "pcycle": 2, "band": 2, "geometric": 3, "communities": 3}
 #: Seeds ``SEED, SEED + 1, ...`` tried by ``geometric:N:D:SEED`` for a connected graph.
 GEOMETRIC_TRIES = 100
 
@@ -267,6 +268,11 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
         range): N points uniform in the unit square, linked when closer than the radius
         whose expected mean degree is D (boundary effects included); the first of the
         seeds SEED, SEED + 1, ... (at most ``GEOMETRIC_TRIES``) that gives a connected graph;
+        ``communities:N:B:SEED``: two communities (a platoon formed from two groups): the
+        vehicles ``0..N-1`` are split at random (seeded) into halves of ``N // 2`` and
+        ``N - N // 2``, every pair inside a community is linked, and ``B`` random pairs across
+        the two are linked (the bridges, ``1 <= B <= (N // 2) (N - N // 2)``); adjacent
+        vehicles of different communities have no link unless a bridge joins them;
         otherwise the path of a CSV edge list (see :func:`read_edge_csv`).
     weight : float, default 1.0
         Weight of every edge of a named family (ignored for CSV files).
@@ -288,6 +294,10 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     n = _spec_int(spec, parts[1], "N", 3 if kind == "cycle" else 2)
     if kind == "geometric":
         return _geometric(spec, n, parts[2], _spec_int(spec, parts[3], "SEED", 0), weight)
+    if kind == "communities":
+        n = _spec_int(spec, parts[1], "N", 4)
+        bridges = _spec_int(spec, parts[2], "B", 1, (n // 2) * (n - n // 2))
+        return _communities(spec, n, bridges, _spec_int(spec, parts[3], "SEED", 0), weight)
     if kind == "pcycle":
         p = _spec_int(spec, parts[2], "P", 2, n - 1)
         if p % 2:
@@ -339,6 +349,26 @@ def _geometric(spec: str, n: int, degree_text: str, seed: int, weight: float) ->
             return PlatoonGraph(n, pairs[order], np.full(len(pairs), float(weight)))
     raise GraphError(f"graph SPEC {spec!r}: no connected graph for seeds {seed}..{seed + GEOMETRIC_TRIES - 1}; "
                      f"raise the mean degree D (connected graphs need about D >= ln N = {math.log(n):.1f})")
+
+
+def _communities(spec: str, n: int, bridges: int, seed: int, weight: float) -> PlatoonGraph:
+    """Two complete communities on a seeded random split of the vehicles, joined by ``bridges`` random links."""
+    check_memory(f"graph SPEC {spec!r} (about {n * n // 4 + bridges} edges)", _EDGE_BYTES * (n * n // 4 + bridges))
+    if not (isinstance(weight, (int, float, np.integer, np.floating)) and math.isfinite(weight) and weight >= 0):
+        raise GraphError(f"graph SPEC {spec!r}: weight {_plain(weight)!r} must be finite and >= 0")
+    rng = np.random.default_rng(seed)
+    member = np.zeros(n, dtype=bool)
+    member[rng.permutation(n)[: n - n // 2]] = True  # True: community B (the larger half)
+    u, v = np.triu_indices(n, 1)
+    same = member[u] == member[v]
+    cross = np.flatnonzero(~same)
+    chosen = np.zeros(u.size, dtype=bool)
+    chosen[same] = True
+    chosen[rng.choice(cross, size=bridges, replace=False)] = True
+    pairs = np.stack([u[chosen], v[chosen]], axis=1).astype(int)  # triu order: sorted by (u, v)
+    if weight == 0:
+        pairs = pairs[:0]
+    return PlatoonGraph(int(n), pairs, np.full(len(pairs), float(weight)))
 
 
 def with_random_weights(graph: PlatoonGraph, low: float = 0.8, high: float = 1.2, *, seed: int | None = 0) -> PlatoonGraph:

@@ -126,3 +126,20 @@ def test_geometric_family_is_a_disc_graph_of_the_seeded_points_with_the_asked_me
     assert abs(np.mean(degrees) - 10) < 0.3
     with pytest.raises(rc.GraphError, match="raise the mean degree"):
         rc.graph_from_spec("geometric:200:1:0")
+
+
+def test_communities_family_is_two_complete_halves_joined_by_the_asked_bridges():
+    g = rc.graph_from_spec("communities:24:3:1")
+    member = np.zeros(24, dtype=bool)
+    member[np.random.default_rng(1).permutation(24)[:12]] = True  # the documented seeded split
+    same = member[g.edges[:, 0]] == member[g.edges[:, 1]]
+    assert int(same.sum()) == 2 * 66 and int((~same).sum()) == 3  # two K12 and three bridges
+    assert nx.is_connected(g.to_networkx())
+    linked = {tuple(e) for e in g.edges.tolist()}
+    assert any((j, j + 1) not in linked for j in range(23))  # some adjacent vehicles are not linked
+    assert np.array_equal(g.edges, rc.graph_from_spec("communities:24:3:1").edges)  # reproducible
+    assert np.all(g.edges[:, 0] < g.edges[:, 1]) and np.all(g.weights == 1.0)
+    for bad, match in [("communities:24:0:1", "B must be in 1..144"), ("communities:3:1:0", "N must be >= 4"),
+                       ("communities:24:3", "wrong number of fields")]:
+        with pytest.raises(rc.GraphError, match=match):
+            rc.graph_from_spec(bad)
