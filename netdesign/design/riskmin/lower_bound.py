@@ -73,20 +73,38 @@ from __future__ import annotations
 
 import math
 import time
-import warnings
 from dataclasses import dataclass, field
 
-import cvxpy as cp
 import numpy as np
-import scipy.optimize
 
 import risk_core as rc
-from netdesign.design.certify import _edge_inner, _fixed_inner, _min_over_nu, _psd_part
-from netdesign.design.solvers import CLARABEL_OPTIONS, check_solver, laplacian_operator
+from netdesign.design.riskmin.bound_certificate import (  # noqa: F401  (re-exported for the tests)
+    _certified,
+    _certified_at,
+    _min_affine,
+    _row_values,
+    _shifted,
+    _tangent,
+)
+from netdesign.design.riskmin.bound_multipliers import check_pair_weights, kkt_pair_weights, with_floor
+from netdesign.design.riskmin.bound_relaxation import _Relaxation
+from netdesign.design.riskmin.bound_rows import (  # noqa: F401
+    _aggregate_parts,
+    _aggregate_row,
+    _pair_matrix,
+    _pair_rows,
+    _pole_family,
+    _Row,
+    _row_from_x,
+    _segment_x,
+    _spectrum,
+)
+from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, tangent_x
+from netdesign.design.solvers import check_solver
 from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import InfeasibleDesignError
 from risk_core._validation import check_positive
-from risk_core.minorants import fit_minorant, minorant_grid, prove_minorant
+from risk_core.minorants import minorant_grid
 
 __all__ = ["OBJECTIVES", "VALUE_RTOL", "RiskLowerBound", "risk_lower_bound"]
 
@@ -97,6 +115,11 @@ _MAX_ROUNDS = 4
 #: Stop the cutting-plane rounds once the bound is within this relative distance of the reference design.
 _CLOSE = 5e-3
 _DEFAULT_TIME = 60.0
+#: Largest ``n`` for which the convex relaxation (``n x n`` LMIs in cvxpy) is solved; above it the
+#: tangent certificates at the reference design are the bound.
+RELAX_MAX_N = 80
+#: Pair-weight floors tried for the tangent-optimal ``X`` rows (:mod:`.bound_xsdp`).
+_XSDP_FLOORS = (0.1,)
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,14 +189,6 @@ class RiskLowerBound:
         })
 
 
-def _pair_matrix(n: int) -> np.ndarray:
-    """``E`` of shape (n, n-1): column ``j`` is ``e_{j+1} - e_j`` (0-based nodes)."""
-    e = np.zeros((n, n - 1))
-    idx = np.arange(n - 1)
-    e[idx + 1, idx] = 1.0
-    e[idx, idx] = -1.0
-    return e
-
 
 def _uniform_weights(spec: DesignSpec, budget: float) -> np.ndarray:
     """Equal free weights spending the budget, clipped to the bounds and scaled into the ceiling."""
@@ -184,372 +199,6 @@ def _uniform_weights(spec: DesignSpec, budget: float) -> np.ndarray:
         w = np.maximum(w * spec.ceiling / top * (1 - 1e-9), spec.lower)
     return w
 
-
-def _pole_family(lam: np.ndarray, ceiling: float, count: int) -> np.ndarray:
-    lo = max(float(lam[1]), 1e-9 * ceiling)
-    hi = max(float(lam[-1]), lo)
-    return np.r_[0.0, np.geomspace(0.05 * lo, 20.0 * hi, count)] if count else np.zeros(1)
-
-
-@dataclass(frozen=True, eq=False)
-class _Row:
-    """One convex minorant ``h(w) = const + lin @ w + sum_i a[i] tr(V^T M_i(w)^{-1} V)``.
-
-    ``pair >= 0``: a per-pair row (``V = e_pair``, bounds ``sigma_pair^2 / c1``); ``pair == -1``:
-    an aggregate row (``V = vz``, bounds ``sum_j p_j sigma_j^2 / c1`` with ``sum p = 1``, or
-    ``sum_j sigma_j^2 / c1`` for the mean objective).
-    """
-
-    pair: int
-    const: float
-    lin: np.ndarray
-    a: np.ndarray
-    vz: np.ndarray
-
-
-def _spectrum(spec: DesignSpec, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    lam, q = np.linalg.eigh(spec.laplacian(w))
-    return lam, q
-
-
-def _pair_rows(spec: DesignSpec, w: np.ndarray, grid, poles: np.ndarray) -> list[_Row]:
-    """One proven minorant ``psi_j <= F`` on ``(0, ceiling]`` per pair, fitted to its measure at ``w``."""
-    lam, q = _spectrum(spec, w)
-    if lam[1] <= 1e-12 * max(1.0, lam[-1]):
-        return []
-    e = _pair_matrix(spec.n)
-    mass = (q[1:, 1:] - q[:-1, 1:]) ** 2
-    rows = []
-    for j in range(spec.n - 1):
-        psi = fit_minorant(lam[1:], mass[j], grid, poles)
-        psi = None if psi is None else prove_minorant(psi, grid)
-        if psi is None:
-            continue
-        ee = np.outer(e[:, j], e[:, j])
-        gmat = _edge_inner(spec, ee)
-        rows.append(_Row(j, 2.0 * psi.b + psi.k * _fixed_inner(spec, ee), psi.k * gmat, psi.a.copy(), e[:, [j]]))
-    return rows
-
-
-def _sigma2_gradient(spec: DesignSpec, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``sigma_j^2`` (shape (n-1,)) and ``d sigma_j^2 / d w_e`` (shape (n-1, m)) at ``w``, fixed edges included."""
-    p = spec.params
-    vg = rc.variance_gradient(spec.n, spec.edges, w, tau=p.tau, beta=p.beta, g=p.g,
-                              extra_laplacian=spec.laplacian(np.zeros(spec.m)))
-    return vg.variance, vg.gradient
-
-
-def _pair_weights(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
-    """Multipliers ``p`` (simplex) of the worst-pair problem at ``w``: KKT fit by NNLS on the free edges.
-
-    Any ``p`` gives a valid bound; the KKT multipliers of a local optimum make it tight.
-    Falls back to weights concentrated on the largest ``sigma_j`` when ``w`` is far from KKT.
-    """
-    sig2, grad = _sigma2_gradient(spec, w)
-    hi = spec.implied_upper(budget)
-    free = (w > spec.lower + 1e-9 * max(1.0, w.max())) & (w < hi * (1 - 1e-9))
-    k = spec.n - 1
-    if free.sum() >= 1:
-        scale = float(np.abs(grad[:, free]).max()) or 1.0
-        amat = np.hstack([grad[:, free].T / scale, np.ones((free.sum(), 1)), -np.ones((free.sum(), 1))])
-        amat = np.vstack([amat, np.r_[np.ones(k), 0.0, 0.0] * 10.0])
-        rhs = np.r_[np.zeros(free.sum()), 10.0]
-        sol, resid = scipy.optimize.nnls(amat, rhs)
-        p = sol[:k]
-        if p.sum() > 0 and resid < 1e-2 * np.sqrt(free.sum()):
-            return 0.98 * p / p.sum() + 0.02 / k
-    p = (sig2 / sig2.max()) ** 20
-    return 0.98 * p / p.sum() + 0.02 / k
-
-
-def _aggregate_row(spec: DesignSpec, w: np.ndarray, p: np.ndarray, grid, poles: np.ndarray,
-                   lower: float) -> _Row | None:
-    """The aggregate minorant of ``tr(F(L) P)``, ``P = E diag(p) E^T``, tangent at ``w`` (module notes)."""
-    n = spec.n
-    lam, q = _spectrum(spec, w)
-    if lam[1] <= lower:
-        return None
-    lam_nz, q_nz = lam[1:], q[:, 1:]
-    e = _pair_matrix(n)
-    mass = ((e.T @ q_nz) ** 2 * p[:, None]).sum(axis=0)  # sum_j p_j (e_j^T q_k)^2
-    g = np.sqrt(grid.f(lam_nz))
-    psi = fit_minorant(lam_nz, mass * g, grid, poles, power=0.5, lower=lower)
-    psi = None if psi is None else prove_minorant(psi, grid, power=0.5, lower=lower)
-    if psi is None:
-        return None
-    # work in the eigenbasis of L(w) on the complement of 1, where psi(L) is diagonal
-    psi_d = psi(lam_nz)
-    pmat = (e * p) @ e.T
-    pr = q_nz.T @ pmat @ q_nz
-    pr = 0.5 * (pr + pr.T)
-    ev, vec = np.linalg.eigh(pr)
-
-    def sym_xp(xr: np.ndarray) -> np.ndarray:
-        return 0.5 * (xr @ pr + pr @ xr)
-
-    def value(xr: np.ndarray) -> float:  # 2 tr(psi Z) - tr(X^2 P)
-        return 2.0 * float(np.sum(psi_d * np.diag(sym_xp(xr)))) - float(np.sum((xr @ xr) * pr))
-
-    # X1 = psi(L) + t Pi with the least t making sym(X1 P) PSD (exact at a KKT point of the
-    # weighted problem), X2 = psi(L) pinched in the eigenbasis of P (always admissible); the best
-    # point of the segment (the objective is concave, the constraint convex)
-    ph = (vec / np.sqrt(ev)) @ vec.T
-    x1 = np.diag(psi_d)
-    x1 = x1 + max(0.0, -float(np.linalg.eigvalsh(ph @ sym_xp(x1) @ ph)[0])) * np.eye(n - 1)
-    x2 = (vec * np.einsum("ki,k,ki->i", vec, psi_d, vec)) @ vec.T
-    h0, h1, hm = value(x2), value(x1), value(0.5 * (x1 + x2))
-    curv = 2.0 * (h0 + h1 - 2.0 * hm)  # h(theta) = h0 + slope theta + curv theta^2 / 2, curv <= 0
-    slope = h1 - h0 - 0.5 * curv
-    theta = 1.0 if curv >= 0 else float(np.clip(-slope / curv, 0.0, 1.0))
-    theta = max((0.0, 1.0, theta), key=lambda th: value(x2 + th * (x1 - x2)))
-    xr = x2 + theta * (x1 - x2)
-    # in floating point, raise X by delta Pi until sym(X P) is PSD; keep its positive part only
-    # (dropping PSD parts of Z lowers the row: still valid)
-    for _ in range(5):
-        zev, zvec = np.linalg.eigh(sym_xp(xr))
-        if zev[0] >= 0:
-            break
-        xr = xr + (-2.0 * float(zev[0]) / float(ev[0]) + 1e-300) * np.eye(n - 1)
-    else:
-        return None
-    x = q_nz @ xr @ q_nz.T
-    keep = zev > 1e-12 * zev[-1]
-    vz = q_nz @ (zvec[:, keep] * np.sqrt(zev[keep]))  # Z = vz vz^T, orthogonal to 1
-    z = vz @ vz.T
-    const = 2.0 * psi.b * float(np.trace(z)) - float(np.trace(x @ x @ pmat)) + 2.0 * psi.k * _fixed_inner(spec, z)
-    return _Row(-1, const, 2.0 * psi.k * _edge_inner(spec, z), 2.0 * psi.a, vz)
-
-
-def _shifted(n: int, c: float, mu: float) -> np.ndarray:
-    """``M_i - L``: ``c I``, or ``mu 11^T / n`` for the pole at 0."""
-    return np.full((n, n), mu / n) if c == 0 else c * np.eye(n)
-
-
-def _row_values(spec: DesignSpec, w: np.ndarray, rows: list[_Row], poles: np.ndarray, mu: float) -> np.ndarray:
-    """Every row's value at ``w``, exactly (dense solves)."""
-    lap = spec.laplacian(w)
-    n = spec.n
-    inv = [np.linalg.inv(lap + _shifted(n, c, mu)) for c in poles]
-    out = []
-    for r in rows:
-        val = r.const + float(r.lin @ w)
-        for i in np.flatnonzero(r.a > 0):
-            val += r.a[i] * float(np.sum(r.vz * (inv[i] @ r.vz)))
-        out.append(val)
-    return np.array(out)
-
-
-def _tangent(spec: DesignSpec, rows: list[_Row], poles: np.ndarray, mu: float, pi: np.ndarray,
-             w_at: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """``(alpha, K, g)`` with ``sum_r pi_r h_r(w) >= alpha + <L(w), K> + g @ w`` for every ``w`` (tangent at ``w_at``).
-
-    Uses ``tr(V^T M^{-1} V) >= 2 tr(U^T V) - tr(U^T M U)`` with ``U = M(w_at)^{-1} V``; ``<L(w), K>``
-    includes the fixed edges.
-    """
-    n = spec.n
-    lap = spec.laplacian(w_at)
-    kmat = np.zeros((n, n))
-    lin = np.zeros(spec.m)
-    alpha = 0.0
-    for r, wt in zip(rows, pi):
-        alpha += wt * r.const
-        lin += wt * r.lin
-    for i, c in enumerate(poles):
-        idx = [t for t, r in enumerate(rows) if r.a[i] > 0 and pi[t] > 0]
-        if not idx:
-            continue
-        extra = _shifted(n, c, mu)
-        m_inv = np.linalg.inv(lap + extra)
-        for t in idx:
-            r = rows[t]
-            d = pi[t] * r.a[i]
-            u = m_inv @ r.vz
-            alpha += d * (2.0 * float(np.sum(u * r.vz)) - float(np.sum(u * (extra @ u))))
-            kmat -= d * (u @ u.T)
-    return alpha, kmat, lin
-
-
-def _min_affine(spec: DesignSpec, budget: float, tangent: tuple[float, np.ndarray, np.ndarray], y: np.ndarray | None,
-                zl: np.ndarray | None, ell: float, mu: float) -> float:
-    """Exact minimum of the tangent minus ``<Y, ceiling I - L> + <Z_l, L + mu 11^T/n - ell I>`` over box and budget."""
-    alpha, kmat, lin = tangent
-    g = kmat.copy()
-    const = alpha
-    if y is not None:
-        g += y
-        const -= spec.ceiling * float(np.trace(y))
-    if zl is not None:
-        g -= zl
-        const += -mu * float(zl.sum()) / spec.n + ell * float(np.trace(zl))
-    const += _fixed_inner(spec, g)
-    if spec.m:
-        ge = _edge_inner(spec, g) + lin
-        const -= _min_over_nu(-ge, spec.lower, spec.implied_upper(budget), budget - spec.fixed_sum)
-    return const
-
-
-def _certified(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float, pi: np.ndarray,
-               w_at: np.ndarray, y: np.ndarray | None, zl: np.ndarray | None = None, ell: float = 0.0) -> float:
-    """The weak-duality bound of the module notes, for row weights ``pi`` (valid for any ``pi``, ``w_at``, ``Y``)."""
-    tangent = _tangent(spec, rows, poles, mu, pi, w_at)
-    best = _min_affine(spec, budget, tangent, None, None, ell, mu)
-    if y is not None or zl is not None:
-        best = max(best, _min_affine(spec, budget, tangent, y, zl, ell, mu))
-    return best
-
-
-def _certified_at(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float,
-                  w_at: np.ndarray) -> float:
-    """The bound of one row tangent at ``w_at``, with ``Y = gamma Q_t Q_t^T`` on the eigenspace of ``L(w_at)``
-    at the ceiling (``gamma`` by a search: the bound is concave in ``gamma``); no solver involved."""
-    tangent = _tangent(spec, rows, poles, mu, np.ones(len(rows)) / len(rows), w_at)
-    best = _min_affine(spec, budget, tangent, None, None, 0.0, mu)
-    lam, q = np.linalg.eigh(spec.laplacian(w_at))
-    top = q[:, lam >= spec.ceiling * (1 - 1e-5)]
-    if top.shape[1] == 0:
-        return best
-    proj = top @ top.T
-    scale = float(np.abs(_edge_inner(spec, tangent[1]) + tangent[2]).max()) or 1.0
-
-    def bound(gamma: float) -> float:
-        return _min_affine(spec, budget, tangent, gamma * proj, None, 0.0, mu)
-
-    gammas = np.r_[0.0, np.geomspace(1e-6, 1e3, 46)] * scale
-    vals = np.array([bound(g) for g in gammas])
-    i = int(np.argmax(vals))
-    lo, hi = gammas[max(i - 1, 0)], gammas[min(i + 1, gammas.size - 1)]
-    res = scipy.optimize.minimize_scalar(lambda g: -bound(g), bounds=(lo, hi), method="bounded",
-                                         options={"xatol": 1e-10 * max(hi, 1e-300)})
-    return max(best, float(vals[i]), -float(res.fun))
-
-
-class _Relaxation:
-    """The convex programme over the rows (scaled: weights by ``s``, objective by ``f_scale``)."""
-
-    def __init__(self, spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, objective: str,
-                 s: float, f_scale: float, ell: float) -> None:
-        n, m = spec.n, spec.m
-        self.w = cp.Variable(m, nonneg=True)
-        vec = laplacian_operator(n, spec.edges) @ self.w
-        if spec.fixed_edges.size:
-            vec = vec + spec.laplacian(np.zeros(m)).ravel(order="F") / s
-        lap = cp.reshape(vec, (n, n), order="F")
-        e = _pair_matrix(n)
-        cons: list[cp.Constraint] = []
-        pair_rows = [t for t, r in enumerate(rows) if r.pair >= 0]
-        agg_rows = [t for t, r in enumerate(rows) if r.pair < 0]
-        values: list[cp.Expression] = [None] * len(rows)  # type: ignore[list-item]
-        ones = np.full((n, n), 1.0 / n)
-        mu_hat = max(1.0, 2.0 * ell / s)
-        self.mu = mu_hat * s
-        for i, c in enumerate(poles):
-            shift = mu_hat * ones if c == 0 else (c / s) * np.eye(n)
-            users = [t for t in pair_rows if rows[t].a[i] > 0]
-            if users:
-                sv = cp.Variable((n - 1, n - 1), symmetric=True)
-                cons.append(cp.bmat([[lap + shift, e], [e.T, sv]]) >> 0)
-                diag = cp.diag(sv)
-                for t in users:
-                    term = rows[t].a[i] / (s * f_scale) * diag[rows[t].pair]
-                    values[t] = term if values[t] is None else values[t] + term
-            for t in agg_rows:
-                if rows[t].a[i] > 0:
-                    vz = rows[t].vz
-                    tv = cp.Variable((vz.shape[1], vz.shape[1]), symmetric=True)
-                    cons.append(cp.bmat([[lap + shift, vz], [vz.T, tv]]) >> 0)
-                    term = rows[t].a[i] / (s * f_scale) * cp.trace(tv)
-                    values[t] = term if values[t] is None else values[t] + term
-        lin = np.array([r.lin for r in rows]) * (s / f_scale)
-        const = np.array([r.const for r in rows]) / f_scale
-        phi = [const[t] + lin[t] @ self.w + (0 if values[t] is None else values[t]) for t in range(len(rows))]
-        self.ceiling = spec.ceiling / s * np.eye(n) - lap >> 0
-        cons.append(self.ceiling)
-        self.lower_lmi = lap + mu_hat * ones - (ell / s) * np.eye(n) >> 0
-        cons.append(self.lower_lmi)
-        cons.append(cp.sum(self.w) <= (budget - spec.fixed_sum) / s)
-        if np.any(spec.lower > 0):
-            cons.append(self.w >= spec.lower / s)
-        fin = np.isfinite(spec.upper)
-        if fin.any():
-            cons.append(self.w[np.flatnonzero(fin)] <= spec.upper[fin] / s)
-        self.rows = rows
-        self.objective = objective
-        if objective == "worst":
-            self.t = cp.Variable()
-            self.epi = [self.t >= phi[t] for t in range(len(rows))]
-            goal = self.t
-        else:
-            tp = cp.Variable(n - 1)
-            self.t = cp.Variable()
-            self.epi = [(tp[rows[t].pair] if rows[t].pair >= 0 else self.t) >= phi[t] for t in range(len(rows))]
-            self.sum_con = self.t >= cp.sum(tp) if pair_rows else None
-            if self.sum_con is not None:
-                cons.append(self.sum_con)
-            goal = self.t
-        cons.extend(self.epi)
-        self.problem = cp.Problem(cp.Minimize(goal), cons)
-        self.s, self.f_scale = s, f_scale
-
-    def solve(self, solver: str, time_limit: float) -> tuple[str, str]:
-        opts: dict[str, object] = dict(CLARABEL_OPTIONS)
-        if solver == "scs":
-            opts = {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 100_000, "time_limit_secs": max(time_limit, 1.0)}
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                self.problem.solve(solver=solver.upper(), **opts)
-        except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
-            return "error", f"{type(exc).__name__}: {exc}"
-        return str(self.problem.status), ""
-
-    def weights(self, n: int) -> np.ndarray | None:
-        """Row weights for the certificate from the solver's multipliers (clipped, normalised)."""
-        vals = [c.dual_value for c in self.epi]
-        if any(v is None for v in vals):
-            return None
-        pi = np.clip(np.array([float(np.asarray(v).ravel()[0]) for v in vals]), 0.0, None)
-        if self.objective == "worst":
-            tot = pi.sum()
-            return pi / tot if tot > 0 else None
-        pair = np.array([r.pair for r in self.rows])
-        theta0 = 0.0
-        if self.sum_con is not None and self.sum_con.dual_value is not None:
-            theta0 = max(float(np.asarray(self.sum_con.dual_value).ravel()[0]), 0.0)
-        tot = theta0 + pi[pair < 0].sum()
-        if tot <= 0:
-            return None
-        pi, theta0 = pi / tot, theta0 / tot
-        for j in range(n - 1):  # every pair's weights must sum to theta0
-            idx = np.flatnonzero(pair == j)
-            if idx.size == 0:
-                if theta0 > 0:
-                    return None
-                continue
-            ssum = pi[idx].sum()
-            pi[idx] = theta0 * (pi[idx] / ssum if ssum > 0 else np.eye(idx.size)[0])
-        return pi
-
-    def pair_weights(self, pi: np.ndarray, n: int) -> np.ndarray:
-        """The pair weights ``p`` implied by row weights (aggregate rows spread theirs evenly)."""
-        p = np.zeros(n - 1)
-        for r, wt in zip(self.rows, pi):
-            if r.pair >= 0:
-                p[r.pair] += wt
-        rest = 1.0 - p.sum()
-        return p + max(rest, 0.0) / (n - 1)
-
-    def _scaled_dual(self, con: cp.Constraint) -> np.ndarray | None:
-        y = con.dual_value
-        if y is None:
-            return None
-        # scaled problem: <Y_hat, (.)/s> with objective value / f_scale -> Y = Y_hat f_scale / s
-        return _psd_part(np.asarray(y, dtype=float)) * self.f_scale / self.s
-
-    def ceiling_dual(self) -> np.ndarray | None:
-        return self._scaled_dual(self.ceiling)
-
-    def lower_dual(self) -> np.ndarray | None:
-        return self._scaled_dual(self.lower_lmi)
 
 
 def _split_bound(spec: DesignSpec, ell: float, objective: str) -> float:
@@ -585,9 +234,141 @@ def _check_inputs(spec: DesignSpec, budget: float, objective: str, reference_wei
     return budget, ref, limit
 
 
+@dataclass(frozen=True, eq=False)
+class _Setup:
+    """The reference design and what every round shares."""
+
+    objective: str
+    c1: float
+    grid: object
+    poles: np.ndarray
+    s: float
+    f_scale: float
+    ref: np.ndarray
+    ref_obj: float
+    feasible_ref: bool
+    ell: float
+    split: float
+
+    def to_value(self, g: float) -> float:
+        g = float(g) * (1 - VALUE_RTOL)
+        if g <= 0:
+            return 0.0
+        return math.sqrt(self.c1 * g) if self.objective == "worst" else self.c1 * g
+
+    def reference_value(self) -> float:
+        return math.sqrt(self.c1 * self.ref_obj) if self.objective == "worst" else self.c1 * self.ref_obj
+
+
+def _setup(spec: DesignSpec, budget: float, objective: str, ref: np.ndarray | None) -> _Setup:
+    p = spec.params
+    n = spec.n
+    c1 = rc.variance_constant(tau=p.tau, g=p.g)
+    grid = minorant_grid(p.tau, p.beta, spec.ceiling)
+    given = ref is not None and np.linalg.eigvalsh(spec.laplacian(ref))[1] > 1e-12
+    if not given:
+        ref = _uniform_weights(spec, budget)
+    lam_ref = np.linalg.eigvalsh(spec.laplacian(ref))
+    poles = _pole_family(lam_ref, spec.ceiling, 6 if n <= 40 else 3)
+    s = min(max(2.0 * budget / (n - 1), 1e-12), spec.ceiling)
+    f_scale = float(grid.f(np.array([s]))[0])
+    state = rc.steady_state(spec.graph(ref), tau=p.tau, beta=p.beta, g=p.g)
+    ref_obj = float(state.sigma.max() ** 2 if objective == "worst" else np.sum(state.sigma**2)) / c1
+    feasible_ref = bool(ref.sum() + spec.fixed_sum <= budget * (1 + 1e-9)
+                        and lam_ref[-1] <= spec.ceiling * (1 + 1e-9) and np.isfinite(ref_obj))
+    # designs with lambda_2 < ell are bounded by _split_bound; the rows cover lambda_2 >= ell
+    ell = 0.25 * float(lam_ref[1])
+    while ell > grid.lam[0] * 2 and _split_bound(spec, ell, objective) < 4.0 * ref_obj:
+        ell *= 0.5
+    ell = max(ell, float(grid.lam[1]))
+    return _Setup(objective, c1, grid, poles, s, f_scale, ref, ref_obj, feasible_ref, ell,
+                  _split_bound(spec, ell, objective))
+
+
+def _close(st: _Setup, value: float) -> bool:
+    return st.feasible_ref and value >= (1 - _CLOSE) * st.reference_value()
+
+
+def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray
+                    ) -> tuple[list[_Row], list[float], bool]:
+    """The rows at the reference design and the certified value of each one's tangent there (no relaxation).
+
+    First the aggregate row with the segment ``X``; if its certificate is not within ``_CLOSE`` of
+    the reference, the tangent-optimal ``X`` rows (:mod:`.bound_xsdp`, small ``n``). Falls back to
+    the per-pair rows when no aggregate minorant can be fitted (then returns ``pair_rounds``).
+    """
+    agg = _aggregate_parts(spec, st.ref, p_ref, st.grid, st.poles, st.ell)
+    row = None if agg is None else _row_from_x(spec, agg, _segment_x(agg))
+    if row is None:
+        return _pair_rows(spec, st.ref, st.grid, st.poles), [], True
+    rows = [row]
+    values = [st.to_value(min(_certified_at(spec, budget, rows, st.poles, st.s, st.ref), st.split))]
+    if _close(st, values[0]) or spec.n > XSDP_MAX_N or st.objective != "worst":
+        return rows, values, False
+    for floor in _XSDP_FLOORS:
+        agg_f = _aggregate_parts(spec, st.ref, with_floor(p_ref, floor), st.grid, st.poles, st.ell)
+        xr = None if agg_f is None else tangent_x(spec, budget, st.ref, agg_f, st.ref_obj)
+        row = None if xr is None else _row_from_x(spec, agg_f, xr)
+        if row is None:
+            continue
+        rows.append(row)
+        values.append(st.to_value(min(_certified_at(spec, budget, [row], st.poles, st.s, st.ref), st.split)))
+    return rows, values, False
+
+
+
+
+@dataclass
+class _Progress:
+    rows: list[_Row]
+    values: list[float] = field(default_factory=list)
+    solver_values: list[float] = field(default_factory=list)
+    best_value: float = 0.0
+    best_w: np.ndarray | None = None
+    message: str = ""
+    used_solver: str = "none"
+
+
+def _relaxation_rounds(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, pr: _Progress,
+                       pair_rounds: bool, name: str, start: float, limit: float) -> None:
+    """Cutting-plane rounds of the convex relaxation (module notes), updating ``pr`` in place."""
+    n = spec.n
+    for _ in range(_MAX_ROUNDS):
+        if not pr.rows:
+            pr.message = "no minorant could be fitted and proven"
+            return
+        if _close(st, pr.best_value) or time.perf_counter() - start > limit:
+            return  # the bound meets the reference design, or the time is up
+        pr.used_solver = name
+        prog = _Relaxation(spec, budget, pr.rows, st.poles, st.objective, st.s, st.f_scale, st.ell)
+        status, msg = prog.solve(name, limit - (time.perf_counter() - start))
+        if prog.w.value is None:
+            pr.message = f"solver {name} returned {status} {msg}".strip()
+            return
+        w_sdp = np.clip(np.asarray(prog.w.value, dtype=float) * st.s, spec.lower, spec.implied_upper(budget))
+        pi = prog.weights(n)
+        pr.solver_values.append(st.to_value(float(prog.problem.value) * st.f_scale))
+        if pi is not None and np.linalg.eigvalsh(spec.laplacian(w_sdp))[1] > 0:
+            g = _certified(spec, budget, pr.rows, st.poles, prog.mu, pi, w_sdp, prog.ceiling_dual(),
+                           prog.lower_dual(), st.ell)
+            v = st.to_value(min(g, st.split))
+            pr.values.append(v)
+            if v > pr.best_value:
+                pr.best_value, pr.best_w = v, w_sdp
+        if len(pr.values) >= 3 and pr.values[-1] <= pr.values[-2] * (1 + 1e-3):
+            return
+        p_new = prog.pair_weights(pi, n) if pi is not None and st.objective == "worst" else p_ref
+        new = [] if (agg := _aggregate_row(spec, w_sdp, p_new, st.grid, st.poles, st.ell)) is None else [agg]
+        if pair_rounds:
+            new.extend(_pair_rows(spec, w_sdp, st.grid, st.poles))
+        if not new:
+            return
+        pr.rows.extend(new)
+
+
 def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst",
-                     reference_weights: np.ndarray | None = None, solver: str | None = None,
-                     time_limit: float | None = None) -> RiskLowerBound:
+                     reference_weights: np.ndarray | None = None, pair_weights: np.ndarray | None = None,
+                     solver: str | None = None, time_limit: float | None = None) -> RiskLowerBound:
     """Certified lower bound on the risk-minimal objective over all feasible weights.
 
     Parameters
@@ -601,9 +382,16 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     reference_weights : ndarray of shape (m,), optional
         Free weights of a good design (e.g. the optimiser's best local design): the
         minorant is fitted, and the certificate first evaluated, there. At a local optimum
-        the bound is within about 0.3% of it with no solver call. Default: equal weights
-        spending the budget (scaled into the ceiling), followed by cutting-plane rounds of
-        the convex relaxation; markedly weaker for large sparse problems (see the README).
+        the bound is within about 0.3% of it with no solver call on banded candidates.
+        Default: equal weights spending the budget (scaled into the ceiling), followed by
+        cutting-plane rounds of the convex relaxation; markedly weaker for large sparse problems.
+    pair_weights : ndarray of shape (n-1,), optional
+        ``objective="worst"``: the multipliers ``p`` of the active pairs at the reference design
+        (non-negative; normalised onto the simplex), e.g. from the local optimiser. Any
+        ``p`` gives a valid bound; the KKT multipliers make it tight. Default: fitted at the
+        reference design from the near-active pairs' gradients
+        (:func:`.bound_multipliers.kkt_pair_weights`, ``O(n^3 + |active| m n r)``). Ignored for
+        ``mean`` (whose pair weights are all 1).
     solver : {"clarabel", "scs"}, optional
         Default: Clarabel for up to 40 vehicles, SCS above.
     time_limit : float, optional
@@ -618,104 +406,42 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     Raises
     ------
     InvalidParameterError
-        Bad budget, objective, reference weights, solver or time limit.
+        Bad budget, objective, reference weights, pair weights, solver or time limit.
     InfeasibleDesignError
         Budget below what the fixed edges and lower bounds use.
+
+    Examples
+    --------
+    >>> from netdesign.design.spec import make_spec
+    >>> b = risk_lower_bound(make_spec("band:8:2"), 20.0)
+    >>> b.status, bool(0 < b.value <= b.reference_sigma_max)
+    ('certified', True)
     """
     start = time.perf_counter()
     budget, ref, limit = _check_inputs(spec, budget, objective, reference_weights, time_limit)
+    p_given = None
+    if pair_weights is not None and objective == "worst":
+        p_given = check_pair_weights(pair_weights, spec.n)
     name = check_solver(solver, spec.n)
-    p = spec.params
     n = spec.n
-    c1 = rc.variance_constant(tau=p.tau, g=p.g)
-    grid = minorant_grid(p.tau, p.beta, spec.ceiling)
-    given = ref is not None and np.linalg.eigvalsh(spec.laplacian(ref))[1] > 1e-12
-    if not given:
-        ref = _uniform_weights(spec, budget)
-    lam_ref = np.linalg.eigvalsh(spec.laplacian(ref))
-    poles = _pole_family(lam_ref, spec.ceiling, 6 if n <= 40 else 3)
-    s = min(max(2.0 * budget / (n - 1), 1e-12), spec.ceiling)
-    f_scale = float(grid.f(np.array([s]))[0])
-
-    def to_value(g: float) -> float:
-        g = float(g) * (1 - VALUE_RTOL)
-        if g <= 0:
-            return 0.0
-        return math.sqrt(c1 * g) if objective == "worst" else c1 * g
-
-    state = rc.steady_state(spec.graph(ref), tau=p.tau, beta=p.beta, g=p.g)
-    ref_obj = float(state.sigma.max() ** 2 if objective == "worst" else np.sum(state.sigma**2)) / c1
-    feasible_ref = (ref.sum() + spec.fixed_sum <= budget * (1 + 1e-9)
-                    and lam_ref[-1] <= spec.ceiling * (1 + 1e-9) and np.isfinite(ref_obj))
-    # designs with lambda_2 < ell are bounded by _split_bound; the relaxation covers lambda_2 >= ell
-    ell = 0.25 * float(lam_ref[1])
-    while ell > grid.lam[0] * 2 and _split_bound(spec, ell, objective) < 4.0 * ref_obj:
-        ell *= 0.5
-    ell = max(ell, float(grid.lam[1]))
-    split = _split_bound(spec, ell, objective)
-
-    rows: list[_Row] = []
-    p_ref = _pair_weights(spec, ref, budget) if objective == "worst" else np.ones(n - 1)
-    agg = _aggregate_row(spec, ref, p_ref, grid, poles, ell)
-    # the per-pair minorants are the fallback when the aggregate one cannot be fitted or proven
-    pair_rounds = agg is None
-    rows = [agg] if agg is not None else _pair_rows(spec, ref, grid, poles)
-    fit_ratio = None
-    if rows:
-        fit_ratio = float(np.max(_row_values(spec, ref, rows, poles, s)) / ref_obj)
-    values: list[float] = []
-    solver_values: list[float] = []
-    best_value, best_w, message = 0.0, None, ""
-    used_solver = "none"
-    if agg is not None:  # the tangent certificate at the reference itself: no solver needed
-        v = to_value(min(_certified_at(spec, budget, rows, poles, s, ref), split))
-        values.append(v)
-        best_value, best_w = v, ref
-    for _ in range(_MAX_ROUNDS):
-        if not rows:
-            message = "no minorant could be fitted and proven"
-            break
-        if feasible_ref and best_value >= (1 - _CLOSE) * to_value(ref_obj):
-            break  # the bound meets the reference design: nothing left to gain
-        if time.perf_counter() - start > limit:
-            break
-        used_solver = name
-        prog = _Relaxation(spec, budget, rows, poles, objective, s, f_scale, ell)
-        status, msg = prog.solve(name, limit - (time.perf_counter() - start))
-        if prog.w.value is None:
-            message = f"solver {name} returned {status} {msg}".strip()
-            break
-        w_sdp = np.clip(np.asarray(prog.w.value, dtype=float) * s, spec.lower, spec.implied_upper(budget))
-        pi = prog.weights(n)
-        solver_values.append(to_value(float(prog.problem.value) * f_scale))
-        if pi is not None and np.linalg.eigvalsh(spec.laplacian(w_sdp))[1] > 0:
-            g = _certified(spec, budget, rows, poles, prog.mu, pi, w_sdp, prog.ceiling_dual(), prog.lower_dual(), ell)
-            v = to_value(min(g, split))
-            values.append(v)
-            if v > best_value:
-                best_value, best_w = v, w_sdp
-        if len(values) >= 3 and values[-1] <= values[-2] * (1 + 1e-3):
-            break
-        added = 0
-        if pi is not None and objective == "worst":
-            agg = _aggregate_row(spec, w_sdp, prog.pair_weights(pi, n), grid, poles, ell)
-        else:
-            agg = _aggregate_row(spec, w_sdp, p_ref, grid, poles, ell)
-        if agg is not None:
-            rows.append(agg)
-            added += 1
-        if pair_rounds:
-            new = _pair_rows(spec, w_sdp, grid, poles)
-            rows.extend(new)
-            added += len(new)
-        if added == 0:
-            break
-    seconds = time.perf_counter() - start
-    status = "certified" if best_value > 0 else "failed"
-    if not message:
-        message = (f"certified lower bound after {len(values)} round(s)" if status == "certified"
-                   else "no round produced a positive certified bound")
-    return RiskLowerBound(objective, best_value, status, message, seconds, used_solver, len(values), tuple(values),
-                          tuple(solver_values), len(rows), tuple(float(c) for c in poles), best_w,
-                          float(math.sqrt(c1 * ref_obj) if objective == "worst" else c1 * ref_obj)
-                          if feasible_ref else None, fit_ratio, ell)
+    st = _setup(spec, budget, objective, ref)
+    if objective != "worst":
+        p_ref = np.ones(n - 1)
+    else:
+        p_ref = with_floor(p_given) if p_given is not None else kkt_pair_weights(spec, st.ref, budget)
+    rows, first, pair_rounds = _reference_rows(spec, budget, st, p_ref)
+    fit_ratio = float(np.max(_row_values(spec, st.ref, rows, st.poles, st.s)) / st.ref_obj) if rows else None
+    pr = _Progress(rows, [max(first)] if first else [])  # round 0: the best tangent certificate at the reference
+    if first:
+        pr.best_value, pr.best_w = max(first), st.ref
+    if n <= RELAX_MAX_N:
+        _relaxation_rounds(spec, budget, st, p_ref, pr, pair_rounds, name, start, limit)
+    elif not rows:
+        pr.message = "no minorant could be fitted and proven"
+    status = "certified" if pr.best_value > 0 else "failed"
+    message = pr.message or (f"certified lower bound after {len(pr.values)} round(s)" if status == "certified"
+                             else "no round produced a positive certified bound")
+    return RiskLowerBound(objective, pr.best_value, status, message, time.perf_counter() - start, pr.used_solver,
+                          len(pr.values), tuple(pr.values), tuple(pr.solver_values), len(pr.rows),
+                          tuple(float(c) for c in st.poles), pr.best_w,
+                          st.reference_value() if st.feasible_ref else None, fit_ratio, st.ell)

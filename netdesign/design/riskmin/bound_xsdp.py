@@ -1,0 +1,90 @@
+r"""The ``X`` of an aggregate row that maximises its tangent certificate at the reference design (a small SDP).
+
+The aggregate row ``h_X(w) = 2 tr(psi(L(w)) Z) - tr(X^2 P)``, ``Z = sym(X P) >= 0``, is tight at ``w0``
+with ``X = psi(L0)`` only when ``sym(psi(L0) P)`` is PSD, i.e. when ``psi(L0)`` nearly commutes with
+``P = E diag(p) E^T``. When the active pairs' vectors spread over the spectrum (adjacent vehicles not
+linked: geometric and clustered candidates), it is far from PSD, and the admissible ``X`` of
+:func:`.bound_rows._segment_x` lose up to 60 % of ``h(w0)``: that, not the fit of ``psi``, is why the
+bound was loose there.
+
+Everything the tangent certificate needs is affine or concave in ``X`` (in the eigenbasis of
+``L0 = Q diag(lam) Q^T``, ``X_r = Q^T X Q``, ``Z_r = sym(X_r P_r)``, ``u_e = Q^T b_e``):
+
+* ``h_X(w0) = 2 sum_k psi(lam_k) (Z_r)_kk - |X_r P_r^{1/2}|_F^2`` (concave),
+* ``d h_X / d w_e (w0) = u_e^T (H o Z_r) u_e`` with ``H = 2 k 11^T - 2 sum_i a_i d_i d_i^T``,
+  ``d_i = 1 / (lam + c_i)`` (linear in ``X``),
+* the ceiling multiplier ``gamma Q_t Q_t^T`` on the top eigenspace adds ``gamma |Q_t^T b_e|^2 (w_e - w0_e)``,
+* the minimum of the affine tangent over the box and budget is, by LP duality,
+  ``max_{nu >= 0} -nu B' + sum_e [lo_e x_e + (hi_e - lo_e) min(x_e, 0)]``, ``x = grad + nu`` (concave).
+
+So ``max_X`` of the tangent bound subject to ``sym(X_r P_r) >= 0`` is one SDP of size ``n - 1``. Its
+solution only proposes ``X``: the row and its certificate are then rebuilt and re-checked in numpy
+(:func:`.bound_rows._row_from_x`, :func:`.bound_certificate._certified_at`), valid for any ``X``.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import cvxpy as cp
+import numpy as np
+
+from netdesign.design.riskmin.bound_rows import _Aggregate
+from netdesign.design.solvers import CLARABEL_OPTIONS
+from netdesign.design.spec import DesignSpec
+
+__all__: list[str] = []
+
+#: Largest ``n`` for which the SDP is tried (``(n-1) x (n-1)`` PSD block, ``m (n-1)^2`` gradient data).
+XSDP_MAX_N = 72
+
+
+def _gradient_map(spec: DesignSpec, agg: _Aggregate) -> np.ndarray:
+    """``A`` of shape (m, (n-1)^2) with ``d h / d w = A @ vec(Z_r)`` at the row's own point (row-major vec)."""
+    psi, lam = agg.psi, agg.lam_nz
+    h = np.full((lam.size, lam.size), 2.0 * psi.k)
+    for a, c in zip(psi.a, psi.poles):
+        if a > 0:
+            d = 1.0 / (lam + c)
+            h -= 2.0 * a * np.outer(d, d)
+    u = agg.q_nz[spec.edges[:, 0]] - agg.q_nz[spec.edges[:, 1]]  # (m, k)
+    return np.einsum("kl,ek,el->ekl", h, u, u).reshape(spec.m, -1)
+
+
+def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, scale: float) -> np.ndarray | None:
+    """The ``X_r`` (eigenbasis of ``L(w0)``) that maximises the tangent certificate at ``w0``; None if the SDP fails.
+
+    ``scale``: the order of magnitude of the objective ``/ c1`` (the SDP is solved in units of it).
+    """
+    if spec.m == 0:
+        return None
+    k = agg.lam_nz.size
+    root = np.sqrt(scale)
+    psi_d = agg.psi_d / root
+    amat = _gradient_map(spec, agg) / root
+    half = (agg.pr_vec * np.sqrt(agg.pr_ev)) @ agg.pr_vec.T
+    lo, hi = spec.lower, spec.implied_upper(budget)
+    room = budget - spec.fixed_sum
+    x = cp.Variable((k, k), symmetric=True)
+    z = (x @ agg.pr + agg.pr @ x) / 2
+    grad = amat @ cp.vec(z, order="C")
+    nu = cp.Variable(nonneg=True)
+    top = agg.lam_nz >= spec.ceiling * (1 - 1e-5)
+    if top.any():
+        qt = agg.q_nz[:, top]
+        t_e = np.sum((qt[spec.edges[:, 0]] - qt[spec.edges[:, 1]]) ** 2, axis=1)
+        gamma = cp.Variable(nonneg=True)
+        grad = grad + gamma * t_e
+    xv = grad + nu
+    value = 2 * cp.sum(cp.multiply(psi_d, cp.diag(z))) - cp.sum_squares(x @ half)
+    goal = value - grad @ w0 - nu * room + lo @ xv + (hi - lo) @ cp.minimum(xv, 0)
+    prob = cp.Problem(cp.Maximize(goal), [(z + z.T) / 2 >> 0])
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
+    except (cp.error.SolverError, ArithmeticError, ValueError):
+        return None
+    if x.value is None:
+        return None
+    return np.asarray(x.value, dtype=float) * root
