@@ -4,7 +4,8 @@ A row is ``h(w) = const + lin @ w + sum_i a[i] tr(V^T M_i(w)^{-1} V)`` with ``M_
 (``L + mu 11^T/n`` for the pole at 0); it bounds ``sigma_pair^2 / c1`` (per-pair row) or
 ``sum_j p_j sigma_j^2 / c1`` (aggregate row) from below over the designs with ``lambda_2 >= ell``.
 An aggregate row is built from a proven ``0 <= psi <= sqrt(F)`` and a symmetric ``X`` (in the
-eigenbasis of ``L(w)``) with ``sym(X P) >= 0``: ``h = 2 tr(psi(L) Z) - tr(X^2 P)``, ``Z = sym(X P)``.
+eigenbasis of ``L(w)``, not necessarily symmetric) with ``Z = (X P + P X^T) / 2 >= 0``:
+``h = 2 tr(psi(L) Z) - tr(X P X^T)``.
 """
 
 from __future__ import annotations
@@ -97,11 +98,16 @@ class _Aggregate:
     psi_d: np.ndarray  # psi at lam_nz
 
     def sym_xp(self, xr: np.ndarray) -> np.ndarray:
-        return 0.5 * (xr @ self.pr + self.pr @ xr)
+        """``Z = sym(X P) = (X P + P X^T) / 2`` (in the eigenbasis; ``X`` need not be symmetric)."""
+        return 0.5 * (xr @ self.pr + self.pr @ xr.T)
+
+    def cost(self, xr: np.ndarray) -> float:
+        """``tr(X P X^T)`` (``= tr(X^2 P)`` for symmetric ``X``)."""
+        return float(np.sum((xr @ self.pr) * xr))
 
     def value(self, xr: np.ndarray) -> float:
-        """``2 tr(psi Z) - tr(X^2 P)`` at ``w`` (the row's value at its own point)."""
-        return 2.0 * float(np.sum(self.psi_d * np.diag(self.sym_xp(xr)))) - float(np.sum((xr @ xr) * self.pr))
+        """``2 tr(psi Z) - tr(X P X^T)`` at ``w`` (the row's value at its own point)."""
+        return 2.0 * float(np.sum(self.psi_d * np.diag(self.sym_xp(xr)))) - self.cost(xr)
 
 
 def _aggregate_parts(spec: DesignSpec, w: np.ndarray, p: np.ndarray, grid, poles: np.ndarray,
@@ -150,9 +156,10 @@ def _segment_x(agg: _Aggregate) -> np.ndarray:
 def _row_from_x(spec: DesignSpec, agg: _Aggregate, xr: np.ndarray) -> _Row | None:
     """The aggregate row of ``X = Q xr Q^T``, with ``X`` raised by ``delta Pi`` until ``sym(X P)`` is PSD in floating point.
 
-    Only the positive part of ``Z`` is kept (dropping PSD parts of ``Z`` lowers the row: still valid).
+    ``(psi(L) - X) P (psi(L) - X)^T >= 0`` for *every* ``X`` (symmetric or not), so
+    ``tr(psi^2 P) >= 2 tr(psi Z) - tr(X P X^T)`` with ``Z = (X P + P X^T) / 2``. Only the positive part
+    of ``Z`` is kept (dropping PSD parts of ``Z`` lowers the row: still valid).
     """
-    xr = 0.5 * (xr + xr.T)
     for _ in range(5):
         zev, zvec = np.linalg.eigh(agg.sym_xp(xr))
         if zev[0] >= 0:
@@ -164,8 +171,8 @@ def _row_from_x(spec: DesignSpec, agg: _Aggregate, xr: np.ndarray) -> _Row | Non
     keep = zev > 1e-12 * zev[-1]
     vr = zvec[:, keep] * np.sqrt(zev[keep])
     vz = q_nz @ vr  # Z = vz vz^T, orthogonal to 1
-    # tr(X^2 P) = tr(xr^2 pr) in the eigenbasis; <L_e, Z> = |b_e^T vz|^2, O(m n)
-    const = 2.0 * psi.b * float(np.sum(vr * vr)) - float(np.sum((xr @ xr) * agg.pr))
+    # tr(X P X^T) = tr(xr pr xr^T) in the eigenbasis; <L_e, Z> = |b_e^T vz|^2, O(m n)
+    const = 2.0 * psi.b * float(np.sum(vr * vr)) - agg.cost(xr)
     const += 2.0 * psi.k * _edge_norms(vz, spec.fixed_edges) @ spec.fixed_weights
     return _Row(-1, const, 2.0 * psi.k * _edge_norms(vz, spec.edges), 2.0 * psi.a, vz)
 

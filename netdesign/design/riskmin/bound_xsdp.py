@@ -51,6 +51,11 @@ def _gradient_map(spec: DesignSpec, agg: _Aggregate) -> np.ndarray:
     return np.einsum("kl,ek,el->ekl", h, u, u).reshape(spec.m, -1)
 
 
+def _transpose_index(k: int) -> np.ndarray:
+    """Permutation ``t`` with ``vec(Y^T) = vec(Y)[t]`` (row-major)."""
+    return np.arange(k * k).reshape(k, k).T.ravel()
+
+
 def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, scale: float) -> np.ndarray | None:
     """The ``X_r`` (eigenbasis of ``L(w0)``) that maximises the tangent certificate at ``w0``; None if the SDP fails.
 
@@ -65,9 +70,13 @@ def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, 
     half = (agg.pr_vec * np.sqrt(agg.pr_ev)) @ agg.pr_vec.T
     lo, hi = spec.lower, spec.implied_upper(budget)
     room = budget - spec.fixed_sum
-    x = cp.Variable((k, k), symmetric=True)
-    z = (x @ agg.pr + agg.pr @ x) / 2
-    grad = amat @ cp.vec(z, order="C")
+    # Y = X P^{1/2} (X need not be symmetric: (psi - X) P (psi - X)^T >= 0 for every X), so that
+    # tr(X P X^T) = |Y|_F^2 is separable and Z = sym(Y P^{1/2})
+    y = cp.Variable((k, k))
+    z = (y @ half + half @ y.T) / 2
+    # d h / d w = A vec(Z) with vec(Z) = S vec(Y), composed in numpy (row-major vecs)
+    sym = 0.5 * (np.kron(np.eye(k), half.T) + np.kron(half, np.eye(k))[:, _transpose_index(k)])
+    grad = (amat @ sym) @ cp.vec(y, order="C")
     nu = cp.Variable(nonneg=True)
     top = agg.lam_nz >= spec.ceiling * (1 - 1e-5)
     if top.any():
@@ -76,7 +85,7 @@ def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, 
         gamma = cp.Variable(nonneg=True)
         grad = grad + gamma * t_e
     xv = grad + nu
-    value = 2 * cp.sum(cp.multiply(psi_d, cp.diag(z))) - cp.sum_squares(x @ half)
+    value = 2 * cp.sum(cp.multiply(psi_d[:, None] * half, y)) - cp.sum_squares(y)
     goal = value - grad @ w0 - nu * room + lo @ xv + (hi - lo) @ cp.minimum(xv, 0)
     prob = cp.Problem(cp.Maximize(goal), [(z + z.T) / 2 >> 0])
     try:
@@ -85,6 +94,6 @@ def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, 
             prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
     except (cp.error.SolverError, ArithmeticError, ValueError):
         return None
-    if x.value is None:
+    if y.value is None:
         return None
-    return np.asarray(x.value, dtype=float) * root
+    return np.asarray(y.value, dtype=float) @ np.linalg.inv(half) * root

@@ -434,7 +434,10 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     pr = _Progress(rows, [max(first)] if first else [])  # round 0: the best tangent certificate at the reference
     if first:
         pr.best_value, pr.best_w = max(first), st.ref
-    if n <= RELAX_MAX_N:
+    # the relaxation's cutting planes pay off from a poor reference (uniform weights); from a local
+    # optimum where the tangent-optimal X rows were needed they gain ~1 % at 20x the time
+    given = reference_weights is not None
+    if n <= RELAX_MAX_N and not (given and len(first) > 1):
         _relaxation_rounds(spec, budget, st, p_ref, pr, pair_rounds, name, start, limit)
     elif not rows:
         pr.message = "no minorant could be fitted and proven"
