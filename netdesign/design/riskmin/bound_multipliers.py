@@ -4,13 +4,15 @@ At a local optimum ``w`` of ``min_w max_j sigma_j^2(w)`` over the box and budget
 ``p`` (on the simplex, supported on the active pairs) satisfy ``sum_j p_j grad sigma_j^2 + nu 1 = 0``
 on the free edges (strictly inside their bounds). Any ``p`` gives a valid bound; these make it tight.
 
-Only the near-active pairs (``sigma_j^2 >= (1 - ACTIVE_RTOL) max``, at most ``MAX_ACTIVE`` of them)
-enter the fit, each with its own exact gradient: with ``L = Q diag(lam) Q^T``, ``Gamma`` the first
+Only the near-active pairs (``sigma_j^2 >= (1 - ACTIVE_RTOL) max``) enter the fit (on banded
+candidates the optimum equalises nearly every pair, so all of them may be near-active), each
+with its own gradient: with ``L = Q diag(lam) Q^T``, ``Gamma`` the first
 divided differences of ``F`` and ``u_e = Q^T b_e``,
 ``d sigma_j^2 / d w_e = c1 u_e^T diag(P_j) Gamma diag(P_j) u_e``. ``Gamma`` (a Loewner matrix of the
 smooth ``F``) has a tiny numerical rank ``r``: ``Gamma = G diag(s) G^T`` truncated at ``1e-14 |s|_max``
-makes each pair ``O(m n r)`` instead of ``O(m n^2)`` (the truncation only perturbs the multipliers,
-never the bound's validity). The fit is a non-negative least-squares problem with
+(``r`` is 3-6 on band, geometric and ring candidates: ``F ~ A / lam^2 + B / lam + ...``) makes each
+pair ``O(m n r)`` instead of ``O(m n^2)``; measured against the exact Daleckii-Krein gradient to
+1e-11 relative (the truncation only perturbs the multipliers, never the bound's validity). The fit is a non-negative least-squares problem with
 ``|free edges|`` rows and ``|active| + 2`` columns.
 """
 
@@ -23,12 +25,10 @@ import risk_core as rc
 from netdesign.design.spec import DesignSpec
 from risk_core.sensitivity import pair_spectrum
 
-__all__ = ["ACTIVE_RTOL", "MAX_ACTIVE", "check_pair_weights", "kkt_pair_weights"]
+__all__ = ["ACTIVE_RTOL", "FLOOR", "check_pair_weights", "kkt_pair_weights", "with_floor"]
 
 #: Pairs with ``sigma_j^2 >= (1 - ACTIVE_RTOL) max_j sigma_j^2`` count as near-active.
 ACTIVE_RTOL = 0.05
-#: At most this many near-active pairs (the largest ``sigma_j``) enter the KKT fit.
-MAX_ACTIVE = 64
 #: Share of the pair weights spread evenly over all pairs (keeps ``P`` positive definite on ``1``-perp).
 FLOOR = 0.02
 
@@ -78,7 +78,6 @@ def kkt_pair_weights(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarr
         return np.full(k, 1.0 / k)
     sig2 = ps.variance
     near = np.flatnonzero(sig2 >= (1.0 - ACTIVE_RTOL) * sig2.max())
-    near = near[np.argsort(-sig2[near])][:MAX_ACTIVE]
     hi = spec.implied_upper(budget)
     free = (w > spec.lower + 1e-9 * max(1.0, w.max())) & (w < hi * (1 - 1e-9))
     if free.sum() >= 1 and spec.m:
