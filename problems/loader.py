@@ -103,27 +103,35 @@ class Problem:
 
 
 def parse_weights(text: float | str, *, where: str = "--weights") -> tuple[str, tuple[float, ...]]:
-    """Parse a weights option: a positive number, or ``random:LO:HI[:SEED]``.
+    """Parse a weights option: a positive number, or ``random:LO:HI:SEED``.
 
-    Returns ``("uniform", (w,))`` or ``("random", (lo, hi, seed))``.
+    Returns ``("uniform", (w,))`` or ``("random", (lo, hi, seed))``. The seed is required (a
+    ``random:LO:HI`` without one is an error, not a silent seed 0), and numbers are read by
+    the strict parser of the command line (:func:`risk_core._validation.parse_number`).
     """
+    from risk_core._validation import parse_integer, parse_number
+
     if isinstance(text, (int, float)) and not isinstance(text, bool):
         w = float(text)
         if not (math.isfinite(w) and w > 0):
             raise InvalidParameterError(f"{where} must be a positive finite number or 'random:LO:HI:SEED', got {text!r}")
         return "uniform", (w,)
     parts = str(text).split(":")
+    if parts[0] == "random" and len(parts) == 3:
+        raise InvalidParameterError(f"{where} {text!r} needs a seed: random:LO:HI:SEED (e.g. {text}:0), so that "
+                                    "the weights can be drawn again")
     try:
-        if parts[0] == "random" and len(parts) in (3, 4):
-            lo, hi = float(parts[1]), float(parts[2])
-            seed = int(parts[3]) if len(parts) == 4 else 0
+        if parts[0] == "random" and len(parts) == 4:
+            lo, hi = parse_number(parts[1], "LO"), parse_number(parts[2], "HI")
+            seed = parse_integer(parts[3], "SEED")
             if math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi and seed >= 0:
                 return "random", (lo, hi, seed)
         elif len(parts) == 1:
-            return parse_weights(float(parts[0]), where=where)
-    except ValueError:
+            return parse_weights(parse_number(parts[0], where), where=where)
+    except InvalidParameterError:
         pass
-    raise InvalidParameterError(f"{where} must be a positive number or 'random:LO:HI:SEED' with 0 < LO <= HI, got {text!r}")
+    raise InvalidParameterError(f"{where} must be a positive number or 'random:LO:HI:SEED' with 0 < LO <= HI and "
+                                f"an integer SEED >= 0, got {text!r}")
 
 
 def weighted_graph(spec: str, weights: float | str = 1.0, *, where: str = "--weights") -> PlatoonGraph:

@@ -1,11 +1,13 @@
 """Memory limits: estimate what a request needs before allocating it, and refuse what does not fit.
 
 The limit is half the physical memory available when the check runs (``os.sysconf``), or
-``NETDESIGN_MEMORY_LIMIT`` bytes when that environment variable is set (e.g. ``4e9``).
+``NETDESIGN_MEMORY_LIMIT`` bytes when that environment variable is set (e.g. ``4e9``); a value
+that is not a positive finite number is an error, not ignored.
 """
 
 from __future__ import annotations
 
+import math
 import os
 
 from risk_core.exceptions import InvalidParameterError
@@ -18,13 +20,17 @@ _FALLBACK = 4e9  # bytes, when the platform does not report its memory
 def memory_limit() -> float:
     """Bytes one request may use: ``NETDESIGN_MEMORY_LIMIT`` or half the available physical memory."""
     env = os.environ.get("NETDESIGN_MEMORY_LIMIT")
-    if env:
+    if env and env.strip():
+        from risk_core._validation import parse_number
+
         try:
-            value = float(env)
-        except ValueError:
-            raise InvalidParameterError(f"NETDESIGN_MEMORY_LIMIT must be a number of bytes, got {env!r}") from None
-        if value > 0:
-            return value
+            value = parse_number(env, "NETDESIGN_MEMORY_LIMIT")
+        except InvalidParameterError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):  # 0, -5 or nan are refused, not read as "no limit set"
+            raise InvalidParameterError(f"NETDESIGN_MEMORY_LIMIT must be a positive finite number of bytes "
+                                        f"(e.g. 4e9), got {env!r}; unset it for half the available memory")
+        return value
     try:
         return 0.5 * os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (AttributeError, ValueError, OSError):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from numbers import Real
 
 import numpy as np
@@ -75,6 +76,71 @@ def check_array(name: str, value: object, *, ndim: int | None = None) -> np.ndar
     if not np.all(np.isfinite(arr)):
         raise InvalidParameterError(f"{name} must contain only finite numbers (no NaN or inf)")
     return arr
+
+
+_DECIMAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?", re.ASCII)
+_SPECIAL = re.compile(r"[+-]?(?:inf|infinity|nan)", re.ASCII | re.IGNORECASE)
+_INTEGER = re.compile(r"[+-]?[0-9]+", re.ASCII)
+_BLANKS = " \t"
+
+
+def parse_number(text: str, name: str = "number") -> float:
+    """The float written in ``text``: ASCII decimal notation only (``1.5``, ``-2e-3``, ``inf``, ``nan``).
+
+    Python's ``float`` also reads ``1_0e-2`` (as 0.1) and full-width or other Unicode digits
+    (``１１``); a command line or a SPEC that says ``1_0e-2`` is a typo, not a number, so those
+    are refused here. Spaces and tabs around the number are allowed. The one number parser of
+    the command line and the graph SPEC grammar; finiteness is the caller's to check.
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming ``name`` and the text, when ``text`` is not a decimal number.
+
+    Examples
+    --------
+    >>> parse_number("2.5e-3", "--tau")
+    0.0025
+    >>> parse_number("1_0e-2", "--tau")
+    Traceback (most recent call last):
+    ...
+    risk_core.exceptions.InvalidParameterError: --tau must be a number (ASCII decimal notation, e.g. 0.01 or 1e-2), got '1_0e-2'
+    """
+    core = text.strip(_BLANKS) if isinstance(text, str) else None
+    if core is None or not (_DECIMAL.fullmatch(core) or _SPECIAL.fullmatch(core)):
+        raise InvalidParameterError(f"{name} must be a number (ASCII decimal notation, e.g. 0.01 or 1e-2), "
+                                    f"got {_short(text)!r}")
+    return float(core)
+
+
+def parse_integer(text: str, name: str = "integer") -> int:
+    """The integer written in ``text``: ASCII digits with an optional sign (no ``1_000``, ``１１``, ``1e3``).
+
+    Raises
+    ------
+    InvalidParameterError
+        Naming ``name`` and the text, when ``text`` is not a decimal integer.
+
+    Examples
+    --------
+    >>> parse_integer(" 11", "N")
+    11
+    """
+    core = text.strip(_BLANKS) if isinstance(text, str) else None
+    if core is None or not _INTEGER.fullmatch(core):
+        raise InvalidParameterError(f"{name} must be an integer (ASCII digits), got {_short(text)!r}")
+    if len(core) > _MAX_DIGITS:  # int() refuses longer ones (CPython's limit on str -> int conversions)
+        raise InvalidParameterError(f"{name} has {len(core)} digits; at most {_MAX_DIGITS} are allowed")
+    return int(core)
+
+
+_MAX_DIGITS = 4000
+
+
+def _short(text: object, width: int = 60) -> object:
+    """``text`` cut to ``width`` characters for a one-line message (a 100 000-character argument stays readable)."""
+    text = _plain(text)
+    return text if not isinstance(text, str) or len(text) <= width else text[:width] + f"...({len(text)} characters)"
 
 
 def duration_text(seconds: float) -> str:

@@ -335,4 +335,7 @@ def monotone_ceiling(beta: float, tau: float) -> float:
     """
     beta = check_positive("beta", beta)
     tau = check_positive("tau", tau)
+    if beta * tau == 0.0:  # underflow: f(., beta tau) ~ pi / (s1^2 beta tau) is far beyond floating point
+        raise InvalidParameterError(f"beta*tau = {beta:g} * {tau:g} underflows to 0: f(lambda tau, beta tau) is beyond "
+                                    "floating point, so the monotone ceiling cannot be computed; beta*tau is too small")
     return monotone_ceiling_s1(beta * tau)[0] / tau

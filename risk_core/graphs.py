@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from risk_core._limits import check_memory, format_bytes
-from risk_core._validation import _plain
+from risk_core._validation import _plain, _short, parse_integer, parse_number
 from risk_core.exceptions import GraphError, InvalidParameterError, ProblemFileError
 
 if TYPE_CHECKING:
@@ -234,12 +234,13 @@ _SPEC_HELP = ("allowed: complete:N, path:N, cycle:N, pcycle:N:P (P even), band:N
 
 def _spec_int(spec: str, text: str, name: str, low: int, high: int | None = None) -> int:
     try:
-        value = int(text)
-    except ValueError:
-        raise GraphError(f"graph SPEC {spec!r}: {name} must be an integer, got {text!r}") from None
+        value = parse_integer(text, name)
+    except InvalidParameterError:
+        raise GraphError(f"graph SPEC {_short(spec)!r}: {name} must be an integer (ASCII digits), "
+                         f"got {_short(text)!r}") from None
     if value < low or (high is not None and value > high):
         rng = f">= {low}" if high is None else f"in {low}..{high}"
-        raise GraphError(f"graph SPEC {spec!r}: {name} must be {rng}, got {value}")
+        raise GraphError(f"graph SPEC {_short(spec)!r}: {name} must be {rng}, got {value}")
     return value
 
 
@@ -280,18 +281,18 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     kind = parts[0].lower()
     families = _FAMILIES
     if kind not in families:
-        if spec.lower().endswith(".csv") or Path(spec).is_file():
+        if spec.lower().endswith(".csv") or _is_file(spec):
             return read_edge_csv(spec)
-        raise GraphError(f"unknown graph SPEC {spec!r}; {_SPEC_HELP}")
+        raise GraphError(f"unknown graph SPEC {_short(spec)!r}; {_SPEC_HELP}")
     if len(parts) != families[kind] + 1:
-        raise GraphError(f"graph SPEC {spec!r} has the wrong number of fields; {_SPEC_HELP}")
+        raise GraphError(f"graph SPEC {_short(spec)!r} has the wrong number of fields; {_SPEC_HELP}")
     n = _spec_int(spec, parts[1], "N", 3 if kind == "cycle" else 2)
     if kind == "geometric":
         return _geometric(spec, n, parts[2], _spec_int(spec, parts[3], "SEED", 0), weight)
     if kind == "pcycle":
         p = _spec_int(spec, parts[2], "P", 2, n - 1)
         if p % 2:
-            raise GraphError(f"graph SPEC {spec!r}: P must be even (P/2 neighbours on each side), got {p}")
+            raise GraphError(f"graph SPEC {_short(spec)!r}: P must be even (P/2 neighbours on each side), got {p}")
         offsets = range(1, p // 2 + 1)
     elif kind == "band":
         offsets = range(1, _spec_int(spec, parts[2], "R", 1, n - 1) + 1)
@@ -299,9 +300,9 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
         offsets = {"complete": range(1, n), "path": range(1, 2), "cycle": range(1, 2)}[kind]
     ring = kind in ("cycle", "pcycle")
     m = len(offsets) * n - (0 if ring else (offsets[0] + offsets[-1]) * len(offsets) // 2)  # offsets: consecutive
-    check_memory(f"graph SPEC {spec!r} ({m} edges)", _EDGE_BYTES * m)
+    check_memory(f"graph SPEC {_short(spec)!r} ({m} edges)", _EDGE_BYTES * m)
     if not (isinstance(weight, (int, float, np.integer, np.floating)) and math.isfinite(weight) and weight >= 0):
-        raise GraphError(f"graph SPEC {spec!r}: weight {_plain(weight)!r} must be finite and >= 0")
+        raise GraphError(f"graph SPEC {_short(spec)!r}: weight {_plain(weight)!r} must be finite and >= 0")
     # Each family is a set of offsets k: edges (u, u + k), modulo n on a ring. Valid by construction.
     u = np.concatenate([np.arange(n if ring else n - k) for k in offsets])
     v = np.concatenate([(np.arange(n if ring else n - k) + k) % n for k in offsets])
@@ -313,18 +314,26 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     return PlatoonGraph(int(n), pairs.astype(int), np.full(len(pairs), float(weight)))
 
 
+def _is_file(spec: str) -> bool:
+    """Whether ``spec`` names an existing file; False for text no file system accepts as a path (too long, NUL)."""
+    try:
+        return Path(spec).is_file()
+    except (OSError, ValueError):
+        return False
+
+
 def _geometric(spec: str, n: int, degree_text: str, seed: int, weight: float) -> PlatoonGraph:
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
 
     try:
-        degree = float(degree_text)
-    except ValueError:
+        degree = parse_number(degree_text, "D")
+    except InvalidParameterError:
         degree = math.nan
     if not 0 < degree <= n - 1:
-        raise GraphError(f"graph SPEC {spec!r}: D must be a mean degree in (0, {n - 1}], got {degree_text!r}")
-    check_memory(f"graph SPEC {spec!r} (about {degree * n / 2:.0f} edges)", _EDGE_BYTES * degree * n)
+        raise GraphError(f"graph SPEC {_short(spec)!r}: D must be a mean degree in (0, {n - 1}], got {_short(degree_text)!r}")
+    check_memory(f"graph SPEC {_short(spec)!r} (about {degree * n / 2:.0f} edges)", _EDGE_BYTES * degree * n)
     # E[degree] = (n - 1) p(r) with p(r) = pi r^2 - 8 r^3 / 3 + r^4 / 2 (r <= 1) for two uniform points
     radius = math.sqrt(degree / (math.pi * (n - 1)))
     for _ in range(100):
@@ -337,7 +346,7 @@ def _geometric(spec: str, n: int, degree_text: str, seed: int, weight: float) ->
         if connected_components(adj, directed=False)[0] == 1:
             order = np.lexsort((pairs[:, 1], pairs[:, 0]))
             return PlatoonGraph(n, pairs[order], np.full(len(pairs), float(weight)))
-    raise GraphError(f"graph SPEC {spec!r}: no connected graph for seeds {seed}..{seed + GEOMETRIC_TRIES - 1}; "
+    raise GraphError(f"graph SPEC {_short(spec)!r}: no connected graph for seeds {seed}..{seed + GEOMETRIC_TRIES - 1}; "
                      f"raise the mean degree D (connected graphs need about D >= ln N = {math.log(n):.1f})")
 
 
@@ -358,7 +367,7 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
     try:
         size = path.stat().st_size
     except OSError as exc:
-        raise ProblemFileError(f"cannot read edge list {str(path)!r}: {exc.strerror}") from None
+        raise ProblemFileError(f"cannot read edge list {_short(str(path))!r}: {exc.strerror}") from None
     what = f"reading edge list {str(path)!r} ({format_bytes(size)})"
     check_memory(what, _CSV_TEXT_BYTES * size)
     try:
@@ -380,12 +389,13 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
         if len(row) != 3:
             raise ProblemFileError(f"{path}, line {lineno}: expected 3 fields u,v,weight, got {len(row)}")
         try:
-            u, v = int(row[0]), int(row[1])
-        except ValueError:
-            raise ProblemFileError(f"{path}, line {lineno}: nodes must be integers, got {row[0]!r}, {row[1]!r}") from None
+            u, v = parse_integer(row[0], "u"), parse_integer(row[1], "v")
+        except InvalidParameterError:
+            raise ProblemFileError(f"{path}, line {lineno}: nodes must be integers, got {_short(row[0])!r}, "
+                                   f"{_short(row[1])!r}") from None
         try:
-            w = float(row[2])
-        except ValueError:
+            w = parse_number(row[2], "weight")
+        except InvalidParameterError:
             raise ProblemFileError(f"{path}, line {lineno}: weight must be a number, got {row[2]!r}") from None
         triples.append((u, v, w))
         where.append(f"{path}, line {lineno}")

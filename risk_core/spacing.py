@@ -96,8 +96,11 @@ def minimal_spacing(sigma: np.ndarray | float, *, target: float, eps: float = 0.
         d_min = 0.0
     elif math.isinf(s_max) or target + c - 1 <= 0:
         d_min = math.inf
-    else:
-        d_min = (target + c) * k * s_max / (target + c - 1)
+    else:  # (delta + c) / (delta + c - 1) first: a huge delta must not overflow (delta + c) k sigma_max
+        d_min = k * s_max * (1.0 + 1.0 / (target + c - 1))
+        if math.isinf(d_min):
+            raise InvalidParameterError(f"d_min = k sigma_max (delta + c) / (delta + c - 1) with k = {k:.4g}, "
+                                        f"sigma_max = {s_max:.4g} is beyond floating point")
     return SpacingCertificate(d_min, target, eps, c, measure, s_max)
 
 
@@ -121,7 +124,7 @@ def minimal_eps(sigma: np.ndarray | float, *, d: float, target: float, c: float 
         return 1.0
     from scipy.special import log_ndtr, ndtr  # here: scipy.special costs 0.2 s to import
 
-    big_k = d * (target + c - 1) / ((target + c) * s_max)
+    big_k = d / (s_max * (1.0 + 1.0 / (target + c - 1)))  # = d (delta + c - 1) / ((delta + c) sigma_max), no overflow
     if measure == "evar":
         return float(math.exp(-0.5 * big_k * big_k)) if big_k > 0 else 1.0
     if measure == "var":

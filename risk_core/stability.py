@@ -8,12 +8,15 @@ when ``s1 = a sin a`` and ``s2 = a / tan a``, which gives the region ``S``.
 
 from __future__ import annotations
 
+import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
 
 from risk_core._roots import brentq
 from risk_core._validation import check_array, check_positive
+from risk_core.exceptions import InvalidParameterError
 
 __all__ = [
     "StabilityReport",
@@ -116,7 +119,14 @@ def stability_ceiling(beta: float, tau: float) -> float:
     """
     beta = check_positive("beta", beta)
     tau = check_positive("tau", tau)
-    return stability_limit_s1(beta * tau) / tau
+    s2 = beta * tau
+    # beta * tau below the smallest subnormal number: a* sin a* = (pi/2)(1 - O(s2)), exact to rounding
+    limit = math.pi / 2 if s2 == 0.0 else stability_limit_s1(s2)
+    ceiling = limit / tau
+    if math.isinf(ceiling):
+        raise InvalidParameterError(f"the stability ceiling a* sin a* / tau = {limit:.4g} / {tau:.3g} is beyond "
+                                    f"floating point (above {sys.float_info.max:.3g}); tau = {tau:g} is too small")
+    return ceiling
 
 
 @dataclass(frozen=True)

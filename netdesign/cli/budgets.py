@@ -13,18 +13,21 @@ from __future__ import annotations
 import argparse
 import sys
 
-from netdesign.cli.design import design_options, write_output
+from netdesign.cli.design import check_candidates, design_options, header_name, write_output
 from netdesign.cli.study import add_engine_options, connect, sigterm_as_interrupt
 
 __all__ = ["format_budgets", "register"]
 
 
 def _budget_list(text: str) -> list[float]:
+    from risk_core import InvalidParameterError
+    from risk_core._validation import parse_number
+
     out = []
     for item in text.split(","):
         try:
-            value = float(item)
-        except ValueError:
+            value = parse_number(item, "--budgets")
+        except InvalidParameterError:
             raise argparse.ArgumentTypeError(f"--budgets must be comma-separated positive numbers, got {item!r} "
                                              f"in {text!r}") from None
         if not (value > 0 and value != float("inf")):
@@ -77,6 +80,7 @@ def cmd_budgets(args: argparse.Namespace) -> int:
     from netdesign.study.budgets import compare_budgets
 
     problem = resolve_problem(args)
+    check_candidates(args)
     budgets = args.budgets or problem.design.get("budgets")
     if not budgets:
         raise rc.InvalidParameterError("--budgets is required (the problem file has no design.budgets), "
@@ -96,12 +100,13 @@ def cmd_budgets(args: argparse.Namespace) -> int:
             client.close()
     if args.plot:
         write_output(args.plot, "--plot", cmp.plot)
-    _emit({"problem": problem.name, **cmp.to_dict()}, args, format_budgets(cmp, problem.name))
-    bad = [(r.budget, status) for r in cmp.rows for status in (r.status, r.risk_status, r.uniform_status)
+    _emit({"problem": problem.name, **cmp.to_dict()}, args, format_budgets(cmp, header_name(problem, args)))
+    bad = [(r.budget, what, status) for r in cmp.rows for what, status in
+           (("risk-minimal", r.risk_status), ("lambda_2-max", r.status), ("uniform", r.uniform_status))
            if status is not None and status not in _GOOD]
     if bad:
         sys.stderr.write(f"netdesign: solver error: {len(bad)} design(s) not certified: "
-                         f"{', '.join(f'budget {b:g} {st}' for b, st in bad)}\n")
+                         f"{', '.join(f'budget {b:g} {what} design {st}' for b, what, st in bad)}\n")
         return 1
     return 0
 

@@ -15,6 +15,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, replace
 
+import numpy as np
+
 import risk_core as rc
 from netdesign.problems import Problem, load_problem, parse_weights, weighted_graph
 
@@ -49,9 +51,9 @@ class _Parser(argparse.ArgumentParser):
 def _number(name: str) -> Callable[[str], float]:
     def parse(text: str) -> float:
         try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+            value = rc._validation.parse_number(text, name)
+        except rc.InvalidParameterError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
         if not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
         return value
@@ -63,9 +65,9 @@ def _count(name: str, low: int) -> Callable[[str], int]:
 
     def parse(text: str) -> int:
         try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+            value = rc._validation.parse_integer(text, name)
+        except rc.InvalidParameterError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
         if value < low:
             raise argparse.ArgumentTypeError(f"{name} must be an integer >= {low}, got {text!r}")
         return value
@@ -218,14 +220,23 @@ def _theorem_status(report: rc.RiskReport) -> str:
 
 
 def _infinite_summary(report: rc.RiskReport, remedy: str) -> list[str]:
-    """One line on the pairs whose finite sigma is too large for the spacing (their risk is inf)."""
+    """One line on the pairs whose finite sigma is too large for the spacing (their risk is inf), and on the
+    pairs whose sigma is infinite (unstable, or vehicles in two components): no spacing helps those."""
     bad = [p for p in report.pairs if p.note.startswith(rc.INFINITE_RISK)]
+    hopeless = [p for p in report.pairs if not np.isfinite(p.sigma)]
     if not bad:
         return []
     p = report.parameters
     worst = max(q.sigma for q in bad)
     k = {m: rc.measure_factor(m, p.eps) for m in rc.MEASURES}
     finite = ", ".join(f"{num(k[m] * worst, 4)} ({_NAMES[m]})" for m in rc.MEASURES if k[m] * worst >= p.d)
+    if hopeless:
+        pairs = ", ".join(str(q.pair) for q in hopeless[:10]) + (", ..." if len(hopeless) > 10 else "")
+        return [(f"infinite risk for {len(bad)} of {len(report.pairs)} pairs with finite sigma up to {num(worst, 4)}: "
+                 f"too large for the spacing d = {num(p.d)} (the threshold d - k sigma is <= 0); their risks are "
+                 f"finite for a spacing d > {finite}; the {len(hopeless)} pair{'s' if len(hopeless) > 1 else ''} "
+                 f"with infinite sigma (pair{'s' if len(hopeless) > 1 else ''} {pairs}) "
+                 f"{'stay' if len(hopeless) > 1 else 'stays'} infinite at every spacing{f', {remedy}' if remedy else ''}")]
     return [(f"infinite risk for {len(bad)} of {len(report.pairs)} pairs: sigma up to {num(worst, 4)} is too large "
              f"for the spacing d = {num(p.d)} (the threshold d - k sigma is <= 0); every risk is finite for a spacing "
              f"d > {finite}{f', {remedy}' if remedy else ''}")]

@@ -32,9 +32,11 @@ _REMEDY = "or a design with smaller sigma (a larger budget)"
 def _ceiling(text: str) -> str | float:
     if text in ("stability", "monotone"):
         return text
+    import risk_core as rc
+
     try:
-        value = float(text)
-    except ValueError:
+        value = rc._validation.parse_number(text, "--ceiling")
+    except rc.InvalidParameterError:
         raise argparse.ArgumentTypeError(f"--ceiling must be 'stability', 'monotone' or a positive number, "
                                          f"got {text!r}") from None
     if not (value > 0 and value != float("inf")):
@@ -60,7 +62,7 @@ def design_options(p: argparse.ArgumentParser, number) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``design`` to the ``netdesign`` sub-command parser."""
-    from netdesign.cli.common import _number, add_platoon_options
+    from netdesign.cli.common import _count, _number, add_platoon_options
 
     p = sub.add_parser("design", help="risk-minimal edge weights (or lambda_2-max), or the minimum budget for a "
                        "target", description="Minimise the exact worst-pair collision risk (default) or maximise "
@@ -70,7 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--objective", choices=("risk", "lambda2"),
                    help="risk (default): minimise the exact worst-pair risk; lambda2: maximise lambda_2 (the "
                    "paper's proxy, a certified SDP); --target-lambda2 implies lambda2")
-    p.add_argument("--risk-objective", choices=("worst", "mean"), default="worst",
+    p.add_argument("--risk-objective", choices=("worst", "mean"),
                    help="with --objective risk: minimise max_j sigma_j (worst, default; minimises VaR, CVaR and "
                    "EVaR of the worst pair at once) or sum_j sigma_j^2 (mean)")
     goal = p.add_mutually_exclusive_group()
@@ -83,9 +85,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                       "certified bracket); lambda2: the budget for Theorem 2's EVaR bound <= DELTA (monotone ceiling)")
     p.add_argument("--spacing-target", type=_number("--spacing-target"), metavar="DELTA",
                    help="also report d_min, the smallest spacing with worst-pair EVaR <= DELTA for the design")
-    p.add_argument("--random-starts", type=int, default=3, metavar="N",
-                   help="risk objective: seeded random starts besides the lambda_2 and uniform ones (default 3)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
+    p.add_argument("--random-starts", type=_count("--random-starts", 0), metavar="N",
+                   help="risk objective: seeded random starts besides the lambda_2 and uniform ones (default 3; "
+                   "0 for each design of a --target-risk bisection)")
+    p.add_argument("--seed", type=_count("--seed", 0), help="risk objective: seed of the random starts (default 0)")
     design_options(p, _number)
     p.add_argument("--out", metavar="FILE.csv", help="write the designed weights as an edge list u,v,weight "
                    "(missing directories are created)")
@@ -107,6 +110,37 @@ def write_output(path: str, what: str, action) -> None:
         raise rc.InvalidParameterError(f"{what}: cannot write {path!r}: {exc.strerror or exc}") from None
 
 
+def header_name(problem, args: argparse.Namespace) -> str:
+    """What the report's header names: the problem, or only its parameters when ``--candidates`` replaces its network."""
+    return problem.name if args.candidates is None else f"parameters of {problem.name}"
+
+
+def check_candidates(args: argparse.Namespace) -> None:
+    """``--candidates ''`` is an error (it used to fall back to the complete graph without a word)."""
+    import risk_core as rc
+
+    if args.candidates is not None and not args.candidates.strip():
+        raise rc.InvalidParameterError(f"--candidates must not be empty; {rc.graphs._SPEC_HELP} (leave the option out "
+                                       "for the problem's candidates, else the complete graph)")
+
+
+def check_design_options(args: argparse.Namespace, objective: str) -> None:
+    """Refuse options that the chosen objective would ignore, naming them."""
+    import risk_core as rc
+
+    check_candidates(args)
+    if objective == "lambda2":
+        given = [name for name, value in (("--risk-objective", args.risk_objective), ("--random-starts",
+                 args.random_starts), ("--seed", args.seed)) if value is not None]
+        if given:
+            raise rc.InvalidParameterError(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} to "
+                                           "--objective risk only; the lambda_2 SDP has no such option: remove "
+                                           f"{'it' if len(given) == 1 else 'them'} or use --objective risk")
+    elif args.target_risk is not None and args.risk_objective == "mean":
+        raise rc.InvalidParameterError("--risk-objective mean with --target-risk: the target bounds the worst pair's "
+                                       "EVaR, so the budget search minimises the worst pair (drop --risk-objective)")
+
+
 def cmd_design(args: argparse.Namespace) -> int:
     import risk_core as rc
     from netdesign.cli.common import _emit, resolve_problem
@@ -118,15 +152,15 @@ def cmd_design(args: argparse.Namespace) -> int:
     if objective == "risk" and args.target_lambda2 is not None:
         raise rc.InvalidParameterError("--target-lambda2 is a lambda_2 goal: use it with --objective lambda2 "
                                        "(or give --budget / --target-risk for the risk objective)")
-    if args.random_starts < 0:
-        raise rc.InvalidParameterError(f"--random-starts must be >= 0, got {args.random_starts}")
+    check_design_options(args, objective)
     if args.spacing_target is not None and args.spacing_target < 0:
         raise rc.InvalidParameterError(f"--spacing-target must be >= 0, got {args.spacing_target:g}")
     result = design_from_problem(problem, candidates=args.candidates, budget=args.budget,
                                  target_lambda2=args.target_lambda2, target_risk=args.target_risk,
                                  ceiling=args.ceiling, solver=args.solver, min_weight=args.min_weight,
                                  max_weight=args.max_weight, objective=objective,
-                                 risk_objective=args.risk_objective, random_starts=args.random_starts, seed=args.seed)
+                                 risk_objective=args.risk_objective or "worst", random_starts=args.random_starts,
+                                 seed=args.seed or 0)
     search = None
     if hasattr(result, "probes"):  # RiskBudgetResult: the design at the upper end of the bracket
         search, result = result, result.design
@@ -146,8 +180,8 @@ def cmd_design(args: argparse.Namespace) -> int:
         data["budget_search"] = search.to_dict()
     data["d_min"] = d_min
     data["spacing_target"] = args.spacing_target
-    text = format_design(result, problem.name) if objective == "lambda2" else format_risk_design(
-        result, problem.name, search)
+    text = format_design(result, header_name(problem, args)) if objective == "lambda2" else format_risk_design(
+        result, header_name(problem, args), search)
     if d_min is not None:
         text += (f"\nd_min = {num(d_min)}: the smallest spacing d with worst-pair EVaR <= {num(args.spacing_target)} "
                  "for this design (exact, from sigma_max)")
@@ -177,13 +211,13 @@ def _weight_lines(edges: list[tuple[int, int, float]]) -> list[str]:
 
 def format_risk_design(result, name: str = "", search=None) -> str:
     """Readable report of a :class:`netdesign.RiskDesignResult` (and of the budget search that found it)."""
-    from netdesign.cli.common import _params_line, format_risk, table
+    from netdesign.cli.common import _NAMES, _params_line, format_risk, table
     from netdesign.design.riskmin.minimize import CERTIFIED_GAP
 
     spec = result.spec
     what = "max_j sigma_j (worst pair)" if result.objective == "worst" else "sum_j sigma_j^2 (all pairs)"
     goal = (f"minimise {what} with budget {num(result.budget)}" if search is None else
-            f"smallest budget with exact worst-pair {search.measure.upper()} <= {num(search.target_risk)} "
+            f"smallest budget with exact worst-pair {_NAMES.get(search.measure, search.measure)} <= {num(search.target_risk)} "
             f"(sigma_max <= {num(search.sigma_target)})")
     status = {"certified": f"certified: within {100 * CERTIFIED_GAP:g} % of the global optimum (certified lower bound)",
               "local": "local optimum (KKT point); NOT proven optimal"
@@ -207,12 +241,13 @@ def format_risk_design(result, name: str = "", search=None) -> str:
                      f"{num(result.objective_lower_bound, 10)}  (gap {100 * result.gap:.3g} %)")
     else:
         reason = (result.bound or {}).get("message", "not computed")
-        lines.append(f"certified lower bound: none ({reason}); the design is a local optimum without a gap")
+        what = "a local optimum" if result.status == "local" else f"{result.status}, not a proven local optimum"
+        lines.append(f"certified lower bound: none ({reason}); the design is {what}, without a gap")
     lines.append(f"KKT residual {result.kkt_residual:.2g} (relative; local certificate)"
                  if result.kkt_residual is not None else "KKT residual: none")
     lines.append(f"worst-pair EVaR = {num(result.risk.worst('evar'))}, CVaR = {num(result.risk.worst('cvar'))}, "
                  f"VaR = {num(result.risk.worst('var'))} (exact); lambda_2 = {num(result.lambda2)}, lambda_n = "
-                 f"{num(result.lambda_max)}; budget used {num(result.budget_used, 10)} of {num(result.budget)}; "
+                 f"{num(result.lambda_max)}; budget used {num(result.budget_used, 10)} of {num(result.budget, 10)}; "
                  f"{result.graph.edges.shape[0]} edges used")
     if search is not None:
         lo = "none proven" if search.budget_lower_bound is None else num(search.budget_lower_bound, 8)
@@ -257,7 +292,7 @@ def format_design(result, name: str = "") -> str:
                      f"{num(c.lambda2_upper_bound, 10) if c.lambda2_upper_bound is not None else 'none'} "
                      f"(relative gap {c.gap:.2g})")
         lines.append(f"lambda_n = {num(c.lambda_max, 10)}; budget used {num(c.budget_used, 10)} of "
-                     f"{num(result.budget)}; "
+                     f"{num(result.budget, 10)}; "
                      f"{c.edges_used} edges used")
     else:
         lines.append(f"budget = {num(c.budget_used, 10)}; certified lower bound on the minimum "

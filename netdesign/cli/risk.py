@@ -6,6 +6,7 @@ import argparse
 
 import risk_core as rc
 from netdesign.cli.common import (
+    _NAMES,
     _emit,
     _number,
     _params_line,
@@ -39,7 +40,7 @@ def cmd_spacing(args: argparse.Namespace) -> int:
         _params_line(p),
         ss.stability.message,
         f"largest sigma_j = {num(cert.sigma_max)}",
-        f"smallest spacing with max_j {args.measure.upper()}_j <= {num(args.target)} at eps = {num(p.eps)}: d_min = {num(cert.d_min)}",
+        f"smallest spacing with max_j {_NAMES[args.measure]}_j <= {num(args.target)} at eps = {num(p.eps)}: d_min = {num(cert.d_min)}",
         f"at d = {num(p.d)}, the target is certified for every eps in [{num(eps_min)}, 1)"
         if eps_min < 1 else f"at d = {num(p.d)}, no eps in (0, 1) certifies the target",
     ])
@@ -53,21 +54,28 @@ def cmd_stability(args: argparse.Namespace) -> int:
     beta = rc._validation.check_positive("--beta", args.beta)
     tau = rc._validation.check_positive("--tau", args.tau)
     ceiling = rc.stability_ceiling(beta, tau)
-    mono = rc.monotone_ceiling(beta, tau)
     if beta * tau >= 1:
-        text = f"beta*tau = {num(beta * tau)} >= 1: no Laplacian eigenvalue is stable (ceiling 0)"
-    else:
+        _emit({"beta": beta, "tau": tau, "ceiling": ceiling, "monotone_ceiling": 0.0}, args,
+              f"beta*tau = {num(beta * tau)} >= 1: no Laplacian eigenvalue is stable (ceiling 0)")
+        return 0
+    lines = [
+        f"beta = {num(beta)}, tau = {num(tau)}, beta*tau = {num(beta * tau)}"
+        + (" (below the smallest floating-point number)" if beta * tau == 0 else ""),
+        f"stability ceiling:  every lambda_k (k >= 2) must lie in (0, {num(ceiling, 10)})",
+    ]
+    try:
+        mono = rc.monotone_ceiling(beta, tau)
         s1, fmin = rc.monotone_ceiling_s1(beta * tau)
-        text = "\n".join([
-            f"beta = {num(beta)}, tau = {num(tau)}, beta*tau = {num(beta * tau)}",
-            f"stability ceiling:  every lambda_k (k >= 2) must lie in (0, {num(ceiling, 10)})",
-            (f"monotone ceiling:   f(lambda tau, beta tau) decreases in lambda up to lambda* = {num(mono, 10)} "
-             f"(minimum f = {num(fmin, 10)} at lambda tau = {num(s1, 10)})"),
-        ])
+    except rc.InvalidParameterError as exc:  # f beyond floating point: the ceiling above still holds
+        mono = None
+        lines.append(f"monotone ceiling:   not computed: {exc}")
+    else:
+        lines.append(f"monotone ceiling:   f(lambda tau, beta tau) decreases in lambda up to lambda* = {num(mono, 10)} "
+                     f"(minimum f = {num(fmin, 10)} at lambda tau = {num(s1, 10)})")
         if beta * tau < _SMALL_S2:
-            text += (f"\n(beta*tau < {_SMALL_S2:g}: lambda* and the minimum of f from their small-beta*tau expansion, "
-                     "relative error about beta*tau)")
-    _emit({"beta": beta, "tau": tau, "ceiling": ceiling, "monotone_ceiling": mono}, args, text)
+            lines.append(f"(beta*tau < {_SMALL_S2:g}: lambda* and the minimum of f from their small-beta*tau "
+                         "expansion, relative error about beta*tau)")
+    _emit({"beta": beta, "tau": tau, "ceiling": ceiling, "monotone_ceiling": mono}, args, "\n".join(lines))
     return 0
 
 

@@ -22,8 +22,8 @@ def design_from_problem(problem: object, *, candidates: str | None = None, budge
                         target_lambda2: float | None = None, target_risk: float | None = None,
                         ceiling: str | float | None = None, solver: str | None = None,
                         min_weight: float | None = None, max_weight: float | None = None,
-                        rtol: float = DEFAULT_RTOL, objective: str = "lambda2", risk_objective: str = "worst",
-                        random_starts: int = 3, seed: int = 0, lower_bound: bool = True):
+                        rtol: float = DEFAULT_RTOL, objective: str = "risk", risk_objective: str = "worst",
+                        random_starts: int | None = None, seed: int = 0, lower_bound: bool = True):
     """Solve the ``[design]`` table of a problem file, with optional overrides.
 
     Parameters
@@ -33,14 +33,16 @@ def design_from_problem(problem: object, *, candidates: str | None = None, budge
     candidates, budget, target_lambda2, target_risk, ceiling, solver, min_weight, max_weight
         Override the file's values; at most one goal may be given (it replaces the file's goal).
         Without candidates anywhere, the complete graph on the problem's vehicles is used.
-    objective : {"lambda2", "risk"}, default "lambda2"
-        ``lambda2``: the certified ``lambda_2`` SDP (:func:`maximize_lambda2`; a target risk
-        then inverts Theorem 2's bound). ``risk``: the risk-minimal design
+    objective : {"risk", "lambda2"}, default "risk"
+        ``risk`` (the default, as for ``netdesign design``): the risk-minimal design
         (:func:`netdesign.minimize_risk`; a target risk is then the exact minimum budget,
-        :func:`netdesign.minimum_budget_for_risk`). A ``target_lambda2`` is always a
-        ``lambda_2`` goal.
+        :func:`netdesign.minimum_budget_for_risk`). ``lambda2``: the certified ``lambda_2`` SDP
+        (:func:`maximize_lambda2`; a target risk then inverts Theorem 2's bound). A
+        ``target_lambda2`` is always a ``lambda_2`` goal.
     risk_objective, random_starts, seed, lower_bound
-        Options of :func:`netdesign.minimize_risk` (objective ``risk`` only).
+        Options of :func:`netdesign.minimize_risk` (objective ``risk`` only); ``random_starts``
+        defaults to that of the function called (3 for a budget, 0 for each design of a target
+        risk's bisection). A target risk is a worst-pair EVaR, so it takes ``risk_objective="worst"``.
 
     Returns
     -------
@@ -50,7 +52,7 @@ def design_from_problem(problem: object, *, candidates: str | None = None, budge
 
     Examples
     --------
-    >>> r = design_from_problem("paper_case_study")
+    >>> r = design_from_problem("paper_case_study", objective="lambda2")
     >>> round(r.lambda2, 6)  # uniform unit weights on the complete graph: 2 * 55 / 10
     11.0
     """
@@ -73,11 +75,15 @@ def design_from_problem(problem: object, *, candidates: str | None = None, budge
     cand, ceil = settings.pop("candidates"), settings.pop("ceiling")
     (goal, value), = goals.items()
     if objective == "risk" and goal != "target_lambda2":
+        starts = {} if random_starts is None else {"random_starts": random_starts}
         if goal == "target_risk":
+            if risk_objective != "worst":
+                raise rc.InvalidParameterError(f"a target risk bounds the worst pair's EVaR, so it needs "
+                                               f"risk_objective 'worst', got {risk_objective!r}")
             return minimum_budget_for_risk(cand, target_risk=value, ceiling=ceil or "stability", seed=seed,
-                                           lower_bound=lower_bound, **settings)
+                                           lower_bound=lower_bound, **starts, **settings)
         return minimize_risk(cand, budget=value, ceiling=ceil or "stability", objective=risk_objective, seed=seed,
-                             random_starts=random_starts, lower_bound=lower_bound, **settings)
+                             lower_bound=lower_bound, **starts, **settings)
     if goal == "target_risk":
         return minimize_budget_for_risk(cand, target_risk=value, ceiling=ceil or "monotone", rtol=rtol, **settings)
     if goal == "target_lambda2":
@@ -97,7 +103,11 @@ def problem_settings(problem: object, *, candidates: str | None = None, ceiling:
     """
     prob = problem if isinstance(problem, Problem) else load_problem(problem)  # type: ignore[arg-type]
     d = prob.design
-    cand = candidates or d.get("candidates")
+    cand = candidates if candidates is not None else d.get("candidates")
+    if isinstance(cand, str) and not cand.strip():
+        raise rc.InvalidParameterError(f"candidates must not be empty, got {cand!r}; give a graph SPEC "
+                                       f"({rc.graphs._SPEC_HELP.removeprefix('allowed: ')}) or leave it out for "
+                                       "the problem's candidates (else the complete graph)")
     if cand is None:
         n = rc.graph_from_spec(prob.graph_spec).n if prob.graph_spec else 11
         cand = f"complete:{n}"
