@@ -104,12 +104,12 @@ def parse_number(text: str, name: str = "number") -> float:
     >>> parse_number("1_0e-2", "--tau")
     Traceback (most recent call last):
     ...
-    risk_core.exceptions.InvalidParameterError: --tau must be a number (ASCII decimal notation, e.g. 0.01 or 1e-2), got '1_0e-2'
+    risk_core.exceptions.InvalidParameterError: --tau must be a number, got '1_0e-2' (ASCII decimal notation, e.g. 0.01 or 1e-2)
     """
     core = text.strip(_BLANKS) if isinstance(text, str) else None
     if core is None or not (_DECIMAL.fullmatch(core) or _SPECIAL.fullmatch(core)):
-        raise InvalidParameterError(f"{name} must be a number (ASCII decimal notation, e.g. 0.01 or 1e-2), "
-                                    f"got {_short(text)!r}")
+        raise InvalidParameterError(f"{name} must be a number, got {_short(text)!r} (ASCII decimal notation, "
+                                    "e.g. 0.01 or 1e-2)")
     return float(core)
 
 
@@ -128,7 +128,7 @@ def parse_integer(text: str, name: str = "integer") -> int:
     """
     core = text.strip(_BLANKS) if isinstance(text, str) else None
     if core is None or not _INTEGER.fullmatch(core):
-        raise InvalidParameterError(f"{name} must be an integer (ASCII digits), got {_short(text)!r}")
+        raise InvalidParameterError(f"{name} must be an integer, got {_short(text)!r} (ASCII digits)")
     if len(core) > _MAX_DIGITS:  # int() refuses longer ones (CPython's limit on str -> int conversions)
         raise InvalidParameterError(f"{name} has {len(core)} digits; at most {_MAX_DIGITS} are allowed")
     return int(core)

@@ -150,6 +150,8 @@ def _from_edges(n: int, triples: list[tuple[object, object, object]], *, where: 
 def _from_matrix(m: np.ndarray) -> PlatoonGraph:
     if m.ndim != 2 or m.shape[0] != m.shape[1]:
         raise GraphError(f"a graph matrix must be square, got shape {m.shape}")
+    if m.shape[0] < 2:
+        raise GraphError(f"a graph matrix must be at least 2 x 2 (a platoon has n >= 2 vehicles), got shape {m.shape}")
     if not np.all(np.isfinite(m)):
         raise GraphError("a graph matrix must contain only finite numbers (no NaN or inf)")
     scale = max(1.0, float(np.abs(m).max()))
@@ -236,8 +238,8 @@ def _spec_int(spec: str, text: str, name: str, low: int, high: int | None = None
     try:
         value = parse_integer(text, name)
     except InvalidParameterError:
-        raise GraphError(f"graph SPEC {_short(spec)!r}: {name} must be an integer (ASCII digits), "
-                         f"got {_short(text)!r}") from None
+        raise GraphError(f"graph SPEC {_short(spec)!r}: {name} must be an integer, got {_short(text)!r} "
+                         "(ASCII digits)") from None
     if value < low or (high is not None and value > high):
         rng = f">= {low}" if high is None else f"in {low}..{high}"
         raise GraphError(f"graph SPEC {_short(spec)!r}: {name} must be {rng}, got {value}")

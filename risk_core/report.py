@@ -8,6 +8,7 @@ import numpy as np
 
 from risk_core.bounds import SpectralBounds, spectral_bounds
 from risk_core.delay_integral import monotone_ceiling
+from risk_core.exceptions import InvalidParameterError
 from risk_core.graphs import as_graph
 from risk_core.measures import MEASURES, cvar, evar, measure_factor, var
 from risk_core.parameters import PlatoonParameters
@@ -67,7 +68,15 @@ class RiskReport:
         return self.steady.sigma
 
     def worst(self, measure: str = "evar") -> float:
-        """``max_j`` of a measure over the pairs."""
+        """``max_j`` of a measure (``"var"``, ``"cvar"`` or ``"evar"``) over the pairs.
+
+        Raises
+        ------
+        InvalidParameterError
+            For any other name (``"mean"`` used to raise a bare AttributeError).
+        """
+        if not isinstance(measure, str) or measure not in MEASURES:
+            raise InvalidParameterError(f"measure must be one of {', '.join(MEASURES)}, got {measure!r}")
         return max(getattr(p, measure) for p in self.pairs)
 
     def to_dict(self) -> dict:

@@ -177,8 +177,9 @@ def test_json_stdout_is_one_object_despite_fd1_writes(argv):
         obj = json.loads(proc.stdout)  # exactly one JSON object: anything else fails to parse
         assert proc.stdout.count("\n") == 1 and obj["graph"] == "pcycle:11:4"
         assert "C-level noise on fd 1" in proc.stderr and "python-level noise" in proc.stderr
-    else:  # without --json nothing is redirected
-        assert "C-level noise on fd 1" in proc.stdout
+    else:  # the text report too: solver chatter on fd 1 goes to stderr (SCS's "Failure:error in project_cones")
+        assert proc.stdout.startswith("platoon of 11 vehicles") and "noise" not in proc.stdout
+        assert "C-level noise on fd 1" in proc.stderr and "python-level noise" in proc.stderr
 
 
 def test_json_under_solver_verbose_output(tmp_path):

@@ -30,7 +30,7 @@ def test_paper_case_study_expected():
     p = load_problem("paper_case_study")
     n = int(p.design["candidates"].split(":")[1])
     assert p.expected["lambda2"] == 2 * p.design["budget"] / (n - 1)  # the cited closed form
-    r = design_from_problem(p)
+    r = design_from_problem(p, objective="lambda2")
     assert r.status == "optimal"
     np.testing.assert_allclose(r.lambda2, p.expected["lambda2"], rtol=1e-6, atol=0)
     np.testing.assert_allclose(r.weights, 1.0, rtol=1e-4, atol=0)  # the unit complete graph
@@ -40,7 +40,7 @@ def test_path_fiedler_expected():
     p = load_problem("path_fiedler")
     n, b = 10, p.design["budget"]
     np.testing.assert_allclose(p.expected["lambda2"], 12 * b / (n * (n * n - 1)), rtol=1e-15, atol=0)
-    r = design_from_problem(p)
+    r = design_from_problem(p, objective="lambda2")
     np.testing.assert_allclose(r.lambda2, p.expected["lambda2"], rtol=1e-6, atol=0)
 
 
@@ -54,7 +54,7 @@ def test_pcycle_ring_expected_by_symmetry_lp():
                  bounds=[(0, None), (0, None), (None, None)], method="highs")
     np.testing.assert_allclose(p.expected["lambda2"], -lp.fun, rtol=1e-9, atol=0)
     for solver in ("clarabel", "scs"):
-        r = design_from_problem(p, solver=solver)
+        r = design_from_problem(p, solver=solver, objective="lambda2")
         np.testing.assert_allclose(r.lambda2, -lp.fun, rtol=1e-4, atol=0)
     # the design is circulant: every edge of one offset has the same weight
     w = {(u, v): x for u, v, x in r.edge_list()}
@@ -69,7 +69,7 @@ def test_stability_ceiling_binds_expected():
     np.testing.assert_allclose(p.expected["lambda2"], ceiling, rtol=1e-14, atol=0)
     np.testing.assert_allclose(p.expected["budget"], ceiling * 10 / 2, rtol=1e-14, atol=0)
     assert 2 * p.design["budget"] / 10 > ceiling  # the ceiling really binds
-    r = design_from_problem(p)
+    r = design_from_problem(p, objective="lambda2")
     np.testing.assert_allclose(r.lambda2, p.expected["lambda2"], rtol=1e-6, atol=0)
     np.testing.assert_allclose(r.certificate.budget_used, p.expected["budget"], rtol=1e-5, atol=0)
 
@@ -84,7 +84,7 @@ def test_risk_target_expected_with_reference_quadrature():
     t = par.d - math.sqrt(-2 * math.log(par.eps)) * sigma
     np.testing.assert_allclose(par.d / t - par.c, delta, rtol=1e-8, atol=0)
     np.testing.assert_allclose(p.expected["budget"], lam * 10 / 2, rtol=1e-14, atol=0)
-    r = design_from_problem(p)
+    r = design_from_problem(p, objective="lambda2")
     assert r.status == "optimal"
     np.testing.assert_allclose(r.budget, p.expected["budget"], rtol=1e-5, atol=0)
 
@@ -92,8 +92,8 @@ def test_risk_target_expected_with_reference_quadrature():
 @pytest.mark.parametrize("name", ["band20_range_limited", "leader_fixed_links"])
 def test_numerical_problems_cross_checked(name):
     p = load_problem(name)
-    a = design_from_problem(p, solver="clarabel")
-    b = design_from_problem(p, solver="scs")
+    a = design_from_problem(p, solver="clarabel", objective="lambda2")
+    b = design_from_problem(p, solver="scs", objective="lambda2")
     assert a.status == b.status == "optimal"
     np.testing.assert_allclose(b.lambda2, a.lambda2, rtol=1e-4, atol=0)
     if name == "leader_fixed_links":
@@ -151,6 +151,6 @@ def test_design_problem_without_goal(tmp_path):
 
 def test_default_candidates_are_complete_on_the_graphs_vehicles(tmp_path):
     path = write(tmp_path, 'name = "g"\n[graph]\nspec = "path:6"\n[design]\nbudget = 15.0\n')
-    r = design_from_problem(path)
+    r = design_from_problem(path, objective="lambda2")
     assert r.spec.label == "complete:6"
     np.testing.assert_allclose(r.lambda2, 2 * 15.0 / 5, rtol=1e-6, atol=0)

@@ -138,26 +138,38 @@ def build_graph(spec: str, weights: float | str) -> rc.PlatoonGraph:
 
 
 def _emit(obj: dict, args: argparse.Namespace, text: str) -> None:
-    """Write the report: under ``--json`` one strict JSON object on the real stdout (see :func:`json_stdout`)."""
-    if args.json:
-        stream = getattr(args, "json_stream", None) or sys.stdout
-        stream.write(json.dumps(rc.json_ready(obj), allow_nan=False) + "\n")
+    """Write the report on the real stdout (see :func:`json_stdout`): under ``--json`` one strict JSON object.
+
+    A stdout that cannot be written (closed, a full disk) is an error naming it (exit 2), not an
+    internal error; a closed pipe (``| head``) is not an error.
+    """
+    stream = getattr(args, "json_stream", None) or sys.stdout
+    if stream is None:
+        raise rc.InvalidParameterError("standard output is closed: nowhere to write the report; "
+                                       "redirect it to a file or /dev/null instead of closing it")
+    payload = json.dumps(rc.json_ready(obj), allow_nan=False) + "\n" if args.json else text.rstrip("\n") + "\n"
+    try:
+        stream.write(payload)
         stream.flush()
-    else:
-        sys.stdout.write(text.rstrip("\n") + "\n")
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise rc.InvalidParameterError(f"cannot write the report to standard output: "
+                                       f"{exc.strerror or exc}") from None
 
 
 @contextmanager
 def json_stdout(args: argparse.Namespace) -> Iterator[None]:
-    """Under ``--json``, send file descriptor 1 to stderr for the whole command; the JSON goes to the original.
+    """Send file descriptor 1 to stderr for the whole command; the report goes to the original stdout.
 
-    Solvers' C code (SCS, Clarabel) writes to fd 1 directly, below Python's ``sys.stdout``. While the
-    command runs fd 1 is a duplicate of fd 2, and ``args.json_stream`` writes to the saved original
-    stdout, so nothing but the JSON object reaches it. When ``sys.stdout`` is not fd 1 (captured in a
+    Solvers' C code (SCS, Clarabel) writes to fd 1 directly, below Python's ``sys.stdout`` (SCS's
+    ``Failure:error in project_cones``, say). While the command runs fd 1 is a duplicate of fd 2, and
+    ``args.json_stream`` writes to the saved original stdout, so nothing but the report (the text, or
+    under ``--json`` the one JSON object) reaches it. When ``sys.stdout`` is not fd 1 (captured in a
     test, say) nothing is redirected.
     """
     try:
-        real = bool(args.json) and sys.stdout.fileno() == 1
+        real = sys.stdout.fileno() == 1
     except (AttributeError, OSError, ValueError):
         real = False
     if not real:
@@ -170,8 +182,11 @@ def json_stdout(args: argparse.Namespace) -> Iterator[None]:
     try:
         yield
     finally:
-        sys.stdout.flush()
-        args.json_stream.close()
+        try:
+            sys.stdout.flush()
+            args.json_stream.close()
+        except OSError:  # the report's own write already failed and said so
+            pass
         os.dup2(saved, 1)
         os.close(saved)
 

@@ -93,7 +93,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="FILE.csv", help="write the designed weights as an edge list u,v,weight "
                    "(missing directories are created)")
     p.add_argument("--plot", metavar="FILE.png", help="draw the designed network and its spectrum (missing "
-                   "directories are created)")
+                   "directories are created; the extension chooses the format: .png, .pdf, .svg, ...)")
     p.set_defaults(func=cmd_design)
 
 
@@ -124,11 +124,25 @@ def check_candidates(args: argparse.Namespace) -> None:
                                        "for the problem's candidates, else the complete graph)")
 
 
+def check_plot_path(args: argparse.Namespace) -> None:
+    """``--plot``'s extension names a format matplotlib writes (``out.xyz`` got PNG bytes); checked before the work."""
+    import risk_core as rc
+
+    if args.plot is None:
+        return
+    if not args.plot.strip():
+        raise rc.InvalidParameterError("--plot must not be empty: give a file such as design.png")
+    from netdesign.plots._common import figure_format
+
+    figure_format(args.plot, "--plot")
+
+
 def check_design_options(args: argparse.Namespace, objective: str) -> None:
     """Refuse options that the chosen objective would ignore, naming them."""
     import risk_core as rc
 
     check_candidates(args)
+    check_plot_path(args)
     if objective == "lambda2":
         given = [name for name, value in (("--risk-objective", args.risk_objective), ("--random-starts",
                  args.random_starts), ("--seed", args.seed)) if value is not None]

@@ -51,6 +51,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser(argv)
     try:
         args = parser.parse_args(argv)
+        if sys.stdout is None:  # fd 1 closed (`netdesign risk >&-`): refuse before the work, not after it
+            raise rc.InvalidParameterError("standard output is closed: nowhere to write the report; "
+                                           "redirect it to a file or /dev/null instead of closing it")
         with json_stdout(args):
             return int(args.func(args))
     except InfeasibleDesignError as exc:

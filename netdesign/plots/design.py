@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Arc
 
 import risk_core as rc
-from netdesign.plots._common import _plain, _save
+from netdesign.plots._common import _plain, _save, figure_format
 
 __all__ = ["ARC_MAX_N", "draw_network", "draw_weight_matrix", "plot_design"]
 
@@ -86,9 +86,24 @@ def plot_design(design: Mapping | object, path: str | Path) -> Path:
     Returns
     -------
     Path
+
+    Raises
+    ------
+    InvalidParameterError
+        When ``design`` lacks the keys of a design's ``to_dict()`` (naming them), or the
+        extension of ``path`` is not a figure format.
     """
     c = _plain(design)
+    if not isinstance(c, Mapping):
+        raise rc.InvalidParameterError(f"design must be a design result or its to_dict(), got {type(c).__name__}")
     cert = c.get("certificate", c)  # lambda_2 designs nest the ceilings in their certificate
+    missing = [k for k in _DESIGN_KEYS if k not in c] + [k for k in _CEILING_KEYS if not isinstance(cert, Mapping)
+                                                          or k not in cert]
+    if missing:
+        raise rc.InvalidParameterError(f"design lacks the key{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
+                                       "of a design's to_dict() (netdesign design --json); got keys "
+                                       f"{', '.join(map(str, c)) or 'none'}")
+    figure_format(path)  # a bad extension is refused before drawing
     lam = np.asarray(c["eigenvalues"], dtype=float)
     graph = rc.as_graph([tuple(e) for e in c["weights"]], n=lam.size)
     fig = Figure(figsize=(13, 5.6), layout="constrained")
@@ -107,6 +122,10 @@ def plot_design(design: Mapping | object, path: str | Path) -> Path:
         _draw_spectrum(None, fig.add_subplot(grid[:, 1]), lam, c, cert)
     return _save(fig, path)
 
+
+#: Keys of a design's ``to_dict()`` that :func:`plot_design` reads (the ceilings may sit in ``certificate``).
+_DESIGN_KEYS = ("eigenvalues", "weights", "candidates", "status", "edges_used", "budget_used", "ceiling")
+_CEILING_KEYS = ("stability_ceiling", "monotone_ceiling")
 
 _ZOOM_ABOVE = 0.8  # lambda_n / stability ceiling above which the spectrum gets a zoom on the ceilings
 

@@ -261,6 +261,17 @@ def _restore_max(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
     return _blend(spec, w, alpha) if alpha < 1.0 else w
 
 
+def binding_budget(spec: DesignSpec) -> float:
+    """A budget above which the budget constraint cannot bind: every design under the ceiling and bounds fits it.
+
+    ``2 sum(w) = tr L(w) = lambda_2 + ... + lambda_n <= (n - 1) ceiling`` (fixed edges included), and
+    ``sum(w) <= fixed + sum_e upper_e`` with the implied upper bounds of :meth:`DesignSpec.implied_upper`.
+    A larger budget poses the same problem; the solvers get this one (their data stay well scaled).
+    """
+    return max(min((spec.n - 1) * spec.ceiling / 2.0, spec.fixed_sum + float(spec.implied_upper(None).sum())),
+               spec.min_budget)
+
+
 def _restore_min(spec: DesignSpec, w: np.ndarray, target: float) -> np.ndarray:
     """Scale up (at most by 1e-4) if ``lambda_2`` is a hair short of the target."""
     def lam2(a: float) -> float:
@@ -368,20 +379,21 @@ class Designer:
             raise InfeasibleDesignError(
                 f"budget {budget:g} is smaller than the fixed edge weights ({spec.fixed_sum:g}) plus the minimum "
                 f"weights ({spec.min_budget - spec.fixed_sum:g}) = {spec.min_budget:g}; raise the budget or lower them")
+        posed = min(budget, binding_budget(spec))  # the same feasible set; a budget of 1e300 crashed Clarabel
 
         def solve(solver: SolverName, tight: bool, formulation: Formulation) -> tuple[SolverOutput, np.ndarray | None]:
             if formulation == "sparse":
-                out = self.sparse_max_program.solve(budget, tight=tight, lambda_max=self._lambda_max,
+                out = self.sparse_max_program.solve(posed, tight=tight, lambda_max=self._lambda_max,
                                                     time_limit=SPARSE_TIME_LIMIT)
             else:
-                out = self.max_program.solve(budget, solver=solver, tight=tight)
+                out = self.max_program.solve(posed, solver=solver, tight=tight)
             if out.weights is None:
                 return out, None
             prune = SPARSE_PRUNE_RTOL if formulation == "sparse" else PRUNE_RTOL
-            return out, _restore_max(spec, _prune(spec, out.weights, prune), budget)
+            return out, _restore_max(spec, _prune(spec, out.weights, prune), posed)
 
         def cert(w: np.ndarray, out: SolverOutput) -> Certificate:
-            return certify_design(spec, w, budget=budget, output=out, rtol=self.rtol)
+            return certify_design(spec, w, budget=posed, output=out, rtol=self.rtol)
 
         return self._run("max_lambda2", solve, cert, budget=budget)
 

@@ -53,6 +53,7 @@ certificate then decides whether the design is ``optimal`` or only ``inaccurate`
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 
@@ -111,7 +112,7 @@ class _Program:
         self.P = np.full((n, n), 1.0 / n)
         self.I = np.eye(n)
 
-    def _set_common(self, scale: float, ceiling: float) -> None:
+    def _set_common(self, scale: float, ceiling: float, upper_cap: float = math.inf) -> None:
         spec = self.spec
         self.ceiling.value = ceiling / scale
         if self._fixed is not None:
@@ -119,7 +120,7 @@ class _Program:
         if self._lower is not None:
             self._lower.value = spec.lower / scale
         if self._upper is not None:
-            self._upper.value = spec.upper[self._finite] / scale
+            self._upper.value = np.minimum(spec.upper[self._finite], upper_cap) / scale
 
     def _run(self, problem: cp.Problem, solver: SolverName, *, tight: bool, warm: bool) -> tuple[str, float, str]:
         start = time.perf_counter()
@@ -140,6 +141,10 @@ class _Program:
         except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
             status, message = "error", f"{type(exc).__name__}: {exc}"
         return status, time.perf_counter() - start, message
+
+
+#: How far above a redundant bound (2B on lambda_n, B on a weight) the max programme caps the ceiling and bounds.
+_REDUNDANT = 1e8
 
 
 class MaxLambda2Program(_Program):
@@ -175,7 +180,11 @@ class MaxLambda2Program(_Program):
         """Solve for total budget ``budget`` (fixed edges included); no checks here."""
         spec = self.spec
         s = self.scale(spec, budget)
-        self._set_common(s, spec.ceiling)
+        # lambda_n <= 2 sum(w) <= 2B and w_e <= B for every feasible point, so a ceiling above 2B and upper
+        # bounds above B are redundant: capping them (only when far above them: their duals, which the
+        # certificate prices at the true ceiling, must stay ~0) keeps the scaled data bounded for a tiny budget (SCS
+        # fails on a scaled ceiling of 1e300) without changing the feasible set.
+        self._set_common(s, min(spec.ceiling, _REDUNDANT * 2.0 * budget), upper_cap=_REDUNDANT * budget)
         self.budget.value = max(budget - spec.fixed_sum, 0.0) / s
         warm = solver in self._solved
         status, seconds, message = self._run(self.problem, solver, tight=tight, warm=warm)

@@ -850,6 +850,9 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
     if spec.m == 0:
         raise rc.InvalidParameterError("every candidate edge is fixed: there is no free weight to optimise "
                                        "(use risk_core.assess_risk on the fixed network)")
+    from netdesign.design.lambda2.designer import binding_budget
+
+    given, budget = budget, min(budget, binding_budget(spec))  # the same problem; the LPs stay well scaled
     deadline = start + (time_limit if time_limit is not None else math.inf)
     if sys.stderr.isatty() if progress is None else progress:
         _risk_notice(spec, n_random)
@@ -910,7 +913,7 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
         raise SolverFailedError("no start point could be built; check the constraints")
     kkt = _kkt_residual(spec, objective, best.w, best.vg, budget)
     bound = _lower_bound(spec, budget, objective, best.w, solver, None) if lower_bound else None
-    result = risk_design_at(spec, best.w, budget, objective=objective, starts=tuple(starts), kkt_residual=kkt,
+    result = risk_design_at(spec, best.w, given, objective=objective, starts=tuple(starts), kkt_residual=kkt,
                             bound=bound)
     # The optimiser's variances must agree with the independent re-evaluation.
     own = np.sqrt(best.vg.variance)
