@@ -73,7 +73,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
-    except Exception as exc:  # a bug: one line, not a traceback, unless debugging
+    except (SystemExit, GeneratorExit):
+        raise
+    except BaseException as exc:  # a bug (or a solver's Rust panic, a BaseException): one line, unless debugging
         if os.environ.get("NETDESIGN_DEBUG"):
             raise
         sys.stderr.write(f"netdesign: internal error: {type(exc).__name__}: {_one_line(exc)} "

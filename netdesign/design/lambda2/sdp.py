@@ -140,7 +140,16 @@ class _Program:
             status = str(problem.status)
         except (cp.error.SolverError, ArithmeticError, ValueError) as exc:
             status, message = "error", f"{type(exc).__name__}: {exc}"
+        except BaseException as exc:  # a Rust panic of Clarabel is a BaseException: a failed attempt, not a crash
+            if not _is_solver_panic(exc):
+                raise
+            status, message = "error", f"solver panic: {exc}"
         return status, time.perf_counter() - start, message
+
+
+def _is_solver_panic(exc: BaseException) -> bool:
+    """Whether ``exc`` is a panic of a solver written in Rust (pyo3's ``PanicException``, a BaseException)."""
+    return type(exc).__name__ == "PanicException"
 
 
 #: How far above a redundant bound (2B on lambda_n, B on a weight) the max programme caps the ceiling and bounds.

@@ -338,6 +338,10 @@ class _SparseProgram:
             sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, a, bvec, cones, settings).solve()
         except (RuntimeError, ValueError, ArithmeticError) as exc:  # pragma: no cover - solver crash
             return "error", None, time.perf_counter() - start, f"{type(exc).__name__}: {exc}"
+        except BaseException as exc:  # pragma: no cover - a Rust panic (pyo3's PanicException)
+            if type(exc).__name__ != "PanicException":
+                raise
+            return "error", None, time.perf_counter() - start, f"solver panic: {exc}"
         status = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate", "PrimalInfeasible": "infeasible",
                   "AlmostPrimalInfeasible": "infeasible_inaccurate", "DualInfeasible": "unbounded",
                   "MaxTime": "time_limit", "MaxIterations": "iteration_limit"}.get(str(sol.status), str(sol.status))
