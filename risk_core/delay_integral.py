@@ -177,7 +177,12 @@ _PRECISE_BELOW = 1e-5
 
 def _prepare(s1: object, s2: object) -> tuple[np.ndarray, np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
     """Validated flat inputs, the output shape, the mask of points in S and the precision mask."""
-    b1, b2 = np.broadcast_arrays(check_array("s1", s1), check_array("s2", s2))
+    a1, a2 = check_array("s1", s1), check_array("s2", s2)
+    try:
+        b1, b2 = np.broadcast_arrays(a1, a2)
+    except ValueError:
+        raise InvalidParameterError(f"s1 and s2 must broadcast against each other, got shapes {a1.shape} and "
+                                    f"{a2.shape}") from None
     flat1, flat2 = b1.ravel(), b2.ravel()
     limit = stability_limit_s1_array(flat2)
     ok = (flat1 > 0) & (flat1 < limit)

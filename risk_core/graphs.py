@@ -212,7 +212,10 @@ def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
     if isinstance(graph, (list, tuple, np.ndarray)):
         triples = []
         for i, item in enumerate(graph):
-            item = tuple(item.tolist() if isinstance(item, np.ndarray) else item)
+            try:
+                item = tuple(item.tolist() if isinstance(item, np.ndarray) else item)
+            except TypeError:
+                raise GraphError(f"edges entry {i + 1}: expected (u, v) or (u, v, weight), got {_plain(item)!r}") from None
             if len(item) == 2:
                 item = (*item, 1.0)
             if len(item) != 3:
@@ -279,6 +282,8 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     >>> graph_from_spec("pcycle:11:10").edges.shape[0] == 55  # the complete graph
     True
     """
+    if not isinstance(spec, str):
+        raise GraphError(f"a graph SPEC must be a string, got {type(spec).__name__}; {_SPEC_HELP}")
     parts = spec.split(":")
     kind = parts[0].lower()
     families = _FAMILIES

@@ -55,6 +55,8 @@ def measure_factor(measure: str, eps: float) -> float:
 
     ``var``: ``z_{1-eps}``; ``cvar``: ``phi(z_{1-eps}) / eps``; ``evar``: ``sqrt(-2 ln eps)``.
     """
+    if not isinstance(measure, str) or measure not in MEASURES:
+        raise InvalidParameterError(f"measure must be one of {', '.join(MEASURES)}, got {measure!r}")
     eps = check_eps(eps)
     z = -_STANDARD_NORMAL.inv_cdf(eps)  # z_{1-eps}; Wichura's AS241, about 1e-16 relative
     if measure == "var":
@@ -78,7 +80,10 @@ def threshold(measure: str, sigma: np.ndarray | float, *, d: float, eps: float) 
 def _gaussian_risk(measure: Measure, sigma, d, c, eps):
     d = check_positive("d", d)
     c = check_c(c)
-    sig = np.asarray(sigma, dtype=float)
+    try:
+        sig = np.asarray(sigma, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(f"sigma must be numeric (standard deviations >= 0), got {sigma!r}") from None
     if np.any(np.isnan(sig)) or np.any(sig < 0):
         raise InvalidParameterError("sigma must be >= 0 (inf allowed for an unstable or disconnected pair), got NaN or negative")
     return risk_from_threshold(threshold(measure, sig, d=d, eps=eps), d=d, c=c)

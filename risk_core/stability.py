@@ -170,6 +170,8 @@ def check_spectrum(eigenvalues: np.ndarray, *, beta: float, tau: float, zero_tol
     beta = check_positive("beta", beta)
     tau = check_positive("tau", tau)
     lam = np.sort(check_array("eigenvalues", eigenvalues, ndim=1))
+    if lam.size < 2:
+        raise InvalidParameterError(f"eigenvalues must hold the n >= 2 Laplacian eigenvalues of a platoon, got {lam.size}")
     ceiling = stability_ceiling(beta, tau)
     if beta * tau >= 1:
         return StabilityReport(False, 0.0, 2 if lam.size > 1 else None, float(lam[1]) if lam.size > 1 else None,

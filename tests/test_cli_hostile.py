@@ -306,3 +306,62 @@ def test_budgets_header_does_not_clash_with_the_footnote_mark(capsys):
     assert code == 0
     header = next(line for line in out.splitlines() if line.split()[:1] == ["budget"] and "lambda_n" in line)
     assert "lambda_2 (max)" in header and "*" not in header  # '*' marks rows outside the monotone regime
+
+
+# --- the Python entry points: the package's errors, never a bare AttributeError/KeyError/ValueError ----
+
+_VALUES = [0, -1, 0.0, 1e-320, 1e-300, 1e-20, 0.5, 1, 2, 1e300, 1e308, float("nan"), float("inf"), float("-inf"),
+           "1", "abc", "", None, True, [], [1.0, 2.0], np.float64(0.3), np.array([0.1, 0.2]), np.zeros((0,)),
+           {"a": 1}, "1_0", "１"]
+_GRAPH_LIKES = ["path:5", "", " ", "complete:1", "x", "band:5:9", "complete:１１", "pcycle:6:2", np.zeros((0, 0)),
+                np.zeros((1, 1)), np.zeros((3, 3)), np.eye(2), np.full((2, 2), np.nan), [[0, 1]], [(0, 1, -1.0)],
+                [(0, 0)], [(0, 1.5)], [], None, 5, {"a": 1}, np.zeros((2, 3)), "x" * 5000]
+
+
+def _entry_points():
+    from netdesign.problems import parse_weights, weighted_graph
+
+    report = rc.assess_risk("path:4")
+    return {
+        "assess_risk": lambda g, a, b: rc.assess_risk(g, tau=a, beta=b),
+        "assess_risk_eps": lambda g, a, b: rc.assess_risk(g, eps=a, d=b),
+        "steady_state": lambda g, a, b: rc.steady_state(g, tau=a, g=b),
+        "as_graph": lambda g, a, b: rc.as_graph(g),
+        "graph_from_spec": lambda g, a, b: rc.graph_from_spec(g if isinstance(g, str) else str(a), weight=b),
+        "stability_ceiling": lambda g, a, b: rc.stability_ceiling(a, b),
+        "monotone_ceiling": lambda g, a, b: rc.monotone_ceiling(a, b),
+        "minimal_spacing": lambda g, a, b: rc.minimal_spacing(a, target=b),
+        "minimal_eps": lambda g, a, b: rc.minimal_eps(a, d=1.0, target=b),
+        "evar": lambda g, a, b: rc.evar(a, d=b),
+        "cvar": lambda g, a, b: rc.cvar(a, eps=b),
+        "measure_factor": lambda g, a, b: rc.measure_factor(a, b),
+        "worst": lambda g, a, b: report.worst(a),
+        "parameters": lambda g, a, b: rc.PlatoonParameters(tau=a, c=b),
+        "check_spectrum": lambda g, a, b: rc.check_spectrum(a, beta=b, tau=0.01),
+        "delay_integral": lambda g, a, b: rc.delay_integral(a, b),
+        "parse_weights": lambda g, a, b: parse_weights(a),
+        "weighted_graph": lambda g, a, b: weighted_graph(g, a),
+        "plot_design": lambda g, a, b: nd_plot_design(a),
+    }
+
+
+def nd_plot_design(design):
+    import tempfile
+
+    from netdesign import plot_design
+
+    with tempfile.TemporaryDirectory() as tmp:
+        plot_design(design, f"{tmp}/x.png")
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None)
+@given(name=st.sampled_from(sorted(_entry_points())), graph=st.sampled_from(_GRAPH_LIKES),
+       a=st.sampled_from(_VALUES), b=st.sampled_from(_VALUES))
+def test_python_entry_points_raise_only_the_package_errors(name, graph, a, b):
+    """Hostile values into the public functions: a result, or a ``risk_core.NetdesignError`` (a ValueError
+    subclass for bad input) whose message fits on a line; never another exception type."""
+    try:
+        _entry_points()[name](graph, a, b)
+    except rc.NetdesignError as exc:
+        assert len(str(exc)) < 2000 and "\n" not in str(exc), (name, graph, a, b, str(exc)[:300])

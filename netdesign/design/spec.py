@@ -199,7 +199,10 @@ def _bound_array(name: str, value: float | np.ndarray | None, m: int, default: f
 
 def _parse_fixed(fixed: object, n: int) -> dict[tuple[int, int], float]:
     out: dict[tuple[int, int], float] = {}
-    items = list(fixed) if fixed is not None else []
+    try:
+        items = list(fixed) if fixed is not None else []
+    except TypeError:
+        raise rc.InvalidParameterError(f"fixed must be a list of (u, v, weight), got {fixed!r}") from None
     for i, item in enumerate(items):
         try:
             u, v, w = item
