@@ -203,7 +203,12 @@ _PRECISE_BELOW = 1e-5
 
 def _prepare(s1: object, s2: object) -> tuple[np.ndarray, np.ndarray, tuple[int, ...], np.ndarray, np.ndarray]:
     """Validated flat inputs, the output shape, the mask of points in S and the precision mask."""
-    b1, b2 = np.broadcast_arrays(check_array("s1", s1), check_array("s2", s2))
+    a1, a2 = check_array("s1", s1), check_array("s2", s2)
+    try:
+        b1, b2 = np.broadcast_arrays(a1, a2)
+    except ValueError:
+        raise InvalidParameterError(f"s1 and s2 must broadcast against each other, got shapes {a1.shape} and "
+                                    f"{a2.shape}") from None
     flat1, flat2 = b1.ravel(), b2.ravel()
     limit = stability_limit_s1_array(flat2)
     ok = (flat1 > 0) & (flat1 < limit)
@@ -361,4 +366,7 @@ def monotone_ceiling(beta: float, tau: float) -> float:
     """
     beta = check_positive("beta", beta)
     tau = check_positive("tau", tau)
+    if beta * tau == 0.0:  # underflow: f(., beta tau) ~ pi / (s1^2 beta tau) is far beyond floating point
+        raise InvalidParameterError(f"beta*tau = {beta:g} * {tau:g} underflows to 0: f(lambda tau, beta tau) is beyond "
+                                    "floating point, so the monotone ceiling cannot be computed; beta*tau is too small")
     return monotone_ceiling_s1(beta * tau)[0] / tau

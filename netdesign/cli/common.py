@@ -17,6 +17,8 @@ from contextlib import contextmanager
 from dataclasses import asdict, replace
 from pathlib import Path
 
+import numpy as np
+
 import risk_core as rc
 from risk_core._validation import LONG_RUN_SECONDS, check_run_time
 from netdesign.problems import Problem, load_problem, weighted_graph
@@ -52,9 +54,9 @@ class _Parser(argparse.ArgumentParser):
 def _number(name: str) -> Callable[[str], float]:
     def parse(text: str) -> float:
         try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+            value = rc._validation.parse_number(text, name)
+        except rc.InvalidParameterError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
         if not math.isfinite(value):
             raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
         return value
@@ -66,9 +68,9 @@ def _count(name: str, low: int) -> Callable[[str], int]:
 
     def parse(text: str) -> int:
         try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+            value = rc._validation.parse_integer(text, name)
+        except rc.InvalidParameterError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
         if value < low:
             raise argparse.ArgumentTypeError(f"{name} must be an integer >= {low}, got {text!r}")
         return value
@@ -134,26 +136,38 @@ build_graph = weighted_graph
 
 
 def _emit(obj: dict, args: argparse.Namespace, text: str) -> None:
-    """Write the report: under ``--json`` one strict JSON object on the real stdout (see :func:`json_stdout`)."""
-    if args.json:
-        stream = getattr(args, "json_stream", None) or sys.stdout
-        stream.write(json.dumps(rc.json_ready(obj), allow_nan=False) + "\n")
+    """Write the report on the real stdout (see :func:`json_stdout`): under ``--json`` one strict JSON object.
+
+    A stdout that cannot be written (closed, a full disk) is an error naming it (exit 2), not an
+    internal error; a closed pipe (``| head``) is not an error.
+    """
+    stream = getattr(args, "json_stream", None) or sys.stdout
+    if stream is None:
+        raise rc.InvalidParameterError("standard output is closed: nowhere to write the report; "
+                                       "redirect it to a file or /dev/null instead of closing it")
+    payload = json.dumps(rc.json_ready(obj), allow_nan=False) + "\n" if args.json else text.rstrip("\n") + "\n"
+    try:
+        stream.write(payload)
         stream.flush()
-    else:
-        sys.stdout.write(text.rstrip("\n") + "\n")
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise rc.InvalidParameterError(f"cannot write the report to standard output: "
+                                       f"{exc.strerror or exc}") from None
 
 
 @contextmanager
 def json_stdout(args: argparse.Namespace) -> Iterator[None]:
-    """Under ``--json``, send file descriptor 1 to stderr for the whole command; the JSON goes to the original.
+    """Send file descriptor 1 to stderr for the whole command; the report goes to the original stdout.
 
-    Solvers' C code (SCS, Clarabel) writes to fd 1 directly, below Python's ``sys.stdout``. While the
-    command runs fd 1 is a duplicate of fd 2, and ``args.json_stream`` writes to the saved original
-    stdout, so nothing but the JSON object reaches it. When ``sys.stdout`` is not fd 1 (captured in a
+    Solvers' C code (SCS, Clarabel) writes to fd 1 directly, below Python's ``sys.stdout`` (SCS's
+    ``Failure:error in project_cones``, say). While the command runs fd 1 is a duplicate of fd 2, and
+    ``args.json_stream`` writes to the saved original stdout, so nothing but the report (the text, or
+    under ``--json`` the one JSON object) reaches it. When ``sys.stdout`` is not fd 1 (captured in a
     test, say) nothing is redirected.
     """
     try:
-        real = bool(args.json) and sys.stdout.fileno() == 1
+        real = sys.stdout.fileno() == 1
     except (AttributeError, OSError, ValueError):
         real = False
     if not real:
@@ -166,8 +180,11 @@ def json_stdout(args: argparse.Namespace) -> Iterator[None]:
     try:
         yield
     finally:
-        sys.stdout.flush()
-        args.json_stream.close()
+        try:
+            sys.stdout.flush()
+            args.json_stream.close()
+        except OSError:  # the report's own write already failed and said so
+            pass
         os.dup2(saved, 1)
         os.close(saved)
 
@@ -216,14 +233,23 @@ def _theorem_status(report: rc.RiskReport) -> str:
 
 
 def _infinite_summary(report: rc.RiskReport, remedy: str) -> list[str]:
-    """One line on the pairs whose finite sigma is too large for the spacing (their risk is inf)."""
+    """One line on the pairs whose finite sigma is too large for the spacing (their risk is inf), and on the
+    pairs whose sigma is infinite (unstable, or vehicles in two components): no spacing helps those."""
     bad = [p for p in report.pairs if p.note.startswith(rc.INFINITE_RISK)]
+    hopeless = [p for p in report.pairs if not np.isfinite(p.sigma)]
     if not bad:
         return []
     p = report.parameters
     worst = max(q.sigma for q in bad)
     k = {m: rc.measure_factor(m, p.eps) for m in rc.MEASURES}
     finite = ", ".join(f"{num(k[m] * worst, 4)} ({_NAMES[m]})" for m in rc.MEASURES if k[m] * worst >= p.d)
+    if hopeless:
+        pairs = ", ".join(str(q.pair) for q in hopeless[:10]) + (", ..." if len(hopeless) > 10 else "")
+        return [(f"infinite risk for {len(bad)} of {len(report.pairs)} pairs with finite sigma up to {num(worst, 4)}: "
+                 f"too large for the spacing d = {num(p.d)} (the threshold d - k sigma is <= 0); their risks are "
+                 f"finite for a spacing d > {finite}; the {len(hopeless)} pair{'s' if len(hopeless) > 1 else ''} "
+                 f"with infinite sigma (pair{'s' if len(hopeless) > 1 else ''} {pairs}) "
+                 f"{'stay' if len(hopeless) > 1 else 'stays'} infinite at every spacing{f', {remedy}' if remedy else ''}")]
     return [(f"infinite risk for {len(bad)} of {len(report.pairs)} pairs: sigma up to {num(worst, 4)} is too large "
              f"for the spacing d = {num(p.d)} (the threshold d - k sigma is <= 0); every risk is finite for a spacing "
              f"d > {finite}{f', {remedy}' if remedy else ''}")]

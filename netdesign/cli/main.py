@@ -63,6 +63,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser(argv)
     try:
         args = parser.parse_args(argv)
+        if sys.stdout is None:  # fd 1 closed (`netdesign risk >&-`): refuse before the work, not after it
+            raise rc.InvalidParameterError("standard output is closed: nowhere to write the report; "
+                                           "redirect it to a file or /dev/null instead of closing it")
         check_outputs(args)  # every output path, before any work
         with json_stdout(args):
             return int(args.func(args))
@@ -83,7 +86,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
-    except Exception as exc:  # a bug: one line, not a traceback, unless debugging
+    except (SystemExit, GeneratorExit):
+        raise
+    except BaseException as exc:  # a bug (or a solver's Rust panic, a BaseException): one line, unless debugging
         if os.environ.get("NETDESIGN_DEBUG"):
             raise
         sys.stderr.write(f"netdesign: internal error: {type(exc).__name__}: {_one_line(exc)} "
