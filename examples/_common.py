@@ -23,11 +23,22 @@ LABELS = {"var": "VaR", "cvar": "CVaR", "evar": "EVaR"}
 GRAPH_NAMES = {10: "complete graph", 8: "8-cycle", 6: "6-cycle", 4: "4-cycle", 2: "2-cycle (ring)"}
 
 
-def example_parser(description: str) -> argparse.ArgumentParser:
-    """``--out DIR`` (default ./figures) and ``--quick`` (small settings, for tests)."""
-    p = argparse.ArgumentParser(description=description)
-    p.add_argument("--out", type=Path, default=Path("figures"), help="directory for the PNG files (default ./figures)")
-    p.add_argument("--quick", action="store_true", help="small settings (coarser grids, fewer paths) for tests")
+def example_parser(doc: str | None) -> argparse.ArgumentParser:
+    """``--out DIR`` (default ./figures) and ``--quick`` (small settings, for tests).
+
+    ``doc`` is the script's ``__doc__``; its first line (the title) describes the script. The
+    gallery runs the scripts without their docstring, so ``doc`` may be empty.
+
+    Two environment variables change the defaults, for runs without a command line (the
+    documentation's gallery runs every script this way): ``NETDESIGN_EXAMPLES_OUT=DIR`` the
+    output directory, ``NETDESIGN_EXAMPLES_QUICK=1`` the small settings of ``--quick``.
+    """
+    lines = (doc or "").strip().splitlines()
+    p = argparse.ArgumentParser(description=lines[0] if lines else None)
+    out = Path(os.environ.get("NETDESIGN_EXAMPLES_OUT") or "figures")
+    p.add_argument("--out", type=Path, default=out, help=f"directory for the PNG files (default {out})")
+    p.add_argument("--quick", action="store_true", default=os.environ.get("NETDESIGN_EXAMPLES_QUICK") == "1",
+                   help="small settings (coarser grids, fewer paths) for tests")
     return p
 
 

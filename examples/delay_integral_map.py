@@ -1,4 +1,5 @@
 """The delay integral f(s1, s2) over the stability region S (not in the paper).
+============================================================================
 
 (a) ``log10 f`` over S, with the stability boundary ``s1 = a* sin a*`` and the
 monotone ceiling ``s1*(s2)`` where ``f(., s2)`` has its minimum: Theorem 2's bounds
@@ -22,7 +23,7 @@ import risk_core as rc
 
 
 def main() -> None:
-    args = example_parser(__doc__.splitlines()[0]).parse_args()
+    args = example_parser(__doc__).parse_args()
     set_style()
     n = 60 if args.quick else 300
     s2 = np.geomspace(1e-3, 0.995, n)

@@ -1,4 +1,5 @@
 """A certified lambda_2-maximising network drawn with edge widths proportional to weights.
+=======================================================================================
 
 Designs the range-limited platoon of ``problems/data/band20_range_limited.toml``
 (20 vehicles whose radios reach 3 vehicles ahead and behind: 54 candidate edges) with a
@@ -31,7 +32,7 @@ BAND_20_3_EDGES = 19 + 18 + 17  # pairs at distance 1, 2 and 3 among 20 vehicles
 
 
 def main(argv: list[str] | None = None) -> Path:
-    args = example_parser(__doc__.split("\n\n")[0]).parse_args(argv)  # --quick: a 10-vehicle platoon
+    args = example_parser(__doc__).parse_args(argv)  # --quick: a 10-vehicle platoon
     n, reach = (10, 2) if args.quick else (20, 3)
     params = rc.PlatoonParameters()
     candidates = f"band:{n}:{reach}"

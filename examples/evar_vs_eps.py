@@ -1,4 +1,5 @@
 """Fig. 5 of the paper: EVaR against the level epsilon for the 6-cycle (``pcycle:11:6``).
+======================================================================================
 
 (a) EVaR of every pair of the randomly weighted 6-cycle (weights U[0.8, 1.2],
 seeded) at a few levels; (b) the continuous curve for unit weights, where all
@@ -20,7 +21,7 @@ LEVELS = (0.05, 0.10, 0.15)
 
 
 def main() -> None:
-    p = example_parser(__doc__.splitlines()[0])
+    p = example_parser(__doc__)
     p.add_argument("--seed", type=int, default=0, help="seed of the random weights (default 0)")
     args = p.parse_args()
     set_style()

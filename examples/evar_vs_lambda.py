@@ -1,4 +1,5 @@
 """Fig. 4(b) of the paper: the EVaR bound of Theorem 2 against a Laplacian eigenvalue.
+===================================================================================
 
 ``E(lambda)`` is Theorem 1 at ``kappa* = d_eps / (2 sqrt(c1 f(lambda tau, beta tau)))``
 (PAPER-NOTES items 2-3): the worst-case bound when ``lambda = lambda_2`` and the
@@ -52,7 +53,7 @@ def kappa_crossings(level: float, params: rc.PlatoonParameters = CASE) -> tuple[
 
 
 def main() -> None:
-    args = example_parser(__doc__.splitlines()[0]).parse_args()
+    args = example_parser(__doc__).parse_args()
     set_style()
     p = CASE
     c1 = rc.variance_constant(tau=p.tau, g=p.g)

@@ -1,4 +1,5 @@
 """Monte Carlo check of the Gaussian steady state (not in the paper).
+==================================================================
 
 Simulates the delayed platoon (:func:`risk_core.simulation.simulate`, the modal scheme:
 each mode of L stepped on its own grid with the delay a whole number of steps) on the
@@ -26,7 +27,7 @@ from risk_core.simulation import simulate
 
 
 def main() -> None:
-    p = example_parser(__doc__.splitlines()[0])
+    p = example_parser(__doc__)
     p.add_argument("--paths", type=int, default=1000, help="independent paths (default 1000)")
     p.add_argument("--horizon", type=float, default=60.0, help="measured time per path (default 60)")
     p.add_argument("--pair", type=int, default=None, help="pair to draw (default: the one with the largest sigma)")

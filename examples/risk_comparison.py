@@ -1,4 +1,5 @@
 """Fig. 3 of the paper: VaR, CVaR and EVaR of every pair for four topologies.
+==========================================================================
 
 Complete graph and the 8-, 6- and 4-cycle on 11 vehicles (``pcycle:11:P``), with
 unit weights (top row) and weights drawn uniformly from [0.8, 1.2] (bottom row,
@@ -21,7 +22,7 @@ TOPOLOGIES = (10, 8, 6, 4)
 
 
 def main() -> None:
-    p = example_parser(__doc__.splitlines()[0])
+    p = example_parser(__doc__)
     p.add_argument("--seed", type=int, default=0, help="seed of the random weights (default 0)")
     args = p.parse_args()
     set_style()

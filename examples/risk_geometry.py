@@ -1,4 +1,5 @@
 """Fig. 1 and Fig. 4(a) of the paper: the three regions of EVaR (Theorem 1).
+=========================================================================
 
 With ``d_eps = d / sqrt(-ln eps)`` and ``kappa = d_eps / (sqrt(2) sigma)``, EVaR is 0
 for ``kappa >= c/(c-1)``, ``1/(1 - 1/kappa) - c`` for ``1 < kappa < c/(c-1)`` and
@@ -35,7 +36,7 @@ def worst_pairs() -> list[tuple[str, float, str]]:
 
 
 def main() -> None:
-    args = example_parser(__doc__.splitlines()[0]).parse_args()
+    args = example_parser(__doc__).parse_args()
     set_style()
     c, d, eps = CASE.c, CASE.d, CASE.eps
     d_eps = d / np.sqrt(-np.log(eps))

@@ -1,4 +1,5 @@
 """Collision risk against the weight budget: risk-minimal, lambda_2-max and uniform designs.
+=========================================================================================
 
 For each budget and two candidate sets of an n-vehicle platoon (the complete graph and
 the range-limited band of radius 3) the budget comparison (a one-axis study) computes
@@ -32,7 +33,7 @@ from netdesign.plots.budgets import STYLE, draw_budget_sigma
 
 
 def main(argv: list[str] | None = None) -> Path:
-    parser = example_parser(__doc__.split("\n\n")[0])  # --quick: few budgets and a smaller platoon
+    parser = example_parser(__doc__)  # --quick: few budgets and a smaller platoon
     parser.add_argument("--target-risk", type=float, default=0.1,
                         help="EVaR target of the reverse problem (default 0.1)")
     parser.add_argument("--workers", type=int, default=1, help="Dask worker processes (default 1: in-process)")
