@@ -37,13 +37,16 @@ def main(argv: list[str] | None = None) -> Path:
     parser.add_argument("--target-risk", type=float, default=0.1,
                         help="EVaR target of the reverse problem (default 0.1)")
     parser.add_argument("--workers", type=int, default=1, help="Dask worker processes (default 1: in-process)")
+    parser.add_argument("--random-starts", type=int, default=0,
+                        help="seeded random starts of each risk-minimal design besides the lambda_2-max and uniform "
+                        "starts (default 0; the certified band shows how far each design can be from the optimum)")
     args = parser.parse_args(argv)
     n = 6 if args.quick else 11
     params = rc.PlatoonParameters()
-    budgets = np.geomspace(1.5 * (n - 1), 60.0 * (n - 1), 3 if args.quick else 10)
+    budgets = np.geomspace(1.5 * (n - 1), 60.0 * (n - 1), 3 if args.quick else 8)
     sets = (f"complete:{n}", f"band:{n}:3")
     comparisons = {spec: compare_budgets(spec, budgets, params=params, workers=args.workers,
-                                         random_starts=0 if args.quick else 3) for spec in sets}
+                                         random_starts=args.random_starts) for spec in sets}
     reverse = minimize_budget_for_risk(f"complete:{n}", target_risk=args.target_risk, params=params)
 
     fig = Figure(figsize=(15, 4.6))
