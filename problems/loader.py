@@ -106,6 +106,11 @@ def parse_weights(text: float | str, *, where: str = "--weights") -> tuple[str, 
     """Parse a weights option: a positive number, or ``random:LO:HI[:SEED]``.
 
     Returns ``("uniform", (w,))`` or ``("random", (lo, hi, seed))``.
+
+    Examples
+    --------
+    >>> parse_weights(2.0), parse_weights("random:0.8:1.2:7")
+    (('uniform', (2.0,)), ('random', (0.8, 1.2, 7)))
     """
     if isinstance(text, (int, float)) and not isinstance(text, bool):
         w = float(text)
@@ -127,7 +132,13 @@ def parse_weights(text: float | str, *, where: str = "--weights") -> tuple[str, 
 
 
 def weighted_graph(spec: str, weights: float | str = 1.0, *, where: str = "--weights") -> PlatoonGraph:
-    """The graph of a family SPEC with a weights option applied: every edge ``w``, or ``random:LO:HI:SEED``."""
+    """The graph of a family SPEC with a weights option applied: every edge ``w``, or ``random:LO:HI:SEED``.
+
+    Examples
+    --------
+    >>> weighted_graph("path:3", 2.0).weights.tolist()
+    [2.0, 2.0]
+    """
     from risk_core import graph_from_spec, with_random_weights
 
     kind, values = parse_weights(weights, where=where)
@@ -154,6 +165,12 @@ def load_problem(path: str | Path) -> Problem:
     ------
     ProblemFileError
         Unreadable file, bad TOML, unknown key, wrong type or out-of-range value.
+
+    Examples
+    --------
+    >>> problem = load_problem("paper_case_study")  # a canned name, a title or a path
+    >>> problem.graph_spec, problem.design["candidates"], problem.design["budget"]
+    ('pcycle:11:4', 'complete:11', 55.0)
     """
     p = Path(path)
     canned = DATA_DIR / f"{str(path).replace('-', '_')}.toml"  # the file's name uses '_', its title '-'
@@ -278,5 +295,11 @@ def _check_design_values(p: Path, design: dict[str, Any], params: PlatoonParamet
 
 
 def available_problems() -> list[str]:
-    """Names of the canned problems shipped in ``problems/data``."""
+    """Names of the canned problems shipped in ``problems/data``.
+
+    Examples
+    --------
+    >>> "paper_case_study" in available_problems()
+    True
+    """
     return sorted(f.stem for f in DATA_DIR.glob("*.toml"))

@@ -303,6 +303,12 @@ def monotone_ceiling_s1(s2: float) -> tuple[float, float]:
     -------
     (s1_star, f_min) : tuple of float
         ``(0.0, inf)`` when ``s2`` is outside ``(0, 1)``.
+
+    Examples
+    --------
+    >>> s1, f_min = monotone_ceiling_s1(1 / 300)  # lambda* = s1 / tau = 151.40 for the case study
+    >>> round(s1, 4), round(f_min, 2)
+    (1.514, 443.41)
     """
     limit = stability_limit_s1(float(s2))
     if limit == 0.0:

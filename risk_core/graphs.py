@@ -249,7 +249,13 @@ GEOMETRIC_TRIES = 100
 
 
 def is_family_spec(spec: str) -> bool:
-    """Whether ``spec`` names a graph family (``complete:N`` ...) rather than a CSV edge list."""
+    """Whether ``spec`` names a graph family (``complete:N`` ...) rather than a CSV edge list.
+
+    Examples
+    --------
+    >>> is_family_spec("band:20:3"), is_family_spec("weights.csv")
+    (True, False)
+    """
     return str(spec).split(":")[0].lower() in _FAMILIES
 
 
@@ -342,7 +348,14 @@ def _geometric(spec: str, n: int, degree_text: str, seed: int, weight: float) ->
 
 
 def with_random_weights(graph: PlatoonGraph, low: float = 0.8, high: float = 1.2, *, seed: int | None = 0) -> PlatoonGraph:
-    """The same edges with weights drawn uniformly from ``[low, high]`` (seeded)."""
+    """The same edges with weights drawn uniformly from ``[low, high]`` (seeded).
+
+    Examples
+    --------
+    >>> g = with_random_weights(graph_from_spec("path:4"), 0.8, 1.2, seed=1)
+    >>> bool(((g.weights >= 0.8) & (g.weights <= 1.2)).all()), len(g.weights)
+    (True, 3)
+    """
     if not (math.isfinite(low) and math.isfinite(high) and 0 < low <= high):
         raise GraphError(f"random weights need 0 < low <= high, finite; got low={_plain(low)!r}, high={_plain(high)!r}")
     rng = np.random.default_rng(seed)

@@ -40,6 +40,11 @@ def risk_from_threshold(t: np.ndarray | float, *, d: float, c: float) -> np.ndar
         Threshold(s) on the distance; ``-inf`` allowed (infinite variance).
     d, c : float
         Desired spacing and the extreme-event offset ``c >= 1``.
+
+    Examples
+    --------
+    >>> [float(risk_from_threshold(t, d=1.01, c=1.21)) for t in (0.9, 0.5, -0.1)]  # safe, d/t - c, none
+    [0.0, 0.81, inf]
     """
     t = np.asarray(t, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -54,6 +59,11 @@ def measure_factor(measure: str, eps: float) -> float:
     """The multiple ``k`` of sigma in the Gaussian threshold ``t = d - k sigma``.
 
     ``var``: ``z_{1-eps}``; ``cvar``: ``phi(z_{1-eps}) / eps``; ``evar``: ``sqrt(-2 ln eps)``.
+
+    Examples
+    --------
+    >>> [round(measure_factor(m, 0.1), 6) for m in ("var", "cvar", "evar")]
+    [1.281552, 1.754983, 2.145966]
     """
     eps = check_eps(eps)
     z = -_STANDARD_NORMAL.inv_cdf(eps)  # z_{1-eps}; Wichura's AS241, about 1e-16 relative
@@ -67,7 +77,13 @@ def measure_factor(measure: str, eps: float) -> float:
 
 
 def threshold(measure: str, sigma: np.ndarray | float, *, d: float, eps: float) -> np.ndarray | float:
-    """The Gaussian threshold ``t = d - k(eps) sigma`` of ``measure`` (``sigma = inf`` gives ``-inf``)."""
+    """The Gaussian threshold ``t = d - k(eps) sigma`` of ``measure`` (``sigma = inf`` gives ``-inf``).
+
+    Examples
+    --------
+    >>> round(threshold("evar", 0.2, d=1.01, eps=0.1), 6)  # d - sigma sqrt(-2 ln eps)
+    0.580807
+    """
     k = measure_factor(measure, eps)
     sigma = np.asarray(sigma, dtype=float)
     with np.errstate(invalid="ignore"):
@@ -122,6 +138,11 @@ def cvar(sigma: np.ndarray | float, *, d: float = 1.01, c: float = 1.21, eps: fl
 
     Uses the lower tail (the paper's eq. (cvar) conditions on the safe side; see
     PAPER-NOTES item 1). Parameters as in :func:`var`.
+
+    Examples
+    --------
+    >>> round(cvar(0.2), 6)  # between VaR (0.130074) and EVaR (0.52896) of the same sigma
+    0.322617
     """
     return _gaussian_risk("cvar", sigma, d, c, eps)
 
@@ -145,6 +166,11 @@ def chernoff_bound(x: np.ndarray | float, sigma: np.ndarray | float, *, d: float
     """Chernoff certificate ``P(X <= x) <= exp(-(d - x)**2 / (2 sigma**2))`` for ``X ~ N(d, sigma**2)``.
 
     Returns 1 for ``x >= d`` (no information) and for infinite ``sigma``.
+
+    Examples
+    --------
+    >>> round(chernoff_bound(0.5, 0.2), 6)  # P(distance <= 0.5) <= exp(-(1.01 - 0.5)**2 / 0.08)
+    0.038726
     """
     d = check_positive("d", d)
     x = np.asarray(x, dtype=float)

@@ -54,6 +54,11 @@ def stability_limit_s1(s2: float) -> float:
     """Largest ``s1`` such that ``(s1', s2)`` is in ``S`` for all ``s1' < s1``.
 
     Returns ``a* sin a*``, or 0.0 when ``s2`` is outside ``(0, 1)`` (no ``s1`` is stable).
+
+    Examples
+    --------
+    >>> round(stability_limit_s1(1 / 300), 6)  # the case study: ceiling 156.87 = 1.5687 / tau
+    1.568668
     """
     a = boundary_frequency(s2)
     return 0.0 if np.isnan(a) else float(a * np.sin(a))
@@ -88,6 +93,11 @@ def in_stability_region(s1: np.ndarray | float, s2: np.ndarray | float) -> np.nd
     Returns
     -------
     ndarray of bool (or bool for scalars)
+
+    Examples
+    --------
+    >>> bool(in_stability_region(1.0, 1 / 300)), bool(in_stability_region(1.6, 1 / 300))
+    (True, False)
     """
     s1, s2 = np.broadcast_arrays(np.asarray(s1, dtype=float), np.asarray(s2, dtype=float))
     out = (s1 > 0) & (s1 < stability_limit_s1_array(s2))

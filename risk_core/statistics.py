@@ -27,6 +27,11 @@ def variance_constant(*, tau: float, g: float) -> float:
 
     Raises :class:`InvalidParameterError` when ``c1`` leaves the normal floating-point range
     (``tau`` below about 1e-100 or ``g`` above about 1e150), where ``c1 f`` would be ``0 * inf``.
+
+    Examples
+    --------
+    >>> variance_constant(tau=0.01, g=1.0) == 0.01 ** 3 / (2 * 3.141592653589793)
+    True
     """
     try:
         c1 = g * g * tau**3 / (2.0 * np.pi)
@@ -221,5 +226,12 @@ def _unstable_before_eigh(pg: PlatoonGraph, *, tau: float, beta: float, g: float
 
 
 def distance_covariance(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: float = 1.0) -> np.ndarray:
-    """Covariance of the n-1 inter-vehicle distances, shape (n-1, n-1). See :func:`steady_state`."""
+    """Covariance of the n-1 inter-vehicle distances, shape (n-1, n-1). See :func:`steady_state`.
+
+    Examples
+    --------
+    >>> cov = distance_covariance("complete:3")
+    >>> cov.shape, bool(np.allclose(cov, cov.T))
+    ((2, 2), True)
+    """
     return steady_state(graph, tau=tau, beta=beta, g=g).covariance()

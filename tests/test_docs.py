@@ -211,3 +211,14 @@ def test_checker_catches_a_wrong_option():
     with pytest.raises(AssertionError, match="has no option --graph"):  # design has no --graph
         test_command_line_in_the_docs_exists("x", "netdesign design --graph band:20:3", True)
     test_command_line_in_the_docs_exists("x", "netdesign spacing --target DELTA [--measure evar] [--json]", False)
+
+
+def test_problems_docstring_examples_run():
+    """pytest's --doctest-modules covers risk_core and netdesign (testpaths); the loader installed as
+    netdesign.problems lives in problems/, so its examples are run here."""
+    import doctest
+
+    import netdesign.problems.loader as loader
+
+    result = doctest.testmod(loader)
+    assert result.attempted >= 4 and result.failed == 0, result

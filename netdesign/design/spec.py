@@ -251,6 +251,12 @@ def make_spec(candidates: object, *, params: rc.PlatoonParameters | None = None,
         Constraints that conflict whatever the goal: the fixed edges and lower bounds
         alone exceed the ceiling, ``min_weight > max_weight``, or candidates and fixed
         edges that cannot connect the platoon.
+
+    Examples
+    --------
+    >>> spec = make_spec("band:6:2")  # 9 candidate edges, stability ceiling with its margin
+    >>> spec.n, len(spec.edges), spec.ceiling_mode, round(spec.ceiling, 2)
+    (6, 9, 'stability', 156.71)
     """
     params = params or rc.PlatoonParameters()
     if not isinstance(params, rc.PlatoonParameters):
