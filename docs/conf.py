@@ -147,4 +147,5 @@ html_sidebars = {"index": [], "changelog": []}
 copybutton_prompt_text = r"\$ |>>> |\.\.\. "
 copybutton_prompt_is_regexp = True
 myst_heading_anchors = 3
+smartquotes_action = "qe"  # quotes and ellipses; "--option" must not become an en dash
 suppress_warnings = ["config.cache"]  # the gallery's scraper function is not picklable

@@ -13,9 +13,13 @@ complete graph (the reverse problem of the lambda_2 design).
 
 Usage::
 
-    python3 examples/risk_vs_budget.py [--out DIR] [--quick] [--target-risk DELTA] [--workers N]
+    python3 examples/risk_vs_budget.py [--out DIR] [--quick] [--target-risk DELTA] [--workers N] [--random-starts K]
 
-Writes ``DIR/risk_vs_budget.png`` (default ``./figures``).
+Writes ``DIR/risk_vs_budget.png`` (default ``./figures``). It designs 16 risk-minimal networks
+(8 budgets, 2 candidate sets), each with its certified lower bound, plus the lambda_2 and uniform
+designs: about 25 s on a quiet 2-core machine (48 s of CPU time against 87 s for the earlier
+defaults of 10 budgets and 3 random starts per design, which took 41 s on a quiet machine);
+``--quick`` (6 vehicles, 3 budgets) takes about a third of that, most of it fixed costs.
 """
 
 from __future__ import annotations

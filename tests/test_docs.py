@@ -222,3 +222,22 @@ def test_problems_docstring_examples_run():
 
     result = doctest.testmod(loader)
     assert result.attempted >= 4 and result.failed == 0, result
+
+
+EXAMPLE_SCRIPTS = sorted(p for p in (ROOT / "examples").glob("*.py") if not p.name.startswith("_"))
+
+
+@pytest.mark.parametrize("script", EXAMPLE_SCRIPTS, ids=[p.stem for p in EXAMPLE_SCRIPTS])
+def test_example_is_gallery_compatible(script):
+    """sphinx-gallery needs a reST title (a line underlined with '=') at the top of the module docstring,
+    and runs the script without that docstring (``__doc__`` is empty): pass ``__doc__`` to
+    ``_common.example_parser``, which takes its first line, instead of indexing it."""
+    import ast
+
+    tree = ast.parse(script.read_text(encoding="utf-8"))
+    doc = ast.get_docstring(tree, clean=False) or ""
+    lines = doc.splitlines()
+    assert len(lines) >= 2 and lines[0].strip(), f"{script.name}: the docstring must start with a title line"
+    assert set(lines[1].strip()) == {"="} and len(lines[1].strip()) >= len(lines[0].strip()), (
+        f"{script.name}: underline the docstring's first line with '=' (at least as long) for the gallery")
+    assert "__doc__.split" not in script.read_text(encoding="utf-8"), f"{script.name}: __doc__ is empty under the gallery"
