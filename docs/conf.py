@@ -24,10 +24,7 @@ from pathlib import Path
 DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
 sys.path.insert(0, str(DOCS / "_ext"))
-sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MPLBACKEND", "Agg")
-
-import netdesign  # noqa: E402
 
 project = "netdesign"
 author = "the netdesign developers"
@@ -38,7 +35,6 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
-    "sphinx.ext.intersphinx",
     "numpydoc",
     "sphinx_gallery.gen_gallery",
     "sphinx_copybutton",
@@ -85,14 +81,11 @@ _write_api_pages()
 
 autosummary_generate = True
 autosummary_imported_members = True
-autodoc_default_options = {"members": False}
 autodoc_typehints = "none"  # numpydoc's type lines say it; signatures stay readable
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 numpydoc_validation_checks: set[str] = set()
-
-intersphinx_mapping: dict[str, tuple[str, None]] = {}  # no network at build time
 
 # ---------------------------------------------------------------- gallery
 # The example scripts write PNGs with examples/_common.save into --out; under the gallery their
