@@ -1,4 +1,5 @@
 """Collision risk against the weight budget: risk-minimal, lambda_2-max and uniform designs.
+=========================================================================================
 
 For each budget and two candidate sets of an n-vehicle platoon (the complete graph and
 the range-limited band of radius 3) the budget comparison (a one-axis study) computes
@@ -12,9 +13,13 @@ complete graph (the reverse problem of the lambda_2 design).
 
 Usage::
 
-    python3 examples/risk_vs_budget.py [--out DIR] [--quick] [--target-risk DELTA] [--workers N]
+    python3 examples/risk_vs_budget.py [--out DIR] [--quick] [--target-risk DELTA] [--workers N] [--random-starts K]
 
-Writes ``DIR/risk_vs_budget.png`` (default ``./figures``).
+Writes ``DIR/risk_vs_budget.png`` (default ``./figures``). It designs 16 risk-minimal networks
+(8 budgets, 2 candidate sets), each with its certified lower bound, plus the lambda_2 and uniform
+designs: about 25 s on a quiet 2-core machine (48 s of CPU time against 87 s for the earlier
+defaults of 10 budgets and 3 random starts per design, which took 41 s on a quiet machine);
+``--quick`` (6 vehicles, 3 budgets) takes about a third of that, most of it fixed costs.
 """
 
 from __future__ import annotations
@@ -32,17 +37,20 @@ from netdesign.plots.budgets import STYLE, draw_budget_sigma
 
 
 def main(argv: list[str] | None = None) -> Path:
-    parser = example_parser(__doc__.split("\n\n")[0])  # --quick: few budgets and a smaller platoon
+    parser = example_parser(__doc__)  # --quick: few budgets and a smaller platoon
     parser.add_argument("--target-risk", type=float, default=0.1,
                         help="EVaR target of the reverse problem (default 0.1)")
     parser.add_argument("--workers", type=int, default=1, help="Dask worker processes (default 1: in-process)")
+    parser.add_argument("--random-starts", type=int, default=0,
+                        help="seeded random starts of each risk-minimal design besides the lambda_2-max and uniform "
+                        "starts (default 0; the certified band shows how far each design can be from the optimum)")
     args = parser.parse_args(argv)
     n = 6 if args.quick else 11
     params = rc.PlatoonParameters()
-    budgets = np.geomspace(1.5 * (n - 1), 60.0 * (n - 1), 3 if args.quick else 10)
+    budgets = np.geomspace(1.5 * (n - 1), 60.0 * (n - 1), 3 if args.quick else 8)
     sets = (f"complete:{n}", f"band:{n}:3")
     comparisons = {spec: compare_budgets(spec, budgets, params=params, workers=args.workers,
-                                         random_starts=0 if args.quick else 3) for spec in sets}
+                                         random_starts=args.random_starts) for spec in sets}
     reverse = minimize_budget_for_risk(f"complete:{n}", target_risk=args.target_risk, params=params)
 
     fig = Figure(figsize=(15, 4.6))

@@ -108,6 +108,11 @@ def parse_weights(text: float | str, *, where: str = "--weights") -> tuple[str, 
     Returns ``("uniform", (w,))`` or ``("random", (lo, hi, seed))``. The seed is required (a
     ``random:LO:HI`` without one is an error, not a silent seed 0), and numbers are read by
     the strict parser of the command line (:func:`risk_core._validation.parse_number`).
+
+    Examples
+    --------
+    >>> parse_weights(2.0), parse_weights("random:0.8:1.2:7")
+    (('uniform', (2.0,)), ('random', (0.8, 1.2, 7)))
     """
     from risk_core._validation import parse_integer, parse_number
 
@@ -192,6 +197,12 @@ def load_problem(path: str | Path) -> Problem:
     ------
     ProblemFileError
         Unreadable file, bad TOML, unknown key, wrong type or out-of-range value.
+
+    Examples
+    --------
+    >>> problem = load_problem("paper_case_study")  # a canned name, a title or a path
+    >>> problem.graph_spec, problem.design["candidates"], problem.design["budget"]
+    ('pcycle:11:4', 'complete:11', 55.0)
     """
     p = Path(path)
     canned = DATA_DIR / f"{str(path).replace('-', '_')}.toml"  # the file's name uses '_', its title '-'
@@ -316,5 +327,11 @@ def _check_design_values(p: Path, design: dict[str, Any], params: PlatoonParamet
 
 
 def available_problems() -> list[str]:
-    """Names of the canned problems shipped in ``problems/data``."""
+    """Names of the canned problems shipped in ``problems/data``.
+
+    Examples
+    --------
+    >>> "paper_case_study" in available_problems()
+    True
+    """
     return sorted(f.stem for f in DATA_DIR.glob("*.toml"))
