@@ -1,0 +1,284 @@
+"""N-1 link failures: the risk of a network after each single link fails, ranked.
+
+Removing edge ``e = (u, v)`` of weight ``w_e`` changes the Laplacian by a rank-one downdate,
+``L' = L - w_e b_e b_e^T`` (``b_e = e_u - e_v``); in the eigenbasis of ``L`` it is
+``diag(lambda) - z z^T`` with ``z = sqrt(w_e) Q^T b_e`` (no component on the constant vector). Its
+eigenvalues solve a secular equation and its eigenvectors follow from the Loewner (Gu-Eisenstat)
+formula, :mod:`risk_core._secular`; the pair coordinates after the failure are one product
+``P'^T = P^T V``. Every failure is checked by its eigen-residual and an orthogonality probe and
+recomputed from scratch (a dense eigendecomposition of ``L'``) when the check fails or when the
+downdate has (nearly) repeated poles, so every reported sigma is exact to rounding.
+
+Facts a safety case needs (proofs in ``docs/guide/robustness.rst``):
+
+* Removing an edge only lowers eigenvalues (``L' <= L``, Weyl/interlacing: ``lambda'_k <= lambda_k``),
+  so a failure can never push a stable mode out of the stability region ``(0, ceiling)``; the only
+  way a failure makes the platoon unstable is by disconnecting it: the edge is a bridge.
+* A failure can raise sigma (lower eigenvalues, ``f`` decreasing below the monotone ceiling) or lower
+  it (above the monotone ceiling, or by redistributing the pair coordinates); both are reported as found.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from risk_core._secular import secular_downdate
+from risk_core.delay_integral import delay_integral
+from risk_core.graphs import PlatoonGraph, as_graph
+from risk_core.measures import evar
+from risk_core.parameters import PlatoonParameters
+from risk_core.serialization import json_ready
+from risk_core.statistics import steady_state, variance_constant
+
+__all__ = ["ContingencyReport", "LinkFailure", "contingency"]
+
+#: Relative tolerance of the residual ``|(D - z z^T) v - x v|_max / lambda_n`` and of the orthogonality
+#: probe; a failure above it is recomputed from scratch.
+RESIDUAL_RTOL = 1e-10
+_BATCH_ELEMENTS = 3_000_000  # entries of one (batch, N, N) array
+
+
+@dataclass(frozen=True)
+class LinkFailure:
+    """The network after one link fails.
+
+    Attributes
+    ----------
+    edge : tuple of int
+        ``(u, v)``, ``u < v``.
+    weight : float
+        Its weight before the failure.
+    sigma_max : float
+        ``max_j sigma_j`` after the failure (exact; ``inf`` when disconnected or unstable).
+    evar_max : float
+        Worst-pair EVaR after the failure (exact).
+    worst_pair : int or None
+        1-based pair attaining ``sigma_max`` (None when every pair is infinite).
+    note : str
+        ``""``, or why the risk is infinite (a bridge: the two sides are named).
+    method : {"rank-one", "recomputed", "bridge"}
+        How the numbers were obtained.
+    """
+
+    edge: tuple[int, int]
+    weight: float
+    sigma_max: float
+    evar_max: float
+    worst_pair: int | None
+    note: str
+    method: str
+
+    def to_dict(self) -> dict:
+        """``{edge: [u, v], weight, sigma_max, evar_max, worst_pair, note, method}``."""
+        return json_ready({"edge": list(self.edge), "weight": self.weight, "sigma_max": self.sigma_max,
+                           "evar_max": self.evar_max, "worst_pair": self.worst_pair, "note": self.note,
+                           "method": self.method})
+
+
+@dataclass(frozen=True)
+class ContingencyReport:
+    """Every single-link failure of a network, ranked critical first (largest ``sigma_max`` first).
+
+    Attributes
+    ----------
+    failures : tuple of LinkFailure
+        Ranked: infinite risks first, then by decreasing ``sigma_max`` (ties by edge).
+    nominal_sigma_max, nominal_evar_max : float
+        The network without failure.
+    bridges : int
+        Number of links whose failure disconnects the platoon.
+    recomputed : int
+        Number of failures recomputed from scratch (residual check or repeated poles).
+    seconds : float
+        Wall time.
+    """
+
+    failures: tuple[LinkFailure, ...]
+    nominal_sigma_max: float
+    nominal_evar_max: float
+    bridges: int
+    recomputed: int
+    seconds: float = field(default=0.0, compare=False)
+
+    @property
+    def worst(self) -> LinkFailure | None:
+        """The most critical failure (None for a graph without edges)."""
+        return self.failures[0] if self.failures else None
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``failures`` (ranked), ``worst_failure`` and the summary counts."""
+        return json_ready({"failures": [f.to_dict() for f in self.failures],
+                           "worst_failure": None if self.worst is None else self.worst.to_dict(),
+                           "nominal_sigma_max": self.nominal_sigma_max, "nominal_evar_max": self.nominal_evar_max,
+                           "bridges": self.bridges, "recomputed": self.recomputed})
+
+
+def contingency(graph: object, params: PlatoonParameters | None = None, *, method: str = "rank-one",
+                seed: int = 0) -> ContingencyReport:
+    """Worst-pair sigma and EVaR after each single link failure (N-1 contingency), ranked.
+
+    Parameters
+    ----------
+    graph : graph-like
+        Anything :func:`risk_core.as_graph` accepts.
+    params : PlatoonParameters, optional
+        Default: the paper's case study.
+    method : {"rank-one", "full"}, default "rank-one"
+        ``rank-one``: secular equation and Loewner eigenvectors from one eigendecomposition of ``L``,
+        with a residual check per failure; ``full``: one dense eigendecomposition per failure (the
+        reference the tests and the benchmark compare with).
+    seed : int, default 0
+        Seed of the orthogonality probe vectors.
+
+    Returns
+    -------
+    ContingencyReport
+
+    Examples
+    --------
+    >>> r = contingency("cycle:5")
+    >>> r.bridges, r.worst.note == ""  # a ring survives any single failure (it becomes a path)
+    (0, True)
+    >>> r2 = contingency("path:4")
+    >>> r2.bridges, r2.worst.sigma_max
+    (3, inf)
+    """
+    from risk_core.exceptions import InvalidParameterError
+
+    if method not in ("rank-one", "full"):
+        raise InvalidParameterError(f"method must be 'rank-one' or 'full', got {method!r}")
+    start = time.perf_counter()
+    p = params or PlatoonParameters()
+    pg = as_graph(graph)
+    nominal = steady_state(pg, tau=p.tau, beta=p.beta, g=p.g)
+    nom_sigma = float(np.max(nominal.sigma)) if pg.n > 1 else 0.0
+    bridge_notes = _bridge_notes(pg)
+    sigma = np.full(len(pg.weights), np.nan)
+    pairs = np.full(len(pg.weights), -1)
+    notes = [""] * len(pg.weights)
+    methods = ["rank-one"] * len(pg.weights)
+    todo = [i for i in range(len(pg.weights)) if i not in bridge_notes]
+    for i, note in bridge_notes.items():
+        sigma[i], notes[i], methods[i] = np.inf, note, "bridge"
+    if method == "rank-one" and nominal.n_components == 1 and todo:
+        redo = _rank_one(pg, p, todo, sigma, pairs, notes, np.random.default_rng(seed))
+    else:
+        redo = todo
+    for i in redo:
+        sigma[i], pairs[i], notes[i] = _recompute(pg, p, i)
+        methods[i] = "recomputed" if method == "rank-one" else "full"
+    ev = np.atleast_1d(evar(sigma, d=p.d, c=p.c, eps=p.eps))
+    failures = [LinkFailure((int(pg.edges[i, 0]), int(pg.edges[i, 1])), float(pg.weights[i]), float(sigma[i]),
+                            float(ev[i]), None if pairs[i] < 0 else int(pairs[i]) + 1, notes[i], methods[i])
+                for i in range(len(pg.weights))]
+    failures.sort(key=lambda f: (-f.sigma_max, f.edge))
+    return ContingencyReport(tuple(failures), nom_sigma, float(evar(nom_sigma, d=p.d, c=p.c, eps=p.eps)),
+                             len(bridge_notes), len(redo) if method == "rank-one" else 0,
+                             time.perf_counter() - start)
+
+
+def _bridge_notes(pg: PlatoonGraph) -> dict[int, str]:
+    """Edge index -> why its failure disconnects the platoon (the smaller side is named)."""
+    import networkx as nx
+
+    g = nx.Graph()
+    g.add_nodes_from(range(pg.n))
+    g.add_edges_from((int(u), int(v)) for u, v in pg.edges)
+    index = {(int(u), int(v)): i for i, (u, v) in enumerate(pg.edges)}
+    out = {}
+    for u, v in nx.bridges(g):
+        key = (min(u, v), max(u, v))
+        h = g.copy()
+        h.remove_edge(*key)
+        side = sorted(nx.node_connected_component(h, key[0]))
+        other = sorted(set(range(pg.n)) - set(side))
+        small = side if len(side) <= len(other) else other
+        shown = ", ".join(map(str, small[:8])) + (", ..." if len(small) > 8 else "")
+        out[index[key]] = (f"disconnects the platoon (a bridge): vehicles {{{shown}}} ({len(small)} of {pg.n}) are "
+                           "cut off, so some distance has no stationary distribution; risk infinite")
+    return out
+
+
+def _reduced(pg: PlatoonGraph, i: int) -> PlatoonGraph:
+    keep = np.ones(len(pg.weights), dtype=bool)
+    keep[i] = False
+    return PlatoonGraph(pg.n, pg.edges[keep], pg.weights[keep])
+
+
+def _recompute(pg: PlatoonGraph, p: PlatoonParameters, i: int) -> tuple[float, int, str]:
+    """sigma_max, its pair (0-based, -1 if none) and a note, from a dense eigendecomposition of ``L'``."""
+    ss = steady_state(_reduced(pg, i), tau=p.tau, beta=p.beta, g=p.g)
+    s = float(np.max(ss.sigma))
+    finite = np.isfinite(ss.sigma)
+    pair = int(np.argmax(ss.sigma)) if finite.all() else -1
+    note = "" if ss.stability.stable else f"unstable after the failure: {ss.stability.message}"
+    return s, pair, note
+
+
+def _rank_one(pg: PlatoonGraph, p: PlatoonParameters, todo: list[int], sigma: np.ndarray, pairs: np.ndarray,
+              notes: list[str], rng: np.random.Generator) -> list[int]:
+    """Fill ``sigma``/``pairs``/``notes`` for the failures in ``todo``; return those to recompute."""
+    lam, q = np.linalg.eigh(pg.laplacian())
+    d = lam[1:]
+    q_nz = q[:, 1:]
+    coords = q_nz[1:, :] - q_nz[:-1, :]  # P^T: (pairs, modes)
+    n_modes = d.size
+    lam_n = float(d[-1])
+    edges = pg.edges[todo]
+    z_all = np.sqrt(pg.weights[todo])[:, None] * (q_nz[edges[:, 0]] - q_nz[edges[:, 1]])
+    eps = np.finfo(float).eps
+    c1 = variance_constant(tau=p.tau, g=p.g)
+    redo: list[int] = []
+    plans = []
+    for row, i in enumerate(todo):
+        z = z_all[row]
+        znorm = float(np.linalg.norm(z))
+        act = np.abs(z) > 8 * eps * max(lam_n, znorm * znorm) / max(znorm, 1e-300)
+        gaps = np.diff(d[act])
+        if act.sum() == 0 or (gaps.size and gaps.min() <= 1e-9 * lam_n):
+            redo.append(i)  # (nearly) repeated poles would need Givens deflation: recompute exactly
+            continue
+        plans.append((i, row, act))
+    batch = max(1, _BATCH_ELEMENTS // (n_modes * n_modes))
+    for lo in range(0, len(plans), batch):
+        chunk = plans[lo:lo + batch]
+        rows = [row for _, row, _ in chunk]
+        active = np.array([act for _, _, act in chunk])
+        zz = np.where(active, z_all[rows], 0.0)
+        with np.errstate(all="ignore"):
+            new_lam, v = secular_downdate(d, zz, active)
+        ok = _residual_ok(d, zz, new_lam, v, active, lam_n, rng) & np.all(new_lam > 0, axis=1)
+        new_coords = np.matmul(coords, v)  # (B, pairs, modes): P'^T = P^T V
+        f = np.full(new_lam.shape, np.inf)
+        f[ok] = delay_integral(new_lam[ok] * p.tau, p.beta * p.tau)  # one batched call for the chunk
+        with np.errstate(invalid="ignore"):
+            var = c1 * np.einsum("bjk,bjk,bk->bj", new_coords, new_coords, np.where(np.isfinite(f), f, 0.0))
+        for k, (i, _, _) in enumerate(chunk):
+            if not ok[k]:
+                redo.append(i)
+            elif not np.all(np.isfinite(f[k])):
+                sigma[i] = np.inf
+                notes[i] = (f"unstable after the failure: lambda_max = {new_lam[k].max():.6g} is at or above the "
+                            "stability ceiling")
+            else:
+                sigma[i] = float(np.sqrt(var[k].max()))
+                pairs[i] = int(np.argmax(var[k]))
+    return redo
+
+
+def _residual_ok(d: np.ndarray, z: np.ndarray, x: np.ndarray, v: np.ndarray, active: np.ndarray, lam_n: float,
+                 rng: np.random.Generator) -> np.ndarray:
+    """Per failure: eigen-residual ``|(D - z z^T) V - V X|`` and an orthogonality probe ``|V^T V r - r|``.
+
+    Both ``O(N^2)`` per failure, relative to ``lambda_n``; a failure above ``RESIDUAL_RTOL`` is recomputed.
+    """
+    zv = np.einsum("bi,bik->bk", z, v)
+    res = d[None, :, None] * v - z[:, :, None] * zv[:, None, :] - v * x[:, None, :]
+    res_max = np.abs(res).max(axis=(1, 2))
+    probe = rng.standard_normal(x.shape)
+    back = np.einsum("bik,bi->bk", v, np.einsum("bik,bk->bi", v, probe))
+    orth = np.abs(back - probe).max(axis=1) / np.abs(probe).max(axis=1)
+    return np.isfinite(res_max) & (res_max <= RESIDUAL_RTOL * max(lam_n, 1.0)) & np.isfinite(orth) & (orth <= 1e3 * RESIDUAL_RTOL)

@@ -1,0 +1,212 @@
+"""Delay margin: the largest communication delay for which a network stays stable.
+
+One Laplacian mode with eigenvalue ``lambda > 0`` has the characteristic equation
+``s**2 + lambda exp(-s tau) (s + beta) = 0``. A root lies on the imaginary axis, ``s = i omega``,
+exactly when ``|lambda (beta + i omega)| = omega**2`` and ``omega tau = arctan(omega / beta) + 2 pi k``:
+
+    omega(lambda)**2 = (lambda**2 + sqrt(lambda**4 + 4 beta**2 lambda**2)) / 2,
+    tau*(lambda) = arctan(omega / beta) / omega.
+
+``tau*`` is strictly decreasing in ``lambda`` and every crossing is from left to right
+(``docs/theory/delay-margin.rst``), so the mode is stable exactly for ``tau < tau*(lambda)``, and a
+connected network is stable exactly for ``tau < tau*(lambda_n)``: the largest eigenvalue binds.
+``tau*`` is the inverse of the stability ceiling: ``tau*(stability_ceiling(beta, tau)) = tau``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from risk_core._validation import check_array, check_positive
+from risk_core.exceptions import InvalidParameterError
+from risk_core.graphs import as_graph
+from risk_core.stability import stability_ceiling
+
+__all__ = ["DelayMargin", "crossing_frequency", "delay_margin", "delay_margin_ceiling", "mode_delay_margin"]
+
+
+def crossing_frequency(lam: np.ndarray | float, beta: float) -> np.ndarray | float:
+    """Frequency ``omega`` at which a root of mode ``lam`` sits on the imaginary axis.
+
+    Parameters
+    ----------
+    lam : array_like
+        Laplacian eigenvalues, positive.
+    beta : float
+        Position gain, positive.
+
+    Returns
+    -------
+    ndarray or float
+        ``omega = sqrt((lam**2 + sqrt(lam**4 + 4 beta**2 lam**2)) / 2)``, written as
+        ``lam sqrt((1 + sqrt(1 + 4 (beta / lam)**2)) / 2)`` so that it neither overflows nor cancels.
+    """
+    beta = check_positive("beta", beta)
+    x = _positive_array("lam", lam)
+    r = beta / x
+    omega = x * np.sqrt(0.5 * (1.0 + np.sqrt(1.0 + 4.0 * r * r)))
+    return float(omega) if np.ndim(lam) == 0 else omega
+
+
+def mode_delay_margin(lam: np.ndarray | float, beta: float) -> np.ndarray | float:
+    """First crossing delay ``tau*(lam) = arctan(omega / beta) / omega`` of each mode (vectorised).
+
+    The mode ``s**2 + lam exp(-s tau) (s + beta) = 0`` is stable for ``0 <= tau < tau*`` and
+    unstable for every ``tau > tau*``.
+
+    Parameters
+    ----------
+    lam : array_like
+        Positive Laplacian eigenvalues.
+    beta : float
+        Position gain, positive.
+
+    Returns
+    -------
+    ndarray or float
+        ``tau*``, strictly decreasing in ``lam``, in ``(0, 1 / beta)``; ``pi / (2 lam)`` as ``beta -> 0``.
+
+    Examples
+    --------
+    >>> from risk_core import stability_ceiling
+    >>> lam = stability_ceiling(1/3, 0.01)
+    >>> round(mode_delay_margin(lam, 1/3), 12)
+    0.01
+    """
+    beta = check_positive("beta", beta)
+    x = _positive_array("lam", lam)
+    omega = np.asarray(crossing_frequency(x, beta))
+    tau = np.arctan2(omega, beta) / omega
+    return float(tau) if np.ndim(lam) == 0 else tau
+
+
+def delay_margin_ceiling(beta: float, min_delay_margin: float) -> float:
+    """The largest ``lambda`` with ``tau*(lambda) >= T``: every mode up to it is stable for all ``tau < T``.
+
+    Equal to :func:`risk_core.stability_ceiling` at ``tau = T`` (``tau*`` inverts the ceiling); 0.0 when
+    ``beta T >= 1`` (no network has that delay margin, since ``tau* < 1 / beta``).
+
+    Examples
+    --------
+    >>> round(delay_margin_ceiling(1/3, 0.02), 4)
+    78.2668
+    """
+    beta = check_positive("beta", beta)
+    t = check_positive("min_delay_margin", min_delay_margin)
+    return stability_ceiling(beta, t)
+
+
+@dataclass(frozen=True)
+class DelayMargin:
+    """Delay margin of a network at gain ``beta``.
+
+    Attributes
+    ----------
+    tau_max : float
+        The delay margin: the network is stable for every ``tau < tau_max`` and unstable for every
+        ``tau > tau_max`` (exact, closed form). 0.0 for a disconnected network.
+    lambda_max : float
+        ``lambda_n``, the eigenvalue that binds.
+    crossing_frequency : float
+        ``omega`` of the root that reaches the imaginary axis at ``tau_max`` (``nan`` if disconnected).
+    beta, tau : float
+        Position gain, and the operating delay the margin is compared with.
+    stable_at_tau : bool
+        ``tau < tau_max``.
+    ratio : float
+        ``tau_max / tau``: the factor by which the delay may grow (< 1: unstable now).
+    ceiling_at_tau : float
+        The stability ceiling at the operating delay, ``stability_ceiling(beta, tau)``.
+    note : str
+        ``""`` or why the margin is 0.
+    """
+
+    tau_max: float
+    lambda_max: float
+    crossing_frequency: float
+    beta: float
+    tau: float
+    stable_at_tau: bool
+    ratio: float
+    ceiling_at_tau: float
+    note: str = ""
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (the ``delay_margin`` object of ``netdesign risk --json``)."""
+        from risk_core.serialization import json_ready
+
+        return json_ready(asdict(self))
+
+    def describe(self) -> str:
+        """One line for a report."""
+        if self.note:
+            return f"delay margin: 0 ({self.note})"
+        verdict = (f"{self.ratio:.4g} x the delay tau = {self.tau:g}" if self.stable_at_tau
+                   else f"BELOW the delay tau = {self.tau:g}: unstable now")
+        return (f"delay margin: tau_max = {self.tau_max:.6g} (lambda_n = {self.lambda_max:.6g} binds; {verdict}; "
+                f"exact: stable for every tau < tau_max)")
+
+
+def delay_margin(graph_or_eigenvalues: object, *, beta: float = 1 / 3, tau: float = 0.01) -> DelayMargin:
+    """Delay margin ``tau_max = tau*(lambda_n)`` of a network.
+
+    Parameters
+    ----------
+    graph_or_eigenvalues : graph-like or 1-D array
+        Anything :func:`risk_core.as_graph` accepts, or the Laplacian eigenvalues (any order; a
+        1-D float array is read as eigenvalues).
+    beta : float, default 1/3
+        Position gain.
+    tau : float, default 0.01
+        Operating delay, for the comparison fields of the result.
+
+    Returns
+    -------
+    DelayMargin
+
+    Notes
+    -----
+    ``tau*(lambda)`` is decreasing in ``lambda`` and crossings are to the right, so the network is
+    stable exactly for ``tau < min_k tau*(lambda_k) = tau*(lambda_n)`` when it is connected. A
+    disconnected network has a second zero mode (a drifting distance) at every delay: margin 0.
+
+    Examples
+    --------
+    >>> dm = delay_margin("pcycle:11:4")
+    >>> round(dm.tau_max, 6), dm.stable_at_tau
+    (0.244215, True)
+    """
+    beta = check_positive("beta", beta)
+    tau = check_positive("tau", tau)
+    lam = _eigenvalues(graph_or_eigenvalues)
+    ceiling = stability_ceiling(beta, tau)
+    lam_n = float(lam[-1]) if lam.size else 0.0
+    scale = max(1.0, lam_n)
+    if lam.size < 2:
+        raise InvalidParameterError(f"a platoon needs at least 2 vehicles, got {lam.size} eigenvalue(s)")
+    if lam[1] <= 1e-9 * scale:
+        return DelayMargin(0.0, lam_n, float("nan"), beta, tau, False, 0.0, ceiling,
+                           "the graph is disconnected: lambda_2 = 0 at every delay")
+    t_max = float(mode_delay_margin(lam_n, beta))
+    return DelayMargin(t_max, lam_n, float(crossing_frequency(lam_n, beta)), beta, tau, tau < t_max,
+                       t_max / tau, ceiling)
+
+
+def _eigenvalues(obj: object) -> np.ndarray:
+    if isinstance(obj, np.ndarray) and obj.ndim == 1 and obj.dtype.kind == "f":
+        lam = np.sort(check_array("eigenvalues", obj, ndim=1))
+        if lam.size and lam[0] < -1e-9 * max(1.0, float(lam[-1])):
+            raise InvalidParameterError(f"eigenvalues of a Laplacian must be >= 0, got {float(lam[0])!r}")
+        return lam
+    pg = as_graph(obj)
+    return np.linalg.eigvalsh(pg.laplacian())
+
+
+def _positive_array(name: str, value: object) -> np.ndarray:
+    x = check_array(name, value)
+    if np.any(x <= 0):
+        bad = float(x[x <= 0].flat[0])
+        raise InvalidParameterError(f"{name} must be positive (drop the zero mode), got {bad!r}")
+    return x
