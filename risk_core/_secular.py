@@ -1,4 +1,4 @@
-"""Eigenpairs of rank-one downdates ``diag(d) - z z^T``, batched (the numerics of :mod:`risk_core.contingency`).
+"""Eigenpairs of rank-one downdates ``diag(d) - z z^T``, batched (the numerics of :mod:`risk_core.link_failures`).
 
 For ``d`` ascending and distinct over the active entries (``z_i != 0``), the eigenvalues of
 ``diag(d) - z z^T`` are the roots of the secular equation ``h(x) = 1 - sum_i z_i**2 / (d_i - x)``: one

@@ -38,7 +38,7 @@ import numpy as np
 
 from risk_core._validation import check_real
 from risk_core.delay_integral import delay_integral
-from risk_core.delay_margin import mode_delay_margin
+from risk_core.delay_margins import mode_delay_margin
 from risk_core.exceptions import InvalidParameterError
 from risk_core.graphs import PlatoonGraph, as_graph
 from risk_core.parameters import PlatoonParameters

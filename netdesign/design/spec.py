@@ -27,7 +27,8 @@ import risk_core as rc
 from netdesign.exceptions import InfeasibleDesignError
 from risk_core._validation import check_positive
 
-__all__ = ["STABILITY_MARGIN", "CeilingMode", "DesignSpec", "make_spec", "resolve_ceiling"]
+__all__ = ["STABILITY_MARGIN", "CeilingMode", "DesignSpec", "RobustCeiling", "make_spec", "resolve_ceiling",
+           "robust_ceiling"]
 
 #: Relative safety margin below the stability ceiling used by ``ceiling="stability"``:
 #: designs satisfy ``lambda_n <= (1 - STABILITY_MARGIN) * lambda_bar``, strictly inside the
@@ -91,6 +92,83 @@ def resolve_ceiling(ceiling: str | float, params: rc.PlatoonParameters) -> tuple
             f"ceiling must be below the stability ceiling {bar:.6g} (beta={params.beta:g}, tau={params.tau:g}), "
             f"got {ceiling!r}; use 'stability' for the largest safe ceiling")
     return value, "value"
+
+
+@dataclass(frozen=True)
+class RobustCeiling:
+    """The eigenvalue ceiling of a design that must also keep a delay margin and tolerate weight errors.
+
+    Attributes
+    ----------
+    value : float
+        The ceiling on the nominal ``lambda_n``: ``min(base, delay_margin_ceiling) / (1 + weight_error)``.
+    binding : {"stability", "monotone", "value", "delay_margin"}
+        Which constraint is the smaller one before the weight-error factor.
+    base, base_mode : float, str
+        The ceiling option's value (:func:`resolve_ceiling`) and its mode.
+    delay_margin_ceiling : float or None
+        ``lambda_bar(beta, T)``: every ``lambda_n`` up to it keeps the network stable for all ``tau < T``.
+    min_delay_margin : float or None
+        ``T``.
+    weight_error : float
+        ``rho``: the ceiling holds for ``(1 + rho) lambda_n``, i.e. for every weight error ``|delta_e| <= rho``.
+    """
+
+    value: float
+    binding: str
+    base: float
+    base_mode: str
+    delay_margin_ceiling: float | None
+    min_delay_margin: float | None
+    weight_error: float
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (the ``ceiling_constraints`` object of ``netdesign design --json``)."""
+        return rc.json_ready(dict(self.__dict__))
+
+
+def robust_ceiling(ceiling: str | float, params: rc.PlatoonParameters, *, min_delay_margin: float | None = None,
+                   weight_error: float = 0.0) -> RobustCeiling:
+    """Combine the ceiling option with a required delay margin ``T`` and a weight error ``rho``.
+
+    ``tau*(lambda)`` decreases in ``lambda`` (:mod:`risk_core.delay_margins`), so ``tau*(lambda_n) >= T``
+    exactly when ``lambda_n <= lambda_bar(beta, T)``; a weight error ``|delta_e| <= rho`` scales
+    ``lambda_n`` by at most ``1 + rho`` (exact: ``delta = rho 1``), so the nominal ceiling is
+    ``min(base, lambda_bar(beta, T)) / (1 + rho)``. Pass ``value`` as the numeric ``ceiling`` of
+    :func:`make_spec` (it is then mode ``"value"``).
+
+    Raises
+    ------
+    InvalidParameterError
+        ``T <= 0`` or ``rho`` outside ``[0, 1)``.
+    InfeasibleDesignError
+        ``beta T >= 1``: no network keeps that delay margin (``tau* < 1 / beta`` for every lambda).
+
+    Examples
+    --------
+    >>> import risk_core as rc
+    >>> r = robust_ceiling("stability", rc.PlatoonParameters(), min_delay_margin=0.02, weight_error=0.2)
+    >>> r.binding, round(r.value, 4)
+    ('delay_margin', 65.2719)
+    """
+    from risk_core.delay_margins import delay_margin_ceiling
+    from risk_core.weight_errors import check_rho
+
+    rho = check_rho(weight_error, "weight_error")
+    base, mode = resolve_ceiling(ceiling, params)
+    dm = None
+    binding: str = mode
+    value = base
+    if min_delay_margin is not None:
+        t = check_positive("min_delay_margin", min_delay_margin)
+        dm = delay_margin_ceiling(params.beta, t)
+        if dm <= 0:
+            raise InfeasibleDesignError(f"min_delay_margin = {t:g}: no network is stable up to that delay, since "
+                                        f"tau* < 1/beta = {1 / params.beta:g} for every eigenvalue; lower it")
+        if dm < base:
+            value, binding = dm, "delay_margin"
+    return RobustCeiling(value / (1 + rho), binding, base, mode, dm,
+                         None if min_delay_margin is None else float(min_delay_margin), rho)
 
 
 @dataclass(frozen=True, eq=False)

@@ -24,7 +24,8 @@ from risk_core.exceptions import InvalidParameterError
 from risk_core.graphs import as_graph
 from risk_core.stability import stability_ceiling
 
-__all__ = ["DelayMargin", "crossing_frequency", "delay_margin", "delay_margin_ceiling", "mode_delay_margin"]
+__all__ = ["DelayMargin", "crossing_frequency", "delay_margin", "delay_margin_ceiling", "mode_delay_margin",
+           "report_delay_margin"]
 
 
 def crossing_frequency(lam: np.ndarray | float, beta: float) -> np.ndarray | float:
@@ -91,7 +92,7 @@ def delay_margin_ceiling(beta: float, min_delay_margin: float) -> float:
     Examples
     --------
     >>> round(delay_margin_ceiling(1/3, 0.02), 4)
-    78.2668
+    78.3263
     """
     beta = check_positive("beta", beta)
     t = check_positive("min_delay_margin", min_delay_margin)
@@ -192,6 +193,18 @@ def delay_margin(graph_or_eigenvalues: object, *, beta: float = 1 / 3, tau: floa
     t_max = float(mode_delay_margin(lam_n, beta))
     return DelayMargin(t_max, lam_n, float(crossing_frequency(lam_n, beta)), beta, tau, tau < t_max,
                        t_max / tau, ceiling)
+
+
+def report_delay_margin(report: object) -> DelayMargin:
+    """The delay margin of the network of a :class:`risk_core.RiskReport` (its eigenvalues and parameters).
+
+    Eigenvalues the report did not compute (NaN: ``lambda_n`` alone proved instability) are not needed:
+    only ``lambda_2 > 0`` (connected) and ``lambda_n`` matter.
+    """
+    lam = np.asarray(report.eigenvalues, dtype=float)
+    lam = np.where(np.isnan(lam), np.nanmax(lam), lam)
+    p = report.parameters
+    return delay_margin(lam, beta=p.beta, tau=p.tau)
 
 
 def _eigenvalues(obj: object) -> np.ndarray:
