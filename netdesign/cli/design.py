@@ -87,6 +87,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="risk objective: seeded random starts besides the lambda_2 and uniform ones (default 3)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random starts (default 0)")
     design_options(p, _number)
+    p.add_argument("--min-delay-margin", type=_number("--min-delay-margin"), metavar="T",
+                   help="the design stays stable for every delay tau < T (ceiling lambda_bar(beta, T), combined with "
+                   "--ceiling: the smaller binds)")
+    p.add_argument("--weight-error", type=_number("--weight-error"), metavar="RHO",
+                   help="the ceiling holds for weight errors |delta_e| <= RHO in [0, 1): (1 + RHO) lambda_n <= ceiling")
     p.add_argument("--out", metavar="FILE.csv", help="write the designed weights as an edge list u,v,weight "
                    "(missing directories are created)")
     p.add_argument("--plot", metavar="FILE.png", help="draw the designed network and its spectrum (missing "
@@ -122,9 +127,10 @@ def cmd_design(args: argparse.Namespace) -> int:
         raise rc.InvalidParameterError(f"--random-starts must be >= 0, got {args.random_starts}")
     if args.spacing_target is not None and args.spacing_target < 0:
         raise rc.InvalidParameterError(f"--spacing-target must be >= 0, got {args.spacing_target:g}")
+    robust = _robust_ceiling(args, problem, objective)
     result = design_from_problem(problem, candidates=args.candidates, budget=args.budget,
                                  target_lambda2=args.target_lambda2, target_risk=args.target_risk,
-                                 ceiling=args.ceiling, solver=args.solver, min_weight=args.min_weight,
+                                 ceiling=args.ceiling if robust is None else robust.value, solver=args.solver, min_weight=args.min_weight,
                                  max_weight=args.max_weight, objective=objective,
                                  risk_objective=args.risk_objective, random_starts=args.random_starts, seed=args.seed)
     search = None
@@ -146,8 +152,14 @@ def cmd_design(args: argparse.Namespace) -> int:
         data["budget_search"] = search.to_dict()
     data["d_min"] = d_min
     data["spacing_target"] = args.spacing_target
+    margin = rc.report_delay_margin(result.risk)
+    data["delay_margin"] = margin.to_dict()
+    data["ceiling_constraints"] = None if robust is None else robust.to_dict()
     text = format_design(result, problem.name) if objective == "lambda2" else format_risk_design(
         result, problem.name, search)
+    text += "\n" + margin.describe()
+    if robust is not None:
+        text += "\n" + _robust_line(robust)
     if d_min is not None:
         text += (f"\nd_min = {num(d_min)}: the smallest spacing d with worst-pair EVaR <= {num(args.spacing_target)} "
                  "for this design (exact, from sigma_max)")
@@ -163,6 +175,33 @@ def cmd_design(args: argparse.Namespace) -> int:
                          f"{result.kkt_residual:.2g}); try --random-starts, or use it with its reported values\n")
         return 1
     return 0
+
+
+def _robust_ceiling(args: argparse.Namespace, problem, objective: str):
+    """The ceiling for ``--min-delay-margin`` / ``--weight-error`` (None when neither is given)."""
+    if args.min_delay_margin is None and args.weight_error is None:
+        return None
+    from netdesign.design.spec import robust_ceiling
+
+    import risk_core as rc
+
+    if args.min_delay_margin is not None and args.min_delay_margin <= 0:
+        raise rc.InvalidParameterError(f"--min-delay-margin must be a positive delay, got {args.min_delay_margin:g}")
+    rho = 0.0 if args.weight_error is None else rc.weight_errors.check_rho(args.weight_error, "--weight-error")
+    default = "monotone" if objective == "lambda2" and args.target_risk is not None else "stability"
+    base = args.ceiling if args.ceiling is not None else problem.design.get("ceiling", default)
+    return robust_ceiling(base, problem.params, min_delay_margin=args.min_delay_margin, weight_error=rho)
+
+
+def _robust_line(robust) -> str:
+    """Which ceiling binds, for the design report."""
+    parts = [f"{robust.base_mode} ceiling {num(robust.base)}"]
+    if robust.delay_margin_ceiling is not None:
+        parts.append(f"delay margin >= {num(robust.min_delay_margin)} needs lambda_n <= {num(robust.delay_margin_ceiling)}")
+    text = f"ceiling constraints: {'; '.join(parts)}: {robust.binding} binds"
+    if robust.weight_error:
+        text += f"; divided by 1 + rho = {num(1 + robust.weight_error)} for weight errors |delta_e| <= {num(robust.weight_error)}"
+    return text + f" -> lambda_n <= {num(robust.value)}"
 
 
 def _weight_lines(edges: list[tuple[int, int, float]]) -> list[str]:

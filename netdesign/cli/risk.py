@@ -15,6 +15,7 @@ from netdesign.cli.common import (
     graph_spec,
     num,
     resolve_problem,
+    table,
 )
 from risk_core.delay_integral import _SMALL_S2
 
@@ -22,9 +23,76 @@ from risk_core.delay_integral import _SMALL_S2
 def cmd_risk(args: argparse.Namespace) -> int:
     problem = resolve_problem(args)
     spec = graph_spec(problem, args)
-    report = rc.assess_risk(build_graph(spec, problem.weights), problem.params)
-    _emit({"graph": spec, **report.to_dict()}, args, format_risk(report, spec))
+    failures = _failures_option(args.failures)
+    rho = None if args.weight_error is None else rc.weight_errors.check_rho(args.weight_error, "--weight-error")
+    if args.weight_draws < 0:
+        raise rc.InvalidParameterError(f"--weight-draws must be an integer >= 0, got {args.weight_draws}")
+    graph = build_graph(spec, problem.weights)
+    report = rc.assess_risk(graph, problem.params)
+    margin = rc.report_delay_margin(report)
+    data = {"graph": spec, **report.to_dict(), "delay_margin": margin.to_dict()}
+    text = format_risk(report, spec) + "\n" + margin.describe()
+    if failures:
+        cont = rc.contingency(graph, problem.params)
+        data.update(cont.to_dict())
+        text += "\n\n" + _format_failures(cont)
+    if rho is not None:
+        robust, extra = _weight_error_report(graph, problem.params, rho, args.weight_draws, args.seed)
+        data["weight_error"] = robust
+        text += "\n\n" + extra
+    _emit(data, args, text)
     return 0
+
+
+def _failures_option(value: int | None) -> int:
+    """``--failures``: only 1 (N-1 contingency) is implemented; 0 or absent means none."""
+    if value in (None, 0):
+        return 0
+    if value != 1:
+        raise rc.InvalidParameterError(f"--failures must be 1 (every single link failure), got {value}")
+    return 1
+
+
+_FAILURE_ROWS = 15
+
+
+def _format_failures(cont: rc.ContingencyReport) -> str:
+    """The N-1 table, critical links first (the first ``_FAILURE_ROWS``; the JSON has them all)."""
+    rows = [[f"{f.edge[0]}-{f.edge[1]}", f.weight, f.sigma_max, f.evar_max, f.worst_pair or "-",
+             f.note.split(":")[0] if f.note else ""] for f in cont.failures[:_FAILURE_ROWS]]
+    lines = [f"N-1 link failures: {len(cont.failures)} links, {cont.bridges} bridges (their failure disconnects "
+             f"the platoon), ranked by sigma_max after the failure (exact; {cont.recomputed} recomputed from scratch "
+             f"after the residual check; {cont.seconds:.2f} s)",
+             f"no failure: sigma_max = {num(cont.nominal_sigma_max)}, EVaR = {num(cont.nominal_evar_max)}",
+             table(["link", "weight", "sigma_max", "EVaR", "worst pair", "note"], rows)]
+    if len(cont.failures) > _FAILURE_ROWS:
+        lines.append(f"... {len(cont.failures) - _FAILURE_ROWS} more links (all in --json)")
+    worst = cont.worst
+    if worst is not None and worst.note:
+        lines.append(f"worst failure {worst.edge[0]}-{worst.edge[1]}: {worst.note}")
+    lines.append("a failure only lowers eigenvalues, so it cannot push a mode above the stability ceiling; "
+                 "it makes the platoon unstable only by disconnecting it")
+    return "\n".join(lines)
+
+
+def _weight_error_report(graph: rc.PlatoonGraph, p: rc.PlatoonParameters, rho: float, draws: int,
+                         seed: int) -> tuple[dict, str]:
+    """Robust stability, the worst-case bracket and (with draws) the Monte Carlo quantiles."""
+    rs = rc.robust_stability(graph, rho, beta=p.beta, tau=p.tau)
+    wc = rc.worst_case_sigma(graph, rho, p, seed=seed)
+    data = {**rs.to_dict(), "robustly_stable": rs.stable, "worst_case_sigma_upper": wc.sigma_upper,
+            "worst_case_sigma_found": wc.sigma_found, "worst_case": wc.to_dict()}
+    lines = [f"weight errors |delta_e| <= {num(rho)} (weights w_e (1 + delta_e)): {rs.message}",
+             f"robust delay margin (every delta): tau_max >= {num(rs.delay_margin)}",
+             f"worst-case sigma_max over the box: {num(wc.sigma_found)} (found, exact at a local maximum) <= max "
+             f"<= {num(wc.sigma_upper)} (certified upper bound); nominal {num(wc.sigma_nominal)}"]
+    if draws:
+        mc = rc.weight_error_distribution(graph, rho, p, draws=draws, seed=seed)
+        data["monte_carlo"] = mc.to_dict()
+        qs = ", ".join(f"q{100 * q:g} = {num(e, 4)} [{num(lo, 4)}, {num(hi, 4)}]" for q, (e, lo, hi) in mc.quantiles.items())
+        lines.append(f"random errors delta_e ~ U[-{num(rho)}, {num(rho)}], {draws} draws (seed {seed}, exact sigma per "
+                     f"draw): mean {num(mc.mean, 4)} [{num(mc.mean_low, 4)}, {num(mc.mean_high, 4)}], {qs} (95 % intervals)")
+    return data, "\n".join(lines)
 
 
 def cmd_spacing(args: argparse.Namespace) -> int:
@@ -54,6 +122,7 @@ def cmd_stability(args: argparse.Namespace) -> int:
     tau = rc._validation.check_positive("--tau", args.tau)
     ceiling = rc.stability_ceiling(beta, tau)
     mono = rc.monotone_ceiling(beta, tau)
+    extra, data = _network_margin(args, beta, tau)
     if beta * tau >= 1:
         text = f"beta*tau = {num(beta * tau)} >= 1: no Laplacian eigenvalue is stable (ceiling 0)"
     else:
@@ -67,14 +136,32 @@ def cmd_stability(args: argparse.Namespace) -> int:
         if beta * tau < _SMALL_S2:
             text += (f"\n(beta*tau < {_SMALL_S2:g}: lambda* and the minimum of f from their small-beta*tau expansion, "
                      "relative error about beta*tau)")
-    _emit({"beta": beta, "tau": tau, "ceiling": ceiling, "monotone_ceiling": mono}, args, text)
+    _emit({"beta": beta, "tau": tau, "ceiling": ceiling, "monotone_ceiling": mono, **data}, args, text + extra)
     return 0
+
+
+def _network_margin(args: argparse.Namespace, beta: float, tau: float) -> tuple[str, dict]:
+    """With ``--graph``: the network's delay margin (text to append, JSON keys)."""
+    if args.graph is None:
+        return "", {}
+    if not args.graph.strip():
+        raise rc.InvalidParameterError(f"--graph must not be empty; {rc.graphs._SPEC_HELP}")
+    graph = build_graph(args.graph, args.weights if args.weights is not None else 1.0)
+    margin = rc.delay_margin(graph, beta=beta, tau=tau)
+    return f"\ngraph {args.graph}: {margin.describe()}", {"graph": args.graph, "delay_margin": margin.to_dict()}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``risk``, ``spacing`` and ``stability`` to the sub-command parser ``sub``."""
     p = sub.add_parser("risk", help="exact steady-state risk (VaR, CVaR, EVaR) of every pair, with spectral bounds")
     add_platoon_options(p)
+    p.add_argument("--failures", type=int, metavar="K", help="1: the risk after every single link failure (N-1), "
+                   "ranked critical first")
+    p.add_argument("--weight-error", type=_number("--weight-error"), metavar="RHO", help="relative weight errors "
+                   "|delta_e| <= RHO in [0, 1): robust stability and the worst-case sigma, bracketed")
+    p.add_argument("--weight-draws", type=int, default=0, metavar="N", help="with --weight-error: N Monte Carlo "
+                   "draws delta_e ~ U[-RHO, RHO] for the quantiles of sigma_max (default 0: none)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the weight-error search and draws (default 0)")
     p.set_defaults(func=cmd_risk)
 
     p = sub.add_parser("spacing", help="smallest spacing d that certifies a risk target")
@@ -86,5 +173,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("stability", help="stability and monotone ceilings for beta and tau")
     p.add_argument("--beta", type=_number("--beta"), default=1 / 3, help="position gain (default 1/3)")
     p.add_argument("--tau", type=_number("--tau"), default=0.01, help="communication delay (default 0.01)")
+    p.add_argument("--graph", metavar="SPEC", help="also the delay margin of this network (a SPEC or CSV edge list)")
+    p.add_argument("--weights", metavar="W", help="with --graph: edge weight of a named family")
     p.add_argument("--json", action="store_true", help="print one strict JSON object on stdout")
     p.set_defaults(func=cmd_stability)
