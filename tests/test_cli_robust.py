@@ -1,0 +1,95 @@
+"""CLI of the robustness options: risk --failures / --weight-error, stability --graph, design --min-delay-margin."""
+
+import json
+
+import numpy as np
+import pytest
+
+import risk_core as rc
+from netdesign.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _strict(text):
+    def reject(token):
+        raise ValueError(f"non-strict JSON token {token}")
+    return json.loads(text, parse_constant=reject)
+
+
+def test_risk_reports_the_delay_margin(capsys):
+    code, out, err = run(capsys, "risk", "--json")
+    assert code == 0
+    data = _strict(out)
+    assert data["delay_margin"]["tau_max"] == pytest.approx(rc.delay_margin("pcycle:11:4").tau_max, rel=1e-12)
+    code, out, _ = run(capsys, "risk")
+    assert "delay margin: tau_max = 0.244215" in out
+
+
+def test_risk_failures_json(capsys):
+    code, out, err = run(capsys, "risk", "--graph", "band:9:2", "--failures", "1", "--json")
+    assert code == 0, err
+    data = _strict(out)
+    ref = rc.contingency("band:9:2")
+    assert len(data["failures"]) == len(ref.failures) == 15
+    assert [f["edge"] for f in data["failures"]] == [list(f.edge) for f in ref.failures]
+    assert data["worst_failure"] == data["failures"][0]
+    assert set(data["failures"][0]) >= {"edge", "sigma_max", "evar_max", "note"}
+    code, out, err = run(capsys, "risk", "--graph", "path:4", "--failures", "1")
+    assert code == 0 and "bridge" in out
+
+
+@pytest.mark.slow
+def test_risk_weight_error_json(capsys):
+    code, out, err = run(capsys, "risk", "--graph", "band:7:2", "--weight-error", "0.2", "--weight-draws", "20",
+                         "--json")
+    assert code == 0, err
+    w = _strict(out)["weight_error"]
+    assert w["robustly_stable"] is True
+    assert w["worst_case_sigma_found"] <= w["worst_case_sigma_upper"]
+    assert w["monte_carlo"]["draws"] == 20
+
+
+def test_stability_graph_gives_the_margin(capsys):
+    code, out, err = run(capsys, "stability", "--graph", "complete:11", "--json")
+    assert code == 0, err
+    data = _strict(out)
+    assert data["delay_margin"]["tau_max"] == pytest.approx(rc.mode_delay_margin(11.0, 1 / 3), rel=1e-12)
+    code, out, err = run(capsys, "stability", "--graph", "cycle:5", "--beta", "2", "--tau", "0.1")
+    assert code == 0 and "delay margin" in out
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (("risk", "--failures", "3"), "--failures must be 1"),
+    (("risk", "--failures", "2"), "got 2"),
+    (("risk", "--weight-error", "1"), "--weight-error must be in [0, 1)"),
+    (("risk", "--weight-error", "-0.5"), "got -0.5"),
+    (("risk", "--weight-error", "0.1", "--weight-draws", "-3"), "--weight-draws"),
+    (("design", "--min-delay-margin", "0"), "--min-delay-margin must be a positive delay, got 0"),
+    (("design", "--min-delay-margin", "-1"), "got -1"),
+    (("design", "--weight-error", "1.5"), "--weight-error must be in [0, 1)"),
+    (("stability", "--graph", ""), "--graph"),
+])
+def test_bad_input_is_one_line(capsys, argv, needle):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert needle in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_design_min_delay_margin_binds(capsys):
+    code, out, err = run(capsys, "design", "--objective", "lambda2", "--candidates", "band:8:2", "--budget", "12",
+                         "--min-delay-margin", "0.4", "--weight-error", "0.1", "--json")
+    assert code == 0, err
+    data = _strict(out)
+    c = data["ceiling_constraints"]
+    assert c["binding"] == "delay_margin" and c["weight_error"] == 0.1
+    assert c["value"] == pytest.approx(rc.stability_ceiling(1 / 3, 0.4) / 1.1, rel=1e-12)
+    lam_n = data["delay_margin"]["lambda_max"]
+    assert lam_n <= c["value"] * (1 + 1e-6)
+    assert rc.mode_delay_margin(1.1 * lam_n, 1 / 3) >= 0.4 * (1 - 1e-6)  # margin kept under every weight error
+    code, out, err = run(capsys, "design", "--min-delay-margin", "3.5")
+    assert code == 1 and "infeasible" in err

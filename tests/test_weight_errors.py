@@ -1,0 +1,115 @@
+"""Weight errors: exact robust stability, the certified worst-case bound against sampled perturbations, Monte Carlo."""
+
+import numpy as np
+import pytest
+
+import risk_core as rc
+import risk_core.weight_errors as we
+
+
+def _sigma_max(graph, delta, p=rc.PlatoonParameters()):
+    g = rc.PlatoonGraph(graph.n, graph.edges, graph.weights * (1 + delta))
+    return float(np.max(rc.steady_state(g, tau=p.tau, beta=p.beta, g=p.g).sigma))
+
+
+def test_robust_stability_is_exact():
+    p = rc.PlatoonParameters()
+    g = rc.with_random_weights(rc.graph_from_spec("pcycle:11:6"), seed=3)
+    lam = np.linalg.eigvalsh(g.laplacian())
+    rho_max = rc.stability_ceiling(p.beta, p.tau) / lam[-1] - 1
+    g = rc.PlatoonGraph(g.n, g.edges, g.weights * (1 + rho_max) / 1.5)  # so that rho_max becomes 0.5
+    rs = rc.robust_stability(g, 0.5 * (1 - 1e-9))
+    assert rs.stable and rs.rho_max == pytest.approx(0.5, rel=1e-9)
+    assert not rc.robust_stability(g, 0.5 * (1 + 1e-9)).stable
+    # the worst perturbation delta = rho 1 is attained, and random ones stay inside the eigenvalue bands
+    rng = np.random.default_rng(0)
+    lam = np.linalg.eigvalsh(g.laplacian())
+    for _ in range(50):
+        delta = rng.uniform(-0.4, 0.4, len(g.weights))
+        mu = np.linalg.eigvalsh(rc.PlatoonGraph(g.n, g.edges, g.weights * (1 + delta)).laplacian())
+        assert np.all(mu[1:] <= 1.4 * lam[1:] * (1 + 1e-12)) and np.all(mu[1:] >= 0.6 * lam[1:] * (1 - 1e-12))
+    assert rc.robust_stability(g, 0.4).delay_margin == pytest.approx(rc.mode_delay_margin(1.4 * lam[-1], p.beta))
+
+
+def _sigma_max_fast(graph, delta, p=rc.PlatoonParameters()):
+    return float(np.sqrt(np.max(rc.pair_spectrum(graph.n, graph.edges, graph.weights * (1 + delta), tau=p.tau,
+                                                 beta=p.beta, g=p.g).variance)))
+
+
+@pytest.mark.parametrize("spec, rho", [("band:8:2", 0.2), pytest.param("pcycle:9:4", 0.1, marks=pytest.mark.slow),
+                                       pytest.param("complete:6", 0.3, marks=pytest.mark.slow)])
+def test_upper_bound_holds_at_sampled_perturbations_and_above_the_worst_found(spec, rho):
+    g = rc.with_random_weights(rc.graph_from_spec(spec), seed=5)
+    r = rc.worst_case_sigma(g, rho, starts=4, iterations=25)
+    rng = np.random.default_rng(1)
+    m = len(g.weights)
+    samples = [rho * rng.choice([-1.0, 1.0], m) for _ in range(250)] + [rng.uniform(-rho, rho, m) for _ in range(250)]
+    worst_sampled = max(_sigma_max_fast(g, d) for d in samples)
+    assert worst_sampled <= r.sigma_upper
+    assert r.sigma_found <= r.sigma_upper
+    assert r.sigma_nominal <= r.sigma_found
+    assert _sigma_max(g, r.delta_found) == pytest.approx(r.sigma_found, rel=1e-10)  # found is exact at delta_found
+    assert np.all(np.abs(r.delta_found) <= rho)
+
+
+def test_majorant_is_a_majorant_between_the_grid_points():
+    """G_dec + G_inc >= F at 3000 random points of the interval (independent of the cell argument)."""
+    p = rc.PlatoonParameters()
+    g = rc.with_random_weights(rc.graph_from_spec("band:10:3"), seed=2)
+    r = rc.worst_case_sigma(g, 0.2, p, starts=1, iterations=1)
+    m = r.majorant
+    a, b = m["interval"]
+    x = np.random.default_rng(3).uniform(a, b, 3000)
+    dec = m["constant"] + sum(c / (x + s) for c, s in zip(m["dec_coefficients"], m["dec_shifts"]))
+    inc = m["inc_linear"] * x + sum(c / (q - x) for c, q in zip(m["inc_coefficients"], m["inc_poles"]))
+    f = rc.delay_integral(x * p.tau, p.beta * p.tau)
+    assert np.all(dec + inc >= f)
+    assert all(c >= 0 for c in m["dec_coefficients"] + m["inc_coefficients"]) and m["inc_linear"] >= 0
+    assert all(s > -a for s in m["dec_shifts"]) and all(q > b for q in m["inc_poles"])
+
+
+def test_rho_zero_bound_is_close_to_the_exact_sigma():
+    r = rc.worst_case_sigma("pcycle:11:4", 0.0, starts=1)
+    assert r.sigma_found == pytest.approx(r.sigma_nominal, rel=1e-12)
+    assert r.sigma_nominal <= r.sigma_upper <= 1.05 * r.sigma_nominal
+    r = rc.worst_case_sigma("complete:11", 0.2)  # equal eigenvalues: uniform scaling delta = -rho 1 is the worst
+    assert r.sigma_upper == pytest.approx(r.sigma_found, rel=1e-6)
+
+
+def test_not_robustly_stable_has_an_infinite_bound():
+    p = rc.PlatoonParameters()
+    g = rc.graph_from_spec("complete:6", weight=0.9 * rc.stability_ceiling(p.beta, p.tau) / 6)
+    r = rc.worst_case_sigma(g, 0.2, p)
+    assert r.sigma_upper == np.inf and r.sigma_found == np.inf
+
+
+def test_monte_carlo_is_seeded_and_exact_per_draw():
+    g = rc.graph_from_spec("band:7:2")
+    s = rc.weight_error_distribution(g, 0.2, draws=15, seed=9)
+    rng = np.random.default_rng(9)
+    again = [_sigma_max(g, rng.uniform(-0.2, 0.2, len(g.weights))) for _ in range(15)]
+    assert np.allclose(s.samples, again, rtol=1e-12)
+    for q, (est, lo, hi) in s.quantiles.items():
+        assert lo <= est <= hi
+    assert s.mean_low < s.mean < s.mean_high
+    assert np.array_equal(rc.weight_error_distribution(g, 0.2, draws=15, seed=9).samples, s.samples)
+
+
+def test_quantile_intervals_cover():
+    """Order-statistic intervals of the median of U(0, 1) samples cover 0.5 in about 95 % of 400 seeds."""
+    from scipy.stats import binom
+
+    hits = 0
+    for seed in range(400):
+        x = np.sort(np.random.default_rng(seed).uniform(size=60))
+        lo, hi = int(binom.ppf(0.025, 60, 0.5)), int(binom.ppf(0.975, 60, 0.5)) + 1
+        hits += x[lo - 1] <= 0.5 <= x[hi - 1]
+    assert hits >= 0.92 * 400
+
+
+@pytest.mark.parametrize("rho", [-0.1, 1.0, 2.0, float("nan"), "0.1"])
+def test_bad_rho(rho):
+    with pytest.raises(rc.InvalidParameterError, match="rho"):
+        rc.worst_case_sigma("path:3", rho)
+    with pytest.raises(rc.InvalidParameterError, match="rho"):
+        we.check_rho(rho)
