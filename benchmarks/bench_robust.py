@@ -1,0 +1,104 @@
+"""Benchmark: delay margins, N-1 link failures and the weight-error bracket (issue 15, section 5).
+
+In one run, each against its baseline measured in the same process:
+
+* **delay margins of 1000 networks** (random weights U[0.8, 1.2] on ``pcycle:11:p`` and ``band:20:3``): the
+  closed form ``tau*(lambda_n)``, vectorised over the 1000 ``lambda_n``, against bisection on ``tau`` with
+  the spectrum check (``check_spectrum``) per network, which needs no closed form; the eigenvalues are
+  computed once for both and timed separately; the largest relative difference is printed.
+* **``risk --failures 1`` on band:200:5** (985 links): ``risk_core.contingency`` (rank-one downdates)
+  against ``method="full"`` (one dense eigendecomposition and exact ``f`` per failure); the ratio, the
+  number of failures the residual check sent to recomputation, and the largest relative difference of
+  the 985 ``sigma_max``.
+* **worst-case sigma bracket** at rho = 0.2 on complete:11 and band:20:3: the certified upper bound, the
+  worst found by the local search, and the bracket width ``upper / found - 1``.
+
+Usage::
+
+    python3 benchmarks/bench_robust.py            # everything
+    python3 benchmarks/bench_robust.py --quick    # band:100:5 instead of band:200:5, 200 networks
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+import risk_core as rc
+
+
+def _load() -> str:
+    try:
+        return " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "unknown"
+
+
+def bench_margins(count: int) -> None:
+    p = rc.PlatoonParameters()
+    specs = ["pcycle:11:2", "pcycle:11:4", "pcycle:11:6", "pcycle:11:10", "band:20:3"]
+    graphs = [rc.with_random_weights(rc.graph_from_spec(specs[i % len(specs)]), seed=i) for i in range(count)]
+    t0 = time.perf_counter()
+    lam_n = np.array([np.linalg.eigvalsh(g.laplacian())[-1] for g in graphs])
+    t_eig = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    closed = rc.mode_delay_margin(lam_n, p.beta)
+    t_closed = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    bisect = np.empty(count)
+    for i, lam in enumerate(lam_n):  # baseline: bisection on tau of "is the spectrum stable at tau?"
+        lo, hi = 0.0, 1.0 / p.beta
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if rc.check_spectrum(np.array([0.0, lam]), beta=p.beta, tau=mid).stable else (lo, mid)
+        bisect[i] = 0.5 * (lo + hi)
+    t_bisect = time.perf_counter() - t0
+    diff = float(np.max(np.abs(closed - bisect) / closed))
+    print(f"delay margins of {count} networks: eigenvalues {t_eig:.3f} s; closed form {1e3 * t_closed:.2f} ms "
+          f"(vectorised); bisection with the spectrum check {t_bisect:.2f} s; ratio {t_bisect / t_closed:.0f}x; "
+          f"max relative difference {diff:.1e}")
+
+
+def bench_failures(spec: str) -> None:
+    g = rc.graph_from_spec(spec)
+    t0 = time.perf_counter()
+    fast = rc.contingency(g)
+    t_fast = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    full = rc.contingency(g, method="full")
+    t_full = time.perf_counter() - t0
+    a = {f.edge: f.sigma_max for f in fast.failures}
+    b = {f.edge: f.sigma_max for f in full.failures}
+    diff = max(abs(a[k] - b[k]) / b[k] for k in b if np.isfinite(b[k]))
+    print(f"risk --failures 1 on {spec} ({len(g.weights)} links): rank-one {t_fast:.2f} s "
+          f"({fast.recomputed} recomputed after the residual check), {len(g.weights)} full recomputations "
+          f"{t_full:.2f} s; ratio {t_full / t_fast:.1f}x; max relative difference of sigma_max {diff:.1e}; "
+          f"worst link {fast.worst.edge} sigma_max {fast.worst.sigma_max:.6g} (no failure {fast.nominal_sigma_max:.6g})")
+
+
+def bench_bracket(rho: float) -> None:
+    for spec in ("complete:11", "band:20:3"):
+        t0 = time.perf_counter()
+        r = rc.worst_case_sigma(spec, rho)
+        dt = time.perf_counter() - t0
+        print(f"worst-case sigma_max on {spec} at rho = {rho:g}: found {r.sigma_found:.6g} <= max <= "
+              f"{r.sigma_upper:.6g} (certified); bracket width {100 * r.width:.2f} %; nominal {r.sigma_nominal:.6g}; "
+              f"{r.evaluations} exact evaluations, {dt:.2f} s")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smaller cases")
+    args = parser.parse_args()
+    print(f"load average at start: {_load()}")
+    bench_margins(200 if args.quick else 1000)
+    bench_failures("band:100:5" if args.quick else "band:200:5")
+    bench_bracket(0.2)
+    print(f"load average at end: {_load()}")
+
+
+if __name__ == "__main__":
+    main()
