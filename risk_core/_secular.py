@@ -59,32 +59,7 @@ def secular_downdate(d: np.ndarray, z: np.ndarray, active: np.ndarray) -> tuple[
     hi = np.where(right_half, 0.0, mid - origin)
     left, right = lp - origin, up - origin
     t = 0.5 * (lo + hi)
-    below = np.arange(n)[None, :] < ks[:, None]  # poles left of the root
-    todo = np.arange(rows.size)
-    scale_d = _TINY * float(np.abs(d).max(initial=1.0))
-    with np.errstate(all="ignore"):
-        for _ in range(_MAX_ITERATIONS):
-            if todo.size == 0:
-                break
-            tt = t[todo]
-            diff = (d[None, :] - origin[todo, None]) - tt[:, None]
-            r = zr[todo] / diff
-            rd = r / diff
-            bl = below[todo]
-            psi = np.where(bl, r, 0.0).sum(axis=1)
-            dpsi = np.where(bl, rd, 0.0).sum(axis=1)
-            phi = r.sum(axis=1) - psi
-            dphi = rd.sum(axis=1) - dpsi
-            h = 1.0 - psi - phi
-            lo[todo] = np.where(h > 0, tt, lo[todo])
-            hi[todo] = np.where(h > 0, hi[todo], tt)
-            new = _rational_step(tt, psi, dpsi, phi, dphi, left[todo], right[todo])
-            scale = np.maximum(np.abs(tt), scale_d)
-            done = ((np.isfinite(new) & (np.abs(new - tt) <= _TINY * scale))
-                    | (hi[todo] - lo[todo] <= _TINY * scale) | (h == 0))
-            bad = ~np.isfinite(new) | (new <= lo[todo]) | (new >= hi[todo])
-            t[todo] = np.where(done, tt, np.where(bad, 0.5 * (lo[todo] + hi[todo]), new))
-            todo = todo[~done]
+    t = _iterate(d, origin, zr, ks, lo, hi, left, right, t)
     eig = np.broadcast_to(d, (bsz, n)).copy()
     eig[rows, ks] = origin + t
     org = np.zeros((bsz, n))
@@ -92,6 +67,45 @@ def secular_downdate(d: np.ndarray, z: np.ndarray, active: np.ndarray) -> tuple[
     org[rows, ks], tk[rows, ks] = origin, t
     diff = (d[None, None, :] - org[:, :, None]) - tk[:, :, None]  # (B, k, i): d_i - x_k, accurate
     return eig, _vectors(d, z, diff, active)
+
+
+def _iterate(d, origin, zr, ks, lo, hi, left, right, t):
+    """Rational steps inside the bisection brackets until every root has converged (compacting the work)."""
+    n = d.size
+    work = np.arange(t.size)  # roots still iterating; the arrays below hold only those
+    delta = d[None, :] - origin[:, None]  # d_i - origin, exact
+    weights = zr
+    below = (np.arange(n)[None, :] < ks[:, None]).astype(float)  # poles left of the root
+    scale_d = _TINY * float(np.abs(d).max(initial=1.0))
+    with np.errstate(all="ignore"):
+        for _ in range(_MAX_ITERATIONS):
+            if work.size == 0:
+                break
+            tt = t[work]
+            diff = delta - tt[:, None]
+            r = weights / diff
+            rd = r / diff
+            psi = np.einsum("ri,ri->r", r, below)
+            dpsi = np.einsum("ri,ri->r", rd, below)
+            phi = r.sum(axis=1) - psi
+            dphi = rd.sum(axis=1) - dpsi
+            h = 1.0 - psi - phi
+            lo_w = np.where(h > 0, tt, lo[work])
+            hi_w = np.where(h > 0, hi[work], tt)
+            lo[work], hi[work] = lo_w, hi_w
+            new = _rational_step(tt, psi, dpsi, phi, dphi, left[work], right[work])
+            scale = np.maximum(np.abs(tt), scale_d)
+            # converged: the step is at rounding level, the bracket has closed, or |h| is at the rounding
+            # level of its own evaluation (1 + |psi| + |phi| times a few eps; LAPACK dlaed4's test)
+            done = ((np.isfinite(new) & (np.abs(new - tt) <= _TINY * scale)) | (hi_w - lo_w <= _TINY * scale)
+                    | (np.abs(h) <= 2 * _TINY * (1.0 + np.abs(psi) + np.abs(phi))))
+            bad = ~np.isfinite(new) | (new <= lo_w) | (new >= hi_w)
+            t[work] = np.where(done, tt, np.where(bad, 0.5 * (lo_w + hi_w), new))
+            if done.any():  # drop the converged roots from the working arrays
+                keep = ~done
+                work = work[keep]
+                delta, weights, below = delta[keep], weights[keep], below[keep]
+    return t
 
 
 def _rational_step(t, psi, dpsi, phi, dphi, left, right):
@@ -111,15 +125,18 @@ def _rational_step(t, psi, dpsi, phi, dphi, left, right):
 
 
 def _vectors(d: np.ndarray, z: np.ndarray, diff: np.ndarray, active: np.ndarray) -> np.ndarray:
-    """Gu-Eisenstat eigenvectors: ``v[b, i, k] ~ z_hat_i / (d_i - x_k)`` for active i, k; ``e_k`` if k deflated."""
+    """Gu-Eisenstat eigenvectors: ``v[b, i, k] ~ z_hat_i / (d_i - x_k)`` for active i, k; ``e_k`` if k deflated.
+
+    ``z_hat_i**2 = |d_i - x_i| prod_{k != i} |d_i - x_k| / |d_i - d_k|`` over the active k: by interlacing each
+    ratio lies between neighbouring gaps, so the product is formed directly (no logarithms) without overflow.
+    """
     n = d.size
     pair = active[:, :, None] & active[:, None, :]  # (B, k, i)
+    poles = np.abs(d[None, :] - d[:, None])  # (k, i)
+    np.fill_diagonal(poles, 1.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        logdiff = np.log(np.abs(np.where(pair, diff, 1.0))).sum(axis=1)  # sum over k
-        poles = np.abs(d[None, :] - d[:, None])  # (k, i)
-        np.fill_diagonal(poles, 1.0)
-        logpole = active.astype(float) @ np.log(poles)  # sum over active k != i
-        zhat = np.where(active, np.copysign(np.exp(0.5 * (logdiff - logpole)), z), 0.0)
+        ratio = np.where(pair, np.abs(diff) / poles, 1.0)
+        zhat = np.where(active, np.copysign(np.sqrt(np.prod(ratio, axis=1)), z), 0.0)
         v = np.where(pair, zhat[:, None, :] / np.where(pair, diff, 1.0), 0.0)  # (B, k, i)
     norm = np.sqrt(np.einsum("bki,bki->bk", v, v))
     v /= np.where(norm > 0, norm, 1.0)[:, :, None]
