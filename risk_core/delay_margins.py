@@ -111,7 +111,7 @@ class DelayMargin:
     lambda_max : float
         ``lambda_n``, the eigenvalue that binds.
     crossing_frequency : float
-        ``omega`` of the root that reaches the imaginary axis at ``tau_max`` (``nan`` if disconnected).
+        ``omega`` of the root that reaches the imaginary axis at ``tau_max`` (None if disconnected).
     beta, tau : float
         Position gain, and the operating delay the margin is compared with.
     stable_at_tau : bool
@@ -126,7 +126,7 @@ class DelayMargin:
 
     tau_max: float
     lambda_max: float
-    crossing_frequency: float
+    crossing_frequency: float | None
     beta: float
     tau: float
     stable_at_tau: bool
@@ -188,7 +188,7 @@ def delay_margin(graph_or_eigenvalues: object, *, beta: float = 1 / 3, tau: floa
     if lam.size < 2:
         raise InvalidParameterError(f"a platoon needs at least 2 vehicles, got {lam.size} eigenvalue(s)")
     if lam[1] <= 1e-9 * scale:
-        return DelayMargin(0.0, lam_n, float("nan"), beta, tau, False, 0.0, ceiling,
+        return DelayMargin(0.0, lam_n, None, beta, tau, False, 0.0, ceiling,
                            "the graph is disconnected: lambda_2 = 0 at every delay")
     t_max = float(mode_delay_margin(lam_n, beta))
     return DelayMargin(t_max, lam_n, float(crossing_frequency(lam_n, beta)), beta, tau, tau < t_max,

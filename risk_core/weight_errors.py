@@ -163,7 +163,9 @@ class WeightErrorBound:
 
     @property
     def width(self) -> float:
-        """Relative width of the bracket, ``upper / found - 1``."""
+        """Relative width of the bracket, ``upper / found - 1`` (0 when both are infinite: nothing to bracket)."""
+        if self.sigma_upper == self.sigma_found:
+            return 0.0
         return self.sigma_upper / self.sigma_found - 1.0 if self.sigma_found > 0 else float("inf")
 
     def to_dict(self) -> dict:
@@ -189,6 +191,9 @@ def _majorant(lam_nz: np.ndarray, coords: np.ndarray, rho: float, p: PlatoonPara
     grid = grid[(grid >= a) & (grid <= b)]
     grid[0], grid[-1] = a, b
     fv = np.asarray(delay_integral(grid * p.tau, p.beta * p.tau), dtype=float)
+    step = np.sign(np.diff(fv))
+    if np.any(np.diff(step[step != 0]) < 0):  # an increase followed by a decrease: not quasi-convex on the grid
+        return float("inf"), {"message": "f is not quasi-convex on the grid: the cell argument does not apply"}
     rhs = np.maximum(fv[:-1], fv[1:]) * (1 + 1e-9)
     # 1 / (x + s): s >= 0, and s in (-a, 0) (a pole left of the interval: still operator monotone on [a, inf))
     shifts = np.concatenate([-a * (1 - np.geomspace(1e-4, 1.0, 24, endpoint=False)), [0.0],
@@ -338,10 +343,10 @@ class WeightErrorSample:
         Exact ``max_j sigma_j`` of each draw.
     sigma_nominal : float
     quantiles : dict
-        ``{q: (estimate, low, high)}``: the sample quantile and a distribution-free 95 % interval from
+        ``{q: (estimate, low, high)}``: the sample quantile (an order statistic) and a distribution-free 95 % interval from
         order statistics (binomial ranks).
     mean, mean_low, mean_high : float
-        Sample mean and its 95 % normal interval.
+        Sample mean and its 95 % normal interval (all ``inf`` when some draw is unstable or disconnected).
     seed : int
     """
 
@@ -392,9 +397,9 @@ def weight_error_distribution(graph: object, rho: float, params: PlatoonParamete
     for q in quantiles:
         lo_rank = int(binom.ppf(0.025, draws, q))  # P(#below <= lo_rank - 1) <= 2.5 %
         hi_rank = int(binom.ppf(0.975, draws, q)) + 1
-        est = float(np.quantile(out, q))
+        est = float(np.quantile(out, q, method="inverted_cdf"))  # an order statistic: no inf - inf
         qs[float(q)] = (est, float(srt[max(lo_rank - 1, 0)]), float(srt[min(hi_rank - 1, draws - 1)]))
     mean = float(out.mean())
-    half = 1.96 * float(out.std(ddof=1)) / np.sqrt(draws)
+    half = 1.96 * float(out.std(ddof=1)) / np.sqrt(draws) if np.all(np.isfinite(out)) else 0.0
     nominal = float(np.sqrt(_variance(pg, np.zeros(len(pg.weights)), p).max()))
     return WeightErrorSample(rho, out, nominal, qs, mean, mean - half, mean + half, seed)

@@ -93,3 +93,20 @@ def test_design_min_delay_margin_binds(capsys):
     assert rc.mode_delay_margin(1.1 * lam_n, 1 / 3) >= 0.4 * (1 - 1e-6)  # margin kept under every weight error
     code, out, err = run(capsys, "design", "--min-delay-margin", "3.5")
     assert code == 1 and "infeasible" in err
+
+
+@pytest.mark.parametrize("graph", ["disconnected", "unstable"])
+def test_degenerate_networks_give_strict_json(capsys, tmp_path, graph):
+    if graph == "disconnected":
+        path = tmp_path / "two.csv"
+        path.write_text("u,v,weight\n0,1,1\n2,3,1\n")
+        argv = ["--graph", str(path)]
+    else:
+        argv = ["--graph", "complete:5", "--weights", "40"]  # lambda_n = 200 above the ceiling 156.9
+    code, out, err = run(capsys, "risk", *argv, "--failures", "1", "--weight-error", "0.1", "--weight-draws", "4",
+                         "--json")
+    assert code == 0, err
+    data = _strict(out)
+    assert data["delay_margin"]["stable_at_tau"] is False
+    assert data["weight_error"]["robustly_stable"] is False
+    assert data["weight_error"]["worst_case_sigma_upper"] == "inf"
