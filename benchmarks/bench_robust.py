@@ -73,6 +73,18 @@ def bench_failures(spec: str) -> None:
     a = {f.edge: f.sigma_max for f in fast.failures}
     b = {f.edge: f.sigma_max for f in full.failures}
     diff = max(abs(a[k] - b[k]) / b[k] for k in b if np.isfinite(b[k]))
+    p = rc.PlatoonParameters()
+    lap = g.laplacian()
+    t0 = time.perf_counter()
+    for _ in range(10):
+        lam = np.linalg.eigh(lap)[0]
+    t_eigh = (time.perf_counter() - t0) / 10
+    t0 = time.perf_counter()
+    for _ in range(10):
+        rc.delay_integral(lam[1:] * p.tau, p.beta * p.tau)
+    t_f = (time.perf_counter() - t0) / 10
+    print(f"  per failure, the floor of both methods: dense eigh {1e3 * t_eigh:.1f} ms, exact f at the "
+          f"{g.n - 1} eigenvalues {1e3 * t_f:.1f} ms (the rank-one path saves the eigh only)")
     print(f"risk --failures 1 on {spec} ({len(g.weights)} links): rank-one {t_fast:.2f} s "
           f"({fast.recomputed} recomputed after the residual check), {len(g.weights)} full recomputations "
           f"{t_full:.2f} s; ratio {t_full / t_fast:.1f}x; max relative difference of sigma_max {diff:.1e}; "
