@@ -88,7 +88,8 @@ def bench_failures(spec: str) -> None:
     print(f"risk --failures 1 on {spec} ({len(g.weights)} links): rank-one {t_fast:.2f} s "
           f"({fast.recomputed} recomputed after the residual check), {len(g.weights)} full recomputations "
           f"{t_full:.2f} s; ratio {t_full / t_fast:.1f}x; max relative difference of sigma_max {diff:.1e}; "
-          f"worst link {fast.worst.edge} sigma_max {fast.worst.sigma_max:.6g} (no failure {fast.nominal_sigma_max:.6g})")
+          f"worst link {fast.worst.edge} sigma_max {fast.worst.sigma_max:.6g} "
+          f"(no failure {fast.nominal_sigma_max:.6g})")
 
 
 def bench_bracket(rho: float) -> None:

@@ -130,7 +130,6 @@ def _vectors(d: np.ndarray, z: np.ndarray, diff: np.ndarray, active: np.ndarray)
     ``z_hat_i**2 = |d_i - x_i| prod_{k != i} |d_i - x_k| / |d_i - d_k|`` over the active k: by interlacing each
     ratio lies between neighbouring gaps, so the product is formed directly (no logarithms) without overflow.
     """
-    n = d.size
     pair = active[:, :, None] & active[:, None, :]  # (B, k, i)
     poles = np.abs(d[None, :] - d[:, None])  # (k, i)
     np.fill_diagonal(poles, 1.0)

@@ -281,4 +281,5 @@ def _residual_ok(d: np.ndarray, z: np.ndarray, x: np.ndarray, v: np.ndarray, act
     probe = rng.standard_normal(x.shape)
     back = np.einsum("bik,bi->bk", v, np.einsum("bik,bk->bi", v, probe))
     orth = np.abs(back - probe).max(axis=1) / np.abs(probe).max(axis=1)
-    return np.isfinite(res_max) & (res_max <= RESIDUAL_RTOL * max(lam_n, 1.0)) & np.isfinite(orth) & (orth <= 1e3 * RESIDUAL_RTOL)
+    res_ok = np.isfinite(res_max) & (res_max <= RESIDUAL_RTOL * max(lam_n, 1.0))
+    return res_ok & np.isfinite(orth) & (orth <= 1e3 * RESIDUAL_RTOL)

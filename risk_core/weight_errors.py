@@ -343,8 +343,8 @@ class WeightErrorSample:
         Exact ``max_j sigma_j`` of each draw.
     sigma_nominal : float
     quantiles : dict
-        ``{q: (estimate, low, high)}``: the sample quantile (an order statistic) and a distribution-free 95 % interval from
-        order statistics (binomial ranks).
+        ``{q: (estimate, low, high)}``: the sample quantile (an order statistic) and a distribution-free
+        95 % interval from order statistics (binomial ranks).
     mean, mean_low, mean_high : float
         Sample mean and its 95 % normal interval (all ``inf`` when some draw is unstable or disconnected).
     seed : int

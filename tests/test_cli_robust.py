@@ -2,7 +2,6 @@
 
 import json
 
-import numpy as np
 import pytest
 
 import risk_core as rc
@@ -22,7 +21,7 @@ def _strict(text):
 
 
 def test_risk_reports_the_delay_margin(capsys):
-    code, out, err = run(capsys, "risk", "--json")
+    code, out, _ = run(capsys, "risk", "--json")
     assert code == 0
     data = _strict(out)
     assert data["delay_margin"]["tau_max"] == pytest.approx(rc.delay_margin("pcycle:11:4").tau_max, rel=1e-12)
@@ -66,6 +65,8 @@ def test_stability_graph_gives_the_margin(capsys):
 @pytest.mark.parametrize("argv, needle", [
     (("risk", "--failures", "3"), "--failures must be 1"),
     (("risk", "--failures", "2"), "got 2"),
+    (("risk", "--failures", "0"), "got 0"),
+    (("risk", "--weight-draws", "10"), "needs --weight-error"),
     (("risk", "--weight-error", "1"), "--weight-error must be in [0, 1)"),
     (("risk", "--weight-error", "-0.5"), "got -0.5"),
     (("risk", "--weight-error", "0.1", "--weight-draws", "-3"), "--weight-draws"),
@@ -75,7 +76,7 @@ def test_stability_graph_gives_the_margin(capsys):
     (("stability", "--graph", ""), "--graph"),
 ])
 def test_bad_input_is_one_line(capsys, argv, needle):
-    code, out, err = run(capsys, *argv)
+    code, _, err = run(capsys, *argv)
     assert code == 2
     assert needle in err and err.count("\n") == 1 and "Traceback" not in err
 

@@ -6,8 +6,10 @@ import pytest
 import risk_core as rc
 import risk_core.weight_errors as we
 
+CASE = rc.PlatoonParameters()
 
-def _sigma_max(graph, delta, p=rc.PlatoonParameters()):
+
+def _sigma_max(graph, delta, p=CASE):
     g = rc.PlatoonGraph(graph.n, graph.edges, graph.weights * (1 + delta))
     return float(np.max(rc.steady_state(g, tau=p.tau, beta=p.beta, g=p.g).sigma))
 
@@ -31,7 +33,7 @@ def test_robust_stability_is_exact():
     assert rc.robust_stability(g, 0.4).delay_margin == pytest.approx(rc.mode_delay_margin(1.4 * lam[-1], p.beta))
 
 
-def _sigma_max_fast(graph, delta, p=rc.PlatoonParameters()):
+def _sigma_max_fast(graph, delta, p=CASE):
     return float(np.sqrt(np.max(rc.pair_spectrum(graph.n, graph.edges, graph.weights * (1 + delta), tau=p.tau,
                                                  beta=p.beta, g=p.g).variance)))
 
@@ -89,7 +91,7 @@ def test_monte_carlo_is_seeded_and_exact_per_draw():
     rng = np.random.default_rng(9)
     again = [_sigma_max(g, rng.uniform(-0.2, 0.2, len(g.weights))) for _ in range(15)]
     assert np.allclose(s.samples, again, rtol=1e-12)
-    for q, (est, lo, hi) in s.quantiles.items():
+    for est, lo, hi in s.quantiles.values():
         assert lo <= est <= hi
     assert s.mean_low < s.mean < s.mean_high
     assert np.array_equal(rc.weight_error_distribution(g, 0.2, draws=15, seed=9).samples, s.samples)

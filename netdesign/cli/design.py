@@ -130,7 +130,8 @@ def cmd_design(args: argparse.Namespace) -> int:
     robust = _robust_ceiling(args, problem, objective)
     result = design_from_problem(problem, candidates=args.candidates, budget=args.budget,
                                  target_lambda2=args.target_lambda2, target_risk=args.target_risk,
-                                 ceiling=args.ceiling if robust is None else robust.value, solver=args.solver, min_weight=args.min_weight,
+                                 ceiling=args.ceiling if robust is None else robust.value,
+                                 solver=args.solver, min_weight=args.min_weight,
                                  max_weight=args.max_weight, objective=objective,
                                  risk_objective=args.risk_objective, random_starts=args.random_starts, seed=args.seed)
     search = None
@@ -181,12 +182,12 @@ def _robust_ceiling(args: argparse.Namespace, problem, objective: str):
     """The ceiling for ``--min-delay-margin`` / ``--weight-error`` (None when neither is given)."""
     if args.min_delay_margin is None and args.weight_error is None:
         return None
+    import risk_core as rc
     from netdesign.design.spec import robust_ceiling
 
-    import risk_core as rc
-
     if args.min_delay_margin is not None and args.min_delay_margin <= 0:
-        raise rc.InvalidParameterError(f"--min-delay-margin must be a positive delay, got {args.min_delay_margin:g}")
+        raise rc.InvalidParameterError(
+            f"--min-delay-margin must be a positive delay, got {args.min_delay_margin:g}")
     rho = 0.0 if args.weight_error is None else rc.weight_errors.check_rho(args.weight_error, "--weight-error")
     default = "monotone" if objective == "lambda2" and args.target_risk is not None else "stability"
     base = args.ceiling if args.ceiling is not None else problem.design.get("ceiling", default)
@@ -197,10 +198,12 @@ def _robust_line(robust) -> str:
     """Which ceiling binds, for the design report."""
     parts = [f"{robust.base_mode} ceiling {num(robust.base)}"]
     if robust.delay_margin_ceiling is not None:
-        parts.append(f"delay margin >= {num(robust.min_delay_margin)} needs lambda_n <= {num(robust.delay_margin_ceiling)}")
+        parts.append(f"delay margin >= {num(robust.min_delay_margin)} needs lambda_n <= "
+                     f"{num(robust.delay_margin_ceiling)}")
     text = f"ceiling constraints: {'; '.join(parts)}: {robust.binding} binds"
     if robust.weight_error:
-        text += f"; divided by 1 + rho = {num(1 + robust.weight_error)} for weight errors |delta_e| <= {num(robust.weight_error)}"
+        text += (f"; divided by 1 + rho = {num(1 + robust.weight_error)} for weight errors |delta_e| <= "
+                 f"{num(robust.weight_error)}")
     return text + f" -> lambda_n <= {num(robust.value)}"
 
 

@@ -27,6 +27,8 @@ def cmd_risk(args: argparse.Namespace) -> int:
     rho = None if args.weight_error is None else rc.weight_errors.check_rho(args.weight_error, "--weight-error")
     if args.weight_draws < 0:
         raise rc.InvalidParameterError(f"--weight-draws must be an integer >= 0, got {args.weight_draws}")
+    if args.weight_draws and rho is None:
+        raise rc.InvalidParameterError(f"--weight-draws {args.weight_draws} needs --weight-error RHO (the box of the draws)")
     graph = build_graph(spec, problem.weights)
     report = rc.assess_risk(graph, problem.params)
     margin = rc.report_delay_margin(report)
@@ -45,8 +47,8 @@ def cmd_risk(args: argparse.Namespace) -> int:
 
 
 def _failures_option(value: int | None) -> int:
-    """``--failures``: only 1 (N-1 contingency) is implemented; 0 or absent means none."""
-    if value in (None, 0):
+    """``--failures``: only 1 (N-1 contingency) is implemented; absent means none."""
+    if value is None:
         return 0
     if value != 1:
         raise rc.InvalidParameterError(f"--failures must be 1 (every single link failure), got {value}")
@@ -60,9 +62,9 @@ def _format_failures(cont: rc.ContingencyReport) -> str:
     """The N-1 table, critical links first (the first ``_FAILURE_ROWS``; the JSON has them all)."""
     rows = [[f"{f.edge[0]}-{f.edge[1]}", f.weight, f.sigma_max, f.evar_max, f.worst_pair or "-",
              f.note.split(":")[0] if f.note else ""] for f in cont.failures[:_FAILURE_ROWS]]
-    lines = [f"N-1 link failures: {len(cont.failures)} links, {cont.bridges} bridges (their failure disconnects "
-             f"the platoon), ranked by sigma_max after the failure (exact; {cont.recomputed} recomputed from scratch "
-             f"after the residual check; {cont.seconds:.2f} s)",
+    lines = [(f"N-1 link failures: {len(cont.failures)} links, {cont.bridges} bridges (their failure disconnects "
+              f"the platoon), ranked by sigma_max after the failure (exact; {cont.recomputed} recomputed from scratch "
+              f"after the residual check; {cont.seconds:.2f} s)"),
              f"no failure: sigma_max = {num(cont.nominal_sigma_max)}, EVaR = {num(cont.nominal_evar_max)}",
              table(["link", "weight", "sigma_max", "EVaR", "worst pair", "note"], rows)]
     if len(cont.failures) > _FAILURE_ROWS:
@@ -84,14 +86,16 @@ def _weight_error_report(graph: rc.PlatoonGraph, p: rc.PlatoonParameters, rho: f
             "worst_case_sigma_found": wc.sigma_found, "worst_case": wc.to_dict()}
     lines = [f"weight errors |delta_e| <= {num(rho)} (weights w_e (1 + delta_e)): {rs.message}",
              f"robust delay margin (every delta): tau_max >= {num(rs.delay_margin)}",
-             f"worst-case sigma_max over the box: {num(wc.sigma_found)} (found, exact at a local maximum) <= max "
-             f"<= {num(wc.sigma_upper)} (certified upper bound); nominal {num(wc.sigma_nominal)}"]
+             (f"worst-case sigma_max over the box: {num(wc.sigma_found)} (found, exact at a local maximum) <= max "
+              f"<= {num(wc.sigma_upper)} (certified upper bound); nominal {num(wc.sigma_nominal)}")]
     if draws:
         mc = rc.weight_error_distribution(graph, rho, p, draws=draws, seed=seed)
         data["monte_carlo"] = mc.to_dict()
-        qs = ", ".join(f"q{100 * q:g} = {num(e, 4)} [{num(lo, 4)}, {num(hi, 4)}]" for q, (e, lo, hi) in mc.quantiles.items())
-        lines.append(f"random errors delta_e ~ U[-{num(rho)}, {num(rho)}], {draws} draws (seed {seed}, exact sigma per "
-                     f"draw): mean {num(mc.mean, 4)} [{num(mc.mean_low, 4)}, {num(mc.mean_high, 4)}], {qs} (95 % intervals)")
+        qs = ", ".join(f"q{100 * q:g} = {num(e, 4)} [{num(lo, 4)}, {num(hi, 4)}]"
+                       for q, (e, lo, hi) in mc.quantiles.items())
+        lines.append(f"random errors delta_e ~ U[-{num(rho)}, {num(rho)}], {draws} draws (seed {seed}, exact sigma "
+                     f"per draw): mean {num(mc.mean, 4)} [{num(mc.mean_low, 4)}, {num(mc.mean_high, 4)}], {qs} "
+                     "(95 % intervals)")
     return data, "\n".join(lines)
 
 
