@@ -69,26 +69,41 @@ def secular_downdate(d: np.ndarray, z: np.ndarray, active: np.ndarray) -> tuple[
     return eig, _vectors(d, z, diff, active)
 
 
+_BLOCK = 1024  # roots iterated together: their working arrays stay in cache across iterations
+
+
 def _iterate(d, origin, zr, ks, lo, hi, left, right, t):
-    """Rational steps inside the bisection brackets until every root has converged (compacting the work)."""
+    """Rational steps inside the bisection brackets until every root has converged, block by block."""
     n = d.size
-    work = np.arange(t.size)  # roots still iterating; the arrays below hold only those
+    for start in range(0, t.size, _BLOCK):
+        sl = slice(start, start + _BLOCK)
+        t[sl] = _iterate_block(d, origin[sl], zr[sl], ks[sl], lo[sl], hi[sl], left[sl], right[sl], t[sl], n)
+    return t
+
+
+def _iterate_block(d, origin, weights, ks, lo, hi, left, right, t, n):
+    """One block of roots (see :func:`_iterate`); converged roots are dropped from the working arrays."""
+    t = t.copy()
+    work = np.arange(t.size)
     delta = d[None, :] - origin[:, None]  # d_i - origin, exact
-    weights = zr
     below = (np.arange(n)[None, :] < ks[:, None]).astype(float)  # poles left of the root
     scale_d = _TINY * float(np.abs(d).max(initial=1.0))
+    diff = np.empty_like(delta)
+    r = np.empty_like(delta)
+    rd = np.empty_like(delta)
     with np.errstate(all="ignore"):
         for _ in range(_MAX_ITERATIONS):
             if work.size == 0:
                 break
+            k = work.size
             tt = t[work]
-            diff = delta - tt[:, None]
-            r = weights / diff
-            rd = r / diff
-            psi = np.einsum("ri,ri->r", r, below)
-            dpsi = np.einsum("ri,ri->r", rd, below)
-            phi = r.sum(axis=1) - psi
-            dphi = rd.sum(axis=1) - dpsi
+            np.subtract(delta, tt[:, None], out=diff[:k])
+            np.divide(weights, diff[:k], out=r[:k])
+            np.divide(r[:k], diff[:k], out=rd[:k])
+            psi = np.einsum("ri,ri->r", r[:k], below)
+            dpsi = np.einsum("ri,ri->r", rd[:k], below)
+            phi = r[:k].sum(axis=1) - psi
+            dphi = rd[:k].sum(axis=1) - dpsi
             h = 1.0 - psi - phi
             lo_w = np.where(h > 0, tt, lo[work])
             hi_w = np.where(h > 0, hi[work], tt)
