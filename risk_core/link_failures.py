@@ -36,8 +36,12 @@ from risk_core.statistics import steady_state, variance_constant
 __all__ = ["ContingencyReport", "LinkFailure", "contingency"]
 
 #: Relative tolerance of the residual ``|(D - z z^T) v - x v|_max / lambda_n`` and of the orthogonality
-#: probe; a failure above it is recomputed from scratch.
-RESIDUAL_RTOL = 1e-10
+#: probe ``|V^T V r - r|_max / |r|_max``; a failure above it is recomputed from scratch. Gu-Eisenstat vectors
+#: measure about 1e-16 on both (band:200:5, geometric graphs); the check catches gross failures (clusters of
+#: nearly equal poles). It bounds the backward error by about ``N * RESIDUAL_RTOL * lambda_n``, which moves
+#: sigma by at most about that times ``max |F'/F|`` (``~ 3 / lambda_min``) relatively; the tests compare
+#: every sigma with a dense recomputation instead (agreement 1e-13).
+RESIDUAL_RTOL = 1e-12
 _BATCH_ELEMENTS = 3_000_000  # entries of one (batch, N, N) array
 
 
@@ -282,4 +286,4 @@ def _residual_ok(d: np.ndarray, z: np.ndarray, x: np.ndarray, v: np.ndarray, act
     back = np.einsum("bik,bi->bk", v, np.einsum("bik,bk->bi", v, probe))
     orth = np.abs(back - probe).max(axis=1) / np.abs(probe).max(axis=1)
     res_ok = np.isfinite(res_max) & (res_max <= RESIDUAL_RTOL * max(lam_n, 1.0))
-    return res_ok & np.isfinite(orth) & (orth <= 1e3 * RESIDUAL_RTOL)
+    return res_ok & np.isfinite(orth) & (orth <= 10 * RESIDUAL_RTOL)
