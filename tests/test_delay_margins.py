@@ -107,3 +107,19 @@ def test_mode_variance_is_non_decreasing_in_tau():
         tau = t_star * np.concatenate([np.geomspace(1e-5, 0.9, 60), 1 - np.geomspace(0.1, 1e-6, 20)])
         v = tau**3 * rc.delay_integral(tau, r * tau)
         assert np.all(np.diff(v) >= -1e-13 * v[1:]), r
+
+
+def test_a_tau_study_reports_the_delay_margin(tmp_path):
+    """The study's tau axis (netdesign.study) carries the exact delay margin of each evaluated network."""
+    from netdesign import run_study
+    from netdesign.study.spec import load_study_file
+
+    path = tmp_path / "tau.toml"
+    path.write_text('name = "tau"\n[design]\ncandidates = "pcycle:11:4"\nbudget = 22.0\nobjective = "uniform"\n'
+                    '[sweep]\ntau = [0.01, 0.1, 0.2]\n', encoding="utf-8")
+    df = run_study(load_study_file(path), workers=1)
+    for _, row in df.iterrows():
+        want = rc.delay_margin(rc.graph_from_spec("pcycle:11:4"), beta=1 / 3).tau_max
+        assert row["delay_margin"] == pytest.approx(want, rel=1e-12)
+        assert row["sigma_max"] < np.inf  # every tau of the sweep lies below the margin 0.2442
+    assert list(df.sort_values("tau")["sigma_max"]) == sorted(df["sigma_max"])  # sigma grows with tau

@@ -48,6 +48,7 @@ COLUMNS: dict[str, str] = {
     "theorem_valid": "bool", "spectrum_upper": "float64", "d_min": "float64", "edges_used": "int64",
     "budget_used": "float64", "design_weights": "string", "solver": "string", "seconds": "float64",
     "version": "string", "worker": "string",
+    "delay_margin": "float64",
 }
 #: Statuses of a point that did not produce a design or an evaluation.
 FAILED = ("infeasible", "solver_failed", "invalid", "error", "worker_lost")
@@ -123,6 +124,7 @@ def _fill_risk(row: dict[str, Any], report: rc.RiskReport, point: dict[str, Any]
     row["sigma_max"] = float(np.max(sigma))
     lam = report.eigenvalues
     row["lambda2"], row["lambda_max"] = float(lam[1]), float(lam[-1])
+    row["delay_margin"] = rc.report_delay_margin(report).tau_max  # exact: stable for every tau below it
     b = report.bounds
     row.update(evar_upper=float(b.upper), evar_lower=float(b.lower), theorem_valid=bool(b.theorem_valid),
                spectrum_upper=float(b.spectrum_upper))
