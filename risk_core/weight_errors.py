@@ -100,6 +100,19 @@ class RobustStability:
 def robust_stability(graph: object, rho: float, *, beta: float = 1 / 3, tau: float = 0.01) -> RobustStability:
     """Exact robust stability under relative weight errors ``|delta_e| <= rho``.
 
+    Parameters
+    ----------
+    graph : graph-like
+        The nominal network (weights ``w``); anything :func:`risk_core.as_graph` accepts.
+    rho : float
+        Relative weight error, in ``[0, 1)``.
+    beta, tau : float, default 1/3 and 0.01
+        Position gain and delay.
+
+    Returns
+    -------
+    RobustStability
+
     Examples
     --------
     >>> rs = robust_stability("complete:11", 0.2)
@@ -373,6 +386,25 @@ def weight_error_distribution(graph: object, rho: float, params: PlatoonParamete
                               draws: int = 1000, seed: int = 0,
                               quantiles: tuple[float, ...] = (0.5, 0.9, 0.95, 0.99)) -> WeightErrorSample:
     """Distribution of ``max_j sigma_j`` when every weight is ``w_e (1 + delta_e)``, ``delta_e ~ U[-rho, rho]``.
+
+    Parameters
+    ----------
+    graph : graph-like
+        The nominal network.
+    rho : float
+        Half-width of the uniform relative errors, in ``[0, 1)`` (the paper's random case: 0.2 around 1).
+    params : PlatoonParameters, optional
+        Default: the paper's case study.
+    draws : int, default 1000
+        Number of independent draws (each an exact ``sigma_max``).
+    seed : int, default 0
+        Seed of ``np.random.default_rng``.
+    quantiles : tuple of float
+        Levels reported with their 95 % order-statistic intervals.
+
+    Returns
+    -------
+    WeightErrorSample
 
     Examples
     --------
