@@ -90,6 +90,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "0 for each design of a --target-risk bisection)")
     p.add_argument("--seed", type=_count("--seed", 0), help="risk objective: seed of the random starts (default 0)")
     design_options(p, _number)
+    p.add_argument("--min-delay-margin", type=_number("--min-delay-margin"), metavar="T",
+                   help="the design stays stable for every delay tau < T (ceiling lambda_bar(beta, T), combined with "
+                   "--ceiling: the smaller binds)")
+    p.add_argument("--weight-error", type=_number("--weight-error"), metavar="RHO",
+                   help="the ceiling holds for weight errors |delta_e| <= RHO in [0, 1): (1 + RHO) lambda_n <= ceiling")
     p.add_argument("--out", metavar="FILE.csv", help="write the designed weights as an edge list u,v,weight "
                    "(missing directories are created)")
     p.add_argument("--plot", metavar="FILE.png", help="draw the designed network and its spectrum (missing "
@@ -169,9 +174,11 @@ def cmd_design(args: argparse.Namespace) -> int:
     check_design_options(args, objective)
     if args.spacing_target is not None and args.spacing_target < 0:
         raise rc.InvalidParameterError(f"--spacing-target must be >= 0, got {args.spacing_target:g}")
+    robust = _robust_ceiling(args, problem, objective)
     result = design_from_problem(problem, candidates=args.candidates, budget=args.budget,
                                  target_lambda2=args.target_lambda2, target_risk=args.target_risk,
-                                 ceiling=args.ceiling, solver=args.solver, min_weight=args.min_weight,
+                                 ceiling=args.ceiling if robust is None else robust.value,
+                                 solver=args.solver, min_weight=args.min_weight,
                                  max_weight=args.max_weight, objective=objective,
                                  risk_objective=args.risk_objective or "worst", random_starts=args.random_starts,
                                  seed=args.seed or 0)
@@ -194,8 +201,14 @@ def cmd_design(args: argparse.Namespace) -> int:
         data["budget_search"] = search.to_dict()
     data["d_min"] = d_min
     data["spacing_target"] = args.spacing_target
+    margin = rc.report_delay_margin(result.risk)
+    data["delay_margin"] = margin.to_dict()
+    data["ceiling_constraints"] = None if robust is None else robust.to_dict()
     text = format_design(result, header_name(problem, args)) if objective == "lambda2" else format_risk_design(
         result, header_name(problem, args), search)
+    text += "\n" + margin.describe()
+    if robust is not None:
+        text += "\n" + _robust_line(robust)
     if d_min is not None:
         text += (f"\nd_min = {num(d_min)}: the smallest spacing d with worst-pair EVaR <= {num(args.spacing_target)} "
                  "for this design (exact, from sigma_max)")
@@ -211,6 +224,35 @@ def cmd_design(args: argparse.Namespace) -> int:
                          f"{result.kkt_residual:.2g}); try --random-starts, or use it with its reported values\n")
         return 1
     return 0
+
+
+def _robust_ceiling(args: argparse.Namespace, problem, objective: str):
+    """The ceiling for ``--min-delay-margin`` / ``--weight-error`` (None when neither is given)."""
+    if args.min_delay_margin is None and args.weight_error is None:
+        return None
+    import risk_core as rc
+    from netdesign.design.spec import robust_ceiling
+
+    if args.min_delay_margin is not None and args.min_delay_margin <= 0:
+        raise rc.InvalidParameterError(
+            f"--min-delay-margin must be a positive delay, got {args.min_delay_margin:g}")
+    rho = 0.0 if args.weight_error is None else rc.weight_errors.check_rho(args.weight_error, "--weight-error")
+    default = "monotone" if objective == "lambda2" and args.target_risk is not None else "stability"
+    base = args.ceiling if args.ceiling is not None else problem.design.get("ceiling", default)
+    return robust_ceiling(base, problem.params, min_delay_margin=args.min_delay_margin, weight_error=rho)
+
+
+def _robust_line(robust) -> str:
+    """Which ceiling binds, for the design report."""
+    parts = [f"{robust.base_mode} ceiling {num(robust.base)}"]
+    if robust.delay_margin_ceiling is not None:
+        parts.append(f"delay margin >= {num(robust.min_delay_margin)} needs lambda_n <= "
+                     f"{num(robust.delay_margin_ceiling)}")
+    text = f"ceiling constraints: {'; '.join(parts)}: {robust.binding} binds"
+    if robust.weight_error:
+        text += (f"; divided by 1 + rho = {num(1 + robust.weight_error)} for weight errors |delta_e| <= "
+                 f"{num(robust.weight_error)}")
+    return text + f" -> lambda_n <= {num(robust.value)}"
 
 
 def _weight_lines(edges: list[tuple[int, int, float]]) -> list[str]:
