@@ -205,7 +205,7 @@ def test_checker_catches_a_wrong_option():
     with contextlib.redirect_stderr(stderr), pytest.raises(SystemExit):
         build_parser().parse_args(["spacing"])  # --target is required
     options = {s for a in SUBPARSERS["stability"]._actions for s in a.option_strings}
-    assert "--graph" not in options and {"--beta", "--tau"} <= options
+    assert "--candidates" not in options and {"--beta", "--tau"} <= options
     with pytest.raises(AssertionError, match="as required"):  # the README's old synopsis of stability
         test_command_line_in_the_docs_exists("x", "netdesign stability --beta B --tau T [--json]", False)
     with pytest.raises(AssertionError, match="has no option --graph"):  # design has no --graph
