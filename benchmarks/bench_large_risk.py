@@ -80,7 +80,7 @@ def bench_risk(sizes: list[int], dense_max: int) -> None:
     print(f"load average after: {os.getloadavg()}")
 
 
-_DI = ("import numpy as np, risk_core.delay_integral as di; n = {n}; di.CHUNK_SIZE = {chunk}; "
+_DI = ("import sys, numpy as np, risk_core.delay_integral; di = sys.modules['risk_core.delay_integral']; n = {n}; di.CHUNK_SIZE = {chunk}; "
        "s2 = np.random.default_rng(0).uniform(1e-3, 0.99, n); "
        "s1 = np.random.default_rng(1).uniform(0.01, 0.99, n) * di.stability_limit_s1_array(s2); "
        "f = di.delay_integral(s1, s2); print(np.isfinite(f).all())")

@@ -13,6 +13,7 @@ not suffer from the tall narrow peak of the integrand near the boundary of S.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -330,6 +331,12 @@ def monotone_ceiling_s1(s2: float) -> tuple[float, float]:
     (s1_star, f_min) : tuple of float
         ``(0.0, inf)`` when ``s2`` is outside ``(0, 1)``.
     """
+    return _monotone_ceiling_s1(float(s2))
+
+
+@lru_cache(maxsize=64)
+def _monotone_ceiling_s1(s2: float) -> tuple[float, float]:
+    """:func:`monotone_ceiling_s1`, cached (a report asks for it several times)."""
     limit = stability_limit_s1(float(s2))
     if limit == 0.0:
         return 0.0, float("inf")

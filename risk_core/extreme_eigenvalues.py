@@ -177,7 +177,7 @@ def _mohar_lower(lap: sp.csr_matrix) -> float:
     return 4.0 * float(off.min()) / (n * (n - 1.0)) if off.size else 0.0
 
 
-def _lanczos_top(lap: sp.csc_matrix, steps: int = 80) -> float:
+def _lanczos_top(lap: sp.csc_matrix, steps: int = 160) -> float:
     """Largest Ritz value of ``steps`` plain Lanczos steps: an estimate of ``lambda_n`` (checked by the caller)."""
     n = lap.shape[0]
     q = _start_vector(n) * np.where(np.arange(n) % 2, -1.0, 1.0)
@@ -228,15 +228,15 @@ def _top_by_inertia(lap: sp.csc_matrix, top: float, rtol: float) -> tuple[float,
     return low, high
 
 
-def spectrum_enclosure(lap: sp.spmatrix, *, rtol: float = 1e-7) -> CertifiedSpectrum:
+def spectrum_enclosure(lap: sp.spmatrix, *, rtol: float = 1e-7, top_rtol: float = 1e-6) -> CertifiedSpectrum:
     """A certified enclosure of ``lambda_2`` and ``lambda_n`` of a **connected** graph, cheaply.
 
     ``lambda_2`` as in :func:`certified_extremes` (Rayleigh quotient, residual bound, Sylvester inertia),
     but from the largest eigenvalue of ``L^+`` on ``1^perp`` (a grounded sparse LU, tolerance ``rtol``), which
     converges fast even when ``lambda_2`` is tiny; if the inertia does not confirm it, Mohar's analytic
-    ``lambda_2 >= 4 w_min / (n (n - 1))``. ``lambda_n`` by bisection on Sylvester inertia counts between a
-    Rayleigh quotient and Gershgorin's bound, to relative width ``rtol`` (Lanczos converges slowly on the
-    clustered top of a long path's spectrum).
+    ``lambda_2 >= 4 w_min / (n (n - 1))``. ``lambda_n`` by bisection on Sylvester inertia counts from a
+    Lanczos estimate (within Gershgorin's bound), to relative width ``top_rtol`` (Lanczos alone converges
+    slowly on the clustered top of a long path's spectrum).
     ``method`` is ``"enclosure"``.
 
     Examples
@@ -266,5 +266,5 @@ def spectrum_enclosure(lap: sp.spmatrix, *, rtol: float = 1e-7) -> CertifiedSpec
             low2 = _mohar_lower(lap.tocsr())
     except (spla.ArpackNoConvergence, RuntimeError, ValueError):
         rho2, low2 = float("nan"), _mohar_lower(lap.tocsr())
-    rhon, highn = _top_by_inertia(lap, top, rtol)
+    rhon, highn = _top_by_inertia(lap, top, top_rtol)
     return CertifiedSpectrum(rho2, low2, rho2 + slack, rhon, rhon, highn, "enclosure")

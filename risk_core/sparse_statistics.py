@@ -141,19 +141,25 @@ def _inverse_diagonal(chol: np.ndarray) -> np.ndarray:
     if bw == 0:
         return 1.0 / (chol[0] * chol[0])
     nb = max(64, bw)
-    upper = sp.diags([chol[bw - k, k:] for k in range(bw + 1)], list(range(bw + 1)), shape=(m, m)).tocsr()
+
+    def block(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:  # dense U[r0:r1, c0:c1] from the band
+        r, c = np.ogrid[r0:r1, c0:c1]
+        k = bw + r - c
+        inside = (k >= 0) & (k <= bw)
+        return np.where(inside, chol[np.clip(k, 0, bw), np.broadcast_to(c, inside.shape)], 0.0)
+
     starts = list(range(0, m, nb))
     out = np.empty(m)
     z_next = None
     for idx in range(len(starts) - 1, -1, -1):
         r0, r1 = starts[idx], min(starts[idx] + nb, m)
-        u_ii = upper[r0:r1, r0:r1].toarray()
+        u_ii = block(r0, r1, r0, r1)
         inv_t = sla.solve_triangular(u_ii, np.eye(r1 - r0), trans="T", lower=False, check_finite=False)
         if z_next is None:
             z_ii = sla.solve_triangular(u_ii, inv_t, lower=False, check_finite=False)
         else:
             r2 = min(r1 + nb, m)
-            u_next = upper[r0:r1, r1:r2].toarray()
+            u_next = block(r0, r1, r1, r2)
             z_off = -sla.solve_triangular(u_ii, u_next @ z_next, lower=False, check_finite=False)
             z_ii = sla.solve_triangular(u_ii, inv_t - u_next @ z_off.T, lower=False, check_finite=False)
         z_ii = 0.5 * (z_ii + z_ii.T)
