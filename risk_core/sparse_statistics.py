@@ -20,7 +20,8 @@ With the certified expansion ``F ~ a0/(lambda tau)^2 + a1/(lambda tau) + Q(lambd
 and since ``sigma_p^2`` is a positive combination of ``F(lambda_k)``, the same ``eta`` bounds every pair.
 The diagonals of ``M^{-1}`` and ``(MTM)^{-1}`` come from banded Cholesky factors by the (block) Takahashi
 recurrence (selected inversion), long edges by Woodbury, and ``Q(tau L)`` is a sparse matrix polynomial
-(Clenshaw). Cost ``O(n b^2 + n b deg)``; memory ``O(n b deg)``.
+(Clenshaw). Cost ``O(n max(b, 64)^2 + n b deg^2)`` (blocks of 64 rows in the recurrence); memory
+``O(n b deg)`` (checked before the polynomial is built).
 
 Rounding is checked, not bounded: for a few pairs the same three terms are recomputed by an independent
 route (banded solves for ``M^{-1} e_p``, the explicit vector ``P S M^{-1} e_p`` whose squared norm is

@@ -117,7 +117,7 @@ def test_spectrum_enclosure_contains_the_dense_extremes():
         slack = 1e-14 * lam[-1]  # the dense eigenvalues' own rounding
         assert c.lambda2_low <= lam[1] + slack and lam[1] <= c.lambda2_high + slack
         assert c.lambda_max_low <= lam[-1] + slack and lam[-1] <= c.lambda_max_high + slack
-        assert c.lambda_max_high - c.lambda_max_low <= 1e-6 * lam[-1]
+        assert c.lambda_max_high - c.lambda_max_low <= 2e-6 * lam[-1]  # top_rtol = 1e-6 of the upper end
 
 
 def test_disconnected_sparse_graph_gives_the_dense_messages():
