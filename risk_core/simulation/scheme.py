@@ -289,7 +289,7 @@ def simulate_distances(graph: object, *, tau: float = 0.01, beta: float = 1 / 3,
     if method == "euler":
         kern = _Euler(_laplacian(pg), k=k, h=tau / k, beta=beta, g=g, paths=paths, rng=rng)
     else:
-        ss = rc.steady_state(pg, tau=tau, beta=beta, g=g)
+        ss = rc.steady_state(pg, tau=tau, beta=beta, g=g, method="dense")  # the modal scheme needs every mode
         lam = ss.eigenvalues[1:]
         kern = _Modal(lam, ss._modes[:, 1:], np.full(lam.size, k), np.full(lam.size, 2), tau=tau, k_out=k, beta=beta,
                       g=g, paths=paths, rng=rng)
