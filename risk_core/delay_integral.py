@@ -13,6 +13,7 @@ not suffer from the tall narrow peak of the integrand near the boundary of S.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -341,6 +342,12 @@ def monotone_ceiling_s1(s2: float) -> tuple[float, float]:
     >>> round(s1, 4), round(f_min, 2)
     (1.514, 443.41)
     """
+    return _monotone_ceiling_s1(float(s2))
+
+
+@lru_cache(maxsize=64)
+def _monotone_ceiling_s1(s2: float) -> tuple[float, float]:
+    """:func:`monotone_ceiling_s1`, cached (a report asks for it several times)."""
     limit = stability_limit_s1(float(s2))
     if limit == 0.0:
         return 0.0, float("inf")

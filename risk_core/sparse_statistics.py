@@ -20,7 +20,8 @@ With the certified expansion ``F ~ a0/(lambda tau)^2 + a1/(lambda tau) + Q(lambd
 and since ``sigma_p^2`` is a positive combination of ``F(lambda_k)``, the same ``eta`` bounds every pair.
 The diagonals of ``M^{-1}`` and ``(MTM)^{-1}`` come from banded Cholesky factors by the (block) Takahashi
 recurrence (selected inversion), long edges by Woodbury, and ``Q(tau L)`` is a sparse matrix polynomial
-(Clenshaw). Cost ``O(n b^2 + n b deg)``; memory ``O(n b deg)``.
+(Clenshaw). Cost ``O(n max(b, 64)^2 + n b deg^2)`` (blocks of 64 rows in the recurrence); memory
+``O(n b deg)`` (checked before the polynomial is built).
 
 Rounding is checked, not bounded: for a few pairs the same three terms are recomputed by an independent
 route (banded solves for ``M^{-1} e_p``, the explicit vector ``P S M^{-1} e_p`` whose squared norm is
@@ -141,19 +142,25 @@ def _inverse_diagonal(chol: np.ndarray) -> np.ndarray:
     if bw == 0:
         return 1.0 / (chol[0] * chol[0])
     nb = max(64, bw)
-    upper = sp.diags([chol[bw - k, k:] for k in range(bw + 1)], list(range(bw + 1)), shape=(m, m)).tocsr()
+
+    def block(r0: int, r1: int, c0: int, c1: int) -> np.ndarray:  # dense U[r0:r1, c0:c1] from the band
+        r, c = np.ogrid[r0:r1, c0:c1]
+        k = bw + r - c
+        inside = (k >= 0) & (k <= bw)
+        return np.where(inside, chol[np.clip(k, 0, bw), np.broadcast_to(c, inside.shape)], 0.0)
+
     starts = list(range(0, m, nb))
     out = np.empty(m)
     z_next = None
     for idx in range(len(starts) - 1, -1, -1):
         r0, r1 = starts[idx], min(starts[idx] + nb, m)
-        u_ii = upper[r0:r1, r0:r1].toarray()
+        u_ii = block(r0, r1, r0, r1)
         inv_t = sla.solve_triangular(u_ii, np.eye(r1 - r0), trans="T", lower=False, check_finite=False)
         if z_next is None:
             z_ii = sla.solve_triangular(u_ii, inv_t, lower=False, check_finite=False)
         else:
             r2 = min(r1 + nb, m)
-            u_next = upper[r0:r1, r1:r2].toarray()
+            u_next = block(r0, r1, r1, r2)
             z_off = -sla.solve_triangular(u_ii, u_next @ z_next, lower=False, check_finite=False)
             z_ii = sla.solve_triangular(u_ii, inv_t - u_next @ z_off.T, lower=False, check_finite=False)
         z_ii = 0.5 * (z_ii + z_ii.T)
