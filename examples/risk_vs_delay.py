@@ -1,4 +1,5 @@
 """Risk against delay: worst-pair sigma and EVaR of the paper's graphs as tau grows to the delay margin.
+=====================================================================================================
 
 For each p-cycle of the case study (``pcycle:11:p``, beta = 1/3) the delay margin
 ``tau_max = tau*(lambda_n)`` is exact (``risk_core.delay_margin``); sigma_max and the worst-pair EVaR
@@ -25,7 +26,7 @@ def risk_curve(graph: rc.PlatoonGraph, taus: np.ndarray, params: rc.PlatoonParam
 
 
 def main() -> None:
-    args = example_parser(__doc__.splitlines()[0]).parse_args()
+    args = example_parser(__doc__).parse_args()
     set_style()
     points = 40 if args.quick else 300
     fig, (ax_s, ax_e) = plt.subplots(1, 2, figsize=(8.4, 3.6), layout="constrained")

@@ -1,4 +1,5 @@
 """Weight errors: distribution of the worst-pair sigma when every weight is w_e (1 + delta_e), delta_e ~ U[-rho, rho].
+===================================================================================================================
 
 The paper's random case draws weights from U[0.8, 1.2], i.e. rho = 0.2 around unit weights. For the
 case study's 4-cycle the script draws seeded perturbations, computes the exact sigma_max of each draw,
@@ -16,7 +17,7 @@ import risk_core as rc
 
 
 def main() -> None:
-    args = example_parser(__doc__.splitlines()[0]).parse_args()
+    args = example_parser(__doc__).parse_args()
     set_style()
     rho = 0.2
     g = paper_graph(4)

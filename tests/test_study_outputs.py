@@ -51,7 +51,7 @@ def one_error(code, out, err, *needles):
 
 @pytest.mark.parametrize("plot, needle", [
     ("/proc/s.png", "--plot: cannot write '/proc/s.png'"),
-    ("out.xyz", "--plot 'out.xyz': must be a .png file"),
+    ("out.xyz", "--plot 'out.xyz': cannot write a figure as '.xyz'"),
 ])
 def test_study_plot_path_is_checked_before_any_point(tiny, tmp_path, capsys, no_work, plot, needle):
     code, out, err = run(capsys, "study", tiny, "--workers", "1", "--out", tmp_path / "res", "--plot", plot)
@@ -86,8 +86,8 @@ def test_design_plot_is_checked_before_the_design(tmp_path, capsys, monkeypatch)
     import netdesign.design.from_problem as fp
 
     monkeypatch.setattr(fp, "design_from_problem", lambda *a, **k: pytest.fail("the design ran"))
-    code, out, err = run(capsys, "design", "--candidates", "complete:4", "--budget", "2", "--plot", tmp_path / "d.pdf")
-    one_error(code, out, err, "must be a .png file")
+    code, out, err = run(capsys, "design", "--candidates", "complete:4", "--budget", "2", "--plot", tmp_path / "d.xyz")
+    one_error(code, out, err, "cannot write a figure as '.xyz'")
 
 
 @pytest.mark.parametrize("resume", [False, True])

@@ -258,12 +258,12 @@ def _infinite_summary(report: rc.RiskReport, remedy: str) -> list[str]:
 _NAMES = {"var": "VaR", "cvar": "CVaR", "evar": "EVaR"}
 
 
-#: Output options of each sub-command: attribute -> ("file", suffix or None) or ("dir", None).
+#: Output options of each sub-command: attribute -> ("file", None), ("figure", None) or ("dir", None).
 #: :func:`check_outputs` validates them all before the command does any work.
 OUTPUTS: dict[str, dict[str, tuple[str, str | None]]] = {
-    "design": {"out": ("file", None), "plot": ("file", ".png")},
-    "budgets": {"out": ("dir", None), "plot": ("file", ".png")},
-    "study": {"out": ("dir", None), "plot": ("file", ".png")},
+    "design": {"out": ("file", None), "plot": ("figure", None)},
+    "budgets": {"out": ("dir", None), "plot": ("figure", None)},
+    "study": {"out": ("dir", None), "plot": ("figure", None)},
 }
 
 
@@ -292,8 +292,9 @@ def check_output_path(path: str | os.PathLike, option: str, *, kind: str = "file
         The path given on the command line (missing parent folders are allowed: they are created).
     option : str
         The option's name for messages (``"--plot"``).
-    kind : {"file", "dir"}
-        A file to be written, or a results directory.
+    kind : {"file", "figure", "dir"}
+        A file to be written, a figure file (its extension must name a format matplotlib writes, see
+        :func:`netdesign.plots._common.figure_format`), or a results directory.
     suffix : str, optional
         The required file-name suffix (``".png"``); checked case-insensitively.
 
@@ -311,12 +312,17 @@ def check_output_path(path: str | os.PathLike, option: str, *, kind: str = "file
     --------
     >>> check_output_path("figures/out.png", "--plot", suffix=".png").name
     'out.png'
-    >>> check_output_path("out.xyz", "--plot", suffix=".png")
+    >>> check_output_path("out.csv", "--out", suffix=".png")
     Traceback (most recent call last):
     ...
-    risk_core.exceptions.InvalidParameterError: --plot 'out.xyz': must be a .png file
+    risk_core.exceptions.InvalidParameterError: --out 'out.csv': must be a .png file
     """
     text = os.fspath(path)
+    if kind == "figure":
+        from netdesign.plots._common import figure_format
+
+        figure_format(text, option)
+        kind = "file"
     if not str(text).strip():
         raise rc.InvalidParameterError(f"{option} must not be empty; give a {'file' if kind == 'file' else 'directory'}")
     p = Path(text)
