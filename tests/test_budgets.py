@@ -139,7 +139,7 @@ def test_failing_budget_is_a_row(tmp_path, capsys):
     problem.write_text('name = "p"\n[design]\ncandidates = "band:6:2"\nfixed = [[0, 1, 3.0]]\n', encoding="utf-8")
     code = main(["budgets", str(problem), "--budgets", "1,10", "--objectives", "lambda2,uniform"])
     out, err = capsys.readouterr()
-    assert code == 1 and err.count("\n") == 1 and "budget 1 infeasible" in err
+    assert code == 1 and err.count("\n") == 1 and "budget 1 lambda_2-max design infeasible" in err and "budget 1 uniform design infeasible" in err
     lines = [line.split() for line in out.splitlines() if line.strip()]
     assert any(t[0] == "1" and "infeasible" in t[-1] for t in lines)
     assert any(t[0] == "10" and "optimal" in t[-1] for t in lines)

@@ -172,6 +172,9 @@ def test_memory_limit_variable_is_checked(capsys, monkeypatch, value):
     (["design", "--budget", "１０"], "--budget must be a number"),
     (["design", "--random-starts", "1_0"], "--random-starts must be an integer"),
     (["budgets", "--budgets", "5,1_0"], "--budgets must be comma-separated"),
+    (["risk", ""], "PROBLEM must not be empty"),
+    (["design", "--out", ""], "--out must not be empty"),
+    (["budgets", "--budgets", "5", "--objectives", "lambda2", "--random-starts", "2"], "--random-starts applies"),
 ])
 def test_ignored_or_misread_input_is_refused(capsys, argv, fragment):
     assert_error(*run(capsys, *argv), fragment)

@@ -54,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="EVaR target delta of the minimal-spacing column (default 0)")
     p.add_argument("--objectives", type=_objectives, default=("risk", "lambda2", "uniform"),
                    metavar="risk,lambda2,uniform", help="designs to compare (default all three; lambda2 required)")
-    p.add_argument("--random-starts", type=_count("--random-starts", 0), default=3, metavar="K",
+    p.add_argument("--random-starts", type=_count("--random-starts", 0), metavar="K",
                    help="seeded random starts of the risk-minimal design (default 3)")
     add_engine_options(p, default_workers="1, in-process")
     p.add_argument("--out", metavar="DIR", help="also write the rows as Parquet in DIR (study.toml, manifest.json); "
@@ -82,6 +82,9 @@ def cmd_budgets(args: argparse.Namespace) -> int:
     problem = resolve_problem(args)
     check_candidates(args)
     check_plot_path(args)
+    if args.random_starts is not None and "risk" not in args.objectives:
+        raise rc.InvalidParameterError("--random-starts applies to the risk-minimal design, which --objectives "
+                                       f"{','.join(args.objectives)} leaves out: add risk or remove --random-starts")
     budgets = args.budgets or problem.design.get("budgets")
     if not budgets:
         raise rc.InvalidParameterError("--budgets is required (the problem file has no design.budgets), "
@@ -95,11 +98,11 @@ def cmd_budgets(args: argparse.Namespace) -> int:
     try:
         cmp = compare_budgets(None, budgets, spec=spec, solver=s["solver"], spacing_target=args.spacing_target,
                               objectives=args.objectives, workers=args.workers or 1, client=client, out=args.out,
-                              resume=args.resume, random_starts=args.random_starts)
+                              resume=args.resume, random_starts=3 if args.random_starts is None else args.random_starts)
     finally:
         if client is not None:
             client.close()
-    if args.plot:
+    if args.plot is not None:
         write_output(args.plot, "--plot", cmp.plot)
     _emit({"problem": problem.name, **cmp.to_dict()}, args, format_budgets(cmp, header_name(problem, args)))
     bad = [(r.budget, what, status) for r in cmp.rows for what, status in

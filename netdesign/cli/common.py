@@ -95,6 +95,9 @@ def resolve_problem(args: argparse.Namespace) -> Problem:
     ``--graph ''`` is an error (not the default graph); ``--weights`` on a CSV edge list is an error,
     since the file carries its own weights.
     """
+    if args.problem is not None and not args.problem.strip():  # '' used to mean the case study, silently
+        raise rc.InvalidParameterError("PROBLEM must not be empty: give a problem file or a canned problem name "
+                                       "(`netdesign problems`), or leave it out for the paper's case study")
     problem = load_problem(args.problem) if args.problem else load_problem("paper_case_study")
     overrides = {k: getattr(args, k) for k in ("tau", "beta", "g", "d", "c", "eps") if getattr(args, k, None) is not None}
     try:

@@ -143,6 +143,8 @@ def check_design_options(args: argparse.Namespace, objective: str) -> None:
 
     check_candidates(args)
     check_plot_path(args)
+    if args.out is not None and not args.out.strip():
+        raise rc.InvalidParameterError("--out must not be empty: give a file such as weights.csv")
     if objective == "lambda2":
         given = [name for name, value in (("--risk-objective", args.risk_objective), ("--random-starts",
                  args.random_starts), ("--seed", args.seed)) if value is not None]
@@ -182,9 +184,9 @@ def cmd_design(args: argparse.Namespace) -> int:
     if args.spacing_target is not None:
         p = result.spec.params
         d_min = rc.minimal_spacing(result.risk.sigma, target=args.spacing_target, eps=p.eps, c=p.c).d_min
-    if args.out:
+    if args.out is not None:
         write_output(args.out, "--out", lambda path: rc.write_edge_csv(result.graph, path))
-    if args.plot:
+    if args.plot is not None:
         write_output(args.plot, "--plot", lambda path: plot_design(result, path))
     data = {"problem": problem.name, **result.to_dict()}
     if objective == "lambda2":
@@ -226,7 +228,7 @@ def _weight_lines(edges: list[tuple[int, int, float]]) -> list[str]:
 def format_risk_design(result, name: str = "", search=None) -> str:
     """Readable report of a :class:`netdesign.RiskDesignResult` (and of the budget search that found it)."""
     from netdesign.cli.common import _NAMES, _params_line, format_risk, table
-    from netdesign.design.riskmin.minimize import CERTIFIED_GAP
+    from netdesign.design.riskmin.minimize import CERTIFIED_GAP, KKT_TOL
 
     spec = result.spec
     what = "max_j sigma_j (worst pair)" if result.objective == "worst" else "sum_j sigma_j^2 (all pairs)"
@@ -257,7 +259,7 @@ def format_risk_design(result, name: str = "", search=None) -> str:
         reason = (result.bound or {}).get("message", "not computed")
         what = "a local optimum" if result.status == "local" else f"{result.status}, not a proven local optimum"
         lines.append(f"certified lower bound: none ({reason}); the design is {what}, without a gap")
-    lines.append(f"KKT residual {result.kkt_residual:.2g} (relative; local certificate)"
+    lines.append(f"KKT residual {result.kkt_residual:.2g} (relative; at most {KKT_TOL:g} certifies a local optimum)"
                  if result.kkt_residual is not None else "KKT residual: none")
     lines.append(f"worst-pair EVaR = {num(result.risk.worst('evar'))}, CVaR = {num(result.risk.worst('cvar'))}, "
                  f"VaR = {num(result.risk.worst('var'))} (exact); lambda_2 = {num(result.lambda2)}, lambda_n = "
