@@ -244,7 +244,8 @@ def test_unconverged_design_is_not_called_a_local_optimum():
     spec = make_spec("band:5:2")
     r = risk_design_at(spec, np.ones(spec.m), 7.0, kkt_residual=0.5, bound={"status": "skipped", "message": "off"})
     text = format_risk_design(replace(r, status="unconverged"))
-    assert "a local optimum" not in text and "unconverged, not a proven local optimum" in text
+    assert "the design is a local optimum" not in text and "unconverged, not a proven local optimum" in text
+    assert "local certificate" not in text
     assert "the design is a local optimum, without a gap" in format_risk_design(replace(r, status="local"))
 
 
