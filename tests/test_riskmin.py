@@ -230,7 +230,7 @@ def test_cli_target_risk_is_the_exact_minimum_budget(capsys):
     (["design", "--budget", "0"], 2, "budget must be positive"),
     (["design", "--risk-objective", "median"], 2, "invalid choice: 'median'"),
     (["design", "--objective", "risk", "--target-lambda2", "2"], 2, "--target-lambda2 is a lambda_2 goal"),
-    (["design", "--random-starts", "-1"], 2, "--random-starts must be >= 0"),
+    (["design", "--random-starts", "-1"], 2, "--random-starts must be an integer >= 0"),
     (["design", "--candidates", "band:6:2", "--target-risk", "0", "--c", "1"], 1, "needs sigma = 0"),
     (["design", "--candidates", "complete:6", "--budget", "1", "--min-weight", "1"], 1, "smaller than the fixed"),
 ])
