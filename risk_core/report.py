@@ -140,7 +140,14 @@ def assess_risk(graph: object, params: PlatoonParameters | None = None, **overri
     >>> r.stable, len(r.pairs)
     (True, 10)
     """
-    p = params or PlatoonParameters()
+    p = PlatoonParameters() if params is None else params
+    if not isinstance(p, PlatoonParameters):
+        raise InvalidParameterError(f"params must be a risk_core.PlatoonParameters, got {type(p).__name__} "
+                                    "(give single values as keywords: assess_risk(graph, tau=0.02))")
+    unknown = sorted(set(overrides) - set(asdict(p)))
+    if unknown:
+        raise InvalidParameterError(f"unknown parameter{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}; "
+                                    f"allowed: {', '.join(asdict(p))}")
     if overrides:
         p = PlatoonParameters(**{**asdict(p), **overrides})
     pg = as_graph(graph)

@@ -325,6 +325,7 @@ def _entry_points():
     return {
         "assess_risk": lambda g, a, b: rc.assess_risk(g, tau=a, beta=b),
         "assess_risk_eps": lambda g, a, b: rc.assess_risk(g, eps=a, d=b),
+        "assess_risk_params": lambda g, a, b: rc.assess_risk("path:4", params=a),
         "steady_state": lambda g, a, b: rc.steady_state(g, tau=a, g=b),
         "as_graph": lambda g, a, b: rc.as_graph(g),
         "graph_from_spec": lambda g, a, b: rc.graph_from_spec(g if isinstance(g, str) else str(a), weight=b),

@@ -104,6 +104,12 @@ def test_huge_budget_is_the_binding_budget_not_a_rust_panic(capsys):
     assert free.certificate.budget_used < 1.2 * posed.certificate.budget_used * (1 - 1e-3)  # did not bind either
     np.testing.assert_allclose(posed.lambda2, free.lambda2, rtol=1e-6, atol=0)
     np.testing.assert_allclose(big["lambda2"], free.lambda2, rtol=1e-6, atol=0)
+    # closed forms on complete:5: uniform weights w have lambda_2 = ... = lambda_n = 5 w, so with no budget limit
+    # the optimum puts every eigenvalue at the ceiling, and with max_weight 3 it is 5 * 3 = 15
+    top = nd.maximize_lambda2("complete:5", budget=1e300)
+    np.testing.assert_allclose(top.lambda2, top.spec.ceiling, rtol=1e-6, atol=0)
+    np.testing.assert_allclose(nd.maximize_lambda2("complete:5", budget=1e300, max_weight=3.0).lambda2, 15.0,
+                               rtol=1e-6, atol=0)
 
 
 @pytest.mark.slow
@@ -128,6 +134,10 @@ def test_python_entry_points_raise_the_package_errors(tmp_path):
         rc.assess_risk("path:5").worst("mean")
     with pytest.raises(rc.GraphError, match="at least 2 x 2"):
         rc.assess_risk(np.zeros((0, 0)))
+    with pytest.raises(rc.InvalidParameterError, match="params must be a risk_core.PlatoonParameters, got dict"):
+        rc.assess_risk("path:4", params={"tau": 0.02})
+    with pytest.raises(rc.InvalidParameterError, match="unknown parameter taw; allowed: tau"):
+        rc.assess_risk("path:4", taw=0.02)
     with pytest.raises(rc.InvalidParameterError, match="lacks the keys eigenvalues"):
         nd.plot_design({"junk": 1}, tmp_path / "x.png")
     assert not (tmp_path / "x.png").exists()
