@@ -104,6 +104,12 @@ def test_huge_budget_is_the_binding_budget_not_a_rust_panic(capsys):
     assert free.certificate.budget_used < 1.2 * posed.certificate.budget_used * (1 - 1e-3)  # did not bind either
     np.testing.assert_allclose(posed.lambda2, free.lambda2, rtol=1e-6, atol=0)
     np.testing.assert_allclose(big["lambda2"], free.lambda2, rtol=1e-6, atol=0)
+    # closed forms on complete:5: uniform weights w have lambda_2 = ... = lambda_n = 5 w, so with no budget limit
+    # the optimum puts every eigenvalue at the ceiling, and with max_weight 3 it is 5 * 3 = 15
+    top = nd.maximize_lambda2("complete:5", budget=1e300)
+    np.testing.assert_allclose(top.lambda2, top.spec.ceiling, rtol=1e-6, atol=0)
+    np.testing.assert_allclose(nd.maximize_lambda2("complete:5", budget=1e300, max_weight=3.0).lambda2, 15.0,
+                               rtol=1e-6, atol=0)
 
 
 @pytest.mark.slow
@@ -128,6 +134,10 @@ def test_python_entry_points_raise_the_package_errors(tmp_path):
         rc.assess_risk("path:5").worst("mean")
     with pytest.raises(rc.GraphError, match="at least 2 x 2"):
         rc.assess_risk(np.zeros((0, 0)))
+    with pytest.raises(rc.InvalidParameterError, match="params must be a risk_core.PlatoonParameters, got dict"):
+        rc.assess_risk("path:4", params={"tau": 0.02})
+    with pytest.raises(rc.InvalidParameterError, match="unknown parameter taw; allowed: tau"):
+        rc.assess_risk("path:4", taw=0.02)
     with pytest.raises(rc.InvalidParameterError, match="lacks the keys eigenvalues"):
         nd.plot_design({"junk": 1}, tmp_path / "x.png")
     assert not (tmp_path / "x.png").exists()
@@ -172,6 +182,9 @@ def test_memory_limit_variable_is_checked(capsys, monkeypatch, value):
     (["design", "--budget", "１０"], "--budget must be a number"),
     (["design", "--random-starts", "1_0"], "--random-starts must be an integer"),
     (["budgets", "--budgets", "5,1_0"], "--budgets must be comma-separated"),
+    (["risk", ""], "PROBLEM must not be empty"),
+    (["design", "--out", ""], "--out must not be empty"),
+    (["budgets", "--budgets", "5", "--objectives", "lambda2", "--random-starts", "2"], "--random-starts applies"),
 ])
 def test_ignored_or_misread_input_is_refused(capsys, argv, fragment):
     assert_error(*run(capsys, *argv), fragment)
@@ -241,7 +254,8 @@ def test_unconverged_design_is_not_called_a_local_optimum():
     spec = make_spec("band:5:2")
     r = risk_design_at(spec, np.ones(spec.m), 7.0, kkt_residual=0.5, bound={"status": "skipped", "message": "off"})
     text = format_risk_design(replace(r, status="unconverged"))
-    assert "a local optimum" not in text and "unconverged, not a proven local optimum" in text
+    assert "the design is a local optimum" not in text and "unconverged, not a proven local optimum" in text
+    assert "local certificate" not in text
     assert "the design is a local optimum, without a gap" in format_risk_design(replace(r, status="local"))
 
 
