@@ -162,9 +162,9 @@ class PairSpectrum:
         coords = self.pair_coordinates[active]  # (k, modes)
         s = coords.T @ (p[active, None] * coords)  # P diag(p) P^T, O(k n^2)
         q = self.eigenvectors[:, 1:]
-        n_mat = (q @ (self.divided * s)) @ q.T
+        a = q @ (self.divided * s)  # N = a q^T is needed at the edges' entries only: O(n m), not O(n^3)
         u, v = edges[:, 0], edges[:, 1]
-        return self.c1 * (n_mat[u, u] + n_mat[v, v] - 2.0 * n_mat[u, v])
+        return self.c1 * np.einsum("ek,ek->e", a[u] - a[v], q[u] - q[v])
 
 
 def _laplacian(n: int, edges: np.ndarray, w: np.ndarray, extra_laplacian: np.ndarray | None) -> np.ndarray:

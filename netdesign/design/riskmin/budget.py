@@ -168,7 +168,7 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
             if lower_bound:
                 from netdesign.design.riskmin.minimize import _lower_bound
 
-                bound = _lower_bound(spec, budget, "worst", r.weights, solver, time_limit)
+                bound = _lower_bound(spec, budget, "worst", r.weights, solver, time_limit, r.pair_weights)
                 if bound is not None and bound.get("status") == "certified":
                     r = _with_bound(r, bound)
                     if r.sigma_lower_bound > thr:
@@ -255,15 +255,16 @@ def _raise_lower_end(spec, proven: float, lo: float, thr: float, best: RiskDesig
     The bound at a budget needs no design; the design at the upper end (scaled into the
     smaller budget) tailors its minorants.
     """
-    from netdesign.design.riskmin.minimize import _into_ceiling, _lower_bound
+    from netdesign.design.riskmin.minimize import _lower_bound
+    from netdesign.design.riskmin.uniform import into_ceiling
 
     a, b = proven, lo
     for _ in range(_LOWER_END_STEPS):
         if b <= a * (1 + 1e-3):
             break
         mid = math.sqrt(a * b)
-        ref = _into_ceiling(spec, best.weights * (mid / best.budget), mid)
-        bound = _lower_bound(spec, mid, "worst", ref, solver, time_limit)
+        ref = into_ceiling(spec, best.weights * (mid / best.budget), mid)
+        bound = _lower_bound(spec, mid, "worst", ref, solver, time_limit, best.pair_weights)
         value = float(bound["value"]) if bound is not None and bound.get("status") == "certified" else None
         if value is not None and value > thr:
             a = mid

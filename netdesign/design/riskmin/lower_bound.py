@@ -82,6 +82,7 @@ import scipy.optimize
 
 import risk_core as rc
 from netdesign.design.certify import _edge_inner, _fixed_inner, _min_over_nu, _psd_part
+from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.solvers import CLARABEL_OPTIONS, check_solver, laplacian_operator
 from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import InfeasibleDesignError
@@ -173,16 +174,6 @@ def _pair_matrix(n: int) -> np.ndarray:
     e[idx + 1, idx] = 1.0
     e[idx, idx] = -1.0
     return e
-
-
-def _uniform_weights(spec: DesignSpec, budget: float) -> np.ndarray:
-    """Equal free weights spending the budget, clipped to the bounds and scaled into the ceiling."""
-    room = budget - spec.fixed_sum
-    w = np.clip(np.full(spec.m, room / max(spec.m, 1)), spec.lower, spec.implied_upper(budget))
-    top = np.linalg.eigvalsh(spec.laplacian(w))[-1]
-    if top > spec.ceiling:
-        w = np.maximum(w * spec.ceiling / top * (1 - 1e-9), spec.lower)
-    return w
 
 
 def _pole_family(lam: np.ndarray, ceiling: float, count: int) -> np.ndarray:
@@ -631,7 +622,7 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     grid = minorant_grid(p.tau, p.beta, spec.ceiling)
     given = ref is not None and np.linalg.eigvalsh(spec.laplacian(ref))[1] > 1e-12
     if not given:
-        ref = _uniform_weights(spec, budget)
+        ref = uniform_weights(spec, budget)
     lam_ref = np.linalg.eigvalsh(spec.laplacian(ref))
     poles = _pole_family(lam_ref, spec.ceiling, 6 if n <= 40 else 3)
     s = min(max(2.0 * budget / (n - 1), 1e-12), spec.ceiling)
@@ -719,3 +710,7 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
                           tuple(solver_values), len(rows), tuple(float(c) for c in poles), best_w,
                           float(math.sqrt(c1 * ref_obj) if objective == "worst" else c1 * ref_obj)
                           if feasible_ref else None, fit_ratio, ell)
+
+
+#: The former name of the bound's start (now the one notion of uniform weights).
+_uniform_weights = uniform_weights

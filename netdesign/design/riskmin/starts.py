@@ -1,0 +1,112 @@
+"""Start points of the risk-minimal design, how much each gets, and the up-front run-time estimate.
+
+Starts: the ``lambda_2``-max design (:func:`netdesign.maximize_lambda2`), uniform weights
+(:func:`netdesign.design.riskmin.uniform.uniform_weights`), ``random_starts`` seeded random
+points and any given ones. Every start gets a short warm-up (the first, coolest stage of the
+smooth descent: :data:`WARMUP_ITER` L-BFGS-B steps, fewer above :data:`LARGE_N` vehicles),
+and only the best :func:`finishers` are descended to the end. So the cost is about
+``(starts * warm-up + finishers * finish) * (one eigendecomposition + one O(n^3) gradient)``:
+linear in the number of starts, cubic in n, and independent of the number of edges but for
+the ``O(n m)`` gradient assembly.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+import risk_core as rc
+from netdesign.design.riskmin.uniform import into_ceiling, random_weights, uniform_weights
+from netdesign.design.spec import DesignSpec
+from netdesign.exceptions import SolverFailedError
+from risk_core._validation import duration_text
+
+__all__ = ["LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "finishers", "start_points",
+           "warmup_iterations"]
+
+#: L-BFGS-B steps of a start's warm-up (up to LARGE_N vehicles; a third of them above).
+WARMUP_ITER = 20
+LARGE_N = 300
+#: The most random starts accepted (each costs a warm-up; see the module notes).
+MAX_RANDOM_STARTS = 1000
+#: Steps of the finish (three hotter stages of the smooth descent, WARMUP_ITER each).
+_FINISH_ITER = 3 * WARMUP_ITER
+#: Above this n^3 m the exact SLP refinement is skipped (its Jacobian costs ~n^3 m per step).
+EXACT_REFINE_MAX = 2e8
+
+
+def warmup_iterations(spec: DesignSpec) -> int:
+    """L-BFGS-B steps of one start's warm-up."""
+    return WARMUP_ITER if spec.n <= LARGE_N else max(WARMUP_ITER // 3, 4)
+
+
+def finishers(spec: DesignSpec) -> int:
+    """How many of the best warmed-up starts are descended to the end (2, or 1 above LARGE_N vehicles)."""
+    return 2 if spec.n <= LARGE_N else 1
+
+
+def exact_refinement(spec: DesignSpec) -> bool:
+    """Whether the exact SLP/SQP refinement (full Jacobian, ``O(n^3 m)`` per step) runs after the descent."""
+    return float(spec.n) ** 3 * spec.m <= EXACT_REFINE_MAX
+
+
+def start_points(spec: DesignSpec, budget: float, *, solver: str | None, progress: bool | None, seed: int,
+                 random_starts: int, initial_weights: Sequence[np.ndarray]) -> list[tuple[str, np.ndarray | None, str]]:
+    """``(name, feasible free weights or None, note)`` of every start, in order."""
+    from netdesign.design.lambda2.designer import Designer
+
+    points: list[tuple[str, np.ndarray | None, str]] = []
+    try:
+        lam2 = Designer(spec, solver=solver, progress=False if progress is None else progress).maximize(budget)
+        points.append(("lambda2", into_ceiling(spec, lam2.weights, budget), ""))
+    except SolverFailedError as exc:
+        points.append(("lambda2", None, f"lambda_2 SDP failed: {exc}"))
+    points.append(("uniform", uniform_weights(spec, budget), ""))
+    rng = np.random.default_rng(seed)
+    points += [(f"random-{i}", random_weights(spec, budget, rng), "") for i in range(random_starts)]
+    for i, w in enumerate(initial_weights):
+        w = np.asarray(w, dtype=float)
+        if w.shape != (spec.m,) or not np.all(np.isfinite(w)):
+            raise rc.InvalidParameterError(f"initial_weights[{i}] must be finite with shape ({spec.m},), "
+                                           f"got shape {w.shape}")
+        points.append((f"given-{i}", into_ceiling(spec, w, budget), ""))
+    return points
+
+
+#: Seconds of one evaluation (eigendecomposition + gradient) per n^3, one BLAS thread on the 2 shared cores
+#: (fitted on benchmarks/bench_riskmin.py), and the fixed cost per evaluation (the delay integral per mode).
+_EVAL_PER_N3 = 1.0e-9
+_EVAL_PER_N = 1.2e-4
+
+
+def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bound: bool = True) -> float:
+    """A rough wall time of :func:`netdesign.minimize_risk` (2 shared cores), within about 2x.
+
+    Counts the evaluations of the method (module notes: every start's warm-up, the finish
+    of the best, the exact refinement of small problems) at ``~1e-9 n^3 + 1.2e-4 n`` seconds
+    each, the ``lambda_2`` start (:func:`netdesign.design.lambda2.designer.estimate_seconds`
+    where available) and the lower bound; fitted on ``benchmarks/bench_riskmin.py``.
+    """
+    n = spec.n
+    evals = (random_starts + 2) * (warmup_iterations(spec) * 1.3 + 2) + finishers(spec) * _FINISH_ITER * 1.3
+    seconds = 0.5 + evals * (_EVAL_PER_N3 * n**3 + _EVAL_PER_N * n)
+    if exact_refinement(spec):
+        seconds += 60 * 3e-9 * float(n) ** 3 * spec.m + 1.0
+    seconds += 2e-8 * n**3 + 0.3  # the lambda_2 start (a sparse SDP)
+    if lower_bound:
+        seconds += 3 * (_EVAL_PER_N3 * n**3 + _EVAL_PER_N * n) + 0.5
+    return seconds
+
+
+def risk_notice(spec: DesignSpec, random_starts: int, *, lower_bound: bool = True) -> float:
+    """Print the run-time estimate on stderr when it is long; returns it."""
+    from netdesign.design.lambda2.designer import ESTIMATE_NOTICE_SECONDS
+
+    est = estimate_risk_seconds(spec, random_starts, lower_bound=lower_bound)
+    if est >= ESTIMATE_NOTICE_SECONDS:
+        sys.stderr.write(f"netdesign: risk-minimal design of {spec.n} vehicles, {spec.m} candidate edges: estimated "
+                         f"{duration_text(est)} ({random_starts + 2} starts, ~n^3 per step)\n")
+        sys.stderr.flush()
+    return est
