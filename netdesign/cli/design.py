@@ -120,6 +120,11 @@ def cmd_design(args: argparse.Namespace) -> int:
                                        "(or give --budget / --target-risk for the risk objective)")
     if args.random_starts < 0:
         raise rc.InvalidParameterError(f"--random-starts must be >= 0, got {args.random_starts}")
+    from netdesign.design.riskmin.starts import MAX_RANDOM_STARTS
+
+    if args.random_starts > MAX_RANDOM_STARTS:
+        raise rc.InvalidParameterError(f"--random-starts must be at most {MAX_RANDOM_STARTS} (each start costs a "
+                                       f"warm-up of the risk design), got {args.random_starts}")
     if args.spacing_target is not None and args.spacing_target < 0:
         raise rc.InvalidParameterError(f"--spacing-target must be >= 0, got {args.spacing_target:g}")
     result = design_from_problem(problem, candidates=args.candidates, budget=args.budget,

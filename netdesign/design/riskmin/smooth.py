@@ -99,7 +99,8 @@ class _Lagrangian:
     """``phi_t(w(x))`` plus the budget's augmented-Lagrangian term, in the scaled variable ``x``, with gradient.
 
     ``w(x)`` is ``x W`` (free mode; the budget in the augmented Lagrangian) or
-    ``lower + R a / sum(a)`` with ``a = x W`` (scaled mode: the budget exact). Above the
+    ``lower + R a / sum(a)`` with ``a = exp(x)`` (scaled mode: the budget exact, no bounds
+    left). Above the
     ceiling the function is continued by ``phi_t(w~) + (rho_c / 2) (lambda_n / C - 1)^2`` at
     ``w~ = lower + (C / lambda_n)(w - lower)`` (on the ceiling when ``lower = 0`` and nothing is
     fixed): continuous across the ceiling, larger outside than at the feasible ``w~``, and
@@ -111,12 +112,16 @@ class _Lagrangian:
         self.room_above = model.budget - model.spec.min_budget
         self.last: tuple[bytes, PairSpectrum, np.ndarray, PairSpectrum] | None = None
 
+    @staticmethod
+    def _a(x: np.ndarray) -> np.ndarray:
+        return np.exp(np.clip(x - x.max(), -700.0, 0.0))
+
     def weights(self, x: np.ndarray) -> np.ndarray:
         model, spec = self.model, self.model.spec
         if not self.scaled:
             return x * model.unit
-        a = np.maximum(x, 0.0) * model.unit
-        return spec.lower + self.room_above * a / max(float(a.sum()), 1e-300)
+        a = self._a(x)
+        return spec.lower + self.room_above * a / float(a.sum())
 
     def spectra(self, x: np.ndarray) -> tuple[PairSpectrum, np.ndarray, PairSpectrum]:
         """Spectrum at ``w(x)``, the point evaluated (``w`` or the ceiling's ``w~``) and its spectrum."""
@@ -162,12 +167,12 @@ class _Lagrangian:
             excess = top / spec.ceiling - 1.0
             phi += 0.5 * _RHO_CEILING * excess**2
             grad = grad + _RHO_CEILING * excess * d2 / spec.ceiling
-        grad = grad * model.unit
-        if self.scaled:  # chain rule through w = lower + R a / sum(a)
-            a = np.maximum(x, 0.0)
-            total = max(float(a.sum()), 1e-300)
-            grad = self.room_above / (total * model.unit) * (grad - float(grad @ a) / total)
+        if self.scaled:  # chain rule through w = lower + R a / sum(a), a = exp(T x)
+            a = self._a(x)
+            total = float(a.sum())
+            grad = a * (self.room_above / total) * (grad - float(grad @ a) / total)
         else:
+            grad = grad * model.unit
             room = model.budget - spec.fixed_sum
             c_b = (float(x.sum()) * model.unit - room) / room
             s_b = max(0.0, c_b + self.nu / self.rho)
@@ -221,7 +226,12 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
     scaled = bool(np.all(np.isinf(spec.upper))) and room_above > 0 and spent and float((w0 - spec.lower).sum()) > 0
     ps0 = model.spectrum(w0)
     best = (w0.copy(), ps0, model.value(ps0))
-    x = (w0 - spec.lower) / unit if scaled else w0 / unit
+    if scaled:
+        a0 = w0 - spec.lower
+        a0 = np.log(np.maximum(a0, 1e-12 * float(a0.max())) / float(a0.max()))
+        x = a0
+    else:
+        x = w0 / unit
     nu, rho = 0.0, 10.0
     message = "smooth descent: all stages done"
     for t in temperatures:
@@ -247,9 +257,9 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
     return SmoothPoint(best[0], best[1], best[2], p, model.evaluations, message)
 
 
-def _bounds(spec: DesignSpec, model: SmoothModel, scaled: bool) -> list:
+def _bounds(spec: DesignSpec, model: SmoothModel, scaled: bool) -> list | None:
     if scaled:
-        return [(0.0, None)] * spec.m
+        return None
     hi = np.minimum(spec.upper, spec.implied_upper(model.budget)) / model.unit
     return list(zip(spec.lower / model.unit, np.where(np.isfinite(hi), hi, None)))
 
@@ -276,3 +286,4 @@ def _keep_best(model: SmoothModel, fun: _Lagrangian, x: np.ndarray,
         ps = model.spectrum(w)
     value = model.value(ps) if ps.finite else math.inf
     return (w, ps, value) if value < best[2] else best
+
