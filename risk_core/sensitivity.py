@@ -209,7 +209,7 @@ def pair_spectrum(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: float 
     PairSpectrum
     """
     edges, w, tau, beta, g = _checked(edges, weights, tau, beta, g)
-    lam, q = scipy.linalg.eigh(_laplacian(n, edges, w, extra_laplacian), driver="evr")
+    lam, q = scipy.linalg.eigh(_laplacian(n, edges, w, extra_laplacian), driver="evd")
     c1 = variance_constant(tau=tau, g=g)
     infinite = PairSpectrum(lam, q, np.full(n - 1, np.inf), False, None, None, c1)
     # The constant vector is always an eigenvector for 0; a connected graph has only one zero mode.

@@ -70,6 +70,7 @@ from netdesign.design.riskmin.starts import (
     MAX_RANDOM_STARTS,
     estimate_risk_seconds,
     exact_refinement,
+    finish_iterations,
     finishers,
     risk_notice,
     start_points,
@@ -99,6 +100,8 @@ METHODS: tuple[RiskMethod, ...] = ("auto", "slp")
 
 # kept for callers of the former single module
 _into_ceiling = into_ceiling
+#: Without the pair_weights keyword the bound fits its weights on the full Jacobian: skipped above this n^4 m.
+_BOUND_JACOBIAN_MAX = 1e13
 
 
 def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: np.ndarray, solver: str | None,
@@ -109,11 +112,15 @@ def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: n
     that keyword (``worst`` only; the bound fits its own otherwise).
     """
     kwargs = {}
-    if (pair_weights is not None and objective == "worst"
-            and "pair_weights" in inspect.signature(risk_lower_bound).parameters):
+    takes = "pair_weights" in inspect.signature(risk_lower_bound).parameters
+    if pair_weights is not None and objective == "worst" and takes:
         p = np.maximum(np.asarray(pair_weights, dtype=float), 0.0)
         if p.sum() > 0:
             kwargs["pair_weights"] = p / p.sum()
+    elif objective == "worst" and float(spec.n) ** 4 * spec.m > _BOUND_JACOBIAN_MAX:
+        return {"status": "skipped", "value": None,
+                "message": "lower bound skipped: this risk_lower_bound fits its pair weights on the full Jacobian "
+                           f"(~n^4 m = {float(spec.n) ** 4 * spec.m:.2g} flops) and takes no pair_weights"}
     b = risk_lower_bound(spec, budget, objective=objective, reference_weights=w, solver=solver,
                          time_limit=time_limit, **kwargs)
     return b.to_dict()
@@ -180,7 +187,7 @@ def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, po
             t0, before = time.perf_counter(), model.evaluations
             note = f"warm-up only ({keep} starts were better after the warm-up)"
             if rank < keep:
-                pt = smooth.descend(model, pt.w, deadline, temperatures=finish_t, inner_iter=smooth.INNER_ITER)
+                pt = smooth.descend(model, pt.w, deadline, temperatures=finish_t, inner_iter=finish_iterations(spec))
                 note = pt.message
                 bar.update()
             value = math.sqrt(pt.value) if objective == "worst" else pt.value

@@ -12,6 +12,7 @@ the ``O(n m)`` gradient assembly.
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Sequence
 
@@ -23,23 +24,30 @@ from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import SolverFailedError
 from risk_core._validation import duration_text
 
-__all__ = ["LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "finishers", "start_points",
-           "warmup_iterations"]
+__all__ = ["LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
+           "finish_iterations", "finishers", "risk_notice", "start_points", "warmup_iterations"]
 
-#: L-BFGS-B steps of a start's warm-up (up to LARGE_N vehicles; a third of them above).
+#: L-BFGS-B steps of a start's warm-up (up to LARGE_N vehicles; a fifth of them above).
 WARMUP_ITER = 20
 LARGE_N = 300
 #: The most random starts accepted (each costs a warm-up; see the module notes).
 MAX_RANDOM_STARTS = 1000
-#: Steps of the finish (three hotter stages of the smooth descent, WARMUP_ITER each).
-_FINISH_ITER = 3 * WARMUP_ITER
 #: Above this n^3 m the exact SLP refinement is skipped (its Jacobian costs ~n^3 m per step).
 EXACT_REFINE_MAX = 2e8
 
 
 def warmup_iterations(spec: DesignSpec) -> int:
     """L-BFGS-B steps of one start's warm-up."""
-    return WARMUP_ITER if spec.n <= LARGE_N else max(WARMUP_ITER // 3, 4)
+    return WARMUP_ITER if spec.n <= LARGE_N else max(WARMUP_ITER // 5, 2)
+
+
+def finish_iterations(spec: DesignSpec) -> int:
+    """L-BFGS-B steps per temperature of the finish: ``WARMUP_ITER * ceil(sqrt(n / 100))``.
+
+    The quasi-Newton steps a stage needs grow with the platoon (measured: 20 suffice at 100
+    vehicles, 1000 vehicles are far from converged after 20).
+    """
+    return WARMUP_ITER * max(1, math.ceil(math.sqrt(spec.n / 100)))
 
 
 def finishers(spec: DesignSpec) -> int:
@@ -75,28 +83,44 @@ def start_points(spec: DesignSpec, budget: float, *, solver: str | None, progres
     return points
 
 
-#: Seconds of one evaluation (eigendecomposition + gradient) per n^3, one BLAS thread on the 2 shared cores
-#: (fitted on benchmarks/bench_riskmin.py), and the fixed cost per evaluation (the delay integral per mode).
-_EVAL_PER_N3 = 1.0e-9
-_EVAL_PER_N = 1.2e-4
+#: Seconds of one evaluation (eigendecomposition + weighted gradient) per n^3 and the per-mode cost of the delay
+#: integral, one BLAS thread on the 2 shared cores when quiet (fitted on benchmarks/bench_riskmin.py).
+_EVAL_PER_N3 = 5.5e-10
+_EVAL_PER_N = 1.6e-4
+#: Evaluations per L-BFGS-B step (line searches), and per start outside them.
+_EVALS_PER_STEP = 1.15
+
+
+def _evaluations(spec: DesignSpec, random_starts: int) -> float:
+    warm = (random_starts + 2) * (warmup_iterations(spec) * _EVALS_PER_STEP + 2)
+    return warm + finishers(spec) * (3 * finish_iterations(spec) * _EVALS_PER_STEP + 4)
 
 
 def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bound: bool = True) -> float:
-    """A rough wall time of :func:`netdesign.minimize_risk` (2 shared cores), within about 2x.
+    """A rough wall time of :func:`netdesign.minimize_risk` (2 shared cores, quiet), within about 2x.
 
-    Counts the evaluations of the method (module notes: every start's warm-up, the finish
-    of the best, the exact refinement of small problems) at ``~1e-9 n^3 + 1.2e-4 n`` seconds
-    each, the ``lambda_2`` start (:func:`netdesign.design.lambda2.designer.estimate_seconds`
-    where available) and the lower bound; fitted on ``benchmarks/bench_riskmin.py``.
+    Counts what the method does (module notes): every start's warm-up, the finish of the
+    best, the exact refinement of small problems, the ``lambda_2`` start
+    (:func:`netdesign.design.lambda2.designer.estimate_seconds`) and the lower bound; one
+    evaluation costs ``~5.5e-10 n^3 + 1.6e-4 n`` seconds (fitted on ``benchmarks/bench_riskmin.py``).
+
+    Examples
+    --------
+    >>> from netdesign import make_spec
+    >>> spec = make_spec("band:100:5")
+    >>> estimate_risk_seconds(spec, 1000) > 50 * estimate_risk_seconds(spec, 3)  # the starts are counted
+    True
     """
+    from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
+
     n = spec.n
-    evals = (random_starts + 2) * (warmup_iterations(spec) * 1.3 + 2) + finishers(spec) * _FINISH_ITER * 1.3
-    seconds = 0.5 + evals * (_EVAL_PER_N3 * n**3 + _EVAL_PER_N * n)
+    per_eval = _EVAL_PER_N3 * n**3 + _EVAL_PER_N * n
+    seconds = 0.3 + _evaluations(spec, random_starts) * per_eval
     if exact_refinement(spec):
-        seconds += 60 * 3e-9 * float(n) ** 3 * spec.m + 1.0
-    seconds += 2e-8 * n**3 + 0.3  # the lambda_2 start (a sparse SDP)
-    if lower_bound:
-        seconds += 3 * (_EVAL_PER_N3 * n**3 + _EVAL_PER_N * n) + 0.5
+        seconds += 1.0 + 60 * 2e-9 * float(n) ** 3 * spec.m
+    seconds += estimate_seconds(spec, choose_formulation(spec))
+    if lower_bound and float(n) ** 4 * spec.m <= 1e13:
+        seconds += 2.0 + 2e-9 * float(n) ** 3 * spec.m
     return seconds
 
 
