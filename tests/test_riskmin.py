@@ -241,15 +241,22 @@ def test_cli_errors(capsys, argv, code, message):
 
 def test_run_time_estimate_against_measured_times_and_the_notice(capsys):
     from netdesign.design import make_spec
-    from netdesign.design.riskmin.minimize import _risk_notice, estimate_risk_seconds
+    from netdesign.design.riskmin.starts import estimate_risk_seconds, risk_notice
 
-    # measured (bench_riskmin.py, 2 cores): band:20:3 0.8-1.9 s, band:100:5 54 s
-    assert estimate_risk_seconds(make_spec("band:20:3")) < 5.0
-    assert 20.0 < estimate_risk_seconds(make_spec("band:100:5")) < 150.0
-    _risk_notice(make_spec("band:20:3"), 3)
+    # measured (benchmarks/bench_riskmin.py, issue 14 engine, CPU seconds of one BLAS thread = quiet wall):
+    # band:100:5 B=1000 13.4 s with the lower bound, 2.9 s without; band:1000:5 B=10000 MEASURED_1000 s without
+    for cand, bound, seconds in (("band:100:5", True, 13.4), ("band:100:5", False, 2.9),
+                                 ("band:1000:5", False, MEASURED_1000)):
+        est = estimate_risk_seconds(make_spec(cand), lower_bound=bound)
+        assert seconds / 2 <= est <= seconds * 2, (cand, bound, est, seconds)
+    risk_notice(make_spec("band:20:3"), 3)
     assert capsys.readouterr().err == ""
-    _risk_notice(make_spec("band:1000:5"), 3)
+    risk_notice(make_spec("band:1000:5"), 3)
     err = capsys.readouterr().err
-    assert "risk-minimal design of 1000 vehicles, 4985 candidate edges: estimated about" in err and "days" in err
+    assert "risk-minimal design of 1000 vehicles, 4985 candidate edges: estimated about" in err and "min" in err
+    spec = make_spec("band:1000:5")
+    assert estimate_risk_seconds(spec, 1000) > 10 * estimate_risk_seconds(spec, 3)  # the starts are counted
+    risk_notice(spec, 1000)
+    assert "(1002 starts" in capsys.readouterr().err
     r = minimize_risk("band:6:2", budget=10.0, random_starts=0, lower_bound=False, progress=True)
     assert r.status in ("certified", "local") and "risk-minimal design of" not in capsys.readouterr().err

@@ -154,7 +154,7 @@ def test_one_notion_of_uniform_weights():
 
 def test_random_starts_are_validated_and_counted(capsys):
     spec = make_spec("band:100:5")
-    assert estimate_risk_seconds(spec, 30) > 2 * estimate_risk_seconds(spec, 3)  # the starts are counted
+    assert estimate_risk_seconds(spec, 30, lower_bound=False) > 2 * estimate_risk_seconds(spec, 3, lower_bound=False)
     with pytest.raises(rc.InvalidParameterError, match=f"random_starts must be an integer in \\[0, {MAX_RANDOM_STARTS}\\]"):
         minimize_risk("band:6:2", budget=8.0, random_starts=10**6)
     with pytest.raises(rc.InvalidParameterError, match="method must be one of auto, slp"):

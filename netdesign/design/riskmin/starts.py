@@ -85,8 +85,8 @@ def start_points(spec: DesignSpec, budget: float, *, solver: str | None, progres
 
 #: Seconds of one evaluation (eigendecomposition + weighted gradient) per n^3 and the per-mode cost of the delay
 #: integral, one BLAS thread on the 2 shared cores when quiet (fitted on benchmarks/bench_riskmin.py).
-_EVAL_PER_N3 = 5.5e-10
-_EVAL_PER_N = 1.6e-4
+_EVAL_PER_N3 = 6e-10
+_EVAL_PER_N = 7.5e-5
 #: Evaluations per L-BFGS-B step (line searches), and per start outside them.
 _EVALS_PER_STEP = 1.15
 
@@ -100,9 +100,8 @@ def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bou
     """A rough wall time of :func:`netdesign.minimize_risk` (2 shared cores, quiet), within about 2x.
 
     Counts what the method does (module notes): every start's warm-up, the finish of the
-    best, the exact refinement of small problems, the ``lambda_2`` start
-    (:func:`netdesign.design.lambda2.designer.estimate_seconds`) and the lower bound; one
-    evaluation costs ``~5.5e-10 n^3 + 1.6e-4 n`` seconds (fitted on ``benchmarks/bench_riskmin.py``).
+    best, the exact refinement of small problems, the ``lambda_2`` start and the lower bound; one
+    evaluation costs ``~6e-10 n^3 + 7.5e-5 n`` seconds (fitted on ``benchmarks/bench_riskmin.py``).
 
     Examples
     --------
@@ -111,16 +110,14 @@ def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bou
     >>> estimate_risk_seconds(spec, 1000) > 50 * estimate_risk_seconds(spec, 3)  # the starts are counted
     True
     """
-    from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
-
     n = spec.n
     per_eval = _EVAL_PER_N3 * n**3 + _EVAL_PER_N * n
     seconds = 0.3 + _evaluations(spec, random_starts) * per_eval
     if exact_refinement(spec):
         seconds += 1.0 + 60 * 2e-9 * float(n) ** 3 * spec.m
-    seconds += estimate_seconds(spec, choose_formulation(spec))
+    seconds += 1.0 + 1e-8 * float(n) ** 3  # the lambda_2 start (measured: band:1000:5 11 s, band:2000:5 42 s)
     if lower_bound and float(n) ** 4 * spec.m <= 1e13:
-        seconds += 2.0 + 2e-9 * float(n) ** 3 * spec.m
+        seconds += 2.0 + 1.6e-8 * float(n) ** 3 * spec.m
     return seconds
 
 
