@@ -219,6 +219,17 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
     does not bind (spending it all would raise the objective) the weights are free and the
     budget joins the augmented Lagrangian. Returns the best exactly feasible point seen
     (never worse than ``w0``).
+
+    Examples
+    --------
+    >>> from netdesign import make_spec
+    >>> from netdesign.design.riskmin.uniform import uniform_weights
+    >>> spec = make_spec("band:6:2")
+    >>> model = SmoothModel(spec, "worst", 10.0)
+    >>> w0 = uniform_weights(spec, 10.0)
+    >>> pt = descend(model, w0, float("inf"))
+    >>> bool(pt.value < model.value(model.spectrum(w0))), round(float(pt.pair_weights.sum()), 12)
+    (True, 1.0)
     """
     spec, unit = model.spec, model.unit
     room_above = model.budget - spec.min_budget

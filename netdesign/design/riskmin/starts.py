@@ -96,6 +96,16 @@ def _evaluations(spec: DesignSpec, random_starts: int) -> float:
     return warm + finishers(spec) * (3 * finish_iterations(spec) * _EVALS_PER_STEP + 4)
 
 
+def _lambda2_seconds(spec: DesignSpec) -> float:
+    """The ``lambda_2`` start: the designer's own estimate up to 1000 vehicles (its sparse programme's cliques;
+    building it is slow beyond), else ``1 + 1e-8 n^3`` (measured: band:2000:5 42 s)."""
+    if spec.n > 1000:
+        return 1.0 + 1e-8 * float(spec.n) ** 3
+    from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
+
+    return estimate_seconds(spec, choose_formulation(spec))
+
+
 def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bound: bool = True) -> float:
     """A rough wall time of :func:`netdesign.minimize_risk` (2 shared cores, quiet), within about 2x.
 
@@ -107,7 +117,7 @@ def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bou
     --------
     >>> from netdesign import make_spec
     >>> spec = make_spec("band:100:5")
-    >>> estimate_risk_seconds(spec, 1000) > 50 * estimate_risk_seconds(spec, 3)  # the starts are counted
+    >>> estimate_risk_seconds(spec, 1000, lower_bound=False) > 20 * estimate_risk_seconds(spec, 3, lower_bound=False)
     True
     """
     n = spec.n
@@ -115,7 +125,7 @@ def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bou
     seconds = 0.3 + _evaluations(spec, random_starts) * per_eval
     if exact_refinement(spec):
         seconds += 1.0 + 60 * 2e-9 * float(n) ** 3 * spec.m
-    seconds += 1.0 + 1e-8 * float(n) ** 3  # the lambda_2 start (measured: band:1000:5 11 s, band:2000:5 42 s)
+    seconds += _lambda2_seconds(spec)
     if lower_bound and float(n) ** 4 * spec.m <= 1e13:
         seconds += 2.0 + 1.6e-8 * float(n) ** 3 * spec.m
     return seconds
