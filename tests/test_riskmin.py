@@ -244,9 +244,9 @@ def test_run_time_estimate_against_measured_times_and_the_notice(capsys):
     from netdesign.design.riskmin.starts import estimate_risk_seconds, risk_notice
 
     # measured (benchmarks/bench_riskmin.py, issue 14 engine, CPU seconds of one BLAS thread = quiet wall):
-    # band:100:5 B=1000 13.4 s with the lower bound, 2.9 s without; band:1000:5 B=10000 MEASURED_1000 s without
+    # band:100:5 B=1000 13.4 s with the lower bound, 2.9 s without; band:1000:5 B=10000 227 s without
     for cand, bound, seconds in (("band:100:5", True, 13.4), ("band:100:5", False, 2.9),
-                                 ("band:1000:5", False, MEASURED_1000)):
+                                 ("band:1000:5", False, 227.0)):
         est = estimate_risk_seconds(make_spec(cand), lower_bound=bound)
         assert seconds / 2 <= est <= seconds * 2, (cand, bound, est, seconds)
     risk_notice(make_spec("band:20:3"), 3)
