@@ -162,9 +162,9 @@ class PairSpectrum:
         coords = self.pair_coordinates[active]  # (k, modes)
         s = coords.T @ (p[active, None] * coords)  # P diag(p) P^T, O(k n^2)
         q = self.eigenvectors[:, 1:]
-        n_mat = (q @ (self.divided * s)) @ q.T
+        a = q @ (self.divided * s)  # N = a q^T is needed at the edges' entries only: O(n m), not O(n^3)
         u, v = edges[:, 0], edges[:, 1]
-        return self.c1 * (n_mat[u, u] + n_mat[v, v] - 2.0 * n_mat[u, v])
+        return self.c1 * np.einsum("ek,ek->e", a[u] - a[v], q[u] - q[v])
 
 
 def _laplacian(n: int, edges: np.ndarray, w: np.ndarray, extra_laplacian: np.ndarray | None) -> np.ndarray:
@@ -209,7 +209,7 @@ def pair_spectrum(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: float 
     PairSpectrum
     """
     edges, w, tau, beta, g = _checked(edges, weights, tau, beta, g)
-    lam, q = scipy.linalg.eigh(_laplacian(n, edges, w, extra_laplacian), driver="evr")
+    lam, q = scipy.linalg.eigh(_laplacian(n, edges, w, extra_laplacian), driver="evd")
     c1 = variance_constant(tau=tau, g=g)
     infinite = PairSpectrum(lam, q, np.full(n - 1, np.inf), False, None, None, c1)
     # The constant vector is always an eigenvector for 0; a connected graph has only one zero mode.

@@ -100,6 +100,7 @@ from netdesign.design.riskmin.bound_rows import (  # noqa: F401
     _spectrum,
 )
 from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, tangent_x
+from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.solvers import check_solver
 from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import InfeasibleDesignError
@@ -189,18 +190,6 @@ class RiskLowerBound:
         })
 
 
-
-def _uniform_weights(spec: DesignSpec, budget: float) -> np.ndarray:
-    """Equal free weights spending the budget, clipped to the bounds and scaled into the ceiling."""
-    room = budget - spec.fixed_sum
-    w = np.clip(np.full(spec.m, room / max(spec.m, 1)), spec.lower, spec.implied_upper(budget))
-    top = np.linalg.eigvalsh(spec.laplacian(w))[-1]
-    if top > spec.ceiling:
-        w = np.maximum(w * spec.ceiling / top * (1 - 1e-9), spec.lower)
-    return w
-
-
-
 def _split_bound(spec: DesignSpec, ell: float, objective: str) -> float:
     """Lower bound on the objective (``/ c1``) over designs with ``0 < lambda_2 < ell`` (module notes)."""
     n = spec.n
@@ -267,7 +256,7 @@ def _setup(spec: DesignSpec, budget: float, objective: str, ref: np.ndarray | No
     grid = minorant_grid(p.tau, p.beta, spec.ceiling)
     given = ref is not None and np.linalg.eigvalsh(spec.laplacian(ref))[1] > 1e-12
     if not given:
-        ref = _uniform_weights(spec, budget)
+        ref = uniform_weights(spec, budget)
     lam_ref = np.linalg.eigvalsh(spec.laplacian(ref))
     poles = _pole_family(lam_ref, spec.ceiling, 6 if n <= 40 else 3)
     s = min(max(2.0 * budget / (n - 1), 1e-12), spec.ceiling)
@@ -314,8 +303,6 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
         rows.append(row)
         values.append(st.to_value(min(_certified_at(spec, budget, [row], st.poles, st.s, st.ref), st.split)))
     return rows, values, False
-
-
 
 
 @dataclass
@@ -448,3 +435,6 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
                           len(pr.values), tuple(pr.values), tuple(pr.solver_values), len(pr.rows),
                           tuple(float(c) for c in st.poles), pr.best_w,
                           st.reference_value() if st.feasible_ref else None, fit_ratio, st.ell)
+
+
+_uniform_weights = uniform_weights  # the old private name (benchmarks/bench_risk_bound.py)

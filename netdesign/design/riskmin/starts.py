@@ -1,0 +1,143 @@
+"""Start points of the risk-minimal design, how much each gets, and the up-front run-time estimate.
+
+Starts: the ``lambda_2``-max design (:func:`netdesign.maximize_lambda2`), uniform weights
+(:func:`netdesign.design.riskmin.uniform.uniform_weights`), ``random_starts`` seeded random
+points and any given ones. Every start gets a short warm-up (the first, coolest stage of the
+smooth descent: :data:`WARMUP_ITER` L-BFGS-B steps, fewer above :data:`LARGE_N` vehicles),
+and only the best :func:`finishers` are descended to the end. So the cost is about
+``(starts * warm-up + finishers * finish) * (one eigendecomposition + one O(n^3) gradient)``:
+linear in the number of starts, cubic in n, and independent of the number of edges but for
+the ``O(n m)`` gradient assembly.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+import risk_core as rc
+from netdesign.design.riskmin.uniform import into_ceiling, random_weights, uniform_weights
+from netdesign.design.spec import DesignSpec
+from netdesign.exceptions import SolverFailedError
+from risk_core._validation import duration_text
+
+__all__ = ["LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
+           "finish_iterations", "finishers", "risk_notice", "start_points", "warmup_iterations"]
+
+#: L-BFGS-B steps of a start's warm-up (up to LARGE_N vehicles; a fifth of them above).
+WARMUP_ITER = 20
+LARGE_N = 300
+#: The most random starts accepted (each costs a warm-up; see the module notes).
+MAX_RANDOM_STARTS = 1000
+#: Above this n^3 m the exact SLP refinement is skipped (its Jacobian costs ~n^3 m per step).
+EXACT_REFINE_MAX = 2e8
+
+
+def warmup_iterations(spec: DesignSpec) -> int:
+    """L-BFGS-B steps of one start's warm-up."""
+    return WARMUP_ITER if spec.n <= LARGE_N else max(WARMUP_ITER // 5, 2)
+
+
+def finish_iterations(spec: DesignSpec) -> int:
+    """L-BFGS-B steps per temperature of the finish: ``WARMUP_ITER * ceil(sqrt(n / 100))``.
+
+    The quasi-Newton steps a stage needs grow with the platoon (measured: 20 suffice at 100
+    vehicles, 1000 vehicles are far from converged after 20).
+    """
+    return WARMUP_ITER * max(1, math.ceil(math.sqrt(spec.n / 100)))
+
+
+def finishers(spec: DesignSpec) -> int:
+    """How many of the best warmed-up starts are descended to the end (2, or 1 above LARGE_N vehicles)."""
+    return 2 if spec.n <= LARGE_N else 1
+
+
+def exact_refinement(spec: DesignSpec) -> bool:
+    """Whether the exact SLP/SQP refinement (full Jacobian, ``O(n^3 m)`` per step) runs after the descent."""
+    return float(spec.n) ** 3 * spec.m <= EXACT_REFINE_MAX
+
+
+def start_points(spec: DesignSpec, budget: float, *, solver: str | None, progress: bool | None, seed: int,
+                 random_starts: int, initial_weights: Sequence[np.ndarray]) -> list[tuple[str, np.ndarray | None, str]]:
+    """``(name, feasible free weights or None, note)`` of every start, in order."""
+    from netdesign.design.lambda2.designer import Designer
+
+    points: list[tuple[str, np.ndarray | None, str]] = []
+    try:
+        lam2 = Designer(spec, solver=solver, progress=False if progress is None else progress).maximize(budget)
+        points.append(("lambda2", into_ceiling(spec, lam2.weights, budget), ""))
+    except SolverFailedError as exc:
+        points.append(("lambda2", None, f"lambda_2 SDP failed: {exc}"))
+    points.append(("uniform", uniform_weights(spec, budget), ""))
+    rng = np.random.default_rng(seed)
+    points += [(f"random-{i}", random_weights(spec, budget, rng), "") for i in range(random_starts)]
+    for i, w in enumerate(initial_weights):
+        w = np.asarray(w, dtype=float)
+        if w.shape != (spec.m,) or not np.all(np.isfinite(w)):
+            raise rc.InvalidParameterError(f"initial_weights[{i}] must be finite with shape ({spec.m},), "
+                                           f"got shape {w.shape}")
+        points.append((f"given-{i}", into_ceiling(spec, w, budget), ""))
+    return points
+
+
+#: Seconds of one evaluation (eigendecomposition + weighted gradient) per n^3 and the per-mode cost of the delay
+#: integral, one BLAS thread on the 2 shared cores when quiet (fitted on benchmarks/bench_riskmin.py).
+_EVAL_PER_N3 = 6e-10
+_EVAL_PER_N = 7.5e-5
+#: Evaluations per L-BFGS-B step (line searches), and per start outside them.
+_EVALS_PER_STEP = 1.15
+
+
+def _evaluations(spec: DesignSpec, random_starts: int) -> float:
+    warm = (random_starts + 2) * (warmup_iterations(spec) * _EVALS_PER_STEP + 2)
+    return warm + finishers(spec) * (3 * finish_iterations(spec) * _EVALS_PER_STEP + 4)
+
+
+def _lambda2_seconds(spec: DesignSpec) -> float:
+    """The ``lambda_2`` start: the designer's own estimate up to 1000 vehicles (its sparse programme's cliques;
+    building it is slow beyond), else ``1 + 1e-8 n^3`` (measured: band:2000:5 42 s)."""
+    if spec.n > 1000:
+        return 1.0 + 1e-8 * float(spec.n) ** 3
+    from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
+
+    return estimate_seconds(spec, choose_formulation(spec))
+
+
+def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bound: bool = True) -> float:
+    """A rough wall time of :func:`netdesign.minimize_risk` (2 shared cores, quiet), within about 2x.
+
+    Counts what the method does (module notes): every start's warm-up, the finish of the
+    best, the exact refinement of small problems, the ``lambda_2`` start and the lower bound; one
+    evaluation costs ``~6e-10 n^3 + 7.5e-5 n`` seconds (fitted on ``benchmarks/bench_riskmin.py``).
+
+    Examples
+    --------
+    >>> from netdesign import make_spec
+    >>> spec = make_spec("band:100:5")
+    >>> estimate_risk_seconds(spec, 1000, lower_bound=False) > 20 * estimate_risk_seconds(spec, 3, lower_bound=False)
+    True
+    """
+    n = spec.n
+    per_eval = _EVAL_PER_N3 * n**3 + _EVAL_PER_N * n
+    seconds = 0.3 + _evaluations(spec, random_starts) * per_eval
+    if exact_refinement(spec):
+        seconds += 1.0 + 60 * 2e-9 * float(n) ** 3 * spec.m
+    seconds += _lambda2_seconds(spec)
+    if lower_bound and float(n) ** 4 * spec.m <= 1e13:
+        seconds += 2.0 + 1.6e-8 * float(n) ** 3 * spec.m
+    return seconds
+
+
+def risk_notice(spec: DesignSpec, random_starts: int, *, lower_bound: bool = True) -> float:
+    """Print the run-time estimate on stderr when it is long; returns it."""
+    from netdesign.design.lambda2.designer import ESTIMATE_NOTICE_SECONDS
+
+    est = estimate_risk_seconds(spec, random_starts, lower_bound=lower_bound)
+    if est >= ESTIMATE_NOTICE_SECONDS:
+        sys.stderr.write(f"netdesign: risk-minimal design of {spec.n} vehicles, {spec.m} candidate edges: estimated "
+                         f"{duration_text(est)} ({random_starts + 2} starts, ~n^3 per step)\n")
+        sys.stderr.flush()
+    return est
