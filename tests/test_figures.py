@@ -136,7 +136,7 @@ def _integer_ticks_only(fig) -> int:
     return seen
 
 
-@pytest.mark.parametrize("spec", ["path:5", "band:9:2", "band:60:2"])
+@pytest.mark.parametrize("spec", ["path:3", "path:4", "band:9:2", "band:60:2"])  # path:3, path:4: 0.5 steps before
 def test_vehicle_and_index_axes_have_integer_ticks(captured, spec):
     design_plots.plot_design(_design_dict(rc.graph_from_spec(spec)), "unused.png")
     assert _integer_ticks_only(captured[0]) >= 1
