@@ -29,7 +29,12 @@ def test_there_are_examples():
     assert len(SCRIPTS) >= 6
 
 
-@pytest.mark.parametrize("script", SCRIPTS, ids=[p.stem for p in SCRIPTS])
+#: Examples whose quick run takes well over 3 s on a quiet machine (pytest --durations): run in CI only.
+SLOW_EXAMPLES = {"delay_integral_map"}
+
+
+@pytest.mark.parametrize("script", [pytest.param(p, marks=pytest.mark.slow) if p.stem in SLOW_EXAMPLES else p
+                                    for p in SCRIPTS], ids=[p.stem for p in SCRIPTS])
 def test_example_writes_pngs(script, tmp_path):
     out = tmp_path / "figures"
     argv = [sys.executable, str(script), "--out", str(out)]

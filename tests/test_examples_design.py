@@ -14,6 +14,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 @pytest.mark.parametrize("script, png", [("risk_vs_budget.py", "risk_vs_budget.png"),
                                          ("designed_network.py", "designed_network.png")])
+@pytest.mark.slow
 def test_example_runs_quick(tmp_path, script, png):
     env = {**os.environ, "MPLBACKEND": "Agg"}
     proc = subprocess.run([sys.executable, str(EXAMPLES / script), "--quick", "--out", str(tmp_path / "figs")],

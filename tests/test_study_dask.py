@@ -17,6 +17,7 @@ import pytest
 
 from netdesign import load_study, run_study
 from netdesign.cli import main
+from netdesign.cli.study import available_cores
 from netdesign.study.spec import load_study_file
 
 STUDY = """
@@ -144,6 +145,7 @@ def _parts(out: Path) -> int:
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(available_cores() < 2, reason="netdesign study --workers 2 needs two cores")
 def test_killed_study_resumes_every_row_once(tmp_path):
     """SIGTERM to a study on a LocalCluster of 2 workers, resumed in-process (Ctrl-C in-process: test_study.py)."""
     sig, workers = signal.SIGTERM, "2"

@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from netdesign import run_study
+from netdesign.cli.study import available_cores
 from netdesign.study import engine, task
 from netdesign.study.spec import parse_study
 from risk_core import ProblemFileError
@@ -114,6 +115,7 @@ budget = [10.0, 11.0, 12.0, 13.0, 14.0, 15.0, 16.0, 17.0]
 
 @pytest.mark.slow
 @pytest.mark.skipif(not hasattr(os, "killpg"), reason="POSIX process groups")
+@pytest.mark.skipif(available_cores() < 2, reason="--workers 2 needs two cores")
 @pytest.mark.parametrize("command", ["study", "budgets"])
 def test_ctrl_c_with_workers_is_one_line(tmp_path, command):
     """SIGINT to the whole process group (what a terminal's Ctrl-C does): one 'interrupted' line, exit 130."""
