@@ -89,8 +89,10 @@ def duration_text(seconds: float) -> str:
 LONG_RUN_SECONDS = 3600.0
 
 
-def check_run_time(what: str, seconds: float, limit: float | None, *,
-                   how: str = "pass --yes to run it anyway, or --time-limit SECONDS to accept a longer estimate") -> None:
+_LONG_RUN_HOW = "pass --yes to run it anyway, or --time-limit SECONDS to accept a longer estimate"
+
+
+def check_run_time(what: str, seconds: float, limit: float | None, *, how: str = _LONG_RUN_HOW) -> None:
     """Refuse a run whose estimated wall time exceeds ``limit`` (None or inf: no limit), before it starts.
 
     Examples

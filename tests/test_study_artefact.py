@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 import tomllib
 from pathlib import Path
@@ -73,3 +74,25 @@ def test_development_install_keys_include_the_source_hash(monkeypatch):
         monkeypatch.undo()
         grid.code_version.cache_clear()
     assert parse_study(STUDY).keys == keys
+
+
+def test_a_rerun_after_a_code_change_recomputes_into_the_same_directory(tmp_path, monkeypatch):
+    from netdesign import run_study
+
+    out = tmp_path / "res"
+    first = run_study(STUDY, workers=1, out=out)
+    lines: list[str] = []
+    assert run_study(STUDY, workers=1, out=out, summary=lines.append).equals(first)
+    assert "reused from earlier runs: 2" in lines  # same code: every point reused
+    monkeypatch.setattr(grid, "source_hash", lambda roots=None: "000000000000")
+    grid.code_version.cache_clear()
+    try:
+        lines.clear()
+        again = run_study(STUDY, workers=1, out=out, summary=lines.append)  # same study: no --resume needed
+        assert not any(line.startswith("reused") for line in lines)  # other code: computed again
+        assert set(again["version"]) == {f"{grid.package_version()}+src.000000000000"}
+        manifest = json.loads((out / "manifest.json").read_text())
+        assert manifest["code_version"].endswith("+src.000000000000") and manifest["version"] == grid.package_version()
+    finally:
+        monkeypatch.undo()
+        grid.code_version.cache_clear()

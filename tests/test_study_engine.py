@@ -81,7 +81,8 @@ def test_unguarded_script_detection(case, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "__main__", main)
     seen = []
     code = compile(script.read_text(encoding="utf-8"), str(script), "exec")
-    exec(code, {"__name__": "__main__", "__file__": str(script), "probe": lambda: seen.append(engine._unguarded_script())})
+    probe = lambda: seen.append(engine._unguarded_script())  # noqa: E731
+    exec(code, {"__name__": "__main__", "__file__": str(script), "probe": probe})
     expected = str(script) if case in ("unguarded", "function called unguarded") else None
     assert seen == [expected]
 

@@ -117,7 +117,8 @@ def test_workers_beyond_the_cores_is_an_error(tiny, tmp_path, capsys, no_work, m
     with pytest.raises(SystemExit) as exit_:  # an argparse error: exit 2 with one line
         main(["study", str(tiny), "--workers", "64", "--out", str(tmp_path / "res")])
     err = capsys.readouterr().err
-    assert exit_.value.code == 2 and err.count("\n") == 1 and "--workers 64: this machine has 2 core(s)" in err and "at most 2" in err
+    assert exit_.value.code == 2 and err.count("\n") == 1
+    assert "--workers 64: this machine has 2 core(s)" in err and "at most 2" in err
 
 
 def test_printed_results_directory_has_no_double_slash(tiny, tmp_path, capsys):

@@ -292,7 +292,8 @@ def check_output_path(path: str | os.PathLike, option: str, *, kind: str = "file
     """
     text = os.fspath(path)
     if not str(text).strip():
-        raise rc.InvalidParameterError(f"{option} must not be empty; give a {'file' if kind == 'file' else 'directory'}")
+        what = "file" if kind == "file" else "directory"
+        raise rc.InvalidParameterError(f"{option} must not be empty; give a {what}")
     p = Path(text)
     if kind == "file" and suffix and p.suffix.lower() != suffix:
         raise rc.InvalidParameterError(f"{option} {text!r}: must be a {suffix} file")

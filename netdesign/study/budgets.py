@@ -24,7 +24,7 @@ import risk_core as rc
 from netdesign.design.certify import DEFAULT_RTOL
 from netdesign.design.lambda2.designer import DesignResult
 from netdesign.design.spec import DesignSpec, make_spec
-from netdesign.study.grid import code_version, point_key
+from netdesign.study.grid import code_version, package_version, point_key
 from netdesign.study.spec import Study
 from netdesign.study.task import FAILED, spec_hash
 from risk_core._validation import check_nonnegative, check_positive
@@ -281,7 +281,8 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
     keys = tuple(k for k, _ in pairs)
     study = Study(f"budgets {spec.label}", tuple(p for _, p in pairs), keys,
                   {"budget": tuple(values), "objective": objectives}, "product",
-                  _study_text(spec, values, objectives, spacing_target), None, point_key({"keys": list(keys)}))
+                  _study_text(spec, values, objectives, spacing_target), None,
+                  point_key({"points": [p for _, p in pairs], "spec": spec_hash(spec)}, package_version()))
     store = ResultStore(out, study, resume=resume) if out is not None else None
     done = store.done() if store is not None else frame([])
     rows: dict[str, dict] = {k: r for k, r in zip(done["key"], _records(done))}

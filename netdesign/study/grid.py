@@ -76,7 +76,8 @@ def code_version() -> str:
     """The version that identifies the code behind a result (part of every point's key).
 
     A release install: its version (``"0.1.0"``). A development install (``pip install -e``, or
-    a source tree; see :func:`_is_development_install`): the version and a hash of the packages' source, ``"0.1.0+src.1a2b3c4d5e6f"``,
+    a source tree; see :func:`_is_development_install`): the version and a hash of the packages'
+    source, ``"0.1.0+src.1a2b3c4d5e6f"``,
     so that results computed by other code are never reused by ``--resume`` even when the
     version number was not bumped. Computed once per process.
     """

@@ -49,7 +49,14 @@ from pathlib import Path
 from typing import Any
 
 import risk_core as rc
-from netdesign.study.grid import code_version, combinations, point_key, product_size, range_values
+from netdesign.study.grid import (
+    code_version,
+    combinations,
+    package_version,
+    point_key,
+    product_size,
+    range_values,
+)
 from risk_core import ProblemFileError
 
 __all__ = ["AXES", "OBJECTIVES", "RANGE_AXES", "Study", "load_study_file", "parse_study"]
@@ -305,7 +312,9 @@ def parse_study(raw: dict[str, Any], *, path: Path | None = None, text: str = ""
             seen.add(key)
             points.append(point)
             keys.append(key)
-    study_hash = hashlib.sha256(json.dumps([points, version], sort_keys=True).encode()).hexdigest()[:16]
+    # The hash names the study (its points and the release), not the code: a development checkout edited between
+    # two runs reruns the same study into the same --out (its points get new keys and are computed again).
+    study_hash = hashlib.sha256(json.dumps([points, package_version()], sort_keys=True).encode()).hexdigest()[:16]
     return Study(raw["name"], tuple(points), tuple(keys), axes, grid, text, path, study_hash)
 
 

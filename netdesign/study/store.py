@@ -181,8 +181,8 @@ class ResultStore:
         if counts is None:
             df = self.previous
             counts = dict(Counter(df.loc[df["key"].isin(set(self.study.keys)), "status"].astype(str)))
-        data = {"format": MANIFEST_FORMAT, "name": self.study.name, "study_hash": self.study.hash, "version": package_version(),
-                "code_version": code_version(), "points": len(self.study), "complete": complete, "counts": dict(sorted(counts.items())),
+        data = {"format": MANIFEST_FORMAT, "name": self.study.name, "study_hash": self.study.hash,
+                "version": package_version(), "code_version": code_version(), "points": len(self.study), "complete": complete, "counts": dict(sorted(counts.items())),
                 "updated": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "keys": list(self.study.keys)}
         tmp = self.directory / "manifest.json.tmp"
         tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
