@@ -159,6 +159,11 @@ def execute(tasks: list[Task], *, client=None, workers: int | None = None, keep_
     used; a task whose worker dies is rescheduled by Dask until the scheduler's
     ``allowed-failures`` (2 on the embedded cluster, 3 by default elsewhere) is exhausted,
     then it is a ``worker_lost`` row.
+
+    The embedded cluster's worker processes start with SIGINT ignored, so Ctrl-C interrupts
+    only the calling process (one "interrupted", no traceback per worker). Called from the
+    unguarded top level of a script (no ``if __name__ == "__main__":``), which worker processes
+    would re-import and run again, the tasks run in-process instead, with a ``RuntimeWarning``.
     """
     if not tasks:
         return
