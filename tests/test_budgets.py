@@ -122,6 +122,7 @@ def test_three_designs_side_by_side_and_independent():
     assert {"risk_sigma_max", "risk_sigma_lower", "risk_gap", "risk_worst_evar", "uniform_sigma_max"} <= set(d["rows"][0])
 
 
+@pytest.mark.slow
 def test_risk_column_compiles_the_lambda2_programme_once_per_budget_at_most(monkeypatch):
     built = []
     original = MaxLambda2Program.__init__

@@ -31,6 +31,7 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
     return code, out, err
 
 
+@pytest.mark.slow
 def test_design_without_arguments_solves_the_case_study_console_script():
     proc = subprocess.run([sys.executable, "-m", "netdesign.cli", "design", "--objective", "lambda2", "--json"],
                           capture_output=True, text=True, timeout=120)

@@ -95,6 +95,7 @@ def test_monte_carlo_follows_the_discrete_chain_not_the_continuous_law():
     assert abs(p.sigma_mc - p.sigma_exact) > 3 * WIDEN * _half(p)
 
 
+@pytest.mark.slow
 def test_confidence_interval_covers_the_truth():
     """60 independent replications: the 95 % interval should cover sigma of the chain ~57 times.
 
@@ -581,6 +582,7 @@ def test_monte_carlo_follows_the_modal_chain_not_the_continuous_law():
     assert abs(p.sigma_mc - p.sigma_exact) > 3 * WIDEN * _half(p)
 
 
+@pytest.mark.slow
 def test_modal_and_euler_agree_on_a_non_stiff_network(case):
     """The same network with both schemes: each follows its own exact chain, and the two agree."""
     graph = rc.with_random_weights(rc.graph_from_spec("pcycle:11:4"), 0.8, 1.2, seed=0)
@@ -597,6 +599,7 @@ def test_modal_and_euler_agree_on_a_non_stiff_network(case):
     assert runs["modal"].mode_normals == (1,) * 10  # the coarsest rung suffices away from the boundary
 
 
+@pytest.mark.slow
 def test_designed_stiff_network_steps_and_bias():
     """Euler cannot simulate the designed network at any dt >= tau/128; the modal scheme refines only what it must."""
     graph = _designed_stiff_network()

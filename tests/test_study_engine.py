@@ -87,6 +87,7 @@ def test_unguarded_script_detection(case, tmp_path, monkeypatch):
     assert seen == [expected]
 
 
+@pytest.mark.slow
 def test_run_study_in_a_plain_script_runs_without_bootstrapping_errors(tmp_path):
     """The README's one-liner at the top level of a script: no multiprocessing tracebacks, the right result."""
     script = tmp_path / "plain.py"
