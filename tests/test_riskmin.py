@@ -154,6 +154,7 @@ def test_sigma_threshold_inverts_the_measures(measure):
         assert fn(s * 1.001, d=P.d, c=P.c, eps=P.eps) > delta
 
 
+@pytest.mark.slow
 def test_minimum_budget_is_monotone_and_bracketed():
     cand = "band:6:2"
     spec = make_spec(cand)
@@ -186,6 +187,7 @@ def _run(capsys, *argv):
     return code, out, err
 
 
+@pytest.mark.slow
 def test_cli_default_is_the_risk_design(capsys, tmp_path):
     png = tmp_path / "d.png"
     code, out, err = _run(capsys, "design", "--json", "--spacing-target", "0.5", "--plot", str(png))
@@ -217,6 +219,7 @@ def test_cli_lambda2_objective_keeps_its_json(capsys):
     assert d["sigma_max"] == max(p["sigma"] for p in d["pairs"])
 
 
+@pytest.mark.slow
 def test_cli_target_risk_is_the_exact_minimum_budget(capsys):
     code, out, err = _run(capsys, "design", "--candidates", "band:6:2", "--target-risk", "1.0", "--json")
     assert code == 0, err
