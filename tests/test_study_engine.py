@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from netdesign import run_study
+from netdesign.cli.study import available_cores
 from netdesign.study import engine, task
 from netdesign.study.spec import parse_study
 from risk_core import ProblemFileError
@@ -80,11 +81,13 @@ def test_unguarded_script_detection(case, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "__main__", main)
     seen = []
     code = compile(script.read_text(encoding="utf-8"), str(script), "exec")
-    exec(code, {"__name__": "__main__", "__file__": str(script), "probe": lambda: seen.append(engine._unguarded_script())})
+    probe = lambda: seen.append(engine._unguarded_script())  # noqa: E731
+    exec(code, {"__name__": "__main__", "__file__": str(script), "probe": probe})
     expected = str(script) if case in ("unguarded", "function called unguarded") else None
     assert seen == [expected]
 
 
+@pytest.mark.slow
 def test_run_study_in_a_plain_script_runs_without_bootstrapping_errors(tmp_path):
     """The README's one-liner at the top level of a script: no multiprocessing tracebacks, the right result."""
     script = tmp_path / "plain.py"
@@ -114,6 +117,7 @@ budget = [10.0, 11.0, 12.0, 13.0, 14.0, 15.0, 16.0, 17.0]
 
 @pytest.mark.slow
 @pytest.mark.skipif(not hasattr(os, "killpg"), reason="POSIX process groups")
+@pytest.mark.skipif(available_cores() < 2, reason="--workers 2 needs two cores")
 @pytest.mark.parametrize("command", ["study", "budgets"])
 def test_ctrl_c_with_workers_is_one_line(tmp_path, command):
     """SIGINT to the whole process group (what a terminal's Ctrl-C does): one 'interrupted' line, exit 130."""
