@@ -1,80 +1,145 @@
-"""Benchmark: the certified lower bound on the risk-minimal worst-pair sigma (issue 7, section 2).
+"""Benchmark: the certified lower bound on the risk-minimal worst-pair sigma (issues 7 and 14).
 
-For each case, in the same run:
+Each case runs in a fresh process. For each case, in the same run:
 
-* ``uniform``: ``max_j sigma_j`` of equal weights spending the budget (the simple local design,
-  an upper bound on the optimum) and the bound with ``reference_weights=None`` (fitted at the
-  uniform design, then cutting-plane rounds with the SDP);
-* ``local`` (when :func:`netdesign.design.riskmin.minimize_risk` is available, i.e. after the
-  riskmin branch is merged): its design's ``sigma_max`` and the bound with that design as the
-  reference -- the way ``minimize_risk`` calls it;
-* the gap ``1 - sigma_lower / sigma_max``: the larger of the two bounds against the better of the two designs.
+* the local design: :func:`netdesign.design.riskmin.minimize_risk` (``lower_bound=False``), or a
+  cached design (``--cache DIR``: ``SPEC_B.json`` with ``weights`` and optionally ``pair_weights``,
+  the optimiser's multipliers); its ``sigma_max`` is the upper end of the gap;
+* the baseline: the bound as it was before issue 14 (the module at ``--baseline-rev``, loaded from
+  git), with the local design as reference; skipped above ``--baseline-max-n`` vehicles (its
+  multipliers use the full ``O(n^3 m)`` Jacobian);
+* the bound of this checkout, with the same reference (and the cached ``pair_weights``, if any);
+* for both: bound value, gap ``1 - bound / sigma_max``, seconds (the proof grid of ``F`` is built
+  before the timings).
 
-The proof grid of ``F`` is built once per process (cached), before the timings.
+The machine is shared: set ``OPENBLAS_NUM_THREADS=1`` (two BLAS threads on two busy cores made one
+1000 x 1000 eigendecomposition 13 s instead of 1.2 s) and quote the load average.
 
 Usage::
 
-    python3 benchmarks/bench_risk_bound.py            # all cases
-    python3 benchmarks/bench_risk_bound.py --quick    # n <= 20 only
+    python3 benchmarks/bench_risk_bound.py                      # every case (local designs take minutes)
+    python3 benchmarks/bench_risk_bound.py --cases band:100:5:1000 geometric:30:6:1:180
+    python3 benchmarks/bench_risk_bound.py --cache /tmp/designs  # reuse local designs
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-import risk_core as rc
-from netdesign.design.riskmin.lower_bound import _uniform_weights, risk_lower_bound
-from netdesign.design.spec import make_spec
-from risk_core.minorants import minorant_grid
-
-CASES = [("complete:11", 22.0), ("band:20:3", 60.0), ("band:20:3", 200.0), ("band:50:4", 300.0),
-         ("band:100:5", 1000.0)]
+CASES = (["band:100:5:1000", "band:1000:5:10000"]
+         + [f"geometric:30:6:{s}:180" for s in range(1, 6)] + [f"geometric:60:6:{s}:360" for s in range(1, 4)]
+         + ["communities:24:3:1:150"] + [f"pcycle:60:4:{b}" for b in (60, 120, 180, 240, 300)])
+ROOT = Path(__file__).resolve().parents[1]
 
 
-def _local_design(candidates: str, budget: float):
+def _split(case: str) -> tuple[str, float]:
+    spec, budget = case.rsplit(":", 1)
+    return spec, float(budget)
+
+
+def _local(spec: str, budget: float, cache: str | None) -> dict | None:
+    path = None if cache is None else Path(cache) / f"{spec.replace(':', '_')}_{budget:g}.json"
+    if path is not None and path.is_file():
+        return json.loads(path.read_text())
+    if int(spec.split(":")[1]) > 200:
+        return None  # minimize_risk before issue 14 needs O(n^3 m) per step: days at n = 1000
+    from netdesign.design.riskmin.minimize import minimize_risk
+
+    t0 = time.perf_counter()
+    r = minimize_risk(spec, budget=budget, lower_bound=False, random_starts=0)
+    out = {"weights": [float(x) for x in r.weights], "sigma_max": float(r.sigma_max), "seconds": time.perf_counter() - t0}
+    if path is not None:
+        path.write_text(json.dumps(out))
+    return out
+
+
+def _baseline_module(rev: str):
+    """The bound module at ``rev``, loaded from git under a private name (None when git cannot show it)."""
     try:
-        from netdesign.design.riskmin.minimize import minimize_risk
-    except ImportError:
+        text = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:netdesign/design/riskmin/lower_bound.py"],
+                              check=True, capture_output=True, text=True).stdout
+    except (OSError, subprocess.CalledProcessError):
         return None
-    start = time.perf_counter()
-    r = minimize_risk(candidates, budget=budget, lower_bound=False)
-    return np.asarray(r.weights, dtype=float), float(r.sigma_max), time.perf_counter() - start
+    path = Path(tempfile.mkdtemp()) / "baseline_lower_bound.py"
+    path.write_text(text)
+    spec = importlib.util.spec_from_file_location("baseline_lower_bound", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["baseline_lower_bound"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _child(case: str, args: argparse.Namespace) -> None:
+    from netdesign.design.riskmin.lower_bound import risk_lower_bound
+    from netdesign.design.spec import make_spec
+    from risk_core.minorants import minorant_grid
+
+    spec_text, budget = _split(case)
+    spec = make_spec(spec_text)
+    minorant_grid(spec.params.tau, spec.params.beta, spec.ceiling)  # cached proof grid, not timed
+    local = _local(spec_text, budget, args.cache)
+    row: dict = {"case": case, "n": spec.n, "sigma": None if local is None else local["sigma_max"]}
+    if local is None:
+        print(json.dumps(row), flush=True)
+        return
+    w = np.asarray(local["weights"], dtype=float)
+    if spec.n <= args.baseline_max_n and (old := _baseline_module(args.baseline_rev)) is not None:
+        t0 = time.perf_counter()
+        b = old.risk_lower_bound(spec, budget, reference_weights=w, time_limit=args.time_limit)
+        row.update(base=b.value, base_s=time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    b = risk_lower_bound(spec, budget, reference_weights=w, pair_weights=local.get("pair_weights"),
+                         time_limit=args.time_limit)
+    row.update(new=b.value, new_s=time.perf_counter() - t0)
+    print(json.dumps(row), flush=True)
+
+
+def _fmt(row: dict, key: str) -> str:
+    if row.get(key) is None or row.get("sigma") is None:
+        return f"{'n/a':>10} {'':>7} {'':>6}"
+    gap = 100 * (1 - row[key] / row["sigma"])
+    return f"{row[key]:>10.6f} {gap:>6.2f}% {row[key + '_s']:>6.1f}"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="only the cases with n <= 20")
+    parser.add_argument("--cases", nargs="*", default=list(CASES), help="SPEC:BUDGET items")
+    parser.add_argument("--cache", help="directory of cached local designs (written when missing)")
+    parser.add_argument("--baseline-rev", default="0ea89d0", help="git revision of the baseline bound")
+    parser.add_argument("--baseline-max-n", type=int, default=200, help="largest n for the baseline")
     parser.add_argument("--time-limit", type=float, default=60.0, help="time_limit of risk_lower_bound (s)")
+    parser.add_argument("--child", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    cases = [c for c in CASES if not args.quick or int(c[0].split(":")[1]) <= 20]
-    header = (f"{'case':<13}{'B':>7}  {'sigma uniform':>13} {'bound(unif)':>11} {'s':>6}  "
-              f"{'sigma local':>11} {'bound(local)':>12} {'s':>6}  {'gap':>7}")
+    if args.child:
+        _child(args.child, args)
+        return
+    print(f"load average {os.getloadavg()[0]:.1f} (1 min), OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}")
+    header = f"{'case':<24}{'sigma local':>12}  {'baseline':>10} {'gap':>7} {'s':>6}  {'new':>10} {'gap':>7} {'s':>6}"
     print(header)
     print("-" * len(header))
-    for candidates, budget in cases:
-        spec = make_spec(candidates)
-        minorant_grid(spec.params.tau, spec.params.beta, spec.ceiling)  # cached proof grid, not timed
-        w_unif = _uniform_weights(spec, budget)
-        sig_unif = float(rc.steady_state(spec.graph(w_unif)).sigma.max())
-        t0 = time.perf_counter()
-        b_unif = risk_lower_bound(spec, budget, time_limit=args.time_limit)
-        t_unif = time.perf_counter() - t0
-        best_upper, best_lower = sig_unif, b_unif.value
-        local = _local_design(candidates, budget)
-        loc_text = f"{'n/a':>11} {'n/a':>12} {'':>6}"
-        if local is not None:
-            w_loc, sig_loc, _ = local
-            t0 = time.perf_counter()
-            b_loc = risk_lower_bound(spec, budget, reference_weights=w_loc, time_limit=args.time_limit)
-            t_loc = time.perf_counter() - t0
-            best_upper, best_lower = min(best_upper, sig_loc), max(best_lower, b_loc.value)
-            loc_text = f"{sig_loc:>11.6f} {b_loc.value:>12.6f} {t_loc:>6.1f}"
-        gap = 1.0 - best_lower / best_upper
-        print(f"{candidates:<13}{budget:>7g}  {sig_unif:>13.6f} {b_unif.value:>11.6f} {t_unif:>6.1f}  "
-              f"{loc_text}  {100 * gap:>6.3f}%", flush=True)
+    for case in args.cases:
+        cmd = [sys.executable, __file__, "--child", case, "--baseline-rev", args.baseline_rev,
+               "--baseline-max-n", str(args.baseline_max_n), "--time-limit", str(args.time_limit)]
+        if args.cache:
+            cmd += ["--cache", args.cache]
+        out = subprocess.run(cmd, capture_output=True, text=True)
+        try:
+            row = json.loads(out.stdout.strip().splitlines()[-1])
+        except (IndexError, json.JSONDecodeError):
+            print(f"{case:<24} failed: {out.stderr.strip().splitlines()[-1:]}")
+            continue
+        sigma = f"{row['sigma']:>12.6f}" if row.get("sigma") is not None else f"{'n/a':>12}"
+        print(f"{case:<24}{sigma}  {_fmt(row, 'base')}  {_fmt(row, 'new')}", flush=True)
 
 
 if __name__ == "__main__":

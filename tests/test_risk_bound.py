@@ -500,3 +500,17 @@ def test_bound_below_brute_force_optimum_on_tiny_communities():
     r = risk_lower_bound(spec, budget, reference_weights=grid[ok][np.argmin(sig)])
     assert r.value <= best
     assert r.value >= 0.7 * best  # and it is not a trivial bound
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("candidates", "budget"), [("geometric:20:6:1", 120.0), ("communities:12:2:1", 72.0)])
+def test_bound_is_tight_where_adjacent_vehicles_are_not_linked(candidates, budget):
+    """From the optimiser's local design the bound certifies it within 5 % (the segment X alone: 15-40 %)."""
+    from netdesign.design.riskmin.minimize import minimize_risk
+
+    spec = make_spec(candidates)
+    local = minimize_risk(candidates, budget=budget, random_starts=0, lower_bound=False)
+    r = risk_lower_bound(spec, budget, reference_weights=np.asarray(local.weights))
+    assert r.status == "certified" and r.value <= local.sigma_max
+    assert r.gap(local.sigma_max) <= 0.05
+    assert r.minorants >= 2  # the tangent-optimal X row was needed and used

@@ -33,6 +33,28 @@ optimum up to the fit (``psi^2 / F >= 1 - 5e-4`` on the grid), and since ``h`` t
 ``sum_j p_j sigma_j^2 / c1`` at ``w0`` with the same KKT multipliers, ``w0`` also minimises
 ``h``: the bound certifies the local optimum as (nearly) global.
 
+Where the active pairs' vectors spread over the spectrum (issue 14)
+-------------------------------------------------------------------
+On candidates where adjacent vehicles are not always linked (``geometric:N:D:S``,
+``communities:N:B:S``) the active pair ``e_j`` joins two vehicles that are far apart in the
+graph: its spectral measure spreads over one to two decades (``geometric:30:6:1``, budget 180:
+78 % of ``e_j^T F e_j`` from ``[lambda_2, 2.5 lambda_2]``, the rest up to ``100 lambda_2``). The fit
+of ``psi`` is then still fine (``tr(psi^2 P) / tr(F P) = 0.9995``); what fails is ``X``:
+``sym(psi(L0) P)`` is far from PSD, and the segment ``X`` keep only 0.43 (geometric) / 0.74
+(communities) of ``tr(psi^2 P)``; with a rank-one ``P`` any admissible ``X`` loses exactly the
+variance of ``psi`` under the pair's measure. Two changes close most of it:
+
+* ``X`` need not be symmetric: ``(psi - X) P (psi - X)^T >= 0`` for every ``X``, so
+  ``tr(psi^2 P) >= 2 tr(psi Z) - tr(X P X^T)`` with ``Z = (X P + P X^T) / 2``;
+* the ``X`` that maximises the *tangent certificate* at the reference (not ``h(w0)``) is one small
+  SDP (:mod:`.bound_xsdp`, ``n <= 72``), with a 10 % floor on the pair weights (more freedom
+  for ``X`` at a small cost in the weighting); rows with 50 % and 100 % floors and the segment
+  ``X`` are tried too (cheap at any ``n``).
+
+Per-pair minorants do not help there (``psi_j <= F`` keeps 0.34-0.44 of ``e_j^T F e_j``: the Jensen
+gap of ``F ~ 1/lambda^2`` over a spread measure), nor negative poles on ``lambda_2 >= ell``
+(0.82 at ``ell = 0.95 lambda_2``).
+
 Designs with ``lambda_2 < ell`` are covered separately: ``sigma_j^2 >= c1 (e_j^T q_2)^2 F(lambda_2)``,
 ``sum_j (e_j^T q_2)^2 = q_2^T L_path q_2 >= 2 (1 - cos(pi/n))`` and ``F`` decreases on
 ``(0, lam*]``, so ``max_j sigma_j^2 >= c1 F(ell) 2 (1 - cos(pi/n)) / (n - 1)`` there (``sum``: without
@@ -45,6 +67,14 @@ Per-pair minorants (fallback)
 construction of the issue); one LMI ``[[M_i, E], [E^T, S_i]] >= 0`` per pole bounds every pair.
 Used when no aggregate minorant can be fitted; it loses the Jensen gap of spread spectral
 measures (about 17% in sigma on band:20:3, see the note).
+
+Scale
+-----
+The tangent is computed in the eigenbasis of ``L(w_at)`` (:mod:`.bound_certificate`: one
+eigendecomposition and ``O(n^2 r)`` products per row, no inverse), row data from ``O(m n)`` edge
+norms, and the multipliers from the near-active pairs only with a low-rank form of the divided
+differences (:mod:`.bound_multipliers`); the ``n x n`` LMIs of the relaxation are solved only up
+to ``RELAX_MAX_N`` vehicles. At ``n = 1000`` the bound costs about ten ``n^3`` operations.
 
 Certificate (independent of any solver's accuracy)
 --------------------------------------------------
@@ -120,6 +150,8 @@ _DEFAULT_TIME = 60.0
 RELAX_MAX_N = 80
 #: Pair-weight floors tried for the tangent-optimal ``X`` rows (:mod:`.bound_xsdp`).
 _XSDP_FLOORS = (0.1,)
+#: Pair-weight floors tried for further segment-X rows when the first is not close.
+_SEGMENT_FLOORS = (0.5, 1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -303,7 +335,17 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
         return _pair_rows(spec, st.ref, st.grid, st.poles), [], True
     rows = [row]
     values = [st.to_value(min(_certified_at(spec, budget, rows, st.poles, st.s, st.ref), st.split))]
-    if _close(st, values[0]) or spec.n > XSDP_MAX_N or st.objective != "worst":
+    if _close(st, values[0]) or st.objective != "worst":
+        return rows, values, False
+    # more weight on every pair: the weighting loses a little, the segment X gains much where the
+    # active pairs' measure is spread (band:1000:5: h(w0) from 0.29 to 0.81 of the objective)
+    for floor in _SEGMENT_FLOORS:
+        agg_f = _aggregate_parts(spec, st.ref, with_floor(p_ref, floor), st.grid, st.poles, st.ell)
+        row = None if agg_f is None else _row_from_x(spec, agg_f, _segment_x(agg_f))
+        if row is not None:
+            rows.append(row)
+            values.append(st.to_value(min(_certified_at(spec, budget, [row], st.poles, st.s, st.ref), st.split)))
+    if spec.n > XSDP_MAX_N or _close(st, max(values)):
         return rows, values, False
     for floor in _XSDP_FLOORS:
         agg_f = _aggregate_parts(spec, st.ref, with_floor(p_ref, floor), st.grid, st.poles, st.ell)
