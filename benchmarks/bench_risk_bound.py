@@ -132,7 +132,7 @@ def main() -> None:
                "--baseline-max-n", str(args.baseline_max_n), "--time-limit", str(args.time_limit)]
         if args.cache:
             cmd += ["--cache", args.cache]
-        out = subprocess.run(cmd, capture_output=True, text=True)
+        out = subprocess.run(cmd, capture_output=True, text=True, check=False)
         try:
             row = json.loads(out.stdout.strip().splitlines()[-1])
         except (IndexError, json.JSONDecodeError):

@@ -431,7 +431,7 @@ SPREAD = [("geometric:14:5:2", 70.0), ("communities:12:2:1", 60.0)]
 
 
 @pytest.fixture(scope="module", params=SPREAD, ids=[c for c, _ in SPREAD])
-def spread_bound(request):  # noqa: D103 (tests using it are slow: the relaxation from uniform weights)
+def spread_bound(request):
     """Bounds on candidates whose adjacent vehicles are not always linked (uniform reference)."""
     candidates, budget = request.param
     spec = make_spec(candidates)
