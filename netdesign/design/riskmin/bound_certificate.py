@@ -134,3 +134,4 @@ def _certified_at(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.n
     res = scipy.optimize.minimize_scalar(lambda g: -bound(g), bounds=(lo, hi), method="bounded",
                                          options={"xatol": 1e-10 * max(hi, 1e-300)})
     return max(best, float(vals[i]), -float(res.fun))
+

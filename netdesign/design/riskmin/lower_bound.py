@@ -345,8 +345,14 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
         if row is not None:
             rows.append(row)
             values.append(st.to_value(min(_certified_at(spec, budget, [row], st.poles, st.s, st.ref), st.split)))
-    if spec.n > XSDP_MAX_N or _close(st, max(values)):
-        return rows, values, False
+    if spec.n <= XSDP_MAX_N and not _close(st, max(values)):
+        _add_xsdp_rows(spec, budget, st, p_ref, rows, values)
+    return rows, values, False
+
+
+def _add_xsdp_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, rows: list[_Row],
+                   values: list[float]) -> None:
+    """Rows with the tangent-optimal ``X`` (:mod:`.bound_xsdp`) and their certified values, appended in place."""
     for floor in _XSDP_FLOORS:
         agg_f = _aggregate_parts(spec, st.ref, with_floor(p_ref, floor), st.grid, st.poles, st.ell)
         xr = None if agg_f is None else tangent_x(spec, budget, st.ref, agg_f, st.ref_obj)
@@ -355,9 +361,6 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
             continue
         rows.append(row)
         values.append(st.to_value(min(_certified_at(spec, budget, [row], st.poles, st.s, st.ref), st.split)))
-    return rows, values, False
-
-
 
 
 @dataclass
