@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 import risk_core as rc
 from netdesign.design.riskmin import lower_bound as rb
 from netdesign.design.riskmin.lower_bound import RiskLowerBound, risk_lower_bound
+from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.spec import make_spec
 from netdesign.exceptions import InfeasibleDesignError
 from risk_core.minorants import fit_minorant, minorant_grid, prove_minorant, small_s1_lower_bound
@@ -102,7 +103,7 @@ def test_bound_is_certified_and_below_uniform(band, band_bound):
     spec, budget = band
     r = band_bound
     assert isinstance(r, RiskLowerBound) and r.status == "certified" and r.value > 0
-    w = rb._uniform_weights(spec, budget)
+    w = uniform_weights(spec, budget)
     assert r.value <= _sigma(spec, w).max()
     assert r.reference_sigma_max == pytest.approx(_sigma(spec, w).max(), rel=1e-12)
     # the certified value never exceeds the solver's own optimum by more than its tolerance
@@ -173,7 +174,7 @@ def test_certificate_is_valid_for_any_dual_point(band):
     """The weak-duality bound holds for perturbed row weights, tangent points and ceiling duals."""
     spec, budget = band
     grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
-    w0 = rb._uniform_weights(spec, budget)
+    w0 = uniform_weights(spec, budget)
     lam0 = np.linalg.eigvalsh(spec.laplacian(w0))
     poles = rb._pole_family(lam0, spec.ceiling, 6)
     rng = np.random.default_rng(11)

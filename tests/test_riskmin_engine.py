@@ -148,7 +148,7 @@ def test_one_notion_of_uniform_weights():
     spec = make_spec("complete:5", ceiling=3.0)
     w = uniform_weights(spec, 100.0)  # scaled into the ceiling: every eigenvalue 5 w = 3
     np.testing.assert_allclose(w, 0.6, rtol=1e-9, atol=0)
-    assert rb._uniform_weights is uniform_weights
+    assert rb.uniform_weights is uniform_weights  # the bound's start is the same function
     np.testing.assert_allclose(uniform_design(spec, 100.0).weights, w, rtol=0, atol=0)
 
 

@@ -482,6 +482,3 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
                           len(pr.values), tuple(pr.values), tuple(pr.solver_values), len(pr.rows),
                           tuple(float(c) for c in st.poles), pr.best_w,
                           st.reference_value() if st.feasible_ref else None, fit_ratio, st.ell)
-
-
-_uniform_weights = uniform_weights  # the old private name (benchmarks/bench_risk_bound.py)
