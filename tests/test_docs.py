@@ -137,8 +137,8 @@ def _command(line: str) -> str | None:
     """``netdesign ...`` without a prompt or a trailing comment, or None for other lines."""
     line = line.strip()
     line = line[2:] if line.startswith("$ ") else line
-    if not line.startswith("netdesign "):
-        return None
+    if not re.match(r"netdesign (?:[a-z][a-z-]*|[A-Z]+|--?[a-z][a-z-]*)(?:\s|$)", line):
+        return None  # also output lines ("netdesign risk: error: ...", "netdesign 0.1.0+src...")
     return re.sub(r"\s+#.*$", "", " ".join(line.split()))
 
 

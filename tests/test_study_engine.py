@@ -42,11 +42,16 @@ def test_a_panicking_point_is_an_error_row_in_process(monkeypatch):
 
 
 def test_budget_1e300_does_not_stop_an_in_process_study():
-    """The lambda_2 SDP at budget 1e300 made Clarabel panic (a BaseException) and killed the whole study."""
+    """The lambda_2 SDP at budget 1e300 made Clarabel panic (a BaseException) and killed the whole study.
+
+    A budget beyond the binding one is now solved as the binding budget (the same problem), so the point
+    is a design: lambda_2 at the stability ceiling's limit, the same as at a budget far above it. (A
+    panicking point is an error row: the test above.)
+    """
     df = run_study({"name": "big", "design": {"candidates": "band:8:2", "objective": "lambda2"},
-                    "sweep": {"budget": [1.0, 1e300]}}, workers=1)
-    assert len(df) == 2 and df["status"].iloc[0] == "optimal"
-    assert df["status"].iloc[1] in task.FAILED and df["message"].iloc[1]
+                    "sweep": {"budget": [1.0, 1e300, 1e6]}}, workers=1)
+    assert list(df["status"]) == ["optimal", "optimal", "optimal"]
+    assert df["lambda2"].iloc[1] == pytest.approx(df["lambda2"].iloc[2], rel=1e-6)
 
 
 def test_keyboard_interrupt_still_stops_a_point(monkeypatch):

@@ -142,6 +142,12 @@ def check_plot_path(args: argparse.Namespace) -> None:
     figure_format(args.plot, "--plot")
 
 
+def _max_random_starts() -> int:
+    from netdesign.design.riskmin.starts import MAX_RANDOM_STARTS
+
+    return MAX_RANDOM_STARTS
+
+
 def check_design_options(args: argparse.Namespace, objective: str) -> None:
     """Refuse options that the chosen objective would ignore, naming them."""
     import risk_core as rc
@@ -157,6 +163,9 @@ def check_design_options(args: argparse.Namespace, objective: str) -> None:
             raise rc.InvalidParameterError(f"{', '.join(given)} {'applies' if len(given) == 1 else 'apply'} to "
                                            "--objective risk only; the lambda_2 SDP has no such option: remove "
                                            f"{'it' if len(given) == 1 else 'them'} or use --objective risk")
+    elif args.random_starts is not None and args.random_starts > _max_random_starts():
+        raise rc.InvalidParameterError(f"--random-starts must be at most {_max_random_starts()} (each start costs a "
+                                       f"warm-up of the risk design), got {args.random_starts}")
     elif args.target_risk is not None and args.risk_objective == "mean":
         raise rc.InvalidParameterError("--risk-objective mean with --target-risk: the target bounds the worst pair's "
                                        "EVaR, so the budget search minimises the worst pair (drop --risk-objective)")

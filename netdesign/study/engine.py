@@ -125,9 +125,18 @@ def _is_main_test(test: ast.expr) -> bool:
             and any(isinstance(x, ast.Constant) and x.value == "__main__" for x in sides))
 
 
+#: ``-W`` option for the multiprocessing resource tracker that starts with the worker processes: after
+#: Ctrl-C it reports the killed workers' semaphores ("resource_tracker: There appear to be 2 leaked
+#: semaphore objects") on stderr while it cleans them up, a second line after "interrupted".
+_QUIET_TRACKER = "ignore:resource_tracker:UserWarning"
+
+
 def _local_cluster(workers: int):
     import dask
     from distributed import Client, LocalCluster
+
+    if _QUIET_TRACKER not in sys.warnoptions:  # child interpreters take their -W options from here
+        sys.warnoptions.append(_QUIET_TRACKER)
 
     quiet = {"distributed.worker.daemon": False, "distributed.scheduler.allowed-failures": 2,
              "distributed.admin.system-monitor.gil.enabled": False,  # no GIL sampling thread
