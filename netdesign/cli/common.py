@@ -82,7 +82,7 @@ def add_platoon_options(p: argparse.ArgumentParser, *, graph: bool = True) -> No
     p.add_argument("problem", nargs="?", help="problem file (TOML) or canned problem name; default: the paper's case study")
     if graph:
         p.add_argument("--graph", metavar="SPEC", help="complete:N, path:N, cycle:N, pcycle:N:P, band:N:R, "
-                       "geometric:N:D:SEED or a CSV edge "
+                       "geometric:N:D:SEED, communities:N:B:SEED or a CSV edge "
                        f"list with header u,v,weight (default: the problem's graph, else {DEFAULT_GRAPH})")
         p.add_argument("--weights", metavar="W", help="edge weight of a named family: a number or random:LO:HI:SEED")
     for name, help_ in (("tau", "communication delay (default 0.01)"), ("beta", "position gain (default 1/3)"),

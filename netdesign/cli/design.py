@@ -47,7 +47,7 @@ def _ceiling(text: str) -> str | float:
 
 def design_options(p: argparse.ArgumentParser, number) -> None:
     p.add_argument("--candidates", metavar="SPEC", help="candidate edges: complete:N, band:N:R, "
-                   "geometric:N:D:SEED, ... or a "
+                   "geometric:N:D:SEED, communities:N:B:SEED, ... or a "
                    "CSV edge list (default: the problem's, else the complete graph)")
     p.add_argument("--ceiling", type=_ceiling, metavar="stability|monotone|VALUE",
                    help="eigenvalue ceiling L(w) <= ceiling I (default: the problem's, else 'stability': the stability "

@@ -142,7 +142,7 @@ def _integer(fail: _Where, key: str, x: object, *, low: int = 0) -> int:
 def _candidates(fail: _Where, key: str, x: object, base_dir: Path | None) -> str:
     if not isinstance(x, str) or not x.strip():
         raise fail(key, "must be a graph SPEC (complete:N, band:N:R, pcycle:N:P, path:N, cycle:N, "
-                   f"geometric:N:D:SEED) or a CSV path, "
+                   f"geometric:N:D:SEED, communities:N:B:SEED) or a CSV path, "
                    f"got {x!r}")
     spec = x.strip()
     if spec.lower().endswith(".csv") and not Path(spec).is_absolute() and base_dir is not None:
