@@ -125,3 +125,11 @@ def test_printed_results_directory_has_no_double_slash(tiny, tmp_path, capsys):
     code, out, err = run(capsys, "study", tiny, "--workers", "1", "--out", f"{tmp_path}/res/")
     assert code == 0 and f"results in {tmp_path}/res (netdesign.load_study('{tmp_path}/res'))" in out
     assert "//" not in out
+
+
+def test_heatmap_axes_must_be_swept_before_any_point(tiny, tmp_path, capsys, no_work):
+    """``--heatmap foo,bar`` was silently ignored (a placeholder panel); now one line before any work."""
+    code, out, err = run(capsys, "study", tiny, "--workers", "1", "--out", tmp_path / "res", "--plot",
+                         tmp_path / "s.png", "--heatmap", "foo,bar")
+    one_error(code, out, err, "--heatmap foo,bar", "give two different numeric axes")
+    assert not (tmp_path / "res").exists()

@@ -108,6 +108,23 @@ def connect(address: str):
         raise rc.InvalidParameterError(f"--scheduler: cannot connect to {address!r}: {exc}") from None
 
 
+#: Sweep axes a heat map can show (numbers; ``candidates`` is a set of graphs).
+_HEAT_AXES = ("budget", "tau", "beta", "g", "d", "c", "eps", "weights_seed")
+
+
+def _check_heatmap(heatmap: tuple[str, str] | None, study) -> None:
+    """``--heatmap X,Y`` must name two different numeric axes the study sweeps (before any work)."""
+    import risk_core as rc
+
+    if heatmap is None:
+        return
+    swept = [a for a in study.axes if a in _HEAT_AXES]
+    bad = [a for a in heatmap if a not in swept]
+    if bad or heatmap[0] == heatmap[1]:
+        raise rc.InvalidParameterError(f"--heatmap {','.join(heatmap)}: give two different numeric axes that "
+                                       f"{study.name!r} sweeps ({', '.join(swept) or 'none'})")
+
+
 def cmd_study(args: argparse.Namespace) -> int:
     from netdesign.cli.common import _emit
     from netdesign.study.engine import run_study
@@ -115,6 +132,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     from netdesign.study.task import FAILED
 
     study = load_study_file(args.study)  # the whole file is validated before any work
+    _check_heatmap(args.heatmap, study)
     sigterm_as_interrupt()
     client = connect(args.scheduler) if args.scheduler else None
     lines: list[str] = []
