@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from netdesign.cli.design import check_candidates, check_plot_path, design_options, header_name, write_output
+from netdesign.cli.design import check_candidates, design_options, header_name, write_output
 from netdesign.cli.study import add_engine_options, connect, sigterm_as_interrupt
 
 __all__ = ["format_budgets", "register"]
@@ -81,7 +81,6 @@ def cmd_budgets(args: argparse.Namespace) -> int:
 
     problem = resolve_problem(args)
     check_candidates(args)
-    check_plot_path(args)
     if args.random_starts is not None and "risk" not in args.objectives:
         raise rc.InvalidParameterError("--random-starts applies to the risk-minimal design, which --objectives "
                                        f"{','.join(args.objectives)} leaves out: add risk or remove --random-starts")

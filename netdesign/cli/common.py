@@ -360,8 +360,9 @@ def check_outputs(args: argparse.Namespace) -> None:
     options = OUTPUTS.get(getattr(args, "command", None) or "", {})
     for name, (kind, suffix) in options.items():
         value = getattr(args, name, None)
-        if value:  # None: not given; "" (study --plot without a file): DIR/study.png, checked with --out
-            check_output_path(value, f"--{name}", kind=kind, suffix=suffix)
+        if value is None or (value == "" and (args.command, name) == ("study", "plot")):
+            continue  # not given; study --plot without a file: DIR/study.png, checked with --out
+        check_output_path(value, f"--{name}", kind=kind, suffix=suffix)
     if getattr(args, "resume", False) and not getattr(args, "out", None):
         raise rc.InvalidParameterError("--resume needs --out DIR (the results directory whose finished points are "
                                        "reused)")

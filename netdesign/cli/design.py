@@ -129,19 +129,6 @@ def check_candidates(args: argparse.Namespace) -> None:
                                        "for the problem's candidates, else the complete graph)")
 
 
-def check_plot_path(args: argparse.Namespace) -> None:
-    """``--plot``'s extension names a format matplotlib writes (``out.xyz`` got PNG bytes); checked before the work."""
-    import risk_core as rc
-
-    if args.plot is None:
-        return
-    if not args.plot.strip():
-        raise rc.InvalidParameterError("--plot must not be empty: give a file such as design.png")
-    from netdesign.plots._common import figure_format
-
-    figure_format(args.plot, "--plot")
-
-
 def _max_random_starts() -> int:
     from netdesign.design.riskmin.starts import MAX_RANDOM_STARTS
 
@@ -152,10 +139,7 @@ def check_design_options(args: argparse.Namespace, objective: str) -> None:
     """Refuse options that the chosen objective would ignore, naming them."""
     import risk_core as rc
 
-    check_candidates(args)
-    check_plot_path(args)
-    if args.out is not None and not args.out.strip():
-        raise rc.InvalidParameterError("--out must not be empty: give a file such as weights.csv")
+    check_candidates(args)  # (the output paths were checked before any work: common.check_outputs)
     if objective == "lambda2":
         given = [name for name, value in (("--risk-objective", args.risk_objective), ("--random-starts",
                  args.random_starts), ("--seed", args.seed)) if value is not None]
