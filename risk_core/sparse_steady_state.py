@@ -26,7 +26,7 @@ from risk_core.extreme_eigenvalues import (
 from risk_core.graphs import PlatoonGraph
 from risk_core.sparse_statistics import pair_structure_problem, sparse_pair_variances
 from risk_core.stability import StabilityReport, stability_ceiling
-from risk_core.statistics import SteadyState, _unstable_state
+from risk_core.steady_state_result import SteadyState, unstable_state
 
 __all__ = ["eigenvalue_by_inertia", "sparse_steady_state"]
 
@@ -119,7 +119,7 @@ def sparse_steady_state(pg: PlatoonGraph, *, tau: float, beta: float, g: float, 
             _decline(forced, "the graph is disconnected and unstable")
             return None
         lam_n = float(np.mean(eigenvalue_by_inertia(lap, pg.n - 1, max(ceiling, 0.0), top))) if ceiling > 0 else top
-        return _unstable_state(pg, lam_n, tau=tau, beta=beta, g=g, method="sparse")
+        return unstable_state(pg, lam_n, tau=tau, beta=beta, g=g, method="sparse")
     return _assemble(pg, groups, subgraphs, tau=tau, beta=beta, c1=c1, ceiling=ceiling, forced=forced)
 
 
