@@ -30,7 +30,8 @@ def test_there_are_examples():
 
 
 #: Examples whose quick run takes well over 3 s on a quiet machine (pytest --durations): run in CI only.
-SLOW_EXAMPLES = {"delay_integral_map", "evar_vs_lambda", "mc_histogram", "risk_comparison"}
+SLOW_EXAMPLES = {"delay_integral_map", "evar_vs_eps", "evar_vs_lambda", "mc_histogram", "risk_comparison", "risk_geometry",
+                 "risk_vs_delay", "weight_error_histogram"}
 
 
 @pytest.mark.parametrize("script", [pytest.param(p, marks=pytest.mark.slow) if p.stem in SLOW_EXAMPLES else p

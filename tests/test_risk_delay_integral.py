@@ -113,6 +113,7 @@ def test_chunked_equals_unchunked():
     assert np.array_equal(rc.delay_integral(s1, s2)[ok], 2 * np.pi * _variance(flat1[ok], flat2[ok], precise[ok]))
 
 
+@pytest.mark.slow
 def test_memory_stays_flat_on_many_points():
     """2e5 points in one call: the peak of traced allocations stays far below the ~4 KB/point of one batch."""
     import tracemalloc

@@ -220,6 +220,7 @@ def test_a_stable_network_above_the_gershgorin_bound_still_gets_the_exact_answer
     assert report.eigenvalues[1] == pytest.approx(1.5, rel=1e-10)  # the star's other eigenvalue is w
 
 
+@pytest.mark.slow
 def test_cli_complete_3000_is_reported_unstable_quickly(capsys):
     from netdesign.cli import main
 

@@ -242,6 +242,7 @@ def test_cli_errors(capsys, argv, code, message):
     assert got == code and out == "" and message in err and err.count("\n") == 1 and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_run_time_estimate_against_measured_times_and_the_notice(capsys):
     from netdesign.design import make_spec
     from netdesign.design.riskmin.starts import estimate_risk_seconds, risk_notice
