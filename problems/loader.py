@@ -167,6 +167,10 @@ def weighted_graph(spec: str, weights: float | str = 1.0, *, where: str = "--wei
     """
     from risk_core import graph_from_spec, with_random_weights
 
+    spec = str(spec) if isinstance(spec, Path) else spec
+    if not isinstance(spec, str):
+        raise InvalidParameterError(f"spec must be a graph SPEC or the path of a CSV edge list (a string), got "
+                                    f"{type(spec).__name__}")
     kind, values = parse_weights(weights, where=where)
     if not is_family_spec(spec):
         if (kind, values) != ("uniform", (1.0,)):

@@ -359,7 +359,7 @@ def nd_plot_design(design):
 
 
 @pytest.mark.slow
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, derandomize=True)  # the same sample in every CI run
 @given(name=st.sampled_from(sorted(_entry_points())), graph=st.sampled_from(_GRAPH_LIKES),
        a=st.sampled_from(_VALUES), b=st.sampled_from(_VALUES))
 def test_python_entry_points_raise_only_the_package_errors(name, graph, a, b):

@@ -78,3 +78,9 @@ def test_weights_seed_is_the_random_weights_option():
     expected = rc.with_random_weights(rc.graph_from_spec("pcycle:9:4"), 0.8, 1.2, seed=5)
     got = task._given_graph(point)
     assert np.array_equal(got.edges, expected.edges) and np.array_equal(got.weights, expected.weights)
+
+
+def test_a_graph_that_is_not_a_spec_string_is_a_one_line_error():
+    """An array passed as the SPEC used to be called 'the CSV edge list array([[...' over several lines."""
+    with pytest.raises(rc.InvalidParameterError, match=r"^spec must be a graph SPEC .* got ndarray$"):
+        weighted_graph(np.zeros((3, 3)), 2.0)
