@@ -107,6 +107,7 @@ def test_complete_closed_form_sparse_with_ceiling(budget):
     assert r.certificate.lambda_max <= ceiling * (1 + 1e-9)
 
 
+@pytest.mark.slow
 def test_fixed_edges_and_ceiling_exact_in_sparse_formulation():
     fixed = [(0, 1, 2.0), (5, 6, 0.0), (3, 20, 1.5)]  # a fixed weight, a forbidden candidate, an added edge
     kw = {"ceiling": 12.0, "min_weight": 0.05, "max_weight": 3.0, "fixed": fixed}

@@ -121,6 +121,7 @@ def test_huge_budget_risk_objective():
     assert r.lambda_max <= ceiling * (1 + 1e-9)
 
 
+@pytest.mark.slow
 def test_tiny_budget_is_a_clean_error_without_solver_text_on_stdout():
     proc = subprocess.run([sys.executable, "-m", "netdesign.cli", "design", "--objective", "lambda2", "--candidates",
                            "band:8:2", "--budget", "1e-300", "--solver", "scs"],
@@ -190,6 +191,7 @@ def test_ignored_or_misread_input_is_refused(capsys, argv, fragment):
     assert_error(*run(capsys, *argv), fragment)
 
 
+@pytest.mark.slow
 def test_plot_extension_chooses_the_format(tmp_path):
     r = nd.maximize_lambda2("complete:5", budget=5.0)
     svg, pdf, png = (nd.plot_design(r, tmp_path / name) for name in ("d.svg", "d.pdf", "d.png"))

@@ -124,6 +124,7 @@ def test_bound_below_sigma_max_of_random_feasible_designs(band, band_bound, seed
     assert band_bound.value <= _sigma(spec, w).max()
 
 
+@pytest.mark.slow
 def test_mean_bound_below_sum_of_variances(band):
     spec, budget = band
     r = risk_lower_bound(spec, budget, objective="mean")
@@ -135,6 +136,7 @@ def test_mean_bound_below_sum_of_variances(band):
     assert r.value <= r.reference_sigma_max
 
 
+@pytest.mark.slow
 def test_bound_with_fixed_edges_and_weight_bounds():
     spec = make_spec("band:8:2", min_weight=0.1, max_weight=3.0, fixed=[(0, 1, 0.5), (2, 4, 0.0)])
     budget = 12.0
@@ -149,6 +151,7 @@ def test_bound_with_fixed_edges_and_weight_bounds():
         assert r.value <= _sigma(spec, w).max()
 
 
+@pytest.mark.slow
 def test_bound_below_brute_force_optimum_on_tiny_instance():
     """n = 4, complete candidates (6 edges): dense search over the budget simplex."""
     spec = make_spec("complete:4")

@@ -20,6 +20,7 @@ def test_f_matches_independent_quadrature(frac, s2):
     assert got == pytest.approx(ref, rel=1e-9, abs=0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("dist", "s2"), [(1e-5, 0.99), (1e-5, 0.999), (1e-5, 1e-3)])
 def test_f_near_the_boundary_against_40_digit_quadrature(dist, s2):
     """Ill-conditioned corner (s2 -> 1): float64 quadrature cannot serve as reference there."""

@@ -69,6 +69,7 @@ def _brute_force(n: int, edges: np.ndarray, budget: float) -> float:
     (5, [(0, 1), (1, 2), (2, 3), (3, 4), (0, 4)], 4.0),
     (4, [(0, 1), (1, 2), (2, 3), (0, 3)], 1.5),
 ])
+@pytest.mark.slow
 def test_tiny_instances_against_brute_force(n, edges, budget):
     edges = np.array(edges)
     brute = _brute_force(n, edges, budget)

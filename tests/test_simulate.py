@@ -40,6 +40,7 @@ def _half(pair) -> float:
 # --------------------------------------------------------------------------- Monte Carlo against exact values
 
 
+@pytest.mark.slow
 def test_paper_four_cycle_random_weights_matches_steady_state(case):
     """sigma_j of the 4-cycle (weights in [0.8, 1.2]) against risk_core.steady_state."""
     graph = rc.with_random_weights(rc.graph_from_spec("pcycle:11:4"), 0.8, 1.2, seed=0)
@@ -109,6 +110,7 @@ def test_confidence_interval_covers_the_truth():
     assert covered >= 51
 
 
+@pytest.mark.slow
 def test_sample_risks_and_tail_probabilities():
     """Sample VaR/CVaR/EVaR intervals contain the Gaussian values; tails obey the Chernoff certificate."""
     r = simulate("pcycle:11:6", paths=400, horizon=40.0, seed=3, progress=False)
@@ -284,6 +286,7 @@ def test_rightmost_root_delay_free_limit():
     np.testing.assert_allclose(s, free, rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_burn_in_is_seven_slowest_time_constants(case):
     r = simulate("pcycle:11:4", paths=20, horizon=1.0, seed=0, progress=False)
     lam = rc.steady_state("pcycle:11:4").eigenvalues[1:]
@@ -411,6 +414,7 @@ def test_cli_bad_input_exits_2_with_one_line(argv, match, capsys):
     assert "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_cli_console_script_never_prints_a_traceback():
     proc = subprocess.run([sys.executable, "-m", "netdesign.cli", "simulate", "--dt", "0.004"],
                           check=False, capture_output=True, text=True, timeout=60)

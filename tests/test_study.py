@@ -215,6 +215,7 @@ def test_resume_reruns_lost_workers_only(tmp_path, monkeypatch):
     assert raw["key"].value_counts().max() == 1  # compacted: every row exactly once
 
 
+@pytest.mark.slow
 def test_study_cli_json_and_plot(tmp_path, capsys):
     path = write(tmp_path, BASIC.replace('budget = {start = 5, stop = 20, num = 3, scale = "log"}',
                                          "budget = [5.0, 20.0]\ntau = [0.01, 0.05]"))
