@@ -70,15 +70,22 @@ class RiskReport:
         return self.steady.sigma
 
     def worst(self, measure: str = "evar") -> float:
-        """``max_j`` of a measure (``"var"``, ``"cvar"`` or ``"evar"``) over the pairs.
+        """``max_j`` over the pairs of ``"sigma"`` or of a measure (``"var"``, ``"cvar"``, ``"evar"``).
 
         Raises
         ------
         InvalidParameterError
             For any other name (``"mean"`` used to raise a bare AttributeError).
+
+        Examples
+        --------
+        >>> r = assess_risk("pcycle:11:4")
+        >>> round(r.worst("sigma"), 4), r.worst("sigma") == max(p.sigma for p in r.pairs)
+        (0.4003, True)
         """
-        if not isinstance(measure, str) or measure not in MEASURES:
-            raise InvalidParameterError(f"measure must be one of {', '.join(MEASURES)}, got {measure!r}")
+        allowed = ("sigma", *MEASURES)
+        if not isinstance(measure, str) or measure not in allowed:
+            raise InvalidParameterError(f"measure must be one of {', '.join(allowed)}, got {measure!r}")
         return max(getattr(p, measure) for p in self.pairs)
 
     def to_dict(self) -> dict:

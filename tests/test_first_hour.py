@@ -131,7 +131,7 @@ def test_tiny_budget_is_a_clean_error_without_solver_text_on_stdout():
 
 
 def test_python_entry_points_raise_the_package_errors(tmp_path):
-    with pytest.raises(rc.InvalidParameterError, match="measure must be one of var, cvar, evar, got 'mean'"):
+    with pytest.raises(rc.InvalidParameterError, match="measure must be one of sigma, var, cvar, evar, got 'mean'"):
         rc.assess_risk("path:5").worst("mean")
     with pytest.raises(rc.GraphError, match="at least 2 x 2"):
         rc.assess_risk(np.zeros((0, 0)))
