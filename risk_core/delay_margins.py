@@ -184,10 +184,9 @@ def delay_margin(graph_or_eigenvalues: object, *, beta: float = 1 / 3, tau: floa
     lam = _eigenvalues(graph_or_eigenvalues)
     ceiling = stability_ceiling(beta, tau)
     lam_n = float(lam[-1]) if lam.size else 0.0
-    scale = max(1.0, lam_n)
     if lam.size < 2:
         raise InvalidParameterError(f"a platoon needs at least 2 vehicles, got {lam.size} eigenvalue(s)")
-    if lam[1] <= 1e-9 * scale:
+    if lam_n <= 0 or lam[1] <= 1e-9 * lam_n:  # relative, as in check_spectrum: tiny weights are not zero
         return DelayMargin(0.0, lam_n, None, beta, tau, False, 0.0, ceiling,
                            "the graph is disconnected: lambda_2 = 0 at every delay")
     t_max = float(mode_delay_margin(lam_n, beta))

@@ -174,8 +174,9 @@ def check_spectrum(eigenvalues: np.ndarray, *, beta: float, tau: float, zero_tol
     beta, tau : float
         Position gain and delay.
     zero_tol : float, default 1e-9
-        Eigenvalues below ``zero_tol * max(1, lambda_n)`` count as zero
-        (a disconnected graph).
+        Eigenvalues at or below ``zero_tol * lambda_n`` count as zero (a disconnected graph); the test
+        is relative, so a network of tiny weights (a budget of 1e-20) is not mistaken for a disconnected
+        one.
     """
     beta = check_positive("beta", beta)
     tau = check_positive("tau", tau)
@@ -186,7 +187,9 @@ def check_spectrum(eigenvalues: np.ndarray, *, beta: float, tau: float, zero_tol
     if beta * tau >= 1:
         return StabilityReport(False, 0.0, 2 if lam.size > 1 else None, float(lam[1]) if lam.size > 1 else None,
                                f"beta*tau = {beta * tau:g} >= 1: no eigenvalue is stable for this beta and tau")
-    scale = max(1.0, float(lam[-1]))
+    scale = float(lam[-1])
+    if scale <= 0:
+        return StabilityReport(False, ceiling, 2, float(lam[1]), "every eigenvalue is zero: the graph has no edges")
     for k in range(1, lam.size):
         if lam[k] <= zero_tol * scale:
             return StabilityReport(False, ceiling, k + 1, float(lam[k]),

@@ -242,3 +242,26 @@ def test_scs_stopped_at_a_limit_skips_the_tight_retry(monkeypatch):
     r = maximize_lambda2("complete:6", budget=15.0, solver="scs")
     assert [(a.solver, a.tight) for a in r.attempts] == [("scs", False), ("clarabel", False)]
     assert r.status == "optimal" and r.solver == "clarabel"
+
+
+@pytest.mark.parametrize("budget", [1e-10, 1e-30])
+def test_tiny_budgets_are_certified_and_scale_exactly(budget):
+    """max lambda_2 is homogeneous of degree 1 in (budget, weights) while the ceiling does not bind, so a
+    budget of 1e-30 must give the budget-1 optimum scaled by 1e-30 (it said 'disconnected' and failed)."""
+    from netdesign.design.lambda2.designer import maximize_lambda2
+
+    one = maximize_lambda2("band:10:2", budget=1.0)
+    tiny = maximize_lambda2("band:10:2", budget=budget)
+    assert tiny.certificate.status == "optimal"
+    assert tiny.lambda2 / budget == pytest.approx(one.lambda2, rel=1e-6)
+    assert tiny.risk.stable
+
+
+def test_tiny_weights_are_connected_but_missing_edges_are_not():
+    p = rc.PlatoonParameters()
+    lam = np.linalg.eigvalsh(rc.graph_from_spec("band:8:2").laplacian()) * 1e-25
+    assert rc.check_spectrum(lam, beta=p.beta, tau=p.tau).stable
+    split = np.concatenate([[0.0, 1e-40], lam[2:]])  # a second zero mode, at this tiny scale
+    rep = rc.check_spectrum(split, beta=p.beta, tau=p.tau)
+    assert not rep.stable and "disconnected" in rep.message
+    assert rc.delay_margin(lam).tau_max > 0

@@ -334,7 +334,10 @@ def lambda2_upper_bound(spec: DesignSpec, duals: Duals | CliqueDuals, budget: fl
     tr, shift, tr_y, fixed, a = _dual_terms(spec, duals)
     if not tr > 0:
         return math.inf
-    const = (shift + spec.ceiling * tr_y + fixed) / tr
+    # lambda_n <= max over edges of d_u + d_v <= 2 sum(w) <= 2 budget for every feasible point, so the
+    # ceiling multiplier may be priced at min(ceiling, 2 budget): at a budget of 1e-10 the stability
+    # ceiling (~157) would turn a dual residue of 1e-14 into a relative gap of 6e-4.
+    const = (shift + min(spec.ceiling, 2.0 * budget) * tr_y + fixed) / tr
     if spec.m == 0:
         return const
     hi = spec.implied_upper(budget)
@@ -397,11 +400,11 @@ def certify_design(spec: DesignSpec, weights: np.ndarray, *, budget: float | Non
         checks.append(Check(name, bool(ok), detail))
 
     enclosure = "" if spectrum.method == "dense" else f" (certified >= {lam2_lo:.10g}, sparse eigensolver)"
-    check("connected", lam2_lo > 1e-12 * max(1.0, lam_n), f"lambda_2 = {lam2:.10g}{enclosure}")
+    check("connected", lam_n > 0 and lam2_lo > 1e-12 * lam_n, f"lambda_2 = {lam2:.10g}{enclosure}")
     if budget is not None:
         check("budget", used <= budget * (1 + FEASIBILITY_RTOL), f"sum(w) = {used:.10g} <= budget {budget:.10g}")
     viol = float(max(0.0, np.max(spec.lower - w, initial=0.0), np.max(w - spec.upper, initial=0.0)))
-    scale = max(1.0, float(np.max(np.abs(w), initial=0.0)))
+    scale = float(np.max(np.abs(w), initial=0.0)) or 1.0  # relative: budgets of 1e-20 are legitimate
     check("bounds", viol <= FEASIBILITY_RTOL * scale, f"largest bound violation {viol:.3g}")
     check("ceiling", lam_n_hi <= spec.ceiling * (1 + FEASIBILITY_RTOL),
           f"lambda_n = {lam_n_hi:.10g} <= {spec.ceiling_mode} ceiling {spec.ceiling:.10g}")

@@ -68,7 +68,7 @@ def _spectrum(spec: DesignSpec, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _pair_rows(spec: DesignSpec, w: np.ndarray, grid, poles: np.ndarray) -> list[_Row]:
     """One proven minorant ``psi_j <= F`` on ``(0, ceiling]`` per pair, fitted to its measure at ``w``."""
     lam, q = _spectrum(spec, w)
-    if lam[1] <= 1e-12 * max(1.0, lam[-1]):
+    if lam[-1] <= 0 or lam[1] <= 1e-12 * lam[-1]:
         return []
     e = _pair_matrix(spec.n)
     mass = (q[1:, 1:] - q[:-1, 1:]) ** 2
