@@ -187,3 +187,26 @@ def test_inaccurate_design_is_printed_and_exits_1(capsys, monkeypatch):
 def test_help_lists_the_design_commands(capsys):
     code, out, _ = run(capsys, "--help")
     assert code == 0 and "design" in out and "budgets" in out
+
+
+@pytest.mark.parametrize("extra", [[], ["--objective", "lambda2"]])
+def test_design_refuses_a_long_estimate_before_any_work(capsys, extra):
+    """Like simulate: an estimate above --time-limit is one error line (exit 2) carrying the estimate, and the
+    refusal comes before the design starts (band:1500:5 runs for minutes; its refusal takes no solve)."""
+    import time
+
+    from netdesign.design.riskmin.starts import estimate_risk_seconds
+    from netdesign.design.spec import make_spec
+
+    assert estimate_risk_seconds(make_spec("band:1500:5"), 3) > 5.0  # what the gate compares
+    t0 = time.perf_counter()
+    code, out, err = run(capsys, "design", "--candidates", "band:1500:5", "--budget", "15000", "--time-limit", "0.01",
+                         *extra)
+    assert time.perf_counter() - t0 < 30
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and "design: estimated run time about" in err and "pass --yes" in err, err
+
+
+def test_design_time_limit_must_be_positive(capsys):
+    code, _, err = run(capsys, "design", "--budget", "10", "--time-limit", "-1")
+    assert code == 2 and "--time-limit must be a positive number" in err

@@ -21,7 +21,7 @@ import sys
 
 import numpy as np
 
-from netdesign.cli.common import num
+from netdesign.cli.common import add_long_run_options, num
 
 __all__ = ["design_options", "format_design", "format_risk_design", "register", "write_output"]
 
@@ -99,6 +99,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "(missing directories are created)")
     p.add_argument("--plot", metavar="FILE.png", help="draw the designed network and its spectrum (missing "
                    "directories are created; the extension chooses the format: .png, .pdf, .svg, ...)")
+    add_long_run_options(p)
     p.set_defaults(func=cmd_design)
 
 
@@ -170,6 +171,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     if args.spacing_target is not None and args.spacing_target < 0:
         raise rc.InvalidParameterError(f"--spacing-target must be >= 0, got {args.spacing_target:g}")
     robust = _robust_ceiling(args, problem, objective)
+    _check_run_time(args, problem, objective)
     result = design_from_problem(problem, candidates=args.candidates, budget=args.budget,
                                  target_lambda2=args.target_lambda2, target_risk=args.target_risk,
                                  ceiling=args.ceiling if robust is None else robust.value,
@@ -219,6 +221,36 @@ def cmd_design(args: argparse.Namespace) -> int:
                          f"{result.kkt_residual:.2g}); try --random-starts, or use it with its reported values\n")
         return 1
     return 0
+
+
+def _check_run_time(args: argparse.Namespace, problem, objective: str) -> None:
+    """Refuse a design estimated beyond the long-run limit (``--yes``, ``--time-limit``), before it starts.
+
+    Only a budget goal has an estimate (a target's bisection solves an unknown number of designs).
+    """
+    from netdesign.cli.common import run_time_limit
+    from netdesign.design.from_problem import problem_settings
+    from netdesign.design.spec import make_spec
+    from risk_core._validation import check_run_time
+
+    limit = run_time_limit(args)
+    budget_goal = args.budget is not None or (args.target_lambda2 is None and args.target_risk is None
+                                              and "budget" in problem.design)
+    if limit is None or not budget_goal:
+        return
+    settings = problem_settings(problem, candidates=args.candidates, min_weight=args.min_weight,
+                                max_weight=args.max_weight)
+    spec = make_spec(settings["candidates"], params=settings["params"], min_weight=settings["min_weight"],
+                     max_weight=settings["max_weight"], fixed=settings["fixed"])
+    if objective == "risk":
+        from netdesign.design.riskmin.starts import estimate_risk_seconds
+
+        seconds = estimate_risk_seconds(spec, 3 if args.random_starts is None else args.random_starts)
+    else:
+        from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
+
+        seconds = estimate_seconds(spec, choose_formulation(spec))
+    check_run_time("design", seconds, limit)
 
 
 def _robust_ceiling(args: argparse.Namespace, problem, objective: str):

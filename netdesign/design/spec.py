@@ -21,6 +21,7 @@ from numbers import Real
 from typing import Literal
 
 import numpy as np
+import scipy.linalg
 import scipy.sparse as sp
 
 import risk_core as rc
@@ -370,7 +371,11 @@ def make_spec(candidates: object, *, params: rc.PlatoonParameters | None = None,
 
 def _check_static(spec: DesignSpec) -> None:
     """Conflicts that no goal can resolve."""
-    lam_min = np.linalg.eigvalsh(spec.laplacian(spec.lower))[-1]
+    low = spec.laplacian(spec.lower)
+    # lambda_n <= 2 max degree: the full eigendecomposition (50 s at 4000 vehicles) only when that can exceed
+    lam_min = 2.0 * float(np.max(np.diag(low), initial=0.0))
+    if lam_min > spec.ceiling:
+        lam_min = float(scipy.linalg.eigh(low, eigvals_only=True, subset_by_index=[spec.n - 1, spec.n - 1])[0])
     if lam_min > spec.ceiling:
         raise InfeasibleDesignError(
             f"the fixed edges and the minimum weights alone give lambda_n = {lam_min:.6g}, above the "
