@@ -303,14 +303,15 @@ def delay_integral_derivative(s1: np.ndarray | float, s2: np.ndarray | float) ->
 def delay_integral_and_derivative(s1: np.ndarray, s2: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
     """``f`` and ``df/ds1`` together from one complex-step evaluation (arrays only).
 
-    The real part of ``f(s1 + ih)`` is ``f(s1) + O(h**2)`` with ``h = 1e-20``: exact to
-    rounding. ``(inf, nan)`` outside S.
+    The real part of ``f(s1 + ih)`` is ``f(s1) + O(h**2)`` with ``h = 1e-20 min(1, s1)``: exact to
+    rounding (a step relative to ``s1``, so that ``s1 = 1e-22`` is not swamped by it). ``(inf, nan)``
+    outside S.
     """
     flat1, flat2, shape, ok, precise = _prepare(s1, s2)
     val = np.full(flat1.shape, np.inf)
     der = np.full(flat1.shape, np.nan)
     if ok.any():
-        h = 1e-20
+        h = 1e-20 * np.minimum(1.0, flat1[ok])
         z = 2.0 * np.pi * _variance(flat1[ok] + 1j * h, flat2[ok], precise[ok])
         val[ok] = z.real
         der[ok] = z.imag / h

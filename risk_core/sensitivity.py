@@ -213,8 +213,8 @@ def pair_spectrum(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: float 
     c1 = variance_constant(tau=tau, g=g)
     infinite = PairSpectrum(lam, q, np.full(n - 1, np.inf), False, None, None, c1)
     # The constant vector is always an eigenvector for 0; a connected graph has only one zero mode.
-    scale = max(float(lam[-1]), 1.0)
-    if n < 2 or lam[1] <= 1e-12 * scale:
+    scale = float(lam[-1])  # relative: a budget of 1e-20 gives tiny, not zero, eigenvalues
+    if n < 2 or scale <= 0 or lam[1] <= 1e-12 * scale:
         return infinite
     lam_nz, q_nz = lam[1:], q[:, 1:]
     f, df = delay_integral_and_derivative(lam_nz * tau, beta * tau)

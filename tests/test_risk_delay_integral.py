@@ -125,3 +125,17 @@ def test_memory_stays_flat_on_many_points():
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     assert np.all(np.isfinite(out)) and peak < 150e6  # unchunked: about 800 MB
+
+
+def test_complex_step_derivative_at_tiny_s1():
+    """The complex step was a fixed h = 1e-20, larger than s1 = 1e-22: f came out negative (-9.5e42 for
+    9.5e46), so designs at budgets of 1e-20 crashed. Now f matches delay_integral and df/ds1 central
+    differences from 1e-60 to 1."""
+    from risk_core.delay_integral import delay_integral_and_derivative
+
+    x = np.array([1e-60, 1e-22, 1e-18, 1e-12, 1e-6, 1e-2, 1.0])
+    f, df = delay_integral_and_derivative(x, 1 / 300)
+    np.testing.assert_allclose(f, rc.delay_integral(x, 1 / 300), rtol=1e-14)
+    h = 1e-6 * x
+    central = (rc.delay_integral(x + h, 1 / 300) - rc.delay_integral(x - h, 1 / 300)) / (2 * h)
+    np.testing.assert_allclose(df, central, rtol=1e-8)
