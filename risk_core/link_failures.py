@@ -22,18 +22,25 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
+from risk_core._downdate_variances import MIN_SCHUR, downdate_variances, spectrum_floor
 from risk_core._secular import secular_downdate
 from risk_core.delay_integral import delay_integral
+from risk_core.expansion import CertifiedExpansion, certified_expansion
 from risk_core.graphs import PlatoonGraph, as_graph
 from risk_core.measures import evar
 from risk_core.parameters import PlatoonParameters
 from risk_core.serialization import json_ready
 from risk_core.statistics import steady_state, variance_constant
 
-__all__ = ["ContingencyReport", "LinkFailure", "contingency"]
+__all__ = ["METHODS", "ContingencyReport", "LinkFailure", "contingency"]
+
+#: ``method=`` values of :func:`contingency`.
+METHODS = ("rank-one", "secular", "full")
 
 #: Relative tolerance of the residual ``|(D - z z^T) v - x v|_max / lambda_n`` and of the orthogonality
 #: probe ``|V^T V r - r|_max / |r|_max``; a failure above it is recomputed from scratch. Gu-Eisenstat vectors
@@ -63,7 +70,7 @@ class LinkFailure:
         1-based pair attaining ``sigma_max`` (None when every pair is infinite).
     note : str
         ``""``, or why the risk is infinite (a bridge: the two sides are named).
-    method : {"rank-one", "recomputed", "bridge"}
+    method : {"rank-one", "secular", "recomputed", "full", "bridge"}
         How the numbers were obtained.
     """
 
@@ -130,12 +137,16 @@ def contingency(graph: object, params: PlatoonParameters | None = None, *, metho
         Anything :func:`risk_core.as_graph` accepts.
     params : PlatoonParameters, optional
         Default: the paper's case study.
-    method : {"rank-one", "full"}, default "rank-one"
-        ``rank-one``: secular equation and Loewner eigenvectors from one eigendecomposition of ``L``,
-        with a residual check per failure; ``full``: one dense eigendecomposition per failure (the
-        reference the tests and the benchmark compare with).
+    method : {"rank-one", "secular", "full"}, default "rank-one"
+        ``rank-one``: from one eigendecomposition of ``L``, every failure's pair variances as low-rank
+        corrections (Sherman-Morrison for the poles of ``F``, a Chebyshev divided difference for the rest)
+        with the certified expansion of ``F`` (relative error about 3e-11, proven) and a rounding check per
+        failure; where the expansion is unavailable (spectrum at the stability ceiling) it falls back to
+        ``secular``: secular equation and Loewner eigenvectors per failure, with an eigen-residual check;
+        ``full``: one dense eigendecomposition and exact ``f`` per failure (the reference the tests and the
+        benchmark compare with). Failures that fail their check are recomputed as in ``full``.
     seed : int, default 0
-        Seed of the orthogonality probe vectors.
+        Seed of the orthogonality probe vectors (``secular``).
 
     Returns
     -------
@@ -149,39 +160,91 @@ def contingency(graph: object, params: PlatoonParameters | None = None, *, metho
     >>> r2 = contingency("path:4")
     >>> r2.bridges, r2.worst.sigma_max
     (3, inf)
+    >>> r3, r4 = contingency("band:12:3"), contingency("band:12:3", method="full")
+    >>> bool(abs(r3.worst.sigma_max / r4.worst.sigma_max - 1) < 1e-9)
+    True
     """
     from risk_core.exceptions import InvalidParameterError
 
-    if method not in ("rank-one", "full"):
-        raise InvalidParameterError(f"method must be 'rank-one' or 'full', got {method!r}")
+    if method not in METHODS:
+        raise InvalidParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     start = time.perf_counter()
     p = params or PlatoonParameters()
     pg = as_graph(graph)
-    nominal = steady_state(pg, tau=p.tau, beta=p.beta, g=p.g)
-    nom_sigma = float(np.max(nominal.sigma)) if pg.n > 1 else 0.0
-    bridge_notes = _bridge_notes(pg)
-    sigma = np.full(len(pg.weights), np.nan)
-    pairs = np.full(len(pg.weights), -1)
-    notes = [""] * len(pg.weights)
-    methods = ["rank-one"] * len(pg.weights)
-    todo = [i for i in range(len(pg.weights)) if i not in bridge_notes]
-    for i, note in bridge_notes.items():
-        sigma[i], notes[i], methods[i] = np.inf, note, "bridge"
-    if method == "rank-one" and nominal.n_components == 1 and todo:
-        redo = _rank_one(pg, p, todo, sigma, pairs, notes, np.random.default_rng(seed))
-    else:
+    with threadpool_limits(limits=1):  # small dense blocks: BLAS threads only contend
+        nominal = steady_state(pg, tau=p.tau, beta=p.beta, g=p.g)
+        nom_sigma = float(np.max(nominal.sigma)) if pg.n > 1 else 0.0
+        bridge_notes = _bridge_notes(pg)
+        sigma = np.full(len(pg.weights), np.nan)
+        pairs = np.full(len(pg.weights), -1)
+        notes = [""] * len(pg.weights)
+        methods = [method] * len(pg.weights)
+        todo = [i for i in range(len(pg.weights)) if i not in bridge_notes]
+        for i, note in bridge_notes.items():
+            sigma[i], notes[i], methods[i] = np.inf, note, "bridge"
         redo = todo
-    for i in redo:
-        sigma[i], pairs[i], notes[i] = _recompute(pg, p, i)
-        methods[i] = "recomputed" if method == "rank-one" else "full"
+        if method != "full" and nominal.n_components == 1 and todo:
+            lam, q = np.linalg.eigh(pg.laplacian())
+            redo, left = (_downdate(pg, p, lam, q, todo, sigma, pairs) if method == "rank-one" else ([], todo))
+            for i in left:
+                methods[i] = "secular"
+            if left:
+                redo += _rank_one(pg, p, lam, q, left, sigma, pairs, notes, np.random.default_rng(seed))
+        for i in redo:
+            sigma[i], pairs[i], notes[i] = _recompute(pg, p, i)
+            methods[i] = "recomputed" if method != "full" else "full"
     ev = np.atleast_1d(evar(sigma, d=p.d, c=p.c, eps=p.eps))
     failures = [LinkFailure((int(pg.edges[i, 0]), int(pg.edges[i, 1])), float(pg.weights[i]), float(sigma[i]),
                             float(ev[i]), None if pairs[i] < 0 else int(pairs[i]) + 1, notes[i], methods[i])
                 for i in range(len(pg.weights))]
     failures.sort(key=lambda f: (-f.sigma_max, f.edge))
     return ContingencyReport(tuple(failures), nom_sigma, float(evar(nom_sigma, d=p.d, c=p.c, eps=p.eps)),
-                             len(bridge_notes), len(redo) if method == "rank-one" else 0,
+                             len(bridge_notes), len(redo) if method != "full" else 0,
                              time.perf_counter() - start)
+
+
+@lru_cache(maxsize=32)
+def _expansion(lam_low: float, lam_high: float, tau: float, beta: float) -> CertifiedExpansion | None:
+    return certified_expansion(lam_low, lam_high, tau=tau, beta=beta)
+
+
+def _covering_expansion(lam_low: float, lam_high: float, tau: float, beta: float) -> CertifiedExpansion | None:
+    """A certified expansion on an interval containing ``[lam_low, lam_high]``, rounded outwards so that
+    repeated calls (designs, studies) reuse it."""
+    lo = 2.0 ** np.floor(np.log2(lam_low))
+    hi = float(np.ceil(lam_high * 1024.0 / 2.0 ** np.floor(np.log2(lam_high))) * 2.0 ** np.floor(np.log2(lam_high))
+               / 1024.0)
+    return _expansion(lo, hi, tau, beta) or _expansion(lam_low, lam_high, tau, beta)
+
+
+def _downdate(pg: PlatoonGraph, p: PlatoonParameters, lam: np.ndarray, q: np.ndarray, todo: list[int],
+              sigma: np.ndarray, pairs: np.ndarray) -> tuple[list[int], list[int]]:
+    """The ``rank-one`` path: fill ``sigma``/``pairs``; return (to recompute, left for the secular path)."""
+    d, q_nz = lam[1:], q[:, 1:]
+    if d.size == 0 or d[0] <= 0:
+        return [], todo
+    edges = pg.edges[todo]
+    z_all = np.sqrt(pg.weights[todo])[:, None] * (q_nz[edges[:, 0]] - q_nz[edges[:, 1]])
+    schur, floor = spectrum_floor(d, z_all)
+    usable = schur >= MIN_SCHUR
+    if not usable.any():
+        return list(todo), []
+    # every spectrum after a failure lies in [floor, lambda_n] (Schur bound below, interlacing above)
+    expansion = _covering_expansion(float(floor[usable].min()), float(d[-1]) * (1 + 1e-12), p.tau, p.beta)
+    if expansion is None:  # lambda_n too close to (or above) the stability ceiling
+        return [], todo
+    coords = q_nz[1:, :] - q_nz[:-1, :]
+    rows = np.flatnonzero(usable)
+    out = downdate_variances(d, coords, z_all[rows], expansion, variance_constant(tau=p.tau, g=p.g))
+    redo = [todo[r] for r in np.flatnonzero(~usable)]
+    for k, r in enumerate(rows):
+        i = todo[r]
+        if out.ok[k]:
+            sigma[i] = float(np.sqrt(out.variance[k].max()))
+            pairs[i] = int(np.argmax(out.variance[k]))
+        else:
+            redo.append(i)
+    return redo, []
 
 
 def _bridge_notes(pg: PlatoonGraph) -> dict[int, str]:
@@ -222,10 +285,9 @@ def _recompute(pg: PlatoonGraph, p: PlatoonParameters, i: int) -> tuple[float, i
     return s, pair, note
 
 
-def _rank_one(pg: PlatoonGraph, p: PlatoonParameters, todo: list[int], sigma: np.ndarray, pairs: np.ndarray,
-              notes: list[str], rng: np.random.Generator) -> list[int]:
-    """Fill ``sigma``/``pairs``/``notes`` for the failures in ``todo``; return those to recompute."""
-    lam, q = np.linalg.eigh(pg.laplacian())
+def _rank_one(pg: PlatoonGraph, p: PlatoonParameters, lam: np.ndarray, q: np.ndarray, todo: list[int],
+              sigma: np.ndarray, pairs: np.ndarray, notes: list[str], rng: np.random.Generator) -> list[int]:
+    """The ``secular`` path: fill ``sigma``/``pairs``/``notes`` for ``todo``; return those to recompute."""
     d = lam[1:]
     q_nz = q[:, 1:]
     coords = q_nz[1:, :] - q_nz[:-1, :]  # P^T: (pairs, modes)

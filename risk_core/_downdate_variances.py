@@ -1,0 +1,214 @@
+r"""Pair variances after rank-one Laplacian downdates, without any eigendecomposition of the new Laplacian.
+
+The numerics of :func:`risk_core.contingency` (``method="rank-one"``). In the eigenbasis of the nominal
+Laplacian (non-zero modes ``D = diag(d)``, pair coordinates ``G = E^T Q``, ``(pairs, N)``), removing a
+link is ``A' = D - z z^T`` with ``z = sqrt(w_e) Q^T b_e``, and every pair variance after the failure is
+
+.. math:: \sigma_j'^2 = c_1\, g_j^T F(A') g_j .
+
+``F`` is replaced by the certified expansion of :mod:`risk_core.expansion`,
+``r(lambda) = a0 / (lambda tau)^2 + a1 / (lambda tau) + Q(lambda tau)`` with ``|r - F| <= eta F`` on an
+interval that contains the spectrum of every ``A'`` (proven: see :func:`spectrum_floor`). Since
+``sigma_j'^2`` is a positive combination of values of ``F``, the ``r``-value is within ``eta`` of it
+relatively. Each piece of ``r(A')`` is a low-rank change of ``r(D)``:
+
+* poles (Sherman-Morrison): with ``y = D^{-1} z`` and ``gamma = 1 / (1 - z^T y)``,
+  ``A'^{-1} = D^{-1} + gamma y y^T`` and
+  ``A'^{-2} = D^{-2} + gamma (D^{-1} y y^T + y y^T D^{-1}) + gamma^2 |y|^2 y y^T``;
+* the polynomial (a Chebyshev series ``Q = sum_k q_k T_k`` in ``X = 2 tau lambda / S - 1``): for the
+  bivariate divided difference ``(Q(x) - Q(y)) / (x - y) = sum_{a,c} K_ac T_a(x) T_c(y)`` (an exact
+  polynomial identity, so it holds with the left factor ``X'`` and the right factor ``X``
+  substituted in that order),
+  ``Q(X') - Q(X) = sum_{a,c} K_ac T_a(X') (X' - X) T_c(X) = -sum_{a,c} K_ac (T_a(X') z_x)(T_c(X) z_x)^T``.
+
+So per failure only ``2m + 1`` vectors (``m`` the degree of ``Q``) are formed, ``O(m N)`` work, and their
+pair coordinates come from one BLAS-3 product ``(block of failures) x G^T``; repeated eigenvalues and
+zero components of ``z`` (deflation in the secular approach) need no special treatment.
+
+The rounding of every term is estimated a posteriori (a first-order bound with the terms' magnitudes);
+a failure whose estimate exceeds :data:`ROUNDING_RTOL`, or whose downdate is nearly singular
+(``1 - z^T D^{-1} z <`` :data:`MIN_SCHUR`: the link is nearly a bridge), is reported for exact
+recomputation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from risk_core.expansion import CertifiedExpansion
+
+__all__ = ["MIN_SCHUR", "ROUNDING_RTOL", "DowndateVariances", "chebyshev_divided_difference",
+           "downdate_variances", "spectrum_floor"]
+
+#: Smallest accepted ``1 - w_e R_eff(e) = 1 - z^T D^{-1} z``; below it ``gamma`` loses too many digits.
+MIN_SCHUR = 1e-4
+#: Largest accepted estimated rounding error of the computed ``sigma_j'^2``, relative to ``max_j sigma_j'^2``
+#: (so ``sigma_max`` is within about half of it relatively).
+ROUNDING_RTOL = 1e-10
+_EPS = np.finfo(float).eps
+_BLOCK_ELEMENTS = 2_000_000  # entries of one (block, 2m + 1, N) array
+
+
+def chebyshev_divided_difference(coef: np.ndarray) -> np.ndarray:
+    """``K`` with ``(p(x) - p(y)) / (x - y) = sum_{a,c} K[a, c] T_a(x) T_c(y)`` for ``p = sum_k coef[k] T_k``.
+
+    From ``T_{n+1}(x) - T_{n+1}(y) = 2 x (T_n(x) - T_n(y)) + 2 (x - y) T_n(y) - (T_{n-1}(x) - T_{n-1}(y))``:
+    ``K_{n+1} = 2 x K_n + 2 e_0 e_n^T - K_{n-1}`` with ``x T_a = (T_{a+1} + T_{|a-1|}) / 2``; integer arithmetic
+    up to the final combination, so ``K`` is exact to rounding.
+
+    Parameters
+    ----------
+    coef : ndarray, shape (m + 1,)
+        Chebyshev coefficients of ``p`` (degree ``m``).
+
+    Returns
+    -------
+    ndarray, shape (m, m)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from numpy.polynomial import chebyshev as cheb
+    >>> c = np.array([0.5, -1.0, 0.25, 2.0])
+    >>> k = chebyshev_divided_difference(c)
+    >>> x, y = 0.3, -0.7
+    >>> lhs = (cheb.chebval(x, c) - cheb.chebval(y, c)) / (x - y)
+    >>> bool(abs(cheb.chebval(x, k @ cheb.chebvander(np.array([y]), 2)[0]) - lhs) < 1e-14)
+    True
+    """
+    coef = np.asarray(coef, dtype=float)
+    m = max(coef.size - 1, 0)
+    out = np.zeros((m, m))
+    prev, cur = np.zeros((m + 1, m + 1)), np.zeros((m + 1, m + 1))
+    if m >= 1:
+        cur[0, 0] = 1.0  # (T_1(x) - T_1(y)) / (x - y) = 1
+        out += coef[1] * cur[:m, :m]
+    for n in range(1, m):
+        times_x = np.zeros_like(cur)  # x * sum_a cur[a, c] T_a(x)
+        times_x[1:, :] += 0.5 * cur[:-1, :]
+        times_x[:-1, :] += 0.5 * cur[1:, :]
+        times_x[1, :] += 0.5 * cur[0, :]  # x T_0 = T_1: the a = 0 row gave T_1 / 2 above, add the other half
+        nxt = 2.0 * times_x - prev
+        nxt[0, n] += 2.0
+        prev, cur = cur, nxt
+        out += coef[n + 1] * cur[:m, :m]
+    return out
+
+
+def spectrum_floor(d: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(schur, floor)`` per row of ``z``: ``1 - z^T D^{-1} z`` and a proven lower bound of ``lambda_min(D - z z^T)``.
+
+    For ``0 <= t < d_1``, ``D - z z^T - t I`` is positive definite iff ``z^T (D - t)^{-1} z < 1`` (Schur
+    complement), and ``1 / (d_i - t) <= (1 / d_i) d_1 / (d_1 - t)`` for ``d_i >= d_1``; so
+    ``lambda_min > schur * d_1`` whenever ``schur > 0``. The floor returned is that value less a rounding margin.
+    """
+    schur = 1.0 - np.einsum("bi,bi->b", z, z / d[None, :])
+    margin = 64 * d.size * _EPS
+    floor = np.maximum(schur - margin, 0.0) * float(d[0]) * (1.0 - margin)
+    return schur, floor
+
+
+@dataclass(frozen=True)
+class DowndateVariances:
+    """Per failure: ``c1 g_j^T r(A') g_j`` for every pair, and whether it passed the checks."""
+
+    variance: np.ndarray  # (B, pairs)
+    ok: np.ndarray  # (B,) bool
+    rounding: np.ndarray  # (B,) estimated rounding error of every pair, relative to the largest variance
+
+
+def downdate_variances(d: np.ndarray, coords: np.ndarray, z: np.ndarray, expansion: CertifiedExpansion,
+                       c1: float) -> DowndateVariances:
+    """Pair variances ``c1 g_j^T r(D - z_b z_b^T) g_j`` for a batch of downdates ``z_b`` (see the module notes).
+
+    Parameters
+    ----------
+    d : ndarray, shape (N,)
+        Non-zero nominal eigenvalues (any order, repeats allowed).
+    coords : ndarray, shape (pairs, N)
+        ``G = E^T Q``: pair coordinates on those modes.
+    z : ndarray, shape (B, N)
+        Downdate vectors ``sqrt(w_e) Q^T b_e``.
+    expansion : CertifiedExpansion
+        Must cover the spectra of every ``D - z_b z_b^T`` (the caller checks with :func:`spectrum_floor`).
+    c1 : float
+        ``g^2 tau^3 / (2 pi)``.
+
+    Returns
+    -------
+    DowndateVariances
+    """
+    tau = expansion.tau
+    alpha = 2.0 * tau / expansion.s_high
+    dx = alpha * d - 1.0
+    m = max(expansion.q_coef.size - 1, 0)
+    kmat = chebyshev_divided_difference(expansion.q_coef)
+    cheb_d = np.empty((max(m, 1), d.size))  # T_c(dx), c < m
+    cheb_d[0] = 1.0
+    if m > 1:
+        cheb_d[1] = dx
+    for c in range(2, m):
+        cheb_d[c] = 2.0 * dx * cheb_d[c - 1] - cheb_d[c - 2]
+    base = (coords * coords) @ expansion(d)  # g_j^T r(D) g_j
+    block = max(1, _BLOCK_ELEMENTS // ((2 * m + 3) * d.size))
+    parts = [_block(d, coords, z[lo:lo + block], expansion, kmat, cheb_d[:m], dx, alpha, base, m)
+             for lo in range(0, z.shape[0], block)]
+    var = c1 * np.concatenate([p[0] for p in parts]) if parts else np.zeros((0, coords.shape[0]))
+    rounding = np.concatenate([p[1] for p in parts]) if parts else np.zeros(0)
+    schur = np.concatenate([p[2] for p in parts]) if parts else np.zeros(0)
+    ok = (schur >= MIN_SCHUR) & (rounding <= ROUNDING_RTOL) & np.all(np.isfinite(var) & (var > 0), axis=1)
+    return DowndateVariances(var, ok, rounding)
+
+
+def _block(d, coords, z, expansion, kmat, cheb_d, dx, alpha, base, m):
+    """One block of failures: ``(g_j^T r(A') g_j, estimated relative rounding, schur)``."""
+    bsz, n = z.shape
+    schur = 1.0 - np.einsum("bi,bi->b", z, z / d[None, :])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gamma = 1.0 / schur
+    y1 = z / d[None, :]
+    zx = np.sqrt(alpha) * z
+    cols = [y1, y1 / d[None, :]]
+    krylov = np.empty((bsz, m, n))  # T_a(X') z_x, by the three-term recurrence (|X'| <= 1: stable)
+    if m:
+        krylov[:, 0] = zx
+    if m > 1:
+        krylov[:, 1] = dx * zx - zx * np.einsum("bi,bi->b", zx, zx)[:, None]
+    for a in range(2, m):
+        v = krylov[:, a - 1]
+        krylov[:, a] = 2.0 * (dx * v - zx * np.einsum("bi,bi->b", zx, v)[:, None]) - krylov[:, a - 2]
+    stack = np.concatenate([np.stack(cols, axis=1), cheb_d[None, :, :] * zx[:, None, :], krylov[:, 1:]], axis=1)
+    proj = np.matmul(stack.reshape(-1, n), coords.T).reshape(bsz, stack.shape[1], -1)  # (B, 2m + 1, pairs)
+    g1, g2 = proj[:, 0], proj[:, 1]
+    gt = proj[:, 2:2 + m]
+    gv = np.concatenate([gt[:, :1], proj[:, 2 + m:]], axis=1) if m else gt
+    y1sq = np.einsum("bi,bi->b", y1, y1)
+    a0t, a1t = expansion.a0 / expansion.tau**2, expansion.a1 / expansion.tau
+    gm = gamma[:, None]
+    pole2 = 2.0 * gm * g2 * g1 + (gm * gm * y1sq[:, None]) * g1 * g1
+    pole1 = gm * g1 * g1
+    kv = np.einsum("ac,baj->bcj", kmat, gv)
+    poly = -np.einsum("bcj,bcj->bj", kv, gt)
+    total = base[None, :] + a0t * pole2 + a1t * pole1 + poly
+    # first-order rounding estimate: GEMM errors (|g_j| = sqrt 2), gamma's relative error, term magnitudes
+    # componentwise dot-product bound n eps |G| |x| for every projected column
+    delta = (n * _EPS) * np.matmul(np.abs(stack).reshape(-1, n), np.abs(coords).T).reshape(proj.shape)
+    d1, d2 = delta[:, 0], delta[:, 1]
+    dt = delta[:, 2:2 + m]
+    dv = np.concatenate([delta[:, 2:3], delta[:, 2 + m:]], axis=1) * (1 + np.arange(m))[None, :, None]
+    rel_gamma = (4.0 * n * _EPS / np.maximum(schur, 1e-300))[:, None]
+    size2 = 2.0 * gm * np.abs(g2 * g1) + gm * gm * y1sq[:, None] * g1 * g1
+    err_pole = (abs(a0t) * (2.0 * gm * (np.abs(g2) * d1 + np.abs(g1) * d2)
+                            + gm * gm * y1sq[:, None] * 2.0 * np.abs(g1) * d1 + 2.0 * rel_gamma * size2)
+                + abs(a1t) * gm * (2.0 * np.abs(g1) * d1 + rel_gamma * g1 * g1))
+    akv = np.einsum("ac,baj->bcj", np.abs(kmat), np.abs(gv) + dv)
+    err_poly = np.einsum("bcj,bcj->bj", akv, np.abs(gt) + dt) - np.einsum(
+        "ac,baj,bcj->bj", np.abs(kmat), np.abs(gv), np.abs(gt)) + 4 * m * _EPS * np.einsum(
+        "bcj,bcj->bj", akv, np.abs(gt))
+    magnitude = np.abs(base)[None, :] + abs(a0t) * size2 + abs(a1t) * pole1 + np.abs(poly)
+    err = err_pole + err_poly + 8.0 * _EPS * magnitude
+    with np.errstate(divide="ignore", invalid="ignore"):  # relative to the largest variance: what sigma_max needs
+        rounding = np.where(np.all(total > 0, axis=1), err.max(axis=1) / total.max(axis=1), np.inf)
+    return total, rounding, schur
