@@ -48,7 +48,7 @@ MIN_SCHUR = 1e-4
 #: (so ``sigma_max`` is within about half of it relatively).
 ROUNDING_RTOL = 1e-10
 _EPS = np.finfo(float).eps
-_BLOCK_ELEMENTS = 2_000_000  # entries of one (block, 2m + 1, N) array
+_BLOCK_ELEMENTS = 2_000_000  # entries of one (block, m + 2, N) array
 
 
 def chebyshev_divided_difference(coef: np.ndarray) -> np.ndarray:
@@ -152,7 +152,7 @@ def downdate_variances(d: np.ndarray, coords: np.ndarray, z: np.ndarray, expansi
     for c in range(2, m):
         cheb_d[c] = 2.0 * dx * cheb_d[c - 1] - cheb_d[c - 2]
     base = (coords * coords) @ expansion(d)  # g_j^T r(D) g_j
-    block = max(1, _BLOCK_ELEMENTS // ((2 * m + 3) * d.size))
+    block = max(1, _BLOCK_ELEMENTS // ((m + 2) * d.size))
     parts = [_block(d, coords, z[lo:lo + block], expansion, kmat, cheb_d[:m], dx, alpha, base, m)
              for lo in range(0, z.shape[0], block)]
     var = c1 * np.concatenate([p[0] for p in parts]) if parts else np.zeros((0, coords.shape[0]))
@@ -162,53 +162,86 @@ def downdate_variances(d: np.ndarray, coords: np.ndarray, z: np.ndarray, expansi
     return DowndateVariances(var, ok, rounding)
 
 
+def _krylov_coefficients(mu: np.ndarray, m: int) -> np.ndarray:
+    """``R[b, a, c]`` with ``T_a(X') z_x = sum_c R[b, a, c] T_c(X) z_x`` (``X' = X - z_x z_x^T``), ``a, c < m``.
+
+    The Krylov spaces of ``X`` and ``X'`` on ``z_x`` coincide. With ``t_c = T_c(X) z_x``: ``X t_c =
+    (t_{c+1} + t_{|c-1|}) / 2`` and ``z_x^T v = sum_c R_c mu_c`` (``mu_c = z_x^T t_c``, Chebyshev moments), so
+    ``v_{a+1} = 2 X' v_a - v_{a-1}`` is a recurrence on the coefficient rows.
+    """
+    bsz = mu.shape[0]
+    r = np.zeros((bsz, m, m + 1))
+    if m == 0:
+        return r[:, :, :0]
+    r[:, 0, 0] = 1.0
+
+    def times_x_prime(row):  # coefficients of X' v for v = sum_c row_c t_c
+        out = np.zeros_like(row)
+        out[:, 1:] += 0.5 * row[:, :-1]
+        out[:, :-1] += 0.5 * row[:, 1:]
+        out[:, 1] += 0.5 * row[:, 0]
+        out[:, 0] -= np.einsum("bc,bc->b", row[:, :m], mu)
+        return out
+
+    if m > 1:
+        r[:, 1] = times_x_prime(r[:, 0])
+    for a in range(2, m):
+        r[:, a] = 2.0 * times_x_prime(r[:, a - 1]) - r[:, a - 2]
+    return r[:, :, :m]
+
+
 def _block(d, coords, z, expansion, kmat, cheb_d, dx, alpha, base, m):
     """One block of failures: ``(g_j^T r(A') g_j, estimated relative rounding, schur)``."""
     bsz, n = z.shape
-    schur = 1.0 - np.einsum("bi,bi->b", z, z / d[None, :])
+    y1 = z / d[None, :]
+    schur = 1.0 - np.einsum("bi,bi->b", z, y1)
     with np.errstate(divide="ignore", invalid="ignore"):
         gamma = 1.0 / schur
-    y1 = z / d[None, :]
     zx = np.sqrt(alpha) * z
-    cols = [y1, y1 / d[None, :]]
-    krylov = np.empty((bsz, m, n))  # T_a(X') z_x, by the three-term recurrence (|X'| <= 1: stable)
-    if m:
-        krylov[:, 0] = zx
-    if m > 1:
-        krylov[:, 1] = dx * zx - zx * np.einsum("bi,bi->b", zx, zx)[:, None]
-    for a in range(2, m):
-        v = krylov[:, a - 1]
-        krylov[:, a] = 2.0 * (dx * v - zx * np.einsum("bi,bi->b", zx, v)[:, None]) - krylov[:, a - 2]
-    stack = np.concatenate([np.stack(cols, axis=1), cheb_d[None, :, :] * zx[:, None, :], krylov[:, 1:]], axis=1)
-    proj = np.matmul(stack.reshape(-1, n), coords.T).reshape(bsz, stack.shape[1], -1)  # (B, 2m + 1, pairs)
-    g1, g2 = proj[:, 0], proj[:, 1]
-    gt = proj[:, 2:2 + m]
-    gv = np.concatenate([gt[:, :1], proj[:, 2 + m:]], axis=1) if m else gt
+    stack = np.empty((bsz, m + 2, n))
+    stack[:, 0] = y1
+    np.divide(y1, d[None, :], out=stack[:, 1])
+    np.multiply(cheb_d[None, :, :], zx[:, None, :], out=stack[:, 2:])  # t_c = T_c(X) z_x
+    proj = np.matmul(stack.reshape(-1, n), coords.T).reshape(bsz, m + 2, -1)  # (B, m + 2, pairs): one GEMM
+    g1, g2, gt = proj[:, 0], proj[:, 1], proj[:, 2:]
+    mu = np.einsum("bi,ci->bc", zx * zx, cheb_d)
+    rk = _krylov_coefficients(mu, m)  # T_a(X') z_x = sum_c R_ac t_c
+    smat = np.einsum("bac,ae->bce", rk, kmat)  # poly = -sum_{c,e} S_ce (g^T t_c)(g^T t_e)
+    poly = -np.einsum("bcj,bce,bej->bj", gt, smat, gt)
     y1sq = np.einsum("bi,bi->b", y1, y1)
     a0t, a1t = expansion.a0 / expansion.tau**2, expansion.a1 / expansion.tau
     gm = gamma[:, None]
     pole2 = 2.0 * gm * g2 * g1 + (gm * gm * y1sq[:, None]) * g1 * g1
     pole1 = gm * g1 * g1
-    kv = np.einsum("ac,baj->bcj", kmat, gv)
-    poly = -np.einsum("bcj,bcj->bj", kv, gt)
     total = base[None, :] + a0t * pole2 + a1t * pole1 + poly
-    # first-order rounding estimate: GEMM errors (|g_j| = sqrt 2), gamma's relative error, term magnitudes
-    # componentwise dot-product bound n eps |G| |x| for every projected column
-    delta = (n * _EPS) * np.matmul(np.abs(stack).reshape(-1, n), np.abs(coords).T).reshape(proj.shape)
-    d1, d2 = delta[:, 0], delta[:, 1]
-    dt = delta[:, 2:2 + m]
-    dv = np.concatenate([delta[:, 2:3], delta[:, 2 + m:]], axis=1) * (1 + np.arange(m))[None, :, None]
-    rel_gamma = (4.0 * n * _EPS / np.maximum(schur, 1e-300))[:, None]
-    size2 = 2.0 * gm * np.abs(g2 * g1) + gm * gm * y1sq[:, None] * g1 * g1
-    err_pole = (abs(a0t) * (2.0 * gm * (np.abs(g2) * d1 + np.abs(g1) * d2)
-                            + gm * gm * y1sq[:, None] * 2.0 * np.abs(g1) * d1 + 2.0 * rel_gamma * size2)
-                + abs(a1t) * gm * (2.0 * np.abs(g1) * d1 + rel_gamma * g1 * g1))
-    akv = np.einsum("ac,baj->bcj", np.abs(kmat), np.abs(gv) + dv)
-    err_poly = np.einsum("bcj,bcj->bj", akv, np.abs(gt) + dt) - np.einsum(
-        "ac,baj,bcj->bj", np.abs(kmat), np.abs(gv), np.abs(gt)) + 4 * m * _EPS * np.einsum(
-        "bcj,bcj->bj", akv, np.abs(gt))
-    magnitude = np.abs(base)[None, :] + abs(a0t) * size2 + abs(a1t) * pole1 + np.abs(poly)
+    return total, _rounding(locals()), schur
+
+
+def _rounding(v: dict) -> np.ndarray:
+    """First-order rounding estimate of ``total``, relative to its largest entry, per failure.
+
+    Dot products: ``n eps |G| |x|`` componentwise for the two pole columns (they dominate), ``n eps |g_j| |x|``
+    for the polynomial columns; ``gamma``: relative ``4 n eps / schur``; recurrences: ``4 m eps`` of the
+    coefficient magnitudes; every sum: ``8 eps`` of its terms' magnitudes.
+    """
+    n, m, coords, stack, gt, g1, g2, gm = v["n"], v["m"], v["coords"], v["stack"], v["gt"], v["g1"], v["g2"], v["gm"]
+    a0t, a1t, y1sq = abs(v["a0t"]), abs(v["a1t"]), v["y1sq"][:, None]
+    eps_n = n * _EPS
+    abs_pole = np.matmul(np.abs(stack[:, :2]).reshape(-1, n), np.abs(coords).T).reshape(g1.shape[0], 2, -1)
+    d1, d2 = eps_n * abs_pole[:, 0], eps_n * abs_pole[:, 1]
+    dt = eps_n * np.sqrt(2.0) * np.sqrt(np.einsum("bci,bci->bc", stack[:, 2:], stack[:, 2:]))[:, :, None]
+    rel_gamma = (4.0 * eps_n / np.maximum(v["schur"], 1e-300))[:, None]
+    size2 = 2.0 * gm * np.abs(g2 * g1) + gm * gm * y1sq * g1 * g1
+    err_pole = (a0t * (2.0 * gm * (np.abs(g2) * d1 + np.abs(g1) * d2) + gm * gm * y1sq * 2.0 * np.abs(g1) * d1
+                       + 2.0 * rel_gamma * size2)
+                + a1t * gm * (2.0 * np.abs(g1) * d1 + rel_gamma * g1 * g1))
+    amat = np.einsum("bac,ae->bce", np.abs(v["rk"]), np.abs(v["kmat"]))  # >= |S| entrywise
+    agt = np.abs(gt)
+    cross = np.einsum("bcj,bce,bej->bj", agt, amat, agt)
+    err_poly = 2.0 * np.einsum("bcj,bce,bej->bj", agt, amat, dt) + np.einsum("bcj,bce,bej->bj", dt, amat, dt)
+    err_poly += 4.0 * (m + 1) * _EPS * cross
+    magnitude = np.abs(v["base"])[None, :] + a0t * size2 + a1t * v["pole1"] + cross
     err = err_pole + err_poly + 8.0 * _EPS * magnitude
+    total = v["total"]
     with np.errstate(divide="ignore", invalid="ignore"):  # relative to the largest variance: what sigma_max needs
-        rounding = np.where(np.all(total > 0, axis=1), err.max(axis=1) / total.max(axis=1), np.inf)
-    return total, rounding, schur
+        return np.where(np.all(total > 0, axis=1), err.max(axis=1) / total.max(axis=1), np.inf)
