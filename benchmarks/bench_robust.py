@@ -6,10 +6,11 @@ In one run, each against its baseline measured in the same process:
   closed form ``tau*(lambda_n)``, vectorised over the 1000 ``lambda_n``, against bisection on ``tau`` with
   the spectrum check (``check_spectrum``) per network, which needs no closed form; the eigenvalues are
   computed once for both and timed separately; the largest relative difference is printed.
-* **``risk --failures 1`` on band:200:5** (985 links): ``risk_core.contingency`` (rank-one downdates)
-  against ``method="full"`` (one dense eigendecomposition and exact ``f`` per failure); the ratio, the
-  number of failures the residual check sent to recomputation, and the largest relative difference of
-  the 985 ``sigma_max``.
+* **``risk --failures 1`` on band:200:5** (985 links): ``risk_core.contingency`` (``rank-one``: low-rank
+  corrections with the certified expansion; and ``secular``) against ``method="full"`` (one dense
+  eigendecomposition and exact ``f`` per failure); the ratios, the number of failures the checks sent to
+  recomputation, the largest relative difference of the 985 ``sigma_max``, where the rank-one time goes;
+  then band:1000:5 (4985 links) with ``rank-one`` alone.
 * **worst-case sigma bracket** at rho = 0.2 on complete:11 and band:20:3: the certified upper bound, the
   worst found by the local search, and the bracket width ``upper / found - 1``.
 
@@ -62,34 +63,60 @@ def bench_margins(count: int) -> None:
           f"max relative difference {diff:.1e}")
 
 
-def bench_failures(spec: str) -> None:
+def bench_failures(spec: str, large: str | None = None) -> None:
+    """rank-one against the secular path and m full recomputations, same run; then one large case alone."""
+    from threadpoolctl import threadpool_limits
+
+    import risk_core._downdate_variances as dvar
+    import risk_core.link_failures as lf
+
     g = rc.graph_from_spec(spec)
-    t0 = time.perf_counter()
-    fast = rc.contingency(g)
-    t_fast = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    full = rc.contingency(g, method="full")
-    t_full = time.perf_counter() - t0
-    a = {f.edge: f.sigma_max for f in fast.failures}
-    b = {f.edge: f.sigma_max for f in full.failures}
-    diff = max(abs(a[k] - b[k]) / b[k] for k in b if np.isfinite(b[k]))
+    rc.contingency("band:12:3")  # imports and first-call costs out of the timings
+    times, reports = {}, {}
+    for method in ("rank-one", "secular", "full"):
+        t0 = time.perf_counter()
+        reports[method] = rc.contingency(g, method=method)
+        times[method] = time.perf_counter() - t0
+    b = {f.edge: f.sigma_max for f in reports["full"].failures}
+    for method in ("rank-one", "secular"):
+        a = {f.edge: f.sigma_max for f in reports[method].failures}
+        diff = max(abs(a[k] - b[k]) / b[k] for k in b if np.isfinite(b[k]))
+        print(f"risk --failures 1 on {spec} ({len(g.weights)} links): {method} {times[method]:.3f} s "
+              f"({reports[method].recomputed} recomputed after the checks), {len(g.weights)} full recomputations "
+              f"{times['full']:.2f} s; ratio {times['full'] / times[method]:.1f}x; max relative difference of "
+              f"sigma_max {diff:.1e}")
+    fast = reports["rank-one"]
+    print(f"  worst link {fast.worst.edge} sigma_max {fast.worst.sigma_max:.6g} (no failure "
+          f"{fast.nominal_sigma_max:.6g})")
+    # where the rank-one time goes (one BLAS thread, as contingency runs)
     p = rc.PlatoonParameters()
-    lap = g.laplacian()
-    t0 = time.perf_counter()
-    for _ in range(10):
-        lam = np.linalg.eigh(lap)[0]
-    t_eigh = (time.perf_counter() - t0) / 10
-    t0 = time.perf_counter()
-    for _ in range(10):
-        rc.delay_integral(lam[1:] * p.tau, p.beta * p.tau)
-    t_f = (time.perf_counter() - t0) / 10
-    print(f"  per failure, the floor of both methods: dense eigh {1e3 * t_eigh:.1f} ms, exact f at the "
-          f"{g.n - 1} eigenvalues {1e3 * t_f:.1f} ms (the rank-one path saves the eigh only)")
-    print(f"risk --failures 1 on {spec} ({len(g.weights)} links): rank-one {t_fast:.2f} s "
-          f"({fast.recomputed} recomputed after the residual check), {len(g.weights)} full recomputations "
-          f"{t_full:.2f} s; ratio {t_full / t_fast:.1f}x; max relative difference of sigma_max {diff:.1e}; "
-          f"worst link {fast.worst.edge} sigma_max {fast.worst.sigma_max:.6g} "
-          f"(no failure {fast.nominal_sigma_max:.6g})")
+    with threadpool_limits(limits=1):
+        t0 = time.perf_counter()
+        lam, q = np.linalg.eigh(g.laplacian())
+        t_eigh = time.perf_counter() - t0
+        d, q_nz = lam[1:], q[:, 1:]
+        z = np.sqrt(g.weights)[:, None] * (q_nz[g.edges[:, 0]] - q_nz[g.edges[:, 1]])
+        _, floor = dvar.spectrum_floor(d, z)
+        lf._expansion.cache_clear()
+        t0 = time.perf_counter()
+        expansion = lf._covering_expansion(float(floor.min()), float(d[-1]) * (1 + 1e-12), p.tau, p.beta)
+        t_exp = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        dvar.downdate_variances(d, q_nz[1:] - q_nz[:-1], z, expansion, rc.variance_constant(tau=p.tau, g=p.g))
+        t_down = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        lf._bridge_notes(g)
+        t_bridges = time.perf_counter() - t0
+    print(f"  rank-one breakdown: one eigh {1e3 * t_eigh:.1f} ms, certified expansion (degree {expansion.degree}, "
+          f"eta {expansion.eta:.1e}) {1e3 * t_exp:.1f} ms, all {len(g.weights)} downdates {1e3 * t_down:.1f} ms, "
+          f"bridges (networkx) {1e3 * t_bridges:.1f} ms; the full method per failure: "
+          f"{1e3 * times['full'] / len(g.weights):.2f} ms")
+    if large:
+        gl = rc.graph_from_spec(large)
+        t0 = time.perf_counter()
+        rl = rc.contingency(gl)
+        print(f"risk --failures 1 on {large} ({len(gl.weights)} links): rank-one {time.perf_counter() - t0:.2f} s "
+              f"({rl.recomputed} recomputed); worst link {rl.worst.edge} sigma_max {rl.worst.sigma_max:.6g}")
 
 
 def bench_bracket(rho: float) -> None:
@@ -108,7 +135,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"load average at start: {_load()}")
     bench_margins(200 if args.quick else 1000)
-    bench_failures("band:100:5" if args.quick else "band:200:5")
+    bench_failures("band:100:5" if args.quick else "band:200:5", None if args.quick else "band:1000:5")
     bench_bracket(0.2)
     print(f"load average at end: {_load()}")
 

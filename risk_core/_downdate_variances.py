@@ -207,7 +207,7 @@ def _block(d, coords, z, expansion, kmat, cheb_d, dx, alpha, base, m):
     mu = np.einsum("bi,ci->bc", zx * zx, cheb_d)
     rk = _krylov_coefficients(mu, m)  # T_a(X') z_x = sum_c R_ac t_c
     smat = np.einsum("bac,ae->bce", rk, kmat)  # poly = -sum_{c,e} S_ce (g^T t_c)(g^T t_e)
-    poly = -np.einsum("bcj,bce,bej->bj", gt, smat, gt)
+    poly = -_quadratic(gt, smat, gt)
     y1sq = np.einsum("bi,bi->b", y1, y1)
     a0t, a1t = expansion.a0 / expansion.tau**2, expansion.a1 / expansion.tau
     gm = gamma[:, None]
@@ -215,6 +215,11 @@ def _block(d, coords, z, expansion, kmat, cheb_d, dx, alpha, base, m):
     pole1 = gm * g1 * g1
     total = base[None, :] + a0t * pole2 + a1t * pole1 + poly
     return total, _rounding(locals()), schur
+
+
+def _quadratic(left: np.ndarray, mat: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """``out[b, j] = sum_{c,e} left[b, c, j] mat[b, c, e] right[b, e, j]`` (batched matmul, then a column sum)."""
+    return np.einsum("bcj,bcj->bj", left, np.matmul(mat, right))
 
 
 def _rounding(v: dict) -> np.ndarray:
@@ -237,8 +242,8 @@ def _rounding(v: dict) -> np.ndarray:
                 + a1t * gm * (2.0 * np.abs(g1) * d1 + rel_gamma * g1 * g1))
     amat = np.einsum("bac,ae->bce", np.abs(v["rk"]), np.abs(v["kmat"]))  # >= |S| entrywise
     agt = np.abs(gt)
-    cross = np.einsum("bcj,bce,bej->bj", agt, amat, agt)
-    err_poly = 2.0 * np.einsum("bcj,bce,bej->bj", agt, amat, dt) + np.einsum("bcj,bce,bej->bj", dt, amat, dt)
+    cross = _quadratic(agt, amat, agt)
+    err_poly = 2.0 * _quadratic(agt, amat, dt) + _quadratic(dt, amat, dt)
     err_poly += 4.0 * (m + 1) * _EPS * cross
     magnitude = np.abs(v["base"])[None, :] + a0t * size2 + a1t * v["pole1"] + cross
     err = err_pole + err_poly + 8.0 * _EPS * magnitude

@@ -2,12 +2,25 @@
 
 Removing edge ``e = (u, v)`` of weight ``w_e`` changes the Laplacian by a rank-one downdate,
 ``L' = L - w_e b_e b_e^T`` (``b_e = e_u - e_v``); in the eigenbasis of ``L`` it is
-``diag(lambda) - z z^T`` with ``z = sqrt(w_e) Q^T b_e`` (no component on the constant vector). Its
-eigenvalues solve a secular equation and its eigenvectors follow from the Loewner (Gu-Eisenstat)
-formula, :mod:`risk_core._secular`; the pair coordinates after the failure are one product
-``P'^T = P^T V``. Every failure is checked by its eigen-residual and an orthogonality probe and
-recomputed from scratch (a dense eigendecomposition of ``L'``) when the check fails or when the
-downdate has (nearly) repeated poles, so every reported sigma is exact to rounding.
+``diag(lambda) - z z^T`` with ``z = sqrt(w_e) Q^T b_e`` (no component on the constant vector).
+
+* ``method="rank-one"`` (default, :mod:`risk_core._downdate_variances`): no eigendecomposition of ``L'``.
+  With the certified expansion ``r`` of ``F`` (:mod:`risk_core.expansion`, proven relative error about
+  3e-11 on an interval proven to hold every spectrum after a failure), ``r(L')`` is ``r(L)`` plus
+  Sherman-Morrison corrections of its two poles and a Chebyshev divided-difference correction of its
+  polynomial part, all of rank ``O(degree)``; the pair coordinates of a whole block of failures are one
+  BLAS-3 product. Repeated eigenvalues and zero components of ``z`` need no deflation. A failure whose
+  rounding estimate exceeds :data:`risk_core._downdate_variances.ROUNDING_RTOL` or whose link is nearly a
+  bridge (``1 - w_e R_eff(e) < MIN_SCHUR``) is recomputed from scratch. Derivation:
+  ``docs/theory/contingency.rst``.
+* ``method="secular"`` (also the fall-back of ``rank-one`` when no expansion can be certified, i.e.
+  ``lambda_n`` at or above the stability ceiling): eigenvalues from the secular equation and eigenvectors
+  from the Loewner (Gu-Eisenstat) formula, :mod:`risk_core._secular`, exact ``f`` at the new eigenvalues;
+  every failure is checked by its eigen-residual and an orthogonality probe and recomputed from scratch
+  when the check fails or when the downdate has (nearly) repeated poles.
+* ``method="full"``: a dense eigendecomposition of ``L'`` per failure (the reference).
+
+Every reported sigma is exact to about 1e-10 relative (the tests compare every one with ``full``).
 
 Facts a safety case needs (proofs in ``docs/guide/robustness.rst``):
 

@@ -2,8 +2,10 @@
 
 import numpy as np
 import pytest
+from numpy.polynomial import chebyshev as cheb
 
 import risk_core as rc
+import risk_core._downdate_variances as dvar
 import risk_core.link_failures as lf
 
 
@@ -31,11 +33,12 @@ def _naive(graph, params):
     return out
 
 
+@pytest.mark.parametrize("method", ["rank-one", "secular"])
 @pytest.mark.parametrize("seed", range(6))
-def test_rank_one_matches_recomputation_on_random_graphs_with_bridges(seed):
+def test_rank_one_matches_recomputation_on_random_graphs_with_bridges(seed, method):
     g = _random_graph(seed)
     p = rc.PlatoonParameters()
-    report = rc.contingency(g, p)
+    report = rc.contingency(g, p, method=method)
     want = _naive(g, p)
     assert report.bridges >= 2
     got = {f.edge: f for f in report.failures}
@@ -61,14 +64,18 @@ def test_symmetric_and_repeated_spectra(spec):
     for f in report.failures:
         if np.isfinite(want[f.edge]):
             assert f.sigma_max == pytest.approx(want[f.edge], rel=1e-9), f
+            assert f.method == "rank-one"  # no eigendecomposition of L': repeats and z_i = 0 need no deflation
         else:
             assert f.sigma_max == np.inf
+    assert report.recomputed == 0
 
 
-def test_forced_fall_back_is_still_exact(monkeypatch):
+@pytest.mark.parametrize("method, module, name", [("secular", lf, "RESIDUAL_RTOL"),
+                                                  ("rank-one", dvar, "ROUNDING_RTOL")])
+def test_forced_fall_back_is_still_exact(monkeypatch, method, module, name):
     g = _random_graph(11, n=10, extra=6, pendants=1)
-    monkeypatch.setattr(lf, "RESIDUAL_RTOL", -1.0)  # every residual check fails
-    report = rc.contingency(g)
+    monkeypatch.setattr(module, name, -1.0)  # every check fails
+    report = rc.contingency(g, method=method)
     assert report.recomputed == len(g.weights) - report.bridges
     want = _naive(g, rc.PlatoonParameters())
     for f in report.failures:
@@ -103,3 +110,68 @@ def test_path_json_contract_and_bad_method():
     assert "{0}" in r.failures[0].note or "vehicles {" in r.failures[0].note
     with pytest.raises(rc.InvalidParameterError, match="method"):
         rc.contingency("path:5", method="fast")
+
+
+def test_a_nearly_bridging_link_is_recomputed():
+    """A link whose removal leaves only a feeble detour (1 - w R_eff ~ 1e-6): Sherman-Morrison is refused."""
+    edges = np.array([(0, 1), (1, 2), (2, 3), (0, 3), (3, 4), (4, 5), (3, 5)])
+    g = rc.PlatoonGraph(6, edges, np.array([1.0, 1.0, 1.0, 1e-6, 1.0, 1.0, 1.0]))
+    report = rc.contingency(g)
+    heavy = next(f for f in report.failures if f.edge == (2, 3))
+    assert heavy.method == "recomputed"
+    want = _naive(g, rc.PlatoonParameters())
+    for f in report.failures:
+        assert f.sigma_max == pytest.approx(want[f.edge], rel=1e-9)
+
+
+def test_near_the_ceiling_the_secular_path_takes_over():
+    """No certified expansion reaches lambda_n = 0.995 ceiling: the secular path, still exact."""
+    p = rc.PlatoonParameters()
+    g0 = rc.with_random_weights(rc.graph_from_spec("geometric:16:4:3"), seed=5)
+    scale = 0.995 * rc.stability_ceiling(p.beta, p.tau) / np.linalg.eigvalsh(g0.laplacian())[-1]
+    g = rc.PlatoonGraph(g0.n, g0.edges, g0.weights * scale)
+    report = rc.contingency(g, p)
+    want = _naive(g, p)
+    assert {f.method for f in report.failures} <= {"secular", "recomputed", "bridge"}
+    for f in report.failures:
+        assert f.sigma_max == pytest.approx(want[f.edge], rel=1e-9) or f.sigma_max == want[f.edge] == np.inf
+
+
+def test_chebyshev_divided_difference_against_the_definition():
+    rng = np.random.default_rng(4)
+    for degree in (1, 2, 5, 17):
+        c = rng.standard_normal(degree + 1)
+        k = dvar.chebyshev_divided_difference(c)
+        x, y = rng.uniform(-1, 1, 20), rng.uniform(-1, 1, 20)
+        want = (cheb.chebval(x, c) - cheb.chebval(y, c)) / (x - y)
+        got = np.einsum("ia,ac,ic->i", cheb.chebvander(x, degree - 1), k, cheb.chebvander(y, degree - 1))
+        np.testing.assert_allclose(got, want, rtol=1e-11, atol=1e-11 * np.abs(c).sum())
+
+
+def test_krylov_coefficients_against_explicit_recurrence():
+    """T_a(X - z z^T) z expressed on T_c(X) z, against the matrices built densely."""
+    rng = np.random.default_rng(1)
+    x = np.sort(rng.uniform(-1, 1, 9))
+    z = 0.3 * rng.standard_normal((2, 9))
+    m = 6
+    tc = cheb.chebvander(x, m - 1).T  # (m, N)
+    mu = np.einsum("bi,ci->bc", z * z, tc)
+    r = dvar._krylov_coefficients(mu, m)
+    for b in range(2):
+        xp = np.diag(x) - np.outer(z[b], z[b])
+        vs = [z[b], xp @ z[b]]
+        while len(vs) < m:
+            vs.append(2 * xp @ vs[-1] - vs[-2])
+        for a in range(m):
+            np.testing.assert_allclose(r[b, a] @ (tc * z[b]), vs[a], rtol=0, atol=1e-13)
+
+
+def test_spectrum_floor_is_a_lower_bound():
+    rng = np.random.default_rng(2)
+    d = np.sort(rng.uniform(0.1, 5.0, 12))
+    z = rng.standard_normal((200, 12)) * rng.uniform(0.05, 0.6, (200, 1))
+    schur, floor = dvar.spectrum_floor(d, z)
+    lowest = np.array([np.linalg.eigvalsh(np.diag(d) - np.outer(v, v))[0] for v in z])
+    ok = schur > 0
+    assert ok.sum() > 50 and np.all(lowest[~ok] <= 1e-12)  # schur <= 0: not positive definite
+    assert np.all(floor[ok] <= lowest[ok]) and np.all(floor[ok] > 0)
