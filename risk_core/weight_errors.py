@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from risk_core._inverse_square_bound import inverse_square_bound
 from risk_core._validation import check_real
 from risk_core.delay_integral import delay_integral
 from risk_core.delay_margins import mode_delay_margin
@@ -191,8 +192,8 @@ class WeightErrorBound:
 
 
 def _majorant(lam_nz: np.ndarray, coords: np.ndarray, rho: float, p: PlatoonParameters,
-              c1: float) -> tuple[float, dict]:
-    """Certified ``max_j`` bound on sigma_j**2 over the box, and the majorant's data (see the module notes)."""
+              c1: float) -> tuple[np.ndarray, dict]:
+    """Certified per-pair bounds on sigma_j**2 over the box, and the majorant's data (see the module notes)."""
 
     bar = stability_ceiling(p.beta, p.tau)
     a, b = (1 - rho) * lam_nz[0], (1 + rho) * lam_nz[-1]
@@ -206,7 +207,8 @@ def _majorant(lam_nz: np.ndarray, coords: np.ndarray, rho: float, p: PlatoonPara
     fv = np.asarray(delay_integral(grid * p.tau, p.beta * p.tau), dtype=float)
     step = np.sign(np.diff(fv))
     if np.any(np.diff(step[step != 0]) < 0):  # an increase followed by a decrease: not quasi-convex on the grid
-        return float("inf"), {"message": "f is not quasi-convex on the grid: the cell argument does not apply"}
+        return np.full(coords.shape[0], np.inf), {"message": "f is not quasi-convex on the grid: the cell argument "
+                                                              "does not apply"}
     rhs = np.maximum(fv[:-1], fv[1:]) * (1 + 1e-9)
     # 1 / (x + s): s >= 0, and s in (-a, 0) (a pole left of the interval: still operator monotone on [a, inf))
     shifts = np.concatenate([-a * (1 - np.geomspace(1e-4, 1.0, 24, endpoint=False)), [0.0],
@@ -224,7 +226,7 @@ def _majorant(lam_nz: np.ndarray, coords: np.ndarray, rho: float, p: PlatoonPara
     bound_rows = (coords * coords) @ np.hstack([dec((1 - rho) * lam_nz), inc((1 + rho) * lam_nz)])
     x = _solve_majorant(cells, rhs, bound_rows)
     x[0] += max(0.0, float(np.max(rhs - cells @ x)))  # certify: every cell inequality holds exactly
-    bound_sq = c1 * float(np.max(bound_rows @ x)) * (1 + 1e-12)
+    bound_sq = c1 * (bound_rows @ x) * (1 + 1e-12)
     data = {"interval": [float(a), float(b)], "cells": int(cells.shape[0]), "constant": float(x[0]),
             "dec_shifts": shifts.tolist(), "dec_coefficients": x[1:1 + shifts.size].tolist(),
             "inc_linear": float(x[1 + shifts.size]), "inc_poles": poles.tolist(),
@@ -298,9 +300,14 @@ def worst_case_sigma(graph: object, rho: float, params: PlatoonParameters | None
         worst = np.full(len(pg.weights), rho)
         found = float(np.sqrt(_variance(pg, worst, p).max()))
         return WeightErrorBound(rho, nominal, float("inf"), found, worst, None, 1, {"message": rs.message})
-    bound_sq, data = _majorant(base.eigenvalues[1:], base.pair_coordinates, rho, p, base.c1)
+    lam_nz, coords = base.eigenvalues[1:], base.pair_coordinates
+    majorant_sq, data = _majorant(lam_nz, coords, rho, p, base.c1)
+    inverse_sq = inverse_square_bound(lam_nz, coords, rho, tau=p.tau, beta=p.beta, c1=base.c1)
+    bound_sq = majorant_sq if inverse_sq is None else np.minimum(majorant_sq, inverse_sq)  # both certified
+    data = {**data, "pair_bound_majorant": float(np.sqrt(majorant_sq.max())),
+            "pair_bound_inverse_square": None if inverse_sq is None else float(np.sqrt(inverse_sq.max()))}
     found, delta, pair, evals = _search(pg, rho, p, starts, iterations, np.random.default_rng(seed))
-    return WeightErrorBound(rho, nominal, float(np.sqrt(bound_sq)), found, delta, pair, evals, data)
+    return WeightErrorBound(rho, nominal, float(np.sqrt(bound_sq.max())), found, delta, pair, evals, data)
 
 
 def _variance(pg: PlatoonGraph, delta: np.ndarray, p: PlatoonParameters) -> np.ndarray:
