@@ -25,24 +25,51 @@ and each piece is bounded over every ``X = L(w o (1 + delta))`` with ``A = (1 - 
 * ``e^T Q(tau X) e <= |e|^2 max Q`` over the interval (a grid maximum plus half a cell times a bound on
   ``|Q'|`` from its Chebyshev coefficients).
 
-All eigenvalues involved are those of ``L`` (the bound needs one eigendecomposition).
+On the whole box ``B = (A (1 + rho) / (1 - rho))`` and everything is diagonal in the eigenbasis of ``L``.
+
+Branch and bound (:func:`refine_pair_bound`). On a sub-box ``l_e <= delta_e <= u_e`` the sandwich is
+``A = L(w o (1 + l)) <= X <= B = L(w o (1 + u))``; then ``T`` lies in ``[T_lo, I]`` with
+``T_lo = A^{1/2} B^{-1} A^{1/2}`` (no longer a multiple of ``I``), ``S = I - T`` in ``[0, S_max]``, and
+``S S_max^+ S <= S`` puts ``t = S_max^{+1/2} y`` in the ball ``|t - h/2| <= |h|/2``, ``h = S_max^{1/2} u``.
+The objective ``|A^{-1/2}(u - S_max^{1/2} t)|^2`` is a convex quadratic on that ball, bounded by the
+same Lagrange dual (``U(mu) = k_0 + mu + b^T (mu I - H)^{-1} b``, any ``mu > lambda_max(H)``). The box is
+split, leaf with the largest bound first, along the edge with the largest ``|d e^T L^{-2} e / d delta_e|``
+times its interval width; the bound over the box is the largest leaf bound (leaves cover the box).
 """
 
 from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.polynomial import chebyshev as cheb
 
 from risk_core.expansion import certified_expansion
 
-__all__ = ["inverse_square_bound"]
+__all__ = ["InverseSquareBound", "inverse_square_bound", "refine_pair_bound"]
 
 _BISECTIONS = 200
 _GRID = 4096
 
 
+@dataclass(frozen=True, eq=False)
+class InverseSquareBound:
+    """Per-pair certified bounds on ``max_delta sigma_j(delta)^2`` and what refining them needs.
+
+    ``bound_j = scale * (a0t * M_j + a1t * P_j + q_max * |e_j|^2)`` with ``M_j`` the bound on
+    ``e_j^T X^{-2} e_j`` and ``P_j`` the one on ``e_j^T X^{-1} e_j``.
+    """
+
+    bound: np.ndarray  # (pairs,)
+    a0t: float
+    a1t: float
+    q_max: float
+    scale: float
+
+
 def inverse_square_bound(lam_nz: np.ndarray, coords: np.ndarray, rho: float, *, tau: float, beta: float,
-                         c1: float) -> np.ndarray | None:
+                         c1: float) -> InverseSquareBound | None:
     """Per pair ``j``: a certified upper bound on ``max_{|delta| <= rho} sigma_j(delta)^2``.
 
     Parameters
@@ -58,7 +85,7 @@ def inverse_square_bound(lam_nz: np.ndarray, coords: np.ndarray, rho: float, *, 
 
     Returns
     -------
-    ndarray, shape (pairs,), or None
+    InverseSquareBound or None
         None when no certified expansion covers ``[(1 - rho) lambda_2, (1 + rho) lambda_n]`` (too close to
         the stability ceiling).
     """
@@ -72,9 +99,105 @@ def inverse_square_bound(lam_nz: np.ndarray, coords: np.ndarray, rho: float, *, 
     term2 = sq @ (1.0 / a) if expansion.a1 >= 0 else sq @ (1.0 / b)
     q_max = _polynomial_max(expansion.q_coef, expansion.s_low, expansion.s_high)
     pair_norm = sq.sum(axis=1)  # |e_j|^2 on the non-zero modes (2 for adjacent pairs)
-    total = (expansion.a0 / tau**2 * _trust_region(a, coords, rho) + expansion.a1 / tau * term2
-             + q_max * pair_norm)
-    return c1 * total / (1.0 - expansion.eta) * (1.0 + 1e-10)
+    a0t, a1t = expansion.a0 / tau**2, expansion.a1 / tau
+    scale = c1 / (1.0 - expansion.eta) * (1.0 + 1e-10)
+    total = a0t * _trust_region(a, coords, rho) + a1t * term2 + q_max * pair_norm
+    return InverseSquareBound(scale * total, a0t, a1t, q_max, scale)
+
+
+def refine_pair_bound(edges: np.ndarray, weights: np.ndarray, pair_vector: np.ndarray, rho: float,
+                      bound: InverseSquareBound, *, target: float, budget: int) -> tuple[float, int]:
+    """Branch and bound on the box for one pair: ``(bound on max sigma_j^2, leaves evaluated)``.
+
+    Parameters
+    ----------
+    edges : ndarray of int, shape (m, 2)
+    weights : ndarray, shape (m,)
+        Nominal weights ``w``.
+    pair_vector : ndarray, shape (n,)
+        ``e_j`` (orthogonal to the constant vector).
+    rho : float
+    bound : InverseSquareBound
+        The whole-box data (coefficients, ``max Q``, scale).
+    target : float
+        Stop once the largest leaf bound is at most this (a value known to be attained or nearly).
+    budget : int
+        Largest number of leaf evaluations.
+    """
+    m, n = weights.size, pair_vector.size
+    u_e, v_e = edges[:, 0], edges[:, 1]
+
+    def graph_laplacian(w):
+        out = np.zeros((n, n))
+        np.add.at(out, (u_e, v_e), -w)
+        np.add.at(out, (v_e, u_e), -w)
+        np.add.at(out, (u_e, u_e), w)
+        np.add.at(out, (v_e, v_e), w)
+        return out
+
+    pinv = np.linalg.pinv(graph_laplacian(weights))
+    x1 = pinv @ pair_vector
+    x2 = pinv @ x1
+    importance = np.abs(weights * (x1[u_e] - x1[v_e]) * (x2[u_e] - x2[v_e]))  # |d e^T L^-2 e / d delta_e| / 2
+    pair_norm = float(pair_vector @ pair_vector)
+
+    def leaf(lo_d, hi_d):
+        a_lap, b_lap = graph_laplacian(weights * (1 + lo_d)), graph_laplacian(weights * (1 + hi_d))
+        m_bound, inv_bound = _general_trust_region(a_lap, b_lap, pair_vector)
+        second = inv_bound if bound.a1t >= 0 else float(pair_vector @ np.linalg.pinv(b_lap) @ pair_vector)
+        return bound.scale * (bound.a0t * m_bound + bound.a1t * second + bound.q_max * pair_norm)
+
+    lo0, hi0 = np.full(m, -rho), np.full(m, rho)
+    heap = [(-leaf(lo0, hi0), 0, lo0, hi0)]
+    count, evaluations = 1, 1
+    while evaluations + 2 <= budget and -heap[0][0] > target:
+        _, _, lo_d, hi_d = heapq.heappop(heap)
+        k = int(np.argmax(importance * (hi_d - lo_d)))
+        mid = 0.5 * (lo_d[k] + hi_d[k])
+        for new_lo, new_hi in ((lo_d[k], mid), (mid, hi_d[k])):
+            lo_c, hi_c = lo_d.copy(), hi_d.copy()
+            lo_c[k], hi_c[k] = new_lo, new_hi
+            heapq.heappush(heap, (-leaf(lo_c, hi_c), count, lo_c, hi_c))
+            count += 1
+            evaluations += 1
+    return -heap[0][0], evaluations
+
+
+def _general_trust_region(a_lap: np.ndarray, b_lap: np.ndarray, e: np.ndarray) -> tuple[float, float]:
+    """Bounds on ``e^T X^{-2} e`` and ``e^T X^{-1} e`` over ``a_lap <= X <= b_lap`` (module notes)."""
+    alpha, vecs = np.linalg.eigh(a_lap)
+    alpha, vecs = alpha[1:], vecs[:, 1:]  # the constant vector is the common null vector
+    root = np.sqrt(alpha)
+    u = (vecs.T @ e) / root
+    t_lo = root[:, None] * np.linalg.inv(vecs.T @ b_lap @ vecs) * root[None, :]
+    sg, p = np.linalg.eigh(np.eye(alpha.size) - 0.5 * (t_lo + t_lo.T))
+    s_half = (p * np.sqrt(np.maximum(sg, 0.0))) @ p.T
+    h = s_half @ u
+    d = 1.0 / root
+    g = d * (u - 0.5 * (s_half @ h))
+    k = 0.5 * float(np.linalg.norm(h)) * (d[:, None] * s_half)
+    hv, w = np.linalg.eigh(k.T @ k)
+    beta = w.T @ (k.T @ g)
+    return float(_dual_min(float(g @ g), hv, beta)), float(u @ u)
+
+
+def _dual_min(k0: float, hv: np.ndarray, beta: np.ndarray) -> float:
+    """``min_{mu > max hv} k0 + mu + sum beta^2 / (mu - hv)`` (any mu gives an upper bound)."""
+    top = max(float(hv.max()), 0.0)
+    scale = max(top, 1e-300)
+    lo, hi = np.log(1e-14), np.log(1e14)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        for _ in range(_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            mu = top + scale * np.exp(mid)
+            if 1.0 - float(np.sum(beta * beta / (mu - hv) ** 2)) < 0:
+                lo = mid
+            else:
+                hi = mid
+        values = [k0 + mu + float(np.sum(beta * beta / (mu - hv))) for mu in (top + scale * np.exp(hi),
+                                                                            top + scale * np.exp(lo))]
+    finite = [v for v in values if np.isfinite(v)]
+    return min(finite) if finite else float("inf")
 
 
 def _polynomial_max(q_coef: np.ndarray, s_low: float, s_high: float) -> float:

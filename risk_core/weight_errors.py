@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from risk_core._inverse_square_bound import inverse_square_bound
+from risk_core._inverse_square_bound import inverse_square_bound, refine_pair_bound
 from risk_core._validation import check_real
 from risk_core.delay_integral import delay_integral
 from risk_core.delay_margins import mode_delay_margin
@@ -262,7 +262,7 @@ def _solve_majorant(cells: np.ndarray, rhs: np.ndarray, bound_rows: np.ndarray) 
 
 
 def worst_case_sigma(graph: object, rho: float, params: PlatoonParameters | None = None, *, starts: int = 6,
-                     iterations: int = 40, seed: int = 0) -> WeightErrorBound:
+                     iterations: int = 40, seed: int = 0, refine: int = 256) -> WeightErrorBound:
     """Bracket ``max_{|delta| <= rho} max_j sigma_j``: a certified upper bound and the worst case found.
 
     Parameters
@@ -279,6 +279,9 @@ def worst_case_sigma(graph: object, rho: float, params: PlatoonParameters | None
     iterations : int, default 40
         Projected-gradient steps per start.
     seed : int, default 0
+    refine : int, default 256
+        Largest number of sub-boxes the branch and bound of the inverse-square certificate evaluates
+        (0: the whole-box certificates only).
 
     Returns
     -------
@@ -302,12 +305,40 @@ def worst_case_sigma(graph: object, rho: float, params: PlatoonParameters | None
         return WeightErrorBound(rho, nominal, float("inf"), found, worst, None, 1, {"message": rs.message})
     lam_nz, coords = base.eigenvalues[1:], base.pair_coordinates
     majorant_sq, data = _majorant(lam_nz, coords, rho, p, base.c1)
-    inverse_sq = inverse_square_bound(lam_nz, coords, rho, tau=p.tau, beta=p.beta, c1=base.c1)
-    bound_sq = majorant_sq if inverse_sq is None else np.minimum(majorant_sq, inverse_sq)  # both certified
-    data = {**data, "pair_bound_majorant": float(np.sqrt(majorant_sq.max())),
-            "pair_bound_inverse_square": None if inverse_sq is None else float(np.sqrt(inverse_sq.max()))}
     found, delta, pair, evals = _search(pg, rho, p, starts, iterations, np.random.default_rng(seed))
+    inverse = inverse_square_bound(lam_nz, coords, rho, tau=p.tau, beta=p.beta, c1=base.c1)
+    bound_sq = majorant_sq.copy()
+    leaves = 0
+    if inverse is not None:
+        bound_sq = np.minimum(bound_sq, inverse.bound)  # both certified, pair by pair
+        bound_sq, leaves = _refine(pg, rho, inverse, bound_sq, found * found, refine)
+    data = {**data, "pair_bound_majorant": float(np.sqrt(majorant_sq.max())),
+            "pair_bound_inverse_square": None if inverse is None else float(np.sqrt(inverse.bound.max())),
+            "branch_and_bound_leaves": leaves}
     return WeightErrorBound(rho, nominal, float(np.sqrt(bound_sq.max())), found, delta, pair, evals, data)
+
+
+def _refine(pg: PlatoonGraph, rho: float, inverse, bound_sq: np.ndarray, found_sq: float,
+            budget: int) -> tuple[np.ndarray, int]:
+    """Branch and bound on the pairs whose bound is the largest, worst first, within ``budget`` leaves.
+
+    Pairs are refined in order of decreasing bound, each towards the largest bound reached so far (at first
+    the worst found) within a quarter of the budget; a pair whose bound is already below that level cannot
+    raise the maximum and ends the loop. Every returned value is still a certified bound for its pair.
+    """
+    bound_sq = bound_sq.copy()
+    used, level = 0, found_sq
+    for j in np.argsort(-bound_sq):
+        if used >= budget or bound_sq[j] <= level * (1 + 1e-12):
+            break  # the remaining pairs cannot raise the maximum above the refined ones
+        e = np.zeros(pg.n)
+        e[j + 1], e[j] = 1.0, -1.0
+        value, leaves = refine_pair_bound(pg.edges, pg.weights, e, rho, inverse, target=level,
+                                          budget=min(budget - used, max(budget // 4, 8)))
+        used += leaves
+        bound_sq[j] = min(bound_sq[j], value)
+        level = max(level, float(bound_sq[j]))
+    return bound_sq, used
 
 
 def _variance(pg: PlatoonGraph, delta: np.ndarray, p: PlatoonParameters) -> np.ndarray:
