@@ -115,3 +115,110 @@ def test_bad_rho(rho):
         rc.worst_case_sigma("path:3", rho)
     with pytest.raises(rc.InvalidParameterError, match="rho"):
         we.check_rho(rho)
+
+
+def _batch_pair_variances(graph, deltas, p=CASE):
+    """Exact sigma_j^2 for a batch of perturbations: stacked dense eigh and f (independent of pair_spectrum)."""
+    n, u, v = graph.n, graph.edges[:, 0], graph.edges[:, 1]
+    w = graph.weights[None, :] * (1 + np.asarray(deltas))
+    lap = np.zeros((w.shape[0], n, n))
+    for k in range(len(u)):
+        lap[:, u[k], v[k]] -= w[:, k]
+        lap[:, v[k], u[k]] -= w[:, k]
+        lap[:, u[k], u[k]] += w[:, k]
+        lap[:, v[k], v[k]] += w[:, k]
+    lam, q = np.linalg.eigh(lap)
+    f = rc.delay_integral(lam[:, 1:] * p.tau, p.beta * p.tau)
+    coords = q[:, 1:, 1:] - q[:, :-1, 1:]  # (batch, pairs, modes)
+    return rc.variance_constant(tau=p.tau, g=p.g) * np.einsum("bjk,bk->bj", coords**2, f)
+
+
+def _box_samples(m, rho, count, seed):
+    rng = np.random.default_rng(seed)
+    half = count // 2
+    return np.vstack([rho * rng.choice([-1.0, 1.0], (half, m)), rng.uniform(-rho, rho, (count - half, m)),
+                      np.full((1, m), rho), np.full((1, m), -rho)])
+
+
+def test_band_20_3_bracket_is_within_ten_percent_and_holds_at_500_perturbations():
+    g = rc.graph_from_spec("band:20:3")
+    r = rc.worst_case_sigma(g, 0.2)
+    sampled = np.sqrt(_batch_pair_variances(g, _box_samples(len(g.weights), 0.2, 500, 7)).max())
+    assert sampled <= r.sigma_upper and r.sigma_found <= r.sigma_upper
+    assert r.width <= 0.10
+    assert _sigma_max(g, r.delta_found) == pytest.approx(r.sigma_found, rel=1e-10)
+
+
+@pytest.mark.parametrize("spec, seed", [("band:10:3", 1), ("pcycle:9:4", 2), ("geometric:10:4:3", 3)])
+def test_inverse_square_certificate_per_pair_against_500_perturbations(spec, seed):
+    """Every pair's certified bound (whole box, then after branch and bound) >= that pair at 500 perturbations."""
+    from risk_core._inverse_square_bound import inverse_square_bound, refine_pair_bound
+
+    g = rc.with_random_weights(rc.graph_from_spec(spec), seed=seed)
+    rho = 0.25
+    ps = rc.pair_spectrum(g.n, g.edges, g.weights, tau=CASE.tau, beta=CASE.beta, g=CASE.g)
+    cert = inverse_square_bound(ps.eigenvalues[1:], ps.pair_coordinates, rho, tau=CASE.tau, beta=CASE.beta,
+                                c1=ps.c1)
+    sampled = _batch_pair_variances(g, _box_samples(len(g.weights), rho, 500, seed)).max(axis=0)
+    assert np.all(sampled <= cert.bound)
+    j = int(np.argmax(cert.bound))
+    e = np.zeros(g.n)
+    e[j + 1], e[j] = 1.0, -1.0
+    refined, leaves = refine_pair_bound(g.edges, g.weights, e, rho, cert, target=0.0, budget=40)
+    assert leaves >= 39 and sampled[j] <= refined <= cert.bound[j] * (1 + 1e-9)
+
+
+def test_sub_box_trust_region_holds_inside_its_box_and_matches_the_diagonal_form():
+    from risk_core._inverse_square_bound import _general_trust_region, _trust_region
+
+    g = rc.with_random_weights(rc.graph_from_spec("band:9:3"), seed=4)
+    m, rho = len(g.weights), 0.3
+    e = np.zeros(g.n)
+    e[5], e[4] = 1.0, -1.0
+
+    def lap(w):
+        return rc.PlatoonGraph(g.n, g.edges, w).laplacian()
+
+    # whole box: the general (sub-box) form reduces to the diagonal one
+    lam, q = np.linalg.eigh(lap(g.weights))
+    diag = _trust_region((1 - rho) * lam[1:], (q[:, 1:].T @ e)[None, :], rho)[0]
+    general, _ = _general_trust_region(lap(g.weights * (1 - rho)), lap(g.weights * (1 + rho)), e)
+    assert general == pytest.approx(diag, rel=1e-9)
+    # a random sub-box: the bound holds at its vertices and inside
+    rng = np.random.default_rng(0)
+    lo = rng.uniform(-rho, 0.1, m)
+    hi = np.minimum(lo + rng.uniform(0.0, 0.3, m), rho)
+    bound, _ = _general_trust_region(lap(g.weights * (1 + lo)), lap(g.weights * (1 + hi)), e)
+    t = np.vstack([rng.integers(0, 2, (150, m)), rng.uniform(0, 1, (150, m))])
+    worst = 0.0
+    for x in lo + t * (hi - lo):
+        pinv = np.linalg.pinv(lap(g.weights * (1 + x)))
+        worst = max(worst, float(e @ pinv @ pinv @ e))
+    assert worst <= bound
+
+
+def test_whole_box_trust_region_is_attained_by_a_matrix_in_the_sandwich():
+    """The dual bound on e^T X^-2 e equals the value at X = A^(1/2) (I - s w w^T)^(-1) A^(1/2), A <= X <= B:
+    the certificate is the exact supremum over the Loewner sandwich (a smaller ball would be below it)."""
+    from scipy.optimize import brentq
+
+    from risk_core._inverse_square_bound import _trust_region
+
+    g = rc.with_random_weights(rc.graph_from_spec("band:12:3"), seed=8)
+    rho = 0.2
+    lam, q = np.linalg.eigh(g.laplacian())
+    a = (1 - rho) * lam[1:]
+    e = np.zeros(g.n)
+    e[11], e[10] = 1.0, -1.0
+    u = (q[:, 1:].T @ e) / np.sqrt(a)
+    bound = _trust_region(a, (q[:, 1:].T @ e)[None, :], rho)[0]
+    s = 2 * rho / (1 + rho)
+    c, radius, w = (1 - s / 2) * u, s / 2 * np.linalg.norm(u), 1 / a
+    mu = brentq(lambda t: np.linalg.norm(w / (t - w) * c) - radius, w.max() * (1 + 1e-12), w.max() * 1e9,
+                xtol=1e-14, rtol=1e-15)
+    y = u - mu / (mu - w) * c
+    direction = y / np.linalg.norm(y)
+    t_mat = np.eye(a.size) - s * np.outer(direction, direction)  # T = A^(1/2) X^-1 A^(1/2), in [(1-rho)/(1+rho), 1]
+    assert np.all(np.linalg.eigvalsh(t_mat) >= (1 - rho) / (1 + rho) - 1e-12)
+    x_inv_e = (t_mat @ u) / np.sqrt(a)  # X^-1 e in the eigenbasis of L
+    assert float(x_inv_e @ x_inv_e) == pytest.approx(bound, rel=1e-8)
