@@ -46,7 +46,10 @@ def test_upper_bound_holds_at_sampled_perturbations_and_above_the_worst_found(sp
     rng = np.random.default_rng(1)
     m = len(g.weights)
     samples = [rho * rng.choice([-1.0, 1.0], m) for _ in range(250)] + [rng.uniform(-rho, rho, m) for _ in range(250)]
-    worst_sampled = max(_sigma_max_fast(g, d) for d in samples)
+    batch = np.sqrt(_batch_pair_variances(g, samples).max(axis=1))
+    np.testing.assert_allclose(batch[[0, -1]], [_sigma_max_fast(g, samples[0]), _sigma_max_fast(g, samples[-1])],
+                               rtol=1e-10)  # the batched helper against pair_spectrum
+    worst_sampled = float(batch.max())
     assert worst_sampled <= r.sigma_upper
     assert r.sigma_found <= r.sigma_upper
     assert r.sigma_nominal <= r.sigma_found
