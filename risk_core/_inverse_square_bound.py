@@ -27,7 +27,7 @@ and each piece is bounded over every ``X = L(w o (1 + delta))`` with ``A = (1 - 
 
 On the whole box ``B = (A (1 + rho) / (1 - rho))`` and everything is diagonal in the eigenbasis of ``L``.
 
-Branch and bound (:func:`refine_pair_bound`). On a sub-box ``l_e <= delta_e <= u_e`` the sandwich is
+Branch and bound (:func:`refine_bounds`). On a sub-box ``l_e <= delta_e <= u_e`` the sandwich is
 ``A = L(w o (1 + l)) <= X <= B = L(w o (1 + u))``; then ``T`` lies in ``[T_lo, I]`` with
 ``T_lo = A^{1/2} B^{-1} A^{1/2}`` (no longer a multiple of ``I``), ``S = I - T`` in ``[0, S_max]``, and
 ``S S_max^+ S <= S`` puts ``t = S_max^{+1/2} y`` in the ball ``|t - h/2| <= |h|/2``, ``h = S_max^{1/2} u``.
@@ -47,7 +47,7 @@ from numpy.polynomial import chebyshev as cheb
 
 from risk_core.expansion import certified_expansion
 
-__all__ = ["InverseSquareBound", "inverse_square_bound", "refine_pair_bound"]
+__all__ = ["InverseSquareBound", "inverse_square_bound", "refine_bounds"]
 
 _BISECTIONS = 200
 _GRID = 4096
@@ -105,26 +105,32 @@ def inverse_square_bound(lam_nz: np.ndarray, coords: np.ndarray, rho: float, *, 
     return InverseSquareBound(scale * total, a0t, a1t, q_max, scale)
 
 
-def refine_pair_bound(edges: np.ndarray, weights: np.ndarray, pair_vector: np.ndarray, rho: float,
-                      bound: InverseSquareBound, *, target: float, budget: int) -> tuple[float, int]:
-    """Branch and bound on the box for one pair: ``(bound on max sigma_j^2, leaves evaluated)``.
+def refine_bounds(edges: np.ndarray, weights: np.ndarray, rho: float, bound: InverseSquareBound,
+                  start: np.ndarray, *, target: float, budget: int) -> tuple[np.ndarray, int]:
+    """Branch and bound over the box for all pairs at once: ``(per-pair bounds on max sigma_j^2, leaves)``.
+
+    One heap holds the leaves of every pair; the leaf with the largest bound is split (along the edge of
+    largest ``|d e_j^T L^{-2} e_j / d delta_e|`` times its interval width), until the largest leaf is at
+    most ``target`` or ``budget`` leaves have been evaluated. A pair's bound is the largest of its leaves
+    (they cover the box); each leaf's bound is the smaller of its own certificate and ``start[j]`` (a
+    bound on the whole box, hence on every sub-box).
 
     Parameters
     ----------
     edges : ndarray of int, shape (m, 2)
     weights : ndarray, shape (m,)
         Nominal weights ``w``.
-    pair_vector : ndarray, shape (n,)
-        ``e_j`` (orthogonal to the constant vector).
     rho : float
     bound : InverseSquareBound
         The whole-box data (coefficients, ``max Q``, scale).
+    start : ndarray, shape (pairs,)
+        Certified whole-box bounds per pair (the values to improve).
     target : float
-        Stop once the largest leaf bound is at most this (a value known to be attained or nearly).
+        Stop once every leaf is at most this (for example the worst case found: nothing to gain below).
     budget : int
         Largest number of leaf evaluations.
     """
-    m, n = weights.size, pair_vector.size
+    m, n = weights.size, start.size + 1
     u_e, v_e = edges[:, 0], edges[:, 1]
 
     def graph_laplacian(w):
@@ -136,31 +142,43 @@ def refine_pair_bound(edges: np.ndarray, weights: np.ndarray, pair_vector: np.nd
         return out
 
     pinv = np.linalg.pinv(graph_laplacian(weights))
-    x1 = pinv @ pair_vector
-    x2 = pinv @ x1
-    importance = np.abs(weights * (x1[u_e] - x1[v_e]) * (x2[u_e] - x2[v_e]))  # |d e^T L^-2 e / d delta_e| / 2
-    pair_norm = float(pair_vector @ pair_vector)
+    importance: dict[int, np.ndarray] = {}
 
-    def leaf(lo_d, hi_d):
+    def pair_vector(j):
+        e = np.zeros(n)
+        e[j + 1], e[j] = 1.0, -1.0
+        return e
+
+    def leaf(j, lo_d, hi_d):
+        e = pair_vector(j)
         a_lap, b_lap = graph_laplacian(weights * (1 + lo_d)), graph_laplacian(weights * (1 + hi_d))
-        m_bound, inv_bound = _general_trust_region(a_lap, b_lap, pair_vector)
-        second = inv_bound if bound.a1t >= 0 else float(pair_vector @ np.linalg.pinv(b_lap) @ pair_vector)
-        return bound.scale * (bound.a0t * m_bound + bound.a1t * second + bound.q_max * pair_norm)
+        m_bound, inv_bound = _general_trust_region(a_lap, b_lap, e)
+        second = inv_bound if bound.a1t >= 0 else float(e @ np.linalg.pinv(b_lap) @ e)
+        value = bound.scale * (bound.a0t * m_bound + bound.a1t * second + bound.q_max * float(e @ e))
+        return min(value, float(start[j]))
 
-    lo0, hi0 = np.full(m, -rho), np.full(m, rho)
-    heap = [(-leaf(lo0, hi0), 0, lo0, hi0)]
-    count, evaluations = 1, 1
-    while evaluations + 2 <= budget and -heap[0][0] > target:
-        _, _, lo_d, hi_d = heapq.heappop(heap)
-        k = int(np.argmax(importance * (hi_d - lo_d)))
+    heap = [(-float(start[j]), j, j, np.full(m, -rho), np.full(m, rho)) for j in range(start.size)
+            if start[j] > target]
+    heapq.heapify(heap)
+    count, evaluations = start.size, 0
+    while heap and evaluations + 2 <= budget and -heap[0][0] > target:
+        _, _, j, lo_d, hi_d = heapq.heappop(heap)
+        if j not in importance:
+            x1 = pinv @ pair_vector(j)
+            x2 = pinv @ x1
+            importance[j] = np.abs(weights * (x1[u_e] - x1[v_e]) * (x2[u_e] - x2[v_e])) + 1e-300
+        k = int(np.argmax(importance[j] * (hi_d - lo_d)))
         mid = 0.5 * (lo_d[k] + hi_d[k])
         for new_lo, new_hi in ((lo_d[k], mid), (mid, hi_d[k])):
             lo_c, hi_c = lo_d.copy(), hi_d.copy()
             lo_c[k], hi_c[k] = new_lo, new_hi
-            heapq.heappush(heap, (-leaf(lo_c, hi_c), count, lo_c, hi_c))
+            heapq.heappush(heap, (-leaf(j, lo_c, hi_c), count, j, lo_c, hi_c))
             count += 1
             evaluations += 1
-    return -heap[0][0], evaluations
+    out = np.where(start > target, -np.inf, start)
+    for value, _, j, _, _ in heap:
+        out[j] = max(out[j], -value)
+    return out, evaluations
 
 
 def _general_trust_region(a_lap: np.ndarray, b_lap: np.ndarray, e: np.ndarray) -> tuple[float, float]:

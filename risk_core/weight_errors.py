@@ -35,8 +35,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
-from risk_core._inverse_square_bound import inverse_square_bound, refine_pair_bound
+from risk_core._inverse_square_bound import inverse_square_bound, refine_bounds
 from risk_core._validation import check_real
 from risk_core.delay_integral import delay_integral
 from risk_core.delay_margins import mode_delay_margin
@@ -294,8 +295,14 @@ def worst_case_sigma(graph: object, rho: float, params: PlatoonParameters | None
     True
     """
     rho = check_rho(rho)
-    p = params or PlatoonParameters()
-    pg = as_graph(graph)
+    if isinstance(refine, bool) or not isinstance(refine, (int, np.integer)) or refine < 0:
+        raise InvalidParameterError(f"refine must be an integer >= 0 (sub-boxes to evaluate), got {refine!r}")
+    with threadpool_limits(limits=1):  # small dense blocks: BLAS threads only contend
+        return _worst_case(as_graph(graph), rho, params or PlatoonParameters(), starts, iterations, seed, refine)
+
+
+def _worst_case(pg: PlatoonGraph, rho: float, p: PlatoonParameters, starts: int, iterations: int, seed: int,
+                refine: int) -> WeightErrorBound:
     rs = robust_stability(pg, rho, beta=p.beta, tau=p.tau)
     base = pair_spectrum(pg.n, pg.edges, pg.weights, tau=p.tau, beta=p.beta, g=p.g)
     nominal = float(np.sqrt(base.variance.max()))
@@ -311,34 +318,12 @@ def worst_case_sigma(graph: object, rho: float, params: PlatoonParameters | None
     leaves = 0
     if inverse is not None:
         bound_sq = np.minimum(bound_sq, inverse.bound)  # both certified, pair by pair
-        bound_sq, leaves = _refine(pg, rho, inverse, bound_sq, found * found, refine)
+        bound_sq, leaves = refine_bounds(pg.edges, pg.weights, rho, inverse, bound_sq, target=found * found,
+                                         budget=refine)
     data = {**data, "pair_bound_majorant": float(np.sqrt(majorant_sq.max())),
             "pair_bound_inverse_square": None if inverse is None else float(np.sqrt(inverse.bound.max())),
             "branch_and_bound_leaves": leaves}
     return WeightErrorBound(rho, nominal, float(np.sqrt(bound_sq.max())), found, delta, pair, evals, data)
-
-
-def _refine(pg: PlatoonGraph, rho: float, inverse, bound_sq: np.ndarray, found_sq: float,
-            budget: int) -> tuple[np.ndarray, int]:
-    """Branch and bound on the pairs whose bound is the largest, worst first, within ``budget`` leaves.
-
-    Pairs are refined in order of decreasing bound, each towards the largest bound reached so far (at first
-    the worst found) within a quarter of the budget; a pair whose bound is already below that level cannot
-    raise the maximum and ends the loop. Every returned value is still a certified bound for its pair.
-    """
-    bound_sq = bound_sq.copy()
-    used, level = 0, found_sq
-    for j in np.argsort(-bound_sq):
-        if used >= budget or bound_sq[j] <= level * (1 + 1e-12):
-            break  # the remaining pairs cannot raise the maximum above the refined ones
-        e = np.zeros(pg.n)
-        e[j + 1], e[j] = 1.0, -1.0
-        value, leaves = refine_pair_bound(pg.edges, pg.weights, e, rho, inverse, target=level,
-                                          budget=min(budget - used, max(budget // 4, 8)))
-        used += leaves
-        bound_sq[j] = min(bound_sq[j], value)
-        level = max(level, float(bound_sq[j]))
-    return bound_sq, used
 
 
 def _variance(pg: PlatoonGraph, delta: np.ndarray, p: PlatoonParameters) -> np.ndarray:

@@ -155,7 +155,7 @@ def test_band_20_3_bracket_is_within_ten_percent_and_holds_at_500_perturbations(
 @pytest.mark.parametrize("spec, seed", [("band:10:3", 1), ("pcycle:9:4", 2), ("geometric:10:4:3", 3)])
 def test_inverse_square_certificate_per_pair_against_500_perturbations(spec, seed):
     """Every pair's certified bound (whole box, then after branch and bound) >= that pair at 500 perturbations."""
-    from risk_core._inverse_square_bound import inverse_square_bound, refine_pair_bound
+    from risk_core._inverse_square_bound import inverse_square_bound, refine_bounds
 
     g = rc.with_random_weights(rc.graph_from_spec(spec), seed=seed)
     rho = 0.25
@@ -164,11 +164,9 @@ def test_inverse_square_certificate_per_pair_against_500_perturbations(spec, see
                                 c1=ps.c1)
     sampled = _batch_pair_variances(g, _box_samples(len(g.weights), rho, 500, seed)).max(axis=0)
     assert np.all(sampled <= cert.bound)
-    j = int(np.argmax(cert.bound))
-    e = np.zeros(g.n)
-    e[j + 1], e[j] = 1.0, -1.0
-    refined, leaves = refine_pair_bound(g.edges, g.weights, e, rho, cert, target=0.0, budget=40)
-    assert leaves >= 39 and sampled[j] <= refined <= cert.bound[j] * (1 + 1e-9)
+    refined, leaves = refine_bounds(g.edges, g.weights, rho, cert, cert.bound, target=0.0, budget=60)
+    assert leaves >= 59 and np.all(sampled <= refined) and np.all(refined <= cert.bound)
+    assert refined.max() < cert.bound.max()  # the branch and bound did tighten the worst pair
 
 
 def test_sub_box_trust_region_holds_inside_its_box_and_matches_the_diagonal_form():
