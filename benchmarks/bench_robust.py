@@ -12,7 +12,8 @@ In one run, each against its baseline measured in the same process:
   recomputation, the largest relative difference of the 985 ``sigma_max``, where the rank-one time goes;
   then band:1000:5 (4985 links) with ``rank-one`` alone.
 * **worst-case sigma bracket** at rho = 0.2 on complete:11 and band:20:3: the certified upper bound, the
-  worst found by the local search, and the bracket width ``upper / found - 1``.
+  worst found by the local search, and the bracket width ``upper / found - 1``; beside it the width with
+  the LP majorant alone (the earlier certificate) and with the whole-box inverse-square certificate.
 
 Usage::
 
@@ -120,13 +121,23 @@ def bench_failures(spec: str, large: str | None = None) -> None:
 
 
 def bench_bracket(rho: float) -> None:
+    """The bracket with each certificate: the LP majorant alone (the previous bound), the whole-box
+    inverse-square certificate, and after the branch and bound (the default), same run."""
     for spec in ("complete:11", "band:20:3"):
+        t0 = time.perf_counter()
+        r0 = rc.worst_case_sigma(spec, rho, refine=0)
+        dt0 = time.perf_counter() - t0
         t0 = time.perf_counter()
         r = rc.worst_case_sigma(spec, rho)
         dt = time.perf_counter() - t0
+        lp, inv = r.majorant["pair_bound_majorant"], r.majorant["pair_bound_inverse_square"]
         print(f"worst-case sigma_max on {spec} at rho = {rho:g}: found {r.sigma_found:.6g} <= max <= "
-              f"{r.sigma_upper:.6g} (certified); bracket width {100 * r.width:.2f} %; nominal {r.sigma_nominal:.6g}; "
-              f"{r.evaluations} exact evaluations, {dt:.2f} s")
+              f"{r.sigma_upper:.6g} (certified); bracket width {100 * r.width:.2f} % "
+              f"({r.majorant['branch_and_bound_leaves']} sub-boxes, {dt:.2f} s); nominal {r.sigma_nominal:.6g}; "
+              f"{r.evaluations} exact evaluations")
+        print(f"  same run, per certificate: LP majorant alone {lp:.6g} (width {100 * (lp / r.sigma_found - 1):.2f} %), "
+              f"whole-box inverse square {inv if inv is None else f'{inv:.6g}'} (refine=0: width "
+              f"{100 * r0.width:.2f} %, {dt0:.2f} s)")
 
 
 def main() -> None:

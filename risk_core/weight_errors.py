@@ -23,7 +23,16 @@ the stability interval (it decreases up to the monotone ceiling and increases af
 cell ``[x_i, x_{i+1}]``: ``F <= max(F(x_i), F(x_{i+1}))`` and ``G >= G_dec(x_{i+1}) + G_inc(x_i)``, so the
 cell inequalities imply the majorant on the whole interval. After the solve the constant ``a_0`` is
 raised by the largest violation (the LP's tolerance), so the inequalities hold exactly in floating point.
-The worst case actually *found* comes from a projected-gradient ascent over ``delta`` from several
+
+A second certificate (:mod:`risk_core._inverse_square_bound`) follows the leading term of ``F`` instead:
+with the certified expansion ``F <= (a0 / (lambda tau)^2 + a1 / (lambda tau) + Q(lambda tau)) / (1 - eta)``,
+``e^T X^{-1} e`` is bounded by operator monotonicity, ``e^T Q(tau X) e`` by ``|e|^2 max Q``, and
+``e^T X^{-2} e`` (not operator monotone, the reason the majorant is loose when a pair's spectral measure
+sits near ``lambda_2``) by the exact supremum over the Loewner sandwich, a trust-region problem solved by
+its Lagrange dual; a branch and bound over sub-boxes of the weight box (``refine`` leaves, all pairs in
+one heap) tightens it further. Each pair keeps the smaller of its certified bounds (band:20:3 at rho =
+0.2: bracket 40 % with the majorant alone, 10.4 % with the whole-box second certificate, 3.7 % after 256
+sub-boxes). The worst case actually *found* comes from a projected-gradient ascent over ``delta`` from several
 starts (box vertices and the centre): ``found <= max_delta max_j sigma_j <= upper``.
 
 The random case of the paper (:func:`weight_error_distribution`): ``delta ~ U[-rho, rho]`` independently
@@ -164,7 +173,9 @@ class WeightErrorBound:
     evaluations : int
         Exact evaluations made by the search.
     majorant : dict
-        The certificate: poles and coefficients of ``G_dec`` and ``G_inc`` and the interval.
+        The certificates: poles and coefficients of ``G_dec`` and ``G_inc`` and the interval;
+        ``pair_bound_majorant`` and ``pair_bound_inverse_square`` (the two whole-box bounds on sigma, the
+        latter None when no expansion can be certified) and ``branch_and_bound_leaves``.
     """
 
     rho: float
@@ -318,8 +329,8 @@ def _worst_case(pg: PlatoonGraph, rho: float, p: PlatoonParameters, starts: int,
     leaves = 0
     if inverse is not None:
         bound_sq = np.minimum(bound_sq, inverse.bound)  # both certified, pair by pair
-        bound_sq, leaves = refine_bounds(pg.edges, pg.weights, rho, inverse, bound_sq, target=found * found,
-                                         budget=refine)
+        bound_sq, leaves = refine_bounds(pg.edges, pg.weights, rho, inverse, bound_sq,
+                                         target=found * found * (1 + 2e-6), budget=refine)  # 1e-6 on sigma
     data = {**data, "pair_bound_majorant": float(np.sqrt(majorant_sq.max())),
             "pair_bound_inverse_square": None if inverse is None else float(np.sqrt(inverse.bound.max())),
             "branch_and_bound_leaves": leaves}
