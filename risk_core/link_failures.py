@@ -12,7 +12,7 @@ Removing edge ``e = (u, v)`` of weight ``w_e`` changes the Laplacian by a rank-o
   BLAS-3 product. Repeated eigenvalues and zero components of ``z`` need no deflation. A failure whose
   rounding estimate exceeds :data:`risk_core._downdate_variances.ROUNDING_RTOL` or whose link is nearly a
   bridge (``1 - w_e R_eff(e) < MIN_SCHUR``) is recomputed from scratch. Derivation:
-  ``docs/theory/contingency.rst``.
+  ``docs/theory/robust_risk_numerics.rst``.
 * ``method="secular"`` (also the fall-back of ``rank-one`` when no expansion can be certified, i.e.
   ``lambda_n`` at or above the stability ceiling): eigenvalues from the secular equation and eigenvectors
   from the Loewner (Gu-Eisenstat) formula, :mod:`risk_core._secular`, exact ``f`` at the new eigenvalues;
