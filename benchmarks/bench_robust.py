@@ -103,7 +103,7 @@ def bench_failures(spec: str, large: str | None = None) -> None:
         expansion = lf._covering_expansion(float(floor.min()), float(d[-1]) * (1 + 1e-12), p.tau, p.beta)
         t_exp = time.perf_counter() - t0
         t0 = time.perf_counter()
-        dvar.downdate_variances(d, q_nz[1:] - q_nz[:-1], z, expansion, rc.variance_constant(tau=p.tau, g=p.g))
+        dvar.downdate_variances(d, q_nz, g.edges, g.weights, expansion, rc.variance_constant(tau=p.tau, g=p.g))
         t_down = time.perf_counter() - t0
         t0 = time.perf_counter()
         lf._bridge_notes(g)

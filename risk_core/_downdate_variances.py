@@ -49,6 +49,7 @@ MIN_SCHUR = 1e-4
 ROUNDING_RTOL = 1e-10
 _EPS = np.finfo(float).eps
 _BLOCK_ELEMENTS = 2_000_000  # entries of one (block, m + 2, N) array
+_PRECOMPUTE_ELEMENTS = 40_000_000  # entries of the precomputed (m + 4, pairs, n) matrices (320 MB)
 
 
 def chebyshev_divided_difference(coef: np.ndarray) -> np.ndarray:
@@ -119,29 +120,37 @@ class DowndateVariances:
     rounding: np.ndarray  # (B,) estimated rounding error of every pair, relative to the largest variance
 
 
-def downdate_variances(d: np.ndarray, coords: np.ndarray, z: np.ndarray, expansion: CertifiedExpansion,
-                       c1: float) -> DowndateVariances:
-    """Pair variances ``c1 g_j^T r(D - z_b z_b^T) g_j`` for a batch of downdates ``z_b`` (see the module notes).
+def downdate_variances(d: np.ndarray, q_nz: np.ndarray, edges: np.ndarray, weights: np.ndarray,
+                       expansion: CertifiedExpansion, c1: float) -> DowndateVariances:
+    """Pair variances ``c1 g_j^T r(D - z_e z_e^T) g_j`` after removing each edge (see the module notes).
 
     Parameters
     ----------
     d : ndarray, shape (N,)
         Non-zero nominal eigenvalues (any order, repeats allowed).
-    coords : ndarray, shape (pairs, N)
-        ``G = E^T Q``: pair coordinates on those modes.
-    z : ndarray, shape (B, N)
-        Downdate vectors ``sqrt(w_e) Q^T b_e``.
+    q_nz : ndarray, shape (n, N)
+        Their orthonormal eigenvectors (columns); the pair coordinates are ``G = q_nz[1:] - q_nz[:-1]``.
+    edges : ndarray of int, shape (B, 2)
+        The links removed, one per failure.
+    weights : ndarray, shape (B,)
+        Their weights; ``z_e = sqrt(w_e) (q_nz[u] - q_nz[v])``.
     expansion : CertifiedExpansion
-        Must cover the spectra of every ``D - z_b z_b^T`` (the caller checks with :func:`spectrum_floor`).
+        Must cover the spectra of every ``D - z_e z_e^T`` (the caller checks with :func:`spectrum_floor`).
     c1 : float
         ``g^2 tau^3 / (2 pi)``.
 
     Returns
     -------
     DowndateVariances
+
+    Notes
+    -----
+    The pair coordinates of the ``m + 2`` vectors per failure are differences of two columns of
+    precomputed ``(pairs, n)`` matrices ``G diag(s) Q^T`` when more links fail than there are vehicles and
+    the matrices fit in :data:`_PRECOMPUTE_ELEMENTS`; otherwise one GEMM per block of failures.
     """
-    tau = expansion.tau
-    alpha = 2.0 * tau / expansion.s_high
+    coords = q_nz[1:] - q_nz[:-1]
+    alpha = 2.0 * expansion.tau / expansion.s_high
     dx = alpha * d - 1.0
     m = max(expansion.q_coef.size - 1, 0)
     kmat = chebyshev_divided_difference(expansion.q_coef)
@@ -151,15 +160,50 @@ def downdate_variances(d: np.ndarray, coords: np.ndarray, z: np.ndarray, expansi
         cheb_d[1] = dx
     for c in range(2, m):
         cheb_d[c] = 2.0 * dx * cheb_d[c - 1] - cheb_d[c - 2]
+    cheb_d = cheb_d[:m]
+    scales = np.vstack([1.0 / d, 1.0 / (d * d), np.sqrt(alpha) * cheb_d])  # (m + 2, N): y1, y2, t_c = scale o z
     base = (coords * coords) @ expansion(d)  # g_j^T r(D) g_j
+    pre = None
+    if edges.shape[0] > q_nz.shape[0] and (m + 4) * coords.size <= _PRECOMPUTE_ELEMENTS:
+        mats = np.matmul(coords[None, :, :] * scales[:, None, :], q_nz.T)  # (m + 2, pairs, n)
+        abs_mats = np.matmul(np.abs(coords)[None], np.abs(scales[:2, :, None] * q_nz.T[None]))  # (2, pairs, n)
+        row_norms = np.sqrt((q_nz * q_nz) @ (scales[2:] ** 2).T)  # (n, m): |scale_c o q_u|
+        pre = (np.ascontiguousarray(np.moveaxis(mats, 2, 0)), np.ascontiguousarray(np.moveaxis(abs_mats, 2, 0)),
+               row_norms)  # vehicle first: a failure gathers two contiguous blocks
     block = max(1, _BLOCK_ELEMENTS // ((m + 2) * d.size))
-    parts = [_block(d, coords, z[lo:lo + block], expansion, kmat, cheb_d[:m], dx, alpha, base, m)
-             for lo in range(0, z.shape[0], block)]
+    parts = []
+    for lo in range(0, edges.shape[0], block):
+        u, v = edges[lo:lo + block, 0], edges[lo:lo + block, 1]
+        root_w = np.sqrt(weights[lo:lo + block])
+        z = root_w[:, None] * (q_nz[u] - q_nz[v])
+        proj, abs_pole, dt = _projections(z, u, v, root_w, coords, scales, pre)
+        parts.append(_block(d, z, proj, abs_pole, dt, expansion, kmat, cheb_d, alpha, base, m))
     var = c1 * np.concatenate([p[0] for p in parts]) if parts else np.zeros((0, coords.shape[0]))
     rounding = np.concatenate([p[1] for p in parts]) if parts else np.zeros(0)
     schur = np.concatenate([p[2] for p in parts]) if parts else np.zeros(0)
     ok = (schur >= MIN_SCHUR) & (rounding <= ROUNDING_RTOL) & np.all(np.isfinite(var) & (var > 0), axis=1)
     return DowndateVariances(var, ok, rounding)
+
+
+def _projections(z, u, v, root_w, coords, scales, pre):
+    """``G (scale_c o z)`` for every column, with their rounding allowances: ``(proj, abs_pole, dt)``.
+
+    ``proj`` (B, m + 2, pairs); ``abs_pole`` (B, 2, pairs) bounds ``|G| |x|`` of the two pole columns
+    componentwise; ``dt`` (B, m, 1) bounds ``|x|`` of the polynomial columns in norm (times ``|g_j| = sqrt 2``
+    and ``n eps`` by the caller).
+    """
+    bsz, n_modes = z.shape
+    if pre is not None:  # differences of two precomputed columns per failure
+        mats, abs_mats, row_norms = pre
+        proj = root_w[:, None, None] * (mats[u] - mats[v])
+        abs_pole = root_w[:, None, None] * (abs_mats[u] + abs_mats[v])
+        dt = (root_w[:, None] * (row_norms[u] + row_norms[v]))[:, :, None]
+        return proj, abs_pole, dt
+    stack = scales[None, :, :] * z[:, None, :]
+    proj = np.matmul(stack.reshape(-1, n_modes), coords.T).reshape(bsz, scales.shape[0], -1)  # one GEMM
+    abs_pole = np.matmul(np.abs(stack[:, :2]).reshape(-1, n_modes), np.abs(coords).T).reshape(bsz, 2, -1)
+    dt = np.sqrt(np.einsum("bci,bci->bc", stack[:, 2:], stack[:, 2:]))[:, :, None]
+    return proj, abs_pole, dt
 
 
 def _krylov_coefficients(mu: np.ndarray, m: int) -> np.ndarray:
@@ -190,19 +234,14 @@ def _krylov_coefficients(mu: np.ndarray, m: int) -> np.ndarray:
     return r[:, :, :m]
 
 
-def _block(d, coords, z, expansion, kmat, cheb_d, dx, alpha, base, m):
+def _block(d, z, proj, abs_pole, dt, expansion, kmat, cheb_d, alpha, base, m):
     """One block of failures: ``(g_j^T r(A') g_j, estimated relative rounding, schur)``."""
-    bsz, n = z.shape
+    n = z.shape[1]
     y1 = z / d[None, :]
     schur = 1.0 - np.einsum("bi,bi->b", z, y1)
     with np.errstate(divide="ignore", invalid="ignore"):
         gamma = 1.0 / schur
     zx = np.sqrt(alpha) * z
-    stack = np.empty((bsz, m + 2, n))
-    stack[:, 0] = y1
-    np.divide(y1, d[None, :], out=stack[:, 1])
-    np.multiply(cheb_d[None, :, :], zx[:, None, :], out=stack[:, 2:])  # t_c = T_c(X) z_x
-    proj = np.matmul(stack.reshape(-1, n), coords.T).reshape(bsz, m + 2, -1)  # (B, m + 2, pairs): one GEMM
     g1, g2, gt = proj[:, 0], proj[:, 1], proj[:, 2:]
     mu = np.einsum("bi,ci->bc", zx * zx, cheb_d)
     rk = _krylov_coefficients(mu, m)  # T_a(X') z_x = sum_c R_ac t_c
@@ -229,12 +268,11 @@ def _rounding(v: dict) -> np.ndarray:
     for the polynomial columns; ``gamma``: relative ``4 n eps / schur``; recurrences: ``4 m eps`` of the
     coefficient magnitudes; every sum: ``8 eps`` of its terms' magnitudes.
     """
-    n, m, coords, stack, gt, g1, g2, gm = v["n"], v["m"], v["coords"], v["stack"], v["gt"], v["g1"], v["g2"], v["gm"]
+    n, m, gt, g1, g2, gm = v["n"], v["m"], v["gt"], v["g1"], v["g2"], v["gm"]
     a0t, a1t, y1sq = abs(v["a0t"]), abs(v["a1t"]), v["y1sq"][:, None]
     eps_n = n * _EPS
-    abs_pole = np.matmul(np.abs(stack[:, :2]).reshape(-1, n), np.abs(coords).T).reshape(g1.shape[0], 2, -1)
-    d1, d2 = eps_n * abs_pole[:, 0], eps_n * abs_pole[:, 1]
-    dt = eps_n * np.sqrt(2.0) * np.sqrt(np.einsum("bci,bci->bc", stack[:, 2:], stack[:, 2:]))[:, :, None]
+    d1, d2 = eps_n * v["abs_pole"][:, 0], eps_n * v["abs_pole"][:, 1]
+    dt = eps_n * np.sqrt(2.0) * v["dt"]
     rel_gamma = (4.0 * eps_n / np.maximum(v["schur"], 1e-300))[:, None]
     size2 = 2.0 * gm * np.abs(g2 * g1) + gm * gm * y1sq * g1 * g1
     err_pole = (a0t * (2.0 * gm * (np.abs(g2) * d1 + np.abs(g1) * d2) + gm * gm * y1sq * 2.0 * np.abs(g1) * d1

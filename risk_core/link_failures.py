@@ -246,9 +246,9 @@ def _downdate(pg: PlatoonGraph, p: PlatoonParameters, lam: np.ndarray, q: np.nda
     expansion = _covering_expansion(float(floor[usable].min()), float(d[-1]) * (1 + 1e-12), p.tau, p.beta)
     if expansion is None:  # lambda_n too close to (or above) the stability ceiling
         return [], todo
-    coords = q_nz[1:, :] - q_nz[:-1, :]
     rows = np.flatnonzero(usable)
-    out = downdate_variances(d, coords, z_all[rows], expansion, variance_constant(tau=p.tau, g=p.g))
+    out = downdate_variances(d, q_nz, edges[rows], pg.weights[todo][rows], expansion,
+                             variance_constant(tau=p.tau, g=p.g))
     redo = [todo[r] for r in np.flatnonzero(~usable)]
     for k, r in enumerate(rows):
         i = todo[r]

@@ -33,9 +33,12 @@ def _naive(graph, params):
     return out
 
 
-@pytest.mark.parametrize("method", ["rank-one", "secular"])
+@pytest.mark.parametrize("method", ["rank-one", "rank-one-gemm", "secular"])
 @pytest.mark.parametrize("seed", range(6))
-def test_rank_one_matches_recomputation_on_random_graphs_with_bridges(seed, method):
+def test_rank_one_matches_recomputation_on_random_graphs_with_bridges(seed, method, monkeypatch):
+    if method == "rank-one-gemm":  # the per-block GEMM instead of precomputed column differences
+        monkeypatch.setattr(dvar, "_PRECOMPUTE_ELEMENTS", 0)
+        method = "rank-one"
     g = _random_graph(seed)
     p = rc.PlatoonParameters()
     report = rc.contingency(g, p, method=method)
