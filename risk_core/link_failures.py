@@ -62,6 +62,10 @@ METHODS = ("rank-one", "secular", "full")
 #: sigma by at most about that times ``max |F'/F|`` (``~ 3 / lambda_min``) relatively; the tests compare
 #: every sigma with a dense recomputation instead (agreement 1e-13).
 RESIDUAL_RTOL = 1e-12
+#: ``method="rank-one"`` uses the low-rank corrections when the full recomputations would take at least this
+#: long (estimated); below, the certification of the expansion (0.05 s on the case study, several seconds
+#: when ``tau lambda_n`` is large) is not worth it and the secular path runs instead.
+RANK_ONE_MIN_SECONDS = 0.5
 _BATCH_ELEMENTS = 3_000_000  # entries of one (batch, N, N) array
 
 
@@ -154,8 +158,9 @@ def contingency(graph: object, params: PlatoonParameters | None = None, *, metho
         ``rank-one``: from one eigendecomposition of ``L``, every failure's pair variances as low-rank
         corrections (Sherman-Morrison for the poles of ``F``, a Chebyshev divided difference for the rest)
         with the certified expansion of ``F`` (relative error about 3e-11, proven) and a rounding check per
-        failure; where the expansion is unavailable (spectrum at the stability ceiling) it falls back to
-        ``secular``: secular equation and Loewner eigenvectors per failure, with an eigen-residual check;
+        failure; for small networks (full recomputation estimated below :data:`RANK_ONE_MIN_SECONDS`) and
+        where the expansion is unavailable (spectrum at the stability ceiling) it runs ``secular``:
+        secular equation and Loewner eigenvectors per failure, with an eigen-residual check;
         ``full``: one dense eigendecomposition and exact ``f`` per failure (the reference the tests and the
         benchmark compare with). Failures that fail their check are recomputed as in ``full``.
     seed : int, default 0
@@ -198,7 +203,8 @@ def contingency(graph: object, params: PlatoonParameters | None = None, *, metho
         redo = todo
         if method != "full" and nominal.n_components == 1 and todo:
             lam, q = np.linalg.eigh(pg.laplacian())
-            redo, left = (_downdate(pg, p, lam, q, todo, sigma, pairs) if method == "rank-one" else ([], todo))
+            low_rank = method == "rank-one" and _full_seconds(pg.n, len(todo)) >= RANK_ONE_MIN_SECONDS
+            redo, left = _downdate(pg, p, lam, q, todo, sigma, pairs) if low_rank else ([], todo)
             for i in left:
                 methods[i] = "secular"
             if left:
@@ -214,6 +220,11 @@ def contingency(graph: object, params: PlatoonParameters | None = None, *, metho
     return ContingencyReport(tuple(failures), nom_sigma, float(evar(nom_sigma, d=p.d, c=p.c, eps=p.eps)),
                              len(bridge_notes), len(redo) if method != "full" else 0,
                              time.perf_counter() - start)
+
+
+def _full_seconds(n: int, failures: int) -> float:
+    """Estimated time of ``failures`` dense recomputations (one BLAS thread: eigh and ``f`` at ``n`` values)."""
+    return failures * (3e-9 * n**3 + 1.5e-5 * n)
 
 
 @lru_cache(maxsize=32)

@@ -9,6 +9,18 @@ import risk_core._downdate_variances as dvar
 import risk_core.link_failures as lf
 
 
+@pytest.fixture(autouse=True)
+def _low_rank_on_small_networks(monkeypatch):
+    """The tests' networks are small: run the rank-one path on them (by default it starts at about 0.5 s of work)."""
+    monkeypatch.setattr(lf, "RANK_ONE_MIN_SECONDS", 0.0)
+
+
+def test_small_networks_take_the_secular_path_by_default(monkeypatch):
+    monkeypatch.setattr(lf, "RANK_ONE_MIN_SECONDS", 0.5)
+    assert {f.method for f in rc.contingency("band:12:3").failures} == {"secular"}
+    assert lf._full_seconds(200, 985) > 0.5 > lf._full_seconds(12, 30)
+
+
 def _random_graph(seed, n=14, extra=10, pendants=2):
     """A random tree plus extra edges plus pendant vehicles (bridges), random weights."""
     rng = np.random.default_rng(seed)
@@ -178,3 +190,18 @@ def test_spectrum_floor_is_a_lower_bound():
     ok = schur > 0
     assert ok.sum() > 50 and np.all(lowest[~ok] <= 1e-12)  # schur <= 0: not positive definite
     assert np.all(floor[ok] <= lowest[ok]) and np.all(floor[ok] > 0)
+
+
+@pytest.mark.parametrize("tau, beta, frac", [pytest.param(0.1, 2.0, 0.8, marks=pytest.mark.slow), (0.3, 1.0, 0.3)])
+def test_other_delays_and_gains_against_recomputation(tau, beta, frac):
+    """Larger tau * lambda: the polynomial part of the expansion matters (degree 32 at 0.8 of the ceiling,
+    whose certification alone takes several seconds: slow)."""
+    p = rc.PlatoonParameters(tau=tau, beta=beta)
+    g0 = rc.with_random_weights(rc.graph_from_spec("geometric:16:4:3"), seed=4)
+    scale = frac * rc.stability_ceiling(beta, tau) / np.linalg.eigvalsh(g0.laplacian())[-1]
+    g = rc.PlatoonGraph(g0.n, g0.edges, g0.weights * scale)
+    report = rc.contingency(g, p)
+    want = _naive(g, p)
+    assert {f.method for f in report.failures} <= {"rank-one", "bridge"}
+    for f in report.failures:
+        assert f.sigma_max == pytest.approx(want[f.edge], rel=1e-9) or f.sigma_max == want[f.edge] == np.inf

@@ -223,3 +223,16 @@ def test_whole_box_trust_region_is_attained_by_a_matrix_in_the_sandwich():
     assert np.all(np.linalg.eigvalsh(t_mat) >= (1 - rho) / (1 + rho) - 1e-12)
     x_inv_e = (t_mat @ u) / np.sqrt(a)  # X^-1 e in the eigenbasis of L
     assert float(x_inv_e @ x_inv_e) == pytest.approx(bound, rel=1e-8)
+
+
+@pytest.mark.slow
+def test_bracket_with_another_delay_and_gain_holds_at_500_perturbations():
+    """tau = 0.1, beta = 2 (the expansion needs degree 32; its certification takes seconds)."""
+    p = rc.PlatoonParameters(tau=0.1, beta=2.0)
+    g0 = rc.with_random_weights(rc.graph_from_spec("band:10:3"), seed=6)
+    scale = 0.5 * rc.stability_ceiling(p.beta, p.tau) / np.linalg.eigvalsh(g0.laplacian())[-1]
+    g = rc.PlatoonGraph(g0.n, g0.edges, g0.weights * scale)
+    r = rc.worst_case_sigma(g, 0.2, p, refine=64)
+    sampled = np.sqrt(_batch_pair_variances(g, _box_samples(len(g.weights), 0.2, 500, 3), p).max())
+    assert sampled <= r.sigma_upper and r.sigma_found <= r.sigma_upper
+    assert r.majorant["pair_bound_inverse_square"] is not None
