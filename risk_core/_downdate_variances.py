@@ -21,9 +21,12 @@ relatively. Each piece of ``r(A')`` is a low-rank change of ``r(D)``:
   substituted in that order),
   ``Q(X') - Q(X) = sum_{a,c} K_ac T_a(X') (X' - X) T_c(X) = -sum_{a,c} K_ac (T_a(X') z_x)(T_c(X) z_x)^T``.
 
-So per failure only ``2m + 1`` vectors (``m`` the degree of ``Q``) are formed, ``O(m N)`` work, and their
-pair coordinates come from one BLAS-3 product ``(block of failures) x G^T``; repeated eigenvalues and
-zero components of ``z`` (deflation in the secular approach) need no special treatment.
+The Krylov spaces of ``X`` and ``X'`` on ``z_x`` coincide, so ``T_a(X') z_x = sum_c R_ac T_c(X) z_x`` with
+coefficients from a recurrence on the moments ``z_x^T T_c(X) z_x`` (:func:`_krylov_coefficients`). Per
+failure only ``m + 2`` vectors ``s_c o z`` (``m`` the degree of ``Q``) matter; their pair coordinates are
+differences of two columns of precomputed ``G diag(s_c) Q^T`` (or one BLAS-3 product per block of
+failures). Repeated eigenvalues and zero components of ``z`` (deflation in the secular approach) need no
+special treatment.
 
 The rounding of every term is estimated a posteriori (a first-order bound with the terms' magnitudes);
 a failure whose estimate exceeds :data:`ROUNDING_RTOL`, or whose downdate is nearly singular
