@@ -23,7 +23,16 @@ the stability interval (it decreases up to the monotone ceiling and increases af
 cell ``[x_i, x_{i+1}]``: ``F <= max(F(x_i), F(x_{i+1}))`` and ``G >= G_dec(x_{i+1}) + G_inc(x_i)``, so the
 cell inequalities imply the majorant on the whole interval. After the solve the constant ``a_0`` is
 raised by the largest violation (the LP's tolerance), so the inequalities hold exactly in floating point.
-The worst case actually *found* comes from a projected-gradient ascent over ``delta`` from several
+
+A second certificate (:mod:`risk_core._inverse_square_bound`) follows the leading term of ``F`` instead:
+with the certified expansion ``F <= (a0 / (lambda tau)^2 + a1 / (lambda tau) + Q(lambda tau)) / (1 - eta)``,
+``e^T X^{-1} e`` is bounded by operator monotonicity, ``e^T Q(tau X) e`` by ``|e|^2 max Q``, and
+``e^T X^{-2} e`` (not operator monotone, the reason the majorant is loose when a pair's spectral measure
+sits near ``lambda_2``) by the exact supremum over the Loewner sandwich, a trust-region problem solved by
+its Lagrange dual; a branch and bound over sub-boxes of the weight box (``refine`` leaves, all pairs in
+one heap) tightens it further. Each pair keeps the smaller of its certified bounds (band:20:3 at rho =
+0.2: bracket 40 % with the majorant alone, 10.4 % with the whole-box second certificate, 3.7 % after 256
+sub-boxes). The worst case actually *found* comes from a projected-gradient ascent over ``delta`` from several
 starts (box vertices and the centre): ``found <= max_delta max_j sigma_j <= upper``.
 
 The random case of the paper (:func:`weight_error_distribution`): ``delta ~ U[-rho, rho]`` independently
@@ -35,7 +44,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
+from risk_core._inverse_square_bound import inverse_square_bound, refine_bounds
 from risk_core._validation import check_real
 from risk_core.delay_integral import delay_integral
 from risk_core.delay_margins import mode_delay_margin
@@ -162,7 +173,9 @@ class WeightErrorBound:
     evaluations : int
         Exact evaluations made by the search.
     majorant : dict
-        The certificate: poles and coefficients of ``G_dec`` and ``G_inc`` and the interval.
+        The certificates: poles and coefficients of ``G_dec`` and ``G_inc`` and the interval;
+        ``pair_bound_majorant`` and ``pair_bound_inverse_square`` (the two whole-box bounds on sigma, the
+        latter None when no expansion can be certified) and ``branch_and_bound_leaves``.
     """
 
     rho: float
@@ -191,8 +204,8 @@ class WeightErrorBound:
 
 
 def _majorant(lam_nz: np.ndarray, coords: np.ndarray, rho: float, p: PlatoonParameters,
-              c1: float) -> tuple[float, dict]:
-    """Certified ``max_j`` bound on sigma_j**2 over the box, and the majorant's data (see the module notes)."""
+              c1: float) -> tuple[np.ndarray, dict]:
+    """Certified per-pair bounds on sigma_j**2 over the box, and the majorant's data (see the module notes)."""
 
     bar = stability_ceiling(p.beta, p.tau)
     a, b = (1 - rho) * lam_nz[0], (1 + rho) * lam_nz[-1]
@@ -206,7 +219,8 @@ def _majorant(lam_nz: np.ndarray, coords: np.ndarray, rho: float, p: PlatoonPara
     fv = np.asarray(delay_integral(grid * p.tau, p.beta * p.tau), dtype=float)
     step = np.sign(np.diff(fv))
     if np.any(np.diff(step[step != 0]) < 0):  # an increase followed by a decrease: not quasi-convex on the grid
-        return float("inf"), {"message": "f is not quasi-convex on the grid: the cell argument does not apply"}
+        return np.full(coords.shape[0], np.inf), {"message": "f is not quasi-convex on the grid: the cell argument "
+                                                              "does not apply"}
     rhs = np.maximum(fv[:-1], fv[1:]) * (1 + 1e-9)
     # 1 / (x + s): s >= 0, and s in (-a, 0) (a pole left of the interval: still operator monotone on [a, inf))
     shifts = np.concatenate([-a * (1 - np.geomspace(1e-4, 1.0, 24, endpoint=False)), [0.0],
@@ -224,7 +238,7 @@ def _majorant(lam_nz: np.ndarray, coords: np.ndarray, rho: float, p: PlatoonPara
     bound_rows = (coords * coords) @ np.hstack([dec((1 - rho) * lam_nz), inc((1 + rho) * lam_nz)])
     x = _solve_majorant(cells, rhs, bound_rows)
     x[0] += max(0.0, float(np.max(rhs - cells @ x)))  # certify: every cell inequality holds exactly
-    bound_sq = c1 * float(np.max(bound_rows @ x)) * (1 + 1e-12)
+    bound_sq = c1 * (bound_rows @ x) * (1 + 1e-12)
     data = {"interval": [float(a), float(b)], "cells": int(cells.shape[0]), "constant": float(x[0]),
             "dec_shifts": shifts.tolist(), "dec_coefficients": x[1:1 + shifts.size].tolist(),
             "inc_linear": float(x[1 + shifts.size]), "inc_poles": poles.tolist(),
@@ -260,7 +274,7 @@ def _solve_majorant(cells: np.ndarray, rhs: np.ndarray, bound_rows: np.ndarray) 
 
 
 def worst_case_sigma(graph: object, rho: float, params: PlatoonParameters | None = None, *, starts: int = 6,
-                     iterations: int = 40, seed: int = 0) -> WeightErrorBound:
+                     iterations: int = 40, seed: int = 0, refine: int = 256) -> WeightErrorBound:
     """Bracket ``max_{|delta| <= rho} max_j sigma_j``: a certified upper bound and the worst case found.
 
     Parameters
@@ -277,6 +291,9 @@ def worst_case_sigma(graph: object, rho: float, params: PlatoonParameters | None
     iterations : int, default 40
         Projected-gradient steps per start.
     seed : int, default 0
+    refine : int, default 256
+        Largest number of sub-boxes the branch and bound of the inverse-square certificate evaluates
+        (0: the whole-box certificates only).
 
     Returns
     -------
@@ -289,8 +306,14 @@ def worst_case_sigma(graph: object, rho: float, params: PlatoonParameters | None
     True
     """
     rho = check_rho(rho)
-    p = params or PlatoonParameters()
-    pg = as_graph(graph)
+    if isinstance(refine, bool) or not isinstance(refine, (int, np.integer)) or refine < 0:
+        raise InvalidParameterError(f"refine must be an integer >= 0 (sub-boxes to evaluate), got {refine!r}")
+    with threadpool_limits(limits=1):  # small dense blocks: BLAS threads only contend
+        return _worst_case(as_graph(graph), rho, params or PlatoonParameters(), starts, iterations, seed, refine)
+
+
+def _worst_case(pg: PlatoonGraph, rho: float, p: PlatoonParameters, starts: int, iterations: int, seed: int,
+                refine: int) -> WeightErrorBound:
     rs = robust_stability(pg, rho, beta=p.beta, tau=p.tau)
     base = pair_spectrum(pg.n, pg.edges, pg.weights, tau=p.tau, beta=p.beta, g=p.g)
     nominal = float(np.sqrt(base.variance.max()))
@@ -298,9 +321,20 @@ def worst_case_sigma(graph: object, rho: float, params: PlatoonParameters | None
         worst = np.full(len(pg.weights), rho)
         found = float(np.sqrt(_variance(pg, worst, p).max()))
         return WeightErrorBound(rho, nominal, float("inf"), found, worst, None, 1, {"message": rs.message})
-    bound_sq, data = _majorant(base.eigenvalues[1:], base.pair_coordinates, rho, p, base.c1)
+    lam_nz, coords = base.eigenvalues[1:], base.pair_coordinates
+    majorant_sq, data = _majorant(lam_nz, coords, rho, p, base.c1)
     found, delta, pair, evals = _search(pg, rho, p, starts, iterations, np.random.default_rng(seed))
-    return WeightErrorBound(rho, nominal, float(np.sqrt(bound_sq)), found, delta, pair, evals, data)
+    inverse = inverse_square_bound(lam_nz, coords, rho, tau=p.tau, beta=p.beta, c1=base.c1)
+    bound_sq = majorant_sq.copy()
+    leaves = 0
+    if inverse is not None:
+        bound_sq = np.minimum(bound_sq, inverse.bound)  # both certified, pair by pair
+        bound_sq, leaves = refine_bounds(pg.edges, pg.weights, rho, inverse, bound_sq,
+                                         target=found * found * (1 + 2e-6), budget=refine)  # 1e-6 on sigma
+    data = {**data, "pair_bound_majorant": float(np.sqrt(majorant_sq.max())),
+            "pair_bound_inverse_square": None if inverse is None else float(np.sqrt(inverse.bound.max())),
+            "branch_and_bound_leaves": leaves}
+    return WeightErrorBound(rho, nominal, float(np.sqrt(bound_sq.max())), found, delta, pair, evals, data)
 
 
 def _variance(pg: PlatoonGraph, delta: np.ndarray, p: PlatoonParameters) -> np.ndarray:
