@@ -1,0 +1,362 @@
+r"""Certified lower bound on the resilient objective ``min_w R(w)``, ``R(w) = max_s max_j sigma_j(w; s)``.
+
+Derivation: ``docs/theory/resilient_bound.rst``. Two constructions, both valid for every feasible
+``w`` of the spec (bounds, fixed edges, budget, nominal ceiling), the larger is reported:
+
+* **Per failure** (``trivial``): ``R(w) >= max_j sigma_j(w with w_e = 0)`` and ``w`` with ``w_e = 0``
+  is a feasible design of the candidates without ``e`` (``L_s <= L <= C I``), so
+  ``min R >= risk_lower_bound(candidates without e)`` for every ``e``; evaluated for the most
+  critical failures at the reference design.
+* **Scenario tangent** (the main one): for scenario weights ``q_s`` and pair weights ``p_sj`` (both
+  on the simplex; the smooth engine's soft-max or fitted KKT multipliers),
+  ``R^2 / c1 >= sum_s q_s tr(F(L_s) P_s) >= sum_s q_s h_s(w)`` with ``h_s`` the aggregate row of the
+  risk lower bound (:mod:`netdesign.design.riskmin.bound_rows`) for scenario ``s``: a proven
+  ``0 <= psi_s <= sqrt(F)`` on ``[ell, C]`` and ``h_s = 2 tr(psi_s(L_s) Z_s) - tr(X_s P_s X_s^T)``, convex
+  in ``w`` because ``L_s`` is affine in ``w``. The tangent of each ``h_s`` at the reference ``w0``
+  (:func:`netdesign.design.riskmin.bound_certificate._tangent` on the scenario's reduced spec) is
+  affine in ``w`` with coefficient 0 on the failed edge; their ``q``-combination, minus a ceiling
+  multiplier ``<Y, C I - L(w)>`` (``Y = gamma Q_t Q_t^T`` on the top eigenspace of ``L(w0)``, ``gamma``
+  by a 1-D search), is minimised exactly over the box and budget. Designs where some scenario has
+  ``lambda_2(L_s) < ell`` are covered by the closed form ``R^2 >= c1 F(ell) 2 (1 - cos(pi/n)) / (n-1)``
+  (``F`` decreasing below the monotone ceiling); the bound is the smaller of the two.
+
+Every number is recomputed in numpy from the rows; no solver's optimum is trusted.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+import risk_core as rc
+from netdesign.design.certify import _edge_inner, _fixed_inner
+from netdesign.design.resilient.scenarios import (
+    Scenario,
+    ScenarioSpectra,
+    reduced_spec,
+    reduced_weights,
+    scenario_spectra,
+)
+from netdesign.design.riskmin.bound_certificate import _min_affine, _tangent
+from netdesign.design.riskmin.bound_multipliers import FLOOR, with_floor
+from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pole_family, _row_from_x, _segment_x
+from netdesign.design.riskmin.lower_bound import risk_lower_bound
+from netdesign.design.spec import DesignSpec
+from risk_core.minorants import minorant_grid
+
+__all__ = ["VALUE_RTOL", "ResilientLowerBound", "resilient_lower_bound"]
+
+#: Relative safety factor applied to the certified value (floating-point evaluation of the bound).
+VALUE_RTOL = 1e-9
+#: Scenario-pairs with ``v_sj >= (1 - ACTIVE_RTOL) max v`` enter the KKT fit of the multipliers.
+ACTIVE_RTOL = 0.05
+#: Scenarios whose worst variance is within this relative distance of the largest get rows.
+ROW_RTOL = 0.2
+
+
+@dataclass(frozen=True)
+class ResilientLowerBound:
+    """A certified lower bound on ``min_w max_s max_j sigma_j(w; s)`` over all feasible weights.
+
+    Attributes
+    ----------
+    value : float
+        The larger of ``scenario_value`` and ``trivial_value`` (sigma units); 0.0 when ``failed``.
+    status : {"certified", "failed"}
+    scenario_value : float
+        The scenario-tangent bound (0.0 when no row could be built).
+    trivial_value : float or None
+        ``max_e risk_lower_bound(candidates without e)`` over ``trivial_edges`` (None: not computed).
+    trivial_edges : tuple of (int, int)
+        The failures whose reduced problem was bounded (the most critical at the reference).
+    multipliers : str
+        Which scenario-pair multipliers shaped the rows of ``scenario_value``: ``kkt`` (fitted at the
+        reference) or ``soft-max`` (the engine's).
+    rows : int
+        Scenario rows (aggregate minorants at the reference) of the scenario bound.
+    lambda2_split : float
+        ``ell``: the rows cover designs whose every scenario has ``lambda_2 >= ell``.
+    reference_value : float
+        ``R(w0)`` of the reference design (exact), the upper end of the gap.
+    seconds : float
+    message : str
+    """
+
+    value: float
+    status: str
+    scenario_value: float
+    trivial_value: float | None
+    trivial_edges: tuple[tuple[int, int], ...]
+    multipliers: str
+    rows: int
+    lambda2_split: float
+    reference_value: float
+    seconds: float
+    message: str = ""
+
+    def gap(self, upper: float) -> float:
+        """``1 - value / upper`` against an attained ``R``."""
+        return max(1.0 - self.value / upper, 0.0) if upper > 0 else math.inf
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict."""
+        return rc.json_ready({**self.__dict__, "trivial_edges": [list(e) for e in self.trivial_edges]})
+
+
+def _split_variance(spec: DesignSpec, ell: float) -> float:
+    """``F(ell) 2 (1 - cos(pi/n)) / (n-1)``: ``R^2 / c1`` is at least this where some ``lambda_2(L_s) < ell``."""
+    p = spec.params
+    f_ell = float(rc.delay_integral(ell * p.tau, p.beta * p.tau))
+    return f_ell * 2.0 * (1.0 - math.cos(math.pi / spec.n)) / (spec.n - 1)
+
+
+def _choose_ell(spec: DesignSpec, ss: ScenarioSpectra, used: np.ndarray, grid, target: float) -> float:
+    """The split ``ell``: below every used scenario's ``lambda_2`` at ``w0``, its closed form above ``4 target``."""
+    lam2 = float(ss.eigenvalues[used, 1].min())
+    ell = min(0.25 * lam2, rc.monotone_ceiling(spec.params.beta, spec.params.tau))
+    while ell > grid.lam[0] * 2 and _split_variance(spec, ell) < 4.0 * target:
+        ell *= 0.5
+    return max(ell, float(grid.lam[1]))
+
+
+def kkt_multipliers(spec: DesignSpec, ss: ScenarioSpectra, w: np.ndarray, budget: float) -> np.ndarray | None:
+    """Scenario-pair multipliers ``pi`` (shape (S, n-1), sum 1) fitted to the stationarity of ``max v_sj`` at ``w``.
+
+    A non-negative least-squares fit of ``sum pi_sj grad v_sj + nu 1 = 0`` on the edges strictly inside
+    their bounds, over the near-active scenario-pairs; None when the fit is poor.
+    """
+    v = ss.variance
+    near = np.argwhere(v >= (1.0 - ACTIVE_RTOL) * v.max())
+    hi = spec.implied_upper(budget)
+    free = (w > spec.lower + 1e-9 * max(1.0, float(w.max()))) & (w < hi * (1 - 1e-9))
+    if free.sum() < 1 or near.shape[0] == 0:
+        return None
+    cols = []
+    for s, j in near:
+        unit = np.zeros(spec.n - 1)
+        unit[j] = 1.0
+        g = ss.pair_spectrum(int(s)).weighted_gradient(spec.edges, unit)
+        if ss.scenarios[s].kind == "free":
+            g[ss.scenarios[s].index] = 0.0
+        cols.append(g[free])
+    grad = np.array(cols).T  # (free, near)
+    scale = float(np.abs(grad).max()) or 1.0
+    nf = int(free.sum())
+    amat = np.vstack([np.hstack([grad / scale, np.ones((nf, 1)), -np.ones((nf, 1))]),
+                      np.r_[np.ones(near.shape[0]), 0.0, 0.0] * 10.0])
+    sol, resid = scipy.optimize.nnls(amat, np.r_[np.zeros(nf), 10.0], maxiter=50 * amat.shape[1])
+    if sol[:near.shape[0]].sum() <= 0 or resid > 1e-2 * math.sqrt(nf):
+        return None
+    pi = np.zeros_like(v)
+    pi[near[:, 0], near[:, 1]] = sol[:near.shape[0]]
+    return pi / pi.sum()
+
+
+@dataclass(frozen=True, eq=False)
+class _ScenarioRow:
+    """An aggregate row of one scenario on its reduced spec (bounds ``sum_j p_j sigma_j^2(w; s) / c1``)."""
+
+    scenario: Scenario
+    sub: DesignSpec
+    row: object
+    poles: np.ndarray
+
+
+def _pair_weightings(ss: ScenarioSpectra, s: int, pi: np.ndarray | None) -> list[np.ndarray]:
+    """Pair weights tried for scenario ``s``: its multipliers, and a mix with ``(v_sj / max_j v_sj)^2``."""
+    v = ss.variance[s] / ss.variance[s].max()
+    shape = v**2 / float(np.sum(v**2))
+    if pi is None or pi[s].sum() <= 0:
+        return [with_floor(shape, FLOOR)]
+    mult = pi[s] / pi[s].sum()
+    return [with_floor(mult, FLOOR), with_floor(0.5 * mult + 0.5 * shape, FLOOR)]
+
+
+def _scenario_rows(spec: DesignSpec, w0: np.ndarray, ss: ScenarioSpectra, pi: np.ndarray | None, grid,
+                   ell: float) -> list[_ScenarioRow]:
+    """Aggregate rows (segment ``X``) at ``w0`` for every scenario near the worst variance (``ROW_RTOL``)."""
+    rows = []
+    for s in np.flatnonzero(ss.variance.max(axis=1) >= (1.0 - ROW_RTOL) * ss.worst):
+        sc: Scenario = ss.scenarios[s]
+        sub, ws = reduced_spec(spec, sc), reduced_weights(w0, sc)
+        poles = _pole_family(ss.eigenvalues[s], spec.ceiling, 6 if spec.n <= 40 else 3)
+        for p in _pair_weightings(ss, int(s), pi):
+            agg = _aggregate_parts(sub, ws, p, grid, poles, ell)
+            row = None if agg is None else _row_from_x(sub, agg, _segment_x(agg))
+            if row is not None:
+                rows.append(_ScenarioRow(sc, sub, row, poles))
+    return rows
+
+
+def _row_tangent(r: _ScenarioRow, w: np.ndarray, mu: float) -> tuple[float, np.ndarray] | None:
+    """``(const, coef)`` with ``h_r(w') >= const + coef @ w'`` for every ``w'`` (full free weights; tangent at ``w``)."""
+    ws = reduced_weights(w, r.scenario)
+    lam = np.linalg.eigvalsh(r.sub.laplacian(ws))
+    if lam[1] <= 1e-12 * max(1.0, float(lam[-1])):
+        return None  # L_s(w) disconnected: M = L_s + mu 11^T / n is singular there
+    alpha, kmat, lin = _tangent(r.sub, [r.row], r.poles, mu, np.ones(1), ws)
+    coef = _edge_inner(r.sub, kmat) + lin
+    if r.scenario.kind == "free":
+        coef = np.insert(coef, r.scenario.index, 0.0)
+    return alpha + _fixed_inner(r.sub, kmat), coef
+
+
+def _lp_weights(spec: DesignSpec, budget: float, cuts: list[tuple[float, np.ndarray]]
+                ) -> tuple[np.ndarray, np.ndarray] | None:
+    """``min_w max_r (const_r + coef_r @ w)`` over box and budget (an LP, ceiling ignored): row weights and minimiser.
+
+    Only proposes the weights ``q``: the certificate is recomputed from them (:func:`_minimum_with_ceiling`).
+    """
+    m, k = spec.m, len(cuts)
+    const = np.array([c for c, _ in cuts])
+    coef = np.array([g for _, g in cuts])
+    scale = float(np.abs(const).max()) or 1.0
+    a_ub = np.vstack([np.hstack([coef / scale, -np.ones((k, 1))]), np.r_[np.ones(m), 0.0][None]])
+    b_ub = np.r_[-const / scale, budget - spec.fixed_sum]
+    bounds = list(zip(spec.lower, spec.implied_upper(budget))) + [(None, None)]
+    res = scipy.optimize.linprog(np.r_[np.zeros(m), 1.0], A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
+    if res.status != 0:
+        return None
+    q = np.maximum(-np.asarray(res.ineqlin.marginals[:k]), 0.0)
+    return (q / q.sum(), np.asarray(res.x[:m])) if q.sum() > 0 else None
+
+
+def _scenario_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectra, pi: np.ndarray | None,
+                    grid, ell: float, mu: float, rounds: int) -> tuple[float, int]:
+    """The scenario-tangent bound on ``R^2 / c1`` (before the split) and the number of rows used."""
+    rows = _scenario_rows(spec, w0, ss, pi, grid, ell)
+    owners = list(range(len(rows)))
+    cuts = [t for t in (_row_tangent(r, w0, mu) for r in rows)]
+    owners = [i for i, t in zip(owners, cuts) if t is not None]
+    cuts = [t for t in cuts if t is not None]
+    best = -math.inf
+    for _ in range(rounds + 1):
+        lp = _lp_weights(spec, budget, cuts) if cuts else None
+        if lp is None:
+            break
+        q, w_lp = lp
+        const = float(q @ np.array([c for c, _ in cuts]))
+        coef = q @ np.array([g for _, g in cuts])
+        best = max(best, _minimum_with_ceiling(spec, budget, w0, const, coef, mu))
+        new = [(i, _row_tangent(rows[i], w_lp, mu)) for i in sorted(set(owners))]
+        owners += [i for i, t in new if t is not None]
+        cuts += [t for _, t in new if t is not None]
+    return best, len(rows)
+
+
+def _minimum_with_ceiling(spec: DesignSpec, budget: float, w0: np.ndarray, const: float, coef: np.ndarray,
+                          mu: float) -> float:
+    """Exact minimum of ``const + coef @ w - gamma <Q_t Q_t^T, C I - L(w)>`` over box and budget, best ``gamma >= 0``."""
+    n = spec.n
+    tangent = (const, np.zeros((n, n)), coef)
+    best = _min_affine(spec, budget, tangent, None, None, 0.0, mu)
+    lam, q = np.linalg.eigh(spec.laplacian(w0))
+    top = q[:, lam >= spec.ceiling * (1 - 1e-5)]
+    if top.shape[1] == 0:
+        return best
+    proj = top @ top.T
+    scale = float(np.abs(coef).max()) or 1.0
+
+    def bound(gamma: float) -> float:
+        return _min_affine(spec, budget, tangent, gamma * proj, None, 0.0, mu)
+
+    gammas = np.r_[0.0, np.geomspace(1e-6, 1e3, 46)] * scale
+    vals = np.array([bound(g) for g in gammas])
+    i = int(np.argmax(vals))
+    lo, hi = gammas[max(i - 1, 0)], gammas[min(i + 1, gammas.size - 1)]
+    res = scipy.optimize.minimize_scalar(lambda g: -bound(g), bounds=(lo, hi), method="bounded")
+    return max(best, float(vals[i]), -float(res.fun))
+
+
+def _trivial(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectra, count: int,
+             time_limit: float) -> tuple[float | None, tuple[tuple[int, int], ...]]:
+    """``max_e risk_lower_bound(candidates without e)`` over the ``count`` most critical failures at ``w0``."""
+    if count <= 0:
+        return None, ()
+    worst = ss.variance.max(axis=1)
+    order = [s for s in np.argsort(-worst) if ss.scenarios[s].kind != "none"][:count]
+    best, edges = 0.0, []
+    for s in order:
+        sc = ss.scenarios[s]
+        b = risk_lower_bound(reduced_spec(spec, sc), budget, reference_weights=reduced_weights(w0, sc),
+                             time_limit=time_limit)
+        edges.append(sc.edge)
+        if b.status == "certified":
+            best = max(best, float(b.value))
+    return best, tuple(edges)
+
+
+def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenario, ...], reference_weights: np.ndarray,
+                          *, multipliers: np.ndarray | None = None, trivial_edges: int = 1,
+                          rounds: int = 2, time_limit: float = 5.0) -> ResilientLowerBound:
+    """Certified lower bound on the resilient objective over all feasible weights (module notes).
+
+    Parameters
+    ----------
+    spec : DesignSpec
+    budget : float
+    scenarios : tuple of Scenario
+        :func:`~netdesign.design.resilient.scenarios.failure_scenarios` of ``spec``.
+    reference_weights : ndarray of shape (m,)
+        A feasible design (e.g. the resilient local optimum): the rows are fitted and tangent there.
+    multipliers : ndarray of shape (S, n-1), optional
+        Scenario-pair weights (the engine's soft-max) that shape each scenario's pair weights;
+        default: fitted KKT multipliers at the reference. Any non-negative weights give a valid
+        bound (the scenario weights themselves come from a small LP over the rows' tangents).
+    rounds : int, default 2
+        Cutting-plane rounds (the rows' tangents at the LP's minimiser added).
+    trivial_edges : int, default 1
+        How many of the most critical failures get the per-failure bound (each one
+        :func:`netdesign.risk_lower_bound`).
+    time_limit : float, default 5
+        Soft limit of each per-failure bound.
+
+    Returns
+    -------
+    ResilientLowerBound
+
+    Examples
+    --------
+    >>> from netdesign import make_spec
+    >>> from netdesign.design.resilient.scenarios import failure_scenarios
+    >>> from netdesign.design.riskmin.uniform import uniform_weights
+    >>> spec = make_spec("cycle:5")
+    >>> sc = failure_scenarios(spec)
+    >>> w = uniform_weights(spec, 10.0)
+    >>> b = resilient_lower_bound(spec, 10.0, sc, w, trivial_edges=0)
+    >>> b.status, bool(0 < b.value <= b.reference_value)  # equal weights are optimal on a ring by symmetry
+    ('certified', True)
+    """
+    start = time.perf_counter()
+    w0 = np.asarray(reference_weights, dtype=float)
+    ss = scenario_spectra(spec, w0, scenarios)
+    if not ss.finite:
+        return ResilientLowerBound(0.0, "failed", 0.0, None, (), "none", 0, 0.0, math.inf,
+                                   time.perf_counter() - start, "the reference design is disconnected in a scenario")
+    p = spec.params
+    grid = minorant_grid(p.tau, p.beta, spec.ceiling)
+    c1 = ss.c1
+    target = ss.worst / c1
+    mu = min(max(2.0 * budget / (spec.n - 1), 1e-12), spec.ceiling)
+    pi = None if multipliers is None else np.maximum(np.asarray(multipliers, dtype=float), 0.0)
+    kkt = kkt_multipliers(spec, ss, w0, budget)
+    ell = _choose_ell(spec, ss, np.arange(len(scenarios)), grid, target)
+    g = -math.inf
+    rows_used, which = 0, "none"
+    for name, weights in (("soft-max", pi),) if pi is not None else (("kkt", kkt),):
+        val, used = _scenario_bound(spec, budget, w0, ss, weights, grid, ell, mu, rounds)
+        if val > g:
+            g, rows_used, which = val, used, name
+    g = min(g, _split_variance(spec, ell))
+    best = math.sqrt(c1 * g * (1 - VALUE_RTOL)) if g > 0 else 0.0
+    used_best, ell_best = rows_used, ell
+    triv, edges = _trivial(spec, budget, w0, ss, trivial_edges, time_limit)
+    value = max(best, triv or 0.0)
+    status = "certified" if value > 0 else "failed"
+    message = "certified lower bound" if status == "certified" else "no positive certified bound"
+    return ResilientLowerBound(value, status, best, triv, edges, which, used_best, ell_best, math.sqrt(ss.worst),
+                               time.perf_counter() - start, message)
