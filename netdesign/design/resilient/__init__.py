@@ -1,0 +1,11 @@
+"""The resilient (N-1) design: weights that survive any single link failure, with a certified bound.
+
+Modules: :mod:`~.scenarios` (the failure scenarios and their spectra at once), :mod:`~.engine` (the
+smooth minimax over scenarios x pairs), :mod:`~.bound` (the certified lower bound) and
+:mod:`~.design` (:func:`minimize_resilient_risk` and its result).
+"""
+
+from netdesign.design.resilient.bound import ResilientLowerBound, resilient_lower_bound
+from netdesign.design.resilient.design import ResilientDesignResult, minimize_resilient_risk
+
+__all__ = ["ResilientDesignResult", "ResilientLowerBound", "minimize_resilient_risk", "resilient_lower_bound"]
