@@ -1,0 +1,174 @@
+"""The resilient (N-1) design: scenario spectra, brute force, the bound's validity, exact after-failure risk."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+import risk_core as rc
+from netdesign import InfeasibleDesignError, make_spec
+from netdesign.design.resilient import minimize_resilient_risk, resilient_lower_bound
+from netdesign.design.resilient.scenarios import check_resilient, failure_scenarios, scenario_spectra
+from netdesign.design.riskmin.uniform import random_weights, uniform_weights
+
+
+def _naive_r(spec, w):
+    """R(w) from the definition: steady_state of the nominal network and of every network with one link removed."""
+    p = spec.params
+    edges = np.vstack([spec.edges, spec.fixed_edges]).astype(int)
+    weights = np.concatenate([w, spec.fixed_weights])
+    worst = float(np.max(rc.steady_state(rc.PlatoonGraph(spec.n, edges, weights), tau=p.tau, beta=p.beta,
+                                         g=p.g).sigma))
+    for i in range(len(weights)):
+        keep = np.arange(len(weights)) != i
+        ss = rc.steady_state(rc.PlatoonGraph(spec.n, edges[keep], weights[keep]), tau=p.tau, beta=p.beta, g=p.g)
+        worst = max(worst, float(np.max(ss.sigma)))
+    return worst
+
+
+def test_scenario_spectra_match_recomputation_with_fixed_edges():
+    spec = make_spec("band:7:2", fixed=[(0, 1, 0.7), (2, 4, 1.3)])
+    sc = failure_scenarios(spec)
+    assert len(sc) == 1 + spec.m + 2
+    w = np.random.default_rng(3).uniform(0.2, 2.0, spec.m)
+    ss = scenario_spectra(spec, w, sc)
+    p = spec.params
+    edges = np.vstack([spec.edges, spec.fixed_edges]).astype(int)
+    weights = np.concatenate([w, spec.fixed_weights])
+    for s, scen in enumerate(sc):
+        keep = np.ones(len(weights), dtype=bool)
+        if scen.kind != "none":
+            keep[scen.index + (spec.m if scen.kind == "fixed" else 0)] = False
+        want = rc.steady_state(rc.PlatoonGraph(spec.n, edges[keep], weights[keep]), tau=p.tau, beta=p.beta, g=p.g)
+        np.testing.assert_allclose(np.sqrt(ss.variance[s]), want.sigma, rtol=1e-10, atol=0)
+
+
+def test_scenario_gradient_against_finite_differences():
+    spec = make_spec("band:6:2")
+    sc = failure_scenarios(spec)
+    w = np.random.default_rng(0).uniform(0.5, 2.0, spec.m)
+    pi = np.random.default_rng(1).uniform(size=(len(sc), spec.n - 1))
+    grad = scenario_spectra(spec, w, sc).weighted_gradient(spec, pi)
+    h = 1e-6
+    for e in range(spec.m):
+        d = np.zeros(spec.m)
+        d[e] = h
+        fd = (np.sum(pi * scenario_spectra(spec, w + d, sc).variance)
+              - np.sum(pi * scenario_spectra(spec, w - d, sc).variance)) / (2 * h)
+        assert grad[e] == pytest.approx(fd, rel=1e-6, abs=1e-12)
+
+
+@pytest.mark.parametrize("candidates, bridge", [("path:5", "(0, 1)"), ("band:6:1", "(0, 1)")])
+def test_bridge_is_a_one_line_error_naming_it(candidates, bridge):
+    with pytest.raises(InfeasibleDesignError) as err:
+        minimize_resilient_risk(candidates, budget=10.0)
+    msg = str(err.value)
+    assert bridge in msg and "bridge" in msg and "\n" not in msg
+    assert isinstance(err.value, ValueError)
+
+
+def test_pendant_vehicle_bridge_named():
+    graph = rc.PlatoonGraph(5, np.array([[0, 1], [1, 2], [2, 3], [0, 3], [3, 4]]), np.ones(5))
+    with pytest.raises(InfeasibleDesignError, match=r"\(3, 4\) is a bridge"):
+        failure_scenarios(make_spec(graph))
+
+
+@pytest.mark.parametrize("value", [2, -1, 1.5, "1", True, None])
+def test_resilient_other_than_one_refused(value):
+    with pytest.raises(rc.InvalidParameterError, match="resilient must be"):
+        minimize_resilient_risk("cycle:5", budget=10.0, resilient=value)
+    if value not in (True,):
+        with pytest.raises(rc.InvalidParameterError):
+            check_resilient(value)
+
+
+def _simplex_grid(m, steps):
+    for c in itertools.combinations(range(steps + m - 1), m - 1):
+        parts = np.diff(np.r_[-1, c, steps + m - 1]) - 1
+        yield parts / steps
+
+
+@pytest.mark.slow
+def test_against_brute_force_on_a_tiny_instance():
+    """4 vehicles, a ring plus one chord (5 links): grid over the weight simplex, R by full recomputation."""
+    graph = rc.PlatoonGraph(4, np.array([[0, 1], [1, 2], [2, 3], [0, 3], [0, 2]]), np.ones(5))
+    spec = make_spec(graph)
+    budget = 8.0
+    grid = [budget * x for x in _simplex_grid(spec.m, 10)]
+    best = min(_naive_r(spec, w) for w in grid)  # inf where a scenario is disconnected
+    r = minimize_resilient_risk(spec, budget=budget)
+    assert r.resilient_value <= best * (1 + 1e-9)  # at least as good as every grid point
+    assert r.resilient_value == pytest.approx(_naive_r(spec, r.weights), rel=1e-10)
+    assert r.lower_bound.status == "certified"
+    assert 0 < r.lower_bound.value <= r.resilient_value
+    assert r.lower_bound.value <= best  # the bound is below the brute-force optimum
+    assert r.gap == pytest.approx(1 - r.lower_bound.value / r.resilient_value, rel=1e-12)
+
+
+@pytest.mark.parametrize("candidates, budget, ceiling", [
+    ("band:7:2", 16.0, "stability"), pytest.param("band:7:2", 40.0, 12.0, marks=pytest.mark.slow)])
+def test_bound_below_200_random_feasible_designs(candidates, budget, ceiling):
+    """The certified bound at the resilient design against R of random feasible designs (full recomputation).
+
+    The second case has a binding ceiling (the bound's ceiling multiplier is used).
+    """
+    spec = make_spec(candidates, ceiling=ceiling)
+    sc = failure_scenarios(spec)
+    r = minimize_resilient_risk(spec, budget=budget)
+    bound = r.lower_bound
+    assert bound.status == "certified" and bound.value <= r.resilient_value
+    rng = np.random.default_rng(7)
+    designs = [random_weights(spec, budget, rng) for _ in range(200)]
+    designs[0] = uniform_weights(spec, budget)
+    lowest = np.inf
+    for w in designs:
+        assert float(np.linalg.eigvalsh(spec.laplacian(w))[-1]) <= spec.ceiling * (1 + 1e-12)
+        ss = scenario_spectra(spec, w, sc)
+        value = float(np.sqrt(ss.worst))
+        lowest = min(lowest, value)
+        assert value >= bound.value
+    assert _naive_r(spec, designs[0]) == pytest.approx(float(np.sqrt(scenario_spectra(spec, designs[0], sc).worst)),
+                                                       rel=1e-10)
+    assert lowest >= r.resilient_value * (1 - 1e-9)  # and none beats the design
+
+
+def test_after_failure_sigma_is_a_full_recomputation_and_beats_the_baselines():
+    spec = make_spec("band:8:2")
+    r = minimize_resilient_risk(spec, budget=20.0, lower_bound=False)
+    p = spec.params
+    graph = r.graph
+    naive = []
+    for i in range(len(graph.weights)):
+        keep = np.arange(len(graph.weights)) != i
+        naive.append(float(np.max(rc.steady_state(rc.PlatoonGraph(graph.n, graph.edges[keep], graph.weights[keep]),
+                                                  tau=p.tau, beta=p.beta, g=p.g).sigma)))
+    assert r.sigma_max_after_failure == pytest.approx(max(naive), rel=1e-12)
+    assert r.sigma_max == pytest.approx(float(np.max(rc.steady_state(graph, tau=p.tau, beta=p.beta).sigma)), rel=1e-12)
+    assert r.worst_failure.sigma_max == r.sigma_max_after_failure
+    # never worse than the risk-minimal and the uniform design on R
+    assert r.resilient_value <= _naive_r(spec, r.riskmin.weights) * (1 + 1e-12)
+    assert r.resilient_value <= _naive_r(spec, uniform_weights(spec, 20.0)) * (1 + 1e-12)
+    # the price of resilience and the risk-minimal design's own worst failure
+    assert r.price_of_resilience == pytest.approx(r.sigma_max / r.riskmin.sigma_max, rel=1e-12)
+    assert r.price_of_resilience >= 1 - 1e-6  # the risk-minimal design minimises sigma_max (locally)
+    assert r.riskmin_worst_failure.sigma_max == pytest.approx(max(_naive_r(spec, r.riskmin.weights),
+                                                                  r.riskmin.sigma_max), rel=1e-10)
+    assert r.riskmin_worst_failure.sigma_max > r.sigma_max_after_failure  # what resilience fixes
+    d = r.to_dict()
+    for key in ("sigma_max", "sigma_max_after_failure", "worst_failure", "lower_bound", "gap",
+                "price_of_resilience", "riskmin_worst_failure", "failures"):
+        assert key in d
+
+
+def test_bound_on_a_ring_is_valid_and_without_multipliers():
+    spec = make_spec("cycle:5")
+    sc = failure_scenarios(spec)
+    w = uniform_weights(spec, 10.0)
+    b = resilient_lower_bound(spec, 10.0, sc, w, trivial_edges=1)
+    assert b.status == "certified" and b.multipliers == "kkt"
+    assert 0 < b.value <= b.reference_value
+    assert b.trivial_value is not None and b.trivial_value <= b.value
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        x = random_weights(spec, 10.0, rng)
+        assert float(np.sqrt(scenario_spectra(spec, x, sc).worst)) >= b.value
