@@ -95,6 +95,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "--ceiling: the smaller binds)")
     p.add_argument("--weight-error", type=_number("--weight-error"), metavar="RHO",
                    help="the ceiling holds for weight errors |delta_e| <= RHO in [0, 1): (1 + RHO) lambda_n <= ceiling")
+    p.add_argument("--resilient", type=_number("--resilient"), metavar="1",
+                   help="risk objective: the design that minimises the worst pair's sigma over no failure and every "
+                   "single link failure (N-1), with a certified lower bound and the price of resilience; only 1")
     p.add_argument("--out", metavar="FILE.csv", help="write the designed weights as an edge list u,v,weight "
                    "(missing directories are created)")
     p.add_argument("--plot", metavar="FILE.png", help="draw the designed network and its spectrum (missing "
@@ -170,6 +173,11 @@ def cmd_design(args: argparse.Namespace) -> int:
     if args.spacing_target is not None and args.spacing_target < 0:
         raise rc.InvalidParameterError(f"--spacing-target must be >= 0, got {args.spacing_target:g}")
     robust = _robust_ceiling(args, problem, objective)
+    if args.resilient is not None:
+        from netdesign.cli.resilient import check_resilient_options, cmd_resilient
+
+        check_resilient_options(args, objective)
+        return cmd_resilient(args, problem, robust, header_name(problem, args))
     result = design_from_problem(problem, candidates=args.candidates, budget=args.budget,
                                  target_lambda2=args.target_lambda2, target_risk=args.target_risk,
                                  ceiling=args.ceiling if robust is None else robust.value,
