@@ -21,6 +21,8 @@ def _strict(text):
     return json.loads(text, parse_constant=reject)
 
 
+@pytest.mark.slow
+@pytest.mark.slow
 def test_design_resilient_json_keys_and_exact_values(capsys):
     code, out, err = run(capsys, "design", "--candidates", "cycle:5", "--budget", "10", "--resilient", "1", "--json")
     assert code == 0, err
@@ -70,3 +72,54 @@ def test_design_resilient_bridge_is_infeasible(capsys):
     code, out, err = run(capsys, "design", "--candidates", "band:6:1", "--budget", "10", "--resilient", "1")
     assert code == 1 and out == ""
     assert "bridge" in err and "(0, 1)" in err and err.count("\n") == 1
+
+
+@pytest.mark.slow
+def test_compare_budgets_resilient_columns():
+    from netdesign import compare_budgets
+    from netdesign.design.resilient import minimize_resilient_risk
+
+    cmp = compare_budgets("cycle:5", [10.0], objectives=["risk", "lambda2"], resilient=1, random_starts=0)
+    row = cmp.rows[0]
+    ref = minimize_resilient_risk("cycle:5", budget=10.0, random_starts=0)
+    assert row.resilient_sigma_after_failure == pytest.approx(ref.sigma_max_after_failure, rel=1e-9)
+    assert row.price_of_resilience == pytest.approx(row.resilient_sigma_max / ref.riskmin.sigma_max, rel=1e-9)
+    assert row.risk_sigma_after_failure == pytest.approx(
+        rc.contingency(ref.riskmin.graph, method="full").worst.sigma_max, rel=1e-12)
+    assert row.resilient_lower <= row.resilient_sigma_after_failure
+    assert cmp.to_dict()["resilient"] == 1 and "price_of_resilience" in cmp.to_dict()["rows"][0]
+
+
+@pytest.mark.parametrize("kwargs, what", [({"resilient": 2}, "resilient must be"),
+                                          ({"resilient": 1, "objectives": ["lambda2"]}, "objectives must contain")])
+def test_compare_budgets_resilient_bad_input(kwargs, what):
+    from netdesign import compare_budgets
+
+    with pytest.raises(rc.InvalidParameterError, match=what):
+        compare_budgets("cycle:5", [10.0], **kwargs)
+
+
+def test_compare_budgets_resilient_bridge_before_any_design():
+    from netdesign import InfeasibleDesignError, compare_budgets
+
+    with pytest.raises(InfeasibleDesignError, match="bridge"):
+        compare_budgets("path:5", [10.0], resilient=1)
+
+
+def test_budgets_cli_resilient_exit_codes(capsys):
+    code, out, err = run(capsys, "budgets", "--candidates", "cycle:5", "--budgets", "10", "--resilient", "2")
+    assert code == 2 and "--resilient must be 1" in err and err.count("\n") == 1
+    code, out, err = run(capsys, "budgets", "--candidates", "cycle:5", "--budgets", "10", "--resilient", "1",
+                         "--objectives", "lambda2,uniform")
+    assert code == 2 and "add risk" in err
+
+
+@pytest.mark.slow
+def test_budgets_cli_resilient_json(capsys):
+    code, out, err = run(capsys, "budgets", "--candidates", "cycle:5", "--budgets", "10", "--resilient", "1",
+                         "--random-starts", "0", "--json")
+    assert code == 0, err
+    row = _strict(out)["rows"][0]
+    for key in ("resilient_sigma_after_failure", "resilient_lower", "resilient_gap", "price_of_resilience",
+                "risk_sigma_after_failure", "resilient_status"):
+        assert row[key] is not None

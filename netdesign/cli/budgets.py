@@ -56,6 +56,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    metavar="risk,lambda2,uniform", help="designs to compare (default all three; lambda2 required)")
     p.add_argument("--random-starts", type=_count("--random-starts", 0), metavar="K",
                    help="seeded random starts of the risk-minimal design (default 3)")
+    p.add_argument("--resilient", type=_number("--resilient"), metavar="1",
+                   help="also the resilient (N-1) design of every budget: its sigma_max after the worst single "
+                   "link failure (exact), certified bound and gap, the price of resilience and the risk-minimal "
+                   "design's own worst failure (in-process, not stored in --out); only 1")
     add_engine_options(p, default_workers="1, in-process")
     p.add_argument("--out", metavar="DIR", help="also write the rows as Parquet in DIR (study.toml, manifest.json); "
                    "a rerun skips finished budgets")
@@ -84,6 +88,11 @@ def cmd_budgets(args: argparse.Namespace) -> int:
     if args.random_starts is not None and "risk" not in args.objectives:
         raise rc.InvalidParameterError("--random-starts applies to the risk-minimal design, which --objectives "
                                        f"{','.join(args.objectives)} leaves out: add risk or remove --random-starts")
+    if args.resilient is not None and args.resilient != 1:
+        raise rc.InvalidParameterError(f"--resilient must be 1 (every single link failure), got {args.resilient:g}")
+    if args.resilient is not None and "risk" not in args.objectives:
+        raise rc.InvalidParameterError("--resilient 1 compares with the risk-minimal design, which --objectives "
+                                       f"{','.join(args.objectives)} leaves out: add risk")
     budgets = args.budgets or problem.design.get("budgets")
     if not budgets:
         raise rc.InvalidParameterError("--budgets is required (the problem file has no design.budgets), "
@@ -97,7 +106,8 @@ def cmd_budgets(args: argparse.Namespace) -> int:
     try:
         cmp = compare_budgets(None, budgets, spec=spec, solver=s["solver"], spacing_target=args.spacing_target,
                               objectives=args.objectives, workers=args.workers or 1, client=client, out=args.out,
-                              resume=args.resume, random_starts=3 if args.random_starts is None else args.random_starts)
+                              resume=args.resume, random_starts=3 if args.random_starts is None else args.random_starts,
+                              resilient=1 if args.resilient is not None else 0)
     finally:
         if client is not None:
             client.close()
@@ -105,7 +115,8 @@ def cmd_budgets(args: argparse.Namespace) -> int:
         write_output(args.plot, "--plot", cmp.plot)
     _emit({"problem": problem.name, **cmp.to_dict()}, args, format_budgets(cmp, header_name(problem, args)))
     bad = [(r.budget, what, status) for r in cmp.rows for what, status in
-           (("risk-minimal", r.risk_status), ("lambda_2-max", r.status), ("uniform", r.uniform_status))
+           (("risk-minimal", r.risk_status), ("lambda_2-max", r.status), ("uniform", r.uniform_status),
+            ("resilient", r.resilient_status))
            if status is not None and status not in _GOOD]
     if bad:
         sys.stderr.write(f"netdesign: solver error: {len(bad)} design(s) not certified: "
@@ -167,6 +178,17 @@ def format_budgets(cmp, name: str = "") -> str:
         ("EVaR upper/lower: Theorem 2 (corrected) from lambda_2 and lambda_n; * = lambda_n above the monotone "
          "ceiling, so the always-valid spectrum bound is shown and no lower bound."),
     ]
+    if cmp.resilient:
+        lines += ["", "resilient (N-1) design: the worst pair's sigma over no failure and every single link failure:",
+                  table(["budget", "sigma after failure", "lower bound", "gap", "sigma (no failure)",
+                         "price of resilience", "risk-min after failure", "status"],
+                        [[r.budget, f(r.resilient_sigma_after_failure), f(r.resilient_lower), f(r.resilient_gap),
+                          f(r.resilient_sigma_max), f(r.price_of_resilience), f(r.risk_sigma_after_failure),
+                          r.resilient_status or "-"] for r in cmp.rows]),
+                  "",
+                  ("sigma after failure: max over every single link failure (exact, each recomputed); price of "
+                   "resilience = its sigma without failure / the risk-minimal design's; risk-min after failure = "
+                   "the risk-minimal design's sigma after its own worst failure (exact).")]
     lines += [f"budget {r.budget:g}: {r.message}" for r in cmp.rows if r.message]
     lines.append(f"total {cmp.seconds:.2f} s")
     return "\n".join(lines)

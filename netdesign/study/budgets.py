@@ -78,6 +78,17 @@ class BudgetRow:
         Equal weights on the candidates, scaled into budget and ceiling (exact values).
     message : str
         Why a design of this budget failed (empty when none did).
+    resilient_status : str or None
+        Status of the resilient (N-1) design (None when not compared, ``compare_budgets(resilient=1)``).
+    resilient_sigma_max, resilient_sigma_after_failure : float or None
+        Its ``max_j sigma_j`` without failure and after its worst single link failure (both exact).
+    resilient_lower, resilient_gap : float or None
+        Certified lower bound on the optimal worst over all scenarios, and ``1 - lower / value``.
+    price_of_resilience : float or None
+        ``resilient_sigma_max`` over the risk-minimal design's ``sigma_max`` (same budget).
+    risk_sigma_after_failure : float or None
+        The risk-minimal design's ``sigma_max`` after its own worst single link failure (exact).
+    resilient_seconds : float or None
     """
 
     budget: float
@@ -106,6 +117,14 @@ class BudgetRow:
     uniform_worst_evar: float | None = None
     uniform_d_min: float | None = None
     message: str = ""
+    resilient_status: str | None = None
+    resilient_sigma_max: float | None = None
+    resilient_sigma_after_failure: float | None = None
+    resilient_lower: float | None = None
+    resilient_gap: float | None = None
+    price_of_resilience: float | None = None
+    risk_sigma_after_failure: float | None = None
+    resilient_seconds: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,6 +147,8 @@ class BudgetComparison:
         The designs compared.
     frame : pandas.DataFrame
         The study rows (one per budget and objective; columns of :mod:`netdesign.study.task`).
+    resilient : int
+        1 when the rows carry the resilient (N-1) columns, else 0.
     """
 
     rows: tuple[BudgetRow, ...]
@@ -137,13 +158,14 @@ class BudgetComparison:
     seconds: float
     objectives: tuple[str, ...] = BUDGET_OBJECTIVES
     frame: pd.DataFrame = field(default_factory=pd.DataFrame, repr=False)
+    resilient: int = 0
 
     def to_dict(self) -> dict:
         """JSON-ready dict: the table as a list of row dicts plus the setting."""
         return rc.json_ready({
             "candidates": self.spec.label, "ceiling": self.spec.ceiling, "ceiling_mode": self.spec.ceiling_mode,
             "spacing_target": self.spacing_target, "seconds": self.seconds, "objectives": list(self.objectives),
-            "rows": [asdict(r) for r in self.rows],
+            "resilient": self.resilient, "rows": [asdict(r) for r in self.rows],
         })
 
     def plot(self, path: str | Path) -> Path:
@@ -221,7 +243,7 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
                     spacing_target: float = 0.0, rtol: float = DEFAULT_RTOL, progress: bool | None = None,
                     spec: DesignSpec | None = None, objectives: Sequence[str] = BUDGET_OBJECTIVES,
                     workers: int | None = 1, client=None, out: str | Path | None = None, resume: bool = False,
-                    random_starts: int = 3, time_limit: float | None = None) -> BudgetComparison:
+                    random_starts: int = 3, time_limit: float | None = None, resilient: int = 0) -> BudgetComparison:
     """The risk-minimal, lambda_2-max and uniform designs and their risk for each budget.
 
     Parameters
@@ -250,6 +272,12 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
         Allow ``out`` to hold another study.
     random_starts, time_limit
         Passed to :func:`netdesign.minimize_risk`.
+    resilient : {0, 1}, default 0
+        1: also the resilient (N-1) design of every budget
+        (:func:`netdesign.design.resilient.minimize_resilient_risk`, in-process after the study, not
+        stored in ``out``): its exact after-failure sigma, bound and gap, the price of resilience and the
+        risk-minimal design's own worst failure. Needs ``risk`` among the objectives and a candidate set
+        without bridges.
 
     Returns
     -------
@@ -261,8 +289,6 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
     >>> [round(r.lambda2, 6) for r in cmp.rows]  # 2B/(n-1)
     [1.0, 2.0]
     """
-    from tqdm.auto import tqdm
-
     from netdesign.study.engine import execute_into_store
     from netdesign.study.store import ResultStore, frame
 
@@ -270,66 +296,124 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
     spacing_target = check_nonnegative("spacing_target", spacing_target)
     objectives = _check_objectives(objectives)
     rtol = check_positive("rtol", rtol)
+    resilient = _check_resilient(resilient, objectives)
     if spec is None:
         spec = make_spec(candidates, params=params, ceiling=ceiling, min_weight=min_weight, max_weight=max_weight,
                          fixed=fixed)
     from netdesign.design.solvers import check_solver
 
     check_solver(solver, spec.n)
+    if resilient:
+        from netdesign.design.resilient.scenarios import failure_scenarios
+
+        failure_scenarios(spec)  # a bridge of the candidates is an error before any design runs
     start = time.perf_counter()
     pairs = _points(spec, values, objectives, solver, spacing_target, rtol, random_starts, time_limit)
-    keys = tuple(k for k, _ in pairs)
-    study = Study(f"budgets {spec.label}", tuple(p for _, p in pairs), keys,
-                  {"budget": tuple(values), "objective": objectives}, "product",
-                  _study_text(spec, values, objectives, spacing_target), None,
-                  point_key({"points": [p for _, p in pairs], "spec": spec_hash(spec)}, package_version()))
+    study = _study(spec, values, objectives, spacing_target, pairs)
     store = ResultStore(out, study, resume=resume) if out is not None else None
     done = store.done() if store is not None else frame([])
-    rows: dict[str, dict] = {k: r for k, r in zip(done["key"], _records(done))}
-    results: dict[str, Any] = {}
-    tasks = [(k, p, spec) for k, p in pairs if k not in rows]
     show = sys.stderr.isatty() if progress is None else bool(progress)
-    bar = tqdm(total=len(values), desc="budgets", unit="budget", file=sys.stderr, leave=False,
-               disable=not (show and sys.stderr.isatty()))
-    by_budget = {b: [k for k, p in pairs if p["budget"] == b] for b in values}
-    reported: set[float] = set()
+    prog = _Progress(values, pairs, {k: r for k, r in zip(done["key"], _records(done))}, store, show)
+    tasks = [(k, p, spec) for k, p in pairs if k not in prog.rows]
+    prog.report()
+    execute_into_store(tasks, store, prog.bar, lambda: _counts(prog.rows.values()), client=client, workers=workers,
+                       keep_result=True, on_done=prog.on_done)
+    table, kept = [], []
+    for b in values:
+        got = {prog.rows[k]["objective"]: prog.rows[k] for k in prog.by_budget[b]}
+        table.append(_row(b, got))
+        kept.append(next((prog.results[k] for k in prog.by_budget[b] if k in prog.results), None))
+    prog.bar.close()
+    if resilient:
+        table = _resilient_rows(spec, table, solver, random_starts, show)
+    df = frame([prog.rows[k] for k, _ in pairs])
+    return BudgetComparison(tuple(table), tuple(kept), spec, spacing_target, time.perf_counter() - start, objectives,
+                            df, resilient)
 
-    def report() -> None:
-        for i_b, b in enumerate(values):
-            if b in reported or not all(k in rows for k in by_budget[b]):
+
+def _check_resilient(resilient: object, objectives: tuple[str, ...]) -> int:
+    from netdesign.design.resilient.scenarios import check_resilient
+
+    value = check_resilient(resilient)
+    if value and "risk" not in objectives:
+        raise rc.InvalidParameterError("resilient=1 compares the resilient design with the risk-minimal one: "
+                                       "objectives must contain risk")
+    return value
+
+
+def _study(spec: DesignSpec, values: list[float], objectives: tuple[str, ...], spacing_target: float,
+           pairs: list[tuple]) -> Study:
+    """The one-axis study of a comparison (its points keyed by content)."""
+    keys = tuple(k for k, _ in pairs)
+    return Study(f"budgets {spec.label}", tuple(p for _, p in pairs), keys,
+                 {"budget": tuple(values), "objective": objectives}, "product",
+                 _study_text(spec, values, objectives, spacing_target), None,
+                 point_key({"points": [p for _, p in pairs], "spec": spec_hash(spec)}, package_version()))
+
+
+class _Progress:
+    """The finished rows of a comparison, its progress bar and one line per finished budget."""
+
+    def __init__(self, values: list[float], pairs: list[tuple], rows: dict[str, dict], store, show: bool) -> None:
+        from tqdm.auto import tqdm
+
+        self.values, self.rows, self.store, self.show = values, rows, store, show
+        self.results: dict[str, Any] = {}
+        self.by_budget = {b: [k for k, p in pairs if p["budget"] == b] for b in values}
+        self.reported: set[float] = set()
+        self.bar = tqdm(total=len(values), desc="budgets", unit="budget", file=sys.stderr, leave=False,
+                        disable=not (show and sys.stderr.isatty()))
+
+    def report(self) -> None:
+        for b in self.values:
+            if b in self.reported or not all(k in self.rows for k in self.by_budget[b]):
                 continue
-            reported.add(b)
-            bar.update(1)
-            if show:
-                got = {rows[k]["objective"]: rows[k] for k in by_budget[b]}
+            self.reported.add(b)
+            self.bar.update(1)
+            if self.show:
+                got = {self.rows[k]["objective"]: self.rows[k] for k in self.by_budget[b]}
                 lam = got["lambda2"]
                 parts = [f"lambda_2 = {_fmt(lam['lambda2'])} ({lam['status']}, {lam['seconds']:.2f} s)"]
                 for obj in ("risk", "uniform"):
                     if obj in got:
                         parts.append(f"{obj} sigma_max = {_fmt(got[obj]['sigma_max'])} ({got[obj]['status']})")
-                bar.write(f"[{len(reported)}/{len(values)}] budget {b:g}: " + "; ".join(parts), file=sys.stderr)
+                self.bar.write(f"[{len(self.reported)}/{len(self.values)}] budget {b:g}: " + "; ".join(parts),
+                               file=sys.stderr)
 
-    def on_done(batch: list[tuple[dict, Any]]) -> None:
-        new = [r for r, _ in batch]
-        if store is not None:
-            store.write(new)
+    def on_done(self, batch: list[tuple[dict, Any]]) -> None:
+        if self.store is not None:
+            self.store.write([r for r, _ in batch])
         for r, res in batch:
-            rows[r["key"]] = r
+            self.rows[r["key"]] = r
             if res is not None and r["objective"] == "lambda2":
-                results[r["key"]] = res
-        report()
+                self.results[r["key"]] = res
+        self.report()
 
-    report()
-    execute_into_store(tasks, store, bar, lambda: _counts(rows.values()), client=client, workers=workers,
-                       keep_result=True, on_done=on_done)
-    table, kept = [], []
-    for b in values:
-        got = {rows[k]["objective"]: rows[k] for k in by_budget[b]}
-        table.append(_row(b, got))
-        kept.append(next((results[k] for k in by_budget[b] if k in results), None))
-    df = frame([rows[k] for k, _ in pairs])
-    return BudgetComparison(tuple(table), tuple(kept), spec, spacing_target, time.perf_counter() - start, objectives,
-                            df)
+
+def _resilient_rows(spec: DesignSpec, table: list[BudgetRow], solver: str | None, random_starts: int,
+                    show: bool) -> list[BudgetRow]:
+    """The resilient (N-1) columns of every budget (in-process, after the study's designs)."""
+    from dataclasses import replace
+
+    from netdesign.design.resilient import minimize_resilient_risk
+
+    out = []
+    for i, row in enumerate(table):
+        try:
+            r = minimize_resilient_risk(spec, budget=row.budget, solver=solver, random_starts=random_starts)
+        except (rc.NetdesignError, ValueError) as exc:
+            out.append(replace(row, resilient_status="failed", message="; ".join(
+                m for m in (row.message, f"resilient: {exc}") if m)))
+            continue
+        out.append(replace(row, resilient_status=r.status, resilient_sigma_max=r.sigma_max,
+                           resilient_sigma_after_failure=r.sigma_max_after_failure,
+                           resilient_lower=None if r.lower_bound is None else r.lower_bound.value,
+                           resilient_gap=r.gap, price_of_resilience=r.price_of_resilience,
+                           risk_sigma_after_failure=r.riskmin_worst_failure.sigma_max, resilient_seconds=r.seconds))
+        if show:
+            sys.stderr.write(f"[{i + 1}/{len(table)}] budget {row.budget:g}: resilient sigma_max_after_failure = "
+                             f"{_fmt(r.sigma_max_after_failure)} ({r.status}, {r.seconds:.2f} s)\n")
+    return out
 
 
 def _records(df: pd.DataFrame) -> list[dict]:

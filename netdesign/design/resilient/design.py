@@ -174,7 +174,7 @@ def minimize_resilient_risk(candidates: object, *, budget: float, resilient: int
                             params: rc.PlatoonParameters | None = None, ceiling: str | float = "stability",
                             min_weight: float | np.ndarray = 0.0, max_weight: float | np.ndarray | None = None,
                             fixed: object = (), solver: str | None = None, seed: int = 0, lower_bound: bool = True,
-                            time_limit: float | None = None, blas_threads: int | None = 1,
+                            time_limit: float | None = None, blas_threads: int | None = 1, random_starts: int = 3,
                             riskmin: RiskDesignResult | None = None) -> ResilientDesignResult:
     """Edge weights minimising the worst-pair sigma over no failure and every single link failure.
 
@@ -194,12 +194,14 @@ def minimize_resilient_risk(candidates: object, *, budget: float, resilient: int
     params, ceiling, min_weight, max_weight, fixed, solver
         As for :func:`netdesign.minimize_risk`.
     seed : int, default 0
-        Seed of the risk-minimal start.
+        Seed of the risk-minimal start's random starts.
     lower_bound : bool, default True
         Compute the certified lower bound and the gap.
     time_limit : float, optional
         Wall-time limit (seconds) of the local search.
     blas_threads : int or None, default 1
+    random_starts : int, default 3
+        Random starts of the risk-minimal design (:func:`netdesign.minimize_risk`).
     riskmin : RiskDesignResult, optional
         The risk-minimal design at the same spec and budget, if already computed (else computed
         here, without its own bound).
@@ -241,8 +243,8 @@ def minimize_resilient_risk(candidates: object, *, budget: float, resilient: int
     deadline = start + (time_limit if time_limit is not None else math.inf)
     with threadpool_limits(limits=blas_threads):
         if riskmin is None:
-            riskmin = minimize_risk(spec, budget=given, solver=solver, seed=seed, lower_bound=False,
-                                    progress=False, blas_threads=blas_threads)
+            riskmin = minimize_risk(spec, budget=given, solver=solver, seed=seed, random_starts=random_starts,
+                                    lower_bound=False, progress=False, blas_threads=blas_threads)
         points = start_points(spec, budget, solver=solver, progress=False, seed=seed, random_starts=0,
                               initial_weights=[riskmin.weights])
         points = [("risk-minimal" if name == "given-0" else name, w, note) for name, w, note in points]
