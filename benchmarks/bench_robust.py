@@ -12,6 +12,9 @@ In one run, each against its baseline measured in the same process:
   the 985 ``sigma_max``.
 * **worst-case sigma bracket** at rho = 0.2 on complete:11 and band:20:3: the certified upper bound, the
   worst found by the local search, and the bracket width ``upper / found - 1``.
+* **resilient (N-1) design** of band:20:3 at budget 60 (and band:12:3 / 36, cycle:12 / 24) beside the
+  risk-minimal design of the same budget: seconds of both, the resilient design's exact sigma after the worst
+  failure, its certified bound and gap, the risk-minimal design's own worst failure, the price of resilience.
 
 Usage::
 
@@ -102,6 +105,31 @@ def bench_bracket(rho: float) -> None:
               f"{r.evaluations} exact evaluations, {dt:.2f} s")
 
 
+def bench_resilient(cases: tuple[tuple[str, float], ...]) -> None:
+    """The resilient (N-1) design beside the risk-minimal design of the same budget (issue 15, section 5).
+
+    Baseline: the risk-minimal design (``netdesign.minimize_risk`` with its bound), timed in the same run.
+    Targets on band:20:3 at budget 60: at most 60 s, gap at most 5 %.
+    """
+    from netdesign import minimize_resilient_risk, minimize_risk
+
+    for spec, budget in cases:
+        t0 = time.perf_counter()
+        base = minimize_risk(spec, budget=budget, progress=False)
+        t_base = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        r = minimize_resilient_risk(spec, budget=budget, riskmin=base)
+        t_res = time.perf_counter() - t0
+        b = r.lower_bound
+        print(f"resilient design of {spec}, budget {budget:g}: {t_res:.1f} s ({t_res / t_base:.1f}x the risk-minimal "
+              f"design's {t_base:.1f} s); sigma_max_after_failure {r.sigma_max_after_failure:.6g} (worst link "
+              f"{r.worst_failure.edge}), certified lower bound {b.value:.6g}, gap {100 * r.gap:.1f} % ({r.status}; "
+              f"bound {b.seconds:.1f} s); sigma_max without failure {r.sigma_max:.6g}; risk-minimal design: "
+              f"sigma_max {base.sigma_max:.6g} (gap {100 * base.gap:.2f} %), after its worst failure "
+              f"{r.riskmin_worst_failure.edge} {r.riskmin_worst_failure.sigma_max:.6g}; price of resilience "
+              f"{r.price_of_resilience:.4f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller cases")
@@ -110,6 +138,8 @@ def main() -> None:
     bench_margins(200 if args.quick else 1000)
     bench_failures("band:100:5" if args.quick else "band:200:5")
     bench_bracket(0.2)
+    bench_resilient((("band:12:3", 36.0),) if args.quick else (("band:20:3", 60.0), ("band:12:3", 36.0),
+                                                              ("cycle:12", 24.0)))
     print(f"load average at end: {_load()}")
 
 
