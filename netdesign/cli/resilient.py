@@ -87,7 +87,8 @@ def format_resilient_design(result, name: str = "") -> str:
         f"resilient design{f' ({name})' if name else ''}: minimise the worst pair's sigma over no failure and every "
         f"single link failure, budget {num(result.budget)}",
         f"candidates {spec.label}: {spec.m} free edges"
-        + (f", {spec.fixed_edges.shape[0]} fixed" if spec.fixed_edges.size else "") + f"; {1 + spec.m + int((spec.fixed_weights > 0).sum())} scenarios (no failure, each link failing)",
+        + (f", {spec.fixed_edges.shape[0]} fixed" if spec.fixed_edges.size else "")
+        + f"; {1 + spec.m + int((spec.fixed_weights > 0).sum())} scenarios (no failure, each link failing)",
         _params_line(spec.params),
         f"ceiling: lambda_n <= {num(spec.ceiling)} ({spec.ceiling_mode}), on the network without failure",
         f"status: {status}  ({result.seconds:.2f} s)",
@@ -96,8 +97,8 @@ def format_resilient_design(result, name: str = "") -> str:
         f"{_failure_text(result.worst_failure)}; exact: every failure recomputed from scratch)",
     ]
     if result.lower_bound is not None and result.lower_bound.status == "certified":
-        lines.append(f"certified lower bound on the optimal worst over all scenarios: {num(result.lower_bound.value, 10)}"
-                     f"  (gap {100 * result.gap:.3g} %)")
+        lines.append("certified lower bound on the optimal worst over all scenarios: "
+                     f"{num(result.lower_bound.value, 10)}  (gap {100 * result.gap:.3g} %)")
     else:
         lines.append("certified lower bound: none")
     lines += [
@@ -109,8 +110,8 @@ def format_resilient_design(result, name: str = "") -> str:
         f"after the worst failure (exact); lambda_2 = {num(result.lambda2)}, lambda_n = {num(result.lambda_max)}; "
         f"{result.graph.edges.shape[0]} edges used",
         "",
-        f"most critical links of the resilient design (sigma_max after the link fails; {len(result.contingency.failures)}"
-        " in all):",
+        "most critical links of the resilient design (sigma_max after the link fails; "
+        f"{len(result.contingency.failures)} in all):",
         table(["link", "weight", "sigma_max", "EVaR", "worst pair"],
               [[f"{f.edge[0]}-{f.edge[1]}", f.weight, f.sigma_max, f.evar_max, "-" if f.worst_pair is None
                 else str(f.worst_pair)] for f in result.contingency.failures[:_FAILURE_ROWS]]),

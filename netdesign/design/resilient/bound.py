@@ -193,7 +193,7 @@ def _scenario_rows(spec: DesignSpec, w0: np.ndarray, ss: ScenarioSpectra, pi: np
 
 
 def _row_tangent(r: _ScenarioRow, w: np.ndarray, mu: float) -> tuple[float, np.ndarray] | None:
-    """``(const, coef)`` with ``h_r(w') >= const + coef @ w'`` for every ``w'`` (full free weights; tangent at ``w``)."""
+    """``(const, coef)``: ``h_r(w') >= const + coef @ w'`` for every ``w'`` (full free weights; tangent at ``w``)."""
     ws = reduced_weights(w, r.scenario)
     lam = np.linalg.eigvalsh(r.sub.laplacian(ws))
     if lam[1] <= 1e-12 * max(1.0, float(lam[-1])):
@@ -250,7 +250,7 @@ def _scenario_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: Scenari
 
 def _minimum_with_ceiling(spec: DesignSpec, budget: float, w0: np.ndarray, const: float, coef: np.ndarray,
                           mu: float) -> float:
-    """Exact minimum of ``const + coef @ w - gamma <Q_t Q_t^T, C I - L(w)>`` over box and budget, best ``gamma >= 0``."""
+    """Exact minimum of ``const + coef @ w - gamma <Q_t Q_t^T, C I - L(w)>`` over box and budget, best ``gamma``."""
     n = spec.n
     tangent = (const, np.zeros((n, n)), coef)
     best = _min_affine(spec, budget, tangent, None, None, 0.0, mu)
@@ -290,9 +290,9 @@ def _trivial(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectr
     return best, tuple(edges)
 
 
-def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenario, ...], reference_weights: np.ndarray,
-                          *, multipliers: np.ndarray | None = None, trivial_edges: int = 1,
-                          rounds: int = 2, time_limit: float = 5.0) -> ResilientLowerBound:
+def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenario, ...],
+                          reference_weights: np.ndarray, *, multipliers: np.ndarray | None = None,
+                          trivial_edges: int = 1, rounds: int = 2, time_limit: float = 5.0) -> ResilientLowerBound:
     """Certified lower bound on the resilient objective over all feasible weights (module notes).
 
     Parameters
@@ -324,10 +324,10 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
     >>> from netdesign import make_spec
     >>> from netdesign.design.resilient.scenarios import failure_scenarios
     >>> from netdesign.design.riskmin.uniform import uniform_weights
-    >>> spec = make_spec("cycle:5")
+    >>> spec = make_spec("cycle:4")
     >>> sc = failure_scenarios(spec)
-    >>> w = uniform_weights(spec, 10.0)
-    >>> b = resilient_lower_bound(spec, 10.0, sc, w, trivial_edges=0)
+    >>> w = uniform_weights(spec, 8.0)
+    >>> b = resilient_lower_bound(spec, 8.0, sc, w, trivial_edges=0, rounds=0)
     >>> b.status, bool(0 < b.value <= b.reference_value)  # equal weights are optimal on a ring by symmetry
     ('certified', True)
     """

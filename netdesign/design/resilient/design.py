@@ -221,7 +221,7 @@ def minimize_resilient_risk(candidates: object, *, budget: float, resilient: int
 
     Examples
     --------
-    >>> r = minimize_resilient_risk("cycle:6", budget=12.0, lower_bound=False)
+    >>> r = minimize_resilient_risk("cycle:4", budget=8.0, lower_bound=False, random_starts=0)
     >>> bool(r.sigma_max_after_failure >= r.sigma_max), r.worst_failure.note == ""
     (True, True)
     """

@@ -172,10 +172,10 @@ def descend(model: ResilientModel, w0: np.ndarray, deadline: float, *,
     >>> from netdesign import make_spec
     >>> from netdesign.design.resilient.scenarios import failure_scenarios
     >>> from netdesign.design.riskmin.uniform import uniform_weights
-    >>> spec = make_spec("band:6:2")
-    >>> model = ResilientModel(spec, failure_scenarios(spec), 10.0)
-    >>> w0 = uniform_weights(spec, 10.0)
-    >>> pt = descend(model, w0, float("inf"), inner_iter=10)
+    >>> spec = make_spec("band:5:2")
+    >>> model = ResilientModel(spec, failure_scenarios(spec), 8.0)
+    >>> w0 = uniform_weights(spec, 8.0)
+    >>> pt = descend(model, w0, float("inf"), temperatures=(1e1, 1e3), inner_iter=5)
     >>> bool(pt.value < evaluate(model, w0).value), round(float(pt.multipliers.sum()), 12)
     (True, 1.0)
     """

@@ -95,12 +95,13 @@ def _check_no_bridge(spec: DesignSpec) -> None:
         shown = ", ".join(map(str, small[:6])) + (", ..." if len(small) > 6 else "")
         more = f" ({len(bridges)} bridges in all)" if len(bridges) > 1 else ""
         raise InfeasibleDesignError(
-            f"resilient design infeasible: link ({u}, {v}) is a bridge of the candidate set {spec.label or 'custom'}"
-            f"{more}; its failure cuts off vehicles {{{shown}}} whatever the weights; add candidate links around it")
+            f"no design survives every single link failure: link ({u}, {v}) is a bridge of the candidate set "
+            f"{spec.label or 'custom'}{more}; its failure cuts off vehicles {{{shown}}} whatever the weights; "
+            "add candidate links around it")
 
 
 def reduced_spec(spec: DesignSpec, scenario: Scenario) -> DesignSpec:
-    """The spec of scenario ``s``: the failed free edge removed from the candidates (or the fixed edge from the fixed)."""
+    """The spec of a scenario: the failed free edge removed from the candidates (a fixed one from the fixed)."""
     if scenario.kind == "free":
         keep = np.arange(spec.m) != scenario.index
         return replace(spec, edges=spec.edges[keep], lower=spec.lower[keep], upper=spec.upper[keep])
