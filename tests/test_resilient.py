@@ -172,3 +172,15 @@ def test_bound_on_a_ring_is_valid_and_without_multipliers():
     for _ in range(50):
         x = random_weights(spec, 10.0, rng)
         assert float(np.sqrt(scenario_spectra(spec, x, sc).worst)) >= b.value
+
+
+def test_bounded_weights_and_fixed_edges():
+    """Finite upper bounds (the engine's box mode) and a fixed edge that can fail too: feasible, exact, no worse."""
+    spec = make_spec("band:6:2", max_weight=1.4, fixed=[(0, 1, 1.0)])
+    budget = 9.0
+    r = minimize_resilient_risk(spec, budget=budget, lower_bound=False, random_starts=0)
+    assert np.all(r.weights <= 1.4 + 1e-12) and np.all(r.weights >= 0)
+    assert float(r.weights.sum()) + spec.fixed_sum <= budget * (1 + 1e-12)
+    assert r.resilient_value == pytest.approx(_naive_r(spec, r.weights), rel=1e-10)  # the fixed link's failure counts
+    assert any(f.edge == (0, 1) for f in r.contingency.failures)
+    assert r.resilient_value <= _naive_r(spec, uniform_weights(spec, budget)) * (1 + 1e-12)
