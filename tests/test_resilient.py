@@ -105,8 +105,8 @@ def test_against_brute_force_on_a_tiny_instance():
     assert r.gap == pytest.approx(1 - r.lower_bound.value / r.resilient_value, rel=1e-12)
 
 
-@pytest.mark.parametrize("candidates, budget, ceiling", [
-    ("band:7:2", 16.0, "stability"), pytest.param("band:7:2", 40.0, 12.0, marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("candidates, budget, ceiling", [("band:7:2", 16.0, "stability"), ("band:7:2", 40.0, 12.0)])
 def test_bound_below_200_random_feasible_designs(candidates, budget, ceiling):
     """The certified bound at the resilient design against R of random feasible designs (full recomputation).
 
@@ -161,6 +161,7 @@ def test_after_failure_sigma_is_a_full_recomputation_and_beats_the_baselines():
 
 
 def test_bound_on_a_ring_is_valid_and_without_multipliers():
+    """The bound at uniform weights on a ring (fitted KKT multipliers) below 200 random designs' R."""
     spec = make_spec("cycle:5")
     sc = failure_scenarios(spec)
     w = uniform_weights(spec, 10.0)
@@ -169,11 +170,12 @@ def test_bound_on_a_ring_is_valid_and_without_multipliers():
     assert 0 < b.value <= b.reference_value
     assert b.trivial_value is not None and b.trivial_value <= b.value
     rng = np.random.default_rng(0)
-    for _ in range(50):
+    for _ in range(200):
         x = random_weights(spec, 10.0, rng)
         assert float(np.sqrt(scenario_spectra(spec, x, sc).worst)) >= b.value
 
 
+@pytest.mark.slow
 def test_bounded_weights_and_fixed_edges():
     """Finite upper bounds (the engine's box mode) and a fixed edge that can fail too: feasible, exact, no worse."""
     spec = make_spec("band:6:2", max_weight=1.4, fixed=[(0, 1, 1.0)])

@@ -33,7 +33,6 @@ import numpy as np
 import scipy.optimize
 
 import risk_core as rc
-from netdesign.design.certify import _edge_inner, _fixed_inner
 from netdesign.design.resilient.scenarios import (
     Scenario,
     ScenarioSpectra,
@@ -41,9 +40,15 @@ from netdesign.design.resilient.scenarios import (
     reduced_weights,
     scenario_spectra,
 )
-from netdesign.design.riskmin.bound_certificate import _min_affine, _tangent
-from netdesign.design.riskmin.bound_multipliers import FLOOR, with_floor
-from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pole_family, _row_from_x, _segment_x
+from netdesign.design.resilient.rows import (
+    BEST_X_MAX_N,
+    BEST_X_PASSES,
+    BEST_X_ROWS,
+    improved_rows,
+    row_tangent,
+    scenario_rows,
+)
+from netdesign.design.riskmin.bound_certificate import _min_affine
 from netdesign.design.riskmin.lower_bound import risk_lower_bound
 from netdesign.design.spec import DesignSpec
 from risk_core.minorants import minorant_grid
@@ -54,8 +59,6 @@ __all__ = ["VALUE_RTOL", "ResilientLowerBound", "resilient_lower_bound"]
 VALUE_RTOL = 1e-9
 #: Scenario-pairs with ``v_sj >= (1 - ACTIVE_RTOL) max v`` enter the KKT fit of the multipliers.
 ACTIVE_RTOL = 0.05
-#: Scenarios whose worst variance is within this relative distance of the largest get rows.
-ROW_RTOL = 0.2
 
 
 @dataclass(frozen=True)
@@ -156,55 +159,6 @@ def kkt_multipliers(spec: DesignSpec, ss: ScenarioSpectra, w: np.ndarray, budget
     return pi / pi.sum()
 
 
-@dataclass(frozen=True, eq=False)
-class _ScenarioRow:
-    """An aggregate row of one scenario on its reduced spec (bounds ``sum_j p_j sigma_j^2(w; s) / c1``)."""
-
-    scenario: Scenario
-    sub: DesignSpec
-    row: object
-    poles: np.ndarray
-
-
-def _pair_weightings(ss: ScenarioSpectra, s: int, pi: np.ndarray | None) -> list[np.ndarray]:
-    """Pair weights tried for scenario ``s``: its multipliers, and a mix with ``(v_sj / max_j v_sj)^2``."""
-    v = ss.variance[s] / ss.variance[s].max()
-    shape = v**2 / float(np.sum(v**2))
-    if pi is None or pi[s].sum() <= 0:
-        return [with_floor(shape, FLOOR)]
-    mult = pi[s] / pi[s].sum()
-    return [with_floor(mult, FLOOR), with_floor(0.5 * mult + 0.5 * shape, FLOOR)]
-
-
-def _scenario_rows(spec: DesignSpec, w0: np.ndarray, ss: ScenarioSpectra, pi: np.ndarray | None, grid,
-                   ell: float) -> list[_ScenarioRow]:
-    """Aggregate rows (segment ``X``) at ``w0`` for every scenario near the worst variance (``ROW_RTOL``)."""
-    rows = []
-    for s in np.flatnonzero(ss.variance.max(axis=1) >= (1.0 - ROW_RTOL) * ss.worst):
-        sc: Scenario = ss.scenarios[s]
-        sub, ws = reduced_spec(spec, sc), reduced_weights(w0, sc)
-        poles = _pole_family(ss.eigenvalues[s], spec.ceiling, 6 if spec.n <= 40 else 3)
-        for p in _pair_weightings(ss, int(s), pi):
-            agg = _aggregate_parts(sub, ws, p, grid, poles, ell)
-            row = None if agg is None else _row_from_x(sub, agg, _segment_x(agg))
-            if row is not None:
-                rows.append(_ScenarioRow(sc, sub, row, poles))
-    return rows
-
-
-def _row_tangent(r: _ScenarioRow, w: np.ndarray, mu: float) -> tuple[float, np.ndarray] | None:
-    """``(const, coef)``: ``h_r(w') >= const + coef @ w'`` for every ``w'`` (full free weights; tangent at ``w``)."""
-    ws = reduced_weights(w, r.scenario)
-    lam = np.linalg.eigvalsh(r.sub.laplacian(ws))
-    if lam[1] <= 1e-12 * max(1.0, float(lam[-1])):
-        return None  # L_s(w) disconnected: M = L_s + mu 11^T / n is singular there
-    alpha, kmat, lin = _tangent(r.sub, [r.row], r.poles, mu, np.ones(1), ws)
-    coef = _edge_inner(r.sub, kmat) + lin
-    if r.scenario.kind == "free":
-        coef = np.insert(coef, r.scenario.index, 0.0)
-    return alpha + _fixed_inner(r.sub, kmat), coef
-
-
 def _lp_weights(spec: DesignSpec, budget: float, cuts: list[tuple[float, np.ndarray]]
                 ) -> tuple[np.ndarray, np.ndarray] | None:
     """``min_w max_r (const_r + coef_r @ w)`` over box and budget (an LP, ceiling ignored): row weights and minimiser.
@@ -225,26 +179,61 @@ def _lp_weights(spec: DesignSpec, budget: float, cuts: list[tuple[float, np.ndar
     return (q / q.sum(), np.asarray(res.x[:m])) if q.sum() > 0 else None
 
 
+def _combine(spec: DesignSpec, budget: float, w0: np.ndarray, cuts: list[tuple[float, np.ndarray]], mu: float
+             ) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """The certified value of the LP's row weights (recomputed in numpy), the weights and the LP's minimiser."""
+    lp = _lp_weights(spec, budget, cuts) if cuts else None
+    if lp is None:
+        return None
+    q, w_lp = lp
+    const = float(q @ np.array([c for c, _ in cuts]))
+    coef = q @ np.array([g for _, g in cuts])
+    return _minimum_with_ceiling(spec, budget, w0, const, coef, mu), q, w_lp
+
+
 def _scenario_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectra, pi: np.ndarray | None,
                     grid, ell: float, mu: float, rounds: int) -> tuple[float, int]:
-    """The scenario-tangent bound on ``R^2 / c1`` (before the split) and the number of rows used."""
-    rows = _scenario_rows(spec, w0, ss, pi, grid, ell)
-    owners = list(range(len(rows)))
-    cuts = [t for t in (_row_tangent(r, w0, mu) for r in rows)]
-    owners = [i for i, t in zip(owners, cuts) if t is not None]
-    cuts = [t for t in cuts if t is not None]
-    best = -math.inf
-    for _ in range(rounds + 1):
-        lp = _lp_weights(spec, budget, cuts) if cuts else None
-        if lp is None:
+    """The scenario-tangent bound on ``R^2 / c1`` (before the split) and the number of rows used.
+
+    Rows with the segment ``X`` first; the rows the LP weights get the ``X`` of :func:`.rows.best_x` as
+    further rows (small ``n``); then cutting-plane rounds (the rows' tangents at the LP's minimiser).
+    """
+    rows = scenario_rows(spec, w0, ss, pi, grid, ell)
+    owners, cuts = [], []
+
+    def add(indices, at: np.ndarray) -> None:
+        for i in indices:
+            t = row_tangent(rows[i], at, mu)
+            if t is not None:
+                owners.append(i)
+                cuts.append(t)
+
+    add(range(len(rows)), w0)
+    got = _combine(spec, budget, w0, cuts, mu)
+    if got is None:
+        return -math.inf, len(rows)
+    best, q, w_lp = got
+    done: set[int] = set()
+    for _ in range(BEST_X_PASSES if spec.n <= BEST_X_MAX_N else 0):
+        weight = np.zeros(len(rows))
+        np.add.at(weight, owners, q)
+        weight[list(done)] = 0.0
+        used = [int(i) for i in np.argsort(-weight)[:BEST_X_ROWS] if weight[i] > 1e-3 * weight.max()]
+        done.update(used)
+        start = len(rows)
+        rows.extend(improved_rows(rows, np.array(used, dtype=int), w0))
+        done.update(range(start, len(rows)))
+        add(range(start, len(rows)), w0)
+        got = _combine(spec, budget, w0, cuts, mu)
+        if got is None or start == len(rows):
             break
-        q, w_lp = lp
-        const = float(q @ np.array([c for c, _ in cuts]))
-        coef = q @ np.array([g for _, g in cuts])
-        best = max(best, _minimum_with_ceiling(spec, budget, w0, const, coef, mu))
-        new = [(i, _row_tangent(rows[i], w_lp, mu)) for i in sorted(set(owners))]
-        owners += [i for i, t in new if t is not None]
-        cuts += [t for _, t in new if t is not None]
+        best, q = max(best, got[0]), got[1]
+    for _ in range(rounds + 1):
+        got = _combine(spec, budget, w0, cuts, mu)
+        if got is None:
+            break
+        best = max(best, got[0])
+        add(sorted(set(owners)), got[2])
     return best, len(rows)
 
 
