@@ -7,14 +7,15 @@ Derivation: ``docs/theory/resilient_bound.rst``. Two constructions, both valid f
   is a feasible design of the candidates without ``e`` (``L_s <= L <= C I``), so
   ``min R >= risk_lower_bound(candidates without e)`` for every ``e``; evaluated for the most
   critical failures at the reference design.
-* **Scenario tangent** (the main one): for scenario weights ``q_s`` and pair weights ``p_sj`` (both
-  on the simplex; the smooth engine's soft-max or fitted KKT multipliers),
-  ``R^2 / c1 >= sum_s q_s tr(F(L_s) P_s) >= sum_s q_s h_s(w)`` with ``h_s`` the aggregate row of the
-  risk lower bound (:mod:`netdesign.design.riskmin.bound_rows`) for scenario ``s``: a proven
-  ``0 <= psi_s <= sqrt(F)`` on ``[ell, C]`` and ``h_s = 2 tr(psi_s(L_s) Z_s) - tr(X_s P_s X_s^T)``, convex
-  in ``w`` because ``L_s`` is affine in ``w``. The tangent of each ``h_s`` at the reference ``w0``
+* **Scenario tangent** (the main one): for rows ``r = (s, p_r)`` (a scenario and pair weights on the
+  simplex, shaped by the smooth engine's soft-max or fitted KKT multipliers) and row weights ``q_r``
+  on the simplex, ``R^2 / c1 >= sum_r q_r tr(F(L_s) P_r) >= sum_r q_r h_r(w)`` with ``h_r`` the aggregate
+  row of the risk lower bound (:mod:`.rows`, :mod:`netdesign.design.riskmin.bound_rows`): a proven
+  ``0 <= psi <= sqrt(F)`` on ``[ell, C]`` and ``h_r = 2 tr(psi(L_s) Z_r) - tr(X_r P_r X_r^T)``, convex
+  in ``w`` because ``L_s`` is affine in ``w``. The tangent of each ``h_r`` at the reference ``w0``
   (:func:`netdesign.design.riskmin.bound_certificate._tangent` on the scenario's reduced spec) is
-  affine in ``w`` with coefficient 0 on the failed edge; their ``q``-combination, minus a ceiling
+  affine in ``w`` with coefficient 0 on the failed edge; ``q`` is the dual of the LP
+  ``min_w max_r T_r(w)`` over box and budget; the ``q``-combination, minus a ceiling
   multiplier ``<Y, C I - L(w)>`` (``Y = gamma Q_t Q_t^T`` on the top eigenspace of ``L(w0)``, ``gamma``
   by a 1-D search), is minimised exactly over the box and budget. Designs where some scenario has
   ``lambda_2(L_s) < ell`` are covered by the closed form ``R^2 >= c1 F(ell) 2 (1 - cos(pi/n)) / (n-1)``
