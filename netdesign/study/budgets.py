@@ -296,17 +296,13 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
     spacing_target = check_nonnegative("spacing_target", spacing_target)
     objectives = _check_objectives(objectives)
     rtol = check_positive("rtol", rtol)
-    resilient = _check_resilient(resilient, objectives)
     if spec is None:
         spec = make_spec(candidates, params=params, ceiling=ceiling, min_weight=min_weight, max_weight=max_weight,
                          fixed=fixed)
     from netdesign.design.solvers import check_solver
 
     check_solver(solver, spec.n)
-    if resilient:
-        from netdesign.design.resilient.scenarios import failure_scenarios
-
-        failure_scenarios(spec)  # a bridge of the candidates is an error before any design runs
+    resilient = _check_resilient(resilient, objectives, spec)
     start = time.perf_counter()
     pairs = _points(spec, values, objectives, solver, spacing_target, rtol, random_starts, time_limit)
     study = _study(spec, values, objectives, spacing_target, pairs)
@@ -318,12 +314,7 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
     prog.report()
     execute_into_store(tasks, store, prog.bar, lambda: _counts(prog.rows.values()), client=client, workers=workers,
                        keep_result=True, on_done=prog.on_done)
-    table, kept = [], []
-    for b in values:
-        got = {prog.rows[k]["objective"]: prog.rows[k] for k in prog.by_budget[b]}
-        table.append(_row(b, got))
-        kept.append(next((prog.results[k] for k in prog.by_budget[b] if k in prog.results), None))
-    prog.bar.close()
+    table, kept = prog.table()
     if resilient:
         table = _resilient_rows(spec, table, solver, random_starts, show)
     df = frame([prog.rows[k] for k, _ in pairs])
@@ -331,13 +322,16 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
                             df, resilient)
 
 
-def _check_resilient(resilient: object, objectives: tuple[str, ...]) -> int:
-    from netdesign.design.resilient.scenarios import check_resilient
+def _check_resilient(resilient: object, objectives: tuple[str, ...], spec: DesignSpec) -> int:
+    """0 or 1; with 1, ``risk`` among the objectives and no bridge in the candidates (before any design runs)."""
+    from netdesign.design.resilient.scenarios import check_resilient, failure_scenarios
 
     value = check_resilient(resilient)
     if value and "risk" not in objectives:
         raise rc.InvalidParameterError("resilient=1 compares the resilient design with the risk-minimal one: "
                                        "objectives must contain risk")
+    if value:
+        failure_scenarios(spec)
     return value
 
 
@@ -379,6 +373,16 @@ class _Progress:
                         parts.append(f"{obj} sigma_max = {_fmt(got[obj]['sigma_max'])} ({got[obj]['status']})")
                 self.bar.write(f"[{len(self.reported)}/{len(self.values)}] budget {b:g}: " + "; ".join(parts),
                                file=sys.stderr)
+
+    def table(self) -> tuple[list[BudgetRow], list[Any]]:
+        """The comparison's rows (ascending budgets) and the lambda_2 designs kept; closes the bar."""
+        table, kept = [], []
+        for b in self.values:
+            got = {self.rows[k]["objective"]: self.rows[k] for k in self.by_budget[b]}
+            table.append(_row(b, got))
+            kept.append(next((self.results[k] for k in self.by_budget[b] if k in self.results), None))
+        self.bar.close()
+        return table, kept
 
     def on_done(self, batch: list[tuple[dict, Any]]) -> None:
         if self.store is not None:

@@ -226,12 +226,7 @@ def minimize_resilient_risk(candidates: object, *, budget: float, resilient: int
     (True, True)
     """
     start = time.perf_counter()
-    if check_resilient(resilient) != 1:
-        raise rc.InvalidParameterError("resilient must be 1 for minimize_resilient_risk (every single-link failure), "
-                                       "got 0; use netdesign.minimize_risk for the design without failures")
-    seed = int(check_nonnegative("seed", seed))
-    if time_limit is not None:
-        check_positive("time_limit", time_limit)
+    _check_options(resilient, seed, time_limit)
     spec = _spec_of(candidates, params, ceiling, min_weight, max_weight, fixed)
     budget = check_budget(spec, budget)
     if spec.m == 0:
@@ -243,9 +238,9 @@ def minimize_resilient_risk(candidates: object, *, budget: float, resilient: int
     deadline = start + (time_limit if time_limit is not None else math.inf)
     with threadpool_limits(limits=blas_threads):
         if riskmin is None:
-            riskmin = minimize_risk(spec, budget=given, solver=solver, seed=seed, random_starts=random_starts,
+            riskmin = minimize_risk(spec, budget=given, solver=solver, seed=int(seed), random_starts=random_starts,
                                     lower_bound=False, progress=False, blas_threads=blas_threads)
-        points = start_points(spec, budget, solver=solver, progress=False, seed=seed, random_starts=0,
+        points = start_points(spec, budget, solver=solver, progress=False, seed=int(seed), random_starts=0,
                               initial_weights=[riskmin.weights])
         points = [("risk-minimal" if name == "given-0" else name, w, note) for name, w, note in points]
         starts, pt = _search(spec, budget, points, deadline, scenarios)
@@ -253,6 +248,15 @@ def minimize_resilient_risk(candidates: object, *, budget: float, resilient: int
         if lower_bound:
             bound = resilient_lower_bound(spec, budget, scenarios, pt.w, multipliers=pt.multipliers)
         return _package(spec, given, pt, bound, riskmin, tuple(starts), time.perf_counter() - start)
+
+
+def _check_options(resilient: object, seed: object, time_limit: object) -> None:
+    if check_resilient(resilient) != 1:
+        raise rc.InvalidParameterError("resilient must be 1 for minimize_resilient_risk (every single-link failure), "
+                                       "got 0; use netdesign.minimize_risk for the design without failures")
+    check_nonnegative("seed", seed)
+    if time_limit is not None:
+        check_positive("time_limit", time_limit)
 
 
 def _package(spec: DesignSpec, budget: float, pt: engine.ResilientPoint, bound: ResilientLowerBound | None,

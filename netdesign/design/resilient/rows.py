@@ -32,8 +32,8 @@ from netdesign.design.riskmin.bound_multipliers import FLOOR, with_floor
 from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pole_family, _row_from_x, _segment_x
 from netdesign.design.spec import DesignSpec
 
-__all__ = ["BEST_X_MAX_N", "BEST_X_PASSES", "BEST_X_ROWS", "ROW_RTOL", "ScenarioRow", "best_x", "improved_rows", "row_tangent",
-           "scenario_rows"]
+__all__ = ["BEST_X_MAX_N", "BEST_X_PASSES", "BEST_X_ROWS", "ROW_RTOL", "ScenarioRow", "best_x", "improved_rows",
+           "row_tangent", "scenario_rows"]
 
 #: Scenarios whose worst variance is within this relative distance of the largest get rows.
 ROW_RTOL = 0.2
@@ -87,7 +87,7 @@ def scenario_rows(spec: DesignSpec, w0: np.ndarray, ss: ScenarioSpectra, pi: np.
 
 
 def best_x(agg) -> np.ndarray | None:
-    """The ``X`` (eigenbasis, not necessarily symmetric) maximising ``2 tr(psi Z) - tr(X P X^T)``, ``Z = sym(X P) >= 0``.
+    """The ``X`` (eigenbasis, need not be symmetric) maximising ``2 tr(psi Z) - tr(X P X^T)``, ``Z = sym(X P) >= 0``.
 
     One small SDP (Clarabel); None when it fails. Only proposes ``X``: the row is rebuilt and checked.
     """
