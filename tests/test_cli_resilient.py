@@ -123,3 +123,20 @@ def test_budgets_cli_resilient_json(capsys):
     for key in ("resilient_sigma_after_failure", "resilient_lower", "resilient_gap", "price_of_resilience",
                 "risk_sigma_after_failure", "resilient_status"):
         assert row[key] is not None
+
+
+def test_resilient_design_refuses_a_long_estimate_before_it_starts(capsys):
+    """The estimate comes from one measured evaluation of every scenario; above --time-limit the run is refused in
+    one line (exit 2), as for simulate and the risk-minimal design."""
+    import time
+
+    from netdesign import make_spec
+    from netdesign.design.resilient.design import estimate_resilient_seconds
+
+    assert estimate_resilient_seconds(make_spec("band:40:4"), 160.0) > 2.0
+    t0 = time.perf_counter()
+    code, out, err = run(capsys, "design", "--resilient", "1", "--candidates", "band:40:4", "--budget", "160",
+                         "--time-limit", "1")
+    assert time.perf_counter() - t0 < 20
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "design --resilient 1: estimated run time about" in err and "pass --yes" in err, err

@@ -50,9 +50,8 @@ def cmd_resilient(args: argparse.Namespace, problem, robust, name: str) -> int:
         raise rc.InvalidParameterError(f"--resilient 1 needs a budget: give --budget B (problem {problem.name!r} "
                                        "has none)")
     ceiling = robust.value if robust is not None else (settings["ceiling"] or "stability")
-    result = minimize_resilient_risk(settings["candidates"], budget=budget, params=settings["params"], ceiling=ceiling,
-                                     min_weight=settings["min_weight"], max_weight=settings["max_weight"],
-                                     fixed=settings["fixed"], solver=settings["solver"], seed=args.seed or 0)
+    spec = _gate(args, settings, ceiling, budget)
+    result = minimize_resilient_risk(spec, budget=budget, solver=settings["solver"], seed=args.seed or 0)
     if args.out is not None:
         write_output(args.out, "--out", lambda path: rc.write_edge_csv(result.graph, path))
     margin = rc.report_delay_margin(result.risk)
@@ -64,6 +63,24 @@ def cmd_resilient(args: argparse.Namespace, problem, robust, name: str) -> int:
                          "use it with its reported (exact) values\n")
         return 1
     return 0
+
+
+def _gate(args: argparse.Namespace, settings: dict, ceiling, budget: float):
+    """The spec, after the run-time estimate passed the long-run rule (``--yes``, ``--time-limit``)."""
+    from netdesign.cli.common import run_time_limit
+    from netdesign.design.resilient.design import estimate_resilient_seconds
+    from netdesign.design.riskmin.result import check_budget
+    from netdesign.design.spec import make_spec
+    from risk_core._validation import check_run_time, duration_text
+
+    spec = make_spec(settings["candidates"], params=settings["params"], ceiling=ceiling,
+                     min_weight=settings["min_weight"], max_weight=settings["max_weight"], fixed=settings["fixed"])
+    seconds = estimate_resilient_seconds(spec, check_budget(spec, budget))
+    check_run_time("design --resilient 1", seconds, run_time_limit(args))
+    if seconds >= 10:
+        sys.stderr.write(f"netdesign: resilient design of {spec.n} vehicles, {spec.m} candidate links "
+                         f"({spec.m + 1} scenarios): estimated run time {duration_text(seconds)}\n")
+    return spec
 
 
 def _failure_text(f) -> str:

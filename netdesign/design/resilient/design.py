@@ -32,7 +32,7 @@ from netdesign.design.riskmin.starts import start_points
 from netdesign.design.spec import DesignSpec, make_spec
 from risk_core._validation import check_nonnegative, check_positive
 
-__all__ = ["ResilientDesignResult", "minimize_resilient_risk"]
+__all__ = ["ResilientDesignResult", "estimate_resilient_seconds", "minimize_resilient_risk"]
 
 #: Relative agreement required between the engine's R and the independent recomputation.
 AGREE_RTOL = 1e-9
@@ -168,6 +168,39 @@ def _search(spec: DesignSpec, budget: float, points: list, deadline: float,
                           old.iterations + model.evaluations - before, old.seconds + time.perf_counter() - t0,
                           "descended to the end (R)")
     return starts, pt
+
+
+#: Evaluation-equivalents of one resilient design beyond its risk-minimal start: the warm-ups and the finish
+#: (about 225 L-BFGS-B evaluations) and the bound (its rows and cutting planes), fitted on band:12:3 / 36,
+#: band:20:3 / 60 and cycle:12 / 24 (``benchmarks/bench_robust.py``: 170-410 per run).
+_EVALUATIONS = 400
+
+
+def estimate_resilient_seconds(spec: DesignSpec, budget: float, *, random_starts: int = 3) -> float:
+    """A rough wall time of :func:`minimize_resilient_risk`, from one *measured* evaluation.
+
+    One evaluation eigendecomposes every scenario (``m + 1`` Laplacians) and forms their gradients;
+    its cost is timed at the uniform weights and multiplied by :data:`_EVALUATIONS`, plus the
+    estimate of the risk-minimal start (:func:`netdesign.estimate_risk_seconds`).
+
+    Examples
+    --------
+    >>> from netdesign import make_spec
+    >>> estimate_resilient_seconds(make_spec("band:30:3"), 90.0) > estimate_resilient_seconds(make_spec("band:10:3"), 30.0)
+    True
+    """
+    from netdesign.design.riskmin.starts import estimate_risk_seconds
+    from netdesign.design.riskmin.uniform import uniform_weights
+
+    scenarios = failure_scenarios(spec)
+    model = engine.ResilientModel(spec, scenarios, budget)
+    w = uniform_weights(spec, budget)
+    with threadpool_limits(limits=1):
+        t0 = time.perf_counter()
+        engine._Smoothed(model, engine.evaluate(model, w).value, engine.TEMPERATURES[0])(model.to_x(w))
+        per_eval = (time.perf_counter() - t0) / 2  # the evaluation above and the one with the gradient
+    sdp = 8.0 if spec.n <= 40 else 0.0  # the bound's X-SDP of the rows (up to 40 vehicles)
+    return _EVALUATIONS * per_eval + sdp + estimate_risk_seconds(spec, random_starts, lower_bound=False)
 
 
 def minimize_resilient_risk(candidates: object, *, budget: float, resilient: int = 1,
