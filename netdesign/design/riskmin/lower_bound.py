@@ -129,7 +129,8 @@ from netdesign.design.riskmin.bound_rows import (  # noqa: F401
     _segment_x,
     _spectrum,
 )
-from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, tangent_x
+from netdesign.design.riskmin.bound_descent import certified_minimum
+from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, xsdp_candidates
 from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.solvers import check_solver
 from netdesign.design.spec import DesignSpec
@@ -341,15 +342,20 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
 
 def _add_xsdp_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, rows: list[_Row],
                    values: list[float]) -> None:
-    """Rows with the tangent-optimal ``X`` (:mod:`.bound_xsdp`) and their certified values, appended in place."""
+    """Rows with the tangent-optimal ``X`` (:mod:`.bound_xsdp`) and their certified values, appended in place.
+
+    Their tangent at the reference, and the second-order certificate at the minimiser of their
+    maximum (:mod:`.bound_descent`).
+    """
     for floor in _XSDP_FLOORS:
         agg_f = _aggregate_parts(spec, st.ref, with_floor(p_ref, floor), st.grid, st.poles, st.ell)
-        xr = None if agg_f is None else tangent_x(spec, budget, st.ref, agg_f, st.ref_obj)
-        row = None if xr is None else _row_from_x(spec, agg_f, xr)
-        if row is None:
-            continue
-        rows.append(row)
-        values.append(st.to_value(min(_certified_at(spec, budget, [row], st.poles, st.s, st.ref), st.split)))
+        xs = [] if agg_f is None else xsdp_candidates(spec, budget, st.ref, agg_f, st.ref_obj)
+        new = [row for xr in xs if (row := _row_from_x(spec, agg_f, xr)) is not None]
+        for row in new:
+            rows.append(row)
+            values.append(st.to_value(min(_certified_at(spec, budget, [row], st.poles, st.s, st.ref), st.split)))
+        if new:
+            values.append(st.to_value(min(certified_minimum(spec, budget, new, st.poles, st.s, st.ref)[0], st.split)))
 
 
 @dataclass
