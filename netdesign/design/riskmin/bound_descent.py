@@ -10,8 +10,8 @@ over the polytope. Every row
 .. math:: h_r(w) = \mathrm{const}_r + g_r^\top w + \sum_i a_{ri}\,\mathrm{tr}(V_{ri}^\top M_i(w)^{-1} V_{ri})
 
 is convex and smooth where ``lambda_2 > 0``, so ``min_w max_r h_r(w)`` over the box and budget is a
-smooth convex programme (epigraph form) of ``m + 1`` variables; SLSQP solves it in numpy from
-``w0`` (gradients ``<L_e, K>`` from the tangent of :mod:`.bound_certificate`, one
+smooth convex programme (epigraph form) of ``m + 1`` variables (with the ceiling ``lambda_n(L(w)) <= C`` as a smooth constraint where the top
+eigenvalue is simple); SLSQP solves it in numpy from ``w0`` (gradients ``<L_e, K>`` from the tangent of :mod:`.bound_certificate`, one
 eigendecomposition per evaluation). The solver's answer is *not* the bound: the certificate is the
 weak-duality bound of :func:`.bound_certificate._certified_at` re-computed at the minimiser found,
 with row weights ``pi`` from a small LP (``max_pi min_w sum_r pi_r t_r(w)`` over the box and budget,
@@ -86,8 +86,17 @@ def minimise_rows(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.n
 
     v0, _ = at(np.r_[w_start / scale_w, 0.0])
     f0 = float(np.abs(v0).max()) or 1.0
+    edges = spec.edges
+
+    def top(x: np.ndarray) -> tuple[float, np.ndarray]:
+        """``ceiling - lambda_n(L(w))`` and its gradient (one simple top eigenvalue assumed; SLSQP only proposes)."""
+        lam, q = np.linalg.eigh(spec.laplacian(x[:m] * scale_w))
+        u = q[edges[:, 0], -1] - q[edges[:, 1], -1]
+        return (spec.ceiling - float(lam[-1])) / spec.ceiling, np.r_[-(u * u) * scale_w / spec.ceiling, 0.0]
+
     cons = [
         {"type": "ineq", "fun": lambda x: room / scale_w - x[:m].sum(), "jac": lambda x: np.r_[-np.ones(m), 0.0]},
+        {"type": "ineq", "fun": lambda x: top(x)[0], "jac": lambda x: top(x)[1]},
         {"type": "ineq", "fun": lambda x: x[m] - at(x)[0] / f0,
          "jac": lambda x: np.hstack([-at(x)[1] / f0, np.ones((len(rows), 1))])},
     ]
