@@ -14,10 +14,10 @@ import risk_core as rc
 from netdesign.design.certify import _min_over_nu
 from netdesign.design.riskmin import lower_bound as rb
 from netdesign.design.riskmin.bound_certificate import _row_values
-from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
 from netdesign.design.riskmin.bound_descent import _affine, certified_minimum, row_weights
+from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
 from netdesign.design.riskmin.bound_relaxation import _Relaxation
-from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pole_family, _row_from_x, _Row
+from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pole_family, _Row, _row_from_x
 from netdesign.design.riskmin.bound_xsdp import xsdp_candidates
 from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.spec import make_spec
@@ -57,7 +57,7 @@ def spread_rows():
 
 
 def test_certificate_is_below_the_rows_and_the_weighted_variance_of_random_designs(spread_rows):
-    spec, budget, rows, poles, mu, ell, p, w0, value, w_min = spread_rows
+    spec, budget, rows, poles, mu, ell, p, _, value, w_min = spread_rows
     assert len(rows) == 2 and np.isfinite(value) and value > 0
     rng = np.random.default_rng(11)
     checked = 0
@@ -78,7 +78,7 @@ def test_certificate_is_below_the_rows_and_the_weighted_variance_of_random_desig
 
 def test_certificate_matches_the_lmi_relaxation_of_the_same_rows(spread_rows):
     """A second method: cvxpy's LMI programme min_w max_r h_r(w) (Clarabel) over the same box and budget."""
-    spec, budget, rows, poles, mu, ell, p, w0, value, w_min = spread_rows
+    spec, budget, rows, poles, mu, _, _, w0, value, _ = spread_rows
     s = float(budget / (spec.n - 1))
     f_scale = float(np.abs(_row_values(spec, w0, rows, poles, mu)).max())
     prog = _Relaxation(spec, budget, rows, poles, "worst", s, f_scale, 0.0)

@@ -116,6 +116,7 @@ from netdesign.design.riskmin.bound_certificate import (  # noqa: F401  (re-expo
     _shifted,
     _tangent,
 )
+from netdesign.design.riskmin.bound_descent import certified_minimum
 from netdesign.design.riskmin.bound_multipliers import check_pair_weights, kkt_pair_weights, with_floor
 from netdesign.design.riskmin.bound_relaxation import _Relaxation
 from netdesign.design.riskmin.bound_rows import (  # noqa: F401
@@ -129,7 +130,6 @@ from netdesign.design.riskmin.bound_rows import (  # noqa: F401
     _segment_x,
     _spectrum,
 )
-from netdesign.design.riskmin.bound_descent import certified_minimum
 from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, xsdp_candidates
 from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.solvers import check_solver
