@@ -18,7 +18,7 @@ from netdesign.design.riskmin.bound_descent import _affine, certified_minimum, r
 from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
 from netdesign.design.riskmin.bound_relaxation import _Relaxation
 from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pole_family, _Row, _row_from_x
-from netdesign.design.riskmin.bound_xsdp import xsdp_candidates
+from netdesign.design.riskmin.bound_xsdp import VALUE_WEIGHT, tangent_x
 from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.spec import make_spec
 from risk_core.minorants import minorant_grid
@@ -41,7 +41,7 @@ def _sigma2(spec, w):
 
 @pytest.fixture(scope="module")
 def spread_rows():
-    """The two X rows of :func:`xsdp_candidates` on geometric:14:5:2 (budget 70) at uniform weights, KKT-fitted p."""
+    """The tangent-optimal and the value-weighted X rows (:mod:`.bound_xsdp`) on geometric:14:5:2 (budget 70) at uniform weights, KKT-fitted p."""
     spec, budget = make_spec("geometric:14:5:2"), 70.0
     grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
     w0 = uniform_weights(spec, budget)
@@ -50,7 +50,7 @@ def spread_rows():
     p = with_floor(kkt_pair_weights(spec, w0, budget), 0.1)
     agg = _aggregate_parts(spec, w0, p, grid, poles, ell)
     scale = float(p @ _sigma2(spec, w0))
-    rows = [_row_from_x(spec, agg, x) for x in xsdp_candidates(spec, budget, w0, agg, scale)]
+    rows = [_row_from_x(spec, agg, tangent_x(spec, budget, w0, agg, scale, value_weight=v)) for v in (0.0, VALUE_WEIGHT)]
     mu = 1.0
     value, w_min = certified_minimum(spec, budget, rows, poles, mu, w0)
     return spec, budget, rows, poles, mu, ell, p, w0, value, w_min

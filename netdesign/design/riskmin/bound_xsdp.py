@@ -20,6 +20,11 @@ Everything the tangent certificate needs is affine or concave in ``X`` (in the e
 So ``max_X`` of the tangent bound subject to ``sym(X_r P_r) >= 0`` is one SDP of size ``n - 1``. Its
 solution only proposes ``X``: the row and its certificate are then rebuilt and re-checked in numpy
 (:func:`.bound_rows._row_from_x`, :func:`.bound_certificate._certified_at`), valid for any ``X``.
+
+The tangent-optimal ``X`` keeps only 0.83 of the objective at ``w0`` on ``geometric:30:6:1``: rows
+that keep more are not minimised at ``w0``, so their tangent there is poor. With the second-order
+certificate (:mod:`.bound_descent`: the row minimised over the polytope) the SDP instead maximises
+the tangent certificate plus ``VALUE_WEIGHT`` times the value at ``w0`` (:func:`xsdp_candidates`).
 """
 
 from __future__ import annotations
@@ -57,10 +62,12 @@ def _transpose_index(k: int) -> np.ndarray:
 
 
 def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, scale: float,
-              min_value: float | None = None, tangent: bool = True) -> np.ndarray | None:
+              value_weight: float = 0.0) -> np.ndarray | None:
     """The ``X_r`` (eigenbasis of ``L(w0)``) that maximises the tangent certificate at ``w0``; None if the SDP fails.
 
     ``scale``: the order of magnitude of the objective ``/ c1`` (the SDP is solved in units of it).
+    ``value_weight``: maximise the tangent certificate plus this multiple of the row's value at ``w0``
+    instead (rows for the second-order certificate, :func:`xsdp_candidates`).
     """
     if spec.m == 0:
         return None
@@ -87,11 +94,8 @@ def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, 
         grad = grad + gamma * t_e
     xv = grad + nu
     value = 2 * cp.sum(cp.multiply(psi_d[:, None] * half, y)) - cp.sum_squares(y)
-    goal = value - grad @ w0 - nu * room + lo @ xv + (hi - lo) @ cp.minimum(xv, 0) if tangent else value
-    cons = [(z + z.T) / 2 >> 0]
-    if min_value is not None:
-        cons.append(value >= min_value)
-    prob = cp.Problem(cp.Maximize(goal), cons)
+    goal = (1.0 + value_weight) * value - grad @ w0 - nu * room + lo @ xv + (hi - lo) @ cp.minimum(xv, 0)
+    prob = cp.Problem(cp.Maximize(goal), [(z + z.T) / 2 >> 0])
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -103,130 +107,22 @@ def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, 
     return np.asarray(y.value, dtype=float) @ np.linalg.inv(half) * root
 
 
-def tangent_xp(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, scale: float,
-               floor: float = 1e-4, tangent: bool = True, min_value: float | None = None) -> tuple[np.ndarray, np.ndarray] | None:
-    """The ``X_r`` *and* pair weights ``p`` that maximise the tangent certificate at ``w0``; None if the SDP fails.
-
-    Jointly concave in ``G = X_r P_r`` and ``p`` (``tr(X P X^T) = tr(G P^{-1} G^T)`` is matrix
-    fractional), so one SDP with a Schur block ``[[T, G], [G^T, P_r]] >= 0``. Every ``p`` on the
-    simplex gives a valid row (``max_j s_j >= sum_j p_j s_j``) and ``psi`` of ``agg`` is valid for
-    every ``p``; ``floor`` (share of the weights spread evenly) keeps ``P_r`` invertible.
-    Returns ``(X_r, p)``.
-    """
-    if spec.m == 0:
-        return None
-    k = agg.lam_nz.size
-    root = np.sqrt(scale)
-    psi_d = agg.psi_d / root
-    amat = _gradient_map(spec, agg) / root
-    coords = agg.q_nz[1:, :] - agg.q_nz[:-1, :]  # E^T Q
-    lo, hi = spec.lower, spec.implied_upper(budget)
-    room = budget - spec.fixed_sum
-    p = cp.Variable(k, nonneg=True)
-    g = cp.Variable((k, k))
-    t = cp.Variable((k, k), symmetric=True)
-    pr = coords.T @ cp.diag(p) @ coords
-    pr = (pr + pr.T) / 2
-    z = (g + g.T) / 2
-    grad = amat @ cp.vec(z, order="C")
-    nu = cp.Variable(nonneg=True)
-    top = agg.lam_nz >= spec.ceiling * (1 - 1e-5)
-    if top.any():
-        qt = agg.q_nz[:, top]
-        t_e = np.sum((qt[spec.edges[:, 0]] - qt[spec.edges[:, 1]]) ** 2, axis=1)
-        gamma = cp.Variable(nonneg=True)
-        grad = grad + gamma * t_e
-    xv = grad + nu
-    value = 2 * cp.sum(cp.multiply(psi_d, cp.diag(z))) - cp.trace(t)
-    goal = value - grad @ w0 - nu * room + lo @ xv + (hi - lo) @ cp.minimum(xv, 0) if tangent else value
-    cons = [cp.sum(p) == 1, p >= floor / k, cp.bmat([[t, g], [g.T, pr]]) >> 0, z >> 0]
-    if min_value is not None:
-        cons.append(value >= min_value)
-    prob = cp.Problem(cp.Maximize(goal), cons)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
-    except (cp.error.SolverError, ArithmeticError, ValueError):
-        return None
-    if g.value is None or p.value is None:
-        return None
-    pv = np.clip(np.asarray(p.value, dtype=float), floor / k, None)
-    pv = pv / pv.sum()
-    pr_v = coords.T @ (pv[:, None] * coords)
-    return np.asarray(g.value, dtype=float) @ np.linalg.inv(0.5 * (pr_v + pr_v.T)) * root, pv
-
-
-def tangent_p(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, xr: np.ndarray, scale: float,
-              floor: float = 1e-4) -> np.ndarray | None:
-    """The pair weights ``p`` that maximise the tangent certificate of the row of ``X_r`` at ``w0``; None on failure.
-
-    With ``X`` fixed everything is linear in ``p`` (``P_r = sum_j p_j c_j c_j^T``, ``c_j = Q^T e_j``): the
-    row value is ``sum_j p_j (2 c_j^T psi X c_j - |X c_j|^2)``, ``Z = sum_j p_j sym(X c_j c_j^T)``; one
-    SDP in ``n - 1`` scalars with one ``(n-1) x (n-1)`` LMI.
-    """
-    if spec.m == 0:
-        return None
-    k = agg.lam_nz.size
-    root = np.sqrt(scale)
-    x = xr / root
-    psi_d = agg.psi_d / root
-    coords = agg.q_nz[1:, :] - agg.q_nz[:-1, :]  # row j: c_j^T
-    xc = coords @ x.T  # row j: (X c_j)^T
-    vals = 2.0 * np.einsum("jk,k,jk->j", coords, psi_d, xc) - np.sum(xc * xc, axis=1)
-    sj = 0.5 * (xc[:, :, None] * coords[:, None, :] + coords[:, :, None] * xc[:, None, :])  # (j, k, k)
-    amat = _gradient_map(spec, agg) / root
-    gp = amat @ sj.reshape(k, -1).T  # (m, pairs)
-    lo, hi = spec.lower, spec.implied_upper(budget)
-    room = budget - spec.fixed_sum
-    p = cp.Variable(k, nonneg=True)
-    grad = gp @ p
-    nu = cp.Variable(nonneg=True)
-    top = agg.lam_nz >= spec.ceiling * (1 - 1e-5)
-    if top.any():
-        qt = agg.q_nz[:, top]
-        t_e = np.sum((qt[spec.edges[:, 0]] - qt[spec.edges[:, 1]]) ** 2, axis=1)
-        gamma = cp.Variable(nonneg=True)
-        grad = grad + gamma * t_e
-    xv = grad + nu
-    goal = vals @ p - grad @ w0 - nu * room + lo @ xv + (hi - lo) @ cp.minimum(xv, 0)
-    zmat = sum(p[j] * sj[j] for j in range(k))
-    prob = cp.Problem(cp.Maximize(goal), [cp.sum(p) == 1, p >= floor / k, (zmat + zmat.T) / 2 >> 0])
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
-    except (cp.error.SolverError, ArithmeticError, ValueError):
-        return None
-    if p.value is None:
-        return None
-    pv = np.clip(np.asarray(p.value, dtype=float), floor / k, None)
-    return pv / pv.sum()
-
-
-#: Where the second row's value at ``w0`` is pinned: this fraction of the way from the tangent-optimal
-#: row's value to the largest value any admissible ``X`` attains (``geometric:30:6:1``: 0.83 -> 0.88).
-LEVEL = 0.85
+#: Weight of the row's value at ``w0`` against its tangent certificate in the SDP of :func:`xsdp_candidates`
+#: (0: the tangent-optimal ``X``). The second-order certificate (:mod:`.bound_descent`) does not need the
+#: row to be minimised at ``w0``: on ``geometric:30:6:1`` (budget 180) the weights 0 / 10 / 60 / 300
+#: keep 0.829 / 0.857 / 0.878 / 0.883 of the objective at ``w0`` and certify 0.828 / 0.853 / 0.863 / 0.859
+#: of it; one SDP with weight 60 matches a pinned-value row between the tangent-optimal and the
+#: value-optimal ``X`` (two more SDPs).
+VALUE_WEIGHT = 60.0
 
 
 def xsdp_candidates(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, scale: float
                     ) -> list[np.ndarray]:
     """The ``X_r`` of the rows for the second-order certificate (:mod:`.bound_descent`); may be empty.
 
-    The tangent-optimal ``X`` (:func:`tangent_x`), and the tangent-optimal ``X`` among those whose
-    row keeps at least ``h0 + LEVEL (h_max - h0)`` at ``w0`` (``h0`` the first row's value, ``h_max``
-    the largest over admissible ``X``): a row that is not minimised at ``w0`` but whose minimum over
-    the polytope is higher.
+    One SDP: the tangent certificate at ``w0`` plus ``VALUE_WEIGHT`` times the row's value at ``w0``
+    (:func:`tangent_x`). A row that keeps more of the objective at ``w0`` but is not minimised
+    there, whose minimum over the polytope is higher than the tangent-optimal row's.
     """
-    first = tangent_x(spec, budget, w0, agg, scale)
-    if first is None:
-        return []
-    out = [first]
-    top = tangent_x(spec, budget, w0, agg, scale, tangent=False)
-    if top is not None:
-        h0, h_max = agg.value(first) / scale, agg.value(top) / scale
-        if h_max > h0 * (1 + 1e-3):
-            level = tangent_x(spec, budget, w0, agg, scale, min_value=h0 + LEVEL * (h_max - h0))
-            if level is not None:
-                out.append(level)
-    return out
+    x = tangent_x(spec, budget, w0, agg, scale, value_weight=VALUE_WEIGHT)
+    return [] if x is None else [x]
