@@ -49,7 +49,10 @@ variance of ``psi`` under the pair's measure. Two changes close most of it:
 * the ``X`` that maximises the *tangent certificate* at the reference (not ``h(w0)``) is one small
   SDP (:mod:`.bound_xsdp`, ``n <= 72``), with a 10 % floor on the pair weights (more freedom
   for ``X`` at a small cost in the weighting); rows with 50 % and 100 % floors and the segment
-  ``X`` are tried too (cheap at any ``n``).
+  ``X`` are tried too (cheap at any ``n``);
+* the SDP's row weighs its value at the reference too, and is minimised over the polytope in
+  numpy, the certificate taken at the minimiser (:mod:`.bound_descent`, the second-order
+  certificate: ``geometric:30:6:1`` 9.9 % -> 7.1 %).
 
 Per-pair minorants do not help there (``psi_j <= F`` keeps 0.34-0.44 of ``e_j^T F e_j``: the Jensen
 gap of ``F ~ 1/lambda^2`` over a spread measure), nor negative poles on ``lambda_2 >= ell``
