@@ -5,8 +5,9 @@ Each case runs in a fresh process. For each case, in the same run:
 * the local design: :func:`netdesign.design.riskmin.minimize_risk` (``lower_bound=False``), or a
   cached design (``--cache DIR``: ``SPEC_B.json`` with ``weights`` and optionally ``pair_weights``,
   the optimiser's multipliers); its ``sigma_max`` is the upper end of the gap;
-* the baseline: the bound as it was before issue 14 (the module at ``--baseline-rev``, loaded from
-  git), with the local design as reference; skipped above ``--baseline-max-n`` vehicles (its
+* the baseline: the bound of ``--baseline-rev`` (default ``main``; the module ``lower_bound.py`` at
+  that revision, loaded from git, over this checkout's helper modules), with the local design as
+  reference; skipped above ``--baseline-max-n`` vehicles (its
   multipliers use the full ``O(n^3 m)`` Jacobian);
 * the bound of this checkout, with the same reference (and the cached ``pair_weights``, if any);
 * for both: bound value, gap ``1 - bound / sigma_max``, seconds (the proof grid of ``F`` is built
@@ -36,9 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
-CASES = (["band:100:5:1000", "band:1000:5:10000"]
-         + [f"geometric:30:6:{s}:180" for s in range(1, 6)] + [f"geometric:60:6:{s}:360" for s in range(1, 4)]
-         + ["communities:24:3:1:150"] + [f"pcycle:60:4:{b}" for b in (60, 120, 180, 240, 300)])
+CASES = (["band:100:5:1000"] + [f"geometric:30:6:{s}:180" for s in range(1, 6)]
+         + ["communities:24:3:1:150", "geometric:60:6:1:360"] + [f"pcycle:60:4:{b}" for b in (60, 120, 180, 240, 300)])
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -115,7 +115,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", nargs="*", default=list(CASES), help="SPEC:BUDGET items")
     parser.add_argument("--cache", help="directory of cached local designs (written when missing)")
-    parser.add_argument("--baseline-rev", default="0ea89d0", help="git revision of the baseline bound")
+    parser.add_argument("--baseline-rev", default="main", help="git revision of the baseline bound (default: main)")
     parser.add_argument("--baseline-max-n", type=int, default=200, help="largest n for the baseline")
     parser.add_argument("--time-limit", type=float, default=60.0, help="time_limit of risk_lower_bound (s)")
     parser.add_argument("--child", help=argparse.SUPPRESS)
