@@ -345,7 +345,7 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
 
 def _add_xsdp_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, rows: list[_Row],
                    values: list[float]) -> None:
-    """Rows with the tangent-optimal ``X`` (:mod:`.bound_xsdp`) and their certified values, appended in place.
+    """Rows with the SDP's ``X`` (:func:`.bound_xsdp.xsdp_candidates`) and their certified values, appended in place.
 
     Their tangent at the reference, and the second-order certificate at the minimiser of their
     maximum (:mod:`.bound_descent`).
