@@ -20,6 +20,11 @@ Everything the tangent certificate needs is affine or concave in ``X`` (in the e
 So ``max_X`` of the tangent bound subject to ``sym(X_r P_r) >= 0`` is one SDP of size ``n - 1``. Its
 solution only proposes ``X``: the row and its certificate are then rebuilt and re-checked in numpy
 (:func:`.bound_rows._row_from_x`, :func:`.bound_certificate._certified_at`), valid for any ``X``.
+
+The tangent-optimal ``X`` keeps only 0.83 of the objective at ``w0`` on ``geometric:30:6:1``: rows
+that keep more are not minimised at ``w0``, so their tangent there is poor. With the second-order
+certificate (:mod:`.bound_descent`: the row minimised over the polytope) the SDP instead maximises
+the tangent certificate plus ``VALUE_WEIGHT`` times the value at ``w0`` (:func:`xsdp_candidates`).
 """
 
 from __future__ import annotations
@@ -56,10 +61,13 @@ def _transpose_index(k: int) -> np.ndarray:
     return np.arange(k * k).reshape(k, k).T.ravel()
 
 
-def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, scale: float) -> np.ndarray | None:
+def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, scale: float,
+              value_weight: float = 0.0) -> np.ndarray | None:
     """The ``X_r`` (eigenbasis of ``L(w0)``) that maximises the tangent certificate at ``w0``; None if the SDP fails.
 
     ``scale``: the order of magnitude of the objective ``/ c1`` (the SDP is solved in units of it).
+    ``value_weight``: maximise the tangent certificate plus this multiple of the row's value at ``w0``
+    instead (rows for the second-order certificate, :func:`xsdp_candidates`).
     """
     if spec.m == 0:
         return None
@@ -86,7 +94,7 @@ def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, 
         grad = grad + gamma * t_e
     xv = grad + nu
     value = 2 * cp.sum(cp.multiply(psi_d[:, None] * half, y)) - cp.sum_squares(y)
-    goal = value - grad @ w0 - nu * room + lo @ xv + (hi - lo) @ cp.minimum(xv, 0)
+    goal = (1.0 + value_weight) * value - grad @ w0 - nu * room + lo @ xv + (hi - lo) @ cp.minimum(xv, 0)
     prob = cp.Problem(cp.Maximize(goal), [(z + z.T) / 2 >> 0])
     try:
         with warnings.catch_warnings():
@@ -97,3 +105,24 @@ def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, 
     if y.value is None:
         return None
     return np.asarray(y.value, dtype=float) @ np.linalg.inv(half) * root
+
+
+#: Weight of the row's value at ``w0`` against its tangent certificate in the SDP of :func:`xsdp_candidates`
+#: (0: the tangent-optimal ``X``). The second-order certificate (:mod:`.bound_descent`) does not need the
+#: row to be minimised at ``w0``: on ``geometric:30:6:1`` (budget 180) the weights 0 / 10 / 60 / 300
+#: keep 0.829 / 0.857 / 0.878 / 0.883 of the objective at ``w0`` and certify 0.828 / 0.853 / 0.863 / 0.859
+#: of it; one SDP with weight 60 matches a pinned-value row between the tangent-optimal and the
+#: value-optimal ``X`` (two more SDPs).
+VALUE_WEIGHT = 60.0
+
+
+def xsdp_candidates(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, scale: float
+                    ) -> list[np.ndarray]:
+    """The ``X_r`` of the rows for the second-order certificate (:mod:`.bound_descent`); may be empty.
+
+    One SDP: the tangent certificate at ``w0`` plus ``VALUE_WEIGHT`` times the row's value at ``w0``
+    (:func:`tangent_x`). A row that keeps more of the objective at ``w0`` but is not minimised
+    there, whose minimum over the polytope is higher than the tangent-optimal row's.
+    """
+    x = tangent_x(spec, budget, w0, agg, scale, value_weight=VALUE_WEIGHT)
+    return [] if x is None else [x]

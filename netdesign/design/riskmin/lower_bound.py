@@ -49,7 +49,10 @@ variance of ``psi`` under the pair's measure. Two changes close most of it:
 * the ``X`` that maximises the *tangent certificate* at the reference (not ``h(w0)``) is one small
   SDP (:mod:`.bound_xsdp`, ``n <= 72``), with a 10 % floor on the pair weights (more freedom
   for ``X`` at a small cost in the weighting); rows with 50 % and 100 % floors and the segment
-  ``X`` are tried too (cheap at any ``n``).
+  ``X`` are tried too (cheap at any ``n``);
+* the SDP's row weighs its value at the reference too, and is minimised over the polytope in
+  numpy, the certificate taken at the minimiser (:mod:`.bound_descent`, the second-order
+  certificate: ``geometric:30:6:1`` 9.9 % -> 7.1 %).
 
 Per-pair minorants do not help there (``psi_j <= F`` keeps 0.34-0.44 of ``e_j^T F e_j``: the Jensen
 gap of ``F ~ 1/lambda^2`` over a spread measure), nor negative poles on ``lambda_2 >= ell``
@@ -116,6 +119,7 @@ from netdesign.design.riskmin.bound_certificate import (  # noqa: F401  (re-expo
     _shifted,
     _tangent,
 )
+from netdesign.design.riskmin.bound_descent import certified_minimum
 from netdesign.design.riskmin.bound_multipliers import check_pair_weights, kkt_pair_weights, with_floor
 from netdesign.design.riskmin.bound_relaxation import _Relaxation
 from netdesign.design.riskmin.bound_rows import (  # noqa: F401
@@ -129,7 +133,7 @@ from netdesign.design.riskmin.bound_rows import (  # noqa: F401
     _segment_x,
     _spectrum,
 )
-from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, tangent_x
+from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, xsdp_candidates
 from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.solvers import check_solver
 from netdesign.design.spec import DesignSpec
@@ -341,15 +345,20 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
 
 def _add_xsdp_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, rows: list[_Row],
                    values: list[float]) -> None:
-    """Rows with the tangent-optimal ``X`` (:mod:`.bound_xsdp`) and their certified values, appended in place."""
+    """Rows with the SDP's ``X`` (:func:`.bound_xsdp.xsdp_candidates`) and their certified values, appended in place.
+
+    Their tangent at the reference, and the second-order certificate at the minimiser of their
+    maximum (:mod:`.bound_descent`).
+    """
     for floor in _XSDP_FLOORS:
         agg_f = _aggregate_parts(spec, st.ref, with_floor(p_ref, floor), st.grid, st.poles, st.ell)
-        xr = None if agg_f is None else tangent_x(spec, budget, st.ref, agg_f, st.ref_obj)
-        row = None if xr is None else _row_from_x(spec, agg_f, xr)
-        if row is None:
-            continue
-        rows.append(row)
-        values.append(st.to_value(min(_certified_at(spec, budget, [row], st.poles, st.s, st.ref), st.split)))
+        xs = [] if agg_f is None else xsdp_candidates(spec, budget, st.ref, agg_f, st.ref_obj)
+        new = [row for xr in xs if (row := _row_from_x(spec, agg_f, xr)) is not None]
+        for row in new:
+            rows.append(row)
+            values.append(st.to_value(min(_certified_at(spec, budget, [row], st.poles, st.s, st.ref), st.split)))
+        if new:
+            values.append(st.to_value(min(certified_minimum(spec, budget, new, st.poles, st.s, st.ref)[0], st.split)))
 
 
 @dataclass
