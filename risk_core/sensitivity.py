@@ -159,12 +159,17 @@ class PairSpectrum:
         if not self.finite:
             return np.full(edges.shape[0], np.nan)
         active = np.flatnonzero(p)
-        coords = self.pair_coordinates[active]  # (k, modes)
+        coords = self.pair_coordinates if active.size == p.size else self.pair_coordinates[active]  # (k, modes)
         s = coords.T @ (p[active, None] * coords)  # P diag(p) P^T, O(k n^2)
         q = self.eigenvectors[:, 1:]
-        a = q @ (self.divided * s)  # N = a q^T is needed at the edges' entries only: O(n m), not O(n^3)
+        a = q @ (self.divided * s)  # N = a q^T
         u, v = edges[:, 0], edges[:, 1]
-        return self.c1 * np.einsum("ek,ek->e", a[u] - a[v], q[u] - q[v])
+        if edges.shape[0] < q.shape[0]:  # N at the edges' entries only: O(n m)
+            return self.c1 * np.einsum("ek,ek->e", a[u] - a[v], q[u] - q[v])
+        # many edges: one more gemm (compute-bound) beats gathering 2 m rows of length n (memory-bound)
+        big = a @ q.T
+        diag = np.diagonal(big)
+        return self.c1 * (diag[u] + diag[v] - big[u, v] - big[v, u])
 
 
 def _laplacian(n: int, edges: np.ndarray, w: np.ndarray, extra_laplacian: np.ndarray | None) -> np.ndarray:

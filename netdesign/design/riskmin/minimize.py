@@ -54,6 +54,7 @@ from threadpoolctl import threadpool_limits
 import risk_core as rc
 from netdesign.design.riskmin import slp, smooth
 from netdesign.design.riskmin.kkt import kkt_residual, kkt_residual_weighted
+from netdesign.design.riskmin.bound_multipliers import with_floor
 from netdesign.design.riskmin.lower_bound import risk_lower_bound
 from netdesign.design.riskmin.result import (
     CERTIFIED_GAP,
@@ -71,6 +72,8 @@ from netdesign.design.riskmin.starts import (
     estimate_risk_seconds,
     exact_refinement,
     finish_iterations,
+    finish_temperatures,
+    finish_tolerance,
     finishers,
     risk_notice,
     start_points,
@@ -100,6 +103,8 @@ METHODS: tuple[RiskMethod, ...] = ("auto", "slp")
 
 # kept for callers of the former single module
 _into_ceiling = into_ceiling
+#: L-BFGS-B steps on the weighted sum at the multipliers before the bound (:func:`.smooth.minimize_weighted`).
+DUAL_ITERATIONS = 40
 #: Without the pair_weights keyword the bound fits its weights on the full Jacobian: skipped above this n^4 m.
 _BOUND_JACOBIAN_MAX = 1e13
 
@@ -116,7 +121,11 @@ def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: n
     if pair_weights is not None and objective == "worst" and takes:
         p = np.maximum(np.asarray(pair_weights, dtype=float), 0.0)
         if p.sum() > 0:
-            kwargs["pair_weights"] = p / p.sum()
+            kwargs["pair_weights"] = p = with_floor(p / p.sum())
+            if not exact_refinement(spec):  # the bound's reference: the minimiser of the weighted sum at p
+                model = smooth.SmoothModel(spec, objective, budget)
+                w, _ = smooth.minimize_weighted(model, w, p, time.perf_counter() + 0.25 * (time_limit or 60.0),
+                                                iterations=DUAL_ITERATIONS)
     elif objective == "worst" and float(spec.n) ** 4 * spec.m > _BOUND_JACOBIAN_MAX:
         return {"status": "skipped", "value": None,
                 "message": "lower bound skipped: this risk_lower_bound fits its pair weights on the full Jacobian "
@@ -159,7 +168,7 @@ def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, po
                    show: bool) -> tuple[list[RiskStart], smooth.SmoothPoint | None]:
     """Warm up every start, descend the best to the end; the starts' records and the best point."""
     model = smooth.SmoothModel(spec, objective, budget)
-    warm_t, finish_t = smooth.TEMPERATURES[:1], smooth.TEMPERATURES[1:]
+    warm_t, finish_t = smooth.TEMPERATURES[:1], finish_temperatures(spec)
     starts: list[RiskStart] = []
     warm: list[tuple[int, smooth.SmoothPoint, float]] = []
     with _bar(show, len(points) + finishers(spec), spec.n) as bar:
@@ -187,7 +196,8 @@ def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, po
             t0, before = time.perf_counter(), model.evaluations
             note = f"warm-up only ({keep} starts were better after the warm-up)"
             if rank < keep:
-                pt = smooth.descend(model, pt.w, deadline, temperatures=finish_t, inner_iter=finish_iterations(spec))
+                pt = smooth.descend(model, pt.w, deadline, temperatures=finish_t, inner_iter=finish_iterations(spec),
+                                    tolerance=finish_tolerance(spec))
                 note = pt.message
                 bar.update()
             value = math.sqrt(pt.value) if objective == "worst" else pt.value
@@ -306,14 +316,8 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
     True
     """
     start = time.perf_counter()
-    objective = check_objective(objective)
-    method = _check_method(method)
-    seed = int(check_nonnegative("seed", seed))
-    n_random = _check_random_starts(random_starts)
-    if time_limit is not None:
-        check_positive("time_limit", time_limit)
-    if blas_threads is not None and (not isinstance(blas_threads, int) or blas_threads < 1):
-        raise rc.InvalidParameterError(f"blas_threads must be a positive integer or None, got {blas_threads!r}")
+    objective, method, seed, n_random = _check_options(objective, method, seed, random_starts, time_limit,
+                                                       blas_threads)
     spec = _spec_of(candidates, params, ceiling, min_weight, max_weight, fixed)
     budget = check_budget(spec, budget)
     if spec.m == 0:
@@ -337,7 +341,26 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
             bound = _lower_bound(spec, budget, objective, w, solver, limit, mu)
         result = risk_design_at(spec, w, given, objective=objective, starts=tuple(starts), kkt_residual=kkt,
                                 bound=bound)
-    # The optimiser's variances must agree with the independent re-evaluation.
+    return _with_status(result, own_variance, kkt, best_message, mu, start)
+
+
+def _check_options(objective: object, method: object, seed: object, random_starts: object,
+                   time_limit: object, blas_threads: object) -> tuple[RiskObjective, RiskMethod, int, int]:
+    """Validate the options of :func:`minimize_risk`: objective, method, seed and number of random starts."""
+    objective = check_objective(objective)
+    method = _check_method(method)
+    seed = int(check_nonnegative("seed", seed))
+    n_random = _check_random_starts(random_starts)
+    if time_limit is not None:
+        check_positive("time_limit", time_limit)
+    if blas_threads is not None and (not isinstance(blas_threads, int) or blas_threads < 1):
+        raise rc.InvalidParameterError(f"blas_threads must be a positive integer or None, got {blas_threads!r}")
+    return objective, method, seed, n_random
+
+
+def _with_status(result: RiskDesignResult, own_variance: np.ndarray, kkt: float, best_message: str,
+                 mu: np.ndarray, start: float) -> RiskDesignResult:
+    """The result with its status: the optimiser's variances must agree with the independent re-evaluation."""
     agree = bool(np.allclose(np.sqrt(own_variance), result.sigma, rtol=1e-9, atol=0.0))
     if kkt <= KKT_TOL and agree:
         status = "certified" if result.gap is not None and result.gap <= CERTIFIED_GAP else "local"

@@ -34,12 +34,13 @@ from threadpoolctl import threadpool_limits
 import numpy as np
 from scipy.optimize import minimize
 
+from netdesign.design.riskmin.kkt import kkt_residual_weighted
 from netdesign.design.riskmin.result import RiskObjective
 from netdesign.design.riskmin.uniform import into_ceiling
 from netdesign.design.spec import DesignSpec
 from risk_core.sensitivity import PairSpectrum, pair_spectrum
 
-__all__ = ["INNER_ITER", "TEMPERATURES", "SmoothModel", "SmoothPoint", "descend"]
+__all__ = ["INNER_ITER", "TEMPERATURES", "SmoothModel", "SmoothPoint", "descend", "minimize_weighted"]
 
 #: Temperatures of the log-sum-exp stages, relative to the maximum variance at the stage's start.
 TEMPERATURES = (1e1, 1e2, 1e3, 1e4)
@@ -48,6 +49,8 @@ _AL_ROUNDS = 4
 INNER_ITER = 20
 #: The first L-BFGS-B step of a run moves a weight by about this fraction of the mean weight.
 _FIRST_STEP = 0.1
+#: L-BFGS-B memory (pairs of steps kept).
+_MAXCOR = 20
 #: Weight of the quadratic continuation above the ceiling.
 _RHO_CEILING = 10.0
 #: Relative violation of budget or ceiling below which an AL round ends the stage.
@@ -206,12 +209,12 @@ def _lbfgsb(fun: _Lagrangian, x0: np.ndarray, bounds: list, maxiter: int, deadli
 
     with np.errstate(all="ignore"):
         res = minimize(scaled, x0, jac=True, method="L-BFGS-B", bounds=bounds, callback=stop,
-                       options={"maxiter": maxiter, "maxcor": 20, "ftol": 1e-15, "gtol": 1e-12})
+                       options={"maxiter": maxiter, "maxcor": _MAXCOR, "ftol": 1e-15, "gtol": 1e-12})
     return np.asarray(res.x)
 
 
 def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures: tuple[float, ...] = TEMPERATURES,
-            inner_iter: int = INNER_ITER, rounds: int = _AL_ROUNDS) -> SmoothPoint:
+            inner_iter: int = INNER_ITER, rounds: int = _AL_ROUNDS, tolerance: float | None = None) -> SmoothPoint:
     """Descend from the feasible ``w0``: log-sum-exp stages, each an augmented Lagrangian of L-BFGS-B runs.
 
     Without finite upper bounds the budget is kept exact by the parametrisation
@@ -219,6 +222,10 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
     does not bind (spending it all would raise the objective) the weights are free and the
     budget joins the augmented Lagrangian. Returns the best exactly feasible point seen
     (never worse than ``w0``).
+
+    ``tolerance``: stop after the first stage whose best point has a relative KKT residual
+    (:func:`netdesign.design.riskmin.kkt.kkt_residual_weighted`, with that stage's soft-max
+    weights as the multipliers) at most this; default: run every stage.
 
     Examples
     --------
@@ -245,6 +252,7 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
         x = w0 / unit
     nu, rho = 0.0, 10.0
     message = "smooth descent: all stages done"
+    t_last = temperatures[-1]
     for t in temperatures:
         v0 = best[2]
         for _ in range(rounds):
@@ -264,7 +272,13 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
             rho = min(rho * 10.0, 1e8)
         if message == "time limit":
             break
-    p = model.soft_weights(best[1], best[2], temperatures[-1])
+        if tolerance is not None and best[1].finite:
+            p = model.soft_weights(best[1], best[2], t)
+            kkt = kkt_residual_weighted(spec, model.objective, best[0], best[1], p, model.budget)
+            if kkt <= tolerance:
+                message, t_last = f"smooth descent: KKT residual {kkt:.1e} after the stage at temperature {t:g}", t
+                break
+    p = model.soft_weights(best[1], best[2], t_last)
     return SmoothPoint(best[0], best[1], best[2], p, model.evaluations, message)
 
 
@@ -298,3 +312,53 @@ def _keep_best(model: SmoothModel, fun: _Lagrangian, x: np.ndarray,
     value = model.value(ps) if ps.finite else math.inf
     return (w, ps, value) if value < best[2] else best
 
+
+
+class _WeightedSum(_Lagrangian):
+    """``sum_j p_j v_j(w(x))`` for fixed pair weights ``p`` (the Lagrangian of the worst-pair problem), with gradient."""
+
+    def __init__(self, model: SmoothModel, v0: float, pair_weights: np.ndarray) -> None:
+        super().__init__(model, v0, 1.0, 0.0, 10.0, True)
+        self.p = pair_weights
+
+    def _smooth(self, ps: PairSpectrum) -> tuple[float, np.ndarray]:
+        return float(self.p @ ps.variance) / self.v0, ps.weighted_gradient(self.model.spec.edges, self.p) / self.v0
+
+
+def minimize_weighted(model: SmoothModel, w0: np.ndarray, pair_weights: np.ndarray, deadline: float, *,
+                      iterations: int = INNER_ITER) -> tuple[np.ndarray, PairSpectrum]:
+    r"""A few L-BFGS-B steps on ``sum_j p_j sigma_j^2(w)`` from ``w0`` (budget exact), for fixed ``p``.
+
+    At the multipliers ``p`` of a local minimax point the minimiser of this smooth weighted sum is
+    where the certified lower bound is tight (its value is the Lagrangian dual function at ``p``,
+    a lower bound on the minimax for convex problems): the bound's tangent certificate loses about
+    ``m`` times the relative stationarity residual at its reference, so it is taken here rather than
+    at the minimax point itself, whose residual is that of the minimax descent (band:300:5,
+    budget 3000: gap 4.2 % at the minimax point, 0.67 % after 40 steps). Only the parametrisation
+    with the budget exact is used; where it does not apply (finite upper bounds, budget not spent)
+    ``w0`` is returned. The returned point is exactly feasible.
+
+    Returns
+    -------
+    w : ndarray, shape (m,)
+    ps : PairSpectrum
+        Its spectrum.
+    """
+    spec = model.spec
+    room_above = model.budget - spec.min_budget
+    spent = float(w0.sum()) + spec.fixed_sum >= model.budget * (1 - 1e-9)
+    ps0 = model.spectrum(w0)
+    if not (np.all(np.isinf(spec.upper)) and room_above > 0 and spent and ps0.finite):
+        return w0, ps0
+    p = np.asarray(pair_weights, dtype=float)
+    fun = _WeightedSum(model, float(ps0.variance.max()), p / p.sum())
+    a0 = w0 - spec.lower
+    x = _lbfgsb(fun, np.log(np.maximum(a0, 1e-12 * float(a0.max())) / float(a0.max())), None, iterations, deadline)
+    w, ps = fun.spectra(x)[1:]
+    feasible = (ps.finite and float(ps.eigenvalues[-1]) <= spec.ceiling and bool(np.all(w >= spec.lower)))
+    if not feasible:
+        w = into_ceiling(spec, np.clip(w, spec.lower, spec.upper), model.budget)
+        ps = model.spectrum(w)
+    if not ps.finite or float(p @ ps.variance) > float(p @ ps0.variance):
+        return w0, ps0
+    return w, ps

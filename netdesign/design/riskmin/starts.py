@@ -24,8 +24,9 @@ from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import SolverFailedError
 from risk_core._validation import duration_text
 
-__all__ = ["LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
-           "finish_iterations", "finishers", "risk_notice", "start_points", "warmup_iterations"]
+__all__ = ["FINISH_KKT", "LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
+           "finish_iterations", "finish_temperatures", "finish_tolerance", "finishers", "risk_notice", "start_points",
+           "warmup_iterations"]
 
 #: L-BFGS-B steps of a start's warm-up (up to LARGE_N vehicles; a fifth of them above).
 WARMUP_ITER = 20
@@ -34,6 +35,8 @@ LARGE_N = 300
 MAX_RANDOM_STARTS = 1000
 #: Above this n^3 m the exact SLP refinement is skipped (its Jacobian costs ~n^3 m per step).
 EXACT_REFINE_MAX = 2e8
+#: The finish above LARGE_N vehicles stops once the KKT residual is at most this (a quarter of KKT_TOL).
+FINISH_KKT = 2.5e-4
 
 
 def warmup_iterations(spec: DesignSpec) -> int:
@@ -42,12 +45,29 @@ def warmup_iterations(spec: DesignSpec) -> int:
 
 
 def finish_iterations(spec: DesignSpec) -> int:
-    """L-BFGS-B steps per temperature of the finish: ``WARMUP_ITER * ceil(sqrt(n / 100))``.
+    """L-BFGS-B steps per temperature of the finish: ``WARMUP_ITER * ceil(sqrt(n / 100))``, at most ``2 WARMUP_ITER``.
 
     The quasi-Newton steps a stage needs grow with the platoon (measured: 20 suffice at 100
-    vehicles, 1000 vehicles are far from converged after 20).
+    vehicles, 1000 vehicles are far from converged after 20); above LARGE_N vehicles the finish
+    has more stages, each restarting L-BFGS-B, and stops at :data:`FINISH_KKT`.
     """
-    return WARMUP_ITER * max(1, math.ceil(math.sqrt(spec.n / 100)))
+    return WARMUP_ITER * min(2, max(1, math.ceil(math.sqrt(spec.n / 100))))
+
+
+def finish_temperatures(spec: DesignSpec) -> tuple[float, ...]:
+    """Temperatures of the finish: the last three of the descent, or all of them and two more
+    high-temperature restarts above LARGE_N vehicles (their warm-up is short, and the coolest
+    stage moves the whole design: band:1000:5 from 0.169 to 0.130 in 40 steps, where 80 steps at
+    ``t = 100`` reach only 0.131).
+    """
+    from netdesign.design.riskmin.smooth import TEMPERATURES
+
+    return TEMPERATURES[1:] if spec.n <= LARGE_N else TEMPERATURES + (TEMPERATURES[-1],) * 2
+
+
+def finish_tolerance(spec: DesignSpec) -> float | None:
+    """KKT residual at which the finish stops after a stage (above LARGE_N vehicles; None: every stage)."""
+    return None if spec.n <= LARGE_N else FINISH_KKT
 
 
 def finishers(spec: DesignSpec) -> int:
