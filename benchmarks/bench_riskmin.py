@@ -7,9 +7,10 @@ Each case runs in a fresh process (``subprocess``), one after another:
   the certified lower bound (``--no-bound``: without): wall and CPU time, peak RSS, exact
   ``sigma_max`` (re-evaluated by risk_core), ``sigma_lower``, the gap
   ``1 - sigma_lower / sigma_max``, the status and the KKT residual;
-* ``baseline``: the former method (``method="slp"``, the full ``O(n^3 m)`` Jacobian at every
-  step), in its own process with a time limit (``--baseline-limit``, default 300 s); where it
-  does not finish the row says so (``>limit``) and only the new engine is measured;
+* ``baseline``: the former method, ``method="auto"`` of the git ref ``--baseline-ref`` (default
+  ``main``, exported with ``git archive`` and put first on ``PYTHONPATH``; ``slp``: this tree's
+  ``method="slp"``, the full ``O(n^3 m)`` Jacobian at every step), in its own process with a time
+  limit (``--baseline-limit``, default 300 s); where it does not finish the row says so (``>limit``);
 * ``lambda2`` / ``uniform``: :func:`netdesign.maximize_lambda2` and
   :func:`netdesign.uniform_design` of the same budget: their exact sigma_max, as ratios to the
   risk-minimal one.
@@ -35,6 +36,8 @@ import json
 import os
 import subprocess
 import sys
+import sysconfig
+import tempfile
 
 CASES = [("complete:11", 22.0), ("band:20:3", 60.0), ("band:100:5", 1000.0), ("band:1000:5", 10000.0),
          ("geometric:500:8:1", 5000.0), ("band:2000:5", 20000.0)]
@@ -63,12 +66,29 @@ print("ROW " + json.dumps(row))
 """
 
 
-def run_child(candidates: str, budget: float, method: str, bound: bool, extras: bool, limit: float | None) -> dict:
-    """One measurement in a fresh interpreter; ``{"timeout": limit}`` if it did not finish in time."""
+def export_ref(ref: str) -> str:
+    """The packages of the git ``ref`` (e.g. ``main``) exported to a temporary directory (for PYTHONPATH)."""
+    root = subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True, check=True,
+                          cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
+    dest = tempfile.mkdtemp(prefix=f"bench-riskmin-{ref.replace('/', '_')}-")
+    archive = subprocess.run(["git", "archive", ref, "risk_core", "netdesign", "problems"], cwd=root,
+                             capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", dest], input=archive, check=True)
+    os.rename(os.path.join(dest, "problems"), os.path.join(dest, "netdesign", "problems"))  # package-dir of pyproject
+    return dest
+
+
+def run_child(candidates: str, budget: float, method: str, bound: bool, extras: bool, limit: float | None,
+              path: str | None = None) -> dict:
+    """One measurement in a fresh interpreter (``path`` first on PYTHONPATH); ``{"timeout": limit}`` if too slow."""
     argv = [sys.executable, "-c", _CHILD, candidates, repr(budget), method, "1" if bound else "0",
             "1" if extras else "0"]
+    env = dict(os.environ)
+    if path is not None:  # without site (-S) the editable install's finder is not loaded: path first, then the libraries
+        argv.insert(1, "-S")
+        env["PYTHONPATH"] = os.pathsep.join([path, sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]])
     try:
-        out = subprocess.run(argv, capture_output=True, text=True, timeout=limit, check=False)
+        out = subprocess.run(argv, capture_output=True, text=True, timeout=limit, check=False, env=env, cwd=path)
     except subprocess.TimeoutExpired:
         return {"timeout": limit}
     for line in out.stdout.splitlines():
@@ -109,7 +129,11 @@ def main() -> None:
     ap.add_argument("--no-bound", action="store_true", help="skip the certified lower bound (lower_bound=False)")
     ap.add_argument("--baseline-limit", type=float, default=300.0, metavar="S",
                     help="wall-time limit of the former method per case (default 300 s; 0: do not run it)")
+    ap.add_argument("--baseline-ref", default="main", metavar="REF",
+                    help="git ref whose method='auto' is the baseline (default main; 'slp': this tree's method='slp')")
     args = ap.parse_args()
+    base_path = None if args.baseline_ref == "slp" or args.baseline_limit <= 0 else export_ref(args.baseline_ref)
+    base_method = "slp" if args.baseline_ref == "slp" else "auto"
     cases = [c for c in CASES if not args.quick or int(c[0].split(":")[1]) <= 100]
     if args.case:
         cases = [(args.case[0], float(args.case[1]))]
@@ -117,7 +141,7 @@ def main() -> None:
     for cand, budget in cases:
         load = os.getloadavg()[0]
         r = run_child(cand, budget, "auto", not args.no_bound, True, None)
-        base = (run_child(cand, budget, "slp", not args.no_bound, False, args.baseline_limit)
+        base = (run_child(cand, budget, base_method, not args.no_bound, False, args.baseline_limit, base_path)
                 if args.baseline_limit > 0 else {"error": "not run (--baseline-limit 0)"})
         rows.append({"candidates": cand, "budget": budget, "load": load, "new": r, "former": base,
                      "reference": REFERENCE.get((cand, budget))})

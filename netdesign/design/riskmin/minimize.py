@@ -76,6 +76,7 @@ from netdesign.design.riskmin.starts import (
     finish_tolerance,
     finishers,
     risk_notice,
+    skip_ratio,
     start_points,
     warmup_iterations,
 )
@@ -166,38 +167,18 @@ def _bar(progress: bool, total: int, n: int):
 
 def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, points: list, deadline: float,
                    show: bool) -> tuple[list[RiskStart], smooth.SmoothPoint | None]:
-    """Warm up every start, descend the best to the end; the starts' records and the best point."""
+    """Warm up every start worth it, descend the best to the end; the starts' records and the best point."""
     model = smooth.SmoothModel(spec, objective, budget)
-    warm_t, finish_t = smooth.TEMPERATURES[:1], finish_temperatures(spec)
-    starts: list[RiskStart] = []
-    warm: list[tuple[int, smooth.SmoothPoint, float]] = []
-    with _bar(show, len(points) + finishers(spec), spec.n) as bar:
-        for name, w0, note in points:
-            t0 = time.perf_counter()
-            if w0 is None:
-                starts.append(RiskStart(name, None, None, None, 0, 0.0, note))
-                bar.update()
-                continue
-            before = model.evaluations
-            ps0 = model.spectrum(w0)
-            s0 = float(np.sqrt(ps0.variance.max()))
-            if not ps0.finite:
-                starts.append(RiskStart(name, None, None, math.inf, 0, time.perf_counter() - t0,
-                                        "start point is disconnected or unstable; skipped"))
-                bar.update()
-                continue
-            pt = smooth.descend(model, w0, deadline, temperatures=warm_t, inner_iter=warmup_iterations(spec))
-            starts.append(RiskStart(name, None, None, s0, model.evaluations - before, time.perf_counter() - t0))
-            warm.append((len(starts) - 1, pt, s0))
-            bar.update()
-        best: smooth.SmoothPoint | None = None
-        keep = finishers(spec)
+    starts, warm = _warm_up(model, points, deadline, show)
+    best: smooth.SmoothPoint | None = None
+    keep = finishers(spec)
+    with _bar(show, keep, spec.n) as bar:
         for rank, (i, pt, s0) in enumerate(sorted(warm, key=lambda item: item[1].value)):
             t0, before = time.perf_counter(), model.evaluations
             note = f"warm-up only ({keep} starts were better after the warm-up)"
             if rank < keep:
-                pt = smooth.descend(model, pt.w, deadline, temperatures=finish_t, inner_iter=finish_iterations(spec),
-                                    tolerance=finish_tolerance(spec))
+                pt = smooth.descend(model, pt.w, deadline, temperatures=finish_temperatures(spec),
+                                    inner_iter=finish_iterations(spec), tolerance=finish_tolerance(spec))
                 note = pt.message
                 bar.update()
             value = math.sqrt(pt.value) if objective == "worst" else pt.value
@@ -208,6 +189,41 @@ def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, po
             if best is None or pt.value < best.value:
                 best = pt
     return starts, best
+
+
+def _warm_up(model: smooth.SmoothModel, points: list, deadline: float, show: bool
+             ) -> tuple[list[RiskStart], list[tuple[int, smooth.SmoothPoint, float]]]:
+    """Evaluate every start, warm up those within ``skip_ratio`` of the best (all up to LARGE_N vehicles)."""
+    spec = model.spec
+    starts: list[RiskStart] = []
+    evaluated: list[tuple[int, np.ndarray, float, float]] = []
+    for name, w0, note in points:
+        t0 = time.perf_counter()
+        ps0 = None if w0 is None else model.spectrum(w0)
+        if ps0 is None or not ps0.finite:
+            starts.append(RiskStart(name, None, None, None if ps0 is None else math.inf, 0,
+                                    time.perf_counter() - t0, note if ps0 is None else
+                                    "start point is disconnected or unstable; skipped"))
+            continue
+        starts.append(RiskStart(name, None, None, float(np.sqrt(ps0.variance.max())), 1, time.perf_counter() - t0))
+        evaluated.append((len(starts) - 1, w0, starts[-1].start_sigma_max, time.perf_counter() - t0))
+    best_s0 = min((e[2] for e in evaluated), default=math.inf)
+    warm: list[tuple[int, smooth.SmoothPoint, float]] = []
+    with _bar(show, len(evaluated), spec.n) as bar:
+        for i, w0, s0, seconds in evaluated:
+            if s0 > skip_ratio(spec) * best_s0:
+                starts[i] = replace(starts[i], message=f"not warmed up: its sigma_max is over {skip_ratio(spec):g}x "
+                                                       "that of the best start")
+                bar.update()
+                continue
+            t0, before = time.perf_counter(), model.evaluations
+            pt = smooth.descend(model, w0, deadline, temperatures=smooth.TEMPERATURES[:1],
+                                inner_iter=warmup_iterations(spec))
+            starts[i] = RiskStart(starts[i].name, None, None, s0, 1 + model.evaluations - before,
+                                  seconds + time.perf_counter() - t0)
+            warm.append((i, pt, s0))
+            bar.update()
+    return starts, warm
 
 
 def _refine(spec: DesignSpec, objective: RiskObjective, budget: float, w: np.ndarray,

@@ -25,7 +25,8 @@ from netdesign.exceptions import SolverFailedError
 from risk_core._validation import duration_text
 
 __all__ = ["FINISH_KKT", "LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
-           "finish_iterations", "finish_temperatures", "finish_tolerance", "finishers", "risk_notice", "start_points",
+           "finish_iterations", "finish_temperatures", "finish_tolerance", "finishers", "risk_notice", "skip_ratio",
+           "start_points",
            "warmup_iterations"]
 
 #: L-BFGS-B steps of a start's warm-up (up to LARGE_N vehicles; a fifth of them above).
@@ -70,6 +71,17 @@ def finish_tolerance(spec: DesignSpec) -> float | None:
     return None if spec.n <= LARGE_N else FINISH_KKT
 
 
+def skip_ratio(spec: DesignSpec) -> float:
+    """Starts whose exact ``sigma_max`` is above this multiple of the best start's are not warmed up.
+
+    ``inf`` up to LARGE_N vehicles (every start is warmed up); 1.5 above, where a warm-up costs
+    as much as ten finishing steps of a small problem and the far starts never win (band:1000:5,
+    budget 10000: the uniform start has sigma 0.19, the lambda_2 and random ones 0.83-63, and
+    still 0.83-24 after their warm-up, against 0.13 for the uniform start's).
+    """
+    return math.inf if spec.n <= LARGE_N else 1.5
+
+
 def finishers(spec: DesignSpec) -> int:
     """How many of the best warmed-up starts are descended to the end (2, or 1 above LARGE_N vehicles)."""
     return 2 if spec.n <= LARGE_N else 1
@@ -112,8 +124,23 @@ _EVALS_PER_STEP = 1.15
 
 
 def _evaluations(spec: DesignSpec, random_starts: int) -> float:
-    warm = (random_starts + 2) * (warmup_iterations(spec) * _EVALS_PER_STEP + 2)
-    return warm + finishers(spec) * (3 * finish_iterations(spec) * _EVALS_PER_STEP + 4)
+    """Evaluations of the starts and the finish (above LARGE_N: the far starts are not warmed up, and the
+    finish runs its stages until the KKT stop, measured at 4-5 of the 5 stages)."""
+    starts = random_starts + 2
+    warmed = starts if spec.n <= LARGE_N else 1
+    warm = starts + warmed * (warmup_iterations(spec) * _EVALS_PER_STEP + 1)
+    stages = len(finish_temperatures(spec))
+    return warm + finishers(spec) * stages * (finish_iterations(spec) * _EVALS_PER_STEP + 2)
+
+
+def _bound_seconds(spec: DesignSpec, per_eval: float) -> float:
+    """The lower bound: the relaxation's cutting planes up to ``n^4 m = 1e13``; above, the minorant grid
+    (~8 s once per process), about ten ``n^3`` operations and the steps of the weighted sum before it."""
+    n = float(spec.n)
+    if n**4 * spec.m <= 1e13:
+        return 2.0 + 1.6e-8 * n**3 * spec.m
+    dual = 0.0 if exact_refinement(spec) else 40 * _EVALS_PER_STEP * per_eval
+    return 8.0 + 1.5e-8 * n**3 + dual
 
 
 def _lambda2_seconds(spec: DesignSpec) -> float:
@@ -146,8 +173,8 @@ def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bou
     if exact_refinement(spec):
         seconds += 1.0 + 60 * 2e-9 * float(n) ** 3 * spec.m
     seconds += _lambda2_seconds(spec)
-    if lower_bound and float(n) ** 4 * spec.m <= 1e13:
-        seconds += 2.0 + 1.6e-8 * float(n) ** 3 * spec.m
+    if lower_bound:
+        seconds += _bound_seconds(spec, per_eval)
     return seconds
 
 
