@@ -13,12 +13,15 @@ smooth ``F``) has a tiny numerical rank ``r``: ``Gamma = G diag(s) G^T`` truncat
 (``r`` is 3-6 on band, geometric and ring candidates: ``F ~ A / lam^2 + B / lam + ...``) makes each
 pair ``O(m n r)`` instead of ``O(m n^2)``; measured against the exact Daleckii-Krein gradient to
 1e-11 relative (the truncation only perturbs the multipliers, never the bound's validity). The fit is a non-negative least-squares problem with
-``|free edges|`` rows and ``|active| + 2`` columns.
+``|free edges|`` rows and ``|active| + 2`` columns; above ``LSQ_FROM`` near-active pairs (band:1000:5 has 999)
+the equality-constrained least-squares solution of the same system is taken when it is non-negative
+(``O(k^2 m)`` by the normal equations; NNLS took 56 s there on a loaded machine).
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 
 import risk_core as rc
@@ -65,6 +68,34 @@ def _pair_gradients(spec: DesignSpec, ps, pairs: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Above this many near-active pairs the fit is the equality-constrained least-squares solution (normal
+#: equations, ``O(k^2 m)``) when it is non-negative up to rounding; NNLS below (or when it is not).
+LSQ_FROM = 200
+
+
+def _least_squares(grad: np.ndarray, k: int, near: np.ndarray) -> np.ndarray | None:
+    """``argmin |grad^T p + nu 1|`` over ``sum p = 1`` (free ``nu``) by the normal equations; None if ``p`` has
+    a clearly negative entry (below ``-1e-3 max p``), else its positive part, zero off ``near``."""
+    a = np.hstack([grad.T, np.ones((grad.shape[1], 1))])  # (free, active + 1)
+    kk = near.size
+    gram = a.T @ a
+    kkt = np.zeros((kk + 2, kk + 2))
+    kkt[:kk + 1, :kk + 1] = gram
+    kkt[kk + 1, :kk] = kkt[:kk, kk + 1] = 1.0
+    rhs = np.zeros(kk + 2)
+    rhs[kk + 1] = 1.0
+    try:
+        sol = scipy.linalg.solve(kkt, rhs, assume_a="sym")
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    pa = sol[:kk]
+    if not np.all(np.isfinite(pa)) or pa.max() <= 0 or pa.min() < -1e-3 * pa.max():
+        return None
+    p = np.zeros(k)
+    p[near] = np.maximum(pa, 0.0)
+    return p
+
+
 def kkt_pair_weights(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
     """Multipliers ``p`` (simplex, with the ``FLOOR``) of the worst-pair problem at ``w`` (module notes).
 
@@ -84,6 +115,10 @@ def kkt_pair_weights(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarr
         grad = _pair_gradients(spec, ps, near)[:, free]  # (active, free)
         scale = float(np.abs(grad).max()) or 1.0
         nf = int(free.sum())
+        if near.size > LSQ_FROM:
+            p = _least_squares(grad / scale, k, near)
+            if p is not None:
+                return with_floor(p)
         amat = np.hstack([grad.T / scale, np.ones((nf, 1)), -np.ones((nf, 1))])
         amat = np.vstack([amat, np.r_[np.ones(near.size), 0.0, 0.0] * 10.0])
         rhs = np.r_[np.zeros(nf), 10.0]

@@ -54,7 +54,7 @@ from threadpoolctl import threadpool_limits
 import risk_core as rc
 from netdesign.design.riskmin import slp, smooth
 from netdesign.design.riskmin.kkt import kkt_residual, kkt_residual_weighted
-from netdesign.design.riskmin.bound_multipliers import with_floor
+from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
 from netdesign.design.riskmin.lower_bound import risk_lower_bound
 from netdesign.design.riskmin.result import (
     CERTIFIED_GAP,
@@ -68,6 +68,7 @@ from netdesign.design.riskmin.result import (
     risk_design_at,
 )
 from netdesign.design.riskmin.starts import (
+    LARGE_N,
     MAX_RANDOM_STARTS,
     estimate_risk_seconds,
     exact_refinement,
@@ -122,7 +123,10 @@ def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: n
     if pair_weights is not None and objective == "worst" and takes:
         p = np.maximum(np.asarray(pair_weights, dtype=float), 0.0)
         if p.sum() > 0:
-            kwargs["pair_weights"] = p = with_floor(p / p.sum())
+            p = with_floor(p / p.sum())
+            if spec.n > LARGE_N:  # the soft-max weights of a large descent are poor multipliers: fit them
+                p = kkt_pair_weights(spec, w, budget)
+            kwargs["pair_weights"] = p
             if not exact_refinement(spec):  # the bound's reference: the minimiser of the weighted sum at p
                 model = smooth.SmoothModel(spec, objective, budget)
                 w, _ = smooth.minimize_weighted(model, w, p, time.perf_counter() + 0.25 * (time_limit or 60.0),

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from threadpoolctl import threadpool_limits
@@ -190,7 +191,8 @@ class _Lagrangian:
         return (float(x.sum()) * self.model.unit - room) / room
 
 
-def _lbfgsb(fun: _Lagrangian, x0: np.ndarray, bounds: list, maxiter: int, deadline: float) -> np.ndarray:
+def _lbfgsb(fun: _Lagrangian, x0: np.ndarray, bounds: list, maxiter: int, deadline: float,
+            halt: Callable[[np.ndarray], bool] | None = None) -> np.ndarray:
     """L-BFGS-B from ``x0`` on ``fun`` scaled so that its first step moves a weight by ~10 % of the mean weight.
 
     (L-BFGS-B's first step is ``-gradient`` projected on the box: with the unscaled function it
@@ -203,8 +205,8 @@ def _lbfgsb(fun: _Lagrangian, x0: np.ndarray, bounds: list, maxiter: int, deadli
         f, g = fun(x)
         return f / scale, g / scale
 
-    def stop(_x: np.ndarray) -> None:
-        if time.perf_counter() > deadline:
+    def stop(x: np.ndarray) -> None:
+        if time.perf_counter() > deadline or (halt is not None and halt(x)):
             raise StopIteration
 
     with np.errstate(all="ignore"):
@@ -314,6 +316,11 @@ def _keep_best(model: SmoothModel, fun: _Lagrangian, x: np.ndarray,
 
 
 
+#: The largest ``max_j sigma_j^2`` :func:`minimize_weighted` accepts relative to its start's (at poor multipliers
+#: the weighted sum moves the budget to a few pairs and leaves the rest loose).
+_WEIGHTED_DRIFT = 1.1
+
+
 class _WeightedSum(_Lagrangian):
     """``sum_j p_j v_j(w(x))`` for fixed pair weights ``p`` (the Lagrangian of the worst-pair problem), with gradient."""
 
@@ -336,7 +343,10 @@ def minimize_weighted(model: SmoothModel, w0: np.ndarray, pair_weights: np.ndarr
     at the minimax point itself, whose residual is that of the minimax descent (band:300:5,
     budget 3000: gap 4.2 % at the minimax point, 0.67 % after 40 steps). Only the parametrisation
     with the budget exact is used; where it does not apply (finite upper bounds, budget not spent)
-    ``w0`` is returned. The returned point is exactly feasible.
+    ``w0`` is returned. The steps stop at the last iterate before ``max_j sigma_j^2`` exceeds 1.1 times
+    its value at ``w0`` (at poor multipliers the weighted sum moves the budget to a few pairs: band:1000:5
+    with the multipliers of a residual-8e-4 point went from 0.128 to 0.359 in sigma). The returned point is
+    exactly feasible.
 
     Returns
     -------
@@ -351,12 +361,23 @@ def minimize_weighted(model: SmoothModel, w0: np.ndarray, pair_weights: np.ndarr
     if not (np.all(np.isinf(spec.upper)) and room_above > 0 and spent and ps0.finite):
         return w0, ps0
     p = np.asarray(pair_weights, dtype=float)
-    fun = _WeightedSum(model, float(ps0.variance.max()), p / p.sum())
+    p = p / p.sum()
+    fun = _WeightedSum(model, float(ps0.variance.max()), p)
     a0 = w0 - spec.lower
-    x = _lbfgsb(fun, np.log(np.maximum(a0, 1e-12 * float(a0.max())) / float(a0.max())), None, iterations, deadline)
-    w, ps = fun.spectra(x)[1:]
-    feasible = (ps.finite and float(ps.eigenvalues[-1]) <= spec.ceiling and bool(np.all(w >= spec.lower)))
-    if not feasible:
+    x = np.log(np.maximum(a0, 1e-12 * float(a0.max())) / float(a0.max()))
+    limit = _WEIGHTED_DRIFT * float(ps0.variance.max())
+    last = [x]
+
+    def drifted(xk: np.ndarray) -> bool:  # L-BFGS-B's iterate was its last evaluation: the spectrum is cached
+        ps = fun.ps(xk)
+        if ps.finite and float(ps.variance.max()) <= limit:
+            last[0] = xk.copy()
+            return False
+        return True
+
+    _lbfgsb(fun, x, None, iterations, deadline, halt=drifted)
+    w, ps = fun.spectra(last[0])[1:]
+    if not (ps.finite and float(ps.eigenvalues[-1]) <= spec.ceiling and bool(np.all(w >= spec.lower))):
         w = into_ceiling(spec, np.clip(w, spec.lower, spec.upper), model.budget)
         ps = model.spectrum(w)
     if not ps.finite or float(p @ ps.variance) > float(p @ ps0.variance):
