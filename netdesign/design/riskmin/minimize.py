@@ -338,6 +338,27 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
     start = time.perf_counter()
     objective, method, seed, n_random = _check_options(objective, method, seed, random_starts, time_limit,
                                                        blas_threads)
+    spec, given, budget = _problem(candidates, budget, params, ceiling, min_weight, max_weight, fixed)
+    show = bool(sys.stderr.isatty() if progress is None else progress)
+    if show:
+        risk_notice(spec, n_random, lower_bound=lower_bound)
+    with threadpool_limits(limits=blas_threads):
+        points = start_points(spec, budget, solver=solver, progress=progress, seed=seed, random_starts=n_random,
+                              initial_weights=initial_weights)
+        starts, w, kkt, mu, own_variance, best_message = _search(
+            spec, objective, budget, points, method, start + (math.inf if time_limit is None else time_limit),
+            show and estimate_risk_seconds(spec, n_random) >= 10)
+        bound = None
+        if lower_bound:
+            bound = _lower_bound(spec, budget, objective, w, solver,
+                                 _bound_time_limit(time.perf_counter() - start, time_limit), mu)
+        result = risk_design_at(spec, w, given, objective=objective, starts=tuple(starts), kkt_residual=kkt,
+                                bound=bound)
+    return _with_status(result, own_variance, kkt, best_message, mu, start)
+
+
+def _problem(candidates, budget, params, ceiling, min_weight, max_weight, fixed) -> tuple[DesignSpec, float, float]:
+    """The validated spec, the budget given and the budget used (at most the binding budget: the same problem)."""
     spec = _spec_of(candidates, params, ceiling, min_weight, max_weight, fixed)
     budget = check_budget(spec, budget)
     if spec.m == 0:
@@ -345,23 +366,7 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
                                        "(use risk_core.assess_risk on the fixed network)")
     from netdesign.design.lambda2.designer import binding_budget
 
-    given, budget = budget, min(budget, binding_budget(spec))  # the same problem; the programmes stay well scaled
-    deadline = start + (time_limit if time_limit is not None else math.inf)
-    show = bool(sys.stderr.isatty() if progress is None else progress)
-    if show:
-        risk_notice(spec, n_random, lower_bound=lower_bound)
-    with threadpool_limits(limits=blas_threads):
-        points = start_points(spec, budget, solver=solver, progress=progress, seed=seed, random_starts=n_random,
-                              initial_weights=initial_weights)
-        starts, w, kkt, mu, own_variance, best_message = _search(spec, objective, budget, points, method, deadline,
-                                                                 show and estimate_risk_seconds(spec, n_random) >= 10)
-        bound = None
-        if lower_bound:
-            limit = _bound_time_limit(time.perf_counter() - start, time_limit)
-            bound = _lower_bound(spec, budget, objective, w, solver, limit, mu)
-        result = risk_design_at(spec, w, given, objective=objective, starts=tuple(starts), kkt_residual=kkt,
-                                bound=bound)
-    return _with_status(result, own_variance, kkt, best_message, mu, start)
+    return spec, budget, min(budget, binding_budget(spec))  # the programmes stay well scaled
 
 
 def _check_options(objective: object, method: object, seed: object, random_starts: object,

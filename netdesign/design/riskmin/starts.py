@@ -125,7 +125,7 @@ _EVALS_PER_STEP = 1.15
 
 def _evaluations(spec: DesignSpec, random_starts: int) -> float:
     """Evaluations of the starts and the finish (above LARGE_N: the far starts are not warmed up, and the
-    finish runs its stages until the KKT stop, measured at 4-5 of the 5 stages)."""
+    finish runs its stages until the KKT stop: all 6 are counted, as measured on band:1000:5)."""
     starts = random_starts + 2
     warmed = starts if spec.n <= LARGE_N else 1
     warm = starts + warmed * (warmup_iterations(spec) * _EVALS_PER_STEP + 1)
