@@ -125,7 +125,7 @@ def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: n
         if p.sum() > 0:
             p = with_floor(p / p.sum())
             if spec.n > LARGE_N:  # the soft-max weights of a large descent are poor multipliers: fit them
-                p = kkt_pair_weights(spec, w, budget)
+                p = _fitted_multipliers(spec, w, budget)
             kwargs["pair_weights"] = p
             if not exact_refinement(spec):  # the bound's reference: the minimiser of the weighted sum at p
                 model = smooth.SmoothModel(spec, objective, budget)
@@ -262,7 +262,23 @@ def _search(spec: DesignSpec, objective: RiskObjective, budget: float, points: l
         model = smooth.SmoothModel(spec, objective, budget)
         return starts, w, kkt, mu, model.spectrum(w).variance, message
     kkt = kkt_residual_weighted(spec, objective, pt.w, pt.ps, pt.pair_weights, budget)
-    return starts, pt.w, kkt, pt.pair_weights, pt.ps.variance, pt.message
+    mu = pt.pair_weights
+    if objective == "worst" and spec.n > LARGE_N:  # the residual is a minimum over multipliers: try fitted ones
+        fitted = _fitted_multipliers(spec, pt.w, budget)
+        kkt_fit = kkt_residual_weighted(spec, objective, pt.w, pt.ps, fitted, budget)
+        if kkt_fit < kkt:
+            kkt, mu = kkt_fit, fitted
+    return starts, pt.w, kkt, mu, pt.ps.variance, pt.message
+
+
+def _fitted_multipliers(spec: DesignSpec, w: np.ndarray, budget: float, _cache: dict = {}) -> np.ndarray:  # noqa: B006
+    """:func:`.bound_multipliers.kkt_pair_weights` at ``w``, remembered for the last point (the KKT residual and
+    the bound both need them; 8 s at band:1000:5)."""
+    key = (spec.n, spec.edges.tobytes(), budget, w.tobytes())
+    if key not in _cache:
+        _cache.clear()
+        _cache[key] = kkt_pair_weights(spec, w, budget)
+    return _cache[key]
 
 
 def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParameters | None = None,
