@@ -353,6 +353,18 @@ def minimize_weighted(model: SmoothModel, w0: np.ndarray, pair_weights: np.ndarr
     w : ndarray, shape (m,)
     ps : PairSpectrum
         Its spectrum.
+
+    Examples
+    --------
+    >>> from netdesign import make_spec
+    >>> from netdesign.design.riskmin.uniform import uniform_weights
+    >>> spec = make_spec("band:8:2")
+    >>> model = SmoothModel(spec, "worst", 12.0)
+    >>> w0 = uniform_weights(spec, 12.0)
+    >>> p = np.full(spec.n - 1, 1.0 / (spec.n - 1))
+    >>> w, ps = minimize_weighted(model, w0, p, float("inf"), iterations=10)
+    >>> bool(p @ ps.variance <= p @ model.spectrum(w0).variance), bool(abs(w.sum() - 12.0) < 1e-9)
+    (True, True)
     """
     spec = model.spec
     room_above = model.budget - spec.min_budget

@@ -134,13 +134,17 @@ def _evaluations(spec: DesignSpec, random_starts: int) -> float:
 
 
 def _bound_seconds(spec: DesignSpec, per_eval: float) -> float:
-    """The lower bound: the relaxation's cutting planes up to ``n^4 m = 1e13``; above, the minorant grid
-    (~8 s once per process), about ten ``n^3`` operations and the steps of the weighted sum before it."""
+    """The lower bound: the relaxation's cutting planes up to RELAX_MAX_N vehicles; above, the minorant grid
+    (~2 s once per process), about ten ``n^3`` operations, the steps of the weighted sum before it and,
+    above LARGE_N vehicles, the multipliers' fit (``~2e-12 n^2 m k`` with ``k = n`` near-active pairs)."""
+    from netdesign.design.riskmin.lower_bound import RELAX_MAX_N
+
     n = float(spec.n)
-    if n**4 * spec.m <= 1e13:
+    if n <= RELAX_MAX_N:
         return 2.0 + 1.6e-8 * n**3 * spec.m
     dual = 0.0 if exact_refinement(spec) else 40 * _EVALS_PER_STEP * per_eval
-    return 8.0 + 1.5e-8 * n**3 + dual
+    fit = 2e-12 * n**3 * spec.m if spec.n > LARGE_N else 0.0
+    return 2.0 + 1.5e-8 * n**3 + dual + fit
 
 
 def _lambda2_seconds(spec: DesignSpec) -> float:
