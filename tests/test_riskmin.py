@@ -249,9 +249,9 @@ def test_run_time_estimate_against_measured_times_and_the_notice(capsys):
     from netdesign.design.riskmin.starts import estimate_risk_seconds, risk_notice
 
     # measured (benchmarks/bench_riskmin.py, issue 14 engine, CPU seconds of one BLAS thread = quiet wall):
-    # band:100:5 B=1000 13.4 s with the lower bound, 2.9 s without; band:1000:5 B=10000 227 s without
-    for cand, bound, seconds in (("band:100:5", True, 13.4), ("band:100:5", False, 2.9),
-                                 ("band:1000:5", False, 227.0)):
+    # band:100:5 B=1000 5.1 s with the lower bound, 2.6 s without; band:1000:5 B=10000 192 s with it
+    for cand, bound, seconds in (("band:100:5", True, 5.1), ("band:100:5", False, 2.6),
+                                 ("band:1000:5", True, 192.0)):
         est = estimate_risk_seconds(make_spec(cand), lower_bound=bound)
         assert seconds / 2 <= est <= seconds * 2, (cand, bound, est, seconds)
     risk_notice(make_spec("band:20:3"), 3)
@@ -260,7 +260,8 @@ def test_run_time_estimate_against_measured_times_and_the_notice(capsys):
     err = capsys.readouterr().err
     assert "risk-minimal design of 1000 vehicles, 4985 candidate edges: estimated about" in err and "min" in err
     spec = make_spec("band:1000:5")
-    assert estimate_risk_seconds(spec, 1000) > 10 * estimate_risk_seconds(spec, 3)  # the starts are counted
+    # the starts are counted: above 300 vehicles each costs one evaluation (far ones are not warmed up)
+    assert estimate_risk_seconds(spec, 1000) > 3 * estimate_risk_seconds(spec, 3)
     risk_notice(spec, 1000)
     assert "(1002 starts" in capsys.readouterr().err
     r = minimize_risk("band:6:2", budget=10.0, random_starts=0, lower_bound=False, progress=True)
