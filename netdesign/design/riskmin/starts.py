@@ -154,7 +154,9 @@ def _lambda2_seconds(spec: DesignSpec) -> float:
         return 1.0 + 1e-8 * float(spec.n) ** 3
     from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
 
-    return estimate_seconds(spec, choose_formulation(spec))
+    # above LARGE_N vehicles the designer's estimate is low: measured 108 s against 44 s (geometric:500:8:1),
+    # 32 s against 24 s (band:1000:5), on a loaded machine
+    return estimate_seconds(spec, choose_formulation(spec)) * (1.0 if spec.n <= LARGE_N else 2.0)
 
 
 def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bound: bool = True) -> float:
