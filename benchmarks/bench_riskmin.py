@@ -54,6 +54,7 @@ r = minimize_risk(cand, budget=budget, method=method, lower_bound=bound, progres
 row = {"seconds": time.perf_counter() - wall, "cpu_seconds": time.process_time() - cpu, "sigma_max": r.sigma_max,
        "sigma_lower": r.sigma_lower_bound, "gap": r.gap, "kkt_residual": r.kkt_residual, "status": r.status,
        "n": r.spec.n, "m": r.spec.m, "bound_seconds": (r.bound or {}).get("seconds"),
+       "bound_message": (r.bound or {}).get("message"), "message": r.message,
        "starts": [(s.name, s.sigma_max, s.iterations) for s in r.starts]}
 if extras:
     t = time.perf_counter()
