@@ -124,12 +124,13 @@ def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: n
         p = np.maximum(np.asarray(pair_weights, dtype=float), 0.0)
         if p.sum() > 0:
             p = p / p.sum()
+            p_step = with_floor(p)
             if spec.n > LARGE_N:  # the soft-max weights of a large descent are poor multipliers: fit them
-                p = _fitted_multipliers(spec, w, budget)
+                p = p_step = _fitted_multipliers(spec, w, budget)  # (floored once; band:1000:5 13.9 % with twice)
             kwargs["pair_weights"] = p  # the bound spreads its FLOOR over every pair itself
             if not exact_refinement(spec):  # the bound's reference: the minimiser of the weighted sum at p
                 model = smooth.SmoothModel(spec, objective, budget)
-                w, _ = smooth.minimize_weighted(model, w, with_floor(p),
+                w, _ = smooth.minimize_weighted(model, w, p_step,
                                                 time.perf_counter() + 0.25 * (time_limit or 60.0),
                                                 iterations=DUAL_ITERATIONS)
     elif objective == "worst" and float(spec.n) ** 4 * spec.m > _BOUND_JACOBIAN_MAX:
