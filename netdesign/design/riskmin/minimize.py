@@ -32,7 +32,10 @@ Certificates
   every ``sigma_j`` re-evaluated from the returned weights by :func:`risk_core.assess_risk`.
 * Global: a certified lower bound over *all* feasible weights from
   :func:`netdesign.risk_lower_bound` (given the optimiser's pair multipliers when it accepts
-  them), and the gap ``1 - sigma_lower / sigma_max``. Status ``certified`` needs the gap at most
+  them; above 300 vehicles multipliers fitted to the stationarity condition), and the gap
+  ``1 - sigma_lower / sigma_max``. Where the exact refinement does not run, the bound is taken
+  at the minimiser of the weighted sum at the multipliers
+  (:func:`netdesign.design.riskmin.smooth.minimize_weighted`; see ``docs/theory/riskmin_engine.rst``). Status ``certified`` needs the gap at most
   ``CERTIFIED_GAP`` and the local certificate; ``local`` is a KKT point whose gap is larger
   or unknown (it is *not* claimed optimal); ``unconverged`` is the best point found when
   the KKT residual is above ``KKT_TOL``.

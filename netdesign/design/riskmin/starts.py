@@ -4,7 +4,10 @@ Starts: the ``lambda_2``-max design (:func:`netdesign.maximize_lambda2`), unifor
 (:func:`netdesign.design.riskmin.uniform.uniform_weights`), ``random_starts`` seeded random
 points and any given ones. Every start gets a short warm-up (the first, coolest stage of the
 smooth descent: :data:`WARMUP_ITER` L-BFGS-B steps, fewer above :data:`LARGE_N` vehicles),
-and only the best :func:`finishers` are descended to the end. So the cost is about
+and only the best :func:`finishers` are descended to the end. Above LARGE_N vehicles the starts
+whose exact ``sigma_max`` is over :func:`skip_ratio` times the best start's are evaluated only, and
+the finish climbs all temperatures (:func:`finish_temperatures`) until the KKT residual is at most
+:data:`FINISH_KKT` (:func:`finish_tolerance`). So the cost is about
 ``(starts * warm-up + finishers * finish) * (one eigendecomposition + one O(n^3) gradient)``:
 linear in the number of starts, cubic in n, and independent of the number of edges but for
 the ``O(n m)`` gradient assembly.
