@@ -317,9 +317,9 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
     seed : int, default 0
         Seed of the random starts (``np.random.default_rng``).
     random_starts : int, default 3
-        Number of random feasible starts besides the ``lambda_2``-max and uniform ones
-        (0 to 1000; each costs a warm-up of a few eigendecompositions, see
-        :func:`estimate_risk_seconds`).
+        Random feasible starts besides the ``lambda_2``-max and uniform ones (0 to 1000; each
+        costs a warm-up of a few eigendecompositions, above 300 vehicles only one unless its
+        sigma is within 1.5x of the best start's; see :func:`estimate_risk_seconds`).
     lower_bound : bool, default True
         Compute the certified global lower bound and the gap.
     time_limit : float, optional
