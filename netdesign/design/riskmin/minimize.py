@@ -32,7 +32,10 @@ Certificates
   every ``sigma_j`` re-evaluated from the returned weights by :func:`risk_core.assess_risk`.
 * Global: a certified lower bound over *all* feasible weights from
   :func:`netdesign.risk_lower_bound` (given the optimiser's pair multipliers when it accepts
-  them), and the gap ``1 - sigma_lower / sigma_max``. Status ``certified`` needs the gap at most
+  them; above 300 vehicles multipliers fitted to the stationarity condition), and the gap
+  ``1 - sigma_lower / sigma_max``. Where the exact refinement does not run, the bound is taken
+  at the minimiser of the weighted sum at the multipliers
+  (:func:`netdesign.design.riskmin.smooth.minimize_weighted`; see ``docs/theory/riskmin_engine.rst``). Status ``certified`` needs the gap at most
   ``CERTIFIED_GAP`` and the local certificate; ``local`` is a KKT point whose gap is larger
   or unknown (it is *not* claimed optimal); ``unconverged`` is the best point found when
   the KKT residual is above ``KKT_TOL``.
@@ -54,6 +57,7 @@ from threadpoolctl import threadpool_limits
 import risk_core as rc
 from netdesign.design.riskmin import slp, smooth
 from netdesign.design.riskmin.kkt import kkt_residual, kkt_residual_weighted
+from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
 from netdesign.design.riskmin.lower_bound import risk_lower_bound
 from netdesign.design.riskmin.result import (
     CERTIFIED_GAP,
@@ -67,12 +71,16 @@ from netdesign.design.riskmin.result import (
     risk_design_at,
 )
 from netdesign.design.riskmin.starts import (
+    LARGE_N,
     MAX_RANDOM_STARTS,
     estimate_risk_seconds,
     exact_refinement,
     finish_iterations,
+    finish_temperatures,
+    finish_tolerance,
     finishers,
     risk_notice,
+    skip_ratio,
     start_points,
     warmup_iterations,
 )
@@ -100,6 +108,8 @@ METHODS: tuple[RiskMethod, ...] = ("auto", "slp")
 
 # kept for callers of the former single module
 _into_ceiling = into_ceiling
+#: L-BFGS-B steps on the weighted sum at the multipliers before the bound (:func:`.smooth.minimize_weighted`).
+DUAL_ITERATIONS = 40
 #: Without the pair_weights keyword the bound fits its weights on the full Jacobian: skipped above this n^4 m.
 _BOUND_JACOBIAN_MAX = 1e13
 
@@ -116,7 +126,16 @@ def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: n
     if pair_weights is not None and objective == "worst" and takes:
         p = np.maximum(np.asarray(pair_weights, dtype=float), 0.0)
         if p.sum() > 0:
-            kwargs["pair_weights"] = p / p.sum()
+            p = p / p.sum()
+            p_step = with_floor(p)
+            if spec.n > LARGE_N:  # the soft-max weights of a large descent are poor multipliers: fit them
+                p = p_step = _fitted_multipliers(spec, w, budget)  # (floored once; band:1000:5 13.9 % with twice)
+            kwargs["pair_weights"] = p  # the bound spreads its FLOOR over every pair itself
+            if not exact_refinement(spec):  # the bound's reference: the minimiser of the weighted sum at p
+                model = smooth.SmoothModel(spec, objective, budget)
+                w, _ = smooth.minimize_weighted(model, w, p_step,
+                                                time.perf_counter() + 0.25 * (time_limit or 60.0),
+                                                iterations=DUAL_ITERATIONS)
     elif objective == "worst" and float(spec.n) ** 4 * spec.m > _BOUND_JACOBIAN_MAX:
         return {"status": "skipped", "value": None,
                 "message": "lower bound skipped: this risk_lower_bound fits its pair weights on the full Jacobian "
@@ -157,37 +176,18 @@ def _bar(progress: bool, total: int, n: int):
 
 def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, points: list, deadline: float,
                    show: bool) -> tuple[list[RiskStart], smooth.SmoothPoint | None]:
-    """Warm up every start, descend the best to the end; the starts' records and the best point."""
+    """Warm up every start worth it, descend the best to the end; the starts' records and the best point."""
     model = smooth.SmoothModel(spec, objective, budget)
-    warm_t, finish_t = smooth.TEMPERATURES[:1], smooth.TEMPERATURES[1:]
-    starts: list[RiskStart] = []
-    warm: list[tuple[int, smooth.SmoothPoint, float]] = []
-    with _bar(show, len(points) + finishers(spec), spec.n) as bar:
-        for name, w0, note in points:
-            t0 = time.perf_counter()
-            if w0 is None:
-                starts.append(RiskStart(name, None, None, None, 0, 0.0, note))
-                bar.update()
-                continue
-            before = model.evaluations
-            ps0 = model.spectrum(w0)
-            s0 = float(np.sqrt(ps0.variance.max()))
-            if not ps0.finite:
-                starts.append(RiskStart(name, None, None, math.inf, 0, time.perf_counter() - t0,
-                                        "start point is disconnected or unstable; skipped"))
-                bar.update()
-                continue
-            pt = smooth.descend(model, w0, deadline, temperatures=warm_t, inner_iter=warmup_iterations(spec))
-            starts.append(RiskStart(name, None, None, s0, model.evaluations - before, time.perf_counter() - t0))
-            warm.append((len(starts) - 1, pt, s0))
-            bar.update()
-        best: smooth.SmoothPoint | None = None
-        keep = finishers(spec)
+    starts, warm = _warm_up(model, points, deadline, show)
+    best: smooth.SmoothPoint | None = None
+    keep = finishers(spec)
+    with _bar(show, keep, spec.n) as bar:
         for rank, (i, pt, s0) in enumerate(sorted(warm, key=lambda item: item[1].value)):
             t0, before = time.perf_counter(), model.evaluations
             note = f"warm-up only ({keep} starts were better after the warm-up)"
             if rank < keep:
-                pt = smooth.descend(model, pt.w, deadline, temperatures=finish_t, inner_iter=finish_iterations(spec))
+                pt = smooth.descend(model, pt.w, deadline, temperatures=finish_temperatures(spec),
+                                    inner_iter=finish_iterations(spec), tolerance=finish_tolerance(spec))
                 note = pt.message
                 bar.update()
             value = math.sqrt(pt.value) if objective == "worst" else pt.value
@@ -198,6 +198,41 @@ def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, po
             if best is None or pt.value < best.value:
                 best = pt
     return starts, best
+
+
+def _warm_up(model: smooth.SmoothModel, points: list, deadline: float, show: bool
+             ) -> tuple[list[RiskStart], list[tuple[int, smooth.SmoothPoint, float]]]:
+    """Evaluate every start, warm up those within ``skip_ratio`` of the best (all up to LARGE_N vehicles)."""
+    spec = model.spec
+    starts: list[RiskStart] = []
+    evaluated: list[tuple[int, np.ndarray, float, float]] = []
+    for name, w0, note in points:
+        t0 = time.perf_counter()
+        ps0 = None if w0 is None else model.spectrum(w0)
+        if ps0 is None or not ps0.finite:
+            starts.append(RiskStart(name, None, None, None if ps0 is None else math.inf, 0,
+                                    time.perf_counter() - t0, note if ps0 is None else
+                                    "start point is disconnected or unstable; skipped"))
+            continue
+        starts.append(RiskStart(name, None, None, float(np.sqrt(ps0.variance.max())), 1, time.perf_counter() - t0))
+        evaluated.append((len(starts) - 1, w0, starts[-1].start_sigma_max, time.perf_counter() - t0))
+    best_s0 = min((e[2] for e in evaluated), default=math.inf)
+    warm: list[tuple[int, smooth.SmoothPoint, float]] = []
+    with _bar(show, len(evaluated), spec.n) as bar:
+        for i, w0, s0, seconds in evaluated:
+            if s0 > skip_ratio(spec) * best_s0:
+                starts[i] = replace(starts[i], message=f"not warmed up: its sigma_max is over {skip_ratio(spec):g}x "
+                                                       "that of the best start")
+                bar.update()
+                continue
+            t0, before = time.perf_counter(), model.evaluations
+            pt = smooth.descend(model, w0, deadline, temperatures=smooth.TEMPERATURES[:1],
+                                inner_iter=warmup_iterations(spec))
+            starts[i] = RiskStart(starts[i].name, None, None, s0, 1 + model.evaluations - before,
+                                  seconds + time.perf_counter() - t0)
+            warm.append((i, pt, s0))
+            bar.update()
+    return starts, warm
 
 
 def _refine(spec: DesignSpec, objective: RiskObjective, budget: float, w: np.ndarray,
@@ -232,7 +267,23 @@ def _search(spec: DesignSpec, objective: RiskObjective, budget: float, points: l
         model = smooth.SmoothModel(spec, objective, budget)
         return starts, w, kkt, mu, model.spectrum(w).variance, message
     kkt = kkt_residual_weighted(spec, objective, pt.w, pt.ps, pt.pair_weights, budget)
-    return starts, pt.w, kkt, pt.pair_weights, pt.ps.variance, pt.message
+    mu = pt.pair_weights
+    if objective == "worst" and spec.n > LARGE_N:  # the residual is a minimum over multipliers: try fitted ones
+        fitted = _fitted_multipliers(spec, pt.w, budget)
+        kkt_fit = kkt_residual_weighted(spec, objective, pt.w, pt.ps, fitted, budget)
+        if kkt_fit < kkt:
+            kkt, mu = kkt_fit, fitted
+    return starts, pt.w, kkt, mu, pt.ps.variance, pt.message
+
+
+def _fitted_multipliers(spec: DesignSpec, w: np.ndarray, budget: float, _cache: dict = {}) -> np.ndarray:  # noqa: B006
+    """:func:`.bound_multipliers.kkt_pair_weights` at ``w``, remembered for the last point (the KKT residual and
+    the bound both need them; 8 s at band:1000:5)."""
+    key = (spec.n, spec.edges.tobytes(), budget, w.tobytes())
+    if key not in _cache:
+        _cache.clear()
+        _cache[key] = kkt_pair_weights(spec, w, budget)
+    return _cache[key]
 
 
 def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParameters | None = None,
@@ -266,9 +317,9 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
     seed : int, default 0
         Seed of the random starts (``np.random.default_rng``).
     random_starts : int, default 3
-        Number of random feasible starts besides the ``lambda_2``-max and uniform ones
-        (0 to 1000; each costs a warm-up of a few eigendecompositions, see
-        :func:`estimate_risk_seconds`).
+        Random feasible starts besides the ``lambda_2``-max and uniform ones (0 to 1000; each
+        costs a warm-up of a few eigendecompositions, above 300 vehicles only one unless its
+        sigma is within 1.5x of the best start's; see :func:`estimate_risk_seconds`).
     lower_bound : bool, default True
         Compute the certified global lower bound and the gap.
     time_limit : float, optional
@@ -306,6 +357,42 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
     True
     """
     start = time.perf_counter()
+    objective, method, seed, n_random = _check_options(objective, method, seed, random_starts, time_limit,
+                                                       blas_threads)
+    spec, given, budget = _problem(candidates, budget, params, ceiling, min_weight, max_weight, fixed)
+    show = bool(sys.stderr.isatty() if progress is None else progress)
+    if show:
+        risk_notice(spec, n_random, lower_bound=lower_bound)
+    with threadpool_limits(limits=blas_threads):
+        points = start_points(spec, budget, solver=solver, progress=progress, seed=seed, random_starts=n_random,
+                              initial_weights=initial_weights)
+        starts, w, kkt, mu, own_variance, best_message = _search(
+            spec, objective, budget, points, method, start + (math.inf if time_limit is None else time_limit),
+            show and estimate_risk_seconds(spec, n_random) >= 10)
+        bound = None
+        if lower_bound:
+            bound = _lower_bound(spec, budget, objective, w, solver,
+                                 _bound_time_limit(time.perf_counter() - start, time_limit), mu)
+        result = risk_design_at(spec, w, given, objective=objective, starts=tuple(starts), kkt_residual=kkt,
+                                bound=bound)
+    return _with_status(result, own_variance, kkt, best_message, mu, start)
+
+
+def _problem(candidates, budget, params, ceiling, min_weight, max_weight, fixed) -> tuple[DesignSpec, float, float]:
+    """The validated spec, the budget given and the budget used (at most the binding budget: the same problem)."""
+    spec = _spec_of(candidates, params, ceiling, min_weight, max_weight, fixed)
+    budget = check_budget(spec, budget)
+    if spec.m == 0:
+        raise rc.InvalidParameterError("every candidate edge is fixed: there is no free weight to optimise "
+                                       "(use risk_core.assess_risk on the fixed network)")
+    from netdesign.design.lambda2.designer import binding_budget
+
+    return spec, budget, min(budget, binding_budget(spec))  # the programmes stay well scaled
+
+
+def _check_options(objective: object, method: object, seed: object, random_starts: object,
+                   time_limit: object, blas_threads: object) -> tuple[RiskObjective, RiskMethod, int, int]:
+    """Validate the options of :func:`minimize_risk`: objective, method, seed and number of random starts."""
     objective = check_objective(objective)
     method = _check_method(method)
     seed = int(check_nonnegative("seed", seed))
@@ -314,30 +401,12 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
         check_positive("time_limit", time_limit)
     if blas_threads is not None and (not isinstance(blas_threads, int) or blas_threads < 1):
         raise rc.InvalidParameterError(f"blas_threads must be a positive integer or None, got {blas_threads!r}")
-    spec = _spec_of(candidates, params, ceiling, min_weight, max_weight, fixed)
-    budget = check_budget(spec, budget)
-    if spec.m == 0:
-        raise rc.InvalidParameterError("every candidate edge is fixed: there is no free weight to optimise "
-                                       "(use risk_core.assess_risk on the fixed network)")
-    from netdesign.design.lambda2.designer import binding_budget
+    return objective, method, seed, n_random
 
-    given, budget = budget, min(budget, binding_budget(spec))  # the same problem; the programmes stay well scaled
-    deadline = start + (time_limit if time_limit is not None else math.inf)
-    show = bool(sys.stderr.isatty() if progress is None else progress)
-    if show:
-        risk_notice(spec, n_random, lower_bound=lower_bound)
-    with threadpool_limits(limits=blas_threads):
-        points = start_points(spec, budget, solver=solver, progress=progress, seed=seed, random_starts=n_random,
-                              initial_weights=initial_weights)
-        starts, w, kkt, mu, own_variance, best_message = _search(spec, objective, budget, points, method, deadline,
-                                                                 show and estimate_risk_seconds(spec, n_random) >= 10)
-        bound = None
-        if lower_bound:
-            limit = _bound_time_limit(time.perf_counter() - start, time_limit)
-            bound = _lower_bound(spec, budget, objective, w, solver, limit, mu)
-        result = risk_design_at(spec, w, given, objective=objective, starts=tuple(starts), kkt_residual=kkt,
-                                bound=bound)
-    # The optimiser's variances must agree with the independent re-evaluation.
+
+def _with_status(result: RiskDesignResult, own_variance: np.ndarray, kkt: float, best_message: str,
+                 mu: np.ndarray, start: float) -> RiskDesignResult:
+    """The result with its status: the optimiser's variances must agree with the independent re-evaluation."""
     agree = bool(np.allclose(np.sqrt(own_variance), result.sigma, rtol=1e-9, atol=0.0))
     if kkt <= KKT_TOL and agree:
         status = "certified" if result.gap is not None and result.gap <= CERTIFIED_GAP else "local"

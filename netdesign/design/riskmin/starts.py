@@ -4,7 +4,10 @@ Starts: the ``lambda_2``-max design (:func:`netdesign.maximize_lambda2`), unifor
 (:func:`netdesign.design.riskmin.uniform.uniform_weights`), ``random_starts`` seeded random
 points and any given ones. Every start gets a short warm-up (the first, coolest stage of the
 smooth descent: :data:`WARMUP_ITER` L-BFGS-B steps, fewer above :data:`LARGE_N` vehicles),
-and only the best :func:`finishers` are descended to the end. So the cost is about
+and only the best :func:`finishers` are descended to the end. Above LARGE_N vehicles the starts
+whose exact ``sigma_max`` is over :func:`skip_ratio` times the best start's are evaluated only, and
+the finish climbs all temperatures (:func:`finish_temperatures`) until the KKT residual is at most
+:data:`FINISH_KKT` (:func:`finish_tolerance`). So the cost is about
 ``(starts * warm-up + finishers * finish) * (one eigendecomposition + one O(n^3) gradient)``:
 linear in the number of starts, cubic in n, and independent of the number of edges but for
 the ``O(n m)`` gradient assembly.
@@ -24,8 +27,10 @@ from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import SolverFailedError
 from risk_core._validation import duration_text
 
-__all__ = ["LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
-           "finish_iterations", "finishers", "risk_notice", "start_points", "warmup_iterations"]
+__all__ = ["FINISH_KKT", "LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
+           "finish_iterations", "finish_temperatures", "finish_tolerance", "finishers", "risk_notice", "skip_ratio",
+           "start_points",
+           "warmup_iterations"]
 
 #: L-BFGS-B steps of a start's warm-up (up to LARGE_N vehicles; a fifth of them above).
 WARMUP_ITER = 20
@@ -34,6 +39,8 @@ LARGE_N = 300
 MAX_RANDOM_STARTS = 1000
 #: Above this n^3 m the exact SLP refinement is skipped (its Jacobian costs ~n^3 m per step).
 EXACT_REFINE_MAX = 2e8
+#: The finish above LARGE_N vehicles stops once the KKT residual is at most this (a quarter of KKT_TOL).
+FINISH_KKT = 2.5e-4
 
 
 def warmup_iterations(spec: DesignSpec) -> int:
@@ -42,12 +49,40 @@ def warmup_iterations(spec: DesignSpec) -> int:
 
 
 def finish_iterations(spec: DesignSpec) -> int:
-    """L-BFGS-B steps per temperature of the finish: ``WARMUP_ITER * ceil(sqrt(n / 100))``.
+    """L-BFGS-B steps per temperature of the finish: ``WARMUP_ITER * ceil(sqrt(n / 100))``, at most ``2 WARMUP_ITER``.
 
     The quasi-Newton steps a stage needs grow with the platoon (measured: 20 suffice at 100
-    vehicles, 1000 vehicles are far from converged after 20).
+    vehicles, 1000 vehicles are far from converged after 20); above LARGE_N vehicles the finish
+    has more stages, each restarting L-BFGS-B, and stops at :data:`FINISH_KKT`.
     """
-    return WARMUP_ITER * max(1, math.ceil(math.sqrt(spec.n / 100)))
+    return WARMUP_ITER * min(2, max(1, math.ceil(math.sqrt(spec.n / 100))))
+
+
+def finish_temperatures(spec: DesignSpec) -> tuple[float, ...]:
+    """Temperatures of the finish: the last three of the descent, or all of them and two more
+    high-temperature restarts above LARGE_N vehicles (their warm-up is short, and the coolest
+    stage moves the whole design: band:1000:5 from 0.169 to 0.130 in 40 steps, where 80 steps at
+    ``t = 100`` reach only 0.131).
+    """
+    from netdesign.design.riskmin.smooth import TEMPERATURES
+
+    return TEMPERATURES[1:] if spec.n <= LARGE_N else TEMPERATURES + (TEMPERATURES[-1],) * 2
+
+
+def finish_tolerance(spec: DesignSpec) -> float | None:
+    """KKT residual at which the finish stops after a stage (above LARGE_N vehicles; None: every stage)."""
+    return None if spec.n <= LARGE_N else FINISH_KKT
+
+
+def skip_ratio(spec: DesignSpec) -> float:
+    """Starts whose exact ``sigma_max`` is above this multiple of the best start's are not warmed up.
+
+    ``inf`` up to LARGE_N vehicles (every start is warmed up); 1.5 above, where a warm-up costs
+    as much as ten finishing steps of a small problem and the far starts never win (band:1000:5,
+    budget 10000: the uniform start has sigma 0.19, the lambda_2 and random ones 0.83-63, and
+    still 0.83-24 after their warm-up, against 0.13 for the uniform start's).
+    """
+    return math.inf if spec.n <= LARGE_N else 1.5
 
 
 def finishers(spec: DesignSpec) -> int:
@@ -92,8 +127,27 @@ _EVALS_PER_STEP = 1.15
 
 
 def _evaluations(spec: DesignSpec, random_starts: int) -> float:
-    warm = (random_starts + 2) * (warmup_iterations(spec) * _EVALS_PER_STEP + 2)
-    return warm + finishers(spec) * (3 * finish_iterations(spec) * _EVALS_PER_STEP + 4)
+    """Evaluations of the starts and the finish (above LARGE_N: the far starts are not warmed up, and the
+    finish runs its stages until the KKT stop: all 6 are counted, as measured on band:1000:5)."""
+    starts = random_starts + 2
+    warmed = starts if spec.n <= LARGE_N else 1
+    warm = starts + warmed * (warmup_iterations(spec) * _EVALS_PER_STEP + 1)
+    stages = len(finish_temperatures(spec))
+    return warm + finishers(spec) * stages * (finish_iterations(spec) * _EVALS_PER_STEP + 2)
+
+
+def _bound_seconds(spec: DesignSpec, per_eval: float) -> float:
+    """The lower bound: the relaxation's cutting planes up to RELAX_MAX_N vehicles; above, the minorant grid
+    (~2 s once per process), about ten ``n^3`` operations, the steps of the weighted sum before it and,
+    above LARGE_N vehicles, the multipliers' fit (``~2e-12 n^2 m k`` with ``k = n`` near-active pairs)."""
+    from netdesign.design.riskmin.lower_bound import RELAX_MAX_N
+
+    n = float(spec.n)
+    if n <= RELAX_MAX_N:
+        return 2.0 + 1.6e-8 * n**3 * spec.m
+    dual = 0.0 if exact_refinement(spec) else 40 * _EVALS_PER_STEP * per_eval
+    fit = 2e-12 * n**3 * spec.m if spec.n > LARGE_N else 0.0
+    return 2.0 + 1.5e-8 * n**3 + dual + fit
 
 
 def _lambda2_seconds(spec: DesignSpec) -> float:
@@ -103,7 +157,9 @@ def _lambda2_seconds(spec: DesignSpec) -> float:
         return 1.0 + 1e-8 * float(spec.n) ** 3
     from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
 
-    return estimate_seconds(spec, choose_formulation(spec))
+    # above LARGE_N vehicles the designer's estimate is low: measured 108 s against 44 s (geometric:500:8:1),
+    # 32 s against 24 s (band:1000:5), on a loaded machine
+    return estimate_seconds(spec, choose_formulation(spec)) * (1.0 if spec.n <= LARGE_N else 2.0)
 
 
 def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bound: bool = True) -> float:
@@ -126,8 +182,8 @@ def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bou
     if exact_refinement(spec):
         seconds += 1.0 + 60 * 2e-9 * float(n) ** 3 * spec.m
     seconds += _lambda2_seconds(spec)
-    if lower_bound and float(n) ** 4 * spec.m <= 1e13:
-        seconds += 2.0 + 1.6e-8 * float(n) ** 3 * spec.m
+    if lower_bound:
+        seconds += _bound_seconds(spec, per_eval)
     return seconds
 
 
