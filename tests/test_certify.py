@@ -10,6 +10,7 @@ import networkx as nx
 import numpy as np
 import pytest
 import scipy.linalg
+from reference_quadrature import reference_f
 
 import risk_core as rc
 from netdesign import (
@@ -23,7 +24,6 @@ from netdesign import (
 from netdesign.design.certify import budget_lower_bound, lambda2_upper_bound
 from netdesign.design.lambda2.sdp import MaxLambda2Program, projected_max_lambda2_problem
 from netdesign.design.solvers import Duals
-from reference_quadrature import reference_f
 
 PARAMS = rc.PlatoonParameters()
 

@@ -4,9 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from reference_quadrature import reference_f, reference_f_mp
 
 import risk_core as rc
-from reference_quadrature import reference_f, reference_f_mp
 
 # Points across S: interior and within 1e-5 (relative) of the stability boundary.
 POINTS = [(frac, s2) for s2 in (1 / 300, 0.05, 0.3, 0.7, 0.95) for frac in (0.05, 0.5, 0.97, 1 - 1e-3, 1 - 1e-5)]

@@ -34,13 +34,6 @@ import numpy as np
 import scipy.optimize
 
 import risk_core as rc
-from netdesign.design.resilient.scenarios import (
-    Scenario,
-    ScenarioSpectra,
-    reduced_spec,
-    reduced_weights,
-    scenario_spectra,
-)
 from netdesign.design.resilient.rows import (
     BEST_X_MAX_N,
     BEST_X_PASSES,
@@ -48,6 +41,13 @@ from netdesign.design.resilient.rows import (
     improved_rows,
     row_tangent,
     scenario_rows,
+)
+from netdesign.design.resilient.scenarios import (
+    Scenario,
+    ScenarioSpectra,
+    reduced_spec,
+    reduced_weights,
+    scenario_spectra,
 )
 from netdesign.design.riskmin.bound_certificate import _min_affine
 from netdesign.design.riskmin.lower_bound import risk_lower_bound

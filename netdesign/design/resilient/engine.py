@@ -28,9 +28,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize
 
 from netdesign.design.resilient.scenarios import Scenario, ScenarioSpectra, scenario_spectra
+from netdesign.design.riskmin.smooth import lbfgsb
 from netdesign.design.riskmin.uniform import into_ceiling
 from netdesign.design.spec import DesignSpec
 
@@ -40,7 +40,6 @@ __all__ = ["TEMPERATURES", "ResilientModel", "ResilientPoint", "descend"]
 TEMPERATURES = (1e1, 1e2, 1e3, 1e4)
 _RHO_CEILING = 10.0
 _RHO_BUDGET = 1e3
-_FIRST_STEP = 0.1
 
 
 @dataclass
@@ -136,24 +135,6 @@ class _Smoothed:
         return phi + 0.5 * _RHO_BUDGET * excess_b**2, grad + _RHO_BUDGET * excess_b * model.unit / room
 
 
-def _lbfgsb(fun: _Smoothed, x0: np.ndarray, bounds: list | None, maxiter: int, deadline: float) -> np.ndarray:
-    f0, g0 = fun(x0)
-    scale = max(float(np.abs(g0).max()) / _FIRST_STEP, 1e-300) if f0 < 1e30 else 1.0
-
-    def scaled(x: np.ndarray) -> tuple[float, np.ndarray]:
-        f, g = fun(x)
-        return f / scale, g / scale
-
-    def stop(_x: np.ndarray) -> None:
-        if time.perf_counter() > deadline:
-            raise StopIteration
-
-    with np.errstate(all="ignore"):
-        res = minimize(scaled, x0, jac=True, method="L-BFGS-B", bounds=bounds, callback=stop,
-                       options={"maxiter": maxiter, "maxcor": 20, "ftol": 1e-15, "gtol": 1e-12})
-    return np.asarray(res.x)
-
-
 def evaluate(model: ResilientModel, w: np.ndarray, t: float = TEMPERATURES[-1]) -> ResilientPoint:
     """The exactly feasible version of ``w`` with its spectra, ``R^2`` and soft-max multipliers at ``t``."""
     w = model.feasible(w)
@@ -184,7 +165,7 @@ def descend(model: ResilientModel, w0: np.ndarray, deadline: float, *,
     for t in temperatures:
         if time.perf_counter() > deadline:
             break
-        x = _lbfgsb(_Smoothed(model, best.value, t), x, model.bounds(), inner_iter, deadline)
+        x = lbfgsb(_Smoothed(model, best.value, t), x, model.bounds(), inner_iter, deadline)
         pt = evaluate(model, model.weights(x), temperatures[-1])
         if pt.value < best.value:
             best = pt

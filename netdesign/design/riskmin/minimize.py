@@ -56,8 +56,8 @@ from threadpoolctl import threadpool_limits
 
 import risk_core as rc
 from netdesign.design.riskmin import slp, smooth
-from netdesign.design.riskmin.kkt import kkt_residual, kkt_residual_weighted
 from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
+from netdesign.design.riskmin.kkt import kkt_residual, kkt_residual_weighted
 from netdesign.design.riskmin.lower_bound import risk_lower_bound
 from netdesign.design.riskmin.result import (
     CERTIFIED_GAP,

@@ -30,8 +30,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from threadpoolctl import threadpool_limits
-
 import numpy as np
 from scipy.optimize import minimize
 
@@ -191,8 +189,8 @@ class _Lagrangian:
         return (float(x.sum()) * self.model.unit - room) / room
 
 
-def _lbfgsb(fun: _Lagrangian, x0: np.ndarray, bounds: list, maxiter: int, deadline: float,
-            halt: Callable[[np.ndarray], bool] | None = None) -> np.ndarray:
+def lbfgsb(fun: Callable[[np.ndarray], tuple[float, np.ndarray]], x0: np.ndarray, bounds: list | None, maxiter: int,
+           deadline: float, halt: Callable[[np.ndarray], bool] | None = None) -> np.ndarray:
     """L-BFGS-B from ``x0`` on ``fun`` scaled so that its first step moves a weight by ~10 % of the mean weight.
 
     (L-BFGS-B's first step is ``-gradient`` projected on the box: with the unscaled function it
@@ -262,7 +260,7 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
                 message = "time limit"
                 break
             fun = _Lagrangian(model, v0, t, nu, rho, scaled)
-            x = _lbfgsb(fun, x, _bounds(spec, model, scaled), inner_iter, deadline)
+            x = lbfgsb(fun, x, _bounds(spec, model, scaled), inner_iter, deadline)
             c_b = fun.budget_violation(x)
             best = _keep_best(model, fun, x, best)
             if scaled and _budget_slack(fun, x):  # spending the whole budget raises the objective
@@ -387,7 +385,7 @@ def minimize_weighted(model: SmoothModel, w0: np.ndarray, pair_weights: np.ndarr
             return False
         return True
 
-    _lbfgsb(fun, x, None, iterations, deadline, halt=drifted)
+    lbfgsb(fun, x, None, iterations, deadline, halt=drifted)
     w, ps = fun.spectra(last[0])[1:]
     if not (ps.finite and float(ps.eigenvalues[-1]) <= spec.ceiling and bool(np.all(w >= spec.lower))):
         w = into_ceiling(spec, np.clip(w, spec.lower, spec.upper), model.budget)
