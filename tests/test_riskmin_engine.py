@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 import json
 
 import numpy as np
@@ -136,9 +135,6 @@ def test_pair_weights_reach_the_bound_when_it_takes_them(monkeypatch):
     p = seen["p"]
     assert p.shape == (5,) and p.min() >= 0 and abs(p.sum() - 1) < 1e-12 and seen["limit"] >= 60
     np.testing.assert_allclose(p, r.pair_weights / r.pair_weights.sum(), rtol=1e-12, atol=0)
-    if "pair_weights" not in inspect.signature(real).parameters:  # not passed to a bound without the keyword
-        monkeypatch.setattr(mz, "risk_lower_bound", real)
-        assert minimize_risk("band:6:2", budget=8.0, random_starts=0).bound["status"] == "certified"
 
 
 def test_one_notion_of_uniform_weights():

@@ -43,7 +43,6 @@ Certificates
 
 from __future__ import annotations
 
-import inspect
 import math
 import sys
 import time
@@ -118,12 +117,11 @@ def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: n
                  time_limit: float | None, pair_weights: np.ndarray | None = None) -> dict | None:
     """The certified global lower bound of :mod:`netdesign.design.riskmin.lower_bound`, as its dict.
 
-    The optimiser's multipliers go in as ``pair_weights`` when ``risk_lower_bound`` accepts
-    that keyword (``worst`` only; the bound fits its own otherwise).
+    The optimiser's multipliers go in as ``pair_weights`` (``worst`` only; the bound fits its own
+    otherwise).
     """
     kwargs = {}
-    takes = "pair_weights" in inspect.signature(risk_lower_bound).parameters
-    if pair_weights is not None and objective == "worst" and takes:
+    if pair_weights is not None and objective == "worst":
         p = np.maximum(np.asarray(pair_weights, dtype=float), 0.0)
         if p.sum() > 0:
             p = p / p.sum()
@@ -138,8 +136,8 @@ def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: n
                                                 iterations=DUAL_ITERATIONS)
     elif objective == "worst" and float(spec.n) ** 4 * spec.m > _BOUND_JACOBIAN_MAX:
         return {"status": "skipped", "value": None,
-                "message": "lower bound skipped: this risk_lower_bound fits its pair weights on the full Jacobian "
-                           f"(~n^4 m = {float(spec.n) ** 4 * spec.m:.2g} flops) and takes no pair_weights"}
+                "message": "lower bound skipped: without the design's multipliers the bound fits its pair weights on "
+                           f"the full Jacobian (~n^4 m = {float(spec.n) ** 4 * spec.m:.2g} flops)"}
     b = risk_lower_bound(spec, budget, objective=objective, reference_weights=w, solver=solver,
                          time_limit=time_limit, **kwargs)
     return b.to_dict()
