@@ -154,84 +154,114 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
     if thr <= 0:
         raise InfeasibleDesignError(f"target_risk = {target_risk:g} with c = {p.c:g} needs sigma = 0, which no "
                                     "network achieves; raise the target or c")
-    probes: list[BudgetProbe] = []
-    designs: list[RiskDesignResult] = []
+    prober = _Prober(spec, thr, dict(solver=solver, seed=seed, random_starts=random_starts, time_limit=time_limit),
+                     lower_bound)
+    what = f"target_risk = {target_risk:g} ({measure}) needs sigma_max <= {thr:.6g}"
+    found = _bracket(prober, rtol, what)
+    if isinstance(found, RiskDesignResult):  # the minimum weights alone are enough
+        return RiskBudgetResult(float(target_risk), measure, thr, spec.min_budget, None, found,
+                                tuple(prober.probes), time.perf_counter() - start)
+    lo, hi, best = _bisect(prober, *found, rtol)
+    proven_budgets = [b.budget for b in prober.probes if b.verdict == "proven insufficient"]
+    proven = max(proven_budgets) if proven_budgets else None
+    if lower_bound and proven is not None:
+        proven = _raise_lower_end(spec, proven, lo, thr, best, solver, time_limit, prober.probes)
+    return RiskBudgetResult(float(target_risk), measure, thr, hi, proven, best, tuple(prober.probes),
+                            time.perf_counter() - start)
 
-    def probe(budget: float) -> tuple[RiskDesignResult, str]:
-        prior = [d.weights for d in designs if d.budget <= budget]
-        r = minimize_risk(spec, budget=budget, solver=solver, seed=seed, random_starts=random_starts,
-                          lower_bound=False, initial_weights=prior[-2:], time_limit=time_limit, progress=False)
-        if r.sigma_max <= thr:
-            verdict = "enough"
-        else:
-            verdict = "undecided"
-            if lower_bound:
-                from netdesign.design.riskmin.minimize import _lower_bound
 
-                bound = _lower_bound(spec, budget, "worst", r.weights, solver, time_limit, r.pair_weights)
-                if bound is not None and bound.get("status") == "certified":
-                    r = _with_bound(r, bound)
-                    if r.sigma_lower_bound > thr:
-                        verdict = "proven insufficient"
-        probes.append(BudgetProbe(budget, r.sigma_max, r.sigma_lower_bound, verdict))
-        designs.append(r)
-        designs.sort(key=lambda d: d.budget)
+class _Prober:
+    """The risk-minimal design at one budget, judged against the sigma threshold; every probe recorded."""
+
+    def __init__(self, spec, thr: float, options: dict, lower_bound: bool) -> None:
+        self.spec, self.thr, self.options, self.lower_bound = spec, thr, options, lower_bound
+        self.probes: list[BudgetProbe] = []
+        self.designs: list[RiskDesignResult] = []
+
+    def __call__(self, budget: float) -> tuple[RiskDesignResult, str]:
+        prior = [d.weights for d in self.designs if d.budget <= budget]  # warm starts from smaller budgets
+        r = minimize_risk(self.spec, budget=budget, lower_bound=False, initial_weights=prior[-2:], progress=False,
+                          **self.options)
+        verdict = "enough" if r.sigma_max <= self.thr else "undecided"
+        if verdict == "undecided" and self.lower_bound:
+            from netdesign.design.riskmin.minimize import _lower_bound
+
+            bound = _lower_bound(self.spec, budget, "worst", r.weights, self.options["solver"],
+                                 self.options["time_limit"], r.pair_weights)
+            if bound is not None and bound.get("status") == "certified":
+                r = _with_bound(r, bound)
+                if r.sigma_lower_bound > self.thr:
+                    verdict = "proven insufficient"
+        self.probes.append(BudgetProbe(budget, r.sigma_max, r.sigma_lower_bound, verdict))
+        self.designs.append(r)
+        self.designs.sort(key=lambda d: d.budget)
         return r, verdict
 
+
+def _bracket(probe: _Prober, rtol: float, what: str):
+    """A bracket ``(b_bad, b_ok, design at b_ok)``, or the design at the minimum budget when that is enough.
+
+    A first guess from sigma ~ 1/B (slow modes, f ~ 1/lambda^2), then growing factors.
+    """
+    spec, thr = probe.spec, probe.thr
     roomiest = spec.fixed_sum + float(spec.implied_upper(None).sum())  # no design can use more
     lo = spec.min_budget
     if lo > 0:
         r, verdict = probe(lo)
         if verdict == "enough":
-            return RiskBudgetResult(float(target_risk), measure, thr, lo, None, r, tuple(probes),
-                                    time.perf_counter() - start)
-    # A first guess from sigma ~ 1/B (slow modes, f ~ 1/lambda^2), then a bracket by growing factors.
+            return r
     guess = max(lo, 1e-9) * 2 if lo > 0 else float(spec.m)
     r, verdict = probe(min(guess, roomiest))
     if math.isfinite(r.sigma_max) and r.sigma_max > 0:
-        guess = min(max(guess * r.sigma_max / thr, lo * (1 + 1e-6)), roomiest)
-        r, verdict = probe(guess)
-    b_ok = b_bad = None
+        r, verdict = probe(min(max(guess * r.sigma_max / thr, lo * (1 + 1e-6)), roomiest))
+    b_ok = b_bad = best = None
     factor = 1.0 + max(5 * rtol, 0.005)  # the guess is good to ~1 %: widen by growing factors
     for _ in range(60):
-        b = probes[-1].budget
+        b = probe.probes[-1].budget
         if verdict == "enough":
             b_ok, best = b, r
             if b_bad is not None:
                 break
-            nxt = max(b / factor, lo * (1 + 1e-6)) if lo > 0 else b / factor
             if lo > 0 and b <= lo * (1 + 2e-6):
                 b_bad = lo
                 break
+            nxt = max(b / factor, lo * (1 + 1e-6)) if lo > 0 else b / factor
         else:
             b_bad = b
             if b_ok is not None:
                 break
             if b >= roomiest:
-                how = (f"the certified lower bound sigma >= {r.sigma_lower_bound:.6g} at budget {roomiest:.6g} "
-                       "(beyond it the ceiling binds every weight)")
-                if verdict == "proven insufficient":
-                    raise InfeasibleDesignError(
-                        f"target_risk = {target_risk:g} ({measure}) needs sigma_max <= {thr:.6g}, but {how}; no "
-                        "budget reaches it: add candidate edges, raise the ceiling or the spacing d, or lower the "
-                        "target")
-                raise SolverFailedError(
-                    f"target_risk = {target_risk:g} ({measure}) needs sigma_max <= {thr:.6g}; the best design found "
-                    f"at the largest useful budget {roomiest:.6g} has sigma_max = {r.sigma_max:.6g} and no "
-                    "certified bound rules the target out; try more random starts")
+                _unreachable(r, verdict, roomiest, what)
             nxt = min(b * factor, roomiest)
         factor *= factor
         r, verdict = probe(nxt)
-    hi, lo = b_ok, b_bad
-    # Bisection in log budget, the next point by regula falsi on log sigma (Illinois), kept inside the middle 80 %.
+    return b_bad, b_ok, best
+
+
+def _unreachable(r: RiskDesignResult, verdict: str, roomiest: float, what: str) -> None:
+    """Raise: proven out of reach (the bound at the largest useful budget), or not found."""
+    if verdict == "proven insufficient":
+        raise InfeasibleDesignError(
+            f"{what}, but the certified lower bound sigma >= {r.sigma_lower_bound:.6g} at budget {roomiest:.6g} "
+            "(beyond it the ceiling binds every weight); no budget reaches it: add candidate edges, raise the "
+            "ceiling or the spacing d, or lower the target")
+    raise SolverFailedError(
+        f"{what}; the best design found at the largest useful budget {roomiest:.6g} has sigma_max = "
+        f"{r.sigma_max:.6g} and no certified bound rules the target out; try more random starts")
+
+
+def _bisect(probe: _Prober, lo: float, hi: float, best: RiskDesignResult,
+            rtol: float) -> tuple[float, float, RiskDesignResult]:
+    """Shrink ``[lo, hi]`` below ``rtol``: bisection in log budget, the next point by regula falsi on log sigma
+    (Illinois), kept inside the middle 80 %."""
+    thr = probe.thr
     s_hi = math.log(best.sigma_max / thr)
-    s_lo = math.log(max(min(p.sigma_max for p in probes if p.budget == lo and p.sigma_max is not None), 1e-300) / thr) \
-        if lo > 0 else math.inf
+    s_lo = math.log(max(min(b.sigma_max for b in probe.probes if b.budget == lo and b.sigma_max is not None),
+                        1e-300) / thr) if lo > 0 else math.inf
     while hi - lo > rtol * hi:
         a, b = math.log(max(lo, 1e-300)), math.log(hi)
         t = s_lo / (s_lo - s_hi) if math.isfinite(s_lo) and s_lo > s_hi else 0.5
-        t = min(max(t, 0.1), 0.9)
-        mid = math.exp(a + t * (b - a))
+        mid = math.exp(a + min(max(t, 0.1), 0.9) * (b - a))
         r, verdict = probe(mid)
         val = math.log(max(r.sigma_max, 1e-300) / thr) if math.isfinite(r.sigma_max) else math.inf
         if verdict == "enough":
@@ -240,12 +270,7 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
         else:
             lo, s_lo = mid, val
             s_hi /= 2
-    proven_budgets = [p.budget for p in probes if p.verdict == "proven insufficient"]
-    proven = max(proven_budgets) if proven_budgets else None
-    if lower_bound and proven is not None:
-        proven = _raise_lower_end(spec, proven, lo, thr, best, solver, time_limit, probes)
-    return RiskBudgetResult(float(target_risk), measure, thr, hi, proven, best, tuple(probes),
-                            time.perf_counter() - start)
+    return lo, hi, best
 
 
 def _raise_lower_end(spec, proven: float, lo: float, thr: float, best: RiskDesignResult, solver, time_limit,
