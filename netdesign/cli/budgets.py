@@ -13,7 +13,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from netdesign.cli.design import check_candidates, design_options, header_name, write_output
+from netdesign.cli.common import write_output
+from netdesign.cli.design import check_candidates, design_options, header_name
 from netdesign.cli.study import add_engine_options, connect, sigterm_as_interrupt
 
 __all__ = ["format_budgets", "register"]

@@ -1,7 +1,8 @@
 """What the subcommands share: argument types, the platoon options, problem resolution, output.
 
-Every subcommand module imports this one and nothing else of the CLI, so the modules
-form a star around it and the entry point (:mod:`netdesign.cli.main`) imports them all.
+Every subcommand module imports this one; beyond it, ``budgets`` borrows the design options and
+``design`` hands ``--resilient`` to :mod:`netdesign.cli.resilient` (no import runs back), and the entry
+point (:mod:`netdesign.cli.main`) imports them all.
 """
 
 from __future__ import annotations
@@ -411,3 +412,24 @@ def estimate_gate(args: argparse.Namespace, what: str) -> Callable[[str, float],
         sys.stderr.flush()
 
     return gate
+
+
+def write_output(path: str, what: str, action) -> None:
+    """Run ``action(path)`` after creating missing directories; an OSError is one line naming ``what``."""
+    try:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)  # like --plot, --out creates missing directories
+        action(path)
+    except OSError as exc:
+        raise rc.InvalidParameterError(f"{what}: cannot write {path!r}: {exc.strerror or exc}") from None
+
+
+#: Rows of the designed weights a text report shows (the rest: ``--out FILE.csv``).
+_MAX_WEIGHT_ROWS = 40
+
+
+def weight_lines(edges: list[tuple[int, int, float]]) -> list[str]:
+    """The designed weights as a table, cut at ``_MAX_WEIGHT_ROWS`` rows."""
+    lines = [table(["u", "v", "weight"], [[u, v, w] for u, v, w in edges[:_MAX_WEIGHT_ROWS]])]
+    if len(edges) > _MAX_WEIGHT_ROWS:
+        lines.append(f"... {len(edges) - _MAX_WEIGHT_ROWS} more edges (write them all with --out FILE.csv)")
+    return lines

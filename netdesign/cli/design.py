@@ -21,11 +21,10 @@ import sys
 
 import numpy as np
 
-from netdesign.cli.common import add_long_run_options, num
+from netdesign.cli.common import add_long_run_options, num, weight_lines, write_output
 
-__all__ = ["design_options", "format_design", "format_risk_design", "register", "write_output"]
+__all__ = ["design_options", "format_design", "format_risk_design", "register"]
 
-_MAX_WEIGHT_ROWS = 40
 _REMEDY = "or a design with smaller sigma (a larger budget)"
 
 
@@ -105,18 +104,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_long_run_options(p)
     p.set_defaults(func=cmd_design)
 
-
-
-def write_output(path: str, what: str, action) -> None:
-    from pathlib import Path
-
-    import risk_core as rc
-
-    try:
-        Path(path).parent.mkdir(parents=True, exist_ok=True)  # like --plot, --out creates missing directories
-        action(path)
-    except OSError as exc:
-        raise rc.InvalidParameterError(f"{what}: cannot write {path!r}: {exc.strerror or exc}") from None
 
 
 def header_name(problem, args: argparse.Namespace) -> str:
@@ -290,16 +277,6 @@ def _robust_line(robust) -> str:
     return text + f" -> lambda_n <= {num(robust.value)}"
 
 
-def _weight_lines(edges: list[tuple[int, int, float]]) -> list[str]:
-    """The designed weights as a table, cut at ``_MAX_WEIGHT_ROWS`` rows."""
-    from netdesign.cli.common import table
-
-    lines = [table(["u", "v", "weight"], [[u, v, w] for u, v, w in edges[:_MAX_WEIGHT_ROWS]])]
-    if len(edges) > _MAX_WEIGHT_ROWS:
-        lines.append(f"... {len(edges) - _MAX_WEIGHT_ROWS} more edges (write them all with --out FILE.csv)")
-    return lines
-
-
 def format_risk_design(result, name: str = "", search=None) -> str:
     """Readable report of a :class:`netdesign.RiskDesignResult` (and of the budget search that found it)."""
     from netdesign.cli.common import _NAMES, _params_line, format_risk, table
@@ -349,7 +326,7 @@ def format_risk_design(result, name: str = "", search=None) -> str:
                  "-" if s.sigma_max is None else s.sigma_max, s.iterations, f"{s.seconds:.2f}"] for s in result.starts]
         lines += ["", "starts (exact sigma_max before and after the local search):",
                   table(["start", "sigma_max start", "sigma_max end", "iterations", "seconds"], rows)]
-    lines += ["", *_weight_lines(result.edge_list())]
+    lines += ["", *weight_lines(result.edge_list())]
     lines += ["", format_risk(result.risk, f"designed on {spec.label}", remedy=_REMEDY)]
     return "\n".join(lines)
 
@@ -393,6 +370,6 @@ def format_design(result, name: str = "") -> str:
                      f"{num(c.lambda_max, 10)}; {c.edges_used} edges used")
     for chk in c.failed():
         lines.append(f"FAILED check {chk.name}: {chk.detail}")
-    lines += ["", *_weight_lines(result.edge_list())]
+    lines += ["", *weight_lines(result.edge_list())]
     lines += ["", format_risk(c.risk, f"designed on {spec.label}", remedy=_REMEDY)]
     return "\n".join(lines)

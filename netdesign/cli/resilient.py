@@ -38,8 +38,7 @@ def check_resilient_options(args: argparse.Namespace, objective: str) -> None:
 def cmd_resilient(args: argparse.Namespace, problem, robust, name: str) -> int:
     """Run the resilient design of ``problem`` with the command-line overrides and print its report."""
     import risk_core as rc
-    from netdesign.cli.common import _emit
-    from netdesign.cli.design import write_output
+    from netdesign.cli.common import _emit, write_output
     from netdesign.design.from_problem import problem_settings
     from netdesign.design.resilient import minimize_resilient_risk
 
@@ -90,8 +89,7 @@ def _failure_text(f) -> str:
 
 def format_resilient_design(result, name: str = "") -> str:
     """Readable report of a :class:`netdesign.design.resilient.ResilientDesignResult`."""
-    from netdesign.cli.common import _params_line, table
-    from netdesign.cli.design import _weight_lines
+    from netdesign.cli.common import _params_line, table, weight_lines
     from netdesign.design.riskmin.result import CERTIFIED_GAP
 
     spec = result.spec
@@ -133,6 +131,6 @@ def format_resilient_design(result, name: str = "") -> str:
               [[f"{f.edge[0]}-{f.edge[1]}", f.weight, f.sigma_max, f.evar_max, "-" if f.worst_pair is None
                 else str(f.worst_pair)] for f in result.contingency.failures[:_FAILURE_ROWS]]),
         "",
-        *_weight_lines(result.edge_list()),
+        *weight_lines(result.edge_list()),
     ]
     return "\n".join(lines)

@@ -144,7 +144,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     for line in lines:
         sys.stderr.write(f"{line}\n")
     if args.plot is not None:
-        from netdesign.cli.design import write_output
+        from netdesign.cli.common import write_output
         from netdesign.plots.study import plot_study
 
         target = args.plot or str(Path(args.out) / "study.png")  # the folder was checked with --out
