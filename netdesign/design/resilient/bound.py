@@ -49,7 +49,7 @@ from netdesign.design.resilient.scenarios import (
     reduced_weights,
     scenario_spectra,
 )
-from netdesign.design.riskmin.bound_certificate import _min_affine
+from netdesign.design.riskmin.bound_certificate import _min_affine, best_over_gamma
 from netdesign.design.riskmin.lower_bound import risk_lower_bound
 from netdesign.design.spec import DesignSpec
 from risk_core.minorants import minorant_grid
@@ -248,18 +248,7 @@ def _minimum_with_ceiling(spec: DesignSpec, budget: float, w0: np.ndarray, const
     top = q[:, lam >= spec.ceiling * (1 - 1e-5)]
     if top.shape[1] == 0:
         return best
-    proj = top @ top.T
-    scale = float(np.abs(coef).max()) or 1.0
-
-    def bound(gamma: float) -> float:
-        return _min_affine(spec, budget, tangent, gamma * proj, None, 0.0, mu)
-
-    gammas = np.r_[0.0, np.geomspace(1e-6, 1e3, 46)] * scale
-    vals = np.array([bound(g) for g in gammas])
-    i = int(np.argmax(vals))
-    lo, hi = gammas[max(i - 1, 0)], gammas[min(i + 1, gammas.size - 1)]
-    res = scipy.optimize.minimize_scalar(lambda g: -bound(g), bounds=(lo, hi), method="bounded")
-    return max(best, float(vals[i]), -float(res.fun))
+    return max(best, best_over_gamma(spec, budget, tangent, top @ top.T, float(np.abs(coef).max()) or 1.0, mu))
 
 
 def _trivial(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectra, count: int,

@@ -121,9 +121,17 @@ def _certified_at(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.n
     top = q[:, lam >= spec.ceiling * (1 - 1e-5)]
     if top.shape[1] == 0:
         return best
-    proj = top @ top.T
     scale = float(np.abs(_edge_inner(spec, tangent[1]) + tangent[2]).max()) or 1.0
+    return max(best, best_over_gamma(spec, budget, tangent, top @ top.T, scale, mu))
 
+
+def best_over_gamma(spec: DesignSpec, budget: float, tangent: tuple, proj: np.ndarray, scale: float,
+                    mu: float) -> float:
+    """``max over gamma >= 0`` of the exact minimum of ``tangent`` with the ceiling multiplier ``gamma proj``.
+
+    The minimum is concave in ``gamma``: a log grid over ``scale * [1e-6, 1e3]``, then a bounded
+    refinement around the best node. Every value is a certified bound (any ``gamma >= 0`` is valid).
+    """
     def bound(gamma: float) -> float:
         return _min_affine(spec, budget, tangent, gamma * proj, None, 0.0, mu)
 
@@ -133,5 +141,5 @@ def _certified_at(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.n
     lo, hi = gammas[max(i - 1, 0)], gammas[min(i + 1, gammas.size - 1)]
     res = scipy.optimize.minimize_scalar(lambda g: -bound(g), bounds=(lo, hi), method="bounded",
                                          options={"xatol": 1e-10 * max(hi, 1e-300)})
-    return max(best, float(vals[i]), -float(res.fun))
+    return max(float(vals[i]), -float(res.fun))
 
