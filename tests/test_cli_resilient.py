@@ -1,32 +1,17 @@
 """CLI of the resilient design: netdesign design --resilient 1 (text, JSON, exit codes) and budgets --resilient 1."""
 
-import json
-
 import numpy as np
 import pytest
+from helpers import run_cli, strict_json
 
 import risk_core as rc
-from netdesign.cli import main
 
 
-def run(capsys, *argv):
-    code = main(list(argv))
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def _strict(text):
-    def reject(token):
-        raise ValueError(f"non-strict JSON token {token}")
-    return json.loads(text, parse_constant=reject)
-
-
-@pytest.mark.slow
 @pytest.mark.slow
 def test_design_resilient_json_keys_and_exact_values(capsys):
-    code, out, err = run(capsys, "design", "--candidates", "cycle:5", "--budget", "10", "--resilient", "1", "--json")
+    code, out, err = run_cli(capsys, "design", "--candidates", "cycle:5", "--budget", "10", "--resilient", "1", "--json")
     assert code == 0, err
-    data = _strict(out)
+    data = strict_json(out)
     for key in ("sigma_max", "sigma_max_after_failure", "worst_failure", "lower_bound", "gap",
                 "price_of_resilience", "riskmin_worst_failure", "failures", "delay_margin"):
         assert key in data
@@ -42,7 +27,7 @@ def test_design_resilient_json_keys_and_exact_values(capsys):
 
 @pytest.mark.slow
 def test_design_resilient_text(capsys):
-    code, out, err = run(capsys, "design", "--candidates", "cycle:5", "--budget", "10", "--resilient", "1")
+    code, out, err = run_cli(capsys, "design", "--candidates", "cycle:5", "--budget", "10", "--resilient", "1")
     assert code == 0, err
     assert "sigma_max_after_failure = " in out and "price of resilience = " in out
     assert "certified lower bound on the optimal worst over all scenarios" in out
@@ -57,19 +42,19 @@ def test_design_resilient_text(capsys):
     (("--resilient", "1", "--random-starts", "2"), "--random-starts"),
 ])
 def test_design_resilient_bad_input_exit_2(capsys, argv, what):
-    code, out, err = run(capsys, "design", "--candidates", "cycle:5", "--budget", "10", *argv)
+    code, out, err = run_cli(capsys, "design", "--candidates", "cycle:5", "--budget", "10", *argv)
     assert code == 2 and out == ""
     assert what in err and err.count("\n") == 1
 
 
 def test_design_resilient_with_a_target_is_refused(capsys):
-    code, out, err = run(capsys, "design", "--candidates", "cycle:5", "--target-risk", "1", "--resilient", "1")
+    code, out, err = run_cli(capsys, "design", "--candidates", "cycle:5", "--target-risk", "1", "--resilient", "1")
     assert code == 2 and out == ""
     assert "--target-risk" in err and err.count("\n") == 1
 
 
 def test_design_resilient_bridge_is_infeasible(capsys):
-    code, out, err = run(capsys, "design", "--candidates", "band:6:1", "--budget", "10", "--resilient", "1")
+    code, out, err = run_cli(capsys, "design", "--candidates", "band:6:1", "--budget", "10", "--resilient", "1")
     assert code == 1 and out == ""
     assert "bridge" in err and "(0, 1)" in err and err.count("\n") == 1
 
@@ -107,19 +92,19 @@ def test_compare_budgets_resilient_bridge_before_any_design():
 
 
 def test_budgets_cli_resilient_exit_codes(capsys):
-    code, out, err = run(capsys, "budgets", "--candidates", "cycle:5", "--budgets", "10", "--resilient", "2")
+    code, out, err = run_cli(capsys, "budgets", "--candidates", "cycle:5", "--budgets", "10", "--resilient", "2")
     assert code == 2 and "--resilient must be 1" in err and err.count("\n") == 1
-    code, out, err = run(capsys, "budgets", "--candidates", "cycle:5", "--budgets", "10", "--resilient", "1",
+    code, out, err = run_cli(capsys, "budgets", "--candidates", "cycle:5", "--budgets", "10", "--resilient", "1",
                          "--objectives", "lambda2,uniform")
     assert code == 2 and "add risk" in err
 
 
 @pytest.mark.slow
 def test_budgets_cli_resilient_json(capsys):
-    code, out, err = run(capsys, "budgets", "--candidates", "cycle:5", "--budgets", "10", "--resilient", "1",
+    code, out, err = run_cli(capsys, "budgets", "--candidates", "cycle:5", "--budgets", "10", "--resilient", "1",
                          "--random-starts", "0", "--json")
     assert code == 0, err
-    row = _strict(out)["rows"][0]
+    row = strict_json(out)["rows"][0]
     for key in ("resilient_sigma_after_failure", "resilient_lower", "resilient_gap", "price_of_resilience",
                 "risk_sigma_after_failure", "resilient_status"):
         assert row[key] is not None
@@ -135,7 +120,7 @@ def test_resilient_design_refuses_a_long_estimate_before_it_starts(capsys):
 
     assert estimate_resilient_seconds(make_spec("band:40:4"), 160.0) > 2.0
     t0 = time.perf_counter()
-    code, out, err = run(capsys, "design", "--resilient", "1", "--candidates", "band:40:4", "--budget", "160",
+    code, out, err = run_cli(capsys, "design", "--resilient", "1", "--candidates", "band:40:4", "--budget", "160",
                          "--time-limit", "1")
     assert time.perf_counter() - t0 < 20
     assert code == 2 and out == "" and err.count("\n") == 1

@@ -1,64 +1,50 @@
 """CLI of the robustness options: risk --failures / --weight-error, stability --graph, design --min-delay-margin."""
 
-import json
-
 import pytest
+from helpers import run_cli, strict_json
 
 import risk_core as rc
-from netdesign.cli import main
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-def _strict(text):
-    def reject(token):
-        raise ValueError(f"non-strict JSON token {token}")
-    return json.loads(text, parse_constant=reject)
 
 
 def test_risk_reports_the_delay_margin(capsys):
-    code, out, _ = run(capsys, "risk", "--json")
+    code, out, _ = run_cli(capsys, "risk", "--json")
     assert code == 0
-    data = _strict(out)
+    data = strict_json(out)
     assert data["delay_margin"]["tau_max"] == pytest.approx(rc.delay_margin("pcycle:11:4").tau_max, rel=1e-12)
-    code, out, _ = run(capsys, "risk")
+    code, out, _ = run_cli(capsys, "risk")
     assert "delay margin: tau_max = 0.244215" in out
 
 
 def test_risk_failures_json(capsys):
-    code, out, err = run(capsys, "risk", "--graph", "band:9:2", "--failures", "1", "--json")
+    code, out, err = run_cli(capsys, "risk", "--graph", "band:9:2", "--failures", "1", "--json")
     assert code == 0, err
-    data = _strict(out)
+    data = strict_json(out)
     ref = rc.contingency("band:9:2")
     assert len(data["failures"]) == len(ref.failures) == 15
     assert [f["edge"] for f in data["failures"]] == [list(f.edge) for f in ref.failures]
     assert data["worst_failure"] == data["failures"][0]
     assert set(data["failures"][0]) >= {"edge", "sigma_max", "evar_max", "note"}
-    code, out, err = run(capsys, "risk", "--graph", "path:4", "--failures", "1")
+    code, out, err = run_cli(capsys, "risk", "--graph", "path:4", "--failures", "1")
     assert code == 0 and "bridge" in out
 
 
 @pytest.mark.slow
 def test_risk_weight_error_json(capsys):
-    code, out, err = run(capsys, "risk", "--graph", "band:7:2", "--weight-error", "0.2", "--weight-draws", "20",
+    code, out, err = run_cli(capsys, "risk", "--graph", "band:7:2", "--weight-error", "0.2", "--weight-draws", "20",
                          "--json")
     assert code == 0, err
-    w = _strict(out)["weight_error"]
+    w = strict_json(out)["weight_error"]
     assert w["robustly_stable"] is True
     assert w["worst_case_sigma_found"] <= w["worst_case_sigma_upper"]
     assert w["monte_carlo"]["draws"] == 20
 
 
 def test_stability_graph_gives_the_margin(capsys):
-    code, out, err = run(capsys, "stability", "--graph", "complete:11", "--json")
+    code, out, err = run_cli(capsys, "stability", "--graph", "complete:11", "--json")
     assert code == 0, err
-    data = _strict(out)
+    data = strict_json(out)
     assert data["delay_margin"]["tau_max"] == pytest.approx(rc.mode_delay_margin(11.0, 1 / 3), rel=1e-12)
-    code, out, err = run(capsys, "stability", "--graph", "cycle:5", "--beta", "2", "--tau", "0.1")
+    code, out, err = run_cli(capsys, "stability", "--graph", "cycle:5", "--beta", "2", "--tau", "0.1")
     assert code == 0 and "delay margin" in out
 
 
@@ -76,23 +62,23 @@ def test_stability_graph_gives_the_margin(capsys):
     (("stability", "--graph", ""), "--graph"),
 ])
 def test_bad_input_is_one_line(capsys, argv, needle):
-    code, _, err = run(capsys, *argv)
+    code, _, err = run_cli(capsys, *argv)
     assert code == 2
     assert needle in err and err.count("\n") == 1 and "Traceback" not in err
 
 
 def test_design_min_delay_margin_binds(capsys):
-    code, out, err = run(capsys, "design", "--objective", "lambda2", "--candidates", "band:8:2", "--budget", "12",
+    code, out, err = run_cli(capsys, "design", "--objective", "lambda2", "--candidates", "band:8:2", "--budget", "12",
                          "--min-delay-margin", "0.4", "--weight-error", "0.1", "--json")
     assert code == 0, err
-    data = _strict(out)
+    data = strict_json(out)
     c = data["ceiling_constraints"]
     assert c["binding"] == "delay_margin" and c["weight_error"] == 0.1
     assert c["value"] == pytest.approx(rc.stability_ceiling(1 / 3, 0.4) / 1.1, rel=1e-12)
     lam_n = data["delay_margin"]["lambda_max"]
     assert lam_n <= c["value"] * (1 + 1e-6)
     assert rc.mode_delay_margin(1.1 * lam_n, 1 / 3) >= 0.4 * (1 - 1e-6)  # margin kept under every weight error
-    code, out, err = run(capsys, "design", "--min-delay-margin", "3.5")
+    code, out, err = run_cli(capsys, "design", "--min-delay-margin", "3.5")
     assert code == 1 and "infeasible" in err
 
 
@@ -104,10 +90,10 @@ def test_degenerate_networks_give_strict_json(capsys, tmp_path, graph):
         argv = ["--graph", str(path)]
     else:
         argv = ["--graph", "complete:5", "--weights", "40"]  # lambda_n = 200 above the ceiling 156.9
-    code, out, err = run(capsys, "risk", *argv, "--failures", "1", "--weight-error", "0.1", "--weight-draws", "4",
+    code, out, err = run_cli(capsys, "risk", *argv, "--failures", "1", "--weight-error", "0.1", "--weight-draws", "4",
                          "--json")
     assert code == 0, err
-    data = _strict(out)
+    data = strict_json(out)
     assert data["delay_margin"]["stable_at_tau"] is False
     assert data["weight_error"]["robustly_stable"] is False
     assert data["weight_error"]["worst_case_sigma_upper"] == "inf"

@@ -11,6 +11,7 @@ import itertools
 
 import numpy as np
 import pytest
+from helpers import random_feasible
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -23,15 +24,6 @@ from netdesign.exceptions import InfeasibleDesignError
 from risk_core.minorants import fit_minorant, minorant_grid, prove_minorant, small_s1_lower_bound
 
 PARAMS = rc.PlatoonParameters()
-
-
-def _random_feasible(spec, budget, rng):
-    """Random free weights: Dirichlet share of a random fraction of the budget, scaled into the ceiling."""
-    w = rng.dirichlet(np.full(spec.m, 0.5)) * (budget - spec.fixed_sum) * rng.uniform(0.3, 1.0)
-    top = np.linalg.eigvalsh(spec.laplacian(w))[-1]
-    if top > spec.ceiling:
-        w *= spec.ceiling / top * (1 - 1e-9)
-    return w
 
 
 def _sigma(spec, w):
@@ -64,7 +56,7 @@ def test_proven_minorant_below_f_on_dense_random_points(ceiling):
     spec = make_spec("band:12:3", ceiling=ceiling)
     grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
     rng = np.random.default_rng(7)
-    w = _random_feasible(spec, 30.0, rng)
+    w = random_feasible(spec, 30.0, rng)
     lam, q = np.linalg.eigh(spec.laplacian(w))
     poles = rb._pole_family(lam, spec.ceiling, 10)
     lam_points = np.r_[10 ** rng.uniform(-12, np.log10(spec.ceiling), 20000),
@@ -120,7 +112,7 @@ def test_bound_is_certified_and_below_uniform(band, band_bound):
 @given(seed=st.integers(0, 2**32 - 1))
 def test_bound_below_sigma_max_of_random_feasible_designs(band, band_bound, seed):
     spec, budget = band
-    w = _random_feasible(spec, budget, np.random.default_rng(seed))
+    w = random_feasible(spec, budget, np.random.default_rng(seed))
     assert band_bound.value <= _sigma(spec, w).max()
 
 
@@ -131,7 +123,7 @@ def test_mean_bound_below_sum_of_variances(band):
     assert r.status == "certified" and r.objective == "mean"
     rng = np.random.default_rng(3)
     for _ in range(50):
-        w = _random_feasible(spec, budget, rng)
+        w = random_feasible(spec, budget, rng)
         assert r.value <= float(np.sum(_sigma(spec, w) ** 2))
     assert r.value <= r.reference_sigma_max
 
@@ -185,12 +177,12 @@ def test_certificate_is_valid_for_any_dual_point(band):
     rows = rb._pair_rows(spec, w0, grid, poles)
     rows.append(rb._aggregate_row(spec, w0, rng.dirichlet(np.ones(spec.n - 1)), grid, poles, ell))
     c1 = rc.variance_constant(tau=PARAMS.tau, g=PARAMS.g)
-    upper = min(_sigma(spec, _random_feasible(spec, budget, rng)).max() for _ in range(20))
+    upper = min(_sigma(spec, random_feasible(spec, budget, rng)).max() for _ in range(20))
     upper = min(upper, _sigma(spec, w0).max())
     n = spec.n
     for _ in range(20):
         pi = rng.dirichlet(np.ones(len(rows)))
-        w_at = _random_feasible(spec, budget, rng)
+        w_at = random_feasible(spec, budget, rng)
         y = rng.normal(size=(n, n))
         y = y @ y.T * rng.uniform(0, 1e3)
         zl = rng.normal(size=(n, n))
@@ -205,7 +197,7 @@ def test_aggregate_row_is_below_the_weighted_variance(band):
     grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
     rng = np.random.default_rng(5)
     c1 = rc.variance_constant(tau=PARAMS.tau, g=PARAMS.g)
-    w0 = _random_feasible(spec, budget, rng)
+    w0 = random_feasible(spec, budget, rng)
     lam0 = np.linalg.eigvalsh(spec.laplacian(w0))
     poles = rb._pole_family(lam0, spec.ceiling, 6)
     p = rng.dirichlet(np.ones(spec.n - 1))
@@ -214,7 +206,7 @@ def test_aggregate_row_is_below_the_weighted_variance(band):
     assert rb._row_values(spec, w0, [row], poles, 1.0)[0] <= p @ _sigma(spec, w0) ** 2 / c1
     checked = 0
     for _ in range(100):
-        w = _random_feasible(spec, budget, rng)
+        w = random_feasible(spec, budget, rng)
         if np.linalg.eigvalsh(spec.laplacian(w))[1] < ell:
             continue
         checked += 1
@@ -258,7 +250,7 @@ def test_proven_sqrt_minorant_squared_below_f():
     spec = make_spec("band:12:3")
     grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
     rng = np.random.default_rng(8)
-    w = _random_feasible(spec, 30.0, rng)
+    w = random_feasible(spec, 30.0, rng)
     lam = np.linalg.eigvalsh(spec.laplacian(w))
     poles = rb._pole_family(lam, spec.ceiling, 6)
     ell = 0.25 * lam[1]
@@ -355,7 +347,7 @@ def test_eigenbasis_tangent_equals_the_inverse_formula(band):
     """Any rows (the algebra does not care whether they bound anything): random V orthogonal to 1, a >= 0."""
     spec, budget = band
     rng = np.random.default_rng(21)
-    lam0 = np.linalg.eigvalsh(spec.laplacian(_random_feasible(spec, budget, rng)))
+    lam0 = np.linalg.eigvalsh(spec.laplacian(random_feasible(spec, budget, rng)))
     poles = rb._pole_family(lam0, spec.ceiling, 6)
     rows = []
     for r in (1, 3, spec.n - 1):
@@ -363,7 +355,7 @@ def test_eigenbasis_tangent_equals_the_inverse_formula(band):
         vz -= vz.mean(axis=0)
         rows.append(rb._Row(-1, float(rng.normal()), rng.normal(size=spec.m), rng.uniform(0, 1, poles.size), vz))
     for _ in range(5):
-        pi, w_at, mu = rng.dirichlet(np.ones(len(rows))), _random_feasible(spec, budget, rng), rng.uniform(0.1, 10)
+        pi, w_at, mu = rng.dirichlet(np.ones(len(rows))), random_feasible(spec, budget, rng), rng.uniform(0.1, 10)
         got, ref = rb._tangent(spec, rows, poles, mu, pi, w_at), _naive_tangent(spec, rows, poles, mu, pi, w_at)
         np.testing.assert_allclose(got[0], ref[0], rtol=1e-10)
         np.testing.assert_allclose(got[1], ref[1], rtol=1e-9, atol=1e-9 * np.abs(ref[1]).max())
@@ -398,7 +390,7 @@ def test_scalable_multipliers_match_the_full_nnls_at_a_local_optimum(band, band_
     spec, budget, w, _ = band_local  # every pair is active there: the restriction keeps them all
     np.testing.assert_allclose(kkt_pair_weights(spec, w, budget), _nnls_pair_weights(spec, w, budget), atol=1e-6)
     spec, budget = band  # far from KKT: a valid point of the simplex, every pair weighted
-    p = kkt_pair_weights(spec, _random_feasible(spec, budget, np.random.default_rng(0)), budget)
+    p = kkt_pair_weights(spec, random_feasible(spec, budget, np.random.default_rng(0)), budget)
     assert p.shape == (spec.n - 1,) and np.all(p > 0) and p.sum() == pytest.approx(1.0, rel=1e-12)
 
 
@@ -448,7 +440,7 @@ def spread_bound(request):
 def test_spread_bound_below_random_feasible_designs(spread_bound, seed):
     spec, budget, r = spread_bound
     assert r.status == "certified"
-    w = _random_feasible(spec, budget, np.random.default_rng(seed))
+    w = random_feasible(spec, budget, np.random.default_rng(seed))
     assert r.value <= _sigma(spec, w).max()
 
 
@@ -461,7 +453,7 @@ def test_tangent_optimal_row_is_below_the_weighted_variance():
     grid = minorant_grid(PARAMS.tau, PARAMS.beta, spec.ceiling)
     c1 = rc.variance_constant(tau=PARAMS.tau, g=PARAMS.g)
     rng = np.random.default_rng(6)
-    w0 = _random_feasible(spec, budget, rng)
+    w0 = random_feasible(spec, budget, rng)
     lam0 = np.linalg.eigvalsh(spec.laplacian(w0))
     poles, ell = rb._pole_family(lam0, spec.ceiling, 6), 0.25 * lam0[1]
     p = rng.dirichlet(np.ones(spec.n - 1))
@@ -474,7 +466,7 @@ def test_tangent_optimal_row_is_below_the_weighted_variance():
     assert at0[0] <= p @ _sigma(spec, w0) ** 2 / c1
     checked = 0
     for _ in range(60):
-        w = _random_feasible(spec, budget, rng)
+        w = random_feasible(spec, budget, rng)
         if np.linalg.eigvalsh(spec.laplacian(w))[1] < ell:
             continue
         checked += 1

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import random_feasible
 
 import risk_core as rc
 from netdesign.design.certify import _min_over_nu
@@ -24,14 +25,6 @@ from netdesign.design.spec import make_spec
 from risk_core.minorants import minorant_grid
 
 PARAMS = rc.PlatoonParameters()
-
-
-def _random_feasible(spec, budget, rng):
-    w = rng.dirichlet(np.full(spec.m, 0.5)) * (budget - spec.fixed_sum) * rng.uniform(0.3, 1.0)
-    top = np.linalg.eigvalsh(spec.laplacian(w))[-1]
-    if top > spec.ceiling:
-        w *= spec.ceiling / top * (1 - 1e-9)
-    return w
 
 
 def _sigma2(spec, w):
@@ -63,7 +56,7 @@ def test_certificate_is_below_the_rows_and_the_weighted_variance_of_random_desig
     checked = 0
     for t in range(200):  # random feasible designs, and designs near the minimiser (where the bound is tight)
         if t % 2:
-            w = _random_feasible(spec, budget, rng)
+            w = random_feasible(spec, budget, rng)
         else:
             w = w_min * np.exp(rng.normal(0.0, 0.3, spec.m))
             w *= (budget - spec.fixed_sum) / w.sum() * rng.uniform(0.9, 1.0)
@@ -103,7 +96,7 @@ def test_complete_graph_symmetric_row_is_minimised_at_uniform_weights():
     lam = 2.0 * budget / (n - 1)
     assert lam < spec.ceiling
     exact = float(np.sum(a * (n - 1) / (lam + poles)))
-    start = _random_feasible(spec, budget, np.random.default_rng(2))
+    start = random_feasible(spec, budget, np.random.default_rng(2))
     value, w = certified_minimum(spec, budget, [row], poles, 1.0, start)
     assert value <= exact * (1 + 1e-12)
     assert value == pytest.approx(exact, rel=1e-6)

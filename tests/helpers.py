@@ -1,0 +1,32 @@
+"""Helpers shared by several test modules (``tests/`` is on ``sys.path``, see ``conftest.py``)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from netdesign.cli import main
+
+
+def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
+    """``netdesign ARGV`` in-process: exit code, stdout, stderr."""
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def strict_json(text: str):
+    """``json.loads`` that refuses NaN and Infinity (the CLI promises strict JSON)."""
+    def reject(token):
+        raise ValueError(f"non-strict JSON token {token}")
+    return json.loads(text, parse_constant=reject)
+
+
+def random_feasible(spec, budget: float, rng: np.random.Generator) -> np.ndarray:
+    """Random free weights: Dirichlet share of a random fraction of the budget, scaled into the ceiling."""
+    w = rng.dirichlet(np.full(spec.m, 0.5)) * (budget - spec.fixed_sum) * rng.uniform(0.3, 1.0)
+    top = np.linalg.eigvalsh(spec.laplacian(w))[-1]
+    if top > spec.ceiling:
+        w *= spec.ceiling / top * (1 - 1e-9)
+    return w
