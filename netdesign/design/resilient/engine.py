@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from netdesign.design.resilient.scenarios import Scenario, ScenarioSpectra, scenario_spectra
-from netdesign.design.riskmin.smooth import lbfgsb
+from netdesign.design.riskmin.smooth import ceiling_continuation, lbfgsb
 from netdesign.design.riskmin.uniform import into_ceiling
 from netdesign.design.spec import DesignSpec
 
@@ -38,7 +38,6 @@ __all__ = ["TEMPERATURES", "ResilientModel", "ResilientPoint", "descend"]
 
 #: Temperatures of the log-sum-exp stages, relative to the largest variance at the stage's start.
 TEMPERATURES = (1e1, 1e2, 1e3, 1e4)
-_RHO_CEILING = 10.0
 _RHO_BUDGET = 1e3
 
 
@@ -118,13 +117,7 @@ class _Smoothed:
         phi = vmax + math.log(float(e.sum())) / self.t
         grad = ss.weighted_gradient(spec, e / e.sum()) / self.v0
         if top > spec.ceiling:
-            vec = top_vec[1][:, -1]
-            d2 = (vec[spec.edges[:, 0]] - vec[spec.edges[:, 1]]) ** 2
-            alpha = spec.ceiling * (1 - 1e-12) / top
-            grad = alpha * grad - float(grad @ (w - spec.lower)) * alpha / top * d2
-            excess = top / spec.ceiling - 1.0
-            phi += 0.5 * _RHO_CEILING * excess**2
-            grad = grad + _RHO_CEILING * excess * d2 / spec.ceiling
+            phi, grad = ceiling_continuation(spec, w, top, top_vec[1][:, -1], phi, grad)
         if model.scaled:
             a = np.exp(np.clip(x - x.max(), -700.0, 0.0))
             total = float(a.sum())

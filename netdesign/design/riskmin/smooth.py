@@ -161,14 +161,7 @@ class _Lagrangian:
         phi, grad = self._smooth(ps)
         top = float(ps_w.eigenvalues[-1])
         if top > spec.ceiling:  # the continuation above the ceiling (class notes)
-            w = self.weights(x)
-            vec = ps_w.eigenvectors[:, -1]
-            d2 = (vec[spec.edges[:, 0]] - vec[spec.edges[:, 1]]) ** 2
-            alpha = spec.ceiling * (1 - 1e-12) / top
-            grad = alpha * grad - float(grad @ (w - spec.lower)) * alpha / top * d2
-            excess = top / spec.ceiling - 1.0
-            phi += 0.5 * _RHO_CEILING * excess**2
-            grad = grad + _RHO_CEILING * excess * d2 / spec.ceiling
+            phi, grad = ceiling_continuation(spec, self.weights(x), top, ps_w.eigenvectors[:, -1], phi, grad)
         if self.scaled:  # chain rule through w = lower + R a / sum(a), a = exp(T x)
             a = self._a(x)
             total = float(a.sum())
@@ -187,6 +180,21 @@ class _Lagrangian:
             return 0.0
         room = self.model.budget - self.model.spec.fixed_sum
         return (float(x.sum()) * self.model.unit - room) / room
+
+
+def ceiling_continuation(spec: DesignSpec, w: np.ndarray, top: float, vec: np.ndarray, phi: float,
+                         grad: np.ndarray) -> tuple[float, np.ndarray]:
+    """``phi`` and its gradient in ``w`` continued above the ceiling (``lambda_n(L(w)) = top > C``).
+
+    ``phi`` and ``grad`` are taken at ``w~ = lower + alpha (w - lower)``, ``alpha = C (1 - 1e-12) / top``
+    (on the ceiling); the chain rule through ``alpha`` (``d top / d w_e = (vec_u - vec_v)^2``) and the
+    penalty ``_RHO_CEILING / 2 (top / C - 1)^2`` are added.
+    """
+    d2 = (vec[spec.edges[:, 0]] - vec[spec.edges[:, 1]]) ** 2
+    alpha = spec.ceiling * (1 - 1e-12) / top
+    grad = alpha * grad - float(grad @ (w - spec.lower)) * alpha / top * d2
+    excess = top / spec.ceiling - 1.0
+    return phi + 0.5 * _RHO_CEILING * excess**2, grad + _RHO_CEILING * excess * d2 / spec.ceiling
 
 
 def lbfgsb(fun: Callable[[np.ndarray], tuple[float, np.ndarray]], x0: np.ndarray, bounds: list | None, maxiter: int,
