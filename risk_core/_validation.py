@@ -11,10 +11,24 @@ import numpy as np
 from risk_core.exceptions import InvalidParameterError
 
 
+class _Shown(str):
+    """Text that a message shows as it is (its ``repr`` has no quotes)."""
+
+    def __repr__(self) -> str:
+        return str(self)
+
+
 def _plain(value: object) -> object:
-    """``value`` with numpy scalars turned into Python ones, so that messages show ``-1.0``, not ``np.float64(-1.0)``."""
+    """``value`` as a message shows it: numpy scalars as Python ones (``-1.0``, not ``np.float64(-1.0)``), arrays
+    on one line (``array of shape (2, 2)``; numpy's repr of a matrix spans lines), huge integers by their size."""
     if isinstance(value, np.generic):
         return value.item()
+    if isinstance(value, np.ndarray):
+        if value.size <= 6 and value.ndim <= 1:
+            return _Shown(f"array({value.tolist()!r})")
+        return _Shown(f"array of shape {value.shape} and dtype {value.dtype}")
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10 ** 30:
+        return _Shown(f"an integer of {len(str(abs(value)))} digits")
     return value
 
 
@@ -22,7 +36,10 @@ def check_real(name: str, value: object) -> float:
     """Return ``value`` as a finite float or raise naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
         raise InvalidParameterError(f"{name} must be a real number, got {_plain(value)!r}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an int beyond floating point (10**400)
+        x = math.inf
     if not math.isfinite(x):
         raise InvalidParameterError(f"{name} must be finite, got {_plain(value)!r}")
     return x
@@ -60,6 +77,30 @@ def check_c(value: object, name: str = "c") -> float:
     return x
 
 
+def check_count(name: str, value: object, low: int = 0) -> int:
+    """Return ``value`` as an int ``>= low`` (a Python or numpy integer; not a bool, not a float)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise InvalidParameterError(f"{name} must be an integer >= {low}, got {_plain(value)!r}")
+    return int(value)
+
+
+def check_seed(seed: object, name: str = "seed") -> int | None:
+    """A seed for :func:`numpy.random.default_rng`: an integer >= 0, or None (fresh entropy)."""
+    return None if seed is None else check_count(name, seed, 0)
+
+
+def check_path(name: str, value: object) -> str:
+    """A file path: a non-empty ``str`` or ``os.PathLike`` (not an int, which ``open`` takes for a file descriptor)."""
+    import os
+
+    if isinstance(value, os.PathLike):
+        value = os.fspath(value)
+    if not isinstance(value, str) or not value.strip():
+        raise InvalidParameterError(f"{name} must be a file path (a non-empty str or os.PathLike), got "
+                                    f"{_short(value)!r}")
+    return value
+
+
 def check_platoon(*, tau: object, beta: object, g: object) -> tuple[float, float, float]:
     """Validate the dynamics parameters shared by every platoon computation."""
     return check_positive("tau", tau), check_positive("beta", beta), check_positive("g", g)
@@ -70,7 +111,10 @@ def check_array(name: str, value: object, *, ndim: int | None = None) -> np.ndar
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise InvalidParameterError(f"{name} must be numeric, got {_plain(value)!r}") from None
+        raise InvalidParameterError(f"{name} must be numeric, got {_short(value)!r}") from None
+    except OverflowError:
+        raise InvalidParameterError(f"{name} must contain only finite numbers, got an integer beyond floating "
+                                    "point") from None
     if ndim is not None and arr.ndim != ndim:
         raise InvalidParameterError(f"{name} must be {ndim}-dimensional, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):

@@ -18,7 +18,7 @@ from functools import lru_cache
 import numpy as np
 
 from risk_core._roots import brentq
-from risk_core._validation import check_array, check_positive
+from risk_core._validation import check_array, check_positive, check_real
 from risk_core.exceptions import InvalidParameterError
 from risk_core.stability import stability_limit_s1, stability_limit_s1_array
 
@@ -308,6 +308,7 @@ def delay_integral_and_derivative(s1: np.ndarray, s2: np.ndarray | float) -> tup
     outside S.
     """
     flat1, flat2, shape, ok, precise = _prepare(s1, s2)
+    _check_representable(flat1[ok], flat2[ok])
     val = np.full(flat1.shape, np.inf)
     der = np.full(flat1.shape, np.nan)
     if ok.any():
@@ -343,7 +344,7 @@ def monotone_ceiling_s1(s2: float) -> tuple[float, float]:
     >>> round(s1, 4), round(f_min, 2)
     (1.514, 443.41)
     """
-    return _monotone_ceiling_s1(float(s2))
+    return _monotone_ceiling_s1(check_real("s2", s2))
 
 
 @lru_cache(maxsize=64)

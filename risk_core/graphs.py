@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from risk_core._limits import check_memory, format_bytes
-from risk_core._validation import _plain, _short, parse_integer, parse_number
+from risk_core._validation import _plain, _short, check_real, check_seed, parse_integer, parse_number
 from risk_core.exceptions import GraphError, InvalidParameterError, ProblemFileError
 
 if TYPE_CHECKING:
@@ -402,9 +402,13 @@ def with_random_weights(graph: PlatoonGraph, low: float = 0.8, high: float = 1.2
     >>> bool(((g.weights >= 0.8) & (g.weights <= 1.2)).all()), len(g.weights)
     (True, 3)
     """
-    if not (math.isfinite(low) and math.isfinite(high) and 0 < low <= high):
+    try:
+        ok = 0 < check_real("low", low) <= check_real("high", high)
+    except InvalidParameterError:
+        ok = False
+    if not ok:
         raise GraphError(f"random weights need 0 < low <= high, finite; got low={_plain(low)!r}, high={_plain(high)!r}")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_seed(seed))
     return PlatoonGraph(graph.n, graph.edges.copy(), rng.uniform(low, high, size=len(graph.weights)))
 
 

@@ -12,7 +12,7 @@ from typing import Literal
 
 import numpy as np
 
-from risk_core._validation import check_c, check_eps, check_positive
+from risk_core._validation import _short, check_c, check_eps, check_positive
 from risk_core.exceptions import InvalidParameterError
 
 __all__ = [
@@ -46,7 +46,13 @@ def risk_from_threshold(t: np.ndarray | float, *, d: float, c: float) -> np.ndar
     >>> [float(risk_from_threshold(t, d=1.01, c=1.21)) for t in (0.9, 0.5, -0.1)]  # safe, d/t - c, none
     [0.0, 0.81, inf]
     """
-    t = np.asarray(t, dtype=float)
+    d, c = check_positive("d", d), check_c(c)
+    try:
+        t = np.asarray(t, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidParameterError(f"t must be numeric (thresholds on the distance), got {_short(t)!r}") from None
+    if np.any(np.isnan(t)):
+        raise InvalidParameterError("t must not contain NaN (a threshold is a number, -inf or +inf)")
     with np.errstate(divide="ignore", invalid="ignore"):
         out = np.where(t >= d / c, 0.0, np.where(t > 0, d / np.where(t > 0, t, 1.0) - c, np.inf))
     return float(out) if out.ndim == 0 else out
@@ -87,22 +93,28 @@ def threshold(measure: str, sigma: np.ndarray | float, *, d: float, eps: float) 
     0.580807
     """
     k = measure_factor(measure, eps)
-    sigma = np.asarray(sigma, dtype=float)
+    d = check_positive("d", d)
+    sigma = _sigma_array(sigma)
     with np.errstate(invalid="ignore"):
         t = np.where(np.isinf(sigma), -np.inf if k > 0 else np.inf, d - k * np.where(np.isinf(sigma), 0.0, sigma))
     return float(t) if t.ndim == 0 else t
 
 
+def _sigma_array(sigma: object) -> np.ndarray:
+    """Standard deviations as a float array: >= 0, ``inf`` allowed (an unstable pair), no NaN."""
+    try:
+        sig = np.asarray(sigma, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidParameterError(f"sigma must be numeric (standard deviations >= 0), got {_short(sigma)!r}") from None
+    if np.any(np.isnan(sig)) or np.any(sig < 0):
+        raise InvalidParameterError("sigma must be >= 0 (inf allowed for an unstable or disconnected pair), got NaN or negative")
+    return sig
+
+
 def _gaussian_risk(measure: Measure, sigma, d, c, eps):
     d = check_positive("d", d)
     c = check_c(c)
-    try:
-        sig = np.asarray(sigma, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"sigma must be numeric (standard deviations >= 0), got {sigma!r}") from None
-    if np.any(np.isnan(sig)) or np.any(sig < 0):
-        raise InvalidParameterError("sigma must be >= 0 (inf allowed for an unstable or disconnected pair), got NaN or negative")
-    return risk_from_threshold(threshold(measure, sig, d=d, eps=eps), d=d, c=c)
+    return risk_from_threshold(threshold(measure, _sigma_array(sigma), d=d, eps=eps), d=d, c=c)
 
 
 def var(sigma: np.ndarray | float, *, d: float = 1.01, c: float = 1.21, eps: float = 0.1) -> np.ndarray | float:
@@ -178,8 +190,13 @@ def chernoff_bound(x: np.ndarray | float, sigma: np.ndarray | float, *, d: float
     0.038726
     """
     d = check_positive("d", d)
-    x = np.asarray(x, dtype=float)
-    sigma = np.asarray(sigma, dtype=float)
+    sigma = _sigma_array(sigma)
+    try:
+        x = np.asarray(x, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidParameterError(f"x must be numeric (distances), got {_short(x)!r}") from None
+    if np.any(np.isnan(x)):
+        raise InvalidParameterError("x must not contain NaN")
     with np.errstate(divide="ignore", invalid="ignore"):
         expo = np.where(np.isinf(sigma), 0.0, -((d - x) ** 2) / (2 * sigma**2))
     out = np.where(x >= d, 1.0, np.exp(np.minimum(expo, 0.0)))

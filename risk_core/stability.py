@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from risk_core._roots import brentq
-from risk_core._validation import check_array, check_positive
+from risk_core._validation import _short, check_array, check_positive, check_real
 from risk_core.exceptions import InvalidParameterError
 
 __all__ = [
@@ -27,6 +27,17 @@ __all__ = [
     "stability_limit_s1",
     "stability_limit_s1_array",
 ]
+
+
+def _no_nan(name: str, value: object) -> np.ndarray:
+    """``value`` as a float array; +-inf allowed (outside S), NaN refused."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidParameterError(f"{name} must be numeric, got {_short(value)!r}") from None
+    if np.isnan(arr).any():
+        raise InvalidParameterError(f"{name} must not contain NaN")
+    return arr
 
 
 def boundary_frequency(s2: float) -> float:
@@ -42,6 +53,7 @@ def boundary_frequency(s2: float) -> float:
     float
         The root ``a*``; ``nan`` if ``s2`` is outside ``(0, 1)``.
     """
+    s2 = check_real("s2", s2)
     if not 0.0 < s2 < 1.0:
         return float("nan")
     if s2 >= 0.5:
@@ -69,7 +81,7 @@ def stability_limit_s1(s2: float) -> float:
 
 def stability_limit_s1_array(s2: np.ndarray) -> np.ndarray:
     """Vectorised :func:`stability_limit_s1` (bisection then Newton, to rounding)."""
-    s2 = np.asarray(s2, dtype=float)
+    s2 = _no_nan("s2", s2)
     ok = (s2 > 0) & (s2 < 1)
     t = np.where(ok, s2, 0.5)
     lo = np.zeros_like(t)
@@ -102,7 +114,12 @@ def in_stability_region(s1: np.ndarray | float, s2: np.ndarray | float) -> np.nd
     >>> bool(in_stability_region(1.0, 1 / 300)), bool(in_stability_region(1.6, 1 / 300))
     (True, False)
     """
-    s1, s2 = np.broadcast_arrays(np.asarray(s1, dtype=float), np.asarray(s2, dtype=float))
+    a1, a2 = _no_nan("s1", s1), _no_nan("s2", s2)
+    try:
+        s1, s2 = np.broadcast_arrays(a1, a2)
+    except ValueError:
+        raise InvalidParameterError(f"s1 and s2 must broadcast against each other, got shapes {a1.shape} and "
+                                    f"{a2.shape}") from None
     out = (s1 > 0) & (s1 < stability_limit_s1_array(s2))
     return bool(out) if out.ndim == 0 else out
 

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from risk_core._limits import dense_eigh_bytes
+from risk_core._validation import check_positive
 from risk_core.exceptions import InvalidParameterError
 from risk_core.graphs import PlatoonGraph
 from risk_core.stability import StabilityReport, stability_ceiling
@@ -36,6 +37,7 @@ def variance_constant(*, tau: float, g: float) -> float:
     >>> variance_constant(tau=0.01, g=1.0) == 0.01 ** 3 / (2 * 3.141592653589793)
     True
     """
+    tau, g = check_positive("tau", tau), check_positive("g", g)
     try:
         c1 = g * g * tau**3 / (2.0 * np.pi)
     except OverflowError:  # Python floats raise where numpy would give inf

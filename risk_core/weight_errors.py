@@ -47,7 +47,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from risk_core._inverse_square_bound import inverse_square_bound, refine_bounds
-from risk_core._validation import check_real
+from risk_core._validation import _plain, check_count, check_real, check_seed
 from risk_core.delay_integral import delay_integral
 from risk_core.delay_margins import mode_delay_margin
 from risk_core.exceptions import InvalidParameterError
@@ -67,7 +67,7 @@ def check_rho(rho: object, name: str = "rho") -> float:
     """A relative weight error in ``[0, 1)``, or a one-line error naming ``name``."""
     x = check_real(name, rho)
     if not 0.0 <= x < 1.0:
-        raise InvalidParameterError(f"{name} must be in [0, 1) (a relative weight error), got {rho!r}")
+        raise InvalidParameterError(f"{name} must be in [0, 1) (a relative weight error), got {_plain(rho)!r}")
     return x
 
 
@@ -306,8 +306,8 @@ def worst_case_sigma(graph: object, rho: float, params: PlatoonParameters | None
     True
     """
     rho = check_rho(rho)
-    if isinstance(refine, bool) or not isinstance(refine, (int, np.integer)) or refine < 0:
-        raise InvalidParameterError(f"refine must be an integer >= 0 (sub-boxes to evaluate), got {refine!r}")
+    refine = check_count("refine", refine, 0)
+    starts, iterations, seed = check_count("starts", starts, 1), check_count("iterations", iterations, 1), check_seed(seed)
     with threadpool_limits(limits=1):  # small dense blocks: BLAS threads only contend
         return _worst_case(as_graph(graph), rho, params or PlatoonParameters(), starts, iterations, seed, refine)
 
@@ -450,11 +450,10 @@ def weight_error_distribution(graph: object, rho: float, params: PlatoonParamete
     from scipy.stats import binom
 
     rho = check_rho(rho)
-    if isinstance(draws, bool) or not isinstance(draws, (int, np.integer)) or draws < 2:
-        raise InvalidParameterError(f"draws must be an integer >= 2, got {draws!r}")
+    draws = check_count("draws", draws, 2)
     p = params or PlatoonParameters()
     pg = as_graph(graph)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_seed(seed))
     out = np.empty(draws)
     for i in range(draws):
         out[i] = np.sqrt(_variance(pg, rng.uniform(-rho, rho, len(pg.weights)), p).max())

@@ -369,3 +369,39 @@ def test_python_entry_points_raise_only_the_package_errors(name, graph, a, b):
         _entry_points()[name](graph, a, b)
     except rc.NetdesignError as exc:
         assert len(str(exc)) < 2000 and "\n" not in str(exc), (name, graph, a, b, str(exc)[:300])
+
+
+# --- found by the user pass of the CLI (each failed before its fix) --------------------------------
+
+@pytest.mark.parametrize(("argv", "fragments"), [
+    (["risk", "--weight-error", "0.1", "--seed", "-1"], ["--seed", "integer >= 0", "'-1'"]),  # was an internal error
+    (["risk", "--seed", "3"], ["--seed 3 needs --weight-error"]),                               # was ignored
+    (["risk", "--weight-error", "0.1", "--weight-draws", "1"], ["--weight-draws", "at least 2", "got 1"]),
+    (["risk", "--weight-error", "0.1", "--weight-draws", "-5"], ["--weight-draws", "integer >= 0", "'-5'"]),
+    (["stability", "--weights", "2"], ["--weights '2' needs --graph"]),                           # was ignored
+])
+def test_user_pass_inputs_are_one_line_errors(capsys, argv, fragments):
+    try:
+        result = run(capsys, *argv)
+    except SystemExit as exc:  # argparse's own one-line error (type= of the option)
+        out, err = capsys.readouterr()
+        result = (exc.code, out, err)
+    assert_one_line_error(*result, *fragments)
+
+
+def test_stability_without_stable_eigenvalues_still_reports_the_network_margin(capsys):
+    """``stability --beta 3 --tau 1 --graph path:3`` dropped the delay margin the user asked for.
+
+    Closed form (PAPER-NOTES item 11): ``omega^2 = (lam^2 + sqrt(lam^4 + 4 beta^2 lam^2)) / 2``,
+    ``tau* = arctan(omega / beta) / omega`` at ``lam = lambda_n = 3`` (path:3).
+    """
+    code, out, err = run(capsys, "stability", "--beta", "3", "--tau", "1", "--graph", "path:3", "--json")
+    assert code == 0 and err == ""
+    data = json.loads(out)
+    lam, beta = 3.0, 3.0
+    omega = np.sqrt((lam ** 2 + np.sqrt(lam ** 4 + 4 * beta ** 2 * lam ** 2)) / 2)
+    assert data["ceiling"] == 0.0 and data["graph"] == "path:3"
+    assert data["delay_margin"]["tau_max"] == pytest.approx(np.arctan(omega / beta) / omega, rel=1e-12)
+    assert data["delay_margin"]["stable_at_tau"] is False
+    code, out, _ = run(capsys, "stability", "--beta", "3", "--tau", "1", "--graph", "path:3")
+    assert code == 0 and "graph path:3: delay margin: tau_max = 0.23704" in out

@@ -7,6 +7,7 @@ import argparse
 import risk_core as rc
 from netdesign.cli.common import (
     _NAMES,
+    _count,
     _emit,
     _number,
     _params_line,
@@ -26,10 +27,14 @@ def cmd_risk(args: argparse.Namespace) -> int:
     spec = graph_spec(problem, args)
     failures = _failures_option(args.failures)
     rho = None if args.weight_error is None else rc.weight_errors.check_rho(args.weight_error, "--weight-error")
-    if args.weight_draws < 0:
-        raise rc.InvalidParameterError(f"--weight-draws must be an integer >= 0, got {args.weight_draws}")
+    if args.weight_draws == 1:
+        raise rc.InvalidParameterError("--weight-draws must be 0 (none) or at least 2 (a Monte Carlo interval needs "
+                                       "two draws), got 1")
     if args.weight_draws and rho is None:
         raise rc.InvalidParameterError(f"--weight-draws {args.weight_draws} needs --weight-error RHO (the box of the draws)")
+    if args.seed is not None and rho is None:
+        raise rc.InvalidParameterError(f"--seed {args.seed} needs --weight-error RHO (it seeds the weight-error search "
+                                       "and draws; the exact risk has no randomness)")
     graph = build_graph(spec, problem.weights)
     report = rc.assess_risk(graph, problem.params, method=args.method)
     margin = rc.report_delay_margin(report)
@@ -40,7 +45,8 @@ def cmd_risk(args: argparse.Namespace) -> int:
         data.update(cont.to_dict())
         text += "\n\n" + _format_failures(cont)
     if rho is not None:
-        robust, extra = _weight_error_report(graph, problem.params, rho, args.weight_draws, args.seed)
+        robust, extra = _weight_error_report(graph, problem.params, rho, args.weight_draws,
+                                             0 if args.seed is None else args.seed)
         data["weight_error"] = robust
         text += "\n\n" + extra
     _emit(data, args, text)
@@ -127,9 +133,9 @@ def cmd_stability(args: argparse.Namespace) -> int:
     tau = rc._validation.check_positive("--tau", args.tau)
     ceiling = rc.stability_ceiling(beta, tau)
     extra, data = _network_margin(args, beta, tau)
-    if beta * tau >= 1:
-        _emit({"beta": beta, "tau": tau, "ceiling": ceiling, "monotone_ceiling": 0.0}, args,
-              f"beta*tau = {num(beta * tau)} >= 1: no Laplacian eigenvalue is stable (ceiling 0)")
+    if beta * tau >= 1:  # the network's delay margin (below tau) is still the answer to "up to which delay"
+        _emit({"beta": beta, "tau": tau, "ceiling": ceiling, "monotone_ceiling": 0.0, **data}, args,
+              f"beta*tau = {num(beta * tau)} >= 1: no Laplacian eigenvalue is stable (ceiling 0){extra}")
         return 0
     lines = [
         f"beta = {num(beta)}, tau = {num(tau)}, beta*tau = {num(beta * tau)}"
@@ -155,6 +161,9 @@ def cmd_stability(args: argparse.Namespace) -> int:
 def _network_margin(args: argparse.Namespace, beta: float, tau: float) -> tuple[str, dict]:
     """With ``--graph``: the network's delay margin (text to append, JSON keys)."""
     if args.graph is None:
+        if args.weights is not None:
+            raise rc.InvalidParameterError(f"--weights {args.weights!r} needs --graph SPEC (the network whose delay "
+                                           "margin is computed); the ceilings alone have no weights")
         return "", {}
     if not args.graph.strip():
         raise rc.InvalidParameterError(f"--graph must not be empty; {rc.graphs._SPEC_HELP}")
@@ -174,9 +183,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "ranked critical first")
     p.add_argument("--weight-error", type=_number("--weight-error"), metavar="RHO", help="relative weight errors "
                    "|delta_e| <= RHO in [0, 1): robust stability and the worst-case sigma, bracketed")
-    p.add_argument("--weight-draws", type=int, default=0, metavar="N", help="with --weight-error: N Monte Carlo "
+    p.add_argument("--weight-draws", type=_count("--weight-draws", 0), default=0, metavar="N", help="with --weight-error: N Monte Carlo "
                    "draws delta_e ~ U[-RHO, RHO] for the quantiles of sigma_max (default 0: none)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the weight-error search and draws (default 0)")
+    p.add_argument("--seed", type=_count("--seed", 0), help="with --weight-error: seed of the worst-case search and "
+                   "the draws (default 0)")
     p.set_defaults(func=cmd_risk)
 
     p = sub.add_parser("spacing", help="smallest spacing d that certifies a risk target")

@@ -38,7 +38,9 @@ import numpy as np
 import scipy.sparse as sp
 
 import risk_core as rc
+from risk_core._validation import check_count as _check_count
 from risk_core._validation import check_platoon
+from risk_core._validation import check_seed as _check_seed
 from risk_core.simulation.constants import _DENSE_MAX_N, _NOISE_ELEMENTS, MEMORY_LIMIT, METHODS
 from risk_core.simulation.euler_bias import modal_coefficients, steps_per_delay
 
@@ -204,18 +206,6 @@ def _connected_stable(graph: object, *, tau: float, beta: float, g: float) -> tu
     if not ss.stability.stable:
         raise rc.InvalidParameterError(f"cannot simulate a stationary platoon: {ss.stability.message}")
     return pg, ss
-
-
-def _check_count(name: str, value: object, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise rc.InvalidParameterError(f"{name} must be an integer >= {low}, got {value!r}")
-    return int(value)
-
-
-def _check_seed(seed: object) -> int | None:
-    if seed is None:
-        return None
-    return _check_count("seed", seed, 0)
 
 
 def check_memory(need: float, what: str, advice: str) -> None:

@@ -1,0 +1,107 @@
+"""Hostile values into the public Python functions: a result, or ``risk_core.InvalidParameterError`` (a
+``ValueError``) whose one-line message names the argument; never a TypeError, an OverflowError, a
+multi-line message or a NaN returned as a number.
+
+Each case here failed before the fix it checks (found by a pass over ``risk_core.__all__`` and
+``netdesign.__all__`` with NaN, inf, huge integers, matrices, strings and None).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import risk_core as rc
+
+G = rc.graph_from_spec("path:4")
+P = rc.PlatoonParameters()
+
+
+def raises_naming(call, *fragments):
+    with pytest.raises(rc.InvalidParameterError) as info:
+        call()
+    message = str(info.value)
+    assert "\n" not in message and len(message) < 400, message
+    for fragment in fragments:
+        assert fragment in message, (fragment, message)
+    return message
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, float("nan"), "3", 2.0])
+@pytest.mark.parametrize("call", [
+    lambda s: rc.with_random_weights(G, 0.8, 1.2, seed=s),
+    lambda s: rc.worst_case_sigma(G, 0.1, P, seed=s, starts=1, iterations=1, refine=0),
+    lambda s: rc.weight_error_distribution(G, 0.1, P, draws=2, seed=s),
+])
+def test_seeds_are_checked_by_the_shared_validator(call, seed):
+    """A negative or float seed used to reach numpy's SeedSequence (TypeError, or 'expected non-negative integer')."""
+    raises_naming(lambda: call(seed), "seed must be an integer >= 0")
+
+
+def test_a_valid_seed_still_draws_the_same_weights():
+    a = rc.with_random_weights(G, 0.8, 1.2, seed=np.int64(7)).weights
+    b = rc.with_random_weights(G, 0.8, 1.2, seed=7).weights
+    np.testing.assert_array_equal(a, b)
+    assert np.all((a >= 0.8) & (a <= 1.2))
+
+
+def test_integers_beyond_floating_point_are_not_finite():
+    """``float(10**400)`` raises OverflowError; the validator calls it 'not finite'."""
+    raises_naming(lambda: rc.assess_risk(G, tau=10**400), "tau must be finite", "an integer of 401 digits")
+    raises_naming(lambda: rc.evar(0.2, d=10**400), "d must be finite")
+    raises_naming(lambda: rc.delay_integral(10**400, 0.1), "s1")
+
+
+def test_a_matrix_in_a_message_stays_on_one_line():
+    raises_naming(lambda: rc.assess_risk(G, tau=np.ones((3, 3))), "tau must be a real number",
+                  "array of shape (3, 3)")
+
+
+@pytest.mark.parametrize(("call", "fragment"), [
+    (lambda: rc.threshold("evar", float("nan"), d=1.01, eps=0.1), "sigma must be >= 0"),
+    (lambda: rc.threshold("evar", [0.2, None], d=1.01, eps=0.1), "sigma must be >= 0"),
+    (lambda: rc.threshold("evar", 0.2, d=float("nan"), eps=0.1), "d must be finite"),
+    (lambda: rc.risk_from_threshold(float("nan"), d=1.01, c=1.21), "t must not contain NaN"),
+    (lambda: rc.risk_from_threshold(0.5, d=1.01, c=0.0), "c must be >= 1"),
+    (lambda: rc.risk_from_threshold(0.5, d=float("nan"), c=1.21), "d must be finite"),
+    (lambda: rc.chernoff_bound(float("nan"), 0.2), "x must not contain NaN"),
+    (lambda: rc.chernoff_bound(0.5, [0.2, float("nan")]), "sigma must be >= 0"),
+])
+def test_risk_formulas_refuse_nan_instead_of_returning_it(call, fragment):
+    """These returned NaN (or raised ZeroDivisionError for c = 0)."""
+    raises_naming(call, fragment)
+
+
+def test_risk_formulas_still_give_the_closed_forms():
+    # d / t - c for 0 < t < d / c; 0 above; inf for t <= 0 (PAPER-NOTES, Risk measures)
+    np.testing.assert_allclose(rc.risk_from_threshold([0.9, 0.5, -0.1, -np.inf], d=1.01, c=1.21),
+                               [0.0, 1.01 / 0.5 - 1.21, np.inf, np.inf], rtol=1e-15)
+    assert rc.threshold("evar", np.inf, d=1.01, eps=0.1) == -np.inf
+    assert rc.chernoff_bound(0.5, 0.2) == pytest.approx(np.exp(-(0.51 ** 2) / 0.08), rel=1e-14)
+
+
+@pytest.mark.parametrize("s2", ["abc", None, [0.1, float("nan")], 1j])
+def test_stability_functions_refuse_non_numbers(s2):
+    """``stability_limit_s1('abc')`` raised TypeError from a comparison."""
+    with pytest.raises(rc.InvalidParameterError, match="s2"):
+        if isinstance(s2, list):
+            rc.stability_limit_s1_array(s2)
+        else:
+            rc.stability_limit_s1(s2)
+
+
+def test_stability_region_answers_outside_points_and_refuses_nan():
+    assert rc.stability_limit_s1_array(np.array([-1.0, 1.5, np.inf]))[0] == 0.0
+    assert not rc.in_stability_region(np.inf, 0.1) and not rc.in_stability_region(1.0, np.inf)
+    raises_naming(lambda: rc.in_stability_region(float("nan"), 0.1), "s1 must not contain NaN")
+
+
+def test_variance_constant_names_its_argument():
+    raises_naming(lambda: rc.variance_constant(tau="abc", g=1.0), "tau must be a real number")
+    assert rc.variance_constant(tau=0.01, g=2.0) == pytest.approx(4e-6 / (2 * np.pi), rel=1e-15)
+
+
+def test_f_and_its_derivative_beyond_floating_point_is_an_error_not_nan():
+    """``delay_integral_and_derivative(1e-310, 0.1)`` returned (nan, nan); ``delay_integral`` raised already."""
+    raises_naming(lambda: rc.delay_integral(1e-310, 0.1), "beyond floating point")
+    raises_naming(lambda: rc.delay_integral_and_derivative(np.array([1e-310]), 0.1), "beyond floating point")
