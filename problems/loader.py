@@ -208,7 +208,9 @@ def load_problem(path: str | Path) -> Problem:
     >>> problem.graph_spec, problem.design["candidates"], problem.design["budget"]
     ('pcycle:11:4', 'complete:11', 55.0)
     """
-    p = Path(path)
+    from risk_core._validation import check_path
+
+    p = Path(check_path("problem", path))
     canned = DATA_DIR / f"{str(path).replace('-', '_')}.toml"  # the file's name uses '_', its title '-'
     if not p.exists() and canned.exists():
         p = canned

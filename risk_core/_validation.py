@@ -96,7 +96,7 @@ def check_path(name: str, value: object) -> str:
     if isinstance(value, os.PathLike):
         value = os.fspath(value)
     if not isinstance(value, str) or not value.strip():
-        raise InvalidParameterError(f"{name} must be a file path (a non-empty str or os.PathLike), got "
+        raise InvalidParameterError(f"{name} must be a path (a non-empty str or os.PathLike), got "
                                     f"{_short(value)!r}")
     return value
 

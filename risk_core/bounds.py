@@ -17,6 +17,7 @@ import numpy as np
 
 from risk_core._validation import check_array, check_c, check_eps, check_platoon, check_positive
 from risk_core.delay_integral import delay_integral, monotone_ceiling
+from risk_core.exceptions import InvalidParameterError
 from risk_core.measures import Measure, _gaussian_risk
 from risk_core.statistics import variance_constant
 
@@ -81,6 +82,9 @@ def spectral_bounds(eigenvalues: np.ndarray, *, tau: float = 0.01, beta: float =
     tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
     d, c, eps = check_positive("d", d), check_c(c), check_eps(eps)
     lam = np.sort(check_array("eigenvalues", eigenvalues, ndim=1))
+    if lam.size < 2:
+        raise InvalidParameterError(f"eigenvalues must hold the n >= 2 Laplacian eigenvalues of a platoon, got "
+                                    f"{lam.size}")
     c1 = variance_constant(tau=tau, g=g)
     f = delay_integral(lam[1:] * tau, beta * tau) if lam[1] > 0 else np.full(lam.size - 1, np.inf)
     f = np.atleast_1d(f)

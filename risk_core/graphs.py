@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from risk_core._limits import check_memory, format_bytes
-from risk_core._validation import _plain, _short, check_real, check_seed, parse_integer, parse_number
+from risk_core._validation import _plain, _short, check_path, check_real, check_seed, parse_integer, parse_number
 from risk_core.exceptions import GraphError, InvalidParameterError, ProblemFileError
 
 if TYPE_CHECKING:
@@ -54,6 +54,32 @@ class PlatoonGraph:
     n: int
     edges: np.ndarray
     weights: np.ndarray
+
+    def __post_init__(self) -> None:
+        """Check the fields (O(m), vectorised): built directly, a graph with a NaN weight or a node outside
+        ``0..n-1`` used to fail later, in the eigensolver or with an IndexError."""
+        n = self.n
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise GraphError(f"n (number of vehicles) must be an integer >= 1, got {_plain(n)!r}")
+        try:
+            edges = np.asarray(self.edges)
+            weights = np.asarray(self.weights, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise GraphError(f"weights must be numbers, got {_short(self.weights)!r}") from None
+        if edges.size == 0:
+            edges = edges.astype(int).reshape(0, 2)
+        if edges.ndim != 2 or edges.shape[1] != 2 or edges.dtype.kind not in "iu":
+            raise GraphError(f"edges must be an integer array of shape (m, 2), got {_plain(edges)!r}")
+        if weights.shape != (edges.shape[0],):
+            raise GraphError(f"weights must have shape ({edges.shape[0]},) (one per edge), got {weights.shape}")
+        if edges.size and (edges.min() < 0 or edges.max() >= n or np.any(edges[:, 0] == edges[:, 1])):
+            raise GraphError(f"edges must join two different vehicles of 0..{n - 1}, got nodes {edges.min()}.."
+                             f"{edges.max()} or a self-loop")
+        if not np.all(np.isfinite(weights)) or np.any(weights < 0):
+            raise GraphError("edge weights must be finite and >= 0 (no NaN or inf)")
+        object.__setattr__(self, "n", int(n))
+        object.__setattr__(self, "edges", edges)
+        object.__setattr__(self, "weights", weights)
 
     def laplacian(self) -> np.ndarray:
         """Dense Laplacian ``L = D - W``, shape (n, n)."""
@@ -417,7 +443,7 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
 
     ``n`` defaults to the largest node + 1. Errors name the file and the line.
     """
-    path = Path(path)
+    path = Path(check_path("path", path))
     try:
         size = path.stat().st_size
     except OSError as exc:
@@ -487,8 +513,13 @@ def _fast_edge_list(body: list[str], n: int | None) -> PlatoonGraph | None:
 
 
 def write_edge_csv(graph: PlatoonGraph, path: str | Path) -> None:
-    """Write ``graph`` as an edge list with header ``u,v,weight`` (full precision)."""
-    with open(path, "w", encoding="utf-8", newline="") as fh:
+    """Write ``graph`` as an edge list with header ``u,v,weight`` (full precision).
+
+    ``path`` must be a path (an int would be taken by ``open`` for a file descriptor: ``True`` wrote to
+    standard output and closed it).
+    """
+    graph = as_graph(graph)
+    with open(check_path("path", path), "w", encoding="utf-8", newline="") as fh:
         fh.write("u,v,weight\n")
         for u, v, w in graph.edge_list():
             fh.write(f"{u},{v},{w!r}\n")

@@ -105,3 +105,82 @@ def test_f_and_its_derivative_beyond_floating_point_is_an_error_not_nan():
     """``delay_integral_and_derivative(1e-310, 0.1)`` returned (nan, nan); ``delay_integral`` raised already."""
     raises_naming(lambda: rc.delay_integral(1e-310, 0.1), "beyond floating point")
     raises_naming(lambda: rc.delay_integral_and_derivative(np.array([1e-310]), 0.1), "beyond floating point")
+
+
+@pytest.mark.parametrize("path", [True, 0, None, 1.5, ""])
+def test_file_functions_want_a_path(path, tmp_path, capfd):
+    """``write_edge_csv(graph, True)`` opened file descriptor 1 (stdout), wrote the CSV there and closed it;
+    the others raised TypeError."""
+    import netdesign as nd
+    from netdesign.problems import load_problem
+
+    for call in (lambda: rc.write_edge_csv(G, path), lambda: rc.read_edge_csv(path), lambda: load_problem(path),
+                 lambda: nd.load_study(path)):
+        raises_naming(call, "must be a path")
+    assert "u,v,weight" not in capfd.readouterr().out
+
+
+def test_write_edge_csv_round_trip_and_graph_likes(tmp_path):
+    target = tmp_path / "w.csv"
+    rc.write_edge_csv("pcycle:6:2", target)  # a SPEC is a graph too
+    back = rc.read_edge_csv(target)
+    np.testing.assert_array_equal(back.edges, rc.graph_from_spec("pcycle:6:2").edges)
+    np.testing.assert_array_equal(back.weights, np.ones(6))
+
+
+@pytest.mark.parametrize(("n", "edges", "weights", "fragment"), [
+    (3, [[0, 1], [1, 2]], [1.0, float("nan")], "finite and >= 0"),
+    (3, [[0, 1], [1, 2]], [1.0, -1.0], "finite and >= 0"),
+    (3, [[0, 1], [1, 5]], [1.0, 1.0], "two different vehicles of 0..2"),
+    (3, [[0, 1], [1, 1]], [1.0, 1.0], "self-loop"),
+    (3, [[0, 1]], [1.0, 1.0], "shape (1,)"),
+    (3, [[0.5, 1]], [1.0], "integer array of shape (m, 2)"),
+    (float("nan"), [[0, 1]], [1.0], "n (number of vehicles)"),
+    (0, [[0, 1]], [1.0], "n (number of vehicles)"),
+])
+def test_platoon_graph_checks_its_fields(n, edges, weights, fragment):
+    """Built directly, these graphs were accepted and failed later (IndexError, or NaN in the eigensolver)."""
+    raises_naming(lambda: rc.PlatoonGraph(n, np.array(edges), np.array(weights)), fragment)
+
+
+def test_platoon_graph_built_directly_gives_the_path_laplacian():
+    g = rc.PlatoonGraph(3, [[0, 1], [1, 2]], [2.0, 3.0])
+    np.testing.assert_array_equal(g.laplacian(), [[2, -2, 0], [-2, 5, -3], [0, -3, 3]])
+    assert rc.PlatoonGraph(1, np.zeros((0, 2), dtype=int), np.zeros(0)).n == 1  # a one-vehicle component
+
+
+def test_spectral_bounds_need_two_eigenvalues():
+    raises_naming(lambda: rc.spectral_bounds([]), "n >= 2", "got 0")  # was IndexError
+
+
+def test_certify_design_checks_budget_and_weights():
+    import netdesign as nd
+
+    spec = nd.make_spec("complete:4")
+    raises_naming(lambda: nd.certify_design(spec, np.full(6, 0.5), budget=float("nan")), "budget must be finite")
+    raises_naming(lambda: nd.certify_design(spec, np.full(6, 0.5), budget="3"), "budget must be a real number")
+    raises_naming(lambda: nd.certify_design(spec, ["a"] * 6, budget=3.0), "weights must be numeric")
+    cert = nd.certify_design(spec, np.full(6, 0.5), budget=3.0)  # uniform on K4: lambda_2 = 4 w = 2
+    assert cert.lambda2 == pytest.approx(2.0, rel=1e-12)
+
+
+def test_huge_minimum_weights_are_infeasible_not_an_eigensolver_error():
+    """``make_spec(min_weight=1e308)``: an infinite degree reached scipy's eigh ('array must not contain infs')."""
+    import netdesign as nd
+
+    with pytest.raises(nd.InfeasibleDesignError, match="largest weighted degree = inf"):
+        nd.make_spec("path:4", min_weight=1e308)
+    with pytest.raises(nd.InfeasibleDesignError, match="lambda_n = 204.853"):  # 60 (2 - 2 cos(3 pi / 4))
+        nd.make_spec("path:4", min_weight=60.0)
+    raises_naming(lambda: nd.make_spec("path:4", params=np.zeros(0)), "params must be a PlatoonParameters")
+
+
+@pytest.mark.parametrize(("kwargs", "fragment"), [
+    ({"horizon": 1e308}, "at most 9.01e+15 steps"),        # OverflowError: cannot convert float infinity
+    ({"dt": 1e-310}, "tau/about 1e308"),                   # OverflowError in the message itself
+    ({"paths": 10 ** 400}, "an integer of 401 digits"),    # OverflowError in the memory message
+])
+def test_simulate_extreme_sizes_are_one_line_errors(kwargs, fragment):
+    import netdesign as nd
+
+    raises_naming(lambda: nd.simulate("path:3", **{"paths": 2, "horizon": 2.0, "seed": 0, **kwargs}), fragment)

@@ -385,7 +385,11 @@ def certify_design(spec: DesignSpec, weights: np.ndarray, *, budget: float | Non
         raise rc.InvalidParameterError(
             "certify_design needs exactly one of budget (max lambda_2) and target_lambda2 (min budget)")
     rtol = rc._validation.check_positive("rtol", rtol)
-    w = np.asarray(weights, dtype=float)
+    if budget is not None:
+        budget = rc._validation.check_positive("budget", budget)
+    else:
+        target_lambda2 = rc._validation.check_positive("target_lambda2", target_lambda2)
+    w = rc._validation.check_array("weights", weights)
     if w.shape != (spec.m,):
         raise rc.InvalidParameterError(f"weights must have shape ({spec.m},), got {w.shape}")
     p = spec.params

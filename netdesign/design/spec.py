@@ -340,7 +340,7 @@ def make_spec(candidates: object, *, params: rc.PlatoonParameters | None = None,
     >>> spec.n, len(spec.edges), spec.ceiling_mode, round(spec.ceiling, 2)
     (6, 9, 'stability', 156.71)
     """
-    params = params or rc.PlatoonParameters()
+    params = rc.PlatoonParameters() if params is None else params
     if not isinstance(params, rc.PlatoonParameters):
         raise rc.InvalidParameterError(f"params must be a PlatoonParameters, got {type(params).__name__}")
     label = candidates if isinstance(candidates, str) else "custom"
@@ -372,13 +372,17 @@ def make_spec(candidates: object, *, params: rc.PlatoonParameters | None = None,
 def _check_static(spec: DesignSpec) -> None:
     """Conflicts that no goal can resolve."""
     low = spec.laplacian(spec.lower)
-    # lambda_n <= 2 max degree: the full eigendecomposition (50 s at 4000 vehicles) only when that can exceed
-    lam_min = 2.0 * float(np.max(np.diag(low), initial=0.0))
-    if lam_min > spec.ceiling:
+    # max degree <= lambda_n <= 2 max degree: the eigendecomposition (50 s at 4000 vehicles) only in between
+    # (and never on an infinite degree: min_weight = 1e308 overflows, and eigh refuses inf)
+    top = float(np.max(np.diag(low), initial=0.0))
+    lam_min, what = 2.0 * top, "lambda_n"
+    if top > spec.ceiling:
+        lam_min, what = top, "lambda_n >= the largest weighted degree"
+    elif lam_min > spec.ceiling:
         lam_min = float(scipy.linalg.eigh(low, eigvals_only=True, subset_by_index=[spec.n - 1, spec.n - 1])[0])
     if lam_min > spec.ceiling:
         raise InfeasibleDesignError(
-            f"the fixed edges and the minimum weights alone give lambda_n = {lam_min:.6g}, above the "
+            f"the fixed edges and the minimum weights alone give {what} = {lam_min:.6g}, above the "
             f"{spec.ceiling_mode} ceiling {spec.ceiling:.6g}; lower the fixed weights or min_weight, "
             "or raise the ceiling")
     usable = np.vstack([spec.edges, spec.fixed_edges[spec.fixed_weights > 0]])

@@ -58,6 +58,7 @@ from netdesign.study.grid import (
     range_values,
 )
 from risk_core import ProblemFileError
+from risk_core._validation import check_path
 
 __all__ = ["AXES", "OBJECTIVES", "RANGE_AXES", "Study", "load_study_file", "parse_study"]
 
@@ -256,7 +257,7 @@ def load_study_file(path: str | Path) -> Study:
         Unreadable file, bad TOML, unknown key, wrong type or out-of-range value; the
         message names the file, the key and what is allowed.
     """
-    p = Path(path)
+    p = Path(check_path("study file", path))
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:

@@ -95,7 +95,7 @@ def load_study(directory: str | Path, *, all_rows: bool = False) -> pd.DataFrame
     pandas.DataFrame
         Nullable dtypes (``<NA>`` where a value does not apply), in grid order.
     """
-    d = Path(directory)
+    d = Path(rc._validation.check_path("directory", directory))
     if not (d / "manifest.json").is_file():
         raise rc.InvalidParameterError(f"{_shown(d)!r} is not a study results directory (no manifest.json)")
     keys = _own_manifest(d).get("keys", [])

@@ -49,10 +49,21 @@ def check_chain_size(k: int, *, method: str, tau: float, dt: float | None = None
         return
     dim = (2 * k + 2) if method == "modal" else (k + 2)
     raise rc.InvalidParameterError(
-        f"dt={dt!r} is tau/{k}, finer than tau/{MAX_STEPS}, the finest step whose exact discretisation bias "
-        f"is computed (the {method} scheme's chain needs a dense Lyapunov equation of dimension {dim} per mode, "
-        f"{8 * dim * dim / 2**20:.3g} MiB and ~{dim}^3 operations); use dt >= tau/{MAX_STEPS} = "
+        f"dt={dt!r} is tau/{_big(k)}, finer than tau/{MAX_STEPS}, the finest step whose exact discretisation bias "
+        f"is computed (the {method} scheme's chain needs a dense Lyapunov equation of dimension {_big(dim)} per mode, "
+        f"{_mib(dim)} MiB and ~{_big(dim)}^3 operations); use dt >= tau/{MAX_STEPS} = "
         f"{tau / MAX_STEPS:.6g}")
+
+
+def _big(count: int) -> str:
+    """An integer for a message: in full up to 20 digits, else its order of magnitude."""
+    text = str(count)
+    return text if len(text) <= 20 else f"about 1e{len(text) - 1}"
+
+
+def _mib(dim: int) -> str:
+    """The MiB of a dense ``dim x dim`` float64 matrix, for a message (``dim`` may be beyond floating point)."""
+    return f"{8 * dim * dim / 2**20:.3g}" if dim < 1e150 else "more than 1e300"
 
 
 def modal_coefficients(lam: np.ndarray | float, *, h: float, beta: float) -> tuple:

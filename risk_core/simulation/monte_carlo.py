@@ -71,6 +71,9 @@ from risk_core.simulation.scheme import (
 __all__ = ["simulate"]
 
 _UPDATE_EVERY = 256  # output steps between progress updates
+#: Time steps a simulation may have (2**53: beyond it step counts are no longer exact integers in a float);
+#: a horizon of 1e308 used to end in an OverflowError.
+MAX_HORIZON_STEPS = 2.0 ** 53
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,6 +158,9 @@ def _plan(graph: object, p: rc.PlatoonParameters, *, paths: int, horizon: float,
         burn_t = [check_nonnegative("burn_in", burn_in)] * len(groups)
     burn = tuple(math.ceil(b / h - 1e-9) for b in burn_t)
     batches = 1 if paths >= MIN_UNITS else math.ceil(MIN_UNITS / paths)
+    if not horizon / h <= MAX_HORIZON_STEPS:
+        raise rc.InvalidParameterError(f"horizon = {horizon:g} is {horizon / h:.3g} steps of dt = {h:.6g}; at most "
+                                       f"{MAX_HORIZON_STEPS:.3g} steps (horizon <= {MAX_HORIZON_STEPS * h:.6g})")
     batch_steps = max(2, math.ceil(horizon / h / batches - 1e-9))
     meas_steps = batch_steps * batches
     step = t_const / 4 if sample_interval is None else check_positive("sample_interval", sample_interval)
@@ -408,6 +414,9 @@ def simulate(graph: object, params: rc.PlatoonParameters | None = None, *, paths
     p = params or rc.PlatoonParameters()
     t_start = time.perf_counter()
     paths = _check_count("paths", paths, 1)
+    if paths > MAX_HORIZON_STEPS:  # the memory check would refuse it, with a 400-digit number in its message
+        raise rc.InvalidParameterError(f"paths must be at most {MAX_HORIZON_STEPS:.3g}, got an integer of "
+                                       f"{len(str(paths))} digits")
     horizon = check_positive("horizon", horizon)
     seed = _check_seed(seed)
     method = _check_method(method)

@@ -216,6 +216,8 @@ def check_memory(need: float, what: str, advice: str) -> None:
 
 
 def _size(nbytes: float) -> str:
+    if nbytes > 1e300:  # paths = 10**400: an int too large for a float division
+        return "more than 1e300 bytes"
     for unit, scale in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20)):
         if nbytes >= scale:
             return f"{nbytes / scale:.3g} {unit}"
