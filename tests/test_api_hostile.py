@@ -111,8 +111,9 @@ def test_f_and_its_derivative_beyond_floating_point_is_an_error_not_nan():
 def test_file_functions_want_a_path(path, tmp_path, capfd):
     """``write_edge_csv(graph, True)`` opened file descriptor 1 (stdout), wrote the CSV there and closed it;
     the others raised TypeError."""
-    import netdesign as nd
     from netdesign.problems import load_problem
+
+    import netdesign as nd
 
     for call in (lambda: rc.write_edge_csv(G, path), lambda: rc.read_edge_csv(path), lambda: load_problem(path),
                  lambda: nd.load_study(path)):

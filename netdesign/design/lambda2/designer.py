@@ -16,20 +16,36 @@ from __future__ import annotations
 
 import sys
 import time
-from dataclasses import dataclass
 from functools import cached_property
-from typing import Literal
 
 import numpy as np
 
 import risk_core as rc
-from netdesign.design.certify import DEFAULT_RTOL, Certificate, certify_design, design_spectrum
-from netdesign.design.eigen import DENSE_EIG_MAX_N, gershgorin_max, sparse_laplacian
+from netdesign.design.certify import DEFAULT_RTOL, Certificate, certify_design
+from netdesign.design.lambda2.cleaning import (
+    PRUNE_RTOL,
+    SPARSE_PRUNE_RTOL,
+    _lambda_max,
+    _prune,
+    _restore_max,
+    _restore_min,
+    binding_budget,
+)
+from netdesign.design.lambda2.formulation import (
+    ESTIMATE_NOTICE_SECONDS,
+    FORMULATIONS,
+    SPARSE_MAX_DENSITY,
+    SPARSE_MIN_N,
+    Formulation,
+    choose_formulation,
+    estimate_seconds,
+)
+from netdesign.design.lambda2.result import Attempt, DesignResult, Kind
 from netdesign.design.lambda2.sdp import MaxLambda2Program, MinBudgetProgram
-from netdesign.design.solvers import CLARABEL_MAX_N, SCS_TIME_LIMIT, SolverName, SolverOutput, check_solver
 from netdesign.design.lambda2.sdp_sparse import SPARSE_TIME_LIMIT, SparseMaxLambda2Program, SparseMinBudgetProgram
-from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
 from netdesign.design.lambda2.targets import required_lambda2
+from netdesign.design.solvers import CLARABEL_MAX_N, SCS_TIME_LIMIT, SolverName, SolverOutput, check_solver
+from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 from risk_core._validation import check_positive, duration_text
 
@@ -44,6 +60,7 @@ __all__ = [
     "Attempt",
     "DesignResult",
     "Designer",
+    "binding_budget",
     "choose_formulation",
     "estimate_seconds",
     "maximize_lambda2",
@@ -51,241 +68,12 @@ __all__ = [
     "minimize_budget_for_risk",
 ]
 
-#: Free weights below ``PRUNE_RTOL * max(w)`` are set to zero (solvers leave ~1e-9..1e-7
-#: relative residue on edges the optimum does not use); the design is certified after pruning.
-PRUNE_RTOL = 1e-6
-#: The same for the sparse formulation: its optima spread weight over many edges, some of them
-#: legitimately ~1e-5 of the largest, and Clarabel's residue on unused edges is ~1e-9 relative.
-SPARSE_PRUNE_RTOL = 1e-9
 #: Clarabel is tried as a fallback only up to this many vehicles (its cost grows like n^6).
 CLARABEL_RETRY_MAX_N = 2 * CLARABEL_MAX_N
 #: Relative margin by which the min-budget problems tighten the target and the ceiling
 #: before solving, so that the solver's feasibility tolerance cannot leave the design
 #: short of the target (Clarabel is accurate to ~1e-9, SCS to ~SCS_EPS).
 _MARGIN = {"clarabel": 1e-7, "scs": 1e-6}
-
-Kind = Literal["max_lambda2", "min_budget", "min_budget_risk"]
-Formulation = Literal["dense", "sparse"]
-FORMULATIONS: tuple[Formulation, ...] = ("dense", "sparse")
-
-#: The sparse formulation is chosen automatically from this many vehicles on ...
-SPARSE_MIN_N = 30
-#: ... for candidate sets with at most this fraction of the n(n-1)/2 possible edges.
-SPARSE_MAX_DENSITY = 0.25
-#: Designs estimated to take longer than this print a one-line estimate on stderr first.
-ESTIMATE_NOTICE_SECONDS = 10.0
-
-
-def _density(spec: DesignSpec) -> float:
-    m = spec.m + int(np.count_nonzero(spec.fixed_weights > 0))
-    return m / (spec.n * (spec.n - 1) / 2)
-
-
-def choose_formulation(spec: DesignSpec) -> Formulation:
-    """``"sparse"`` for sparse candidate sets (``n >= SPARSE_MIN_N``, density <= ``SPARSE_MAX_DENSITY``), else ``"dense"``.
-
-    Measured in ``benchmarks/bench_design.py``: the sparse formulation is 50-100x faster
-    on band candidates; on complete candidates its LMI has no sparsity to exploit and the
-    dense one (with SCS) is faster.
-    """
-    return "sparse" if spec.n >= SPARSE_MIN_N and _density(spec) <= SPARSE_MAX_DENSITY else "dense"
-
-
-def estimate_seconds(spec: DesignSpec, formulation: Formulation, *,
-                     program: SparseMaxLambda2Program | SparseMinBudgetProgram | None = None) -> float:
-    """A rough wall-time estimate of one design (2 shared cores; fitted to the benchmark's runs).
-
-    The sparse formulation's cost is set by the cliques of its LMI
-    (:meth:`SparseMaxLambda2Program.estimated_seconds`; ``program``: an already built one);
-    the dense one's by ``n``.
-    """
-    if formulation == "sparse":
-        return 0.2 + (program or SparseMaxLambda2Program(spec)).estimated_seconds()
-    return 2.0 + 7e-5 * spec.n ** 2 * max(1.0, 4.0 / max(_density(spec), 1e-3)) ** 0.5
-
-
-@dataclass(frozen=True)
-class Attempt:
-    """One solver call of a design: solver, its status, the certificate's verdict and time."""
-
-    solver: str
-    tight: bool
-    solver_status: str
-    certificate_status: str
-    seconds: float
-    message: str = ""
-    formulation: str = "dense"
-
-
-@dataclass(frozen=True, eq=False)
-class DesignResult:
-    """A certified design.
-
-    Attributes
-    ----------
-    kind : {"max_lambda2", "min_budget", "min_budget_risk"}
-    spec : DesignSpec
-    weights : ndarray, shape (m,)
-        Free-edge weights after pruning (``spec.edges`` order).
-    graph : PlatoonGraph
-        The designed network (free and fixed edges with positive weight).
-    certificate : Certificate
-    solver : str
-        The solver whose design is returned.
-    attempts : tuple of Attempt
-    seconds : float
-        Wall time of the whole design (solves and certificates).
-    budget : float or None
-        The budget (max problem) or the certified minimum budget found (min problems).
-    target_lambda2, target_risk : float or None
-    formulation : {"dense", "sparse"}
-        The SDP formulation of the returned design (see :func:`choose_formulation`).
-    """
-
-    kind: Kind
-    spec: DesignSpec
-    weights: np.ndarray
-    graph: rc.PlatoonGraph
-    certificate: Certificate
-    solver: str
-    attempts: tuple[Attempt, ...]
-    seconds: float
-    budget: float | None
-    target_lambda2: float | None = None
-    target_risk: float | None = None
-    formulation: str = "dense"
-
-    @property
-    def status(self) -> str:
-        """``optimal`` or ``inaccurate`` (see :mod:`netdesign.design.certify`)."""
-        return self.certificate.status
-
-    @property
-    def lambda2(self) -> float:
-        """Independently computed ``lambda_2`` of the design."""
-        return self.certificate.lambda2
-
-    @property
-    def risk(self) -> rc.RiskReport:
-        """:func:`risk_core.assess_risk` of the designed network."""
-        return self.certificate.risk
-
-    def edge_list(self) -> list[tuple[int, int, float]]:
-        """``[(u, v, w), ...]`` with positive weights only."""
-        return self.graph.edge_list()
-
-    def to_dict(self) -> dict:
-        """JSON-ready dict with the keys of ``netdesign design --json``."""
-        c = self.certificate
-        cert = c.to_dict()
-        risk = self.risk.to_dict()
-        return rc.json_ready({
-            "status": c.status,
-            "kind": self.kind,
-            "candidates": self.spec.label,
-            "lambda2": c.lambda2,
-            "lambda_max": c.lambda_max,
-            "lambda2_upper_bound": c.lambda2_upper_bound,
-            "budget_lower_bound": c.budget_lower_bound,
-            "gap": c.gap,
-            "budget": self.budget,
-            "budget_used": c.budget_used,
-            "ceiling": c.ceiling,
-            "ceiling_mode": c.ceiling_mode,
-            "target_lambda2": self.target_lambda2,
-            "target_risk": self.target_risk,
-            "solver": self.solver,
-            "formulation": self.formulation,
-            "seconds": self.seconds,
-            "edges_used": c.edges_used,
-            "weights": [[u, v, w] for u, v, w in self.edge_list()],
-            "certificate": {k: cert[k] for k in ("solver_value", "stable", "monotone_regime", "stability_ceiling",
-                                                   "monotone_ceiling", "bound_violation", "rtol", "checks")},
-            "attempts": [{"solver": a.solver, "tight": a.tight, "solver_status": a.solver_status,
-                          "certificate_status": a.certificate_status, "seconds": a.seconds,
-                          "formulation": a.formulation,
-                          **({"message": a.message} if a.message else {})} for a in self.attempts],
-            "parameters": risk["parameters"],
-            "eigenvalues": cert["eigenvalues"],
-            "pairs": cert["pairs"],
-            "bounds": cert["bounds"],
-        })
-
-
-def _prune(spec: DesignSpec, w: np.ndarray, rtol: float = PRUNE_RTOL) -> np.ndarray:
-    w = np.clip(w, spec.lower, spec.upper)
-    top = float(w.max(initial=0.0))
-    if top > 0:
-        w = np.where((w < rtol * top) & (spec.lower == 0), 0.0, w)
-    return w
-
-
-def _blend(spec: DesignSpec, w: np.ndarray, alpha: float) -> np.ndarray:
-    return np.minimum(spec.lower + alpha * (w - spec.lower), spec.upper)
-
-
-def _lambda_max(spec: DesignSpec, w: np.ndarray) -> float:
-    """An upper bound on ``lambda_n`` that the certificate accepts: exact for small n, else certified."""
-    if spec.n <= DENSE_EIG_MAX_N:
-        return float(np.linalg.eigvalsh(spec.laplacian(w))[-1])
-    lap = sparse_laplacian(spec.n, np.vstack([spec.edges, spec.fixed_edges]), np.concatenate([w, spec.fixed_weights]))
-    top = gershgorin_max(lap)
-    return top if top <= spec.ceiling * (1 - 1e-12) else design_spectrum(spec, w).lambda_max_high
-
-
-def _restore_max(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
-    """Scale the part above the lower bounds down until budget and ceiling hold exactly.
-
-    ``L(lower + a (w - lower))`` is Loewner-increasing in ``a``, so ``lambda_n`` and the
-    budget decrease with ``a``; ``a = 0`` is feasible (checked when the spec was made).
-    """
-    extra = float((w - spec.lower).sum())
-    room = budget - spec.min_budget
-    alpha = 1.0 if extra <= room else max(room, 0.0) / extra
-    target = spec.ceiling * (1 - 1e-12)
-
-    def lam_n(a: float) -> float:
-        return _lambda_max(spec, _blend(spec, w, a))
-
-    top = lam_n(alpha)
-    if top > target:
-        lo, hi = 0.0, alpha * target / top  # exact when lower = 0 and there are no fixed edges
-        if lam_n(hi) <= target:
-            alpha = hi
-        else:
-            hi = alpha
-            for _ in range(60):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if lam_n(mid) <= target else (lo, mid)
-            alpha = lo
-    return _blend(spec, w, alpha) if alpha < 1.0 else w
-
-
-def binding_budget(spec: DesignSpec) -> float:
-    """A budget above which the budget constraint cannot bind: every design under the ceiling and bounds fits it.
-
-    ``2 sum(w) = tr L(w) = lambda_2 + ... + lambda_n <= (n - 1) ceiling`` (fixed edges included), and
-    ``sum(w) <= fixed + sum_e upper_e`` with the implied upper bounds of :meth:`DesignSpec.implied_upper`.
-    A larger budget poses the same problem; the solvers get this one (their data stay well scaled).
-    """
-    return max(min((spec.n - 1) * spec.ceiling / 2.0, spec.fixed_sum + float(spec.implied_upper(None).sum())),
-               spec.min_budget)
-
-
-def _restore_min(spec: DesignSpec, w: np.ndarray, target: float) -> np.ndarray:
-    """Scale up (at most by 1e-4) if ``lambda_2`` is a hair short of the target."""
-    def lam2(a: float) -> float:
-        return design_spectrum(spec, _blend(spec, w, a)).lambda2_low
-
-    now = lam2(1.0)
-    if now >= target or now <= 0:
-        return w
-    guess = target / now
-    if guess > 1 + 1e-4:
-        return w
-    if lam2(guess) >= target:
-        return _blend(spec, w, guess)
-    return w
 
 
 class Designer:
