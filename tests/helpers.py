@@ -9,9 +9,16 @@ import numpy as np
 from netdesign.cli import main
 
 
-def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
-    """``netdesign ARGV`` in-process: exit code, stdout, stderr."""
-    code = main(list(argv))
+def run_cli(capsys, *argv: object) -> tuple[int, str, str]:
+    """``netdesign ARGV`` in-process (each argument through ``str``, so paths are fine): exit code, stdout, stderr.
+
+    An argparse error (a bad option value) exits with status 2 after one line on stderr; that status is
+    returned like any other, as the console script would exit with it.
+    """
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:
+        code = int(exc.code)
     out = capsys.readouterr()
     return code, out.out, out.err
 

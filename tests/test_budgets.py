@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import run_cli
 
 import risk_core as rc
 from netdesign import compare_budgets, make_spec
@@ -180,11 +181,5 @@ def test_two_workers_give_the_same_table():
     (["--workers", "0"], "--workers must be a positive integer"),
 ])
 def test_budgets_cli_new_options_exit_2(capsys, argv, message):
-    from netdesign.cli import main
-
-    try:
-        code = main(["budgets", "--candidates", "complete:5", "--budgets", "2", *argv])
-    except SystemExit as exc:
-        code = int(exc.code)
-    out, err = capsys.readouterr()
+    code, out, err = run_cli(capsys, "budgets", "--candidates", "complete:5", "--budgets", "2", *argv)
     assert code == 2 and out == "" and message in err and err.count("\n") == 1

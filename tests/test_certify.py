@@ -10,6 +10,7 @@ import networkx as nx
 import numpy as np
 import pytest
 import scipy.linalg
+from helpers import strict_json
 from reference_quadrature import reference_f
 
 import risk_core as rc
@@ -26,12 +27,6 @@ from netdesign.design.lambda2.sdp import MaxLambda2Program, projected_max_lambda
 from netdesign.design.solvers import Duals
 
 PARAMS = rc.PlatoonParameters()
-
-
-def strict_loads(text: str) -> object:
-    def reject(name: str) -> None:
-        raise ValueError(f"non-strict JSON constant {name}")
-    return json.loads(text, parse_constant=reject)
 
 
 def eig(graph: rc.PlatoonGraph) -> tuple[np.ndarray, np.ndarray]:
@@ -108,7 +103,7 @@ def test_pairs_against_naive_variance_formula(design):
 
 
 def test_to_dict_is_strict_json(design):
-    d = strict_loads(json.dumps(design.certificate.to_dict(), allow_nan=False))
+    d = strict_json(json.dumps(design.certificate.to_dict(), allow_nan=False))
     for key in ("status", "lambda2", "lambda_max", "lambda2_upper_bound", "budget_used", "ceiling", "pairs", "bounds",
                 "checks", "gap"):
         assert key in d
@@ -146,7 +141,7 @@ def test_status_inaccurate_and_infeasible(design):
     best = maximize_lambda2("complete:6", budget=15.0)
     c = certify_design(spec, best.weights, budget=15.0, output=None)  # no solver claim: at best inaccurate
     assert c.status == "inaccurate" and c.lambda2_upper_bound is None and math.isinf(c.gap)
-    assert strict_loads(json.dumps(c.to_dict()))["gap"] == "inf"
+    assert strict_json(json.dumps(c.to_dict()))["gap"] == "inf"
     # suboptimal weights, real solver output: the independent check disagrees with the solver
     prog = MaxLambda2Program(spec)
     output = prog.solve(15.0, solver="clarabel")

@@ -12,23 +12,17 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import run_cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from netdesign.problems import available_problems
 
 import risk_core as rc
-from netdesign.cli import main
 
 
 @pytest.fixture(autouse=True)
 def _memory_limit(monkeypatch):
     monkeypatch.setenv("NETDESIGN_MEMORY_LIMIT", "2e9")  # the same refusals on every machine
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def assert_one_line_error(code, out, err, *fragments):
@@ -73,7 +67,7 @@ def csv_files(tmp_path):
     (["stability", "--beta", "-1"], ["--beta must be positive", "-1.0"]),
 ])
 def test_named_hostile_inputs(capsys, argv, fragments):
-    assert_one_line_error(*run(capsys, *argv), *fragments)
+    assert_one_line_error(*run_cli(capsys, *argv), *fragments)
 
 
 def test_hostile_csv_files(capsys, csv_files):
@@ -81,13 +75,13 @@ def test_hostile_csv_files(capsys, csv_files):
               "nan": "weight", "negative": "weight", "no_header": "header", "fields": "3 fields",
               "self_loop": "self-loop", "empty": "header"}
     for name, path in csv_files.items():
-        assert_one_line_error(*run(capsys, "risk", "--graph", str(path)), expect[name])
+        assert_one_line_error(*run_cli(capsys, "risk", "--graph", str(path)), expect[name])
 
 
 def test_beta_and_tau_tiny_give_an_answer(capsys):
     """``--beta 1e-15`` and ``--tau 1e-20`` used to end in a brentq sign error; now they are answered."""
     for argv in (["--beta", "1e-15"], ["--tau", "1e-20"], ["--beta", "1e-200"]):
-        code, out, err = run(capsys, "risk", "--json", *argv)
+        code, out, err = run_cli(capsys, "risk", "--json", *argv)
         assert code == 0, err
         report = json.loads(out)
         assert report["stable"] and report["stability_ceiling"] > 0 and report["monotone_ceiling"] > 0
@@ -96,7 +90,7 @@ def test_beta_and_tau_tiny_give_an_answer(capsys):
 @pytest.mark.parametrize("tau", ["1e-8", "1e-20", "1e-60"])
 def test_tau_tiny_matches_the_delay_free_limit(capsys, tau):
     """As tau -> 0, sigma_j^2 -> (g^2 / (2 beta)) sum_k (e_j^T q_k)^2 / lambda_k^2 (the delay-free platoon)."""
-    _, out, _ = run(capsys, "risk", "--json", "--tau", tau)
+    _, out, _ = run_cli(capsys, "risk", "--json", "--tau", tau)
     sigma = np.array([p["sigma"] for p in json.loads(out)["pairs"]])
     lam, q = np.linalg.eigh(rc.graph_from_spec("pcycle:11:4").laplacian())
     e = q[1:, 1:] - q[:-1, 1:]
@@ -139,11 +133,7 @@ def _argvs(draw):
 @given(argv=_argvs())
 def test_no_traceback_escapes(capsys, argv):
     """Every combination of hostile values is either answered (exit 0, output) or one error line (exit 2)."""
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse rejects a value: its own one-line error, status 2
-        code = exc.code
-    out, err = capsys.readouterr()
+    code, out, err = run_cli(capsys, *argv)  # argparse's own errors too: status 2 after one line
     assert code in (0, 2), (argv, code, err)
     if code == 2:
         assert out == "" and err.count("\n") == 1 and "error" in err, (argv, err)
@@ -208,9 +198,9 @@ def test_weights_on_a_csv_graph_are_an_error_both_ways(capsys, tmp_path):
     path = tmp_path / "w.csv"
     rc.write_edge_csv(rc.graph_from_spec("path:4", weight=2.0), path)
     for weights in ("2", "random:0.8:1.2:3"):
-        assert_one_line_error(*run(capsys, "risk", "--graph", str(path), "--weights", weights),
+        assert_one_line_error(*run_cli(capsys, "risk", "--graph", str(path), "--weights", weights),
                               "carries its own weights")
-    code, out, _ = run(capsys, "risk", "--graph", str(path), "--json")  # without --weights: the file's weights
+    code, out, _ = run_cli(capsys, "risk", "--graph", str(path), "--json")  # without --weights: the file's weights
     assert code == 0 and json.loads(out)["eigenvalues"][-1] == pytest.approx(2 * (2 + np.sqrt(2)), rel=1e-12)
 
 
@@ -229,7 +219,7 @@ def test_bom_csv_is_accepted(capsys, tmp_path):
     assert bom.read_bytes().startswith(b"\xef\xbb\xbf")
     outs = []
     for path in (plain, bom):
-        code, out, err = run(capsys, "risk", "--graph", str(path), "--json")
+        code, out, err = run_cli(capsys, "risk", "--graph", str(path), "--json")
         assert code == 0, err
         outs.append(json.loads(out)["pairs"])
     assert outs[0] == outs[1]
@@ -238,27 +228,27 @@ def test_bom_csv_is_accepted(capsys, tmp_path):
 # --- names and messages ---------------------------------------------------------------------------
 
 def test_both_spellings_of_a_canned_problem_load(capsys):
-    code_a, out_a, _ = run(capsys, "risk", "paper-case-study", "--json")
-    code_b, out_b, _ = run(capsys, "risk", "paper_case_study", "--json")
+    code_a, out_a, _ = run_cli(capsys, "risk", "paper-case-study", "--json")
+    code_b, out_b, _ = run_cli(capsys, "risk", "paper_case_study", "--json")
     assert code_a == code_b == 0 and out_a == out_b
 
 
 @pytest.mark.slow
 def test_problems_command_lists_every_canned_problem(capsys):
-    code, out, _ = run(capsys, "problems")
+    code, out, _ = run_cli(capsys, "problems")
     assert code == 0
     names = available_problems()
     assert len(names) >= 7
     listed = [line.split()[0] for line in out.splitlines()[2:2 + len(names)]]
     assert listed == names
-    code, out, _ = run(capsys, "problems", "--json")
+    code, out, _ = run_cli(capsys, "problems", "--json")
     rows = json.loads(out)["problems"]
     assert [r["name"] for r in rows] == names
     assert all(r["description"] and "\n" not in r["description"] for r in rows)
     by_name = {r["name"]: r for r in rows}
     assert by_name["paper_case_study"]["has"] == ["graph", "design"] and by_name["path_fiedler"]["has"] == ["design"]
     for r in rows:  # every listed name loads under both spellings
-        assert run(capsys, "risk" if "graph" in r["has"] else "design", r["name"].replace("_", "-"), "--json",
+        assert run_cli(capsys, "risk" if "graph" in r["has"] else "design", r["name"].replace("_", "-"), "--json",
                    *([] if "graph" in r["has"] else ["--budget", "5"]))[0] in (0, 1)
 
 
@@ -288,7 +278,7 @@ def test_bounds_line_says_why(capsys, tmp_path, graph, weights, reason):
         reason = "NOT valid: the graph is disconnected (2 components)"
     else:
         argv = ["risk", "--graph", graph, "--weights", weights]
-    code, out, _ = run(capsys, *argv)
+    code, out, _ = run_cli(capsys, *argv)
     assert code == 0
     line = next(x for x in out.splitlines() if x.startswith("EVaR bounds from lambda_2"))
     assert line.endswith(f"[{reason}]"), line
@@ -305,7 +295,7 @@ def test_solver_hint_names_only_cli_options():
 
 @pytest.mark.slow
 def test_budgets_header_does_not_clash_with_the_footnote_mark(capsys):
-    code, out, _ = run(capsys, "budgets", "--candidates", "complete:6", "--budgets", "5,10")
+    code, out, _ = run_cli(capsys, "budgets", "--candidates", "complete:6", "--budgets", "5,10")
     assert code == 0
     header = next(line for line in out.splitlines() if line.split()[:1] == ["budget"] and "lambda_n" in line)
     assert "lambda_2 (max)" in header and "*" not in header  # '*' marks rows outside the monotone regime
@@ -381,12 +371,7 @@ def test_python_entry_points_raise_only_the_package_errors(name, graph, a, b):
     (["stability", "--weights", "2"], ["--weights '2' needs --graph"]),                           # was ignored
 ])
 def test_user_pass_inputs_are_one_line_errors(capsys, argv, fragments):
-    try:
-        result = run(capsys, *argv)
-    except SystemExit as exc:  # argparse's own one-line error (type= of the option)
-        out, err = capsys.readouterr()
-        result = (exc.code, out, err)
-    assert_one_line_error(*result, *fragments)
+    assert_one_line_error(*run_cli(capsys, *argv), *fragments)
 
 
 def test_stability_without_stable_eigenvalues_still_reports_the_network_margin(capsys):
@@ -395,7 +380,7 @@ def test_stability_without_stable_eigenvalues_still_reports_the_network_margin(c
     Closed form (PAPER-NOTES item 11): ``omega^2 = (lam^2 + sqrt(lam^4 + 4 beta^2 lam^2)) / 2``,
     ``tau* = arctan(omega / beta) / omega`` at ``lam = lambda_n = 3`` (path:3).
     """
-    code, out, err = run(capsys, "stability", "--beta", "3", "--tau", "1", "--graph", "path:3", "--json")
+    code, out, err = run_cli(capsys, "stability", "--beta", "3", "--tau", "1", "--graph", "path:3", "--json")
     assert code == 0 and err == ""
     data = json.loads(out)
     lam, beta = 3.0, 3.0
@@ -403,5 +388,5 @@ def test_stability_without_stable_eigenvalues_still_reports_the_network_margin(c
     assert data["ceiling"] == 0.0 and data["graph"] == "path:3"
     assert data["delay_margin"]["tau_max"] == pytest.approx(np.arctan(omega / beta) / omega, rel=1e-12)
     assert data["delay_margin"]["stable_at_tau"] is False
-    code, out, _ = run(capsys, "stability", "--beta", "3", "--tau", "1", "--graph", "path:3")
+    code, out, _ = run_cli(capsys, "stability", "--beta", "3", "--tau", "1", "--graph", "path:3")
     assert code == 0 and "graph path:3: delay margin: tau_max = 0.23704" in out

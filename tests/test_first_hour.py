@@ -15,21 +15,12 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import run_cli
 from hypothesis import given
 from hypothesis import strategies as st
 
 import netdesign as nd
 import risk_core as rc
-from netdesign.cli import main
-
-
-def run(capsys, *argv):
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:  # argparse's own one-line error
-        code = exc.code
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def assert_error(code, out, err, *fragments):
@@ -44,7 +35,7 @@ def assert_error(code, out, err, *fragments):
 
 @pytest.mark.parametrize("command", [["design", "--budget", "5"], ["budgets", "--budgets", "5"]])
 def test_empty_candidates_are_an_error_not_complete_11(capsys, command):
-    assert_error(*run(capsys, *command, "--candidates", ""), "--candidates must not be empty", "complete:N")
+    assert_error(*run_cli(capsys, *command, "--candidates", ""), "--candidates must not be empty", "complete:N")
     with pytest.raises(rc.InvalidParameterError, match="candidates must not be empty"):
         nd.design_from_problem("paper_case_study", candidates=" ", budget=5.0)
 
@@ -52,24 +43,25 @@ def test_empty_candidates_are_an_error_not_complete_11(capsys, command):
 @pytest.mark.parametrize(("beta", "tau"), [(1e-200, 1e-200), (1e-160, 1e-160), (1.0, 1e-300)])
 def test_stability_ceiling_when_beta_tau_underflows(capsys, beta, tau):
     """a* sin a* -> pi/2 as beta*tau -> 0 (a* -> pi/2), so the ceiling is pi / (2 tau) to relative O(beta*tau)."""
-    code, out, err = run(capsys, "stability", "--beta", str(beta), "--tau", str(tau), "--json")
+    code, out, err = run_cli(capsys, "stability", "--beta", str(beta), "--tau", str(tau), "--json")
     assert code == 0, err
     obj = json.loads(out)
     np.testing.assert_allclose(obj["ceiling"], math.pi / (2 * tau), rtol=1e-12, atol=0)
     np.testing.assert_allclose(rc.stability_ceiling(beta, tau), math.pi / (2 * tau), rtol=1e-12, atol=0)
-    code, out, _ = run(capsys, "stability", "--beta", str(beta), "--tau", str(tau))
+    code, out, _ = run_cli(capsys, "stability", "--beta", str(beta), "--tau", str(tau))
     assert "(0, 0)" not in out and "1.570796327e+" in out
 
 
 def test_stability_ceiling_beyond_floating_point_is_refused(capsys):
-    assert_error(*run(capsys, "stability", "--beta", "1", "--tau", "1e-320"), "stability ceiling", "beyond floating")
+    assert_error(*run_cli(
+        capsys, "stability", "--beta", "1", "--tau", "1e-320"), "stability ceiling", "beyond floating")
     with pytest.raises(rc.InvalidParameterError, match="beyond floating point"):
         rc.monotone_ceiling(1e-200, 1e-200)  # underflowing beta*tau: refused, not 0
 
 
 def test_spacing_for_a_huge_target_is_finite_and_consistent(capsys):
     """d_min = k sigma_max (delta + c) / (delta + c - 1) -> k sigma_max for delta = 1.7e308 (it printed inf)."""
-    code, out, err = run(capsys, "spacing", "--target", "1.7e308", "--json")
+    code, out, err = run_cli(capsys, "spacing", "--target", "1.7e308", "--json")
     assert code == 0, err
     obj = json.loads(out)
     k = math.sqrt(-2 * math.log(obj["eps"]))  # EVaR's factor (Theorem 1)
@@ -83,7 +75,7 @@ def test_spacing_for_a_huge_target_is_finite_and_consistent(capsys):
 def test_disconnected_pairs_are_infinite_at_every_spacing(capsys, tmp_path):
     path = tmp_path / "two.csv"
     path.write_text("u,v,weight\n0,1,1\n2,3,1\n")
-    code, out, err = run(capsys, "risk", "--graph", str(path))
+    code, out, err = run_cli(capsys, "risk", "--graph", str(path))
     assert code == 0, err
     line = next(x for x in out.splitlines() if x.startswith("infinite risk"))
     assert "every risk is finite" not in line
@@ -94,7 +86,7 @@ def test_disconnected_pairs_are_infinite_at_every_spacing(capsys, tmp_path):
 
 def test_huge_budget_is_the_binding_budget_not_a_rust_panic(capsys):
     """Above (n - 1) ceiling / 2 the budget cannot bind; the design equals the one at a smaller non-binding budget."""
-    code, out, err = run(capsys, "design", "--objective", "lambda2", "--candidates", "band:8:2", "--budget", "1e50",
+    code, out, err = run_cli(capsys, "design", "--objective", "lambda2", "--candidates", "band:8:2", "--budget", "1e50",
                          "--json")
     assert code == 0, err
     big = json.loads(out)
@@ -147,7 +139,7 @@ def test_python_entry_points_raise_the_package_errors(tmp_path):
 def test_a_100000_character_argument_is_exit_2(capsys):
     long = "x" * 100_000
     for spec in (long, long + ".csv", "complete:" + "1" * 100_000):
-        code, out, err = run(capsys, "risk", "--graph", spec)
+        code, out, err = run_cli(capsys, "risk", "--graph", spec)
         assert_error(code, out, err)
         assert len(err) < 500, len(err)
 
@@ -166,7 +158,7 @@ def test_an_unwritable_stdout_is_exit_2(redirect, fragment):
 @pytest.mark.parametrize("value", ["0", "-5", "nan", "inf", "lots"])
 def test_memory_limit_variable_is_checked(capsys, monkeypatch, value):
     monkeypatch.setenv("NETDESIGN_MEMORY_LIMIT", value)
-    assert_error(*run(capsys, "risk"), "NETDESIGN_MEMORY_LIMIT must be a positive finite number", repr(value))
+    assert_error(*run_cli(capsys, "risk"), "NETDESIGN_MEMORY_LIMIT must be a positive finite number", repr(value))
 
 
 @pytest.mark.parametrize(("argv", "fragment"), [
@@ -188,7 +180,7 @@ def test_memory_limit_variable_is_checked(capsys, monkeypatch, value):
     (["budgets", "--budgets", "5", "--objectives", "lambda2", "--random-starts", "2"], "--random-starts applies"),
 ])
 def test_ignored_or_misread_input_is_refused(capsys, argv, fragment):
-    assert_error(*run(capsys, *argv), fragment)
+    assert_error(*run_cli(capsys, *argv), fragment)
 
 
 @pytest.mark.slow
@@ -238,7 +230,7 @@ def test_parse_integer():
 
 
 def test_budgets_failures_say_which_design(capsys):
-    code, out, err = run(capsys, "budgets", "--candidates", "complete:5", "--budgets", "1,2", "--min-weight", "1")
+    code, out, err = run_cli(capsys, "budgets", "--candidates", "complete:5", "--budgets", "1,2", "--min-weight", "1")
     assert code == 1
     last = err.strip().splitlines()[-1]
     for b in (1, 2):
@@ -264,23 +256,23 @@ def test_unconverged_design_is_not_called_a_local_optimum():
 # --- output text ----------------------------------------------------------------------------------
 
 def test_header_does_not_name_the_problem_for_other_candidates(capsys):
-    code, out, _ = run(capsys, "design", "--objective", "lambda2", "--candidates", "band:6:2", "--budget", "5")
+    code, out, _ = run_cli(capsys, "design", "--objective", "lambda2", "--candidates", "band:6:2", "--budget", "5")
     assert code == 0
     assert out.splitlines()[0].startswith("design (parameters of paper-case-study): ")
-    code, out, _ = run(capsys, "design", "--objective", "lambda2", "--budget", "5")
+    code, out, _ = run_cli(capsys, "design", "--objective", "lambda2", "--budget", "5")
     assert out.splitlines()[0].startswith("design (paper-case-study): ")
 
 
 @pytest.mark.parametrize("measure", ["var", "cvar", "evar"])
 def test_measures_are_spelled_as_in_the_paper(capsys, measure):
-    code, out, _ = run(capsys, "spacing", "--target", "0.5", "--measure", measure)
+    code, out, _ = run_cli(capsys, "spacing", "--target", "0.5", "--measure", measure)
     assert code == 0
     assert {"var": "VaR_j", "cvar": "CVaR_j", "evar": "EVaR_j"}[measure] in out
     assert "EVAR" not in out and "CVAR" not in out and "VAR_j" not in out
 
 
 def test_budget_used_and_budget_have_the_same_digits(capsys):
-    code, out, _ = run(capsys, "design", "--objective", "lambda2", "--candidates", "complete:5", "--budget",
+    code, out, _ = run_cli(capsys, "design", "--objective", "lambda2", "--candidates", "complete:5", "--budget",
                        "7.3413245")
     assert code == 0
     line = next(x for x in out.splitlines() if "budget used" in x)
@@ -294,7 +286,7 @@ def test_python_and_cli_default_to_the_risk_objective(capsys):
     r = nd.design_from_problem("paper_case_study", candidates="band:5:2", budget=5.0, random_starts=0,
                                lower_bound=False)
     assert isinstance(r, nd.RiskDesignResult)
-    code, out, _ = run(capsys, "design", "--candidates", "band:5:2", "--budget", "5", "--random-starts", "0",
+    code, out, _ = run_cli(capsys, "design", "--candidates", "band:5:2", "--budget", "5", "--random-starts", "0",
                        "--json")
     assert code == 0 and r.objective == "worst"
     np.testing.assert_allclose(json.loads(out)["sigma_max"], r.sigma_max, rtol=1e-9, atol=0)  # the same design

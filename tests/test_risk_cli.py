@@ -1,32 +1,20 @@
 """The CLI contract of `netdesign risk`, `spacing` and `stability`."""
 
-import json
 import math
 import subprocess
 import sys
 
 import pytest
+from helpers import run_cli, strict_json
 
 import risk_core as rc
 from netdesign.cli import main
 
 
-def _strict(text):
-    def reject(token):
-        raise ValueError(f"non-strict JSON token {token}")
-    return json.loads(text, parse_constant=reject)
-
-
-def run(capsys, *argv):
-    code = main(list(argv))
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
 def test_risk_json_contract(capsys):
-    code, out, err = run(capsys, "risk", "--json")
+    code, out, err = run_cli(capsys, "risk", "--json")
     assert code == 0 and err == ""
-    data = _strict(out)
+    data = strict_json(out)
     assert {"eigenvalues", "stable", "stability_ceiling", "monotone_ceiling", "pairs", "bounds"} <= data.keys()
     assert set(data["bounds"]) >= {"evar_upper", "evar_lower", "theorem_valid", "spectrum_upper", "spectrum_lower"}
     assert data["eigenvalues"] == sorted(data["eigenvalues"])
@@ -42,51 +30,52 @@ def test_risk_json_contract(capsys):
 def test_risk_options_override(capsys, tmp_path):
     csv = tmp_path / "g.csv"
     csv.write_text("u,v,weight\n0,1,2.0\n1,2,1.0\n0,2,1.5\n")
-    code, out, _ = run(capsys, "risk", "--graph", str(csv), "--tau", "0.02", "--beta", "0.5", "--g", "2", "--d", "3",
-                       "--c", "1.5", "--eps", "0.05", "--json")
+    code, out, _ = run_cli(
+        capsys, "risk", "--graph", str(csv), "--tau", "0.02", "--beta", "0.5", "--g", "2", "--d", "3",
+        "--c", "1.5", "--eps", "0.05", "--json")
     assert code == 0
-    data = _strict(out)
+    data = strict_json(out)
     ref = rc.assess_risk(rc.read_edge_csv(csv), tau=0.02, beta=0.5, g=2.0, d=3.0, c=1.5, eps=0.05)
     assert [p["sigma"] for p in data["pairs"]] == pytest.approx([p.sigma for p in ref.pairs], rel=1e-12)
-    code, out, _ = run(capsys, "risk", "--graph", "complete:5", "--weights", "random:0.8:1.2:7", "--json")
+    code, out, _ = run_cli(capsys, "risk", "--graph", "complete:5", "--weights", "random:0.8:1.2:7", "--json")
     ref = rc.assess_risk(rc.with_random_weights(rc.graph_from_spec("complete:5"), 0.8, 1.2, seed=7))
-    assert [p["evar"] for p in _strict(out)["pairs"]] == pytest.approx([p.evar for p in ref.pairs], rel=1e-12)
+    assert [p["evar"] for p in strict_json(out)["pairs"]] == pytest.approx([p.evar for p in ref.pairs], rel=1e-12)
 
 
 def test_risk_table_is_readable(capsys):
-    code, out, _ = run(capsys, "risk", "--graph", "path:11")
+    code, out, _ = run_cli(capsys, "risk", "--graph", "path:11")
     assert code == 0
     assert "pair" in out and "EVaR" in out and "inf" in out
     assert "Theorem 2" in out
 
 
 def test_unstable_and_disconnected_are_reported(capsys):
-    code, out, _ = run(capsys, "risk", "--graph", "complete:4", "--weights", "100", "--json")
-    data = _strict(out)
+    code, out, _ = run_cli(capsys, "risk", "--graph", "complete:4", "--weights", "100", "--json")
+    data = strict_json(out)
     assert code == 0 and data["stable"] is False and all(p["evar"] == "inf" for p in data["pairs"])
-    code, out, _ = run(capsys, "risk", "--graph", "complete:4", "--weights", "100")
+    code, out, _ = run_cli(capsys, "risk", "--graph", "complete:4", "--weights", "100")
     assert "ceiling" in out
 
 
 def test_spacing(capsys):
-    code, out, _ = run(capsys, "spacing", "--target", "0.5", "--measure", "cvar", "--json")
-    data = _strict(out)
+    code, out, _ = run_cli(capsys, "spacing", "--target", "0.5", "--measure", "cvar", "--json")
+    data = strict_json(out)
     sigma = rc.steady_state("pcycle:11:4").sigma
     assert data["d_min"] == pytest.approx(rc.minimal_spacing(sigma, target=0.5, measure="cvar").d_min, rel=1e-12)
     assert rc.cvar(sigma, d=data["d_min"]).max() == pytest.approx(0.5, abs=1e-9)
-    code, out, _ = run(capsys, "spacing", "--target", "0.5")
+    code, out, _ = run_cli(capsys, "spacing", "--target", "0.5")
     assert code == 0 and "d_min" in out
 
 
 def test_stability(capsys):
-    code, out, _ = run(capsys, "stability", "--beta", "0.3333333333333333", "--tau", "0.01", "--json")
-    data = _strict(out)
+    code, out, _ = run_cli(capsys, "stability", "--beta", "0.3333333333333333", "--tau", "0.01", "--json")
+    data = strict_json(out)
     assert data["ceiling"] == pytest.approx(rc.stability_ceiling(1 / 3, 0.01), rel=1e-12)
     assert data["monotone_ceiling"] == pytest.approx(rc.monotone_ceiling(1 / 3, 0.01), rel=1e-12)
-    code, out, _ = run(capsys, "stability", "--beta", "200", "--tau", "0.01")
+    code, out, _ = run_cli(capsys, "stability", "--beta", "200", "--tau", "0.01")
     assert code == 0 and "no Laplacian eigenvalue is stable" in out
-    code, out, _ = run(capsys, "stability", "--beta", "200", "--tau", "0.01", "--json")
-    assert _strict(out)["ceiling"] == 0.0
+    code, out, _ = run_cli(capsys, "stability", "--beta", "200", "--tau", "0.01", "--json")
+    assert strict_json(out)["ceiling"] == 0.0
 
 
 BAD = [
@@ -102,11 +91,8 @@ BAD = [
 
 @pytest.mark.parametrize(("argv", "match"), BAD)
 def test_invalid_input_exit_2_one_line(capsys, argv, match):
-    with pytest.raises(SystemExit) as info:  # argparse-level errors
-        code = main(argv)
-        raise SystemExit(code)
-    assert info.value.code == 2
-    err = capsys.readouterr().err
+    code, _, err = run_cli(capsys, *argv)  # argparse-level errors and the library's: status 2
+    assert code == 2
     assert err.count("\n") == 1 and "error" in err and match in err
     assert "Traceback" not in err
 
@@ -152,4 +138,4 @@ def test_console_script_never_prints_a_traceback(tmp_path):
         assert proc.returncode == 2
         assert "Traceback" not in proc.stderr and "error" in proc.stderr and proc.stderr.count("\n") == 1
     proc = subprocess.run([sys.executable, "-m", "netdesign.cli", "risk", "--json"], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0 and math.isfinite(_strict(proc.stdout)["pairs"][0]["sigma"])
+    assert proc.returncode == 0 and math.isfinite(strict_json(proc.stdout)["pairs"][0]["sigma"])

@@ -17,6 +17,7 @@ import sys
 import numpy as np
 import pytest
 import scipy.linalg
+from helpers import run_cli, strict_json
 
 import risk_core as rc
 from netdesign.cli import main
@@ -359,16 +360,10 @@ def test_bad_arguments_name_themselves(kwargs, match):
 # --------------------------------------------------------------------------- CLI
 
 
-def _strict_json(text: str) -> dict:
-    def bad(name):
-        raise ValueError(f"non-strict JSON constant {name}")
-    return json.loads(text, parse_constant=bad)
-
-
 def test_cli_json_keys_and_strict_json(capsys):
     code = main(["simulate", "--graph", "pcycle:11:2", "--paths", "30", "--horizon", "10", "--seed", "3", "--json"])
     assert code == 0
-    out = _strict_json(capsys.readouterr().out)
+    out = strict_json(capsys.readouterr().out)
     assert out["graph"] == "pcycle:11:2"
     assert out["settings"]["paths"] == 30 and out["settings"]["seed"] == 3
     assert len(out["pairs"]) == 10
@@ -401,13 +396,8 @@ def test_cli_text_table(capsys):
     (["--tau", "0"], "tau must be positive"),
 ])
 def test_cli_bad_input_exits_2_with_one_line(argv, match, capsys):
-    code = None
-    try:
-        code = main(["simulate", "--paths", "5", "--horizon", "1", *argv] if "--paths" not in argv
-                    else ["simulate", "--horizon", "1", *argv])
-    except SystemExit as exc:  # argparse errors
-        code = exc.code
-    err = capsys.readouterr().err
+    code, _, err = run_cli(capsys, *(["simulate", "--paths", "5", "--horizon", "1", *argv] if "--paths" not in argv
+                                     else ["simulate", "--horizon", "1", *argv]))
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "error" in lines[0] and match in lines[0]
