@@ -198,3 +198,27 @@ def test_design_refuses_a_long_estimate_before_any_work(capsys, extra):
 def test_design_time_limit_must_be_positive(capsys):
     code, _, err = run_cli(capsys, "design", "--budget", "10", "--time-limit", "-1")
     assert code == 2 and "--time-limit must be a positive number" in err
+
+
+@pytest.mark.parametrize("objective", ["lambda2", "risk"])
+def test_run_time_gate_and_design_share_one_spec(capsys, monkeypatch, objective):
+    """The estimate of the long-run rule and the design used to build (and validate) the spec twice."""
+    from netdesign.design import spec as spec_module
+
+    calls = []
+    original = spec_module._check_static  # run once by every make_spec
+
+    def counting(spec):
+        calls.append(spec.label)
+        return original(spec)
+
+    monkeypatch.setattr(spec_module, "_check_static", counting)
+    argv = ["design", "--objective", objective, "--candidates", "band:4:2", "--budget", "6", "--json",
+            *(["--random-starts", "0"] if objective == "risk" else [])]
+    code, gated, _ = run_cli(capsys, *argv)
+    assert code == 0 and calls == ["band:4:2"]
+    if objective == "lambda2":  # the same design as without the gate (--yes: no estimate, the design builds it)
+        code, ungated, _ = run_cli(capsys, *argv, "--yes")
+        assert code == 0 and len(calls) == 2
+        assert strict_json(gated)["weights"] == strict_json(ungated)["weights"]
+        assert strict_json(gated)["ceiling"] == strict_json(ungated)["ceiling"]

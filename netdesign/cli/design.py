@@ -166,10 +166,11 @@ def cmd_design(args: argparse.Namespace) -> int:
 
         check_resilient_options(args, objective)
         return cmd_resilient(args, problem, robust, header_name(problem, args))
-    _check_run_time(args, problem, objective)
-    result = design_from_problem(problem, candidates=args.candidates, budget=args.budget,
+    ceiling = args.ceiling if robust is None else robust.value
+    spec = _check_run_time(args, problem, objective, ceiling)  # the design's spec, built once (or None)
+    result = design_from_problem(problem, candidates=args.candidates if spec is None else spec, budget=args.budget,
                                  target_lambda2=args.target_lambda2, target_risk=args.target_risk,
-                                 ceiling=args.ceiling if robust is None else robust.value,
+                                 ceiling=ceiling,
                                  solver=args.solver, min_weight=args.min_weight,
                                  max_weight=args.max_weight, objective=objective,
                                  risk_objective=args.risk_objective or "worst", random_starts=args.random_starts,
@@ -218,25 +219,24 @@ def cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_run_time(args: argparse.Namespace, problem, objective: str) -> None:
+def _check_run_time(args: argparse.Namespace, problem, objective: str, ceiling):
     """Refuse a design estimated beyond the long-run limit (``--yes``, ``--time-limit``), before it starts.
 
     Only a budget goal has an estimate (a target's bisection solves an unknown number of designs).
+    Returns the design's spec that the estimate was made on, for the design to use (None when there
+    is no estimate: the design then builds it).
     """
     from netdesign.cli.common import run_time_limit
-    from netdesign.design.from_problem import problem_settings
-    from netdesign.design.spec import make_spec
+    from netdesign.design.from_problem import budget_spec
     from risk_core._validation import check_run_time
 
     limit = run_time_limit(args)
     budget_goal = args.budget is not None or (args.target_lambda2 is None and args.target_risk is None
                                               and "budget" in problem.design)
     if limit is None or not budget_goal:
-        return
-    settings = problem_settings(problem, candidates=args.candidates, min_weight=args.min_weight,
-                                max_weight=args.max_weight)
-    spec = make_spec(settings["candidates"], params=settings["params"], min_weight=settings["min_weight"],
-                     max_weight=settings["max_weight"], fixed=settings["fixed"])
+        return None
+    spec = budget_spec(problem, candidates=args.candidates, ceiling=ceiling, min_weight=args.min_weight,
+                       max_weight=args.max_weight)
     if objective == "risk":
         from netdesign.design.riskmin.starts import estimate_risk_seconds
 
@@ -246,6 +246,7 @@ def _check_run_time(args: argparse.Namespace, problem, objective: str) -> None:
 
         seconds = estimate_seconds(spec, choose_formulation(spec))
     check_run_time("design", seconds, limit)
+    return spec
 
 
 def _robust_ceiling(args: argparse.Namespace, problem, objective: str):

@@ -13,9 +13,10 @@ from netdesign.design.certify import DEFAULT_RTOL
 from netdesign.design.lambda2.designer import maximize_lambda2, minimize_budget, minimize_budget_for_risk
 from netdesign.design.riskmin.budget import minimum_budget_for_risk
 from netdesign.design.riskmin.minimize import minimize_risk
+from netdesign.design.spec import DesignSpec, as_spec
 from netdesign.problems import Problem, load_problem
 
-__all__ = ["design_from_problem", "problem_settings"]
+__all__ = ["budget_spec", "design_from_problem", "problem_settings"]
 
 
 def design_from_problem(problem: object, *, candidates: str | None = None, budget: float | None = None,
@@ -32,7 +33,8 @@ def design_from_problem(problem: object, *, candidates: str | None = None, budge
         A loaded problem, a TOML path or a canned problem name.
     candidates, budget, target_lambda2, target_risk, ceiling, solver, min_weight, max_weight
         Override the file's values; at most one goal may be given (it replaces the file's goal).
-        Without candidates anywhere, the complete graph on the problem's vehicles is used.
+        Without candidates anywhere, the complete graph on the problem's vehicles is used. A
+        :class:`~netdesign.DesignSpec` as ``candidates`` (:func:`budget_spec`, say) is used as it is.
     objective : {"risk", "lambda2"}, default "risk"
         ``risk`` (the default, as for ``netdesign design``): the risk-minimal design
         (:func:`netdesign.minimize_risk`; a target risk is then the exact minimum budget,
@@ -89,6 +91,24 @@ def design_from_problem(problem: object, *, candidates: str | None = None, budge
     if goal == "target_lambda2":
         return minimize_budget(cand, target_lambda2=value, ceiling=ceil or "stability", rtol=rtol, **settings)
     return maximize_lambda2(cand, budget=value, ceiling=ceil or "stability", rtol=rtol, **settings)
+
+
+def budget_spec(problem: object, *, candidates: str | None = None, ceiling: str | float | None = None,
+                min_weight: float | None = None, max_weight: float | None = None) -> DesignSpec:
+    """The validated spec that :func:`design_from_problem` solves for a budget goal (either objective).
+
+    Built once, it serves both the run-time estimate and the design (pass it as ``candidates``).
+
+    Examples
+    --------
+    >>> spec = budget_spec("band20_range_limited")
+    >>> spec.label, spec.m, spec.ceiling_mode
+    ('band:20:3', 54, 'stability')
+    """
+    s = problem_settings(problem, candidates=candidates, ceiling=ceiling, min_weight=min_weight,
+                         max_weight=max_weight)
+    return as_spec(s["candidates"], params=s["params"], ceiling=s["ceiling"] or "stability",
+                   min_weight=s["min_weight"], max_weight=s["max_weight"], fixed=s["fixed"])
 
 
 def problem_settings(problem: object, *, candidates: str | None = None, ceiling: str | float | None = None,

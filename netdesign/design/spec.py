@@ -28,8 +28,8 @@ import risk_core as rc
 from netdesign.exceptions import InfeasibleDesignError
 from risk_core._validation import check_positive
 
-__all__ = ["STABILITY_MARGIN", "CeilingMode", "DesignSpec", "RobustCeiling", "make_spec", "resolve_ceiling",
-           "robust_ceiling"]
+__all__ = ["STABILITY_MARGIN", "CeilingMode", "DesignSpec", "RobustCeiling", "as_spec", "make_spec",
+           "resolve_ceiling", "robust_ceiling"]
 
 #: Relative safety margin below the stability ceiling used by ``ceiling="stability"``:
 #: designs satisfy ``lambda_n <= (1 - STABILITY_MARGIN) * lambda_bar``, strictly inside the
@@ -367,6 +367,19 @@ def make_spec(candidates: object, *, params: rc.PlatoonParameters | None = None,
                       value, mode, params, label)
     _check_static(spec)
     return spec
+
+
+def as_spec(candidates: object, **constraints: object) -> DesignSpec:
+    """``candidates`` itself when it is a :class:`DesignSpec` (already validated: ``constraints`` are then
+    ignored), else :func:`make_spec` of it with ``constraints``; what every design function does first.
+
+    Examples
+    --------
+    >>> spec = make_spec("band:6:2")
+    >>> as_spec(spec) is spec, as_spec("band:6:2", ceiling=50.0).ceiling
+    (True, 50.0)
+    """
+    return candidates if isinstance(candidates, DesignSpec) else make_spec(candidates, **constraints)
 
 
 def _check_static(spec: DesignSpec) -> None:

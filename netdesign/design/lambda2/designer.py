@@ -45,7 +45,7 @@ from netdesign.design.lambda2.sdp import MaxLambda2Program, MinBudgetProgram
 from netdesign.design.lambda2.sdp_sparse import SPARSE_TIME_LIMIT, SparseMaxLambda2Program, SparseMinBudgetProgram
 from netdesign.design.lambda2.targets import required_lambda2
 from netdesign.design.solvers import CLARABEL_MAX_N, SCS_TIME_LIMIT, SolverName, SolverOutput, check_solver
-from netdesign.design.spec import DesignSpec, make_spec, resolve_ceiling
+from netdesign.design.spec import DesignSpec, as_spec, make_spec, resolve_ceiling
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 from risk_core._validation import check_positive, duration_text
 
@@ -321,8 +321,9 @@ def maximize_lambda2(candidates: object, *, budget: float, params: rc.PlatoonPar
 
     Parameters
     ----------
-    candidates : str or graph-like
-        Candidate edges (a SPEC such as ``"complete:11"`` or ``"band:20:3"``, or a graph).
+    candidates : str or graph-like or DesignSpec
+        Candidate edges (a SPEC such as ``"complete:11"`` or ``"band:20:3"``, or a graph), or a validated
+        spec (then ``params``, ``ceiling``, the bounds and ``fixed`` are ignored).
     budget : float
         ``sum(w) <= budget``, fixed edges included.
     params : PlatoonParameters, optional
@@ -363,8 +364,8 @@ def maximize_lambda2(candidates: object, *, budget: float, params: rc.PlatoonPar
     >>> r.status, round(r.lambda2, 6)  # 2 * 15 / 5
     ('optimal', 6.0)
     """
-    spec = make_spec(candidates, params=params, ceiling=ceiling, min_weight=min_weight, max_weight=max_weight,
-                     fixed=fixed)
+    spec = as_spec(candidates, params=params, ceiling=ceiling, min_weight=min_weight, max_weight=max_weight,
+                   fixed=fixed)
     return Designer(spec, solver=solver, rtol=rtol).maximize(budget)
 
 
@@ -390,8 +391,8 @@ def minimize_budget(candidates: object, *, target_lambda2: float, params: rc.Pla
     >>> round(r.budget, 4)  # (n - 1) * target / 2, up to the 1e-7 safety margin on the target
     15.0
     """
-    spec = make_spec(candidates, params=params, ceiling=ceiling, min_weight=min_weight, max_weight=max_weight,
-                     fixed=fixed)
+    spec = as_spec(candidates, params=params, ceiling=ceiling, min_weight=min_weight, max_weight=max_weight,
+                   fixed=fixed)
     return Designer(spec, solver=solver, rtol=rtol).minimize(target_lambda2)
 
 
