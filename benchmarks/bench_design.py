@@ -123,7 +123,7 @@ def run_task(task: dict, *, memory_gb: float, timeout: float) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="only n = 60")
     parser.add_argument("--sizes", type=lambda s: [int(x) for x in s.split(",")], help="comma-separated n")
@@ -141,7 +141,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--baseline-timeout", type=float, default=300.0,
                         help="--sparse: seconds for the dense baseline (default 300)")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     if args.worker:
         print(json.dumps(worker(json.loads(args.worker))))
         return 0
@@ -154,6 +158,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"# bench_design: complete candidates, B = 25 (n-1), lambda_2* = {LAMBDA2:g}; cores {os.cpu_count()}; "
           f"cvxpy {cvxpy.__version__}; SCS eps {SCS_EPS:g}; worker limits {memory:.1f} GB, {args.timeout:.0f} s",
           flush=True)
+    rows = _dense_table(args, sizes, memory)
+    print()
+    return _dense_summary(rows, sizes)
+
+
+def _dense_table(args, sizes: list[int], memory: float) -> list[dict]:
+    """Run our formulation and the projected baseline at every size; print one row per run."""
     header = (f"{'n':>4} {'m':>6}  {'formulation':<26} {'solver':<9} {'seconds':>9} {'lambda_2':>15} {'rel.err':>8} "
               f"{'cert.gap':>8}  status")
     print(header)
@@ -181,7 +192,11 @@ def main(argv: list[str] | None = None) -> int:
             gap = f"{r['gap']:>8.1e}" if r["gap"] is not None else f"{'-':>8}"
             print(f"{n:>4} {m:>6}  {name:<26} {r['solver']:<9} {r['seconds']:>9.2f} {r['lambda2']:>15.10f} "
                   f"{r['rel_err']:>8.1e} {gap}  {r['status']}", flush=True)
-    print()
+    return rows
+
+
+def _dense_summary(rows: list[dict], sizes: list[int]) -> int:
+    """The speed-up per size against the fastest baseline of the same run, and the targets (exit status)."""
     ok, unverified = True, []
     for n in sizes:
         ours = [r for r in rows if r["n"] == n and r["method"] == "ours" and r["task"]["solver"] is None][0]
