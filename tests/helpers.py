@@ -8,6 +8,14 @@ import numpy as np
 
 from netdesign.cli import main
 
+#: Monte Carlo intervals are 95 %; checking several pairs at once widens them to 99.9 %.
+WIDEN = 3.29 / 1.96
+
+
+def half_width(pair) -> float:
+    """Half the width of a Monte Carlo pair's 95 % interval on sigma."""
+    return 0.5 * (pair.sigma_ci[1] - pair.sigma_ci[0])
+
 
 def run_cli(capsys, *argv: object) -> tuple[int, str, str]:
     """``netdesign ARGV`` in-process (each argument through ``str``, so paths are fine): exit code, stdout, stderr.
