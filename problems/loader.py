@@ -296,6 +296,8 @@ def _check_design(p: Path, design: dict[str, Any]) -> None:
             raise _fail(p, "design.ceiling", f"must be 'stability', 'monotone' or a positive number, got {ceiling!r}")
     if design.get("solver", "clarabel") not in ("clarabel", "scs"):
         raise _fail(p, "design.solver", f"must be 'clarabel' or 'scs', got {design['solver']!r}")
+    if design.get("budgets", None) == []:
+        raise _fail(p, "design.budgets", "must be a non-empty list of positive numbers (or leave it out), got []")
     for i, b in enumerate(design.get("budgets", [])):
         if isinstance(b, bool) or not isinstance(b, _NUMBER) or not (math.isfinite(b) and b > 0):
             raise _fail(p, f"design.budgets[{i}]", f"must be a positive number, got {b!r}")

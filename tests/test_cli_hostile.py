@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -390,3 +391,14 @@ def test_stability_without_stable_eigenvalues_still_reports_the_network_margin(c
     assert data["delay_margin"]["stable_at_tau"] is False
     code, out, _ = run_cli(capsys, "stability", "--beta", "3", "--tau", "1", "--graph", "path:3")
     assert code == 0 and "graph path:3: delay margin: tau_max = 0.23704" in out
+
+
+def test_empty_scheduler_and_empty_budget_list_are_refused(capsys, tmp_path):
+    """``study --scheduler ''`` ran the whole study on a local cluster; ``budgets = []`` in a problem file was
+    accepted, and ``netdesign budgets`` then said the file had no design.budgets."""
+    assert_one_line_error(*run_cli(capsys, "study", Path(__file__).parents[1] / "examples" / "study.toml",
+                                  "--scheduler", ""),
+                          "--scheduler must not be empty")
+    path = tmp_path / "p.toml"
+    path.write_text('name = "x"\n[design]\nbudget = 5\ncandidates = "band:6:2"\nbudgets = []\n')
+    assert_one_line_error(*run_cli(capsys, "design", path), "design.budgets", "non-empty list", "got []")

@@ -126,11 +126,15 @@ def _check_heatmap(heatmap: tuple[str, str] | None, study) -> None:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
+    import risk_core as rc
     from netdesign.cli.common import _emit
     from netdesign.study.engine import run_study
     from netdesign.study.spec import load_study_file
     from netdesign.study.task import FAILED
 
+    if args.scheduler is not None and not args.scheduler.strip():  # '' used to mean a local cluster, silently
+        raise rc.InvalidParameterError("--scheduler must not be empty: give the scheduler's address "
+                                       "(tcp://HOST:PORT), or leave the option out for a local cluster")
     study = load_study_file(args.study)  # the whole file is validated before any work
     _check_heatmap(args.heatmap, study)
     sigterm_as_interrupt()
