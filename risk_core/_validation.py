@@ -77,6 +77,19 @@ def check_c(value: object, name: str = "c") -> float:
     return x
 
 
+def check_choice(name: str, value: object, allowed: tuple[str, ...]) -> str:
+    """Return ``value`` if it is one of the strings ``allowed``, else raise naming ``name`` and the choices.
+
+    Examples
+    --------
+    >>> check_choice("measure", "evar", ("var", "cvar", "evar"))
+    'evar'
+    """
+    if not isinstance(value, str) or value not in allowed:
+        raise InvalidParameterError(f"{name} must be one of {', '.join(allowed)}, got {_short(value)!r}")
+    return value
+
+
 def check_count(name: str, value: object, low: int = 0) -> int:
     """Return ``value`` as an int ``>= low`` (a Python or numpy integer; not a bool, not a float)."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
@@ -184,7 +197,10 @@ _MAX_DIGITS = 4000
 def _short(text: object, width: int = 60) -> object:
     """``text`` cut to ``width`` characters for a one-line message (a 100 000-character argument stays readable)."""
     text = _plain(text)
-    return text if not isinstance(text, str) or len(text) <= width else text[:width] + f"...({len(text)} characters)"
+    if isinstance(text, str):
+        return text if len(text) <= width else text[:width] + f"...({len(text)} characters)"
+    shown = repr(text)  # a list of 10**400, say
+    return text if len(shown) <= 3 * width and "\n" not in shown else _Shown(" ".join(shown.split())[:width] + "...")
 
 
 def duration_text(seconds: float) -> str:

@@ -350,8 +350,7 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     ring = kind in ("cycle", "pcycle")
     m = len(offsets) * n - (0 if ring else (offsets[0] + offsets[-1]) * len(offsets) // 2)  # offsets: consecutive
     check_memory(f"graph SPEC {_short(spec)!r} ({m} edges)", _EDGE_BYTES * m)
-    if not (isinstance(weight, (int, float, np.integer, np.floating)) and math.isfinite(weight) and weight >= 0):
-        raise GraphError(f"graph SPEC {_short(spec)!r}: weight {_plain(weight)!r} must be finite and >= 0")
+    _check_family_weight(spec, weight)
     # Each family is a set of offsets k: edges (u, u + k), modulo n on a ring. Valid by construction.
     u = np.concatenate([np.arange(n if ring else n - k) for k in offsets])
     v = np.concatenate([(np.arange(n if ring else n - k) + k) % n for k in offsets])
@@ -399,11 +398,20 @@ def _geometric(spec: str, n: int, degree_text: str, seed: int, weight: float) ->
                      f"raise the mean degree D (connected graphs need about D >= ln N = {math.log(n):.1f})")
 
 
+def _check_family_weight(spec: str, weight: object) -> None:
+    """The one weight of a named family: a finite number >= 0 (not a bool; 10**400 is not finite)."""
+    try:
+        ok = check_real("weight", weight) >= 0
+    except InvalidParameterError:
+        ok = False
+    if not ok:
+        raise GraphError(f"graph SPEC {_short(spec)!r}: weight {_plain(weight)!r} must be finite and >= 0")
+
+
 def _communities(spec: str, n: int, bridges: int, seed: int, weight: float) -> PlatoonGraph:
     """Two complete communities on a seeded random split of the vehicles, joined by ``bridges`` random links."""
     check_memory(f"graph SPEC {spec!r} (about {n * n // 4 + bridges} edges)", _EDGE_BYTES * (n * n // 4 + bridges))
-    if not (isinstance(weight, (int, float, np.integer, np.floating)) and math.isfinite(weight) and weight >= 0):
-        raise GraphError(f"graph SPEC {spec!r}: weight {_plain(weight)!r} must be finite and >= 0")
+    _check_family_weight(spec, weight)
     rng = np.random.default_rng(seed)
     member = np.zeros(n, dtype=bool)
     member[rng.permutation(n)[: n - n // 2]] = True  # True: community B (the larger half)

@@ -12,7 +12,7 @@ from typing import Literal
 
 import numpy as np
 
-from risk_core._validation import _short, check_c, check_eps, check_positive
+from risk_core._validation import _short, check_c, check_choice, check_eps, check_positive
 from risk_core.exceptions import InvalidParameterError
 
 __all__ = [
@@ -71,17 +71,14 @@ def measure_factor(measure: str, eps: float) -> float:
     >>> [round(measure_factor(m, 0.1), 6) for m in ("var", "cvar", "evar")]
     [1.281552, 1.754983, 2.145966]
     """
-    if not isinstance(measure, str) or measure not in MEASURES:
-        raise InvalidParameterError(f"measure must be one of {', '.join(MEASURES)}, got {measure!r}")
+    check_choice("measure", measure, MEASURES)
     eps = check_eps(eps)
     z = -_STANDARD_NORMAL.inv_cdf(eps)  # z_{1-eps}; Wichura's AS241, about 1e-16 relative
     if measure == "var":
         return float(z)
     if measure == "cvar":
         return float(np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi) / eps)
-    if measure == "evar":
-        return float(np.sqrt(-2.0 * np.log(eps)))
-    raise InvalidParameterError(f"measure must be one of {', '.join(MEASURES)}, got {measure!r}")
+    return float(np.sqrt(-2.0 * np.log(eps)))  # evar
 
 
 def threshold(measure: str, sigma: np.ndarray | float, *, d: float, eps: float) -> np.ndarray | float:

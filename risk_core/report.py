@@ -7,6 +7,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from risk_core._validation import check_choice
 from risk_core.bounds import SpectralBounds, spectral_bounds
 from risk_core.delay_integral import monotone_ceiling
 from risk_core.exceptions import InvalidParameterError
@@ -83,9 +84,7 @@ class RiskReport:
         >>> round(r.worst("sigma"), 4), r.worst("sigma") == max(p.sigma for p in r.pairs)
         (0.4003, True)
         """
-        allowed = ("sigma", *MEASURES)
-        if not isinstance(measure, str) or measure not in allowed:
-            raise InvalidParameterError(f"measure must be one of {', '.join(allowed)}, got {measure!r}")
+        check_choice("measure", measure, ("sigma", *MEASURES))
         return max(getattr(p, measure) for p in self.pairs)
 
     def to_dict(self) -> dict:

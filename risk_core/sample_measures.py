@@ -21,7 +21,7 @@ import math
 import numpy as np
 from scipy.special import logsumexp
 
-from risk_core._validation import check_array, check_c, check_eps, check_positive
+from risk_core._validation import check_array, check_c, check_choice, check_eps, check_positive
 from risk_core.exceptions import InvalidParameterError
 from risk_core.measures import MEASURES, risk_from_threshold
 
@@ -79,8 +79,7 @@ def sample_threshold(samples: object, measure: str, *, eps: float = 0.1) -> np.n
     """
     x = _columns(samples)
     eps = check_eps(eps)
-    if measure not in MEASURES:
-        raise InvalidParameterError(f"measure must be one of {', '.join(MEASURES)}, got {measure!r}")
+    check_choice("measure", measure, MEASURES)
     n = x.shape[0]
     out = np.empty(x.shape[1])
     srt = np.sort(x, axis=0) if measure != "evar" else None

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from risk_core._roots import brentq
-from risk_core._validation import check_c, check_eps, check_nonnegative, check_positive
+from risk_core._validation import _short, check_c, check_choice, check_eps, check_nonnegative, check_positive
 from risk_core.exceptions import InvalidParameterError
 from risk_core.measures import MEASURES, measure_factor
 
@@ -53,12 +53,11 @@ class SpacingCertificate:
 def _check_inputs(sigma, target, c, measure):
     try:
         s = np.atleast_1d(np.asarray(sigma, dtype=float))
-    except (TypeError, ValueError):
-        raise InvalidParameterError(f"sigma must be numeric, got {sigma!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidParameterError(f"sigma must be numeric, got {_short(sigma)!r}") from None
     if s.size == 0 or np.any(np.isnan(s)) or np.any(s < 0):
         raise InvalidParameterError("sigma must be a non-empty array of standard deviations >= 0 (inf allowed)")
-    if measure not in MEASURES:
-        raise InvalidParameterError(f"measure must be one of {', '.join(MEASURES)}, got {measure!r}")
+    check_choice("measure", measure, MEASURES)
     return float(s.max()), check_nonnegative("target", target), check_c(c)
 
 

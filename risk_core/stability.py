@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from risk_core._roots import brentq
-from risk_core._validation import _short, check_array, check_positive, check_real
+from risk_core._validation import _plain, _short, check_array, check_positive, check_real
 from risk_core.exceptions import InvalidParameterError
 
 __all__ = [
@@ -51,11 +51,17 @@ def boundary_frequency(s2: float) -> float:
     Returns
     -------
     float
-        The root ``a*``; ``nan`` if ``s2`` is outside ``(0, 1)``.
+        The root ``a*``.
+
+    Raises
+    ------
+    InvalidParameterError
+        For ``s2`` outside ``(0, 1)``: there is no root (no eigenvalue is stable; it returned NaN).
     """
     s2 = check_real("s2", s2)
     if not 0.0 < s2 < 1.0:
-        return float("nan")
+        raise InvalidParameterError(f"s2 = beta*tau must be in (0, 1) for a crossing frequency, got {_plain(s2)!r} "
+                                    "(at beta*tau >= 1 no eigenvalue is stable)")
     if s2 >= 0.5:
         # a / tan(a) = a cos a / sin a decreases from 1 (a -> 0) to 0 (a = pi/2); here a* < 1.17.
         return brentq(lambda a: a * np.cos(a) - s2 * np.sin(a), 1e-300, np.pi / 2, xtol=1e-16, rtol=1e-15)
@@ -75,8 +81,11 @@ def stability_limit_s1(s2: float) -> float:
     >>> round(stability_limit_s1(1 / 300), 6)  # the case study: ceiling 156.87 = 1.5687 / tau
     1.568668
     """
+    s2 = check_real("s2", s2)
+    if not 0.0 < s2 < 1.0:
+        return 0.0
     a = boundary_frequency(s2)
-    return 0.0 if np.isnan(a) else float(a * np.sin(a))
+    return float(a * np.sin(a))
 
 
 def stability_limit_s1_array(s2: np.ndarray) -> np.ndarray:

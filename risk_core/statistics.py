@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from risk_core._limits import check_memory, dense_eigh_bytes
-from risk_core._validation import check_platoon
+from risk_core._validation import check_choice, check_platoon
 from risk_core.delay_integral import delay_integral
 from risk_core.exceptions import InvalidParameterError
 from risk_core.graphs import PlatoonGraph, as_graph
@@ -74,8 +74,7 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
     True
     """
     tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
-    if method not in METHODS:
-        raise InvalidParameterError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    check_choice("method", method, METHODS)
     c1 = variance_constant(tau=tau, g=g)
     pg: PlatoonGraph = as_graph(graph)
     check_memory(f"the sparse Laplacian of {pg.n} vehicles", 64.0 * pg.n + 64.0 * len(pg.weights),

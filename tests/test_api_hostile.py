@@ -185,3 +185,47 @@ def test_simulate_extreme_sizes_are_one_line_errors(kwargs, fragment):
     import netdesign as nd
 
     raises_naming(lambda: nd.simulate("path:3", **{"paths": 2, "horizon": 2.0, "seed": 0, **kwargs}), fragment)
+
+
+@pytest.mark.parametrize("call", [
+    lambda v: rc.assess_risk(G, method=v),
+    lambda v: rc.assess_risk(G).worst(v),
+    lambda v: rc.measure_factor(v, 0.1),
+    lambda v: rc.minimal_spacing([0.2], target=0.5, measure=v),
+    lambda v: rc.sample_threshold(np.ones(10), v, eps=0.1),
+])
+@pytest.mark.parametrize("value", [np.zeros(0), np.ones((2, 2)), None, "nope"])
+def test_choices_go_through_one_validator(call, value):
+    """An array as a method or measure name raised 'truth value of an array is ambiguous' in some of these."""
+    raises_naming(lambda: call(value), "must be one of")
+
+
+def test_solver_and_formulation_choices():
+    import netdesign as nd
+
+    spec = nd.make_spec("complete:4")
+    raises_naming(lambda: nd.Designer(spec, solver=np.ones((2, 2))), "solver must be one of clarabel, scs",
+                  "array of shape (2, 2)")
+    raises_naming(lambda: nd.Designer(spec, formulation="Foo"), "formulation must be one of dense, sparse")
+    raises_naming(lambda: nd.Designer("complete:4"), "spec must be a DesignSpec")  # was AttributeError later
+    assert nd.Designer(spec, solver="SCS", formulation="DENSE").formulation == "dense"
+
+
+def test_boundary_frequency_outside_its_domain_is_an_error_not_nan():
+    for s2 in (0.0, -1.0, 1.0, 1e308):
+        raises_naming(lambda: rc.boundary_frequency(s2), "s2 = beta*tau must be in (0, 1)")
+    assert rc.stability_limit_s1(1.5) == 0.0  # no s1 is stable: still an answer
+    a = rc.boundary_frequency(1 / 300)  # a / tan a = s2
+    assert a / np.tan(a) == pytest.approx(1 / 300, rel=1e-12)
+
+
+@pytest.mark.parametrize(("call", "fragment"), [
+    (lambda: rc.graph_from_spec("path:4", weight=10 ** 400), "weight an integer of 401 digits must be finite"),
+    (lambda: rc.graph_from_spec("path:4", weight=True), "weight True must be finite"),
+    (lambda: rc.minimal_spacing([10 ** 400], target=0.5), "sigma"),
+    (lambda: __import__("netdesign").worst_case_evar_bound("abc"), "lambda2 must be positive and finite"),
+    (lambda: __import__("netdesign").make_spec("path:4", min_weight=10 ** 400), "min_weight must be"),
+    (lambda: __import__("netdesign").make_spec("path:4", ceiling=np.ones((3, 3))), "array of shape (3, 3)"),
+])
+def test_more_overflows_and_types(call, fragment):
+    raises_naming(call, fragment)

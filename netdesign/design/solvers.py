@@ -49,10 +49,7 @@ def check_solver(solver: str | None, n: int) -> SolverName:
     """Validate a solver option; ``None`` picks one with :func:`choose_solver`."""
     if solver is None:
         return choose_solver(n)
-    name = str(solver).lower()
-    if name not in SOLVERS:
-        raise rc.InvalidParameterError(f"solver must be one of {', '.join(SOLVERS)}, got {solver!r}")
-    return name  # type: ignore[return-value]
+    return rc._validation.check_choice("solver", solver.lower() if isinstance(solver, str) else solver, SOLVERS)  # type: ignore[return-value]
 
 
 def choose_solver(n: int) -> SolverName:

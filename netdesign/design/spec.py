@@ -26,7 +26,7 @@ import scipy.sparse as sp
 
 import risk_core as rc
 from netdesign.exceptions import InfeasibleDesignError
-from risk_core._validation import check_positive
+from risk_core._validation import _short, check_positive
 
 __all__ = ["STABILITY_MARGIN", "CeilingMode", "DesignSpec", "RobustCeiling", "as_spec", "make_spec",
            "resolve_ceiling", "robust_ceiling"]
@@ -84,9 +84,10 @@ def resolve_ceiling(ceiling: str | float, params: rc.PlatoonParameters) -> tuple
             ceiling = float(ceiling)
         except ValueError:
             raise rc.InvalidParameterError(f"ceiling must be 'stability', 'monotone' or a positive number, "
-                                           f"got {ceiling!r}") from None
+                                           f"got {_short(ceiling)!r}") from None
     if isinstance(ceiling, bool) or not isinstance(ceiling, (Real, np.floating, np.integer)):
-        raise rc.InvalidParameterError(f"ceiling must be 'stability', 'monotone' or a positive number, got {ceiling!r}")
+        raise rc.InvalidParameterError(f"ceiling must be 'stability', 'monotone' or a positive number, "
+                                       f"got {_short(ceiling)!r}")
     value = check_positive("ceiling", ceiling)
     if value >= bar:
         raise rc.InvalidParameterError(
@@ -261,8 +262,11 @@ def _bound_array(name: str, value: float | np.ndarray | None, m: int, default: f
         return np.full(m, default)
     try:
         arr = np.asarray(value, dtype=float)
+    except OverflowError:  # an int beyond floating point
+        arr = np.asarray(np.inf)
     except (TypeError, ValueError):
-        raise rc.InvalidParameterError(f"{name} must be a number or an array of shape ({m},), got {value!r}") from None
+        raise rc.InvalidParameterError(f"{name} must be a number or an array of shape ({m},), got "
+                                       f"{_short(value)!r}") from None
     if arr.ndim == 0:
         arr = np.full(m, float(arr))
     if arr.shape != (m,):

@@ -38,8 +38,8 @@ import numpy as np
 import scipy.sparse as sp
 
 import risk_core as rc
+from risk_core._validation import check_choice, check_platoon
 from risk_core._validation import check_count as _check_count
-from risk_core._validation import check_platoon
 from risk_core._validation import check_seed as _check_seed
 from risk_core.simulation.constants import _DENSE_MAX_N, _NOISE_ELEMENTS, MEMORY_LIMIT, METHODS
 from risk_core.simulation.euler_bias import modal_coefficients, steps_per_delay
@@ -225,9 +225,7 @@ def _size(nbytes: float) -> str:
 
 
 def _check_method(method: object) -> str:
-    if method not in METHODS:
-        raise rc.InvalidParameterError(f"method must be one of {', '.join(map(repr, METHODS))}, got {method!r}")
-    return str(method)
+    return check_choice("method", method, METHODS)
 
 
 def simulate_distances(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: float = 1.0,

@@ -103,16 +103,17 @@ class Designer:
 
     def __init__(self, spec: DesignSpec, *, solver: str | None = None, rtol: float = DEFAULT_RTOL,
                  formulation: str | None = None, progress: bool | None = None) -> None:
+        if not isinstance(spec, DesignSpec):
+            raise rc.InvalidParameterError(f"spec must be a DesignSpec (see netdesign.make_spec), got "
+                                           f"{type(spec).__name__}")
         self.spec = spec
         if formulation is None:
             auto = choose_formulation(spec)
             self.formulation: Formulation = "dense" if (auto == "sparse" and solver is not None
                                                        and str(solver).lower() == "scs") else auto
-        elif str(formulation).lower() in FORMULATIONS:
-            self.formulation = str(formulation).lower()  # type: ignore[assignment]
         else:
-            raise rc.InvalidParameterError(f"formulation must be one of {', '.join(FORMULATIONS)}, "
-                                           f"got {formulation!r}")
+            self.formulation = rc._validation.check_choice(  # type: ignore[assignment]
+                "formulation", formulation.lower() if isinstance(formulation, str) else formulation, FORMULATIONS)
         self.solver = check_solver(solver, spec.n) if self.formulation == "dense" else check_solver(
             solver or "clarabel", spec.n)
         self.rtol = check_positive("rtol", rtol)

@@ -54,7 +54,10 @@ def worst_case_evar_bound(lambda2: float | np.ndarray,
     0.294096
     """
     p = params or rc.PlatoonParameters()
-    lam = np.asarray(lambda2, dtype=float)
+    try:
+        lam = np.asarray(lambda2, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        lam = np.array(np.nan)
     if np.any(~np.isfinite(lam)) or np.any(lam <= 0):
         raise rc.InvalidParameterError(f"lambda2 must be positive and finite, got {rc._validation._plain(lambda2)!r}")
     f = np.asarray(rc.delay_integral(lam * p.tau, p.beta * p.tau))
