@@ -260,3 +260,20 @@ def test_tiny_weights_are_connected_but_missing_edges_are_not():
     rep = rc.check_spectrum(split, beta=p.beta, tau=p.tau)
     assert not rep.stable and "disconnected" in rep.message
     assert rc.delay_margin(lam).tau_max > 0
+
+
+def test_min_budget_certificate_at_tiny_targets_scales_like_the_target():
+    """Without bounds or fixed edges and below the ceiling, the minimum budget is linear in the target:
+    ``B*(T) = T B*(1)``. At T = 1e-9 and 1e-12 the certificate used to call optimal designs inaccurate
+    (relative gap 1.4e-3, then a negative lower bound): the box ``w_e <= ceiling / 2`` priced a dual residue
+    at the scale of the ceiling instead of that of the design."""
+    from netdesign import minimize_budget
+
+    unit = minimize_budget("band:6:2", target_lambda2=1.0)
+    assert unit.status == "optimal"
+    for target in (1e-9, 1e-12):
+        r = minimize_budget("band:6:2", target_lambda2=target)
+        lower = r.certificate.budget_lower_bound
+        assert r.status == "optimal" and r.certificate.gap <= 1e-4
+        np.testing.assert_allclose(r.budget, target * unit.budget, rtol=1e-5)
+        assert lower <= target * unit.budget * (1 + 1e-7) and lower >= target * unit.budget * (1 - 1e-4)

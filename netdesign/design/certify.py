@@ -344,14 +344,26 @@ def lambda2_upper_bound(spec: DesignSpec, duals: Duals | CliqueDuals, budget: fl
     return const + _min_over_nu(a / tr, spec.lower, hi, budget - spec.fixed_sum)
 
 
-def budget_lower_bound(spec: DesignSpec, duals: Duals | CliqueDuals, target: float) -> float:
-    """Lagrangian lower bound on the minimum budget for ``lambda_2 >= target`` (fixed edges included)."""
+def budget_lower_bound(spec: DesignSpec, duals: Duals | CliqueDuals, target: float, *,
+                       feasible_budget: float | None = None) -> float:
+    """Lagrangian lower bound on the minimum budget for ``lambda_2 >= target`` (fixed edges included).
+
+    ``feasible_budget``: the budget of a design known to be feasible. The minimum is at most that, so
+    only points with ``sum(w) <= 2 feasible_budget`` matter (the factor 2 absorbs the rounding-level
+    tolerance of the feasibility checks), and on those ``lambda_n <= 2 sum(w)``: the ceiling multiplier
+    may be priced at ``min(ceiling, 4 feasible_budget)`` and every weight's box ends at
+    ``2 feasible_budget`` (:meth:`DesignSpec.implied_upper` of that budget), as :func:`lambda2_upper_bound`
+    uses the budget. At a target of 1e-9 the box ``w_e <= ceiling / 2 = 78`` turned a dual residue of
+    5e-6 into a relative gap of 1.4e-3 (status ``inaccurate`` for an optimal design; at 1e-12 the bound
+    was negative).
+    """
     tr, shift, tr_y, fixed, a = _dual_terms(spec, duals)
-    const = spec.fixed_sum - fixed - shift + target * tr - spec.ceiling * tr_y
+    ceiling = spec.ceiling if feasible_budget is None else min(spec.ceiling, 4.0 * feasible_budget)
+    const = spec.fixed_sum - fixed - shift + target * tr - ceiling * tr_y
     if spec.m == 0:
         return const
     s = 1.0 - a
-    hi = spec.implied_upper(None)
+    hi = spec.implied_upper(None if feasible_budget is None else 2.0 * feasible_budget)
     return const + float(np.sum(np.minimum(s * spec.lower, s * hi)))
 
 
@@ -433,7 +445,9 @@ def certify_design(spec: DesignSpec, weights: np.ndarray, *, budget: float | Non
         if kind == "max_lambda2":
             ub = lambda2_upper_bound(spec, output.duals, budget)  # type: ignore[arg-type]
         else:
-            lb = budget_lower_bound(spec, output.duals, target_lambda2)  # type: ignore[arg-type]
+            feasible = all(c.passed for c in checks if c.name in _FEASIBILITY)
+            lb = budget_lower_bound(spec, output.duals, target_lambda2,  # type: ignore[arg-type]
+                                    feasible_budget=used if feasible else None)
     if kind == "max_lambda2":
         gap = (ub - lam2_lo) / lam2_lo if ub is not None and lam2_lo > 0 else math.inf
         agree = solver_value is not None and abs(lam2 - solver_value) <= rtol * max(lam2, 1e-300)
