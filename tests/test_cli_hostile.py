@@ -399,6 +399,10 @@ def test_empty_scheduler_and_empty_budget_list_are_refused(capsys, tmp_path):
     assert_one_line_error(*run_cli(capsys, "study", Path(__file__).parents[1] / "examples" / "study.toml",
                                   "--scheduler", ""),
                           "--scheduler must not be empty")
+    assert_one_line_error(*run_cli(capsys, "budgets", "--budgets", "5", "--scheduler", " "),
+                          "--scheduler must not be empty")
+    assert_one_line_error(*run_cli(capsys, "budgets", "--budgets", "5", "--workers", "1_0"),
+                          "--workers must be a positive integer, got '1_0'")  # int() read 10
     path = tmp_path / "p.toml"
     path.write_text('name = "x"\n[design]\nbudget = 5\ncandidates = "band:6:2"\nbudgets = []\n')
     assert_one_line_error(*run_cli(capsys, "design", path), "design.budgets", "non-empty list", "got []")

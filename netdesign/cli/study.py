@@ -33,8 +33,10 @@ def available_cores() -> int:
 
 def _positive_int(name: str, *, cores: bool = False):
     def parse(text: str) -> int:
+        from risk_core._validation import parse_integer  # ASCII digits: int() also reads '1_0' and '١'
+
         try:
-            value = int(text)
+            value = parse_integer(text, name)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be a positive integer, got {text!r}") from None
         if value < 1:
@@ -46,6 +48,14 @@ def _positive_int(name: str, *, cores: bool = False):
                 "cluster")
         return value
     return parse
+
+
+def _scheduler_address(text: str) -> str:
+    """``--scheduler``: an address; '' used to mean a local cluster, silently (for ``study`` and ``budgets``)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("--scheduler must not be empty: give the scheduler's address "
+                                         "(tcp://HOST:PORT), or leave the option out for a local cluster")
+    return text
 
 
 def _axes_pair(text: str) -> tuple[str, str]:
@@ -61,7 +71,7 @@ def add_engine_options(p: argparse.ArgumentParser, *, default_workers: str) -> N
     where.add_argument("--workers", type=_positive_int("--workers", cores=True), metavar="N",
                        help=f"worker processes of an embedded Dask LocalCluster, one thread each; 1 runs in-process "
                        f"(default: {default_workers})")
-    where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+    where.add_argument("--scheduler", type=_scheduler_address, metavar="tcp://HOST:PORT",
                        help="run on an existing Dask cluster (dask scheduler + dask worker, dask-jobqueue, Kubernetes)")
     p.add_argument("--resume", action="store_true",
                    help="reuse the finished points in --out even if it holds another study (a rerun of the same "
@@ -126,15 +136,11 @@ def _check_heatmap(heatmap: tuple[str, str] | None, study) -> None:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    import risk_core as rc
     from netdesign.cli.common import _emit
     from netdesign.study.engine import run_study
     from netdesign.study.spec import load_study_file
     from netdesign.study.task import FAILED
 
-    if args.scheduler is not None and not args.scheduler.strip():  # '' used to mean a local cluster, silently
-        raise rc.InvalidParameterError("--scheduler must not be empty: give the scheduler's address "
-                                       "(tcp://HOST:PORT), or leave the option out for a local cluster")
     study = load_study_file(args.study)  # the whole file is validated before any work
     _check_heatmap(args.heatmap, study)
     sigterm_as_interrupt()
