@@ -370,6 +370,7 @@ def test_python_entry_points_raise_only_the_package_errors(name, graph, a, b):
     (["risk", "--weight-error", "0.1", "--weight-draws", "1"], ["--weight-draws", "at least 2", "got 1"]),
     (["risk", "--weight-error", "0.1", "--weight-draws", "-5"], ["--weight-draws", "integer >= 0", "'-5'"]),
     (["stability", "--weights", "2"], ["--weights '2' needs --graph"]),                           # was ignored
+    (["risk", "--failures", "1_0"], ["--failures must be an integer", "'1_0'"]),                   # int() read 10
 ])
 def test_user_pass_inputs_are_one_line_errors(capsys, argv, fragments):
     assert_one_line_error(*run_cli(capsys, *argv), *fragments)

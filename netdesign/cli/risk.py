@@ -179,7 +179,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--method", choices=("auto", "dense", "sparse"), default="auto",
                    help="dense eigendecomposition, or the sparse method for large sparse graphs (proven error "
                         "bound, reported); default auto: sparse from 1500 vehicles where it applies")
-    p.add_argument("--failures", type=int, metavar="K", help="1: the risk after every single link failure (N-1), "
+    p.add_argument("--failures", type=_count("--failures", 0), metavar="K", help="1: the risk after every single link failure (N-1), "
                    "ranked critical first")
     p.add_argument("--weight-error", type=_number("--weight-error"), metavar="RHO", help="relative weight errors "
                    "|delta_e| <= RHO in [0, 1): robust stability and the worst-case sigma, bracketed")
