@@ -454,7 +454,7 @@ def test_progress_prints_the_plan_and_estimate(capsys):
 
 
 def test_unknown_method_is_an_error():
-    with pytest.raises(rc.InvalidParameterError, match="method must be one of 'modal', 'euler', got 'rk4'"):
+    with pytest.raises(rc.InvalidParameterError, match="method must be one of modal, euler, got 'rk4'"):
         simulate("complete:3", paths=5, horizon=1.0, progress=False, method="rk4")
 
 

@@ -78,11 +78,18 @@ def _count(name: str, low: int) -> Callable[[str], int]:
     return parse
 
 
+def graph_option(text: str) -> str:
+    """The argparse type of ``--graph``: a SPEC or a CSV path; empty is an error (it used to mean the default)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"--graph must not be empty; {rc.graphs._SPEC_HELP}")
+    return text
+
+
 def add_platoon_options(p: argparse.ArgumentParser, *, graph: bool = True) -> None:
     """The options shared by ``risk``, ``spacing``, ``design``, ``budgets`` and ``simulate``."""
     p.add_argument("problem", nargs="?", help="problem file (TOML) or canned problem name; default: the paper's case study")
     if graph:
-        p.add_argument("--graph", metavar="SPEC", help="complete:N, path:N, cycle:N, pcycle:N:P, band:N:R, "
+        p.add_argument("--graph", type=graph_option, metavar="SPEC", help="complete:N, path:N, cycle:N, pcycle:N:P, band:N:R, "
                        "geometric:N:D:SEED, communities:N:B:SEED or a CSV edge "
                        f"list with header u,v,weight (default: the problem's graph, else {DEFAULT_GRAPH})")
         p.add_argument("--weights", metavar="W", help="edge weight of a named family: a number or random:LO:HI:SEED")
@@ -111,8 +118,6 @@ def resolve_problem(args: argparse.Namespace) -> Problem:
     changes = {"params": params}
     graph = getattr(args, "graph", None)
     if graph is not None:
-        if not graph.strip():
-            raise rc.InvalidParameterError(f"--graph must not be empty; {rc.graphs._SPEC_HELP}")
         changes["graph_spec"] = graph
     weights = getattr(args, "weights", None)
     if weights is not None:

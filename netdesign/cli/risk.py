@@ -14,6 +14,7 @@ from netdesign.cli.common import (
     add_platoon_options,
     build_graph,
     format_risk,
+    graph_option,
     graph_spec,
     num,
     resolve_problem,
@@ -165,8 +166,6 @@ def _network_margin(args: argparse.Namespace, beta: float, tau: float) -> tuple[
             raise rc.InvalidParameterError(f"--weights {args.weights!r} needs --graph SPEC (the network whose delay "
                                            "margin is computed); the ceilings alone have no weights")
         return "", {}
-    if not args.graph.strip():
-        raise rc.InvalidParameterError(f"--graph must not be empty; {rc.graphs._SPEC_HELP}")
     graph = build_graph(args.graph, args.weights if args.weights is not None else 1.0)
     margin = rc.delay_margin(graph, beta=beta, tau=tau)
     return f"\ngraph {args.graph}: {margin.describe()}", {"graph": args.graph, "delay_margin": margin.to_dict()}
@@ -198,7 +197,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("stability", help="stability and monotone ceilings for beta and tau")
     p.add_argument("--beta", type=_number("--beta"), default=1 / 3, help="position gain (default 1/3)")
     p.add_argument("--tau", type=_number("--tau"), default=0.01, help="communication delay (default 0.01)")
-    p.add_argument("--graph", metavar="SPEC", help="also the delay margin of this network (a SPEC or CSV edge list)")
+    p.add_argument("--graph", type=graph_option, metavar="SPEC", help="also the delay margin of this network (a SPEC or CSV edge list)")
     p.add_argument("--weights", metavar="W", help="with --graph: edge weight of a named family")
     p.add_argument("--json", action="store_true", help="print one strict JSON object on stdout")
     p.set_defaults(func=cmd_stability)
