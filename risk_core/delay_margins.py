@@ -200,6 +200,8 @@ def report_delay_margin(report: object) -> DelayMargin:
     Eigenvalues the report did not compute (NaN: ``lambda_n`` alone proved instability) are not needed:
     only ``lambda_2 > 0`` (connected) and ``lambda_n`` matter.
     """
+    if not (hasattr(report, "eigenvalues") and hasattr(report, "parameters")):
+        raise InvalidParameterError(f"report must be a RiskReport (risk_core.assess_risk), got {type(report).__name__}")
     lam = np.asarray(report.eigenvalues, dtype=float)
     lam = np.where(np.isnan(lam), np.nanmax(lam), lam)
     p = report.parameters

@@ -29,11 +29,25 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from risk_core.exceptions import InvalidParameterError
+
 __all__ = ["DENSE_EIG_MAX_N", "CertifiedSpectrum", "certified_extremes", "gershgorin_max", "inertia_below",
            "lowest_on_complement", "spectrum_enclosure"]
 
 #: Up to this many vehicles the dense symmetric eigensolver is used (faster and exact to rounding).
 DENSE_EIG_MAX_N = 400
+
+
+def _check_laplacian(lap: object) -> None:
+    """A square matrix (numpy or scipy sparse) of at least 2 x 2 with finite entries, or an error naming it."""
+    shape = getattr(lap, "shape", None)
+    if not (sp.issparse(lap) or isinstance(lap, np.ndarray)) or shape is None or len(shape) != 2 \
+            or shape[0] != shape[1] or shape[0] < 2:
+        raise InvalidParameterError(f"lap must be a square Laplacian matrix (numpy or scipy.sparse) of at least "
+                                    f"2 x 2, got {type(lap).__name__} of shape {shape}")
+    values = lap.data if sp.issparse(lap) else lap
+    if values.dtype.kind not in "biuf" or not np.all(np.isfinite(values)):
+        raise InvalidParameterError("lap must have finite real entries (no NaN or inf)")
 
 
 def gershgorin_max(lap: sp.spmatrix) -> float:
@@ -120,6 +134,7 @@ def certified_extremes(lap: sp.spmatrix, *, dense_max_n: int = DENSE_EIG_MAX_N) 
     Falls back to the dense solver when an inertia count is not available or does not
     confirm the Ritz values (e.g. a disconnected graph).
     """
+    _check_laplacian(lap)
     n = lap.shape[0]
     if n <= dense_max_n:
         return _dense(lap)
@@ -250,6 +265,7 @@ def spectrum_enclosure(lap: sp.spmatrix, *, rtol: float = 1e-7, top_rtol: float 
     >>> bool(c.lambda_max_low <= 2 - 2 * np.cos(np.pi * (n - 1) / n) <= c.lambda_max_high)
     True
     """
+    _check_laplacian(lap)
     lap = sp.csc_matrix(lap)
     n = lap.shape[0]
     eye = sp.identity(n, format="csc")

@@ -229,3 +229,31 @@ def test_boundary_frequency_outside_its_domain_is_an_error_not_nan():
 ])
 def test_more_overflows_and_types(call, fragment):
     raises_naming(call, fragment)
+
+
+@pytest.mark.parametrize("lap", [5.0, None, "L", np.zeros((2, 3)), np.zeros((1, 1)), np.full((3, 3), np.nan)])
+def test_eigenvalue_enclosures_want_a_laplacian(lap):
+    """AttributeError ('float' object has no attribute 'shape'), scipy's TypeError 'k >= N', a NaN matrix..."""
+    for call in (rc.certified_extremes, rc.spectrum_enclosure):
+        raises_naming(lambda: call(lap), "lap must")
+
+
+def test_eigenvalue_enclosures_of_a_path_contain_the_closed_form():
+    import scipy.sparse as sp
+
+    n = 6  # path: lambda_k = 2 - 2 cos(pi (k - 1) / n)
+    lap = sp.csr_matrix(rc.graph_from_spec(f"path:{n}").laplacian())
+    c = rc.certified_extremes(lap)  # dense at this size: exact to rounding
+    assert c.lambda2 == pytest.approx(2 - 2 * np.cos(np.pi / n), rel=1e-12)
+    assert c.lambda_max == pytest.approx(2 - 2 * np.cos(np.pi * (n - 1) / n), rel=1e-12)
+
+
+def test_result_arguments_of_the_plots_and_the_margin():
+    import netdesign as nd
+
+    raises_naming(lambda: rc.report_delay_margin(5.0), "report must be a RiskReport")
+    raises_naming(lambda: nd.plot_budgets(5.0, "/tmp/x.png"), "comparison must be a result or its to_dict()")
+    raises_naming(lambda: nd.plot_design([1, 2], "/tmp/x.png"), "design must be a result or its to_dict()")
+    margin = rc.report_delay_margin(rc.assess_risk("path:3"))  # lambda_n = 3, beta = 1/3 (PAPER-NOTES 11)
+    omega = np.sqrt((9 + np.sqrt(81 + 4 * 9 / 9)) / 2)
+    assert margin.tau_max == pytest.approx(np.arctan(3 * omega) / omega, rel=1e-12)

@@ -52,9 +52,15 @@ def _save(fig: Figure, path: str | Path) -> Path:
     return out
 
 
-def _plain(data: object) -> Mapping:
-    """The JSON-ready dict of a result (its ``to_dict()``), or ``data`` itself when it is one."""
-    return data.to_dict() if hasattr(data, "to_dict") else data
+def _plain(data: object, what: str = "data") -> Mapping:
+    """The JSON-ready dict of a result (its ``to_dict()``), or ``data`` itself when it is one; else an error
+    naming ``what`` (``plot_budgets(5.0, ...)`` raised AttributeError: 'float' object has no attribute 'get')."""
+    data = data.to_dict() if hasattr(data, "to_dict") else data
+    if not isinstance(data, Mapping):
+        from risk_core import InvalidParameterError
+
+        raise InvalidParameterError(f"{what} must be a result or its to_dict(), got {type(data).__name__}")
+    return data
 
 
 def _integer_ticks(axis) -> None:

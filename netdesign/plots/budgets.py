@@ -70,7 +70,7 @@ def plot_budgets(comparison: Mapping | object, path: str | Path) -> Path:
     -------
     Path
     """
-    data = _plain(comparison)
+    data = _plain(comparison, "comparison")
     rows = list(data.get("rows") or [])
     if not rows:
         from risk_core import InvalidParameterError

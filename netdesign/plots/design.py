@@ -95,9 +95,7 @@ def plot_design(design: Mapping | object, path: str | Path) -> Path:
         When ``design`` lacks the keys of a design's ``to_dict()`` (naming them), or the
         extension of ``path`` is not a figure format.
     """
-    c = _plain(design)
-    if not isinstance(c, Mapping):
-        raise rc.InvalidParameterError(f"design must be a design result or its to_dict(), got {type(c).__name__}")
+    c = _plain(design, "design")
     cert = c.get("certificate", c)  # lambda_2 designs nest the ceilings in their certificate
     missing = [k for k in _DESIGN_KEYS if k not in c] + [k for k in _CEILING_KEYS if not isinstance(cert, Mapping)
                                                           or k not in cert]
