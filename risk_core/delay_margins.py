@@ -42,12 +42,13 @@ def crossing_frequency(lam: np.ndarray | float, beta: float) -> np.ndarray | flo
     -------
     ndarray or float
         ``omega = sqrt((lam**2 + sqrt(lam**4 + 4 beta**2 lam**2)) / 2)``, written as
-        ``lam sqrt((1 + sqrt(1 + 4 (beta / lam)**2)) / 2)`` so that it neither overflows nor cancels.
+        ``sqrt(lam) sqrt(lam / 2 + hypot(lam / 2, beta))`` so that it neither overflows nor cancels (the
+        former ``lam sqrt((1 + sqrt(1 + 4 (beta / lam)**2)) / 2)`` overflowed in ``(beta / lam)**2`` for
+        ``beta = 1e300``: omega = inf and a delay margin of 0 instead of about 1e-300, with a RuntimeWarning).
     """
     beta = check_positive("beta", beta)
     x = _positive_array("lam", lam)
-    r = beta / x
-    omega = x * np.sqrt(0.5 * (1.0 + np.sqrt(1.0 + 4.0 * r * r)))
+    omega = np.sqrt(x) * np.sqrt(0.5 * x + np.hypot(0.5 * x, beta))
     return float(omega) if np.ndim(lam) == 0 else omega
 
 

@@ -257,3 +257,18 @@ def test_result_arguments_of_the_plots_and_the_margin():
     margin = rc.report_delay_margin(rc.assess_risk("path:3"))  # lambda_n = 3, beta = 1/3 (PAPER-NOTES 11)
     omega = np.sqrt((9 + np.sqrt(81 + 4 * 9 / 9)) / 2)
     assert margin.tau_max == pytest.approx(np.arctan(3 * omega) / omega, rel=1e-12)
+
+
+def test_delay_margin_for_a_huge_gain_is_one_over_beta_without_overflow():
+    """``crossing_frequency`` squared beta / lam: at beta = 1e300 it overflowed (RuntimeWarning on the CLI's
+    stderr), omega = inf and tau* = 0. For beta >> lam, omega ~ sqrt(lam beta) << beta, so
+    tau* = arctan(omega / beta) / omega -> 1 / beta."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert rc.mode_delay_margin(1.48666, beta=1e300) == pytest.approx(1e-300, rel=1e-12)
+        assert rc.crossing_frequency(1.48666, beta=1e300) == pytest.approx(np.sqrt(1.48666) * 1e150, rel=1e-12)
+    lam, beta = 3.0, 1 / 3  # the closed form of PAPER-NOTES item 11 where nothing overflows
+    omega = np.sqrt((lam ** 2 + np.sqrt(lam ** 4 + 4 * beta ** 2 * lam ** 2)) / 2)
+    assert rc.crossing_frequency(lam, beta=beta) == pytest.approx(omega, rel=1e-15)
