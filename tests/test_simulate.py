@@ -501,3 +501,14 @@ def test_yes_and_time_limit_set_the_accepted_estimate():
     assert LONG_RUN_SECONDS == 3600.0
     assert run_time_limit(ns()) == 3600.0 and run_time_limit(ns(time_limit=5.0)) == 5.0
     assert run_time_limit(ns(yes=True)) is None and run_time_limit(ns(yes=True, time_limit=5.0)) is None
+
+
+def test_batches_shorter_than_the_slowest_time_constant_are_refused():
+    """2 paths x 1 time unit of pcycle:11:4 (time constant 2.83) were cut into 10 batches of 0.1: the
+    interval [73.1, 100.8] on sigma (g = 1000) missed the exact 400.25 by a factor 4."""
+    with pytest.raises(rc.InvalidParameterError, match="10 batches of 0.1 time units, shorter than the slowest "
+                                                       "time constant 2.83"):
+        simulate("pcycle:11:4", paths=2, horizon=1.0, progress=False)
+    t_const = -1.0 / rightmost_roots(rc.steady_state("pcycle:11:4").eigenvalues[1:], tau=0.01, beta=1 / 3).real.max()
+    r = simulate("pcycle:11:4", paths=2, horizon=10 * 1.01 * t_const, seed=0, progress=False)  # batches of 1.01 t
+    assert len(r.pairs) == 10

@@ -74,6 +74,10 @@ _UPDATE_EVERY = 256  # output steps between progress updates
 #: Time steps a simulation may have (2**53: beyond it step counts are no longer exact integers in a float);
 #: a horizon of 1e308 used to end in an OverflowError.
 MAX_HORIZON_STEPS = 2.0 ** 53
+#: With fewer than MIN_UNITS paths each path is cut into batches; a batch shorter than this many slowest
+#: time constants gives correlated batch means and intervals that miss the truth (2 paths x 1 time unit on
+#: pcycle:11:4, time constant 2.83: sigma 88.1 [73.1, 100.8] against the exact 400.25 at g = 1000).
+MIN_BATCH_TIME_CONSTANTS = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,6 +166,13 @@ def _plan(graph: object, p: rc.PlatoonParameters, *, paths: int, horizon: float,
         raise rc.InvalidParameterError(f"horizon = {horizon:g} is {horizon / h:.3g} steps of dt = {h:.6g}; at most "
                                        f"{MAX_HORIZON_STEPS:.3g} steps (horizon <= {MAX_HORIZON_STEPS * h:.6g})")
     batch_steps = max(2, math.ceil(horizon / h / batches - 1e-9))
+    if batches > 1 and batch_steps * h < MIN_BATCH_TIME_CONSTANTS * t_const:
+        raise rc.InvalidParameterError(
+            f"horizon = {horizon:g} with {paths} path{'s' if paths > 1 else ''}: the 95 % intervals need "
+            f"{MIN_UNITS} units, so each path is cut into {batches} batches of {batch_steps * h:.3g} time units, "
+            f"shorter than the slowest time constant {t_const:.3g} of the platoon: the batch means would be "
+            f"correlated and the intervals too narrow; give at least {MIN_UNITS} paths, or a horizon >= "
+            f"{MIN_BATCH_TIME_CONSTANTS * t_const * batches:.3g}")
     meas_steps = batch_steps * batches
     step = t_const / 4 if sample_interval is None else check_positive("sample_interval", sample_interval)
     longest = max(1, batch_steps // 2)  # at least two recorded samples per unit
