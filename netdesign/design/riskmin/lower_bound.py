@@ -133,6 +133,7 @@ from netdesign.design.riskmin.bound_rows import (  # noqa: F401
     _segment_x,
     _spectrum,
 )
+from netdesign.design.riskmin.bound_saddle import saddle_stage
 from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, xsdp_candidates
 from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.solvers import check_solver
@@ -484,6 +485,10 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
         _relaxation_rounds(spec, budget, st, p_ref, pr, pair_rounds, name, start, limit)
     elif not rows:
         pr.message = "no minorant could be fitted and proven"
+    if rows and given and (found := saddle_stage(spec, budget, st, p_ref, pr.best_value, start + limit)) is not None:
+        pr.values.append(found[0])  # the family's best row (bound_saddle), when the gap is still above 5 %
+        if found[0] > pr.best_value:
+            pr.best_value, pr.best_w = found
     status = "certified" if pr.best_value > 0 else "failed"
     message = pr.message or (f"certified lower bound after {len(pr.values)} round(s)" if status == "certified"
                              else "no round produced a positive certified bound")
