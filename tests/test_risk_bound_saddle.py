@@ -35,21 +35,21 @@ def _worst2(spec, w):
     return float(rc.steady_state(spec.graph(w), tau=PARAMS.tau, beta=PARAMS.beta, g=PARAMS.g).sigma.max() ** 2 / C1)
 
 
-def _saddle(spec, budget, w0, rounds):
+def _saddle(spec, budget, w0, rounds, rho=bs.PROXIMAL):
     st = rb._setup(spec, budget, "worst", w0)
     agg = _aggregate_parts(spec, st.ref, with_floor(kkt_pair_weights(spec, st.ref, budget), 0.1), st.grid,
                            st.poles, st.ell)
     out = bs.saddle_bound(spec, budget, agg, st.poles, st.s, st.ref, st.ref_obj, deadline=time.perf_counter() + 60,
-                          max_rounds=rounds)
+                          rho=rho, max_rounds=rounds)
     return st, out
 
 
 @pytest.fixture(scope="module", params=SPREAD, ids=[c for c, _ in SPREAD])
 def saddle(request):
-    """Two rounds of the cutting planes from uniform weights."""
+    """Two rounds of plain Kelley cutting planes (``rho = 0``) from uniform weights."""
     candidates, budget = request.param
     spec = make_spec(candidates)
-    st, out = _saddle(spec, budget, uniform_weights(spec, budget), 2)
+    st, out = _saddle(spec, budget, uniform_weights(spec, budget), 2, rho=0.0)
     return spec, budget, st, out
 
 
@@ -86,8 +86,8 @@ def test_master_is_an_upper_bound_that_only_falls(saddle):
 def test_saddle_below_brute_force_optimum_on_tiny_communities():
     """communities:6:1:0 (7 edges), budget 8: a grid over the budget simplex (step B / 9).
 
-    The certified value is below the grid's best design, and the master above it at the grid design's
-    neighbourhood is not trivial: at least 0.7 of the grid's best (the grid is not a KKT point).
+    The certified value (proximal rounds) is below the grid's best design and not trivial: at least 0.7
+    of it (the grid design, the reference, is not a KKT point).
     """
     spec = make_spec("communities:6:1:0")
     budget, steps = 8.0, 9
@@ -101,7 +101,7 @@ def test_saddle_below_brute_force_optimum_on_tiny_communities():
     best = float(worst.min())
     w_best = grid[ok][np.argmin(worst)]
     assert _worst2(spec, w_best) == pytest.approx(best, rel=1e-9)
-    st, out = _saddle(spec, budget, w_best, 4)
+    st, out = _saddle(spec, budget, w_best, 3)
     assert out.value <= best
     assert min(out.value, st.split) >= 0.7 * best
 

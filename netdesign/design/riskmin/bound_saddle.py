@@ -15,21 +15,23 @@ convex set, so by Sion's minimax theorem
 
 the best bound of the whole family is attained by **one** row, and no combination of rows (cutting
 planes, several floors, LP row weights) can exceed it. That value is ``max`` of the concave function
-``phi(G, p) = min_w h_{G,p}(w)``; :func:`saddle_bound` maximises it by Kelley's cutting planes:
+``phi(G, p) = min_w h_{G,p}(w)``; :func:`saddle_bound` maximises it by proximal cutting planes:
 
-1. master: ``max_{G,p} min_i h_{G,p}(w_i)`` over the points ``w_i`` found so far, one SDP with the
-   Schur block ``[[T, G], [G^T, P_r]] >= 0`` (``tr T >= tr(G P_r^{-1} G^T)``) and ``sym G >= 0``; its value
-   is an *upper* bound on the family's best (``h`` at the ``w_i`` only);
+1. master: ``max_{G,p} min_i h_{G,p}(w_i) - rho/2 |(G, p) - centre|^2`` over the points ``w_i`` found so
+   far, one SDP with the Schur block ``[[T, G], [G^T, P_r]] >= 0`` (``tr T >= tr(G P_r^{-1} G^T)``) and
+   ``sym G >= 0``; the centre is the best row so far (first: the segment ``X`` row of the KKT weights).
+   Without the proximal term (``rho = 0``, Kelley) the master value is an *upper* bound on the
+   family's best (``h`` at the ``w_i`` only);
 2. the row of the master's ``(G, p)`` is minimised over the box, budget and ceiling
    (:func:`.bound_descent.minimise_rows`), and its weak-duality certificate at the minimiser
    (:func:`.bound_certificate._certified_at`) is a certified lower bound, valid for any ``(G, p)``;
 3. the minimiser is added to the points.
 
 The solver only proposes rows and points; each certified value is rebuilt in numpy, so an inexact
-SDP or minimiser weakens the bound, never invalidates it. On ``geometric:30:6:1`` (budget 180) the
-master falls from 0.992 to 0.890 of the local optimum's ``sigma^2`` in ten rounds while the certified
-value rises to 0.885: this family cannot certify 5 % in ``sigma`` there (that needs 0.9025), however
-its rows are chosen (:doc:`/theory/risk_bound_spread`).
+SDP or minimiser weakens the bound, never invalidates it. On ``geometric:30:6:1`` (budget 180) plain
+Kelley's master falls from 0.992 to 0.888 of the local optimum's ``sigma^2`` in 16 rounds while the
+certified value rises to 0.886: this family cannot certify 5 % in ``sigma`` there (that needs 0.9025),
+however its rows are chosen (:doc:`/theory/risk_bound_spread`). The proximal rounds reach 0.886 in five.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ import numpy as np
 from netdesign.design.riskmin.bound_certificate import _certified_at
 from netdesign.design.riskmin.bound_descent import minimise_rows
 from netdesign.design.riskmin.bound_multipliers import with_floor
-from netdesign.design.riskmin.bound_rows import _Aggregate, _aggregate_parts, _Row, _row_from_x
+from netdesign.design.riskmin.bound_rows import _Aggregate, _aggregate_parts, _Row, _row_from_x, _segment_x
 from netdesign.design.solvers import CLARABEL_OPTIONS
 from netdesign.design.spec import DesignSpec
 
@@ -58,7 +60,11 @@ PAIR_FLOOR = 1e-3
 #: Stop when the master (upper) and the best certified value are this close (relative).
 SADDLE_RTOL = 2e-3
 #: Most rounds of the cutting-plane loop.
-MAX_ROUNDS = 16
+MAX_ROUNDS = 12
+#: Weight of the proximal term towards the best row so far (scaled units). On ``geometric:30:6:1``
+#: (budget 180) 1.0 reaches 0.882 / 0.885 / 0.886 of sigma^2 in 2 / 3 / 5 rounds; plain Kelley (0) needs
+#: 7 / 9 / 14, its first rounds spent on rows that are high at ``w0`` and poor elsewhere.
+PROXIMAL = 1.0
 #: The stage runs only when the certified gap in sigma after the earlier stages is above this, and stops
 #: once it is reached: the issue's "certified" (5 %). Below it the earlier stages are already as good as
 #: this family gets on the cases measured (communities: 2.6 %, pcycle: about 1 %), and each round costs an SDP.
@@ -77,15 +83,16 @@ class SaddleResult:
     value : float
         Best certified lower bound (``-inf`` if no round produced one).
     upper : float
-        The last master value: an upper bound on what any row of the family can certify
-        (``inf`` if no master was solved).
+        With ``rho = 0`` (plain Kelley) the least master value: an upper bound on what any row of the
+        family can certify; ``inf`` otherwise.
     rounds : int
     rows : list of _Row
         The rows of every round (each valid on its own).
     w_best : ndarray or None
         The point whose certificate gave ``value``.
     history : list of tuple of float
-        ``(master, certified)`` per round.
+        ``(model, certified)`` per round: the cutting-plane model at the master's solution and the
+        certified value of its row.
     """
 
     value: float = -np.inf
@@ -103,8 +110,13 @@ def _psi_in_basis(spec: DesignSpec, agg: _Aggregate, w: np.ndarray) -> np.ndarra
     return (m * agg.psi(lam[1:])) @ m.T
 
 
-def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float) -> tuple[float, np.ndarray, np.ndarray] | None:
-    """``max_{G,p} min_i 2 tr(M_i sym G) - tr(G P^{-1} G^T)`` (scaled units); ``(value, G, p)`` or None."""
+def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float, center: tuple[np.ndarray, np.ndarray] | None,
+            rho: float) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """``max_{G,p} min_i [2 tr(M_i sym G) - tr(G P^{-1} G^T)] - rho/2 |(G, p) - center|^2`` (scaled units).
+
+    Returns ``(model value, G, p)`` (the model ``min_i ...`` at the solution, without the proximal
+    term; with ``rho = 0`` it is Kelley's upper bound) or None.
+    """
     k = coords.shape[1]
     p = cp.Variable(k, nonneg=True)
     g = cp.Variable((k, k))
@@ -114,17 +126,20 @@ def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float) -> tuple[f
     z = (g + g.T) / 2
     cons = [cp.sum(p) == 1, p >= floor / k, cp.bmat([[t, g], [g.T, (pr + pr.T) / 2]]) >> 0, z >> 0]
     cons += [s <= 2 * cp.trace(mat @ z) - cp.trace(t) for mat in mats]
-    prob = cp.Problem(cp.Maximize(s), cons)
+    goal = s
+    if center is not None and rho > 0:  # p is scaled by k so that both parts are of order one
+        goal = s - rho / 2 * (cp.sum_squares(g - center[0]) + k * cp.sum_squares(p - center[1]))
+    prob = cp.Problem(cp.Maximize(goal), cons)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
     except (cp.error.SolverError, ArithmeticError, ValueError):
         return None
-    if g.value is None or p.value is None or prob.value is None:
+    if g.value is None or p.value is None or s.value is None:
         return None
     pv = np.clip(np.asarray(p.value, dtype=float), floor / k, None)
-    return float(prob.value), np.asarray(g.value, dtype=float), pv / pv.sum()
+    return float(s.value), np.asarray(g.value, dtype=float), pv / pv.sum()
 
 
 def _row_of(spec: DesignSpec, agg: _Aggregate, coords: np.ndarray, g: np.ndarray, p: np.ndarray,
@@ -141,14 +156,15 @@ def _row_of(spec: DesignSpec, agg: _Aggregate, coords: np.ndarray, g: np.ndarray
 
 def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.ndarray, mu: float,
                  w0: np.ndarray, scale: float, *, deadline: float, goal: float = np.inf,
-                 points: list[np.ndarray] | None = None, max_rounds: int = MAX_ROUNDS) -> SaddleResult:
-    """Kelley's cutting planes for the family's best row (module notes); every reported value is certified.
+                 rho: float = PROXIMAL, max_rounds: int = MAX_ROUNDS) -> SaddleResult:
+    """Cutting planes for the family's best row (module notes); every reported value is certified.
 
     Parameters
     ----------
     spec, budget : DesignSpec, float
     agg : _Aggregate
-        The reference's spectrum and proven ``psi`` (its pair weights are not used: ``p`` is free).
+        The reference's spectrum, proven ``psi`` and pair weights (the first proximal centre is the
+        segment ``X`` row of these weights; after that ``p`` is free).
     poles : ndarray
         Pole family of ``psi``.
     mu : float
@@ -161,8 +177,9 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
         ``time.perf_counter()`` value after which no new round starts.
     goal : float, default inf
         Stop once the certified value reaches it (``/ c1`` units).
-    points : list of ndarray, optional
-        Further designs to cut at from the start.
+    rho : float, default PROXIMAL
+        Weight of the proximal term (scaled units); 0: plain Kelley, whose master values are upper
+        bounds on the family's best (``SaddleResult.upper``).
     max_rounds : int, default MAX_ROUNDS
 
     Returns
@@ -171,14 +188,16 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
     """
     root = float(np.sqrt(scale))
     coords = agg.q_nz[1:, :] - agg.q_nz[:-1, :]
-    mats = [_psi_in_basis(spec, agg, w) / root for w in [w0, *(points or [])]]
+    mats = [_psi_in_basis(spec, agg, w0) / root]
+    center = (_segment_x(agg) @ agg.pr / root, agg.p.copy())
     out = SaddleResult()
     while out.rounds < max_rounds and time.perf_counter() < deadline:
-        master = _master(coords, mats, PAIR_FLOOR)
+        master = _master(coords, mats, PAIR_FLOOR, center, rho)
         if master is None:
             break
-        upper, g, p = master
-        out.upper = min(out.upper, upper * scale)
+        model, g, p = master
+        if rho == 0:
+            out.upper = min(out.upper, model * scale)
         out.rounds += 1
         row = _row_of(spec, agg, coords, g, p, root)
         if row is None:
@@ -188,10 +207,10 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
         if np.linalg.eigvalsh(spec.laplacian(w_min))[1] > 1e-9:
             value = _certified_at(spec, budget, [row], poles, mu, w_min)
         out.rows.append(row)
-        out.history.append((upper * scale, value))
-        if value > out.value:
-            out.value, out.w_best = value, w_min
-        if out.value >= goal or out.value >= out.upper * (1 - SADDLE_RTOL):
+        out.history.append((model * scale, value))
+        if value > out.value:  # a serious step: the centre moves to the best row
+            out.value, out.w_best, center = value, w_min, (g, p)
+        if out.value >= goal or out.value >= model * scale * (1 - SADDLE_RTOL):
             break
         mats.append(_psi_in_basis(spec, agg, w_min) / root)
     return out
