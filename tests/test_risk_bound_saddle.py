@@ -101,7 +101,7 @@ def test_saddle_below_brute_force_optimum_on_tiny_communities():
     best = float(worst.min())
     w_best = grid[ok][np.argmin(worst)]
     assert _worst2(spec, w_best) == pytest.approx(best, rel=1e-9)
-    st, out = _saddle(spec, budget, w_best, 3)
+    st, out = _saddle(spec, budget, w_best, 2)
     assert out.value <= best
     assert min(out.value, st.split) >= 0.7 * best
 

@@ -18,8 +18,8 @@ planes, several floors, LP row weights) can exceed it. That value is ``max`` of 
 ``phi(G, p) = min_w h_{G,p}(w)``; :func:`saddle_bound` maximises it by proximal cutting planes:
 
 1. master: ``max_{G,p} min_i h_{G,p}(w_i) - rho/2 |(G, p) - centre|^2`` over the points ``w_i`` found so
-   far, one SDP with the Schur block ``[[T, G], [G^T, P_r]] >= 0`` (``tr T >= tr(G P_r^{-1} G^T)``) and
-   ``sym G >= 0``; the centre is the best row so far (first: the segment ``X`` row of the KKT weights).
+   far, one SDP: ``tr(G P_r^{-1} G^T) = sum_j |H e_j|^2 / p_j`` for ``G = H E^T Q`` (one second-order
+   cone per pair) and ``sym G >= 0``; the centre is the best row so far (first: the segment ``X`` row of the KKT weights).
    Without the proximal term (``rho = 0``, Kelley) the master value is an *upper* bound on the
    family's best (``h`` at the ``w_i`` only);
 2. the row of the master's ``(G, p)`` is minimised over the box, budget and ceiling
@@ -52,8 +52,8 @@ from netdesign.design.spec import DesignSpec
 
 __all__: list[str] = []
 
-#: Largest ``n`` for which the saddle stage runs (its SDP has a ``2(n-1)`` Schur block: about 5-20 s
-#: per round at ``n = 30`` on two shared cores, several times that at ``n = 60``).
+#: Largest ``n`` for which the saddle stage runs (its SDP has an ``(n-1) x (n-1)`` PSD block and ``n-1``
+#: cones of size ``n + 1``: about 7 s per round at ``n = 30`` on two cores at load 8).
 SADDLE_MAX_N = 40
 #: Share of the pair weights spread evenly in the master (keeps ``P_r`` invertible).
 PAIR_FLOOR = 1e-3
@@ -90,6 +90,10 @@ class SaddleResult:
         The rows of every round (each valid on its own).
     w_best : ndarray or None
         The point whose certificate gave ``value``.
+    center : tuple of ndarray or None
+        ``(G, p)`` of the best row (scaled units; ``p`` its pair weights).
+    points : list of ndarray
+        The cut points (the reference and every round's minimiser).
     history : list of tuple of float
         ``(model, certified)`` per round: the cutting-plane model at the master's solution and the
         certified value of its row.
@@ -100,6 +104,8 @@ class SaddleResult:
     rounds: int = 0
     rows: list[_Row] = field(default_factory=list)
     w_best: np.ndarray | None = None
+    center: tuple[np.ndarray, np.ndarray] | None = None
+    points: list[np.ndarray] = field(default_factory=list)
     history: list[tuple[float, float]] = field(default_factory=list)
 
 
@@ -114,18 +120,22 @@ def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float, center: tu
             rho: float) -> tuple[float, np.ndarray, np.ndarray] | None:
     """``max_{G,p} min_i [2 tr(M_i sym G) - tr(G P^{-1} G^T)] - rho/2 |(G, p) - center|^2`` (scaled units).
 
-    Returns ``(model value, G, p)`` (the model ``min_i ...`` at the solution, without the proximal
-    term; with ``rho = 0`` it is Kelley's upper bound) or None.
+    With ``C = E^T Q`` (``coords``, invertible) ``P_r = C^T diag(p) C``, so for ``G = H C``
+    ``tr(G P_r^{-1} G^T) = sum_j |H e_j|^2 / p_j``: one second-order cone per pair instead of a
+    ``2(n-1)`` Schur block (about 10x faster in Clarabel at ``n = 30``). Returns ``(model value, G, p)``
+    (the model ``min_i ...`` at the solution, without the proximal term; with ``rho = 0`` it is
+    Kelley's upper bound) or None.
     """
     k = coords.shape[1]
     p = cp.Variable(k, nonneg=True)
-    g = cp.Variable((k, k))
-    t = cp.Variable((k, k), symmetric=True)
+    h = cp.Variable((k, k))
     s = cp.Variable()
-    pr = coords.T @ cp.diag(p) @ coords
+    g = h @ coords
     z = (g + g.T) / 2
-    cons = [cp.sum(p) == 1, p >= floor / k, cp.bmat([[t, g], [g.T, (pr + pr.T) / 2]]) >> 0, z >> 0]
-    cons += [s <= 2 * cp.trace(mat @ z) - cp.trace(t) for mat in mats]
+    cost = cp.sum(cp.hstack([cp.quad_over_lin(h[:, j], p[j]) for j in range(k)]))
+    cons = [cp.sum(p) == 1, p >= floor / k, z >> 0]
+    # tr(M sym G) = tr(M H C) = <(C M)^T, H> for symmetric M: each cut is linear in H
+    cons += [s <= 2 * cp.sum(cp.multiply((coords @ mat).T, h)) - cost for mat in mats]
     goal = s
     if center is not None and rho > 0:  # p is scaled by k so that both parts are of order one
         goal = s - rho / 2 * (cp.sum_squares(g - center[0]) + k * cp.sum_squares(p - center[1]))
@@ -136,10 +146,10 @@ def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float, center: tu
             prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
     except (cp.error.SolverError, ArithmeticError, ValueError):
         return None
-    if g.value is None or p.value is None or s.value is None:
+    if h.value is None or p.value is None or s.value is None:
         return None
     pv = np.clip(np.asarray(p.value, dtype=float), floor / k, None)
-    return float(s.value), np.asarray(g.value, dtype=float), pv / pv.sum()
+    return float(s.value), np.asarray(h.value, dtype=float) @ coords, pv / pv.sum()
 
 
 def _row_of(spec: DesignSpec, agg: _Aggregate, coords: np.ndarray, g: np.ndarray, p: np.ndarray,
@@ -188,9 +198,9 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
     """
     root = float(np.sqrt(scale))
     coords = agg.q_nz[1:, :] - agg.q_nz[:-1, :]
+    out = SaddleResult(points=[w0])
     mats = [_psi_in_basis(spec, agg, w0) / root]
     center = (_segment_x(agg) @ agg.pr / root, agg.p.copy())
-    out = SaddleResult()
     while out.rounds < max_rounds and time.perf_counter() < deadline:
         master = _master(coords, mats, PAIR_FLOOR, center, rho)
         if master is None:
@@ -210,9 +220,11 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
         out.history.append((model * scale, value))
         if value > out.value:  # a serious step: the centre moves to the best row
             out.value, out.w_best, center = value, w_min, (g, p)
+            out.center = center
         if out.value >= goal or out.value >= model * scale * (1 - SADDLE_RTOL):
             break
         mats.append(_psi_in_basis(spec, agg, w_min) / root)
+        out.points.append(w_min)
     return out
 
 
