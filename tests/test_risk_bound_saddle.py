@@ -53,14 +53,25 @@ def saddle(request):
     return spec, budget, st, out
 
 
+def _designs(spec, budget, w0, rng):
+    """100 random feasible designs (Dirichlet) and 100 around ``w0`` (log-normal factors, into the budget)."""
+    for _ in range(100):
+        yield random_feasible(spec, budget, rng)
+    for _ in range(100):
+        w = w0 * np.exp(0.3 * rng.normal(size=w0.size))
+        yield w * min(1.0, (budget - spec.fixed_sum) / w.sum())
+
+
 def test_every_row_and_the_certified_value_are_below_200_random_feasible_designs(saddle):
-    """Each round's row (free pair weights) and the certified value bound max_j sigma_j^2 from below."""
+    """Each round's row (free pair weights) and the certified value bound max_j sigma_j^2 from below.
+
+    Half the designs are near the reference, where the rows come within a few tenths of the
+    objective (the check is not vacuous).
+    """
     spec, budget, st, out = saddle
     assert out.rounds == 2 and len(out.rows) == 2 and np.isfinite(out.value)
-    rng = np.random.default_rng(17)
-    checked = 0
-    for _ in range(200):
-        w = random_feasible(spec, budget, rng)
+    checked, closest = 0, 0.0
+    for w in _designs(spec, budget, st.ref, np.random.default_rng(17)):
         worst = _worst2(spec, w)
         assert out.value <= worst * (1 + 1e-9)
         if np.linalg.eigvalsh(spec.laplacian(w))[1] < st.ell:  # the rows hold where lambda_2 >= ell
@@ -69,7 +80,8 @@ def test_every_row_and_the_certified_value_are_below_200_random_feasible_designs
         checked += 1
         rows = _row_values(spec, w, out.rows, st.poles, st.s)
         assert np.all(rows <= worst * (1 + 1e-9))
-    assert checked > 100
+        closest = max(closest, float(rows.max() / worst))
+    assert checked > 150 and closest > 0.7
     assert out.value <= st.ref_obj * (1 + 1e-9)
 
 
