@@ -75,8 +75,8 @@ START_SECONDS = 10.0
 
 
 @dataclass
-class SaddleResult:
-    """What :func:`saddle_bound` found (``/ c1`` units, like the rows).
+class _SaddleProgress:
+    """What :func:`saddle_bound` found (``/ c1`` units, like the rows); an internal progress record.
 
     Attributes
     ----------
@@ -166,7 +166,7 @@ def _row_of(spec: DesignSpec, agg: _Aggregate, coords: np.ndarray, g: np.ndarray
 
 def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.ndarray, mu: float,
                  w0: np.ndarray, scale: float, *, deadline: float, goal: float = np.inf,
-                 rho: float = PROXIMAL, max_rounds: int = MAX_ROUNDS) -> SaddleResult:
+                 rho: float = PROXIMAL, max_rounds: int = MAX_ROUNDS) -> _SaddleProgress:
     """Cutting planes for the family's best row (module notes); every reported value is certified.
 
     Parameters
@@ -189,16 +189,16 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
         Stop once the certified value reaches it (``/ c1`` units).
     rho : float, default PROXIMAL
         Weight of the proximal term (scaled units); 0: plain Kelley, whose master values are upper
-        bounds on the family's best (``SaddleResult.upper``).
+        bounds on the family's best (``_SaddleProgress.upper``).
     max_rounds : int, default MAX_ROUNDS
 
     Returns
     -------
-    SaddleResult
+    _SaddleProgress
     """
     root = float(np.sqrt(scale))
     coords = agg.q_nz[1:, :] - agg.q_nz[:-1, :]
-    out = SaddleResult(points=[w0])
+    out = _SaddleProgress(points=[w0])
     mats = [_psi_in_basis(spec, agg, w0) / root]
     center = (_segment_x(agg) @ agg.pr / root, agg.p.copy())
     while out.rounds < max_rounds and time.perf_counter() < deadline:
