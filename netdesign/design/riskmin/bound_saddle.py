@@ -66,8 +66,9 @@ MAX_ROUNDS = 12
 #: 7 / 9 / 14, its first rounds spent on rows that are high at ``w0`` and poor elsewhere.
 PROXIMAL = 1.0
 #: The stage runs only when the certified gap in sigma after the earlier stages is above this, and stops
-#: once it is reached: the issue's "certified" (5 %). Below it the earlier stages are already as good as
-#: this family gets on the cases measured (communities: 2.6 %, pcycle: about 1 %), and each round costs an SDP.
+#: once it is reached: the issue's "certified" (5 %). It would gain below it too (``communities:24:3:1``,
+#: budget 150: 2.57 % -> 2.30 % in three rounds, 8.5 s at load 6), but every round costs an SDP, and a
+#: gap under 5 % is what the issue asks of these candidate sets; 0 runs it whenever time remains.
 SADDLE_GAP = 0.05
 #: The stage starts only with at least this many seconds left before the deadline (one round at
 #: ``n = 30`` takes 3-20 s); after that no new round starts past the deadline (a round may overrun it).
