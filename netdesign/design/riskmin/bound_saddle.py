@@ -1,0 +1,254 @@
+r"""The best aggregate row of the risk lower bound: the saddle point of the row family, by cutting planes.
+
+Every aggregate row (:mod:`.bound_rows`) is fixed by a matrix ``X`` and pair weights ``p``; in the
+eigenbasis of the reference ``L(w0)``, with ``G = X_r P_r`` (``P_r = Q^T E diag(p) E^T Q``),
+
+.. math:: h_{G,p}(w) = 2\,\mathrm{tr}(\psi(L(w))\,\mathrm{sym}\,G) - \mathrm{tr}(G P_r^{-1} G^T),
+          \qquad \mathrm{sym}\,G \succeq 0,\ p \in \Delta,
+
+a valid lower bound on ``max_j sigma_j^2 / c1`` for every feasible ``w`` with ``lambda_2 >= ell``. It is
+**convex in** ``w`` (``psi`` operator convex, ``sym G >= 0``) and **jointly concave in** ``(G, p)``
+(``tr(G P^{-1} G^T)`` is matrix-fractional, ``P_r`` affine in ``p``). The feasible ``w`` form a compact
+convex set, so by Sion's minimax theorem
+
+.. math:: \min_w \max_{G,p} h_{G,p}(w) = \max_{G,p} \min_w h_{G,p}(w):
+
+the best bound of the whole family is attained by **one** row, and no combination of rows (cutting
+planes, several floors, LP row weights) can exceed it. That value is ``max`` of the concave function
+``phi(G, p) = min_w h_{G,p}(w)``; :func:`saddle_bound` maximises it by proximal cutting planes:
+
+1. master: ``max_{G,p} min_i h_{G,p}(w_i) - rho/2 |(G, p) - centre|^2`` over the points ``w_i`` found so
+   far, one SDP: ``tr(G P_r^{-1} G^T) = sum_j |H e_j|^2 / p_j`` for ``G = H E^T Q`` (one second-order
+   cone per pair) and ``sym G >= 0``; the centre is the best row so far (first: the segment ``X`` row of the KKT weights).
+   Without the proximal term (``rho = 0``, Kelley) the master value is an *upper* bound on the
+   family's best (``h`` at the ``w_i`` only);
+2. the row of the master's ``(G, p)`` is minimised over the box, budget and ceiling
+   (:func:`.bound_descent.minimise_rows`), and its weak-duality certificate at the minimiser
+   (:func:`.bound_certificate._certified_at`) is a certified lower bound, valid for any ``(G, p)``;
+3. the minimiser is added to the points.
+
+The solver only proposes rows and points; each certified value is rebuilt in numpy, so an inexact
+SDP or minimiser weakens the bound, never invalidates it. On ``geometric:30:6:1`` (budget 180) plain
+Kelley's master falls from 0.992 to 0.888 of the local optimum's ``sigma^2`` in 16 rounds while the
+certified value rises to 0.886: this family cannot certify 5 % in ``sigma`` there (that needs 0.9025),
+however its rows are chosen (:doc:`/theory/risk_bound_spread`). The proximal rounds reach 0.886 in five.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+import numpy as np
+
+from netdesign.design.riskmin.bound_certificate import _certified_at
+from netdesign.design.riskmin.bound_descent import minimise_rows
+from netdesign.design.riskmin.bound_multipliers import with_floor
+from netdesign.design.riskmin.bound_rows import _Aggregate, _aggregate_parts, _Row, _row_from_x, _segment_x
+from netdesign.design.solvers import CLARABEL_OPTIONS
+from netdesign.design.spec import DesignSpec
+
+__all__: list[str] = []
+
+#: Largest ``n`` for which the saddle stage runs (its SDP has an ``(n-1) x (n-1)`` PSD block and ``n-1``
+#: cones of size ``n + 1``: about 7 s per round at ``n = 30`` on two cores at load 8).
+SADDLE_MAX_N = 40
+#: Share of the pair weights spread evenly in the master (keeps ``P_r`` invertible).
+PAIR_FLOOR = 1e-3
+#: Stop when the master (upper) and the best certified value are this close (relative).
+SADDLE_RTOL = 2e-3
+#: Most rounds of the cutting-plane loop.
+MAX_ROUNDS = 12
+#: Weight of the proximal term towards the best row so far (scaled units). On ``geometric:30:6:1``
+#: (budget 180) 1.0 reaches 0.882 / 0.885 / 0.886 of sigma^2 in 2 / 3 / 5 rounds; plain Kelley (0) needs
+#: 7 / 9 / 14, its first rounds spent on rows that are high at ``w0`` and poor elsewhere.
+PROXIMAL = 1.0
+#: The stage runs only when the certified gap in sigma after the earlier stages is above this, and stops
+#: once it is reached: the issue's "certified" (5 %). It would gain below it too (``communities:24:3:1``,
+#: budget 150: 2.57 % -> 2.30 % in three rounds, 8.5 s at load 6), but every round costs an SDP, and a
+#: gap under 5 % is what the issue asks of these candidate sets; 0 runs it whenever time remains.
+SADDLE_GAP = 0.05
+#: The stage starts only with at least this many seconds left before the deadline (one round at
+#: ``n = 30`` takes 3-20 s); after that no new round starts past the deadline (a round may overrun it).
+START_SECONDS = 10.0
+
+
+@dataclass
+class _SaddleProgress:
+    """What :func:`saddle_bound` found (``/ c1`` units, like the rows); an internal progress record.
+
+    Attributes
+    ----------
+    value : float
+        Best certified lower bound (``-inf`` if no round produced one).
+    upper : float
+        With ``rho = 0`` (plain Kelley) the least master value: an upper bound on what any row of the
+        family can certify; ``inf`` otherwise.
+    rounds : int
+    rows : list of _Row
+        The rows of every round (each valid on its own).
+    w_best : ndarray or None
+        The point whose certificate gave ``value``.
+    center : tuple of ndarray or None
+        ``(G, p)`` of the best row (scaled units; ``p`` its pair weights).
+    points : list of ndarray
+        The cut points (the reference and every round's minimiser).
+    history : list of tuple of float
+        ``(model, certified)`` per round: the cutting-plane model at the master's solution and the
+        certified value of its row.
+    """
+
+    value: float = -np.inf
+    upper: float = np.inf
+    rounds: int = 0
+    rows: list[_Row] = field(default_factory=list)
+    w_best: np.ndarray | None = None
+    center: tuple[np.ndarray, np.ndarray] | None = None
+    points: list[np.ndarray] = field(default_factory=list)
+    history: list[tuple[float, float]] = field(default_factory=list)
+
+
+def _psi_in_basis(spec: DesignSpec, agg: _Aggregate, w: np.ndarray) -> np.ndarray:
+    """``Q0^T psi(L(w)) Q0`` on the complement of ``1`` (``Q0``: the reference's non-zero eigenvectors)."""
+    lam, v = np.linalg.eigh(spec.laplacian(w))
+    m = agg.q_nz.T @ v[:, 1:]
+    return (m * agg.psi(lam[1:])) @ m.T
+
+
+def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float, center: tuple[np.ndarray, np.ndarray] | None,
+            rho: float) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """``max_{G,p} min_i [2 tr(M_i sym G) - tr(G P^{-1} G^T)] - rho/2 |(G, p) - center|^2`` (scaled units).
+
+    With ``C = E^T Q`` (``coords``, invertible) ``P_r = C^T diag(p) C``, so for ``G = H C``
+    ``tr(G P_r^{-1} G^T) = sum_j |H e_j|^2 / p_j``: one second-order cone per pair instead of a
+    ``2(n-1)`` Schur block (about 10x faster in Clarabel at ``n = 30``). Returns ``(model value, G, p)``
+    (the model ``min_i ...`` at the solution, without the proximal term; with ``rho = 0`` it is
+    Kelley's upper bound) or None.
+    """
+    k = coords.shape[1]
+    p = cp.Variable(k, nonneg=True)
+    h = cp.Variable((k, k))
+    s = cp.Variable()
+    g = h @ coords
+    z = (g + g.T) / 2
+    cost = cp.sum(cp.hstack([cp.quad_over_lin(h[:, j], p[j]) for j in range(k)]))
+    cons = [cp.sum(p) == 1, p >= floor / k, z >> 0]
+    # tr(M sym G) = tr(M H C) = <(C M)^T, H> for symmetric M: each cut is linear in H
+    cons += [s <= 2 * cp.sum(cp.multiply((coords @ mat).T, h)) - cost for mat in mats]
+    goal = s
+    if center is not None and rho > 0:  # p is scaled by k so that both parts are of order one
+        goal = s - rho / 2 * (cp.sum_squares(g - center[0]) + k * cp.sum_squares(p - center[1]))
+    prob = cp.Problem(cp.Maximize(goal), cons)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
+    except (cp.error.SolverError, ArithmeticError, ValueError):
+        return None
+    if h.value is None or p.value is None or s.value is None:
+        return None
+    pv = np.clip(np.asarray(p.value, dtype=float), floor / k, None)
+    return float(s.value), np.asarray(h.value, dtype=float) @ coords, pv / pv.sum()
+
+
+def _row_of(spec: DesignSpec, agg: _Aggregate, coords: np.ndarray, g: np.ndarray, p: np.ndarray,
+            root: float) -> _Row | None:
+    """The aggregate row of ``(G, p)`` (``X_r = G P_r^{-1}``), with ``agg``'s proven ``psi``."""
+    pr = coords.T @ (p[:, None] * coords)
+    pr = 0.5 * (pr + pr.T)
+    ev, vec = np.linalg.eigh(pr)
+    if ev[0] <= 0:
+        return None
+    agg_p = _Aggregate(agg.lam_nz, agg.q_nz, p, pr, ev, vec, agg.psi, agg.psi_d)
+    return _row_from_x(spec, agg_p, g @ np.linalg.solve(pr, np.eye(pr.shape[0])) * root)
+
+
+def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.ndarray, mu: float,
+                 w0: np.ndarray, scale: float, *, deadline: float, goal: float = np.inf,
+                 rho: float = PROXIMAL, max_rounds: int = MAX_ROUNDS) -> _SaddleProgress:
+    """Cutting planes for the family's best row (module notes); every reported value is certified.
+
+    Parameters
+    ----------
+    spec, budget : DesignSpec, float
+    agg : _Aggregate
+        The reference's spectrum, proven ``psi`` and pair weights (the first proximal centre is the
+        segment ``X`` row of these weights; after that ``p`` is free).
+    poles : ndarray
+        Pole family of ``psi``.
+    mu : float
+        Shift of the pole at 0 (:func:`.bound_certificate._shifted`).
+    w0 : ndarray of shape (m,)
+        The reference design (first cut, and the start of every row minimisation).
+    scale : float
+        The order of the objective ``/ c1`` (the SDP is solved in units of it).
+    deadline : float
+        ``time.perf_counter()`` value after which no new round starts.
+    goal : float, default inf
+        Stop once the certified value reaches it (``/ c1`` units).
+    rho : float, default PROXIMAL
+        Weight of the proximal term (scaled units); 0: plain Kelley, whose master values are upper
+        bounds on the family's best (``_SaddleProgress.upper``).
+    max_rounds : int, default MAX_ROUNDS
+
+    Returns
+    -------
+    _SaddleProgress
+    """
+    root = float(np.sqrt(scale))
+    coords = agg.q_nz[1:, :] - agg.q_nz[:-1, :]
+    out = _SaddleProgress(points=[w0])
+    mats = [_psi_in_basis(spec, agg, w0) / root]
+    center = (_segment_x(agg) @ agg.pr / root, agg.p.copy())
+    while out.rounds < max_rounds and time.perf_counter() < deadline:
+        master = _master(coords, mats, PAIR_FLOOR, center, rho)
+        if master is None:
+            break
+        model, g, p = master
+        if rho == 0:
+            out.upper = min(out.upper, model * scale)
+        out.rounds += 1
+        row = _row_of(spec, agg, coords, g, p, root)
+        if row is None:
+            break
+        w_min = minimise_rows(spec, budget, [row], poles, mu, w0)
+        value = -np.inf
+        if np.linalg.eigvalsh(spec.laplacian(w_min))[1] > 1e-9:
+            value = _certified_at(spec, budget, [row], poles, mu, w_min)
+        out.rows.append(row)
+        out.history.append((model * scale, value))
+        if value > out.value:  # a serious step: the centre moves to the best row
+            out.value, out.w_best, center = value, w_min, (g, p)
+            out.center = center
+        if out.value >= goal or out.value >= model * scale * (1 - SADDLE_RTOL):
+            break
+        mats.append(_psi_in_basis(spec, agg, w_min) / root)
+        out.points.append(w_min)
+    return out
+
+
+def saddle_stage(spec: DesignSpec, budget: float, st, p_ref: np.ndarray, best_value: float,
+                 deadline: float) -> tuple[float, np.ndarray] | None:
+    """The final stage of :func:`.lower_bound.risk_lower_bound`: ``(certified value, point)`` or None.
+
+    Runs only for the worst-pair objective with a feasible reference, ``n <= SADDLE_MAX_N``, a gap in
+    ``sigma`` above ``SADDLE_GAP`` after the earlier stages (``best_value``, in the reported units) and at
+    least ``START_SECONDS`` left. ``st`` is the bound's setup (reference, proven grid, poles, split).
+    The value is in the reported units (``sigma``), already capped by the split bound and the rounding factor.
+    """
+    if (st.objective != "worst" or not st.feasible_ref or spec.n > SADDLE_MAX_N or spec.m == 0
+            or deadline - time.perf_counter() < START_SECONDS):
+        return None
+    ref_value = st.reference_value()
+    if best_value >= (1.0 - SADDLE_GAP) * ref_value:
+        return None
+    agg = _aggregate_parts(spec, st.ref, with_floor(p_ref, 0.1), st.grid, st.poles, st.ell)
+    if agg is None:
+        return None
+    goal = (1.0 - SADDLE_GAP) ** 2 * st.ref_obj / (1.0 - 1e-9)  # the gap target, in rows' units
+    found = saddle_bound(spec, budget, agg, st.poles, st.s, st.ref, st.ref_obj, deadline=deadline, goal=goal)
+    if found.w_best is None or not np.isfinite(found.value):
+        return None
+    return st.to_value(min(found.value, st.split)), found.w_best
