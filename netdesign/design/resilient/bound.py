@@ -34,6 +34,7 @@ import numpy as np
 import scipy.optimize
 
 import risk_core as rc
+from netdesign.design.resilient.descent import minimise_rows, row_tangents
 from netdesign.design.resilient.rows import (
     BEST_X_MAX_N,
     BEST_X_PASSES,
@@ -193,11 +194,12 @@ def _combine(spec: DesignSpec, budget: float, w0: np.ndarray, cuts: list[tuple[f
 
 
 def _scenario_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectra, pi: np.ndarray | None,
-                    grid, ell: float, mu: float, rounds: int) -> tuple[float, int]:
+                    grid, ell: float, mu: float, rounds: int, descent: bool) -> tuple[float, int]:
     """The scenario-tangent bound on ``R^2 / c1`` (before the split) and the number of rows used.
 
     Rows with the segment ``X`` first; the rows the LP weights get the ``X`` of :func:`.rows.best_x` as
-    further rows (small ``n``); then cutting-plane rounds (the rows' tangents at the LP's minimiser).
+    further rows (small ``n``); then cutting-plane rounds (the rows' tangents at the LP's minimiser) and,
+    with ``descent``, the tangents at the minimiser of the rows' maximum (:mod:`.descent`).
     """
     rows = scenario_rows(spec, w0, ss, pi, grid, ell)
     owners, cuts = [], []
@@ -235,7 +237,18 @@ def _scenario_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: Scenari
             break
         best = max(best, got[0])
         add(sorted(set(owners)), got[2])
+    if descent:
+        best = max(best, _descent_bound(spec, budget, w0, rows, cuts, mu))
     return best, len(rows)
+
+
+def _descent_bound(spec: DesignSpec, budget: float, w0: np.ndarray, rows: list, cuts: list, mu: float) -> float:
+    """The certificate with the rows' tangents at the minimiser of ``max_r h_r`` (:mod:`.descent`) added to ``cuts``."""
+    w_min = minimise_rows(spec, budget, rows, mu, w0)
+    const, coef, ok = row_tangents(rows, w_min, mu)
+    cuts.extend((float(c), g) for c, g, keep in zip(const, coef, ok) if keep)
+    got = _combine(spec, budget, w0, cuts, mu)
+    return -math.inf if got is None else got[0]
 
 
 def _minimum_with_ceiling(spec: DesignSpec, budget: float, w0: np.ndarray, const: float, coef: np.ndarray,
@@ -271,7 +284,8 @@ def _trivial(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectr
 
 def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenario, ...],
                           reference_weights: np.ndarray, *, multipliers: np.ndarray | None = None,
-                          trivial_edges: int = 1, rounds: int = 2, time_limit: float = 5.0) -> ResilientLowerBound:
+                          trivial_edges: int = 1, rounds: int = 2, descent: bool = True,
+                          time_limit: float = 5.0) -> ResilientLowerBound:
     """Certified lower bound on the resilient objective over all feasible weights (module notes).
 
     Parameters
@@ -288,6 +302,9 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
         bound (the scenario weights themselves come from a small LP over the rows' tangents).
     rounds : int, default 2
         Cutting-plane rounds (the rows' tangents at the LP's minimiser added).
+    descent : bool, default True
+        Also certify at the minimiser of the rows' maximum (SLSQP over the box, budget and ceiling,
+        :mod:`netdesign.design.resilient.descent`); the certificate is recomputed from the rows' tangents.
     trivial_edges : int, default 1
         How many of the most critical failures get the per-failure bound (each one
         :func:`netdesign.risk_lower_bound`).
@@ -327,7 +344,7 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
     g = -math.inf
     rows_used, which = 0, "none"
     for name, weights in (("soft-max", pi),) if pi is not None else (("kkt", kkt),):
-        val, used = _scenario_bound(spec, budget, w0, ss, weights, grid, ell, mu, rounds)
+        val, used = _scenario_bound(spec, budget, w0, ss, weights, grid, ell, mu, rounds, descent)
         if val > g:
             g, rows_used, which = val, used, name
     g = min(g, _split_variance(spec, ell))
