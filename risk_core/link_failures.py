@@ -50,7 +50,7 @@ from risk_core.parameters import PlatoonParameters
 from risk_core.serialization import json_ready
 from risk_core.statistics import steady_state, variance_constant
 
-__all__ = ["METHODS", "ContingencyReport", "LinkFailure", "contingency"]
+__all__ = ["METHODS", "ContingencyReport", "LinkFailure", "contingency", "covering_expansion", "expansion_values"]
 
 #: ``method=`` values of :func:`contingency`.
 METHODS = ("rank-one", "secular", "full")
@@ -232,13 +232,52 @@ def _expansion(lam_low: float, lam_high: float, tau: float, beta: float) -> Cert
     return certified_expansion(lam_low, lam_high, tau=tau, beta=beta)
 
 
-def _covering_expansion(lam_low: float, lam_high: float, tau: float, beta: float) -> CertifiedExpansion | None:
-    """A certified expansion on an interval containing ``[lam_low, lam_high]``, rounded outwards so that
-    repeated calls (designs, studies) reuse it."""
+def covering_expansion(lam_low: float, lam_high: float, tau: float, beta: float) -> CertifiedExpansion | None:
+    """A certified expansion of ``F`` on an interval containing ``[lam_low, lam_high]`` (None: not available).
+
+    The interval is rounded outwards (``lam_low`` down to a power of 2, ``lam_high`` up to 1/1024 of its
+    binade) so that repeated calls with nearby spectra (designs, studies) reuse one cached expansion.
+    None when ``lam_high`` is at or too close to the stability ceiling (no degree reaches the target).
+
+    Examples
+    --------
+    >>> e = covering_expansion(0.3, 9.7, 0.01, 1 / 3)
+    >>> bool(e.s_low <= 0.3 * 0.01 and 9.7 * 0.01 <= e.s_high and e.eta <= 1e-10)
+    True
+    """
     lo = 2.0 ** np.floor(np.log2(lam_low))
     hi = float(np.ceil(lam_high * 1024.0 / 2.0 ** np.floor(np.log2(lam_high))) * 2.0 ** np.floor(np.log2(lam_high))
                / 1024.0)
     return _expansion(lo, hi, tau, beta) or _expansion(lam_low, lam_high, tau, beta)
+
+
+_covering_expansion = covering_expansion  # the name the benchmark and the tests used
+
+
+def expansion_values(expansion: CertifiedExpansion, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``r(lambda)`` and ``dr/dlambda`` of a certified expansion at ``lam`` (any shape, inside its interval).
+
+    ``r`` is within ``expansion.eta`` (relative, proven) of ``F(lambda) = f(lambda tau, beta tau)`` on the
+    interval; the derivative is the exact derivative of ``r`` (not certified against ``F'``: it steers
+    optimisers, whose values are re-evaluated exactly).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from risk_core import delay_integral
+    >>> e = covering_expansion(0.5, 8.0, 0.01, 1 / 3)
+    >>> r, dr = expansion_values(e, np.array([1.0, 4.0]))
+    >>> bool(np.all(np.abs(r / delay_integral(np.array([0.01, 0.04]), 0.01 / 3) - 1) <= e.eta))
+    True
+    """
+    tau = expansion.tau
+    s = np.asarray(lam, dtype=float) * tau
+    x = 2.0 * s / expansion.s_high - 1.0
+    q = expansion.q_coef
+    value = expansion.a0 / (s * s) + expansion.a1 / s + np.polynomial.chebyshev.chebval(x, q)
+    slope = (-2.0 * expansion.a0 / (s * s * s) - expansion.a1 / (s * s)
+             + np.polynomial.chebyshev.chebval(x, np.polynomial.chebyshev.chebder(q)) * 2.0 / expansion.s_high)
+    return value, tau * slope
 
 
 def _downdate(pg: PlatoonGraph, p: PlatoonParameters, lam: np.ndarray, q: np.ndarray, todo: list[int],
@@ -254,7 +293,7 @@ def _downdate(pg: PlatoonGraph, p: PlatoonParameters, lam: np.ndarray, q: np.nda
     if not usable.any():
         return list(todo), []
     # every spectrum after a failure lies in [floor, lambda_n] (Schur bound below, interlacing above)
-    expansion = _covering_expansion(float(floor[usable].min()), float(d[-1]) * (1 + 1e-12), p.tau, p.beta)
+    expansion = covering_expansion(float(floor[usable].min()), float(d[-1]) * (1 + 1e-12), p.tau, p.beta)
     if expansion is None:  # lambda_n too close to (or above) the stability ceiling
         return [], todo
     rows = np.flatnonzero(usable)

@@ -9,8 +9,12 @@ The objective is ``R(w)^2 = max_s max_j v_sj`` with ``v_sj = sigma_j^2(w; s)`` o
 
 with ``pi = softmax`` over all scenario-pair variances (overstating the maximum by at most
 ``log(S (n-1)) / t`` relatively), at rising temperatures ``t``, each stage L-BFGS-B warm-started at
-the last. One evaluation costs one batched eigendecomposition of the ``S`` scenario Laplacians and,
-per scenario with weight, one :meth:`risk_core.PairSpectrum.weighted_gradient`.
+the last. One evaluation costs one batched eigendecomposition of the ``S`` scenario Laplacians (the
+nominal one among them gives the ceiling's top eigenpair), ``F`` and ``F'`` at their ``S (n - 1)``
+eigenvalues from the certified expansion of :func:`risk_core.link_failures.covering_expansion` (relative
+error about ``1e-10``, proven; the exact delay integral was three quarters of an evaluation) and, per
+scenario with weight, one :meth:`risk_core.PairSpectrum.weighted_gradient`. Kept points are evaluated with
+the exact integral (:func:`evaluate`).
 
 Constraints: without finite upper bounds the budget is exact by ``w = lower + R a / sum(a)``,
 ``a = exp(x)``; otherwise ``w`` is bounded by L-BFGS-B and the budget is a quadratic penalty. The
@@ -29,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from netdesign.design.resilient.scenarios import Scenario, ScenarioSpectra, scenario_spectra
+from netdesign.design.resilient.scenarios import Scenario, ScenarioSpectra, scenario_spectra, spectra_from_eigen
 from netdesign.design.riskmin.smooth import ceiling_continuation, lbfgsb
 from netdesign.design.riskmin.uniform import into_ceiling
 from netdesign.design.spec import DesignSpec
@@ -62,9 +66,18 @@ class ResilientModel:
         self.room = budget - spec.min_budget
         self.scaled = bool(np.all(np.isinf(spec.upper))) and self.room > 0
 
-    def spectra(self, w: np.ndarray) -> ScenarioSpectra:
+    def spectra(self, w: np.ndarray, *, expansion: bool = False) -> ScenarioSpectra:
+        """The scenario spectra at ``w``; ``expansion``: ``F`` from the certified expansion (steering only)."""
         self.evaluations += 1
-        return scenario_spectra(self.spec, w, self.scenarios)
+        return scenario_spectra(self.spec, w, self.scenarios, expansion=expansion)
+
+    def scaled_spectra(self, ss: ScenarioSpectra, w: np.ndarray, factor: float) -> ScenarioSpectra:
+        """The spectra at ``lower + factor (w - lower)``: the eigenvalues scaled when the Laplacians scale
+        (no lower bounds, no fixed edges), else recomputed."""
+        spec = self.spec
+        if spec.fixed_edges.size == 0 and not np.any(spec.lower):
+            return spectra_from_eigen(spec, self.scenarios, ss.eigenvalues * factor, ss.eigenvectors, expansion=True)
+        return self.spectra(spec.lower + factor * (w - spec.lower), expansion=True)
 
     @staticmethod
     def soft_weights(ss: ScenarioSpectra, t: float) -> np.ndarray:
@@ -105,10 +118,10 @@ class _Smoothed:
     def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         model, spec = self.model, self.model.spec
         w = model.weights(x)
-        top_vec = np.linalg.eigh(spec.laplacian(w))
-        top = float(top_vec[0][-1])
-        wt = w if top <= spec.ceiling else spec.lower + spec.ceiling * (1 - 1e-12) / top * (w - spec.lower)
-        ss = model.spectra(wt)
+        ss = model.spectra(w, expansion=True)  # scenario 0 is the nominal network: its top eigenpair too
+        top, top_vec = float(ss.eigenvalues[0, -1]), ss.eigenvectors[0][:, -1]
+        if top > spec.ceiling:
+            ss = model.scaled_spectra(ss, w, spec.ceiling * (1 - 1e-12) / top)
         if not ss.finite:
             return 1e30, np.zeros_like(x)
         v = ss.variance / self.v0
@@ -117,7 +130,7 @@ class _Smoothed:
         phi = vmax + math.log(float(e.sum())) / self.t
         grad = ss.weighted_gradient(spec, e / e.sum()) / self.v0
         if top > spec.ceiling:
-            phi, grad = ceiling_continuation(spec, w, top, top_vec[1][:, -1], phi, grad)
+            phi, grad = ceiling_continuation(spec, w, top, top_vec, phi, grad)
         if model.scaled:
             a = np.exp(np.clip(x - x.max(), -700.0, 0.0))
             total = float(a.sum())

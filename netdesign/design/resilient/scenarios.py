@@ -22,10 +22,11 @@ import risk_core as rc
 from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import InfeasibleDesignError
 from risk_core.delay_integral import delay_integral_and_derivative
+from risk_core.link_failures import covering_expansion, expansion_values
 from risk_core.sensitivity import PairSpectrum, divided_differences
 
-__all__ = ["Scenario", "ScenarioSpectra", "check_resilient", "failure_scenarios", "reduced_spec", "reduced_weights",
-           "scenario_laplacians", "scenario_spectra"]
+__all__ = ["EXPANSION_MIN_VALUES", "Scenario", "ScenarioSpectra", "check_resilient", "failure_scenarios", "reduced_spec", "reduced_weights",
+           "scenario_laplacians", "scenario_spectra", "spectra_from_eigen"]
 
 
 @dataclass(frozen=True)
@@ -196,8 +197,16 @@ def scenario_laplacians(spec: DesignSpec, w: np.ndarray, scenarios: tuple[Scenar
     return out
 
 
-def scenario_spectra(spec: DesignSpec, w: np.ndarray, scenarios: tuple[Scenario, ...]) -> ScenarioSpectra:
+def scenario_spectra(spec: DesignSpec, w: np.ndarray, scenarios: tuple[Scenario, ...], *,
+                     expansion: bool = False) -> ScenarioSpectra:
     """Every scenario's pair variances at the free weights ``w`` (one batched eigendecomposition).
+
+    ``expansion``: ``F`` and ``F'`` at the scenario eigenvalues from the certified expansion of
+    :func:`risk_core.link_failures.covering_expansion` (relative error at most its ``eta``, about
+    ``1e-10``, proven on an interval containing every eigenvalue) instead of the exact delay integral, when
+    there are at least :data:`EXPANSION_MIN_VALUES` eigenvalues and the expansion exists (else exact). The
+    exact integral is most of an evaluation's cost (band:50:4: 0.29 s of 0.40 s); the engine steers with
+    the expansion and every reported number is recomputed exactly.
 
     Examples
     --------
@@ -210,8 +219,18 @@ def scenario_spectra(spec: DesignSpec, w: np.ndarray, scenarios: tuple[Scenario,
     >>> bool(np.allclose(np.sqrt(ss.variance[2]), path, rtol=1e-12))
     True
     """
-    p = spec.params
     lam, q = np.linalg.eigh(scenario_laplacians(spec, np.maximum(w, 0.0), scenarios))
+    return spectra_from_eigen(spec, scenarios, lam, q, expansion=expansion)
+
+
+#: Fewest scenario eigenvalues (``S (n - 1)``) for which ``expansion=True`` uses the expansion.
+EXPANSION_MIN_VALUES = 400
+
+
+def spectra_from_eigen(spec: DesignSpec, scenarios: tuple[Scenario, ...], lam: np.ndarray, q: np.ndarray, *,
+                       expansion: bool = False) -> ScenarioSpectra:
+    """:class:`ScenarioSpectra` from the scenarios' eigendecompositions ``lam`` (S, n), ``q`` (S, n, n)."""
+    p = spec.params
     n = spec.n
     c1 = rc.variance_constant(tau=p.tau, g=p.g)
     scale = np.maximum(lam[:, -1], 1.0)
@@ -219,11 +238,21 @@ def scenario_spectra(spec: DesignSpec, w: np.ndarray, scenarios: tuple[Scenario,
     values = np.full((len(scenarios), n - 1), np.inf)
     derivatives = np.full((len(scenarios), n - 1), np.nan)
     if connected.any():
-        f, df = delay_integral_and_derivative(lam[connected, 1:] * p.tau, p.beta * p.tau)
-        values[connected], derivatives[connected] = f, p.tau * df
+        values[connected], derivatives[connected] = _f_and_slope(lam[connected, 1:], p, expansion)
     coords = q[:, 1:, 1:] - q[:, :-1, 1:]  # (S, pairs, modes)
     with np.errstate(invalid="ignore"):
         variance = c1 * np.einsum("sjk,sk->sj", coords * coords, values)
     bad = ~np.all(np.isfinite(variance), axis=1)
     variance[bad] = np.inf
     return ScenarioSpectra(scenarios, lam, q, variance, values, derivatives, c1)
+
+
+def _f_and_slope(lam: np.ndarray, p: rc.PlatoonParameters, expansion: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``F`` and ``dF/dlambda`` at positive eigenvalues: the certified expansion where asked and available."""
+    if expansion and lam.size >= EXPANSION_MIN_VALUES:
+        lo, hi = float(lam.min()), float(lam.max())
+        exp = covering_expansion(lo, hi * (1 + 1e-12), p.tau, p.beta) if lo > 0 else None
+        if exp is not None and exp.s_low <= lo * p.tau and hi * p.tau <= exp.s_high:
+            return expansion_values(exp, lam)
+    f, df = delay_integral_and_derivative(lam * p.tau, p.beta * p.tau)
+    return f, p.tau * df
