@@ -125,3 +125,49 @@ def test_resilient_design_refuses_a_long_estimate_before_it_starts(capsys):
     assert time.perf_counter() - t0 < 20
     assert code == 2 and out == "" and err.count("\n") == 1
     assert "design --resilient 1: estimated run time about" in err and "pass --yes" in err, err
+
+
+@pytest.mark.slow
+def test_compare_budgets_resilient_columns_round_trip_through_out(tmp_path, monkeypatch):
+    """--out stores the resilient columns (DIR/resilient.parquet); a rerun reuses them, None included, and a new
+    budget alone is designed. The design is replaced by a counting stand-in (the real one: the slow CLI test)."""
+    import netdesign.study.budgets as nb
+    from netdesign import compare_budgets
+
+    calls = []
+
+    def fake(spec, budget, solver, random_starts):
+        calls.append(budget)
+        return {"resilient_status": "local", "resilient_sigma_max": 0.1 * budget, "resilient_sigma_after_failure":
+                0.2 * budget, "resilient_lower": 0.15 * budget, "resilient_gap": None, "price_of_resilience": 1.25,
+                "risk_sigma_after_failure": 0.3 * budget, "resilient_seconds": 2.5, "message": None}
+
+    monkeypatch.setattr(nb, "_resilient_columns", fake)
+    kw = {"objectives": ["risk", "lambda2"], "resilient": 1, "random_starts": 0, "out": tmp_path}
+    first = compare_budgets("cycle:5", [10.0], **kw)
+    assert calls == [10.0] and (tmp_path / nb.RESILIENT_FILE).is_file()
+    again = compare_budgets("cycle:5", [10.0, 12.0], resume=True, **kw)
+    assert calls == [10.0, 12.0]  # 10 was read back
+    for field in nb.RESILIENT_FIELDS:
+        assert getattr(first.rows[0], field) == getattr(again.rows[0], field), field
+    row = again.rows[0]
+    assert row.resilient_sigma_after_failure == pytest.approx(2.0, rel=1e-15) and row.resilient_gap is None
+    assert row.resilient_status == "local" and again.rows[1].resilient_lower == pytest.approx(1.8, rel=1e-15)
+    strict_json(__import__("json").dumps(again.to_dict()))
+
+
+@pytest.mark.slow
+def test_budgets_cli_resilient_out_and_rerun(capsys, tmp_path):
+    """The real resilient design through the CLI: --out, then a rerun that reads the same numbers back."""
+    argv = ("budgets", "--candidates", "cycle:5", "--budgets", "10", "--resilient", "1", "--random-starts", "0",
+            "--objectives", "risk,lambda2", "--out", str(tmp_path), "--json")
+    code, out, err = run_cli(capsys, *argv)
+    assert code == 0, err
+    first = strict_json(out)["rows"][0]
+    code, out, err = run_cli(capsys, *argv)
+    assert code == 0, err
+    second = strict_json(out)["rows"][0]
+    for key in ("resilient_sigma_after_failure", "resilient_lower", "resilient_gap", "price_of_resilience",
+                "risk_sigma_after_failure", "resilient_status", "resilient_seconds"):
+        assert first[key] == second[key], key
+    assert second["resilient_seconds"] > 0 and first["resilient_lower"] <= first["resilient_sigma_after_failure"]

@@ -186,3 +186,60 @@ def test_bounded_weights_and_fixed_edges():
     assert r.resilient_value == pytest.approx(_naive_r(spec, r.weights), rel=1e-10)  # the fixed link's failure counts
     assert any(f.edge == (0, 1) for f in r.contingency.failures)
     assert r.resilient_value <= _naive_r(spec, uniform_weights(spec, budget)) * (1 + 1e-12)
+
+
+def _two_edge_connected(n, p, seed):
+    """A random graph on n vehicles with every link in a cycle (no bridge) and random weights."""
+    import networkx as nx
+
+    rng = np.random.default_rng(seed)
+    for _ in range(200):
+        g = nx.gnp_random_graph(n, p, seed=int(rng.integers(1 << 31)))
+        if nx.is_connected(g) and not any(True for _ in nx.bridges(g)):
+            edges = np.array(sorted(g.edges()))
+            return rc.PlatoonGraph(n, edges, rng.uniform(0.3, 3.0, len(edges)))
+    raise AssertionError("no bridgeless graph drawn")
+
+
+@pytest.mark.parametrize("n, p, seed", [(16, 0.3, 0), (22, 0.2, 1), (30, 0.15, 2)])
+def test_expansion_spectra_against_full_recomputation(n, p, seed):
+    """The engine's evaluation (F from the certified expansion) against contingency(method="full"): every failure's
+    worst sigma and the nominal one, on random bridgeless graphs; and its gradient against the exact one."""
+    from netdesign.design.resilient.scenarios import EXPANSION_MIN_VALUES
+
+    graph = _two_edge_connected(n, p, seed)
+    spec = make_spec(graph)
+    sc = failure_scenarios(spec)
+    assert len(sc) * (n - 1) >= EXPANSION_MIN_VALUES  # the expansion is used, not the exact fall-back
+    ss = scenario_spectra(spec, graph.weights, sc, expansion=True)
+    full = rc.contingency(graph, method="full")
+    worst = {f.edge: f.sigma_max for f in full.failures}
+    np.testing.assert_allclose(float(np.sqrt(ss.variance[0].max())), full.nominal_sigma_max, rtol=1e-9, atol=0)
+    got = {s.edge: float(np.sqrt(ss.variance[i].max())) for i, s in enumerate(sc) if s.edge is not None}
+    assert set(got) == set(worst)
+    for edge, value in got.items():
+        assert value == pytest.approx(worst[edge], rel=1e-9, abs=0)
+    exact = scenario_spectra(spec, graph.weights, sc)
+    pi = np.random.default_rng(seed).uniform(size=ss.variance.shape)
+    np.testing.assert_allclose(ss.weighted_gradient(spec, pi), exact.weighted_gradient(spec, pi), rtol=1e-6,
+                               atol=1e-9 * float(np.abs(exact.weighted_gradient(spec, pi)).max()))
+
+
+@pytest.mark.slow
+def test_descent_certificate_valid_and_no_weaker():
+    """The second-order certificate (rows minimised by SLSQP, tangents there) against the tangent certificate
+    alone at the same reference, and against R of 200 random feasible designs (full recomputation)."""
+    spec = make_spec("band:6:2")
+    sc = failure_scenarios(spec)
+    budget = 12.0
+    r = minimize_resilient_risk(spec, budget=budget, lower_bound=False, random_starts=0)
+    w, pi = r.weights, None
+    plain = resilient_lower_bound(spec, budget, sc, w, multipliers=pi, trivial_edges=0, descent=False)
+    second = resilient_lower_bound(spec, budget, sc, w, multipliers=pi, trivial_edges=0)
+    assert plain.status == second.status == "certified"
+    assert second.scenario_value >= plain.scenario_value * (1 - 1e-12)
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        x = random_weights(spec, budget, rng)
+        assert float(np.sqrt(scenario_spectra(spec, x, sc).worst)) >= second.value
+    assert second.value <= r.resilient_value

@@ -60,7 +60,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resilient", type=_number("--resilient"), metavar="1",
                    help="also the resilient (N-1) design of every budget: its sigma_max after the worst single "
                    "link failure (exact), certified bound and gap, the price of resilience and the risk-minimal "
-                   "design's own worst failure (in-process, not stored in --out); only 1")
+                   "design's own worst failure (in-process after the study; with --out stored in DIR/resilient.parquet "
+                   "and reused by a rerun); only 1")
     add_engine_options(p, default_workers="1, in-process")
     p.add_argument("--out", metavar="DIR", help="also write the rows as Parquet in DIR (study.toml, manifest.json); "
                    "a rerun skips finished budgets")

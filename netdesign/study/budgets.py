@@ -274,10 +274,11 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
         Passed to :func:`netdesign.minimize_risk`.
     resilient : {0, 1}, default 0
         1: also the resilient (N-1) design of every budget
-        (:func:`netdesign.design.resilient.minimize_resilient_risk`, in-process after the study, not
-        stored in ``out``): its exact after-failure sigma, bound and gap, the price of resilience and the
-        risk-minimal design's own worst failure. Needs ``risk`` among the objectives and a candidate set
-        without bridges.
+        (:func:`netdesign.design.resilient.minimize_resilient_risk`, in-process after the study): its exact
+        after-failure sigma, bound and gap, the price of resilience and the risk-minimal design's own worst
+        failure. With ``out`` they are stored in ``out/resilient.parquet`` (one row per budget, keyed by
+        content like the study's rows) and reused by a later run. Needs ``risk`` among the objectives and a
+        candidate set without bridges.
 
     Returns
     -------
@@ -316,7 +317,7 @@ def compare_budgets(candidates: object, budgets: Sequence[float], *, params: rc.
                        keep_result=True, on_done=prog.on_done)
     table, kept = prog.table()
     if resilient:
-        table = _resilient_rows(spec, table, solver, random_starts, show)
+        table = _resilient_rows(spec, table, solver, random_starts, show, out)
     df = frame([prog.rows[k] for k, _ in pairs])
     return BudgetComparison(tuple(table), tuple(kept), spec, spacing_target, time.perf_counter() - start, objectives,
                             df, resilient)
@@ -394,30 +395,91 @@ class _Progress:
         self.report()
 
 
+#: The resilient columns of :class:`BudgetRow` stored in ``DIR/resilient.parquet`` (with ``key`` and ``budget``).
+RESILIENT_FIELDS = ("resilient_status", "resilient_sigma_max", "resilient_sigma_after_failure", "resilient_lower",
+                    "resilient_gap", "price_of_resilience", "risk_sigma_after_failure", "resilient_seconds")
+#: File of the resilient rows in a results directory (beside ``parts/``, which holds the study's own rows).
+RESILIENT_FILE = "resilient.parquet"
+
+
+def _resilient_key(spec: DesignSpec, budget: float, solver: str | None, random_starts: int) -> str:
+    """Content key of one budget's resilient design (spec, budget, options, code version), as the study's keys."""
+    point = {"objective": "resilient", "resilient": 1, "budget": budget, "solver": solver,
+             "random_starts": random_starts, "spec": spec_hash(spec)}
+    return point_key(point, code_version())
+
+
+def _stored_resilient(out: str | Path | None) -> dict[str, dict]:
+    """The resilient rows of an earlier run in ``out`` by key (empty without ``out`` or file)."""
+    path = None if out is None else Path(out) / RESILIENT_FILE
+    if path is None or not path.is_file():
+        return {}
+    try:
+        df = pd.read_parquet(path)
+    except (OSError, ValueError) as exc:
+        raise rc.InvalidParameterError(f"results directory {str(out)!r}: unreadable {RESILIENT_FILE}: {exc}") from None
+    return {r["key"]: {k: _plain(v) for k, v in r.items()} for r in _records(df)}
+
+
+def _plain(value: object) -> object:
+    """Parquet's NaN (a missing float) as None, numpy scalars as Python numbers."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    return None if isinstance(value, float) and np.isnan(value) else value
+
+
+def _write_resilient(out: str | Path, rows: dict[str, dict]) -> None:
+    """Every resilient row (this run's and the earlier ones) to ``out/resilient.parquet``, atomically."""
+    path = Path(out) / RESILIENT_FILE
+    tmp = path.with_suffix(".tmp")
+    columns = ("key", "budget", *RESILIENT_FIELDS, "message")
+    pd.DataFrame([{c: r.get(c) for c in columns} for r in rows.values()], columns=list(columns)).to_parquet(
+        tmp, index=False)
+    tmp.replace(path)
+
+
 def _resilient_rows(spec: DesignSpec, table: list[BudgetRow], solver: str | None, random_starts: int,
-                    show: bool) -> list[BudgetRow]:
-    """The resilient (N-1) columns of every budget (in-process, after the study's designs)."""
+                    show: bool, out: str | Path | None = None) -> list[BudgetRow]:
+    """The resilient (N-1) columns of every budget (in-process, after the study's designs).
+
+    With ``out``, the columns of every budget are stored in ``out/resilient.parquet`` as soon as they are
+    computed, and a budget whose key (spec, budget, options, code version) is there already is reused.
+    """
     from dataclasses import replace
 
+    stored = _stored_resilient(out)
+    out_rows = []
+    for i, row in enumerate(table):
+        key = _resilient_key(spec, row.budget, solver, random_starts)
+        if key not in stored:
+            stored[key] = {"key": key, "budget": row.budget, **_resilient_columns(spec, row.budget, solver,
+                                                                                     random_starts)}
+            if out is not None:
+                _write_resilient(out, stored)
+            if show:
+                got = stored[key]
+                sys.stderr.write(f"[{i + 1}/{len(table)}] budget {row.budget:g}: resilient sigma_max_after_failure = "
+                                 f"{_fmt(got['resilient_sigma_after_failure'])} ({got['resilient_status']}, "
+                                 f"{got['resilient_seconds'] or 0.0:.2f} s)\n")
+        got = stored[key]
+        message = "; ".join(m for m in (row.message, got.get("message")) if m)
+        out_rows.append(replace(row, **{f: got.get(f) for f in RESILIENT_FIELDS}, message=message))
+    return out_rows
+
+
+def _resilient_columns(spec: DesignSpec, budget: float, solver: str | None, random_starts: int) -> dict:
+    """One budget's resilient columns (``resilient_status`` ``failed`` with the reason in ``message``)."""
     from netdesign.design.resilient import minimize_resilient_risk
 
-    out = []
-    for i, row in enumerate(table):
-        try:
-            r = minimize_resilient_risk(spec, budget=row.budget, solver=solver, random_starts=random_starts)
-        except (rc.NetdesignError, ValueError) as exc:
-            out.append(replace(row, resilient_status="failed", message="; ".join(
-                m for m in (row.message, f"resilient: {exc}") if m)))
-            continue
-        out.append(replace(row, resilient_status=r.status, resilient_sigma_max=r.sigma_max,
-                           resilient_sigma_after_failure=r.sigma_max_after_failure,
-                           resilient_lower=None if r.lower_bound is None else r.lower_bound.value,
-                           resilient_gap=r.gap, price_of_resilience=r.price_of_resilience,
-                           risk_sigma_after_failure=r.riskmin_worst_failure.sigma_max, resilient_seconds=r.seconds))
-        if show:
-            sys.stderr.write(f"[{i + 1}/{len(table)}] budget {row.budget:g}: resilient sigma_max_after_failure = "
-                             f"{_fmt(r.sigma_max_after_failure)} ({r.status}, {r.seconds:.2f} s)\n")
-    return out
+    try:
+        r = minimize_resilient_risk(spec, budget=budget, solver=solver, random_starts=random_starts)
+    except (rc.NetdesignError, ValueError) as exc:
+        return {**dict.fromkeys(RESILIENT_FIELDS), "resilient_status": "failed", "message": f"resilient: {exc}"}
+    return {"resilient_status": r.status, "resilient_sigma_max": r.sigma_max,
+            "resilient_sigma_after_failure": r.sigma_max_after_failure,
+            "resilient_lower": None if r.lower_bound is None else r.lower_bound.value, "resilient_gap": r.gap,
+            "price_of_resilience": r.price_of_resilience, "risk_sigma_after_failure": r.riskmin_worst_failure.sigma_max,
+            "resilient_seconds": r.seconds, "message": None}
 
 
 def _records(df: pd.DataFrame) -> list[dict]:
