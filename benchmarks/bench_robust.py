@@ -14,14 +14,17 @@ In one run, each against its baseline measured in the same process:
 * **worst-case sigma bracket** at rho = 0.2 on complete:11 and band:20:3: the certified upper bound, the
   worst found by the local search, and the bracket width ``upper / found - 1``; beside it the width with
   the LP majorant alone (the earlier certificate) and with the whole-box inverse-square certificate.
-* **resilient (N-1) design** of band:20:3 at budget 60 (and band:12:3 / 36, cycle:12 / 24) beside the
-  risk-minimal design of the same budget: seconds of both, the resilient design's exact sigma after the worst
-  failure, its certified bound and gap, the risk-minimal design's own worst failure, the price of resilience.
+* **resilient (N-1) design** of band:20:3 at budget 60 (and band:12:3 / 36, cycle:12 / 24, band:50:4 / 150)
+  beside the risk-minimal design of the same budget: seconds of both, the resilient design's exact sigma after
+  the worst failure, its certified bound and gap, the risk-minimal design's own worst failure, the price of
+  resilience; each case in a fresh interpreter, and with ``--baseline CHECKOUT`` on that version too (same
+  run); then the cost of one engine evaluation on band:50:4 and band:100:5 on both.
 
 Usage::
 
     python3 benchmarks/bench_robust.py            # everything
     python3 benchmarks/bench_robust.py --quick    # band:100:5 instead of band:200:5, 200 networks
+    python3 benchmarks/bench_robust.py --only resilient --baseline /work/main   # against another checkout
 """
 
 from __future__ import annotations
@@ -143,41 +146,116 @@ def bench_bracket(rho: float) -> None:
               f"{100 * r0.width:.2f} %, {dt0:.2f} s)")
 
 
-def bench_resilient(cases: tuple[tuple[str, float], ...]) -> None:
-    """The resilient (N-1) design beside the risk-minimal design of the same budget (issue 15, section 5).
-
-    Baseline: the risk-minimal design (``netdesign.minimize_risk`` with its bound), timed in the same run.
-    Targets on band:20:3 at budget 60: at most 60 s, gap at most 5 %.
-    """
+def _resilient_case(spec: str, budget: float) -> dict:
+    """One resilient design beside the risk-minimal design of the same budget, in this process (JSON-ready)."""
     from netdesign import minimize_resilient_risk, minimize_risk
 
+    t0 = time.perf_counter()
+    base = minimize_risk(spec, budget=budget, progress=False)
+    t_base = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    r = minimize_resilient_risk(spec, budget=budget, riskmin=base)
+    t_res = time.perf_counter() - t0
+    b = r.lower_bound
+    return {"spec": spec, "budget": budget, "seconds": t_res, "riskmin_seconds": t_base, "R": r.resilient_value,
+            "after": r.sigma_max_after_failure, "worst": list(r.worst_failure.edge), "bound": b.value,
+            "gap": r.gap, "status": r.status, "bound_seconds": b.seconds, "sigma_max": r.sigma_max,
+            "riskmin_sigma_max": base.sigma_max, "riskmin_gap": base.gap,
+            "riskmin_after": r.riskmin_worst_failure.sigma_max, "riskmin_worst": list(r.riskmin_worst_failure.edge),
+            "price": r.price_of_resilience}
+
+
+def _evaluation_case(spec: str, budget: float) -> dict:
+    """Seconds of one evaluation of the resilient engine (values and gradient of the smoothed objective)."""
+    from netdesign import make_spec
+    from netdesign.design.resilient import engine
+    from netdesign.design.resilient.scenarios import failure_scenarios
+    from netdesign.design.riskmin.uniform import uniform_weights
+
+    sp = make_spec(spec)
+    model = engine.ResilientModel(sp, failure_scenarios(sp), budget)
+    w = uniform_weights(sp, budget) * np.random.default_rng(0).uniform(0.8, 1.2, sp.m)
+    fun = engine._Smoothed(model, engine.evaluate(model, w).value, engine.TEMPERATURES[1])
+    x = model.to_x(w)
+    fun(x)  # first-call costs (the expansion's certification) out of the timing
+    t0 = time.perf_counter()
+    for _ in range(3):
+        fun(x)
+    return {"spec": spec, "budget": budget, "evaluation_seconds": (time.perf_counter() - t0) / 3}
+
+
+def _in_subprocess(kind: str, spec: str, budget: float, checkout: str | None) -> dict:
+    """Run one case in a fresh interpreter, on this checkout or on ``checkout`` (e.g. ``/work/main``)."""
+    import json
+    import subprocess
+    import sys
+
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    root = checkout or os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env["PYTHONPATH"] = root
+    here = os.path.dirname(os.path.abspath(__file__))  # the case functions: public API and engine internals
+    code = (f"import json, sys; sys.path.append({here!r}); import bench_robust as b; "
+            f"print(json.dumps(b._{kind}_case({spec!r}, {budget!r})))")
+    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _resilient_line(d: dict, who: str) -> str:
+    return (f"  {who}: {d['seconds']:.1f} s ({d['seconds'] / d['riskmin_seconds']:.1f}x the risk-minimal design's "
+            f"{d['riskmin_seconds']:.1f} s); R = sigma_max_after_failure {d['after']:.6g} (worst link "
+            f"{tuple(d['worst'])}), certified lower bound {d['bound']:.6g}, gap {100 * d['gap']:.1f} % "
+            f"({d['status']}; bound {d['bound_seconds']:.1f} s); sigma_max without failure {d['sigma_max']:.6g}; "
+            f"risk-minimal design: sigma_max {d['riskmin_sigma_max']:.6g} (gap {100 * d['riskmin_gap']:.2f} %), "
+            f"after its worst failure {tuple(d['riskmin_worst'])} {d['riskmin_after']:.6g}; price of resilience "
+            f"{d['price']:.4f}")
+
+
+def bench_resilient(cases: tuple[tuple[str, float], ...], baseline: str | None,
+                    evaluations: tuple[tuple[str, float], ...] = ()) -> None:
+    """The resilient (N-1) design beside the risk-minimal design of the same budget (issue 15, section 5).
+
+    Every case runs in a fresh interpreter; with ``baseline`` (a checkout, e.g. ``/work/main``) the same case
+    runs on that version first, in the same run, and the ratios are printed. ``evaluations``: only the cost of
+    one engine evaluation (the design itself would take minutes on the baseline). Targets on band:20:3 at
+    budget 60: at most 60 s, gap at most 5 %.
+    """
     for spec, budget in cases:
-        t0 = time.perf_counter()
-        base = minimize_risk(spec, budget=budget, progress=False)
-        t_base = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        r = minimize_resilient_risk(spec, budget=budget, riskmin=base)
-        t_res = time.perf_counter() - t0
-        b = r.lower_bound
-        print(f"resilient design of {spec}, budget {budget:g}: {t_res:.1f} s ({t_res / t_base:.1f}x the risk-minimal "
-              f"design's {t_base:.1f} s); sigma_max_after_failure {r.sigma_max_after_failure:.6g} (worst link "
-              f"{r.worst_failure.edge}), certified lower bound {b.value:.6g}, gap {100 * r.gap:.1f} % ({r.status}; "
-              f"bound {b.seconds:.1f} s); sigma_max without failure {r.sigma_max:.6g}; risk-minimal design: "
-              f"sigma_max {base.sigma_max:.6g} (gap {100 * base.gap:.2f} %), after its worst failure "
-              f"{r.riskmin_worst_failure.edge} {r.riskmin_worst_failure.sigma_max:.6g}; price of resilience "
-              f"{r.price_of_resilience:.4f}")
+        print(f"resilient design of {spec}, budget {budget:g}:")
+        base = _in_subprocess("resilient", spec, budget, baseline) if baseline else None
+        this = _in_subprocess("resilient", spec, budget, None)
+        if base:
+            print(_resilient_line(base, f"baseline {baseline}"))
+        print(_resilient_line(this, "this version"))
+        if base:
+            print(f"  this version / baseline: time {this['seconds'] / base['seconds']:.2f}x, gap "
+                  f"{100 * base['gap']:.1f} % -> {100 * this['gap']:.1f} %, R {this['R'] / base['R']:.6f}x")
+    for spec, budget in evaluations:
+        base = _in_subprocess("evaluation", spec, budget, baseline) if baseline else None
+        this = _in_subprocess("evaluation", spec, budget, None)
+        ratio = (f"; baseline {base['evaluation_seconds']:.3f} s, ratio "
+                 f"{base['evaluation_seconds'] / this['evaluation_seconds']:.2f}x") if base else ""
+        print(f"one resilient engine evaluation on {spec} (budget {budget:g}): {this['evaluation_seconds']:.3f} s"
+              + ratio)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller cases")
+    parser.add_argument("--baseline", metavar="CHECKOUT", help="also run the resilient section on this checkout "
+                        "(e.g. /work/main), case by case in the same run")
+    parser.add_argument("--only", choices=("margins", "failures", "bracket", "resilient"), help="one section")
     args = parser.parse_args()
     print(f"load average at start: {_load()}")
-    bench_margins(200 if args.quick else 1000)
-    bench_failures("band:100:5" if args.quick else "band:200:5", None if args.quick else "band:1000:5")
-    bench_bracket(0.2)
-    bench_resilient((("band:12:3", 36.0),) if args.quick else (("band:20:3", 60.0), ("band:12:3", 36.0),
-                                                              ("cycle:12", 24.0)))
+    if args.only in (None, "margins"):
+        bench_margins(200 if args.quick else 1000)
+    if args.only in (None, "failures"):
+        bench_failures("band:100:5" if args.quick else "band:200:5", None if args.quick else "band:1000:5")
+    if args.only in (None, "bracket"):
+        bench_bracket(0.2)
+    if args.only in (None, "resilient"):
+        cases = (("band:12:3", 36.0),) if args.quick else (("band:20:3", 60.0), ("band:12:3", 36.0),
+                                                           ("cycle:12", 24.0), ("band:50:4", 150.0))
+        bench_resilient(cases, args.baseline, (("band:50:4", 150.0), ("band:100:5", 300.0)))
     print(f"load average at end: {_load()}")
 
 
