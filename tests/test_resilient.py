@@ -234,12 +234,15 @@ def test_descent_certificate_valid_and_no_weaker():
     budget = 12.0
     r = minimize_resilient_risk(spec, budget=budget, lower_bound=False, random_starts=0)
     w, pi = r.weights, None
-    plain = resilient_lower_bound(spec, budget, sc, w, multipliers=pi, trivial_edges=0, descent=False)
+    plain = resilient_lower_bound(spec, budget, sc, w, multipliers=pi, trivial_edges=0, descent=0)
     second = resilient_lower_bound(spec, budget, sc, w, multipliers=pi, trivial_edges=0)
-    assert plain.status == second.status == "certified"
+    early = resilient_lower_bound(spec, budget, sc, w, multipliers=pi, trivial_edges=0, descent=1e-9)  # stopped
+    assert plain.status == second.status == early.status == "certified"
     assert second.scenario_value >= plain.scenario_value * (1 - 1e-12)
+    assert early.scenario_value >= plain.scenario_value * (1 - 1e-12)
+    assert second.scenario_value > plain.scenario_value * (1 + 1e-3)  # it tightens here
     rng = np.random.default_rng(11)
     for _ in range(200):
         x = random_weights(spec, budget, rng)
-        assert float(np.sqrt(scenario_spectra(spec, x, sc).worst)) >= second.value
+        assert float(np.sqrt(scenario_spectra(spec, x, sc).worst)) >= max(second.value, early.value)
     assert second.value <= r.resilient_value

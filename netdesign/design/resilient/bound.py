@@ -53,12 +53,15 @@ from netdesign.design.resilient.scenarios import (
 from netdesign.design.riskmin.bound_certificate import _min_affine, best_over_gamma
 from netdesign.design.riskmin.lower_bound import risk_lower_bound
 from netdesign.design.spec import DesignSpec
+from risk_core._validation import check_nonnegative
 from risk_core.minorants import minorant_grid
 
-__all__ = ["VALUE_RTOL", "ResilientLowerBound", "resilient_lower_bound"]
+__all__ = ["DESCENT_SECONDS", "VALUE_RTOL", "ResilientLowerBound", "resilient_lower_bound"]
 
 #: Relative safety factor applied to the certified value (floating-point evaluation of the bound).
 VALUE_RTOL = 1e-9
+#: Default soft wall-time limit of the second-order certificate (band:20:3: 4 s; band:50:4: about 100 s untimed).
+DESCENT_SECONDS = 60.0
 #: Scenario-pairs with ``v_sj >= (1 - ACTIVE_RTOL) max v`` enter the KKT fit of the multipliers.
 ACTIVE_RTOL = 0.05
 
@@ -194,12 +197,12 @@ def _combine(spec: DesignSpec, budget: float, w0: np.ndarray, cuts: list[tuple[f
 
 
 def _scenario_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectra, pi: np.ndarray | None,
-                    grid, ell: float, mu: float, rounds: int, descent: bool) -> tuple[float, int]:
+                    grid, ell: float, mu: float, rounds: int, descent: float) -> tuple[float, int]:
     """The scenario-tangent bound on ``R^2 / c1`` (before the split) and the number of rows used.
 
     Rows with the segment ``X`` first; the rows the LP weights get the ``X`` of :func:`.rows.best_x` as
     further rows (small ``n``); then cutting-plane rounds (the rows' tangents at the LP's minimiser) and,
-    with ``descent``, the tangents at the minimiser of the rows' maximum (:mod:`.descent`).
+    with ``descent > 0`` (seconds), the tangents at the minimiser of the rows' maximum (:mod:`.descent`).
     """
     rows = scenario_rows(spec, w0, ss, pi, grid, ell)
     owners, cuts = [], []
@@ -237,14 +240,15 @@ def _scenario_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: Scenari
             break
         best = max(best, got[0])
         add(sorted(set(owners)), got[2])
-    if descent:
-        best = max(best, _descent_bound(spec, budget, w0, rows, cuts, mu))
+    if descent > 0:
+        best = max(best, _descent_bound(spec, budget, w0, rows, cuts, mu, time.perf_counter() + descent))
     return best, len(rows)
 
 
-def _descent_bound(spec: DesignSpec, budget: float, w0: np.ndarray, rows: list, cuts: list, mu: float) -> float:
+def _descent_bound(spec: DesignSpec, budget: float, w0: np.ndarray, rows: list, cuts: list, mu: float,
+                   deadline: float) -> float:
     """The certificate with the rows' tangents at the minimiser of ``max_r h_r`` (:mod:`.descent`) added to ``cuts``."""
-    w_min = minimise_rows(spec, budget, rows, mu, w0)
+    w_min = minimise_rows(spec, budget, rows, mu, w0, deadline=deadline)
     const, coef, ok = row_tangents(rows, w_min, mu)
     cuts.extend((float(c), g) for c, g, keep in zip(const, coef, ok) if keep)
     got = _combine(spec, budget, w0, cuts, mu)
@@ -284,7 +288,7 @@ def _trivial(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectr
 
 def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenario, ...],
                           reference_weights: np.ndarray, *, multipliers: np.ndarray | None = None,
-                          trivial_edges: int = 1, rounds: int = 2, descent: bool = True,
+                          trivial_edges: int = 1, rounds: int = 2, descent: float = DESCENT_SECONDS,
                           time_limit: float = 5.0) -> ResilientLowerBound:
     """Certified lower bound on the resilient objective over all feasible weights (module notes).
 
@@ -302,9 +306,11 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
         bound (the scenario weights themselves come from a small LP over the rows' tangents).
     rounds : int, default 2
         Cutting-plane rounds (the rows' tangents at the LP's minimiser added).
-    descent : bool, default True
-        Also certify at the minimiser of the rows' maximum (SLSQP over the box, budget and ceiling,
-        :mod:`netdesign.design.resilient.descent`); the certificate is recomputed from the rows' tangents.
+    descent : float, default :data:`DESCENT_SECONDS`
+        Soft wall-time limit (seconds) of the second-order certificate: the rows' tangents at the
+        minimiser of their maximum (SLSQP over the box, budget and ceiling,
+        :mod:`netdesign.design.resilient.descent`; stopped at the limit with its last iterate, still
+        valid); 0 skips it. The certificate is recomputed from the rows' tangents.
     trivial_edges : int, default 1
         How many of the most critical failures get the per-failure bound (each one
         :func:`netdesign.risk_lower_bound`).
@@ -328,6 +334,7 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
     ('certified', True)
     """
     start = time.perf_counter()
+    descent = check_nonnegative("descent", descent)
     w0 = np.asarray(reference_weights, dtype=float)
     ss = scenario_spectra(spec, w0, scenarios)
     if not ss.finite:

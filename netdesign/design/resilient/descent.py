@@ -21,6 +21,8 @@ tangent certificate at the reference: most of the resilient gap is in the rows t
 
 from __future__ import annotations
 
+import math
+import time
 import warnings
 
 import numpy as np
@@ -64,11 +66,12 @@ def row_tangents(rows: list[ScenarioRow], w: np.ndarray, mu: float) -> tuple[np.
 
 
 def minimise_rows(spec: DesignSpec, budget: float, rows: list[ScenarioRow], mu: float, w_start: np.ndarray,
-                  *, max_iter: int = MAX_ITER) -> np.ndarray:
+                  *, max_iter: int = MAX_ITER, deadline: float = math.inf) -> np.ndarray:
     """An (approximate) minimiser of ``max_r h_r(w)`` over box, budget and ceiling (SLSQP, epigraph form).
 
     Only proposes a point (clipped into the box and budget): the certificate is computed from the rows'
-    tangents there by the caller.
+    tangents there by the caller. SLSQP stops at ``deadline`` (``time.perf_counter()``) with its last
+    iterate: a tangent point like any other, only a weaker one.
     """
     m = spec.m
     lo, hi = spec.lower, spec.implied_upper(budget)
@@ -103,12 +106,20 @@ def minimise_rows(spec: DesignSpec, budget: float, rows: list[ScenarioRow], mu: 
     ]
     bounds = list(zip(lo / scale_w, np.minimum(hi, room) / scale_w)) + [(None, None)]
     start = np.r_[w_start / scale_w, float(v0.max()) / f0]
+    last = [start]
+
+    def stop(x: np.ndarray) -> None:
+        last[0] = np.array(x, dtype=float)
+        if time.perf_counter() > deadline:
+            raise StopIteration
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         res = scipy.optimize.minimize(lambda x: x[m], start, jac=lambda x: np.r_[np.zeros(m), 1.0], method="SLSQP",
-                                      bounds=bounds, constraints=cons,
+                                      bounds=bounds, constraints=cons, callback=stop,
                                       options={"maxiter": max_iter, "ftol": 1e-12})
-    w = np.clip(np.asarray(res.x[:m], dtype=float) * scale_w, lo, hi)
+    x = res.x if res.x is not None and np.all(np.isfinite(res.x)) else last[0]
+    w = np.clip(np.asarray(x[:m], dtype=float) * scale_w, lo, hi)
     if w.sum() > room and (w - lo).sum() > 0:
         w = lo + (w - lo) * max(room - lo.sum(), 0.0) / (w - lo).sum()
     return w

@@ -24,7 +24,7 @@ from threadpoolctl import threadpool_limits
 
 import risk_core as rc
 from netdesign.design.resilient import engine
-from netdesign.design.resilient.bound import ResilientLowerBound, resilient_lower_bound
+from netdesign.design.resilient.bound import DESCENT_SECONDS, ResilientLowerBound, resilient_lower_bound
 from netdesign.design.resilient.scenarios import check_resilient, failure_scenarios
 from netdesign.design.riskmin.minimize import minimize_risk
 from netdesign.design.riskmin.result import CERTIFIED_GAP, RiskDesignResult, RiskStart, check_budget
@@ -174,6 +174,9 @@ def _search(spec: DesignSpec, budget: float, points: list, deadline: float,
 #: (about 225 L-BFGS-B evaluations) and the bound (its rows and cutting planes), fitted on band:12:3 / 36,
 #: band:20:3 / 60 and cycle:12 / 24 (``benchmarks/bench_robust.py``: 170-410 per run).
 _EVALUATIONS = 400
+#: Seconds of the second-order certificate per scenario and per ``n^3`` (measured: band:20:3 4 s, band:50:4
+#: about 100 s before its time limit).
+_DESCENT_PER_ROW = 9e-6
 
 
 def estimate_resilient_seconds(spec: DesignSpec, budget: float, *, random_starts: int = 3) -> float:
@@ -200,7 +203,10 @@ def estimate_resilient_seconds(spec: DesignSpec, budget: float, *, random_starts
         engine._Smoothed(model, engine.evaluate(model, w).value, engine.TEMPERATURES[0])(model.to_x(w))
         per_eval = (time.perf_counter() - t0) / 2  # the evaluation above and the one with the gradient
     sdp = 8.0 if spec.n <= 40 else 0.0  # the bound's X-SDP of the rows (up to 40 vehicles)
-    return _EVALUATIONS * per_eval + sdp + estimate_risk_seconds(spec, random_starts, lower_bound=False)
+    # the second-order certificate: ~100 SLSQP iterations x ~2 rows per scenario x one O(n^3) tangent each
+    # (band:20:3: 4 s), at most its soft limit
+    descent = min(_DESCENT_PER_ROW * len(scenarios) * spec.n**3, DESCENT_SECONDS)
+    return _EVALUATIONS * per_eval + sdp + descent + estimate_risk_seconds(spec, random_starts, lower_bound=False)
 
 
 def minimize_resilient_risk(candidates: object, *, budget: float, resilient: int = 1,
