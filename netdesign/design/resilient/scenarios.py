@@ -9,7 +9,12 @@ sums have the Daleckii-Krein gradient of :meth:`risk_core.PairSpectrum.weighted_
 edges of ``L_s``, and the failed edge's own weight has gradient 0 in that scenario.
 
 :func:`scenario_spectra` evaluates all ``S = 1 + m + k`` scenarios with one batched dense
-eigendecomposition and one vectorised call of the delay integral, ``O(S n^3)``.
+eigendecomposition, ``O(S n^3)``, and ``F`` at their ``S (n - 1)`` eigenvalues: the exact delay integral,
+or (``expansion=True``, the engine's steering) the certified expansion of
+:func:`risk_core.link_failures.covering_expansion`, proven within about ``1e-10`` relative. The rank-one
+structure of the scenarios (``risk_core.contingency``) is not used here: the gradients need every weighted
+scenario's eigenvectors, and numpy's batched secular eigenpairs are slower than LAPACK's batched
+eigendecomposition at these sizes (``docs/theory/resilient_bound.rst``).
 """
 
 from __future__ import annotations
