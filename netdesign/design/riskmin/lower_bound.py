@@ -121,6 +121,7 @@ from netdesign.design.riskmin.bound_certificate import (  # noqa: F401  (re-expo
 )
 from netdesign.design.riskmin.bound_descent import certified_minimum
 from netdesign.design.riskmin.bound_multipliers import check_pair_weights, kkt_pair_weights, with_floor
+from netdesign.design.riskmin.bound_newton import NEWTON_MAX_M, minimise_row
 from netdesign.design.riskmin.bound_relaxation import _Relaxation
 from netdesign.design.riskmin.bound_rows import (  # noqa: F401
     _aggregate_parts,
@@ -141,7 +142,7 @@ from netdesign.exceptions import InfeasibleDesignError
 from risk_core._validation import check_positive
 from risk_core.minorants import minorant_grid
 
-__all__ = ["OBJECTIVES", "VALUE_RTOL", "RiskLowerBound", "risk_lower_bound"]
+__all__ = ["OBJECTIVES", "VALUE_RTOL", "RiskLowerBound", "minimises_rows", "risk_lower_bound"]
 
 OBJECTIVES = ("worst", "mean")
 #: Relative safety factor applied to the certified value (floating-point evaluation of the bound).
@@ -157,6 +158,8 @@ RELAX_MAX_N = 80
 _XSDP_FLOORS = (0.1,)
 #: Pair-weight floors tried for further segment-X rows when the first is not close.
 _SEGMENT_FLOORS = (0.5, 1.0)
+#: Work (flops, estimated) of the projected-Newton row minimisations beyond the first row (:func:`_newton_rows`).
+_NEWTON_FLOPS = 3e11
 
 
 @dataclass(frozen=True, eq=False)
@@ -372,6 +375,37 @@ class _Progress:
     used_solver: str = "none"
 
 
+def minimises_rows(spec: DesignSpec) -> bool:
+    """Whether the bound minimises its reference rows over the polytope by projected Newton (:mod:`.bound_newton`):
+    above the sizes of the tangent-optimal ``X`` and its SLSQP descent, up to ``NEWTON_MAX_M`` free edges."""
+    return spec.n > XSDP_MAX_N and spec.m <= NEWTON_MAX_M
+
+
+def _newton_rows(spec: DesignSpec, budget: float, st: _Setup, pr: _Progress, deadline: float) -> None:
+    """Reference rows minimised over the polytope (:mod:`.bound_newton`), each certified at its minimiser, in place.
+
+    Rows in decreasing order of their value at the reference (an upper bound on their minimum; a row
+    below the best certificate so far cannot beat it); after the first, only while the estimated
+    work (``6 (m^3 / 3 + 12 n^3)`` per row) stays within ``_NEWTON_FLOPS``.
+    """
+    if not st.feasible_ref:
+        return
+    at_ref = _row_values(spec, st.ref, pr.rows, st.poles, st.s)
+    cost = 6.0 * (spec.m**3 / 3.0 + 12.0 * spec.n**3)
+    for t, k in enumerate(np.argsort(-at_ref)):
+        if (t and (t + 1) * cost > _NEWTON_FLOPS) or time.perf_counter() > deadline:
+            break
+        if st.to_value(min(at_ref[k], st.split)) <= pr.best_value:
+            break
+        w_min, _ = minimise_row(spec, budget, pr.rows[k], st.poles, st.s, st.ref, deadline=deadline)
+        v = st.to_value(min(_certified_at(spec, budget, [pr.rows[k]], st.poles, st.s, w_min), st.split))
+        pr.values.append(v)
+        if v > pr.best_value:
+            pr.best_value, pr.best_w = v, w_min
+        if _close(st, pr.best_value):
+            return
+
+
 def _relaxation_rounds(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, pr: _Progress,
                        pair_rounds: bool, name: str, start: float, limit: float) -> None:
     """Cutting-plane rounds of the convex relaxation (module notes), updating ``pr`` in place."""
@@ -480,6 +514,8 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     # the relaxation's cutting planes pay off from a poor reference (uniform weights); from a local
     # optimum where the tangent-optimal X rows were needed they gain ~1 % at 20x the time
     given = reference_weights is not None
+    if minimises_rows(spec) and rows and not pair_rounds and not _close(st, pr.best_value):
+        _newton_rows(spec, budget, st, pr, start + limit)
     if n <= RELAX_MAX_N and not (given and len(first) > 1):
         _relaxation_rounds(spec, budget, st, p_ref, pr, pair_rounds, name, start, limit)
     elif not rows:

@@ -57,7 +57,7 @@ import risk_core as rc
 from netdesign.design.riskmin import slp, smooth
 from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
 from netdesign.design.riskmin.kkt import kkt_residual, kkt_residual_weighted
-from netdesign.design.riskmin.lower_bound import risk_lower_bound
+from netdesign.design.riskmin.lower_bound import minimises_rows, risk_lower_bound
 from netdesign.design.riskmin.result import (
     CERTIFIED_GAP,
     KKT_TOL,
@@ -126,10 +126,13 @@ def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: n
         if p.sum() > 0:
             p = p / p.sum()
             p_step = with_floor(p)
-            if spec.n > LARGE_N:  # the soft-max weights of a large descent are poor multipliers: fit them
+            # the soft-max weights of a large descent are poor multipliers: fit them (band:300:5, whose rows the bound
+            # minimises: gap 0.27 % with the soft-max weights, 0.11 % fitted)
+            if spec.n > LARGE_N or minimises_rows(spec):
                 p = p_step = _fitted_multipliers(spec, w, budget)  # (floored once; band:1000:5 13.9 % with twice)
             kwargs["pair_weights"] = p  # the bound spreads its FLOOR over every pair itself
-            if not exact_refinement(spec):  # the bound's reference: the minimiser of the weighted sum at p
+            # the bound's reference: the minimiser of the weighted sum at p, unless the bound minimises its rows
+            if not exact_refinement(spec) and not minimises_rows(spec):
                 model = smooth.SmoothModel(spec, objective, budget)
                 w, _ = smooth.minimize_weighted(model, w, p_step,
                                                 time.perf_counter() + 0.25 * (time_limit or 60.0),

@@ -1,0 +1,198 @@
+r"""Projected Newton minimisation of one convex row of the risk lower bound (issue 14, the bound at scale).
+
+A row (:class:`.bound_rows._Row`)
+
+.. math:: h(w) = \mathrm{const} + g^\top w + \sum_i a_i \operatorname{tr}\bigl(Z M_i(w)^{-1}\bigr),
+          \qquad Z = V V^\top \succeq 0,\quad M_i = L(w) + S_i,
+
+is convex and smooth where ``lambda_2 > 0``. Its tangent at any ``w_bar`` (connected) is below it,
+so the certificate ``h(w_bar) + min over the polytope of grad h(w_bar)^T (w - w_bar)`` (the
+Frank-Wolfe gap form of :func:`.bound_certificate._certified_at`) is valid at *every* ``w_bar`` and
+tight at the row's minimiser. At ``n = 1000`` (``m = 4985``) the tangent loses about ``m`` times the
+relative stationarity residual of ``h`` at ``w_bar``, so ``w_bar`` must minimise ``h`` to about
+``1e-7``: a second-order method. In the eigenbasis ``L(w) = Q diag(lam) Q^T``, with
+``d_i = 1 / (lam + s_i)`` and ``Z_q = Q^T Z Q``,
+
+.. math:: \partial_e h = g_e - \sum_i a_i\, b_e^\top N_i b_e,\qquad
+          \partial_e \partial_f h = 2 \sum_i a_i\, (b_e^\top M_i^{-1} b_f)(b_e^\top N_i b_f),
+          \qquad N_i = Q (Z_q \circ d_i d_i^\top) Q^T
+
+(``b_e`` the incidence vector of edge ``e``): one eigendecomposition, three ``n x n`` products per
+pole and ``O(m^2)`` gathers per Hessian; the ``m x m`` Newton system costs ``m^3 / 3``.
+
+Each step fixes the edges at a bound whose reduced gradient pushes them outward (the active set),
+solves the Newton system on the others with the budget as an equality when it binds (its multiplier
+is the budget price ``nu``), and searches along the projection of the Newton point onto the box and
+budget (Bertsekas' projected Newton) with an Armijo rule; points above the eigenvalue ceiling or
+below ``lambda_2 > 0`` are refused. The minimiser only *proposes* ``w_bar``: the bound is the
+certificate computed there in numpy (:func:`.bound_certificate._certified_at`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse
+
+from netdesign.design.certify import _edge_inner, _fixed_inner, _min_over_nu
+from netdesign.design.riskmin.bound_certificate import _shift_diag
+from netdesign.design.riskmin.bound_rows import _Row
+from netdesign.design.spec import DesignSpec
+
+__all__: list[str] = []
+
+#: Largest number of free edges for the dense ``m x m`` Hessian (``8 m^2`` bytes each for it and its factor).
+NEWTON_MAX_M = 12_000
+#: Newton steps at most.
+MAX_STEPS = 12
+#: Stop when the Frank-Wolfe gap (what the tangent loses) is below this fraction of ``h``.
+GAP_RTOL = 1e-7
+#: Edges per block of the Hessian assembly (bounds the temporaries to ``2 x 8 x block x m`` bytes).
+_BLOCK = 512
+
+
+def _pole_terms(row: _Row, lam: np.ndarray, q: np.ndarray, poles: np.ndarray, mu: float
+                ) -> tuple[np.ndarray, list[tuple[float, np.ndarray]]]:
+    """``Z_q = Q^T Z Q`` and the (coefficient, ``d_i``) of every pole used by the row."""
+    vr = q.T @ row.vz
+    zq = vr @ vr.T
+    terms = [(float(row.a[i]), 1.0 / (lam + _shift_diag(lam, q, poles[i], mu))) for i in np.flatnonzero(row.a > 0)]
+    return zq, terms
+
+
+def row_value_gradient(spec: DesignSpec, row: _Row, poles: np.ndarray, mu: float, w: np.ndarray,
+                       eig: tuple[np.ndarray, np.ndarray]) -> tuple[float, np.ndarray]:
+    """``h(w)`` and ``grad h(w)`` (shape ``(m,)``) of one row, from the eigendecomposition ``eig`` of ``L(w)``."""
+    lam, q = eig
+    zq, terms = _pole_terms(row, lam, q, poles, mu)
+    zdiag = np.diag(zq)
+    value = row.const + float(row.lin @ w)
+    dd = np.zeros_like(zq)
+    for a, d in terms:
+        value += a * float(zdiag @ d)
+        dd += a * np.outer(d, d)
+    kmat = q @ (zq * dd) @ q.T
+    return value, row.lin - _edge_inner(spec, kmat)
+
+
+def _incidence_t(spec: DesignSpec) -> scipy.sparse.csr_matrix:
+    """``B^T`` (shape ``(m, n)``, sparse): row ``e`` is ``b_e^T = e_u^T - e_v^T``."""
+    m, idx = spec.m, np.arange(spec.m)
+    return scipy.sparse.csr_matrix((np.r_[np.ones(m), -np.ones(m)], (np.r_[idx, idx], np.r_[spec.edges[:, 0], spec.edges[:, 1]])),
+                                   shape=(m, spec.n))
+
+
+def row_hessian(spec: DesignSpec, row: _Row, poles: np.ndarray, mu: float, eig: tuple[np.ndarray, np.ndarray]
+                ) -> np.ndarray:
+    """The Hessian ``d^2 h / dw_e dw_f`` (shape ``(m, m)``) of one row (module notes)."""
+    lam, q = eig
+    zq, terms = _pole_terms(row, lam, q, poles, mu)
+    m = spec.m
+    bt = _incidence_t(spec)
+    hess = np.zeros((m, m))
+    for a, d in terms:
+        minv_b = np.ascontiguousarray((bt @ ((q * d) @ q.T)).T)  # M_i^{-1} B (symmetric M_i)
+        n_b = np.ascontiguousarray((bt @ ((q @ (zq * np.outer(d, d))) @ q.T)).T)  # N_i B
+        for s in range(0, m, _BLOCK):
+            blk = slice(s, min(s + _BLOCK, m))
+            r_blk = bt[blk] @ minv_b  # b_e^T M^{-1} b_f for e in the block
+            r_blk *= bt[blk] @ n_b
+            r_blk *= 2.0 * a
+            hess[blk] += r_blk
+    return 0.5 * (hess + hess.T)
+
+
+def _project(y: np.ndarray, lo: np.ndarray, hi: np.ndarray, room: float) -> np.ndarray:
+    """Euclidean projection of ``y`` onto ``{lo <= w <= hi, sum w <= room}`` (bisection on the shift)."""
+    w = np.clip(y, lo, hi)
+    if w.sum() <= room:
+        return w
+    a, b = 0.0, float(np.max(y - lo))
+    for _ in range(200):
+        t = 0.5 * (a + b)
+        if np.clip(y - t, lo, hi).sum() > room:
+            a = t
+        else:
+            b = t
+        if b - a <= 1e-15 * max(1.0, abs(b)):
+            break
+    return np.clip(y - b, lo, hi)
+
+
+def frank_wolfe_gap(spec: DesignSpec, budget: float, grad: np.ndarray, w: np.ndarray) -> float:
+    """``grad @ w - min over the box and budget of grad @ v``: what the tangent at ``w`` loses against ``h(w)``."""
+    return float(grad @ w) + _min_over_nu(-grad, spec.lower, spec.implied_upper(budget), budget - spec.fixed_sum)
+
+
+def _newton_direction(grad: np.ndarray, hess: np.ndarray, free: np.ndarray, budget_active: bool
+                      ) -> tuple[np.ndarray, float]:
+    """The Newton step on the free edges (the budget as an equality when active) and the budget price ``nu``."""
+    d = np.zeros(grad.size)
+    h_ff = hess[np.ix_(free, free)]
+    h_ff[np.diag_indices_from(h_ff)] += 1e-12 * float(np.abs(np.diag(h_ff)).max())
+    try:
+        factor = scipy.linalg.cho_factor(h_ff, overwrite_a=True, check_finite=False)
+    except np.linalg.LinAlgError:
+        return d, 0.0
+    rhs = np.column_stack([grad[free], np.ones(int(free.sum()))])
+    sol = scipy.linalg.cho_solve(factor, rhs, check_finite=False)
+    nu = 0.0
+    if budget_active:
+        nu = -float(sol[:, 0].sum()) / float(sol[:, 1].sum())
+    d[free] = -(sol[:, 0] + nu * sol[:, 1])
+    return d, nu
+
+
+def minimise_row(spec: DesignSpec, budget: float, row: _Row, poles: np.ndarray, mu: float, w_start: np.ndarray,
+                 *, deadline: float = float("inf"), max_steps: int = MAX_STEPS) -> tuple[np.ndarray, list[float]]:
+    """A minimiser of the convex row ``h`` over the box, budget and ceiling, from ``w_start`` (projected Newton).
+
+    Returns the best point found and the relative Frank-Wolfe gap after each step (the tangent's loss
+    there over ``h``). Only proposes a point: the bound is certified at it by the caller.
+    """
+    lo, hi = spec.lower, spec.implied_upper(budget)
+    room = budget - spec.fixed_sum
+    w = _project(np.asarray(w_start, dtype=float), lo, hi, room)
+
+    def evaluate(x: np.ndarray):
+        eig = np.linalg.eigh(spec.laplacian(x))
+        if eig[0][1] <= 1e-9 * max(1.0, float(eig[0][-1])) or eig[0][-1] > spec.ceiling:
+            return None
+        return (*row_value_gradient(spec, row, poles, mu, x, eig), eig)
+
+    cur = evaluate(w)
+    if cur is None:
+        return w, []
+    gaps: list[float] = []
+    nu = 0.0
+    for _ in range(max_steps):
+        value, grad, eig = cur
+        gaps.append(frank_wolfe_gap(spec, budget, grad, w) / max(abs(value), 1e-300))
+        if gaps[-1] <= GAP_RTOL or time.perf_counter() > deadline:
+            break
+        tol = 1e-9 * max(1.0, float(np.abs(w).max()))
+        at_lo, at_hi = w <= lo + tol, w >= hi - tol
+        budget_active = float(w.sum()) >= room * (1 - 1e-9)
+        if not nu and budget_active:  # first price: the weighted mean of the gradient over the spent weight
+            share = w - lo
+            nu = max(0.0, -float(grad @ share) / max(float(share.sum()), 1e-300))
+        red = grad + (nu if budget_active else 0.0)
+        free = ~((at_lo & (red > 0)) | (at_hi & (red < 0)))
+        if not free.any():
+            break
+        d, nu_new = _newton_direction(grad, row_hessian(spec, row, poles, mu, eig), free, budget_active)
+        nu = nu_new if budget_active else 0.0
+        step, new = 1.0, None
+        for _ in range(30):
+            trial = _project(w + step * d, lo, hi, room)
+            got = evaluate(trial)
+            if got is not None and got[0] <= value + 1e-4 * float(grad @ (trial - w)):
+                new = (trial, got)
+                break
+            step *= 0.5
+        if new is None:
+            break
+        w, cur = new
+    return w, gaps
