@@ -114,10 +114,10 @@ def test_symmetric_row_on_a_complete_graph_is_minimised_at_uniform_weights():
     w, gaps = minimise_row(spec, budget, row, poles, 1.0, start)
     value = _certified_at(spec, budget, [row], poles, 1.0, w)
     assert value <= exact * (1 + 1e-12)
-    assert value == pytest.approx(exact, rel=1e-9)
-    np.testing.assert_allclose(w, budget / spec.m, rtol=1e-6)
-    assert frank_wolfe_gap(spec, budget, row_value_gradient(spec, row, poles, 1.0, w, np.linalg.eigh(spec.laplacian(w)))[1],
-                           w) <= 1e-9 * exact
+    assert value == pytest.approx(exact, rel=GAP_RTOL)  # the minimiser stops at a Frank-Wolfe gap of GAP_RTOL
+    np.testing.assert_allclose(w, budget / spec.m, rtol=1e-3)
+    grad = row_value_gradient(spec, row, poles, 1.0, w, np.linalg.eigh(spec.laplacian(w)))[1]
+    assert exact - value <= frank_wolfe_gap(spec, budget, grad, w) * (1 + 1e-9) <= GAP_RTOL * exact
 
 
 def test_projection_and_active_edges_with_bounds_and_fixed_edges():

@@ -45,10 +45,17 @@ __all__: list[str] = []
 
 #: Largest number of free edges for the dense ``m x m`` Hessian (``8 m^2`` bytes each for it and its factor).
 NEWTON_MAX_M = 12_000
-#: Newton steps at most.
+#: Hessians (fresh Newton steps) at most.
 MAX_STEPS = 12
 #: Stop when the Frank-Wolfe gap (what the tangent loses) is below this fraction of ``h``.
-GAP_RTOL = 1e-7
+GAP_RTOL = 1e-6
+#: Steps taken with one Hessian (the lazy Newton method: a Hessian and its factor cost about six evaluations
+#: at ``n = 1000``) ...
+_REUSE = 2
+#: ... and further steps with it while the gap falls by at least this factor per step ...
+_CHORD_RATE = 0.3
+#: ... and only below this relative gap (near the minimiser, where the Hessian changes little).
+_CHORD_FROM = 0.05
 #: Edges per block of the Hessian assembly (bounds the temporaries to ``2 x 8 x block x m`` bytes).
 _BLOCK = 512
 
@@ -126,16 +133,20 @@ def frank_wolfe_gap(spec: DesignSpec, budget: float, grad: np.ndarray, w: np.nda
     return float(grad @ w) + _min_over_nu(-grad, spec.lower, spec.implied_upper(budget), budget - spec.fixed_sum)
 
 
-def _newton_direction(grad: np.ndarray, hess: np.ndarray, free: np.ndarray, budget_active: bool
-                      ) -> tuple[np.ndarray, float]:
-    """The Newton step on the free edges (the budget as an equality when active) and the budget price ``nu``."""
-    d = np.zeros(grad.size)
+def _factor(hess: np.ndarray, free: np.ndarray) -> tuple | None:
+    """The Cholesky factor of the Hessian on the free edges (a tiny diagonal shift), or None if it is not definite."""
     h_ff = hess[np.ix_(free, free)]
     h_ff[np.diag_indices_from(h_ff)] += 1e-12 * float(np.abs(np.diag(h_ff)).max())
     try:
-        factor = scipy.linalg.cho_factor(h_ff, overwrite_a=True, check_finite=False)
+        return scipy.linalg.cho_factor(h_ff, overwrite_a=True, check_finite=False)
     except np.linalg.LinAlgError:
-        return d, 0.0
+        return None
+
+
+def _newton_direction(grad: np.ndarray, factor: tuple, free: np.ndarray, budget_active: bool
+                      ) -> tuple[np.ndarray, float]:
+    """The Newton step on the free edges (the budget as an equality when active) and the budget price ``nu``."""
+    d = np.zeros(grad.size)
     rhs = np.column_stack([grad[free], np.ones(int(free.sum()))])
     sol = scipy.linalg.cho_solve(factor, rhs, check_finite=False)
     nu = 0.0
@@ -145,12 +156,28 @@ def _newton_direction(grad: np.ndarray, hess: np.ndarray, free: np.ndarray, budg
     return d, nu
 
 
+def _line_search(evaluate, w: np.ndarray, d: np.ndarray, value: float, grad: np.ndarray, lo: np.ndarray,
+                 hi: np.ndarray, room: float) -> tuple | None:
+    """Armijo search along the projection of ``w + t d`` (``t = 1, 1/2, ...``): the new point and its evaluation."""
+    step = 1.0
+    for _ in range(30):
+        trial = _project(w + step * d, lo, hi, room)
+        got = evaluate(trial)
+        if got is not None and got[0] <= value + 1e-4 * float(grad @ (trial - w)):
+            return trial, got
+        step *= 0.5
+    return None
+
+
 def minimise_row(spec: DesignSpec, budget: float, row: _Row, poles: np.ndarray, mu: float, w_start: np.ndarray,
                  *, deadline: float = float("inf"), max_steps: int = MAX_STEPS) -> tuple[np.ndarray, list[float]]:
     """A minimiser of the convex row ``h`` over the box, budget and ceiling, from ``w_start`` (projected Newton).
 
-    Returns the best point found and the relative Frank-Wolfe gap after each step (the tangent's loss
-    there over ``h``). Only proposes a point: the bound is certified at it by the caller.
+    Returns the best point found and the relative Frank-Wolfe gap at each iterate (the tangent's loss
+    there over ``h``). Each Hessian serves ``_REUSE`` steps, and more while the gap falls by
+    ``_CHORD_RATE`` per step near the minimiser (such a step costs one evaluation and, when the free
+    edges change, one factorisation, instead of a Hessian). Only proposes a point: the bound is
+    certified at it by the caller.
     """
     lo, hi = spec.lower, spec.implied_upper(budget)
     room = budget - spec.fixed_sum
@@ -166,8 +193,9 @@ def minimise_row(spec: DesignSpec, budget: float, row: _Row, poles: np.ndarray, 
     if cur is None:
         return w, []
     gaps: list[float] = []
-    nu = 0.0
-    for _ in range(max_steps):
+    nu, hess, factor, free_at, age, hessians = 0.0, None, None, None, 0, 0
+    fresh = True
+    for _ in range(4 * max_steps):
         value, grad, eig = cur
         gaps.append(frank_wolfe_gap(spec, budget, grad, w) / max(abs(value), 1e-300))
         if gaps[-1] <= GAP_RTOL or time.perf_counter() > deadline:
@@ -182,17 +210,25 @@ def minimise_row(spec: DesignSpec, budget: float, row: _Row, poles: np.ndarray, 
         free = ~((at_lo & (red > 0)) | (at_hi & (red < 0)))
         if not free.any():
             break
-        d, nu_new = _newton_direction(grad, row_hessian(spec, row, poles, mu, eig), free, budget_active)
-        nu = nu_new if budget_active else 0.0
-        step, new = 1.0, None
-        for _ in range(30):
-            trial = _project(w + step * d, lo, hi, room)
-            got = evaluate(trial)
-            if got is not None and got[0] <= value + 1e-4 * float(grad @ (trial - w)):
-                new = (trial, got)
+        fast = len(gaps) > 1 and gaps[-1] <= _CHORD_RATE * gaps[-2] and gaps[-1] <= _CHORD_FROM
+        if fresh or hess is None or not (age < _REUSE or fast):
+            hessians += 1
+            if hessians > max_steps:
                 break
-            step *= 0.5
+            hess, age, factor = row_hessian(spec, row, poles, mu, eig), 0, None
+        if factor is None or not np.array_equal(free, free_at):
+            factor, free_at = _factor(hess, free), free
+            if factor is None:
+                break
+        d, nu_new = _newton_direction(grad, factor, free, budget_active)
+        nu = nu_new if budget_active else 0.0
+        new = _line_search(evaluate, w, d, value, grad, lo, hi, room)
         if new is None:
+            if age:  # a reused Hessian: take a fresh one at the same point
+                fresh = True
+                gaps.pop()
+                continue
             break
         w, cur = new
+        age, fresh = age + 1, False
     return w, gaps

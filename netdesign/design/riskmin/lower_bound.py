@@ -77,7 +77,20 @@ The tangent is computed in the eigenbasis of ``L(w_at)`` (:mod:`.bound_certifica
 eigendecomposition and ``O(n^2 r)`` products per row, no inverse), row data from ``O(m n)`` edge
 norms, and the multipliers from the near-active pairs only with a low-rank form of the divided
 differences (:mod:`.bound_multipliers`); the ``n x n`` LMIs of the relaxation are solved only up
-to ``RELAX_MAX_N`` vehicles. At ``n = 1000`` the bound costs about ten ``n^3`` operations.
+to ``RELAX_MAX_N`` vehicles.
+
+The tangent at the reference loses about ``m`` times the relative stationarity residual of the
+row there (the affine minimum moves the budget to the edges with the most negative reduced
+gradient): at ``band:1000:5`` (``m = 4985``, budget 10 000) the row keeps 0.9994 of the objective at
+the design (KKT residual 1.3e-4) but its tangent only 0.83 (gap 8.9 % in sigma). Above
+``XSDP_MAX_N`` vehicles (up to ``NEWTON_MAX_M`` free edges, :func:`minimises_rows`) the reference
+row is therefore minimised over the box, budget and ceiling by projected Newton
+(:mod:`.bound_newton`: exact Hessian, ``m^3 / 3`` per step, 5-7 steps to a relative Frank-Wolfe gap
+of ``1e-6``) and the certificate is taken at its minimiser: ``band:1000:5`` 0.95 %, ``band:300:5``
+0.11 %. What is left there is the pair weighting: at the row's minimiser ``sum_j p_j sigma_j^2`` is
+1.4 % below the objective (the fitted multipliers of a residual-1e-4 design move the weighted sum's
+minimiser by 1341 edges to zero), and the row loses 0.5 % against it; a supergradient step on
+``p`` (``p_j <- p_j (sigma_j^2(w_min) / mean)^20``) lost 2 % more, so none is taken.
 
 Certificate (independent of any solver's accuracy)
 --------------------------------------------------
@@ -331,8 +344,8 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
         return _pair_rows(spec, st.ref, st.grid, st.poles), [], True
     rows = [row]
     values = [st.to_value(min(_certified_at(spec, budget, rows, st.poles, st.s, st.ref), st.split))]
-    if _close(st, values[0]) or st.objective != "worst":
-        return rows, values, False
+    if _close(st, values[0]) or st.objective != "worst" or _newton_rows_count(spec) == 1:
+        return rows, values, False  # (the one row the projected Newton minimises is this one)
     # more weight on every pair: the weighting loses a little, the segment X gains much where the
     # active pairs' measure is spread (band:1000:5: h(w0) from 0.29 to 0.81 of the objective)
     for floor in _SEGMENT_FLOORS:
@@ -381,19 +394,25 @@ def minimises_rows(spec: DesignSpec) -> bool:
     return spec.n > XSDP_MAX_N and spec.m <= NEWTON_MAX_M
 
 
+def _newton_rows_count(spec: DesignSpec) -> int:
+    """How many rows :func:`_newton_rows` may minimise: at least one, more while ``6 (m^3 / 3 + 12 n^3)`` flops
+    each (six Newton steps) stay within ``_NEWTON_FLOPS`` (band:300:5: all three; band:1000:5: one)."""
+    if not minimises_rows(spec):
+        return 0
+    return max(1, int(_NEWTON_FLOPS // (6.0 * (spec.m**3 / 3.0 + 12.0 * spec.n**3))))
+
+
 def _newton_rows(spec: DesignSpec, budget: float, st: _Setup, pr: _Progress, deadline: float) -> None:
     """Reference rows minimised over the polytope (:mod:`.bound_newton`), each certified at its minimiser, in place.
 
     Rows in decreasing order of their value at the reference (an upper bound on their minimum; a row
-    below the best certificate so far cannot beat it); after the first, only while the estimated
-    work (``6 (m^3 / 3 + 12 n^3)`` per row) stays within ``_NEWTON_FLOPS``.
+    below the best certificate so far cannot beat it), at most :func:`_newton_rows_count` of them.
     """
     if not st.feasible_ref:
         return
     at_ref = _row_values(spec, st.ref, pr.rows, st.poles, st.s)
-    cost = 6.0 * (spec.m**3 / 3.0 + 12.0 * spec.n**3)
     for t, k in enumerate(np.argsort(-at_ref)):
-        if (t and (t + 1) * cost > _NEWTON_FLOPS) or time.perf_counter() > deadline:
+        if t >= _newton_rows_count(spec) or time.perf_counter() > deadline:
             break
         if st.to_value(min(at_ref[k], st.split)) <= pr.best_value:
             break
