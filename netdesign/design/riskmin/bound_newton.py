@@ -178,6 +178,22 @@ def minimise_row(spec: DesignSpec, budget: float, row: _Row, poles: np.ndarray, 
     ``_CHORD_RATE`` per step near the minimiser (such a step costs one evaluation and, when the free
     edges change, one factorisation, instead of a Hessian). Only proposes a point: the bound is
     certified at it by the caller.
+
+    Examples
+    --------
+    >>> from netdesign.design.riskmin.bound_certificate import _certified_at
+    >>> from netdesign.design.riskmin.bound_rows import _Row
+    >>> from netdesign.design.spec import make_spec
+    >>> spec, budget = make_spec("complete:5"), 8.0
+    >>> q = np.linalg.eigh(spec.laplacian(np.ones(spec.m)))[1][:, 1:]
+    >>> row = _Row(-1, 0.0, np.zeros(spec.m), np.array([1.0]), q)  # h(w) = tr(L(w)^+): uniform weights are best
+    >>> w0 = np.random.default_rng(0).dirichlet(np.ones(spec.m)) * budget
+    >>> w, gaps = minimise_row(spec, budget, row, np.zeros(1), 1.0, w0)
+    >>> bool(gaps[-1] <= GAP_RTOL), bool(np.allclose(w, budget / spec.m, rtol=1e-3))
+    (True, True)
+    >>> exact = 4 / (2 * budget / 4)  # four eigenvalues 2 B / (n - 1) = 4
+    >>> bool(exact * (1 - GAP_RTOL) <= _certified_at(spec, budget, [row], np.zeros(1), 1.0, w) <= exact)
+    True
     """
     lo, hi = spec.lower, spec.implied_upper(budget)
     room = budget - spec.fixed_sum
