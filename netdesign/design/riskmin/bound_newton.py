@@ -100,15 +100,20 @@ def row_hessian(spec: DesignSpec, row: _Row, poles: np.ndarray, mu: float, eig: 
     bt = _incidence_t(spec)
     hess = np.zeros((m, m))
     for a, d in terms:
-        minv_b = np.ascontiguousarray((bt @ ((q * d) @ q.T)).T)  # M_i^{-1} B (symmetric M_i)
-        n_b = np.ascontiguousarray((bt @ ((q @ (zq * np.outer(d, d))) @ q.T)).T)  # N_i B
-        for s in range(0, m, _BLOCK):
+        minv_b = (bt @ ((q * d) @ q.T)).T  # M_i^{-1} B (symmetric M_i), shape (n, m)
+        n_b = (bt @ ((q @ (zq * np.outer(d, d))) @ q.T)).T  # N_i B
+        for s in range(0, m, _BLOCK):  # the upper triangle by blocks of rows (f >= the block's first edge)
             blk = slice(s, min(s + _BLOCK, m))
-            r_blk = bt[blk] @ minv_b  # b_e^T M^{-1} b_f for e in the block
-            r_blk *= bt[blk] @ n_b
+            r_blk = bt[blk] @ minv_b[:, s:]  # b_e^T M^{-1} b_f for e in the block
+            r_blk *= bt[blk] @ n_b[:, s:]
             r_blk *= 2.0 * a
-            hess[blk] += r_blk
-    return 0.5 * (hess + hess.T)
+            hess[blk, s:] += r_blk
+    for s in range(0, m, _BLOCK):  # mirror in place (no m x m temporaries: 800 MB each at n = 2000)
+        e = min(s + _BLOCK, m)
+        hess[e:, s:e] = hess[s:e, e:].T
+        diag = hess[s:e, s:e]
+        hess[s:e, s:e] = np.triu(diag) + np.triu(diag, 1).T
+    return hess
 
 
 def _project(y: np.ndarray, lo: np.ndarray, hi: np.ndarray, room: float) -> np.ndarray:
