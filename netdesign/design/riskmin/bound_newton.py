@@ -138,22 +138,51 @@ def frank_wolfe_gap(spec: DesignSpec, budget: float, grad: np.ndarray, w: np.nda
     return float(grad @ w) + _min_over_nu(-grad, spec.lower, spec.implied_upper(budget), budget - spec.fixed_sum)
 
 
-def _factor(hess: np.ndarray, free: np.ndarray) -> tuple | None:
-    """The Cholesky factor of the Hessian on the free edges (a tiny diagonal shift), or None if it is not definite."""
-    h_ff = hess[np.ix_(free, free)]
-    h_ff[np.diag_indices_from(h_ff)] += 1e-12 * float(np.abs(np.diag(h_ff)).max())
+class _Factor:
+    """The free edges' Hessian, Jacobi-scaled (``S = D^-1/2 H D^-1/2``), and its Cholesky factor in single precision
+    (half the time of double at ``m = 5000``), solves refined twice in double against ``S``; double precision
+    when the single-precision factorisation fails."""
+
+    def __init__(self, hess: np.ndarray, free: np.ndarray) -> None:
+        s = hess[np.ix_(free, free)]
+        diag = np.diag(s).copy()
+        if not np.all(diag > 0):
+            raise np.linalg.LinAlgError("Hessian diagonal not positive")
+        self.scale = 1.0 / np.sqrt(diag)
+        s *= self.scale[:, None]
+        s *= self.scale[None, :]
+        s[np.diag_indices_from(s)] += 1e-12
+        self.s = s
+        try:
+            self.chol = scipy.linalg.cho_factor(s.astype(np.float32), overwrite_a=True, check_finite=False)
+            self.refine = 2
+        except np.linalg.LinAlgError:
+            self.chol = scipy.linalg.cho_factor(s.copy(), overwrite_a=True, check_finite=False)
+            self.refine = 0
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``H_ff^{-1} rhs`` (columns of ``rhs``)."""
+        b = rhs * self.scale[:, None]
+        dtype = self.chol[0].dtype
+        y = scipy.linalg.cho_solve(self.chol, b.astype(dtype), check_finite=False).astype(float)
+        for _ in range(self.refine):
+            y += scipy.linalg.cho_solve(self.chol, (b - self.s @ y).astype(dtype), check_finite=False)
+        return y * self.scale[:, None]
+
+
+def _factor(hess: np.ndarray, free: np.ndarray) -> _Factor | None:
+    """The factorisation of the Hessian on the free edges, or None if it is not definite."""
     try:
-        return scipy.linalg.cho_factor(h_ff, overwrite_a=True, check_finite=False)
+        return _Factor(hess, free)
     except np.linalg.LinAlgError:
         return None
 
 
-def _newton_direction(grad: np.ndarray, factor: tuple, free: np.ndarray, budget_active: bool
+def _newton_direction(grad: np.ndarray, factor: _Factor, free: np.ndarray, budget_active: bool
                       ) -> tuple[np.ndarray, float]:
     """The Newton step on the free edges (the budget as an equality when active) and the budget price ``nu``."""
     d = np.zeros(grad.size)
-    rhs = np.column_stack([grad[free], np.ones(int(free.sum()))])
-    sol = scipy.linalg.cho_solve(factor, rhs, check_finite=False)
+    sol = factor.solve(np.column_stack([grad[free], np.ones(int(free.sum()))]))
     nu = 0.0
     if budget_active:
         nu = -float(sol[:, 0].sum()) / float(sol[:, 1].sum())
