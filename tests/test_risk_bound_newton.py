@@ -22,6 +22,7 @@ from netdesign.design.riskmin.bound_descent import _affine
 from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
 from netdesign.design.riskmin.bound_newton import (
     GAP_RTOL,
+    _Factor,
     frank_wolfe_gap,
     minimise_row,
     row_hessian,
@@ -79,6 +80,23 @@ def test_gradient_and_hessian_against_finite_differences(small_row):
         assert grad[e] == pytest.approx((vp - vm) / (2 * h), rel=1e-6, abs=1e-9 * abs(value))
         col = (tangent_grad(w + d) - tangent_grad(w - d)) / (2 * h)
         np.testing.assert_allclose(hess[:, e], col, rtol=0, atol=1e-5 * np.abs(col).max())
+
+
+def test_single_precision_factor_with_refinement_solves_in_double():
+    """The Newton systems: Jacobi scaling, a float32 Cholesky factor and two refinements against numpy's solve."""
+    rng = np.random.default_rng(7)
+    m = 300
+    basis = np.linalg.qr(rng.standard_normal((m, m)))[0]
+    scales = np.geomspace(1e-2, 1e4, m)  # badly scaled and conditioned (1e6 after scaling too)
+    core = (basis * np.geomspace(1.0, 1e6, m)) @ basis.T
+    hess = core * scales[:, None] * scales[None, :]
+    free = np.ones(m, dtype=bool)
+    free[rng.choice(m, 40, replace=False)] = False
+    rhs = rng.standard_normal((int(free.sum()), 2))
+    d = scales[free][:, None]
+    exact = np.linalg.solve(core[np.ix_(free, free)], rhs / d) / d  # the scaled system is accurate in double
+    got = _Factor(hess, free).solve(rhs)
+    np.testing.assert_allclose(got, exact, rtol=0, atol=1e-10 * np.abs(exact).max())
 
 
 def test_minimiser_matches_the_lmi_programme_of_the_same_row(small_row):

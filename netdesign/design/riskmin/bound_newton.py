@@ -36,7 +36,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 
-from netdesign.design.certify import _edge_inner, _fixed_inner, _min_over_nu
+from netdesign.design.certify import _min_over_nu
 from netdesign.design.riskmin.bound_certificate import _shift_diag
 from netdesign.design.riskmin.bound_rows import _Row
 from netdesign.design.spec import DesignSpec
@@ -80,8 +80,11 @@ def row_value_gradient(spec: DesignSpec, row: _Row, poles: np.ndarray, mu: float
     for a, d in terms:
         value += a * float(zdiag @ d)
         dd += a * np.outer(d, d)
-    kmat = q @ (zq * dd) @ q.T
-    return value, row.lin - _edge_inner(spec, kmat)
+    y = q @ (zq * dd)  # K = Y Q^T: only its entries on the edges are needed, O(m n)
+    u, v = spec.edges[:, 0], spec.edges[:, 1]
+    k_uv = np.einsum("ek,ek->e", y[u], q[v])
+    k_diag = np.einsum("ik,ik->i", y, q)
+    return value, row.lin - (k_diag[u] + k_diag[v] - 2.0 * k_uv)
 
 
 def _incidence_t(spec: DesignSpec) -> scipy.sparse.csr_matrix:
@@ -140,7 +143,8 @@ def frank_wolfe_gap(spec: DesignSpec, budget: float, grad: np.ndarray, w: np.nda
 
 class _Factor:
     """The free edges' Hessian, Jacobi-scaled (``S = D^-1/2 H D^-1/2``), and its Cholesky factor in single precision
-    (half the time of double at ``m = 5000``), solves refined twice in double against ``S``; double precision
+    (half the time of double at ``m = 5000``), solves refined in double against ``S`` (at most six times, to a
+    residual of ``1e-13``); double precision
     when the single-precision factorisation fails."""
 
     def __init__(self, hess: np.ndarray, free: np.ndarray) -> None:
@@ -151,13 +155,13 @@ class _Factor:
         self.scale = 1.0 / np.sqrt(diag)
         s *= self.scale[:, None]
         s *= self.scale[None, :]
-        s[np.diag_indices_from(s)] += 1e-12
         self.s = s
         try:
             self.chol = scipy.linalg.cho_factor(s.astype(np.float32), overwrite_a=True, check_finite=False)
-            self.refine = 2
+            self.refine = 6
         except np.linalg.LinAlgError:
-            self.chol = scipy.linalg.cho_factor(s.copy(), overwrite_a=True, check_finite=False)
+            shifted = s + 1e-12 * np.eye(s.shape[0])
+            self.chol = scipy.linalg.cho_factor(shifted, overwrite_a=True, check_finite=False)
             self.refine = 0
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
@@ -166,7 +170,10 @@ class _Factor:
         dtype = self.chol[0].dtype
         y = scipy.linalg.cho_solve(self.chol, b.astype(dtype), check_finite=False).astype(float)
         for _ in range(self.refine):
-            y += scipy.linalg.cho_solve(self.chol, (b - self.s @ y).astype(dtype), check_finite=False)
+            r = b - self.s @ y
+            if np.abs(r).max() <= 1e-13 * np.abs(b).max():
+                break
+            y += scipy.linalg.cho_solve(self.chol, r.astype(dtype), check_finite=False)
         return y * self.scale[:, None]
 
 
