@@ -129,7 +129,7 @@ def test_symmetric_row_on_a_complete_graph_is_minimised_at_uniform_weights():
     lam = 2.0 * budget / (n - 1)
     exact = float(np.sum(a * (n - 1) / (lam + poles)))
     start = random_feasible(spec, budget, np.random.default_rng(4))
-    w, gaps = minimise_row(spec, budget, row, poles, 1.0, start)
+    w, _ = minimise_row(spec, budget, row, poles, 1.0, start)
     value = _certified_at(spec, budget, [row], poles, 1.0, w)
     assert value <= exact * (1 + 1e-12)
     assert value == pytest.approx(exact, rel=GAP_RTOL)  # the minimiser stops at a Frank-Wolfe gap of GAP_RTOL
@@ -184,7 +184,7 @@ def test_mid_size_bound_below_random_feasible_designs(mid_band):
 
 
 def test_mid_size_bound_is_tight_from_a_rough_reference(mid_band):
-    spec, budget, pt, bound = mid_band
+    _, _, pt, bound = mid_band
     sigma = float(np.sqrt(pt.value))
     tangent = bound.round_values[0]  # the tangent certificate at the reference, before the minimisation
     assert bound.value > tangent

@@ -90,8 +90,8 @@ def row_value_gradient(spec: DesignSpec, row: _Row, poles: np.ndarray, mu: float
 def _incidence_t(spec: DesignSpec) -> scipy.sparse.csr_matrix:
     """``B^T`` (shape ``(m, n)``, sparse): row ``e`` is ``b_e^T = e_u^T - e_v^T``."""
     m, idx = spec.m, np.arange(spec.m)
-    return scipy.sparse.csr_matrix((np.r_[np.ones(m), -np.ones(m)], (np.r_[idx, idx], np.r_[spec.edges[:, 0], spec.edges[:, 1]])),
-                                   shape=(m, spec.n))
+    rows, cols = np.r_[idx, idx], np.r_[spec.edges[:, 0], spec.edges[:, 1]]
+    return scipy.sparse.csr_matrix((np.r_[np.ones(m), -np.ones(m)], (rows, cols)), shape=(m, spec.n))
 
 
 def row_hessian(spec: DesignSpec, row: _Row, poles: np.ndarray, mu: float, eig: tuple[np.ndarray, np.ndarray]
