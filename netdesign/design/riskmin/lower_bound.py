@@ -171,7 +171,8 @@ RELAX_MAX_N = 80
 _XSDP_FLOORS = (0.1,)
 #: Pair-weight floors tried for further segment-X rows when the first is not close.
 _SEGMENT_FLOORS = (0.5, 1.0)
-#: Work (flops, estimated) of the projected-Newton row minimisations beyond the first row (:func:`_newton_rows`).
+#: Work budget (flops, estimated) of the projected-Newton row minimisations; the first row is always minimised
+#: (:func:`_newton_rows_count`).
 _NEWTON_FLOPS = 3e11
 
 
@@ -200,7 +201,8 @@ class RiskLowerBound:
     poles : tuple of float
         Pole family ``c_i``.
     sdp_weights : ndarray or None
-        The minimiser of the last round's relaxation (free weights).
+        The point (free weights) at which the best certificate was taken: the reference, a row's
+        minimiser (projected Newton, above ``XSDP_MAX_N`` vehicles) or a relaxation's minimiser.
     reference_sigma_max : float or None
         ``max_j sigma_j`` (``worst``) or ``sum_j sigma_j^2`` (``mean``) of the reference design,
         when it is feasible (an upper bound on the optimum; gap reference).
