@@ -77,7 +77,20 @@ The tangent is computed in the eigenbasis of ``L(w_at)`` (:mod:`.bound_certifica
 eigendecomposition and ``O(n^2 r)`` products per row, no inverse), row data from ``O(m n)`` edge
 norms, and the multipliers from the near-active pairs only with a low-rank form of the divided
 differences (:mod:`.bound_multipliers`); the ``n x n`` LMIs of the relaxation are solved only up
-to ``RELAX_MAX_N`` vehicles. At ``n = 1000`` the bound costs about ten ``n^3`` operations.
+to ``RELAX_MAX_N`` vehicles.
+
+The tangent at the reference loses about ``m`` times the relative stationarity residual of the
+row there (the affine minimum moves the budget to the edges with the most negative reduced
+gradient): at ``band:1000:5`` (``m = 4985``, budget 10 000) the row keeps 0.9994 of the objective at
+the design (KKT residual 1.3e-4) but its tangent only 0.83 (gap 8.9 % in sigma). Above
+``XSDP_MAX_N`` vehicles (up to ``NEWTON_MAX_M`` free edges, :func:`minimises_rows`) the reference
+row is therefore minimised over the box, budget and ceiling by projected Newton
+(:mod:`.bound_newton`: exact Hessian, ``m^3 / 3`` per step, 5-7 steps to a relative Frank-Wolfe gap
+of ``1e-6``) and the certificate is taken at its minimiser: ``band:1000:5`` 0.95 %, ``band:300:5``
+0.11 %. What is left there is the pair weighting: at the row's minimiser ``sum_j p_j sigma_j^2`` is
+1.4 % below the objective (the fitted multipliers of a residual-1e-4 design move the weighted sum's
+minimiser by 1341 edges to zero), and the row loses 0.5 % against it; a supergradient step on
+``p`` (``p_j <- p_j (sigma_j^2(w_min) / mean)^20``) lost 2 % more, so none is taken.
 
 Certificate (independent of any solver's accuracy)
 --------------------------------------------------
@@ -121,6 +134,7 @@ from netdesign.design.riskmin.bound_certificate import (  # noqa: F401  (re-expo
 )
 from netdesign.design.riskmin.bound_descent import certified_minimum
 from netdesign.design.riskmin.bound_multipliers import check_pair_weights, kkt_pair_weights, with_floor
+from netdesign.design.riskmin.bound_newton import NEWTON_MAX_M, minimise_row
 from netdesign.design.riskmin.bound_relaxation import _Relaxation
 from netdesign.design.riskmin.bound_rows import (  # noqa: F401
     _aggregate_parts,
@@ -142,7 +156,7 @@ from netdesign.exceptions import InfeasibleDesignError
 from risk_core._validation import check_positive
 from risk_core.minorants import minorant_grid
 
-__all__ = ["OBJECTIVES", "VALUE_RTOL", "RiskLowerBound", "risk_lower_bound"]
+__all__ = ["OBJECTIVES", "VALUE_RTOL", "RiskLowerBound", "minimises_rows", "risk_lower_bound"]
 
 OBJECTIVES = ("worst", "mean")
 #: Relative safety factor applied to the certified value (floating-point evaluation of the bound).
@@ -158,6 +172,9 @@ RELAX_MAX_N = 80
 _XSDP_FLOORS = (0.1,)
 #: Pair-weight floors tried for further segment-X rows when the first is not close.
 _SEGMENT_FLOORS = (0.5, 1.0)
+#: Work budget (flops, estimated) of the projected-Newton row minimisations; the first row is always minimised
+#: (:func:`_newton_rows_count`).
+_NEWTON_FLOPS = 3e11
 
 
 @dataclass(frozen=True, eq=False)
@@ -185,7 +202,8 @@ class RiskLowerBound:
     poles : tuple of float
         Pole family ``c_i``.
     sdp_weights : ndarray or None
-        The minimiser of the last round's relaxation (free weights).
+        The point (free weights) at which the best certificate was taken: the reference, a row's
+        minimiser (projected Newton, above ``XSDP_MAX_N`` vehicles) or a relaxation's minimiser.
     reference_sigma_max : float or None
         ``max_j sigma_j`` (``worst``) or ``sum_j sigma_j^2`` (``mean``) of the reference design,
         when it is feasible (an upper bound on the optimum; gap reference).
@@ -329,8 +347,8 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
         return _pair_rows(spec, st.ref, st.grid, st.poles), [], True
     rows = [row]
     values = [st.to_value(min(_certified_at(spec, budget, rows, st.poles, st.s, st.ref), st.split))]
-    if _close(st, values[0]) or st.objective != "worst":
-        return rows, values, False
+    if _close(st, values[0]) or st.objective != "worst" or _newton_rows_count(spec) == 1:
+        return rows, values, False  # (the one row the projected Newton minimises is this one)
     # more weight on every pair: the weighting loses a little, the segment X gains much where the
     # active pairs' measure is spread (band:1000:5: h(w0) from 0.29 to 0.81 of the objective)
     for floor in _SEGMENT_FLOORS:
@@ -371,6 +389,43 @@ class _Progress:
     best_w: np.ndarray | None = None
     message: str = ""
     used_solver: str = "none"
+
+
+def minimises_rows(spec: DesignSpec) -> bool:
+    """Whether the bound minimises its reference rows over the polytope by projected Newton (:mod:`.bound_newton`):
+    above the sizes of the tangent-optimal ``X`` and its SLSQP descent, up to ``NEWTON_MAX_M`` free edges."""
+    return spec.n > XSDP_MAX_N and spec.m <= NEWTON_MAX_M
+
+
+def _newton_rows_count(spec: DesignSpec) -> int:
+    """How many rows :func:`_newton_rows` may minimise: at least one, more while ``6 (m^3 / 3 + 12 n^3)`` flops
+    each (six Newton steps) stay within ``_NEWTON_FLOPS`` (band:300:5: all three; band:1000:5: one)."""
+    if not minimises_rows(spec):
+        return 0
+    return max(1, int(_NEWTON_FLOPS // (6.0 * (spec.m**3 / 3.0 + 12.0 * spec.n**3))))
+
+
+def _newton_rows(spec: DesignSpec, budget: float, st: _Setup, pr: _Progress, deadline: float) -> None:
+    """Reference rows minimised over the polytope (:mod:`.bound_newton`), each certified at its minimiser, in place.
+
+    Rows in decreasing order of their value at the reference (an upper bound on their minimum; a row
+    below the best certificate so far cannot beat it), at most :func:`_newton_rows_count` of them.
+    """
+    if not st.feasible_ref:
+        return
+    at_ref = _row_values(spec, st.ref, pr.rows, st.poles, st.s)
+    for t, k in enumerate(np.argsort(-at_ref)):
+        if t >= _newton_rows_count(spec) or time.perf_counter() > deadline:
+            break
+        if st.to_value(min(at_ref[k], st.split)) <= pr.best_value:
+            break
+        w_min, _ = minimise_row(spec, budget, pr.rows[k], st.poles, st.s, st.ref, deadline=deadline)
+        v = st.to_value(min(_certified_at(spec, budget, [pr.rows[k]], st.poles, st.s, w_min), st.split))
+        pr.values.append(v)
+        if v > pr.best_value:
+            pr.best_value, pr.best_w = v, w_min
+        if _close(st, pr.best_value):
+            return
 
 
 def _relaxation_rounds(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, pr: _Progress,
@@ -481,6 +536,8 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     # the relaxation's cutting planes pay off from a poor reference (uniform weights); from a local
     # optimum where the tangent-optimal X rows were needed they gain ~1 % at 20x the time
     given = reference_weights is not None
+    if minimises_rows(spec) and rows and not pair_rounds and not _close(st, pr.best_value):
+        _newton_rows(spec, budget, st, pr, start + limit)
     if n <= RELAX_MAX_N and not (given and len(first) > 1):
         _relaxation_rounds(spec, budget, st, p_ref, pr, pair_rounds, name, start, limit)
     elif not rows:
