@@ -149,7 +149,9 @@ def _segment_x(agg: _Aggregate) -> np.ndarray:
     curv = 2.0 * (h0 + h1 - 2.0 * hm)  # h(theta) = h0 + slope theta + curv theta^2 / 2, curv <= 0
     slope = h1 - h0 - 0.5 * curv
     theta = 1.0 if curv >= 0 else float(np.clip(-slope / curv, 0.0, 1.0))
-    theta = max((0.0, 1.0, theta), key=lambda th: agg.value(x2 + th * (x1 - x2)))
+    values = {0.0: h0, 1.0: h1}  # the quadratic's maximiser, checked against both ends (rounding)
+    values.setdefault(theta, agg.value(x2 + theta * (x1 - x2)))
+    theta = max(values, key=values.__getitem__)
     return x2 + theta * (x1 - x2)
 
 
