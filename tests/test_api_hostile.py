@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import risk_core as rc
+from helpers import run_cli
 
 G = rc.graph_from_spec("path:4")
 P = rc.PlatoonParameters()
@@ -272,3 +273,26 @@ def test_delay_margin_for_a_huge_gain_is_one_over_beta_without_overflow():
     lam, beta = 3.0, 1 / 3  # the closed form of PAPER-NOTES item 11 where nothing overflows
     omega = np.sqrt((lam ** 2 + np.sqrt(lam ** 4 + 4 * beta ** 2 * lam ** 2)) / 2)
     assert rc.crossing_frequency(lam, beta=beta) == pytest.approx(omega, rel=1e-15)
+
+
+def test_huge_budgets_are_refused_and_large_ones_give_the_same_uniform_design(capsys):
+    """Budgets above (n - 1) C / 2 cannot be spent under the ceiling (2 sum w = tr L <= (n - 1) C): up to 1e12 times
+    that the uniform weights are the same to rounding (the scaling into the ceiling used to bisect from 0 and lose
+    digits: 1.4e-7 relative at 1e14), beyond it one line naming the budget (1e300 was an OverflowError in the
+    resilient engine, 1e100 a LinAlgError in the uniform design)."""
+    import netdesign
+    from netdesign import make_spec
+    from netdesign.design.riskmin.result import MAX_BUDGET_FACTOR
+    from netdesign.design.riskmin.uniform import uniform_weights
+
+
+    spec = make_spec("band:6:2")
+    spendable = 0.5 * (spec.n - 1) * spec.ceiling
+    ref = uniform_weights(spec, 1e4)
+    for budget in (1e8, 1e12, 0.9 * MAX_BUDGET_FACTOR * spendable):
+        np.testing.assert_allclose(uniform_weights(spec, budget), ref, rtol=1e-12)
+    assert 2 * ref.sum() <= (spec.n - 1) * spec.ceiling
+    raises_naming(lambda: netdesign.uniform_design("band:6:2", 1e308), "budget must be at most", "1e+308")
+    for extra in ([], ["--resilient", "1"]):
+        code, out, err = run_cli(capsys, "design", "--candidates", "band:6:2", "--budget", "1e300", *extra)
+        assert code == 2 and err.count("\n") == 1 and "budget must be at most" in err, (code, err)

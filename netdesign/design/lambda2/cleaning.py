@@ -63,8 +63,9 @@ def _restore_max(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
         lo, hi = 0.0, alpha * target / top  # exact when lower = 0 and there are no fixed edges
         if lam_n(hi) <= target:
             alpha = hi
-        else:
-            hi = alpha
+        else:  # missed by rounding (then just below it) or by the lower bounds and fixed edges (bisect from 0)
+            lo = hi * (1 - 1e-9) if lam_n(hi * (1 - 1e-9)) <= target else 0.0
+            hi = hi if lo > 0 else alpha
             for _ in range(60):
                 mid = 0.5 * (lo + hi)
                 lo, hi = (mid, hi) if lam_n(mid) <= target else (lo, mid)
