@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.blas
 
 from risk_core._validation import check_array, check_platoon
 from risk_core.delay_integral import delay_integral_and_derivative
@@ -35,6 +36,7 @@ from risk_core.exceptions import InvalidParameterError
 from risk_core.statistics import variance_constant
 
 __all__ = [
+    "LOW_RANK_RTOL",
     "NEAR_EQUAL_RTOL",
     "PairSpectrum",
     "VarianceGradient",
@@ -47,6 +49,9 @@ __all__ = [
 #: instead of the divided difference (whose rounding error grows like ``1e-13 F / gap``); the
 #: mean is exact to second order in the gap.
 NEAR_EQUAL_RTOL = 1e-6
+#: Relative truncation of the spectrum of ``Gamma`` in :meth:`PairSpectrum.jacobian` (the dropped part changes a
+#: gradient entry by at most ``c1 rtol max|s| |P_j o u_e|^2``).
+LOW_RANK_RTOL = 1e-14
 
 
 @dataclass(frozen=True, eq=False)
@@ -160,16 +165,89 @@ class PairSpectrum:
             return np.full(edges.shape[0], np.nan)
         active = np.flatnonzero(p)
         coords = self.pair_coordinates if active.size == p.size else self.pair_coordinates[active]  # (k, modes)
-        s = coords.T @ (p[active, None] * coords)  # P diag(p) P^T, O(k n^2)
+        if np.all(p[active] > 0):  # P diag(p) P^T by a symmetric rank-k update (half the flops of a gemm)
+            half = scipy.linalg.blas.dsyrk(1.0, np.sqrt(p[active])[:, None] * coords, trans=1)
+            s = np.triu(half) + np.triu(half, 1).T
+        else:
+            s = coords.T @ (p[active, None] * coords)  # O(k n^2)
         q = self.eigenvectors[:, 1:]
         a = q @ (self.divided * s)  # N = a q^T
+        return self.c1 * _edge_quadratic(a, q, edges)
+
+    def jacobian(self, edges: np.ndarray, pairs: np.ndarray | None = None, *,
+                 rtol: float = LOW_RANK_RTOL) -> np.ndarray:
+        """Gradient rows ``d sigma_j**2 / d w_e`` of the pairs ``pairs`` (default all), ``O(r n^3)``.
+
+        ``Gamma`` (a Loewner matrix of the smooth ``F``) is numerically of tiny rank ``r``:
+        ``Gamma ~ G diag(s) G^T``, its eigenvalues below ``rtol * max|s|`` dropped (:meth:`low_rank_divided`).
+        Then ``d sigma_j**2 / d w_e = c1 sum_r s_r (b_e^T M_r e_j)^2`` with
+        ``M_r = Q diag(G_r) Q^T``: ``r`` dense products for all pairs and edges at once,
+        instead of the ``O(n^2 m)`` per pair of :func:`variance_gradient`.
+
+        Parameters
+        ----------
+        edges : ndarray of int, shape (m, 2)
+        pairs : ndarray of int, optional
+            0-based pair indices ``j - 1`` of the rows wanted.
+        rtol : float, default LOW_RANK_RTOL
+            Relative truncation of ``Gamma``'s spectrum.
+
+        Returns
+        -------
+        ndarray, shape (len(pairs), m)
+            ``nan`` when the variances are infinite.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> edges = np.array([[0, 1], [1, 2], [0, 2], [2, 3]])
+        >>> w = np.array([1.0, 2.0, 0.5, 1.5])
+        >>> full = variance_gradient(4, edges, w).gradient
+        >>> bool(np.allclose(pair_spectrum(4, edges, w).jacobian(edges), full, rtol=1e-9, atol=1e-14))
+        True
+        """
+        edges = np.asarray(edges, dtype=int).reshape(-1, 2)
+        rows = np.arange(self.variance.size) if pairs is None else np.asarray(pairs, dtype=int)
+        if not self.finite:
+            return np.full((rows.size, edges.shape[0]), np.nan)
+        s, g = self.low_rank_divided(rtol)
+        q = self.eigenvectors[:, 1:]
+        pt = self.pair_coordinates[rows].T  # (modes, k): Q^T e_j
         u, v = edges[:, 0], edges[:, 1]
-        if edges.shape[0] < q.shape[0]:  # N at the edges' entries only: O(n m)
-            return self.c1 * np.einsum("ek,ek->e", a[u] - a[v], q[u] - q[v])
-        # many edges: one more gemm (compute-bound) beats gathering 2 m rows of length n (memory-bound)
-        big = a @ q.T
-        diag = np.diagonal(big)
-        return self.c1 * (diag[u] + diag[v] - big[u, v] - big[v, u])
+        out = np.zeros((rows.size, edges.shape[0]))
+        for r in range(s.size):
+            d = (q * g[:, r]) @ pt  # (n, k): M_r e_j
+            a = d[u] - d[v]  # (m, k): b_e^T M_r e_j
+            out += s[r] * (a * a).T
+        return self.c1 * out
+
+    def low_rank_divided(self, rtol: float = LOW_RANK_RTOL) -> tuple[np.ndarray, np.ndarray]:
+        """``(s, G)`` with ``Gamma ~ G diag(s) G^T``: the eigenpairs of ``Gamma`` with ``|s| > rtol max|s|``.
+
+        Returns
+        -------
+        s : ndarray, shape (r,)
+        G : ndarray, shape (n-1, r)
+        """
+        if not self.finite:
+            raise InvalidParameterError("low_rank_divided needs a finite spectrum (stable and connected)")
+        s, g = scipy.linalg.eigh(self.divided, driver="evr")
+        keep = np.abs(s) > rtol * float(np.abs(s).max(initial=0.0))
+        return s[keep], g[:, keep]
+
+
+#: Edges per block of :func:`_edge_quadratic` (two blocks of rows of length n in memory at a time).
+_EDGE_BLOCK = 512
+
+
+def _edge_quadratic(a: np.ndarray, q: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """``b_e^T a q^T b_e = (a_u - a_v) . (q_u - q_v)`` for every edge, in blocks of edges (``O(n m)``, no ``n^3``)."""
+    u, v = edges[:, 0], edges[:, 1]
+    out = np.empty(u.size)
+    for lo in range(0, u.size, _EDGE_BLOCK):
+        uu, vv = u[lo:lo + _EDGE_BLOCK], v[lo:lo + _EDGE_BLOCK]
+        out[lo:lo + _EDGE_BLOCK] = np.einsum("ek,ek->e", a[uu] - a[vv], q[uu] - q[vv])
+    return out
 
 
 def _laplacian(n: int, edges: np.ndarray, w: np.ndarray, extra_laplacian: np.ndarray | None) -> np.ndarray:

@@ -54,7 +54,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import risk_core as rc
-from netdesign.design.riskmin import slp, smooth
+from netdesign.design.riskmin import minimax_sqp, slp, smooth
 from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
 from netdesign.design.riskmin.kkt import kkt_residual, kkt_residual_weighted
 from netdesign.design.riskmin.lower_bound import risk_lower_bound
@@ -70,6 +70,7 @@ from netdesign.design.riskmin.result import (
     risk_design_at,
 )
 from netdesign.design.riskmin.starts import (
+    FINISH_KKT,
     LARGE_N,
     MAX_RANDOM_STARTS,
     estimate_risk_seconds,
@@ -114,11 +115,13 @@ _BOUND_JACOBIAN_MAX = 1e13
 
 
 def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: np.ndarray, solver: str | None,
-                 time_limit: float | None, pair_weights: np.ndarray | None = None) -> dict | None:
+                 time_limit: float | None, pair_weights: np.ndarray | None = None,
+                 fitted: np.ndarray | None = None) -> dict | None:
     """The certified global lower bound of :mod:`netdesign.design.riskmin.lower_bound`, as its dict.
 
     The optimiser's multipliers go in as ``pair_weights`` (``worst`` only; the bound fits its own
-    otherwise).
+    otherwise); above LARGE_N vehicles ``fitted`` (from :func:`_search`: fitted to the stationarity
+    condition, or the engine's own where they already meet it) replace them, and are fitted here if not given.
     """
     kwargs = {}
     if pair_weights is not None and objective == "worst":
@@ -127,7 +130,7 @@ def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: n
             p = p / p.sum()
             p_step = with_floor(p)
             if spec.n > LARGE_N:  # the soft-max weights of a large descent are poor multipliers: fit them
-                p = p_step = _fitted_multipliers(spec, w, budget)  # (floored once; band:1000:5 13.9 % with twice)
+                p = p_step = kkt_pair_weights(spec, w, budget) if fitted is None else fitted  # floored once
             kwargs["pair_weights"] = p  # the bound spreads its FLOOR over every pair itself
             if not exact_refinement(spec):  # the bound's reference: the minimiser of the weighted sum at p
                 model = smooth.SmoothModel(spec, objective, budget)
@@ -184,8 +187,7 @@ def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, po
             t0, before = time.perf_counter(), model.evaluations
             note = f"warm-up only ({keep} starts were better after the warm-up)"
             if rank < keep:
-                pt = smooth.descend(model, pt.w, deadline, temperatures=finish_temperatures(spec),
-                                    inner_iter=finish_iterations(spec), tolerance=finish_tolerance(spec))
+                pt = _finish(model, pt, deadline)
                 note = pt.message
                 bar.update()
             value = math.sqrt(pt.value) if objective == "worst" else pt.value
@@ -196,6 +198,24 @@ def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, po
             if best is None or pt.value < best.value:
                 best = pt
     return starts, best
+
+
+def _finish(model: smooth.SmoothModel, pt: smooth.SmoothPoint, deadline: float) -> smooth.SmoothPoint:
+    """Descend a warmed-up start to the end: the SQP polish where it applies (after a cool stage above LARGE_N
+    vehicles), else (or where the polish stops short of KKT_TOL) the smooth stages of rising temperature."""
+    spec = model.spec
+    if not exact_refinement(spec) and minimax_sqp.applies(model, pt.w, pt.ps):
+        if spec.n > LARGE_N:  # the coolest stage moves the whole design (docs/theory/riskmin_engine.rst)
+            pt = smooth.descend(model, pt.w, deadline, temperatures=smooth.TEMPERATURES[:1],
+                                inner_iter=finish_iterations(spec))
+        polished = minimax_sqp.polish(model, pt.w, deadline)
+        kkt = kkt_residual_weighted(spec, model.objective, polished.w, polished.ps, polished.pair_weights,
+                                    model.budget)
+        if kkt <= KKT_TOL or time.perf_counter() > deadline:
+            return polished
+        pt = polished
+    return smooth.descend(model, pt.w, deadline, temperatures=finish_temperatures(spec),
+                          inner_iter=finish_iterations(spec), tolerance=finish_tolerance(spec))
 
 
 def _warm_up(model: smooth.SmoothModel, points: list, deadline: float, show: bool
@@ -249,39 +269,46 @@ def _spec_of(candidates: object, params, ceiling, min_weight, max_weight, fixed)
 
 
 def _search(spec: DesignSpec, objective: RiskObjective, budget: float, points: list, method: RiskMethod,
-            deadline: float, show: bool) -> tuple[list[RiskStart], np.ndarray, float, np.ndarray, np.ndarray, str]:
-    """Run the method: starts, best weights, KKT residual, pair multipliers, the optimiser's variances, message."""
+            deadline: float, show: bool
+            ) -> tuple[list[RiskStart], np.ndarray, float, np.ndarray, np.ndarray, str, np.ndarray | None]:
+    """Run the method: starts, best weights, KKT residual, pair multipliers, the optimiser's variances, message,
+    and the multipliers of the bound above LARGE_N vehicles (:func:`_multipliers`; else None)."""
     if method == "slp":
         starts, best = slp.run_starts(spec, objective, budget, points, deadline)
         if best is None:
             raise SolverFailedError("no start point could be built; check the constraints")
         kkt, mu = kkt_residual(spec, objective, best.w, best.vg, budget)
-        return starts, best.w, kkt, mu, best.vg.variance, best.message
+        return starts, best.w, kkt, mu, best.vg.variance, best.message, None
     starts, pt = _smooth_starts(spec, objective, budget, points, deadline, show)
     if pt is None:
         raise SolverFailedError("no start point could be built; check the constraints")
     if exact_refinement(spec):
         w, kkt, mu, message = _refine(spec, objective, budget, pt.w, deadline)
         model = smooth.SmoothModel(spec, objective, budget)
-        return starts, w, kkt, mu, model.spectrum(w).variance, message
+        return starts, w, kkt, mu, model.spectrum(w).variance, message, None
+    kkt, mu, fitted = _multipliers(spec, objective, budget, pt)
+    return starts, pt.w, kkt, mu, pt.ps.variance, pt.message, fitted
+
+
+def _multipliers(spec: DesignSpec, objective: RiskObjective, budget: float, pt: smooth.SmoothPoint
+                 ) -> tuple[float, np.ndarray, np.ndarray | None]:
+    """KKT residual and pair multipliers of the engine's point, and the multipliers of the bound above LARGE_N.
+
+    The residual is a minimum over multipliers: above LARGE_N vehicles the engine's own are kept
+    when their residual is at most FINISH_KKT (the SQP polish's are), else the ones fitted to the
+    stationarity condition (:func:`.bound_multipliers.kkt_pair_weights`, ~8 s at band:1000:5) are
+    tried too; the bound then takes the floored version of the better (``fitted``).
+    """
     kkt = kkt_residual_weighted(spec, objective, pt.w, pt.ps, pt.pair_weights, budget)
-    mu = pt.pair_weights
-    if objective == "worst" and spec.n > LARGE_N:  # the residual is a minimum over multipliers: try fitted ones
-        fitted = _fitted_multipliers(spec, pt.w, budget)
-        kkt_fit = kkt_residual_weighted(spec, objective, pt.w, pt.ps, fitted, budget)
-        if kkt_fit < kkt:
-            kkt, mu = kkt_fit, fitted
-    return starts, pt.w, kkt, mu, pt.ps.variance, pt.message
-
-
-def _fitted_multipliers(spec: DesignSpec, w: np.ndarray, budget: float, _cache: dict = {}) -> np.ndarray:  # noqa: B006
-    """:func:`.bound_multipliers.kkt_pair_weights` at ``w``, remembered for the last point (the KKT residual and
-    the bound both need them; 8 s at band:1000:5)."""
-    key = (spec.n, spec.edges.tobytes(), budget, w.tobytes())
-    if key not in _cache:
-        _cache.clear()
-        _cache[key] = kkt_pair_weights(spec, w, budget)
-    return _cache[key]
+    mu, fitted = pt.pair_weights, None
+    if objective == "worst" and spec.n > LARGE_N:
+        fitted = with_floor(mu)
+        if kkt > FINISH_KKT:
+            fit = kkt_pair_weights(spec, pt.w, budget)
+            kkt_fit = kkt_residual_weighted(spec, objective, pt.w, pt.ps, fit, budget)
+            if kkt_fit < kkt:
+                kkt, mu, fitted = kkt_fit, fit, fit
+    return kkt, mu, fitted
 
 
 def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParameters | None = None,
@@ -364,13 +391,13 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
     with threadpool_limits(limits=blas_threads):
         points = start_points(spec, budget, solver=solver, progress=progress, seed=seed, random_starts=n_random,
                               initial_weights=initial_weights)
-        starts, w, kkt, mu, own_variance, best_message = _search(
+        starts, w, kkt, mu, own_variance, best_message, fitted = _search(
             spec, objective, budget, points, method, start + (math.inf if time_limit is None else time_limit),
             show and estimate_risk_seconds(spec, n_random) >= 10)
         bound = None
         if lower_bound:
             bound = _lower_bound(spec, budget, objective, w, solver,
-                                 _bound_time_limit(time.perf_counter() - start, time_limit), mu)
+                                 _bound_time_limit(time.perf_counter() - start, time_limit), mu, fitted)
         result = risk_design_at(spec, w, given, objective=objective, starts=tuple(starts), kkt_residual=kkt,
                                 bound=bound)
     return _with_status(result, own_variance, kkt, best_message, mu, start)

@@ -247,17 +247,9 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
     (True, 1.0)
     """
     spec, unit = model.spec, model.unit
-    room_above = model.budget - spec.min_budget
-    spent = float(w0.sum()) + spec.fixed_sum >= model.budget * (1 - 1e-9)
-    scaled = bool(np.all(np.isinf(spec.upper))) and room_above > 0 and spent and float((w0 - spec.lower).sum()) > 0
+    scaled, x = start_variable(model, w0)
     ps0 = model.spectrum(w0)
     best = (w0.copy(), ps0, model.value(ps0))
-    if scaled:
-        a0 = w0 - spec.lower
-        a0 = np.log(np.maximum(a0, 1e-12 * float(a0.max())) / float(a0.max()))
-        x = a0
-    else:
-        x = w0 / unit
     nu, rho = 0.0, 10.0
     message = "smooth descent: all stages done"
     t_last = temperatures[-1]
@@ -288,6 +280,22 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
                 break
     p = model.soft_weights(best[1], best[2], t_last)
     return SmoothPoint(best[0], best[1], best[2], p, model.evaluations, message)
+
+
+def start_variable(model: SmoothModel, w0: np.ndarray) -> tuple[bool, np.ndarray]:
+    """Whether the budget is kept exact by the parametrisation (``scaled``), and the variable ``x`` of ``w0``.
+
+    Scaled (``w = lower + R a / sum(a)``, ``a = exp(x)``) without finite upper bounds when ``w0``
+    spends the budget; else ``x = w0 / W`` and the budget enters the augmented Lagrangian.
+    """
+    spec = model.spec
+    room_above = model.budget - spec.min_budget
+    spent = float(w0.sum()) + spec.fixed_sum >= model.budget * (1 - 1e-9)
+    scaled = bool(np.all(np.isinf(spec.upper))) and room_above > 0 and spent and float((w0 - spec.lower).sum()) > 0
+    if not scaled:
+        return False, w0 / model.unit
+    a0 = w0 - spec.lower
+    return True, np.log(np.maximum(a0, 1e-12 * float(a0.max())) / float(a0.max()))
 
 
 def _bounds(spec: DesignSpec, model: SmoothModel, scaled: bool) -> list | None:

@@ -27,7 +27,7 @@ from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import SolverFailedError
 from risk_core._validation import duration_text
 
-__all__ = ["FINISH_KKT", "LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
+__all__ = ["FINISH_KKT", "LARGE_N", "adjacent_pairs_linked", "lambda2_start_useful", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
            "finish_iterations", "finish_temperatures", "finish_tolerance", "finishers", "risk_notice", "skip_ratio",
            "start_points",
            "warmup_iterations"]
@@ -95,17 +95,43 @@ def exact_refinement(spec: DesignSpec) -> bool:
     return float(spec.n) ** 3 * spec.m <= EXACT_REFINE_MAX
 
 
+def adjacent_pairs_linked(spec: DesignSpec) -> bool:
+    """Whether every adjacent pair ``(j-1, j)`` is a free candidate edge (or a fixed edge of positive weight)."""
+    both = np.vstack([spec.edges, spec.fixed_edges[spec.fixed_weights > 0]]) if spec.fixed_edges.size else spec.edges
+    low = np.minimum(both[:, 0], both[:, 1])
+    linked = np.zeros(spec.n - 1, dtype=bool)
+    linked[low[np.abs(both[:, 0] - both[:, 1]) == 1]] = True
+    return bool(linked.all())
+
+
+def lambda2_start_useful(spec: DesignSpec) -> bool:
+    """Whether the ``lambda_2``-max start is computed: always up to LARGE_N vehicles; above, only where some
+    adjacent pair is not a candidate edge (:func:`adjacent_pairs_linked`).
+
+    Its SDP costs as much as a hundred steps there (band:1000:5: 18 s), and where every adjacent pair
+    can be linked the risk-minimal design spends on the adjacent links while the ``lambda_2``-max design
+    spends on the long ones (docs/theory/riskmin_engine.rst): band:1000:5 at budget 10000 has
+    ``sigma = 63`` at the ``lambda_2`` start against 0.19 at the uniform one. Where adjacent vehicles are not
+    all linked the uniform start is poor and the ``lambda_2`` start can win (geometric:500:8:1).
+    """
+    return spec.n <= LARGE_N or not adjacent_pairs_linked(spec)
+
+
 def start_points(spec: DesignSpec, budget: float, *, solver: str | None, progress: bool | None, seed: int,
                  random_starts: int, initial_weights: Sequence[np.ndarray]) -> list[tuple[str, np.ndarray | None, str]]:
     """``(name, feasible free weights or None, note)`` of every start, in order."""
     from netdesign.design.lambda2.designer import Designer
 
     points: list[tuple[str, np.ndarray | None, str]] = []
-    try:
-        lam2 = Designer(spec, solver=solver, progress=False if progress is None else progress).maximize(budget)
-        points.append(("lambda2", into_ceiling(spec, lam2.weights, budget), ""))
-    except SolverFailedError as exc:
-        points.append(("lambda2", None, f"lambda_2 SDP failed: {exc}"))
+    if not lambda2_start_useful(spec):
+        points.append(("lambda2", None, f"skipped above {LARGE_N} vehicles: every adjacent pair is a candidate "
+                                        "edge, where the lambda_2-max start never wins"))
+    else:
+        try:
+            lam2 = Designer(spec, solver=solver, progress=False if progress is None else progress).maximize(budget)
+            points.append(("lambda2", into_ceiling(spec, lam2.weights, budget), ""))
+        except SolverFailedError as exc:
+            points.append(("lambda2", None, f"lambda_2 SDP failed: {exc}"))
     points.append(("uniform", uniform_weights(spec, budget), ""))
     rng = np.random.default_rng(seed)
     points += [(f"random-{i}", random_weights(spec, budget, rng), "") for i in range(random_starts)]
