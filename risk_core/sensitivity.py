@@ -24,6 +24,7 @@ formula collapses to one congruence: with ``S = P diag(p) P^T`` (modes x modes) 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,8 @@ NEAR_EQUAL_RTOL = 1e-6
 #: Relative truncation of the spectrum of ``Gamma`` in :meth:`PairSpectrum.jacobian` (the dropped part changes a
 #: gradient entry by at most ``c1 rtol max|s| |P_j o u_e|^2``).
 LOW_RANK_RTOL = 1e-14
+#: Columns of the randomised range finder of :meth:`PairSpectrum.low_rank_divided`.
+_SKETCH = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -224,6 +227,10 @@ class PairSpectrum:
     def low_rank_divided(self, rtol: float = LOW_RANK_RTOL) -> tuple[np.ndarray, np.ndarray]:
         """``(s, G)`` with ``Gamma ~ G diag(s) G^T``: the eigenpairs of ``Gamma`` with ``|s| > rtol max|s|``.
 
+        A randomised range finder (``_SKETCH`` seeded Gaussian columns, ``O(n^2)``) whose residual
+        ``||Gamma - G diag(s) G^T||_F`` is checked exactly; where it is above ``rtol max|s| sqrt(n)``
+        (a rank above the sketch) the dense eigendecomposition of ``Gamma`` is taken instead.
+
         Returns
         -------
         s : ndarray, shape (r,)
@@ -231,7 +238,16 @@ class PairSpectrum:
         """
         if not self.finite:
             raise InvalidParameterError("low_rank_divided needs a finite spectrum (stable and connected)")
-        s, g = scipy.linalg.eigh(self.divided, driver="evr")
+        gamma = self.divided
+        size = gamma.shape[0]
+        if size > 4 * _SKETCH:
+            basis, _ = np.linalg.qr(gamma @ np.random.default_rng(0).standard_normal((size, _SKETCH)))
+            s, u = np.linalg.eigh(basis.T @ gamma @ basis)
+            keep = np.abs(s) > rtol * float(np.abs(s).max(initial=0.0))
+            s, g = s[keep], basis @ u[:, keep]
+            if np.linalg.norm(gamma - (g * s) @ g.T) <= rtol * float(np.abs(s).max(initial=0.0)) * math.sqrt(size):
+                return s, g
+        s, g = scipy.linalg.eigh(gamma, driver="evr")
         keep = np.abs(s) > rtol * float(np.abs(s).max(initial=0.0))
         return s[keep], g[:, keep]
 

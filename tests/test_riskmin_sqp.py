@@ -109,3 +109,27 @@ def test_lambda2_start_is_skipped_only_where_every_adjacent_pair_is_linked():
     points = start_points(spec, 2000.0, solver=None, progress=False, seed=0, random_starts=1, initial_weights=())
     assert points[0][0] == "lambda2" and points[0][1] is None and "skipped" in points[0][2]
     assert [name for name, _, _ in points] == ["lambda2", "uniform", "random-0"]
+
+
+def test_compact_inverse_hessian_against_the_bfgs_recursion():
+    # InverseHessian (compact form) against the dense BFGS inverse update H+ = (I - r s y^T) H (I - r y s^T) + r s s^T
+    # started from gam I (gam of the newest pair, as L-BFGS does), memory 4 of 6 pairs: H g and J H J^T
+    rng = np.random.default_rng(5)
+    m, k = 15, 4
+    a = rng.standard_normal((m, m))
+    hess_true = a @ a.T + m * np.eye(m)
+    pairs = [(s, hess_true @ s) for s in rng.standard_normal((6, m))]
+    h = minimax_sqp.InverseHessian(memory=4, first=1.0)
+    for s, y in pairs:
+        h.update(s, y)
+    kept = pairs[-4:]
+    gam = float(kept[-1][0] @ kept[-1][1]) / float(kept[-1][1] @ kept[-1][1])
+    dense = gam * np.eye(m)
+    for s, y in kept:
+        r = 1.0 / float(y @ s)
+        dense = (np.eye(m) - r * np.outer(s, y)) @ dense @ (np.eye(m) - r * np.outer(y, s)) + r * np.outer(s, s)
+    g = rng.standard_normal(m)
+    np.testing.assert_allclose(h.apply(g), dense @ g, rtol=1e-10, atol=1e-12)
+    jac = rng.standard_normal((k, m))
+    np.testing.assert_allclose(h.k_matrix(jac, jac @ jac.T), jac @ dense @ jac.T, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(h.apply(kept[-1][1]), kept[-1][0], rtol=1e-10)  # the secant condition

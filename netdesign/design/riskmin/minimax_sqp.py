@@ -29,12 +29,13 @@ import time
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.blas
 
 from netdesign.design.riskmin import smooth
 from netdesign.design.riskmin.kkt import kkt_residual_weighted
 from risk_core.sensitivity import PairSpectrum
 
-__all__ = ["SQP_ITER", "SQP_KKT", "applies", "polish"]
+__all__ = ["SQP_ITER", "SQP_KKT", "InverseHessian", "applies", "dual_step", "polish"]
 
 #: SQP steps at most (each one eigendecomposition and one low-rank Jacobian, plus any halvings).
 SQP_ITER = 40
@@ -59,27 +60,73 @@ def applies(model: smooth.SmoothModel, w: np.ndarray, ps: PairSpectrum) -> bool:
             and float(ps.eigenvalues[-1]) <= _CEILING_MARGIN * model.spec.ceiling)
 
 
-def _two_loop(s_list: list[np.ndarray], y_list: list[np.ndarray], g: np.ndarray, first: float) -> np.ndarray:
-    """``H^{-1} g`` for the L-BFGS inverse Hessian of the pairs ``(s, y)``; ``g`` of shape (m, k)."""
-    if not s_list:
-        return first * g
-    q = g.copy()
-    saved = []
-    for s, y in zip(reversed(s_list), reversed(y_list)):
-        rho = 1.0 / float(y @ s)
-        a = rho * (s @ q)
-        q -= np.outer(y, a)
-        saved.append((rho, a, s, y))
-    r = (float(s_list[-1] @ y_list[-1]) / float(y_list[-1] @ y_list[-1])) * q
-    for rho, a, s, y in reversed(saved):
-        r += np.outer(s, a - rho * (y @ r))
-    return r
+class InverseHessian:
+    """Limited-memory BFGS inverse Hessian in compact form (Byrd, Nocedal and Schnabel 1994):
+
+    ``H = g I + [S gY] [[R^-T (D + g Y^T Y) R^-1, -R^-T], [-R^-1, 0]] [S gY]^T`` with ``R`` the upper
+    triangle of ``S^T Y``, ``D`` its diagonal and ``g = s^T y / y^T y`` of the newest pair; ``first I``
+    before any pair. So ``J H J^T`` needs only ``J J^T``, ``J S`` and ``J Y`` (never an ``m x k`` product).
+
+    Examples
+    --------
+    >>> h = InverseHessian(memory=5, first=0.5)
+    >>> h.apply(np.array([2.0, 4.0])).tolist()
+    [1.0, 2.0]
+    >>> h.update(np.array([1.0, 0.0]), np.array([2.0, 0.0]))
+    >>> h.apply(np.array([2.0, 0.0])).tolist()  # the secant condition H y = s
+    [1.0, 0.0]
+    """
+
+    def __init__(self, memory: int, first: float) -> None:
+        self.memory, self.first = memory, first
+        self.s: list[np.ndarray] = []
+        self.y: list[np.ndarray] = []
+
+    def update(self, s: np.ndarray, y: np.ndarray) -> None:
+        """Add the pair ``(s, y)`` if ``s^T y > 0`` (else the curvature is skipped)."""
+        if float(s @ y) > 1e-12 * float(np.linalg.norm(s) * np.linalg.norm(y)):
+            self.s, self.y = (self.s + [s])[-self.memory:], (self.y + [y])[-self.memory:]
+
+    def reset(self) -> None:
+        self.s, self.y = [], []
+
+    def _parts(self) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        s_mat, y_mat = np.column_stack(self.s), np.column_stack(self.y)
+        sy = s_mat.T @ y_mat
+        gam = float(self.s[-1] @ self.y[-1]) / float(self.y[-1] @ self.y[-1])
+        r_inv = scipy.linalg.solve_triangular(np.triu(sy), np.eye(sy.shape[0]))
+        a = r_inv.T @ (np.diag(np.diag(sy)) + gam * (y_mat.T @ y_mat)) @ r_inv
+        return gam, s_mat, y_mat, r_inv, a
+
+    def _middle(self, gam: float, r_inv: np.ndarray, a: np.ndarray, sg: np.ndarray, yg: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Coefficients on ``S`` and on ``Y`` of ``H g - gam g`` from ``S^T g`` and ``Y^T g``."""
+        return a @ sg - gam * (r_inv.T @ yg), -gam * (r_inv @ sg)
+
+    def apply(self, g: np.ndarray) -> np.ndarray:
+        """``H g`` for a vector ``g``."""
+        if not self.s:
+            return self.first * g
+        gam, s_mat, y_mat, r_inv, a = self._parts()
+        cs, cy = self._middle(gam, r_inv, a, s_mat.T @ g, y_mat.T @ g)
+        return gam * g + s_mat @ cs + y_mat @ cy
+
+    def k_matrix(self, jac: np.ndarray, jjt: np.ndarray) -> np.ndarray:
+        """``J H J^T`` from ``J`` (k, m) and ``J J^T``."""
+        if not self.s:
+            return self.first * jjt
+        gam, s_mat, y_mat, r_inv, a = self._parts()
+        js, jy = jac @ s_mat, jac @ y_mat  # (k, l)
+        cs, cy = self._middle(gam, r_inv, a, js.T, jy.T)
+        k_mat = gam * jjt + js @ cs + jy @ cy
+        return 0.5 * (k_mat + k_mat.T)
 
 
 def dual_step(k_mat: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, float]:
     """Multipliers ``p`` (simplex) and level ``t`` of ``min t + 1/2 d^T H d`` s.t. ``v + J d <= t``.
 
-    ``k_mat = J H^{-1} J^T`` (k, k); the step is ``d = -H^{-1} J^T p``. Active set on ``[K 1; 1^T 0] [p; t] = [v; 1]``, starting from the pairs
+    ``k_mat = J H^{-1} J^T`` (k, k); the step is ``d = -H^{-1} J^T p``. Active set on
+    ``[K 1; 1^T 0] [p; t] = [v; 1]``, starting from the pairs
     within ``_WORKING`` of the maximum: pairs with negative ``p`` leave, pairs whose linearised
     constraint the step violates enter (at most 30 rounds).
 
@@ -114,6 +161,12 @@ def dual_step(k_mat: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, float]:
             break
         work = np.union1d(work, out)
     return p / max(float(p.sum()), 1e-300), t
+
+
+def _gram(jac: np.ndarray) -> np.ndarray:
+    """``J J^T`` by a symmetric rank-k update."""
+    half = scipy.linalg.blas.dsyrk(1.0, jac)
+    return np.triu(half) + np.triu(half, 1).T
 
 
 class _Problem:
@@ -163,34 +216,29 @@ def polish(model: smooth.SmoothModel, w0: np.ndarray, deadline: float, *, max_it
     x = np.log(np.maximum(w0 - spec.lower, 1e-300))
     w, jac = w0, prob.jacobian(w0, ps)
     p = model.soft_weights(ps, model.value(ps), 1e4)
-    s_list: list[np.ndarray] = []
-    y_list: list[np.ndarray] = []
+    hess = InverseHessian(_MEMORY, _FIRST_STEP / max(float(np.abs(jac).max()), 1e-300))
     failures, message = 0, f"SQP polish: {max_iter} steps"
     for it in range(max_iter):
         if time.perf_counter() > deadline:
             message = "time limit"
             break
         v = ps.variance / prob.v0
-        first = _FIRST_STEP / max(float(np.abs(jac).max()), 1e-300)
-        hj = _two_loop(s_list, y_list, jac.T.copy(), first)
-        k_mat = jac @ hj
+        k_mat = hess.k_matrix(jac, _gram(jac))
         p_new, _ = dual_step(k_mat, v)
-        d = -(hj @ p_new)
+        d = -hess.apply(jac.T @ p_new)
         pred = float(v.max()) - float(np.max(v + jac @ d))
         step = _line_search(model, prob, x, d, float(v.max()), pred,
-                            lambda v_trial, d=d: -(hj @ dual_step(k_mat, v_trial - jac @ d)[0]))
+                            lambda v_trial, d=d: -hess.apply(jac.T @ dual_step(k_mat, v_trial - jac @ d)[0]))
         if step is None:
             failures += 1
-            s_list, y_list = [], []  # forget the curvature, retry from the first-step scaling
+            hess.reset()  # forget the curvature, retry from the first-step scaling
             if failures >= 2:
                 message = "SQP polish: no descent (line search failed twice)"
                 break
             continue
         s_vec, w_new, ps_new = step
         jac_new = prob.jacobian(w_new, ps_new)
-        y_vec = jac_new.T @ p_new - jac.T @ p_new
-        if float(s_vec @ y_vec) > 1e-12 * float(np.linalg.norm(s_vec) * np.linalg.norm(y_vec)):
-            s_list, y_list = (s_list + [s_vec])[-_MEMORY:], (y_list + [y_vec])[-_MEMORY:]
+        hess.update(s_vec, jac_new.T @ p_new - jac.T @ p_new)
         x, w, ps, jac, p = x + s_vec, w_new, ps_new, jac_new, p_new
         if kkt_residual_weighted(spec, "worst", w, ps, p, model.budget) <= tolerance:
             message = f"SQP polish: KKT residual at most {tolerance:.0e} after {it + 1} steps"
