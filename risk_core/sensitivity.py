@@ -43,6 +43,7 @@ __all__ = [
     "VarianceGradient",
     "divided_differences",
     "pair_spectrum",
+    "scaled_pair_spectrum",
     "variance_gradient",
 ]
 
@@ -217,12 +218,16 @@ class PairSpectrum:
         q = self.eigenvectors[:, 1:]
         pt = self.pair_coordinates[rows].T  # (modes, k): Q^T e_j
         u, v = edges[:, 0], edges[:, 1]
-        out = np.zeros((rows.size, edges.shape[0]))
+        out = np.zeros((edges.shape[0], rows.size))
         for r in range(s.size):
             d = (q * g[:, r]) @ pt  # (n, k): M_r e_j
-            a = d[u] - d[v]  # (m, k): b_e^T M_r e_j
-            out += s[r] * (a * a).T
-        return self.c1 * out
+            a = d[u]
+            a -= d[v]  # (m, k): b_e^T M_r e_j
+            a *= a
+            a *= s[r]
+            out += a
+        out *= self.c1
+        return out.T
 
     def low_rank_divided(self, rtol: float = LOW_RANK_RTOL) -> tuple[np.ndarray, np.ndarray]:
         """``(s, G)`` with ``Gamma ~ G diag(s) G^T``: the eigenpairs of ``Gamma`` with ``|s| > rtol max|s|``.
@@ -309,6 +314,29 @@ def pair_spectrum(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: float 
     """
     edges, w, tau, beta, g = _checked(edges, weights, tau, beta, g)
     lam, q = scipy.linalg.eigh(_laplacian(n, edges, w, extra_laplacian), driver="evd")
+    return _spectrum_of(lam, q, tau, beta, g)
+
+
+def scaled_pair_spectrum(ps: PairSpectrum, alpha: float, *, tau: float = 0.01, beta: float = 1 / 3,
+                         g: float = 1.0) -> PairSpectrum:
+    """The pair spectrum of ``alpha L`` from that of ``L`` (same eigenvectors): no eigendecomposition.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> edges, w = np.array([[0, 1], [1, 2], [0, 2]]), np.array([1.0, 2.0, 0.5])
+    >>> a, b = scaled_pair_spectrum(pair_spectrum(3, edges, w), 0.5), pair_spectrum(3, edges, 0.5 * w)
+    >>> bool(np.allclose(a.variance, b.variance, rtol=1e-12, atol=0))
+    True
+    """
+    if not alpha > 0:
+        raise InvalidParameterError(f"alpha must be > 0, got {alpha!r}")
+    tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
+    return _spectrum_of(alpha * ps.eigenvalues, ps.eigenvectors, tau, beta, g)
+
+
+def _spectrum_of(lam: np.ndarray, q: np.ndarray, tau: float, beta: float, g: float) -> PairSpectrum:
+    n = lam.size
     c1 = variance_constant(tau=tau, g=g)
     infinite = PairSpectrum(lam, q, np.full(n - 1, np.inf), False, None, None, c1)
     # The constant vector is always an eigenvector for 0; a connected graph has only one zero mode.

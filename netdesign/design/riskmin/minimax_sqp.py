@@ -182,9 +182,13 @@ class _Problem:
 
     def jacobian(self, w: np.ndarray, ps: PairSpectrum) -> np.ndarray:
         """``d v_j / d x`` (n-1, m): the chain rule ``dw_e / dx_f = delta_ef a_e - a_e a_f / R`` (``a = w - lower``)."""
-        jw = ps.jacobian(self.model.spec.edges) / self.v0
+        jac = ps.jacobian(self.model.spec.edges)
+        jac /= self.v0
         a = w - self.model.spec.lower
-        return jw * a - np.outer(jw @ a, a) / self.room
+        row = jac @ a
+        jac *= a
+        jac -= np.outer(row, a / self.room)
+        return jac
 
 
 def polish(model: smooth.SmoothModel, w0: np.ndarray, deadline: float, *, max_iter: int = SQP_ITER,

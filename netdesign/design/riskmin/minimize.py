@@ -204,18 +204,20 @@ def _finish(model: smooth.SmoothModel, pt: smooth.SmoothPoint, deadline: float) 
     """Descend a warmed-up start to the end: the SQP polish where it applies (after a cool stage above LARGE_N
     vehicles), else (or where the polish stops short of KKT_TOL) the smooth stages of rising temperature."""
     spec = model.spec
-    if not exact_refinement(spec) and minimax_sqp.applies(model, pt.w, pt.ps):
-        if spec.n > LARGE_N:  # the coolest stage moves the whole design (docs/theory/riskmin_engine.rst)
-            pt = smooth.descend(model, pt.w, deadline, temperatures=smooth.TEMPERATURES[:1],
-                                inner_iter=finish_iterations(spec))
+    large = not exact_refinement(spec)  # (small problems: the exact SLP follows)
+    if large and spec.n > LARGE_N:  # the coolest stage moves the whole design (docs/theory/riskmin_engine.rst)
+        pt = smooth.descend(model, pt.w, deadline, temperatures=smooth.TEMPERATURES[:1],
+                            inner_iter=finish_iterations(spec))
+    if large and minimax_sqp.applies(model, pt.w, pt.ps):
         polished = minimax_sqp.polish(model, pt.w, deadline)
         kkt = kkt_residual_weighted(spec, model.objective, polished.w, polished.ps, polished.pair_weights,
                                     model.budget)
         if kkt <= KKT_TOL or time.perf_counter() > deadline:
             return polished
         pt = polished
-    return smooth.descend(model, pt.w, deadline, temperatures=finish_temperatures(spec),
-                          inner_iter=finish_iterations(spec), tolerance=finish_tolerance(spec))
+    temperatures = finish_temperatures(spec)[1:] if large and spec.n > LARGE_N else finish_temperatures(spec)
+    return smooth.descend(model, pt.w, deadline, temperatures=temperatures, inner_iter=finish_iterations(spec),
+                          tolerance=finish_tolerance(spec))
 
 
 def _warm_up(model: smooth.SmoothModel, points: list, deadline: float, show: bool

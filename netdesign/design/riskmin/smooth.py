@@ -37,7 +37,7 @@ from netdesign.design.riskmin.kkt import kkt_residual_weighted
 from netdesign.design.riskmin.result import RiskObjective
 from netdesign.design.riskmin.uniform import into_ceiling
 from netdesign.design.spec import DesignSpec
-from risk_core.sensitivity import PairSpectrum, pair_spectrum
+from risk_core.sensitivity import PairSpectrum, pair_spectrum, scaled_pair_spectrum
 
 __all__ = ["INNER_ITER", "TEMPERATURES", "SmoothModel", "SmoothPoint", "descend", "minimize_weighted"]
 
@@ -83,6 +83,13 @@ class SmoothModel:
         self.evaluations += 1
         return pair_spectrum(self.spec.n, self.spec.edges, np.maximum(w, 0.0), extra_laplacian=self.fixed_lap,
                              **self._kw)
+
+    def scaled(self, ps: PairSpectrum, w_scaled: np.ndarray, alpha: float) -> PairSpectrum:
+        """The spectrum at ``w_scaled = lower + alpha (w - lower)`` from ``ps`` at ``w``: ``L`` scales by ``alpha``
+        when nothing is fixed and the lower bounds are 0 (no eigendecomposition), else a fresh one."""
+        if self.fixed_lap.any() or bool(np.any(self.spec.lower > 0)) or not ps.finite:
+            return self.spectrum(w_scaled)
+        return scaled_pair_spectrum(ps, alpha, **self._kw)
 
     def value(self, ps: PairSpectrum) -> float:
         """The exact objective in variance units: ``max_j sigma_j^2`` or ``sum_j sigma_j^2``."""
@@ -133,8 +140,9 @@ class _Lagrangian:
             ps_w = self.model.spectrum(w)
             top = float(ps_w.eigenvalues[-1])
             if top > spec.ceiling:
-                wt = spec.lower + spec.ceiling * (1 - 1e-12) / top * (w - spec.lower)
-                self.last = (x.tobytes(), ps_w, wt, self.model.spectrum(wt))
+                alpha = spec.ceiling * (1 - 1e-12) / top
+                wt = spec.lower + alpha * (w - spec.lower)
+                self.last = (x.tobytes(), ps_w, wt, self.model.scaled(ps_w, wt, alpha))
             else:
                 self.last = (x.tobytes(), ps_w, w, ps_w)
         return self.last[1:]
@@ -222,7 +230,8 @@ def lbfgsb(fun: Callable[[np.ndarray], tuple[float, np.ndarray]], x0: np.ndarray
 
 
 def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures: tuple[float, ...] = TEMPERATURES,
-            inner_iter: int = INNER_ITER, rounds: int = _AL_ROUNDS, tolerance: float | None = None) -> SmoothPoint:
+            inner_iter: int = INNER_ITER, rounds: int = _AL_ROUNDS, tolerance: float | None = None,
+            spend: bool = False) -> SmoothPoint:
     """Descend from the feasible ``w0``: log-sum-exp stages, each an augmented Lagrangian of L-BFGS-B runs.
 
     Without finite upper bounds the budget is kept exact by the parametrisation
@@ -230,6 +239,12 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
     does not bind (spending it all would raise the objective) the weights are free and the
     budget joins the augmented Lagrangian. Returns the best exactly feasible point seen
     (never worse than ``w0``).
+
+    ``spend``: start in the budget-exact parametrisation even where ``w0`` leaves budget unspent
+    (:func:`start_variable`; a start scaled down into the ceiling) instead of the augmented Lagrangian
+    of the budget. Where spending the budget raises the objective the descent still switches to the
+    augmented Lagrangian after the first run. (Not the engine's default: from the ``lambda_2`` start of
+    geometric:500:8:1, on the ceiling, the continuation's line searches took 7 evaluations a step.)
 
     ``tolerance``: stop after the first stage whose best point has a relative KKT residual
     (:func:`netdesign.design.riskmin.kkt.kkt_residual_weighted`, with that stage's soft-max
@@ -247,7 +262,7 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
     (True, 1.0)
     """
     spec, unit = model.spec, model.unit
-    scaled, x = start_variable(model, w0)
+    scaled, x = start_variable(model, w0, spend=spend)
     ps0 = model.spectrum(w0)
     best = (w0.copy(), ps0, model.value(ps0))
     nu, rho = 0.0, 10.0
@@ -282,15 +297,17 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
     return SmoothPoint(best[0], best[1], best[2], p, model.evaluations, message)
 
 
-def start_variable(model: SmoothModel, w0: np.ndarray) -> tuple[bool, np.ndarray]:
+def start_variable(model: SmoothModel, w0: np.ndarray, *, spend: bool = False) -> tuple[bool, np.ndarray]:
     """Whether the budget is kept exact by the parametrisation (``scaled``), and the variable ``x`` of ``w0``.
 
     Scaled (``w = lower + R a / sum(a)``, ``a = exp(x)``) without finite upper bounds when ``w0``
-    spends the budget; else ``x = w0 / W`` and the budget enters the augmented Lagrangian.
+    spends the budget (or always, with ``spend``: ``x`` is then that of ``w0`` scaled above its lower
+    bounds to spend it, which the continuation maps back onto the ceiling if it crosses it); else
+    ``x = w0 / W`` and the budget enters the augmented Lagrangian.
     """
     spec = model.spec
     room_above = model.budget - spec.min_budget
-    spent = float(w0.sum()) + spec.fixed_sum >= model.budget * (1 - 1e-9)
+    spent = spend or float(w0.sum()) + spec.fixed_sum >= model.budget * (1 - 1e-9)
     scaled = bool(np.all(np.isinf(spec.upper))) and room_above > 0 and spent and float((w0 - spec.lower).sum()) > 0
     if not scaled:
         return False, w0 / model.unit

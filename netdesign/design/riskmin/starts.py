@@ -152,14 +152,31 @@ _EVAL_PER_N = 7.5e-5
 _EVALS_PER_STEP = 1.15
 
 
+#: SQP polish steps: ``4 + n / 28`` up to SQP_ITER (measured: band:100:5 4-9, band:300:5 12, band:1000:5 40), each
+#: about this many evaluations (one or two line-search evaluations, the low-rank Jacobian, ``J J^T`` and the dual).
+_SQP_STEPS_PER_N = 1 / 28
+_EVALS_PER_SQP_STEP = 3.0
+
+
+def _polished(spec: DesignSpec) -> bool:
+    """Whether the finish is the SQP polish (:mod:`.minimax_sqp`): large problems without finite upper bounds."""
+    return not exact_refinement(spec) and bool(np.all(np.isinf(spec.upper)))
+
+
 def _evaluations(spec: DesignSpec, random_starts: int) -> float:
-    """Evaluations of the starts and the finish (above LARGE_N: the far starts are not warmed up, and the
-    finish runs its stages until the KKT stop: all 6 are counted, as measured on band:1000:5)."""
-    starts = random_starts + 2
+    """Evaluations of the starts and the finish (above LARGE_N the far starts are not warmed up). With the SQP
+    polish: one cool stage above LARGE_N vehicles, then the polish's steps; else the smoothed stages until the
+    KKT stop (all of them counted)."""
+    from netdesign.design.riskmin.minimax_sqp import SQP_ITER
+
+    starts = random_starts + (2 if lambda2_start_useful(spec) else 1)
     warmed = starts if spec.n <= LARGE_N else 1
     warm = starts + warmed * (warmup_iterations(spec) * _EVALS_PER_STEP + 1)
-    stages = len(finish_temperatures(spec))
-    return warm + finishers(spec) * stages * (finish_iterations(spec) * _EVALS_PER_STEP + 2)
+    step = finish_iterations(spec) * _EVALS_PER_STEP + 2
+    if _polished(spec):
+        sqp = min(SQP_ITER, 4 + _SQP_STEPS_PER_N * spec.n) * _EVALS_PER_SQP_STEP
+        return warm + finishers(spec) * (sqp + (step if spec.n > LARGE_N else 0.0))
+    return warm + finishers(spec) * len(finish_temperatures(spec)) * step
 
 
 def _bound_seconds(spec: DesignSpec, per_eval: float) -> float:
@@ -172,13 +189,16 @@ def _bound_seconds(spec: DesignSpec, per_eval: float) -> float:
     if n <= RELAX_MAX_N:
         return 2.0 + 1.6e-8 * n**3 * spec.m
     dual = 0.0 if exact_refinement(spec) else 40 * _EVALS_PER_STEP * per_eval
-    fit = 2e-12 * n**3 * spec.m if spec.n > LARGE_N else 0.0
+    # above LARGE_N the multipliers' fit runs only where the engine's own miss FINISH_KKT (not after the polish)
+    fit = 2e-12 * n**3 * spec.m if spec.n > LARGE_N and not _polished(spec) else 0.0
     return 2.0 + 1.5e-8 * n**3 + dual + fit
 
 
 def _lambda2_seconds(spec: DesignSpec) -> float:
     """The ``lambda_2`` start: the designer's own estimate up to 1000 vehicles (its sparse programme's cliques;
     building it is slow beyond), else ``1 + 1e-8 n^3`` (measured: band:2000:5 42 s)."""
+    if not lambda2_start_useful(spec):
+        return 0.0
     if spec.n > 1000:
         return 1.0 + 1e-8 * float(spec.n) ** 3
     from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
