@@ -40,7 +40,7 @@ __all__ = ["SQP_ITER", "SQP_KKT", "InverseHessian", "applies", "dual_step", "pol
 #: SQP steps at most (each one eigendecomposition and one low-rank Jacobian, plus any halvings).
 SQP_ITER = 40
 #: The polish stops at this relative KKT residual (with the step's multipliers, at the accepted point).
-SQP_KKT = 2e-5
+SQP_KKT = 5e-5
 #: L-BFGS memory of the Lagrangian's Hessian.
 _MEMORY = 20
 #: The first step (no curvature yet) moves ``x`` by about this much (a relative change of the weights).

@@ -20,7 +20,11 @@ parametrisation or in an augmented Lagrangian with the ceiling), ``O(n^3)`` per 
 eigendecomposition and one gradient of a weighted sum of pair variances. From every start
 (:mod:`netdesign.design.riskmin.starts`) a short warm-up; the best are descended to the end.
 On small problems (``n^3 m <= 2e8``) the exact SLP/SQP of :mod:`netdesign.design.riskmin.slp`
-then refines the point with the full Jacobian (it only ever descends). ``method="slp"`` is the
+then refines the point with the full Jacobian (it only ever descends). On larger ones the
+finish is the SQP polish of :mod:`netdesign.design.riskmin.minimax_sqp` (exact linearised pairs
+from the ``O(r n^3)`` low-rank Jacobian, a limited-memory Hessian of the Lagrangian) after one cool
+smoothed stage, where the budget is exact by the parametrisation and the ceiling is not near;
+elsewhere the smoothed stages of rising temperature. ``method="slp"`` is the
 method of netdesign before issue 14 (SLP/SQP with the ``O(n^3 m)`` Jacobian at every step from
 every start), kept as the benchmark baseline. Every start only descends, so the result is
 never worse than the ``lambda_2`` and uniform designs. The numerics run with one BLAS thread
