@@ -146,15 +146,15 @@ def start_points(spec: DesignSpec, budget: float, *, solver: str | None, progres
 
 #: Seconds of one evaluation (eigendecomposition + weighted gradient) per n^3 and the per-mode cost of the delay
 #: integral, one BLAS thread on the 2 shared cores when quiet (fitted on benchmarks/bench_riskmin.py).
-_EVAL_PER_N3 = 6e-10
+_EVAL_PER_N3 = 4e-10
 _EVAL_PER_N = 7.5e-5
 #: Evaluations per L-BFGS-B step (line searches), and per start outside them.
 _EVALS_PER_STEP = 1.15
 
 
-#: SQP polish steps: ``4 + n / 28`` up to SQP_ITER (measured: band:100:5 4-9, band:300:5 12, band:1000:5 40), each
+#: SQP polish steps: ``4 + n / 38`` up to SQP_ITER (measured: band:100:5 4-9, band:300:5 12, band:1000:5 30), each
 #: about this many evaluations (one or two line-search evaluations, the low-rank Jacobian, ``J J^T`` and the dual).
-_SQP_STEPS_PER_N = 1 / 28
+_SQP_STEPS_PER_N = 1 / 38
 _EVALS_PER_SQP_STEP = 3.0
 
 
@@ -213,7 +213,7 @@ def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bou
 
     Counts what the method does (module notes): every start's warm-up, the finish of the
     best, the exact refinement of small problems, the ``lambda_2`` start and the lower bound; one
-    evaluation costs ``~6e-10 n^3 + 7.5e-5 n`` seconds (fitted on ``benchmarks/bench_riskmin.py``).
+    evaluation costs ``~4e-10 n^3 + 7.5e-5 n`` seconds (fitted on ``benchmarks/bench_riskmin.py``).
 
     Examples
     --------
