@@ -25,6 +25,7 @@ Every reported sigma is re-evaluated exactly; the polish only moves the point.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -48,6 +49,8 @@ _FIRST_STEP = 0.1
 #: The polish does not run when ``lambda_n`` is above this fraction of the ceiling.
 _CEILING_MARGIN = 0.95
 _ARMIJO = 1e-4
+#: Steps after which a polish still above a finished start's value is abandoned.
+_RIVAL_STEPS = 8
 #: The dual's first working set: the pairs with ``v_j >= (1 - _WORKING) max v``.
 _WORKING = 0.05
 _MIN_STEP = 1.0 / 64
@@ -192,12 +195,14 @@ class _Problem:
 
 
 def polish(model: smooth.SmoothModel, w0: np.ndarray, deadline: float, *, max_iter: int = SQP_ITER,
-           tolerance: float = SQP_KKT) -> smooth.SmoothPoint:
+           tolerance: float = SQP_KKT, rival: float = math.inf) -> smooth.SmoothPoint:
     """SQP steps of the worst-pair problem from the feasible ``w0`` (module notes); never worse than ``w0``.
 
     Stops at the first accepted point whose relative KKT residual
     (:func:`netdesign.design.riskmin.kkt.kkt_residual_weighted` with the step's multipliers) is at
-    most ``tolerance``, when a step fails its line search twice, at ``max_iter`` steps or at ``deadline``.
+    most ``tolerance``, when a step fails its line search twice, at ``max_iter`` steps or at ``deadline``,
+    and after ``_RIVAL_STEPS`` steps whose point is still above ``rival`` (the value, in variance units,
+    of a start already finished: the second finisher of band:100:5 took 40 steps to end 0.7 % above it).
     Returns the point with the step's multipliers as its ``pair_weights``.
 
     Examples
@@ -246,6 +251,9 @@ def polish(model: smooth.SmoothModel, w0: np.ndarray, deadline: float, *, max_it
         x, w, ps, jac, p = x + s_vec, w_new, ps_new, jac_new, p_new
         if kkt_residual_weighted(spec, "worst", w, ps, p, model.budget) <= tolerance:
             message = f"SQP polish: KKT residual at most {tolerance:.0e} after {it + 1} steps"
+            break
+        if it + 1 >= _RIVAL_STEPS and model.value(ps) > rival:
+            message = f"SQP polish: abandoned after {it + 1} steps above a finished start"
             break
     return smooth.SmoothPoint(w, ps, model.value(ps), p, model.evaluations, message)
 

@@ -191,7 +191,7 @@ def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, po
             t0, before = time.perf_counter(), model.evaluations
             note = f"warm-up only ({keep} starts were better after the warm-up)"
             if rank < keep:
-                pt = _finish(model, pt, deadline)
+                pt = _finish(model, pt, deadline, math.inf if best is None else best.value)
                 note = pt.message
                 bar.update()
             value = math.sqrt(pt.value) if objective == "worst" else pt.value
@@ -204,19 +204,20 @@ def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, po
     return starts, best
 
 
-def _finish(model: smooth.SmoothModel, pt: smooth.SmoothPoint, deadline: float) -> smooth.SmoothPoint:
+def _finish(model: smooth.SmoothModel, pt: smooth.SmoothPoint, deadline: float, best: float) -> smooth.SmoothPoint:
     """Descend a warmed-up start to the end: the SQP polish where it applies (after a cool stage above LARGE_N
-    vehicles), else (or where the polish stops short of KKT_TOL) the smooth stages of rising temperature."""
+    vehicles), else (or where the polish stops short of KKT_TOL at a point better than ``best``, the best
+    finished start's value) the smooth stages of rising temperature."""
     spec = model.spec
     large = not exact_refinement(spec)  # (small problems: the exact SLP follows)
     if large and spec.n > LARGE_N:  # the coolest stage moves the whole design (docs/theory/riskmin_engine.rst)
         pt = smooth.descend(model, pt.w, deadline, temperatures=smooth.TEMPERATURES[:1],
                             inner_iter=finish_iterations(spec))
     if large and minimax_sqp.applies(model, pt.w, pt.ps):
-        polished = minimax_sqp.polish(model, pt.w, deadline)
+        polished = minimax_sqp.polish(model, pt.w, deadline, rival=best)
         kkt = kkt_residual_weighted(spec, model.objective, polished.w, polished.ps, polished.pair_weights,
                                     model.budget)
-        if kkt <= KKT_TOL or time.perf_counter() > deadline:
+        if kkt <= KKT_TOL or polished.value > best or time.perf_counter() > deadline:
             return polished
         pt = polished
     temperatures = finish_temperatures(spec)[1:] if large and spec.n > LARGE_N else finish_temperatures(spec)

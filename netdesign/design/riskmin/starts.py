@@ -159,8 +159,11 @@ _EVALS_PER_SQP_STEP = 3.0
 
 
 def _polished(spec: DesignSpec) -> bool:
-    """Whether the finish is the SQP polish (:mod:`.minimax_sqp`): large problems without finite upper bounds."""
-    return not exact_refinement(spec) and bool(np.all(np.isinf(spec.upper)))
+    """Whether the finish is counted as the SQP polish (:mod:`.minimax_sqp`): large problems without finite upper
+    bounds, except above LARGE_N where the ``lambda_2`` start is computed: it wins there from the ceiling, with
+    budget unspent, and the smoothed stages finish (geometric:500:8:1)."""
+    return (not exact_refinement(spec) and bool(np.all(np.isinf(spec.upper)))
+            and not (spec.n > LARGE_N and lambda2_start_useful(spec)))
 
 
 def _evaluations(spec: DesignSpec, random_starts: int) -> float:
