@@ -27,7 +27,7 @@ from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import SolverFailedError
 from risk_core._validation import duration_text
 
-__all__ = ["FINISH_KKT", "LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
+__all__ = ["FINISH_KKT", "LARGE_N", "adjacent_pairs_linked", "lambda2_start_useful", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
            "finish_iterations", "finish_temperatures", "finish_tolerance", "finishers", "risk_notice", "skip_ratio",
            "start_points",
            "warmup_iterations"]
@@ -95,17 +95,43 @@ def exact_refinement(spec: DesignSpec) -> bool:
     return float(spec.n) ** 3 * spec.m <= EXACT_REFINE_MAX
 
 
+def adjacent_pairs_linked(spec: DesignSpec) -> bool:
+    """Whether every adjacent pair ``(j-1, j)`` is a free candidate edge (or a fixed edge of positive weight)."""
+    both = np.vstack([spec.edges, spec.fixed_edges[spec.fixed_weights > 0]]) if spec.fixed_edges.size else spec.edges
+    low = np.minimum(both[:, 0], both[:, 1])
+    linked = np.zeros(spec.n - 1, dtype=bool)
+    linked[low[np.abs(both[:, 0] - both[:, 1]) == 1]] = True
+    return bool(linked.all())
+
+
+def lambda2_start_useful(spec: DesignSpec) -> bool:
+    """Whether the ``lambda_2``-max start is computed: always up to LARGE_N vehicles; above, only where some
+    adjacent pair is not a candidate edge (:func:`adjacent_pairs_linked`).
+
+    Its SDP costs as much as a hundred steps there (band:1000:5: 18 s), and where every adjacent pair
+    can be linked the risk-minimal design spends on the adjacent links while the ``lambda_2``-max design
+    spends on the long ones (docs/theory/riskmin_engine.rst): band:1000:5 at budget 10000 has
+    ``sigma = 63`` at the ``lambda_2`` start against 0.19 at the uniform one. Where adjacent vehicles are not
+    all linked the uniform start is poor and the ``lambda_2`` start can win (geometric:500:8:1).
+    """
+    return spec.n <= LARGE_N or not adjacent_pairs_linked(spec)
+
+
 def start_points(spec: DesignSpec, budget: float, *, solver: str | None, progress: bool | None, seed: int,
                  random_starts: int, initial_weights: Sequence[np.ndarray]) -> list[tuple[str, np.ndarray | None, str]]:
     """``(name, feasible free weights or None, note)`` of every start, in order."""
     from netdesign.design.lambda2.designer import Designer
 
     points: list[tuple[str, np.ndarray | None, str]] = []
-    try:
-        lam2 = Designer(spec, solver=solver, progress=False if progress is None else progress).maximize(budget)
-        points.append(("lambda2", into_ceiling(spec, lam2.weights, budget), ""))
-    except SolverFailedError as exc:
-        points.append(("lambda2", None, f"lambda_2 SDP failed: {exc}"))
+    if not lambda2_start_useful(spec):
+        points.append(("lambda2", None, f"skipped above {LARGE_N} vehicles: every adjacent pair is a candidate "
+                                        "edge, where the lambda_2-max start never wins"))
+    else:
+        try:
+            lam2 = Designer(spec, solver=solver, progress=False if progress is None else progress).maximize(budget)
+            points.append(("lambda2", into_ceiling(spec, lam2.weights, budget), ""))
+        except SolverFailedError as exc:
+            points.append(("lambda2", None, f"lambda_2 SDP failed: {exc}"))
     points.append(("uniform", uniform_weights(spec, budget), ""))
     rng = np.random.default_rng(seed)
     points += [(f"random-{i}", random_weights(spec, budget, rng), "") for i in range(random_starts)]
@@ -120,20 +146,40 @@ def start_points(spec: DesignSpec, budget: float, *, solver: str | None, progres
 
 #: Seconds of one evaluation (eigendecomposition + weighted gradient) per n^3 and the per-mode cost of the delay
 #: integral, one BLAS thread on the 2 shared cores when quiet (fitted on benchmarks/bench_riskmin.py).
-_EVAL_PER_N3 = 6e-10
+_EVAL_PER_N3 = 4e-10
 _EVAL_PER_N = 7.5e-5
 #: Evaluations per L-BFGS-B step (line searches), and per start outside them.
 _EVALS_PER_STEP = 1.15
 
 
+#: SQP polish steps: ``4 + n / 38`` up to SQP_ITER (measured: band:100:5 4-9, band:300:5 12, band:1000:5 30), each
+#: about this many evaluations (one or two line-search evaluations, the low-rank Jacobian, ``J J^T`` and the dual).
+_SQP_STEPS_PER_N = 1 / 38
+_EVALS_PER_SQP_STEP = 3.0
+
+
+def _polished(spec: DesignSpec) -> bool:
+    """Whether the finish is counted as the SQP polish (:mod:`.minimax_sqp`): large problems without finite upper
+    bounds, except above LARGE_N where the ``lambda_2`` start is computed: it wins there from the ceiling, with
+    budget unspent, and the smoothed stages finish (geometric:500:8:1)."""
+    return (not exact_refinement(spec) and bool(np.all(np.isinf(spec.upper)))
+            and not (spec.n > LARGE_N and lambda2_start_useful(spec)))
+
+
 def _evaluations(spec: DesignSpec, random_starts: int) -> float:
-    """Evaluations of the starts and the finish (above LARGE_N: the far starts are not warmed up, and the
-    finish runs its stages until the KKT stop: all 6 are counted, as measured on band:1000:5)."""
-    starts = random_starts + 2
+    """Evaluations of the starts and the finish (above LARGE_N the far starts are not warmed up). With the SQP
+    polish: one cool stage above LARGE_N vehicles, then the polish's steps; else the smoothed stages until the
+    KKT stop (all of them counted)."""
+    from netdesign.design.riskmin.minimax_sqp import SQP_ITER
+
+    starts = random_starts + (2 if lambda2_start_useful(spec) else 1)
     warmed = starts if spec.n <= LARGE_N else 1
     warm = starts + warmed * (warmup_iterations(spec) * _EVALS_PER_STEP + 1)
-    stages = len(finish_temperatures(spec))
-    return warm + finishers(spec) * stages * (finish_iterations(spec) * _EVALS_PER_STEP + 2)
+    step = finish_iterations(spec) * _EVALS_PER_STEP + 2
+    if _polished(spec):
+        sqp = min(SQP_ITER, 4 + _SQP_STEPS_PER_N * spec.n) * _EVALS_PER_SQP_STEP
+        return warm + finishers(spec) * (sqp + (step if spec.n > LARGE_N else 0.0))
+    return warm + finishers(spec) * len(finish_temperatures(spec)) * step
 
 
 def _bound_seconds(spec: DesignSpec, per_eval: float) -> float:
@@ -146,13 +192,16 @@ def _bound_seconds(spec: DesignSpec, per_eval: float) -> float:
     if n <= RELAX_MAX_N:
         return 2.0 + 1.6e-8 * n**3 * spec.m
     dual = 0.0 if exact_refinement(spec) else 40 * _EVALS_PER_STEP * per_eval
-    fit = 2e-12 * n**3 * spec.m if spec.n > LARGE_N else 0.0
+    # above LARGE_N the multipliers' fit runs only where the engine's own miss FINISH_KKT (not after the polish)
+    fit = 2e-12 * n**3 * spec.m if spec.n > LARGE_N and not _polished(spec) else 0.0
     return 2.0 + 1.5e-8 * n**3 + dual + fit
 
 
 def _lambda2_seconds(spec: DesignSpec) -> float:
     """The ``lambda_2`` start: the designer's own estimate up to 1000 vehicles (its sparse programme's cliques;
     building it is slow beyond), else ``1 + 1e-8 n^3`` (measured: band:2000:5 42 s)."""
+    if not lambda2_start_useful(spec):
+        return 0.0
     if spec.n > 1000:
         return 1.0 + 1e-8 * float(spec.n) ** 3
     from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
@@ -167,7 +216,7 @@ def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bou
 
     Counts what the method does (module notes): every start's warm-up, the finish of the
     best, the exact refinement of small problems, the ``lambda_2`` start and the lower bound; one
-    evaluation costs ``~6e-10 n^3 + 7.5e-5 n`` seconds (fitted on ``benchmarks/bench_riskmin.py``).
+    evaluation costs ``~4e-10 n^3 + 7.5e-5 n`` seconds (fitted on ``benchmarks/bench_riskmin.py``).
 
     Examples
     --------
