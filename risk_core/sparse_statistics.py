@@ -35,7 +35,6 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
-from numpy.polynomial import chebyshev as cheb
 
 from risk_core._limits import check_memory
 from risk_core.exceptions import InvalidParameterError

@@ -24,7 +24,6 @@ import uuid
 import warnings
 from collections import Counter
 from collections.abc import Callable
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 

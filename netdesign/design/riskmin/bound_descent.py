@@ -21,7 +21,10 @@ minimiser only weakens it.
 
 from __future__ import annotations
 
+import math
+import time
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 import scipy.optimize
@@ -31,7 +34,7 @@ from netdesign.design.riskmin.bound_certificate import _certified_at, _tangent
 from netdesign.design.riskmin.bound_rows import _Row
 from netdesign.design.spec import DesignSpec
 
-__all__: list[str] = []
+__all__ = ["minimise_max"]
 
 #: SLSQP iteration limit of the row minimisation (``geometric:30:6:S`` needs 60-120).
 MAX_ITER = 300
@@ -58,11 +61,14 @@ def _into_budget(spec: DesignSpec, budget: float, w: np.ndarray) -> np.ndarray:
     return w
 
 
-def minimise_rows(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float,
-                  w_start: np.ndarray, max_iter: int = MAX_ITER) -> np.ndarray:
-    """An (approximate) minimiser of ``max_r h_r(w)`` over the box and budget, from ``w_start`` (SLSQP, epigraph form).
+def minimise_max(spec: DesignSpec, budget: float, rows_at: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+                 w_start: np.ndarray, *, max_iter: int = MAX_ITER, deadline: float = math.inf) -> np.ndarray:
+    """An (approximate) minimiser of ``max_r h_r(w)`` over box, budget and ceiling (SLSQP, epigraph form).
 
-    Only proposes a point: the bound is certified at it by :func:`certified_minimum`.
+    ``rows_at(w)`` gives the rows' values (``>= 1e30`` where a row is infinite) and gradients
+    (shape ``(R, m)``). Only proposes a point (clipped into the box and budget): the bound is certified at it
+    by the caller. SLSQP stops at ``deadline`` (``time.perf_counter()``) with its last iterate: a tangent
+    point like any other, only a weaker one. Shared by the nominal and the resilient certificates.
     """
     m = spec.m
     lo, hi = spec.lower, spec.implied_upper(budget)
@@ -71,42 +77,62 @@ def minimise_rows(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.n
     memo: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
     def at(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        key = x.tobytes()
+        key = x[:m].tobytes()
         if key not in memo:
-            w = x[:m] * scale_w
-            eig = np.linalg.eigh(spec.laplacian(w))
-            if eig[0][1] <= 1e-9 * max(1.0, float(eig[0][-1])):  # disconnected: the rows are +inf there
-                memo.clear()
-                memo[key] = (np.full(len(rows), 1e30), np.zeros((len(rows), m)))
-            else:
-                vals, grads = _affine(spec, rows, poles, mu, w, eig)
-                memo.clear()
-                memo[key] = (vals, grads * scale_w)
+            vals, grads = rows_at(x[:m] * scale_w)
+            memo.clear()
+            memo[key] = (vals, grads * scale_w)
         return memo[key]
 
-    v0, _ = at(np.r_[w_start / scale_w, 0.0])
-    f0 = float(np.abs(v0).max()) or 1.0
-    edges = spec.edges
+    v0 = at(np.r_[w_start / scale_w, 0.0])[0]
+    f0 = float(np.abs(v0[v0 < 1e30]).max(initial=1.0)) or 1.0
+    u, v = spec.edges[:, 0], spec.edges[:, 1]
 
     def top(x: np.ndarray) -> tuple[float, np.ndarray]:
-        """``ceiling - lambda_n(L(w))`` and its gradient (one simple top eigenvalue assumed; SLSQP only proposes)."""
+        """``(ceiling - lambda_n) / ceiling`` and its gradient (a simple top eigenvalue assumed: SLSQP only proposes)."""
         lam, q = np.linalg.eigh(spec.laplacian(x[:m] * scale_w))
-        u = q[edges[:, 0], -1] - q[edges[:, 1], -1]
-        return (spec.ceiling - float(lam[-1])) / spec.ceiling, np.r_[-(u * u) * scale_w / spec.ceiling, 0.0]
+        d = q[u, -1] - q[v, -1]
+        return (spec.ceiling - float(lam[-1])) / spec.ceiling, np.r_[-(d * d) * scale_w / spec.ceiling, 0.0]
 
+    nr = len(v0)
     cons = [
         {"type": "ineq", "fun": lambda x: room / scale_w - x[:m].sum(), "jac": lambda x: np.r_[-np.ones(m), 0.0]},
         {"type": "ineq", "fun": lambda x: top(x)[0], "jac": lambda x: top(x)[1]},
         {"type": "ineq", "fun": lambda x: x[m] - at(x)[0] / f0,
-         "jac": lambda x: np.hstack([-at(x)[1] / f0, np.ones((len(rows), 1))])},
+         "jac": lambda x: np.hstack([-at(x)[1] / f0, np.ones((nr, 1))])},
     ]
     bounds = list(zip(lo / scale_w, np.minimum(hi, room) / scale_w)) + [(None, None)]
+    start = np.r_[w_start / scale_w, float(v0.max()) / f0]
+    last = [start]
+
+    def stop(x: np.ndarray) -> None:
+        last[0] = np.array(x, dtype=float)
+        if time.perf_counter() > deadline:
+            raise StopIteration
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res = scipy.optimize.minimize(lambda x: x[m], np.r_[w_start / scale_w, float(v0.max()) / f0],
-                                      jac=lambda x: np.r_[np.zeros(m), 1.0], method="SLSQP", bounds=bounds,
-                                      constraints=cons, options={"maxiter": max_iter, "ftol": 1e-12})
-    return _into_budget(spec, budget, np.asarray(res.x[:m], dtype=float) * scale_w)
+        res = scipy.optimize.minimize(lambda x: x[m], start, jac=lambda x: np.r_[np.zeros(m), 1.0], method="SLSQP",
+                                      bounds=bounds, constraints=cons, callback=stop,
+                                      options={"maxiter": max_iter, "ftol": 1e-12})
+    x = res.x if res.x is not None and np.all(np.isfinite(res.x)) else last[0]
+    return _into_budget(spec, budget, np.asarray(x[:m], dtype=float) * scale_w)
+
+
+def minimise_rows(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float,
+                  w_start: np.ndarray, max_iter: int = MAX_ITER) -> np.ndarray:
+    """An (approximate) minimiser of ``max_r h_r(w)`` of the aggregate rows (:func:`minimise_max`).
+
+    Only proposes a point: the bound is certified at it by :func:`certified_minimum`.
+    """
+
+    def rows_at(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        eig = np.linalg.eigh(spec.laplacian(w))
+        if eig[0][1] <= 1e-9 * max(1.0, float(eig[0][-1])):  # disconnected: the rows are +inf there
+            return np.full(len(rows), 1e30), np.zeros((len(rows), spec.m))
+        return _affine(spec, rows, poles, mu, w, eig)
+
+    return minimise_max(spec, budget, rows_at, w_start, max_iter=max_iter)
 
 
 def row_weights(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float,
