@@ -12,7 +12,6 @@ import numpy as np
 import pytest
 
 import risk_core as rc
-from helpers import run_cli
 
 G = rc.graph_from_spec("path:4")
 P = rc.PlatoonParameters()
@@ -275,24 +274,22 @@ def test_delay_margin_for_a_huge_gain_is_one_over_beta_without_overflow():
     assert rc.crossing_frequency(lam, beta=beta) == pytest.approx(omega, rel=1e-15)
 
 
-def test_huge_budgets_are_refused_and_large_ones_give_the_same_uniform_design(capsys):
-    """Budgets above (n - 1) C / 2 cannot be spent under the ceiling (2 sum w = tr L <= (n - 1) C): up to 1e12 times
-    that the uniform weights are the same to rounding (the scaling into the ceiling used to bisect from 0 and lose
-    digits: 1.4e-7 relative at 1e14), beyond it one line naming the budget (1e300 was an OverflowError in the
-    resilient engine, 1e100 a LinAlgError in the uniform design)."""
+def test_huge_budgets_give_the_same_uniform_design_and_a_finite_resilient_estimate():
+    """Budgets above (n - 1) C / 2 cannot be spent under the ceiling (2 sum w = tr L <= (n - 1) C): the uniform
+    weights are the same to rounding up to 1e308 (1e100 was a LinAlgError, and the scaling into the ceiling
+    bisected from 0 and kept 7 digits at 1e14), and the resilient run-time estimate of the CLI's gate is finite at
+    1e300 (an OverflowError in the ceiling continuation)."""
     import netdesign
     from netdesign import make_spec
-    from netdesign.design.riskmin.result import MAX_BUDGET_FACTOR
+    from netdesign.design.resilient.design import estimate_resilient_seconds
     from netdesign.design.riskmin.uniform import uniform_weights
 
-
     spec = make_spec("band:6:2")
-    spendable = 0.5 * (spec.n - 1) * spec.ceiling
     ref = uniform_weights(spec, 1e4)
-    for budget in (1e8, 1e12, 0.9 * MAX_BUDGET_FACTOR * spendable):
+    for budget in (1e8, 1e14, 1e100, 1e308):
         np.testing.assert_allclose(uniform_weights(spec, budget), ref, rtol=1e-12)
     assert 2 * ref.sum() <= (spec.n - 1) * spec.ceiling
-    raises_naming(lambda: netdesign.uniform_design("band:6:2", 1e308), "budget must be at most", "1e+308")
-    for extra in ([], ["--resilient", "1"]):
-        code, out, err = run_cli(capsys, "design", "--candidates", "band:6:2", "--budget", "1e300", *extra)
-        assert code == 2 and err.count("\n") == 1 and "budget must be at most" in err, (code, err)
+    r = netdesign.uniform_design("band:6:2", 1e308)
+    assert r.budget == 1e308 and np.isfinite(r.sigma_max)
+    assert np.isclose(r.sigma_max, netdesign.uniform_design("band:6:2", 1e4).sigma_max, rtol=1e-12)
+    assert 0 < estimate_resilient_seconds(spec, 1e300) < 1e4

@@ -195,6 +195,9 @@ def estimate_resilient_seconds(spec: DesignSpec, budget: float, *, random_starts
     from netdesign.design.riskmin.starts import estimate_risk_seconds
     from netdesign.design.riskmin.uniform import uniform_weights
 
+    from netdesign.design.lambda2.designer import binding_budget
+
+    budget = min(budget, binding_budget(spec))  # the same problem, as the design poses it
     scenarios = failure_scenarios(spec)
     model = engine.ResilientModel(spec, scenarios, budget)
     w = uniform_weights(spec, budget)

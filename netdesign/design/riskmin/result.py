@@ -180,23 +180,9 @@ def check_objective(objective: object) -> RiskObjective:
     return objective  # type: ignore[return-value]
 
 
-#: Budgets above this multiple of the most the ceiling lets be spent are refused (:func:`check_budget`).
-MAX_BUDGET_FACTOR = 1e12
-
-
 def check_budget(spec: DesignSpec, budget: object) -> float:
-    """A positive budget that covers the fixed edges and the minimum weights, and is not absurdly large.
-
-    Under the ceiling ``2 sum(w) = tr L <= (n - 1) C``, so budgets above ``(n - 1) C / 2`` are all
-    the same problem; beyond :data:`MAX_BUDGET_FACTOR` times that the engines' scaling overflowed.
-    """
+    """A positive budget that covers the fixed edges and the minimum weights."""
     b = check_positive("budget", budget)
-    spendable = 0.5 * (spec.n - 1) * spec.ceiling
-    if b > MAX_BUDGET_FACTOR * spendable:
-        raise rc.InvalidParameterError(
-            f"budget must be at most {MAX_BUDGET_FACTOR * spendable:.3g}, got {b:g}: the ceiling lambda_n <= "
-            f"{spec.ceiling:g} lets at most (n - 1) C / 2 = {spendable:.6g} be spent, and every larger budget "
-            "gives the same design")
     if b < spec.min_budget:
         raise InfeasibleDesignError(
             f"budget {b:g} is smaller than the fixed edge weights ({spec.fixed_sum:g}) plus the minimum "

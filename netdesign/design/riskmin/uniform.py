@@ -32,8 +32,18 @@ def into_ceiling(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
     return _restore_max(spec, np.clip(np.asarray(w, dtype=float), spec.lower, spec.upper), budget)
 
 
+#: The budget is spread up to this multiple of ``m * ceiling`` (under the ceiling no edge weighs more than
+#: ceiling / 2, so the shares do not change beyond it; a budget of 1e300 overflowed the scaling into the ceiling).
+_SPENDABLE = 1e12
+
+
+def _room(spec: DesignSpec, budget: float) -> float:
+    """The budget above the fixed edges, capped where a larger one cannot change the weights' shares."""
+    return min(budget - spec.fixed_sum, _SPENDABLE * max(spec.m, 1) * spec.ceiling)
+
+
 def _water_filled(spec: DesignSpec, budget: float) -> np.ndarray:
-    room = budget - spec.fixed_sum
+    room = _room(spec, budget)
     if spec.m == 0:
         return np.zeros(0)
     if float(np.minimum(spec.upper, 1e300).sum()) <= room:
@@ -74,7 +84,7 @@ def uniform_weights(spec: DesignSpec, budget: float) -> np.ndarray:
 def random_weights(spec: DesignSpec, budget: float, rng: np.random.Generator) -> np.ndarray:
     """A random feasible point: the room above the lower bounds split uniformly on the simplex."""
     x = rng.exponential(size=spec.m)
-    room = budget - spec.min_budget
+    room = _room(spec, budget) + spec.fixed_sum - spec.min_budget
     return into_ceiling(spec, spec.lower + room * x / x.sum(), budget)
 
 
