@@ -45,3 +45,13 @@ def random_feasible(spec, budget: float, rng: np.random.Generator) -> np.ndarray
     if top > spec.ceiling:
         w *= spec.ceiling / top * (1 - 1e-9)
     return w
+
+
+def path_plus_chords(n: int, m: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A connected weighted graph: the path plus ``m - n + 1`` random chords, weights in [0.5, 2]."""
+    edges = {(i, i + 1) for i in range(n - 1)}
+    while len(edges) < m:
+        u, v = sorted(rng.choice(n, 2, replace=False))
+        edges.add((int(u), int(v)))
+    e = np.array(sorted(edges))
+    return e, rng.uniform(0.5, 2.0, e.shape[0])

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import path_plus_chords
 
 import risk_core as rc
 from netdesign import make_spec
@@ -17,22 +18,12 @@ from netdesign.design.riskmin.uniform import uniform_weights
 from risk_core.sensitivity import pair_spectrum, variance_gradient
 
 
-def _random_graph(n: int, m: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """A connected weighted graph: the path plus ``m - n + 1`` random chords, weights in [0.5, 2]."""
-    edges = {(i, i + 1) for i in range(n - 1)}
-    while len(edges) < m:
-        u, v = sorted(rng.choice(n, 2, replace=False))
-        edges.add((int(u), int(v)))
-    e = np.array(sorted(edges))
-    return e, rng.uniform(0.5, 2.0, e.shape[0])
-
-
 @pytest.mark.parametrize("n, m", [(12, 8 + 3), (15, 60), (30, 200)])
 def test_weighted_gradient_against_the_jacobian(n, m):
     # both paths of the weighted gradient (edge gathering for m < n, the full N matrix for m >= n) against the
     # Daleckii-Krein Jacobian of risk_core.variance_gradient contracted with the pair weights
     rng = np.random.default_rng(n)
-    edges, w = _random_graph(n, max(m, n - 1), rng)
+    edges, w = path_plus_chords(n, max(m, n - 1), rng)
     p = rng.dirichlet(np.ones(n - 1))
     p[rng.choice(n - 1, n // 3, replace=False)] = 0.0  # pairs with zero weight are skipped
     ps = pair_spectrum(n, edges, w)

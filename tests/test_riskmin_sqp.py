@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import path_plus_chords
 
 from netdesign import make_spec
 from netdesign.design.riskmin import minimax_sqp, slp, smooth
@@ -13,15 +14,6 @@ from netdesign.design.riskmin.kkt import kkt_residual_weighted
 from netdesign.design.riskmin.starts import adjacent_pairs_linked, lambda2_start_useful, start_points
 from netdesign.design.riskmin.uniform import uniform_weights
 from risk_core.sensitivity import pair_spectrum, variance_gradient
-
-
-def _random_graph(n: int, m: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    edges = {(i, i + 1) for i in range(n - 1)}
-    while len(edges) < m:
-        u, v = sorted(rng.choice(n, 2, replace=False))
-        edges.add((int(u), int(v)))
-    e = np.array(sorted(edges))
-    return e, rng.uniform(0.5, 2.0, e.shape[0])
 
 
 @pytest.mark.parametrize("case", ["random-12", "random-40", "complete-7", "near-equal"])
@@ -32,7 +24,7 @@ def test_low_rank_jacobian_against_the_daleckii_krein_gradient(case):
     rng = np.random.default_rng(len(case))
     if case.startswith("random"):
         n = int(case.split("-")[1])
-        edges, w = _random_graph(n, 3 * n, rng)
+        edges, w = path_plus_chords(n, 3 * n, rng)
     elif case == "complete-7":
         n = 7
         edges = np.array([(i, j) for i in range(n) for j in range(i + 1, n)])
