@@ -47,12 +47,7 @@ def risk_from_threshold(t: np.ndarray | float, *, d: float, c: float) -> np.ndar
     [0.0, 0.81, inf]
     """
     d, c = check_positive("d", d), check_c(c)
-    try:
-        t = np.asarray(t, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        raise InvalidParameterError(f"t must be numeric (thresholds on the distance), got {_short(t)!r}") from None
-    if np.any(np.isnan(t)):
-        raise InvalidParameterError("t must not contain NaN (a threshold is a number, -inf or +inf)")
+    t = _numeric_array("t", t, "thresholds on the distance", " (a threshold is a number, -inf or +inf)")
     with np.errstate(divide="ignore", invalid="ignore"):
         out = np.where(t >= d / c, 0.0, np.where(t > 0, d / np.where(t > 0, t, 1.0) - c, np.inf))
     return float(out) if out.ndim == 0 else out
@@ -95,6 +90,17 @@ def threshold(measure: str, sigma: np.ndarray | float, *, d: float, eps: float) 
     with np.errstate(invalid="ignore"):
         t = np.where(np.isinf(sigma), -np.inf if k > 0 else np.inf, d - k * np.where(np.isinf(sigma), 0.0, sigma))
     return float(t) if t.ndim == 0 else t
+
+
+def _numeric_array(name: str, value: object, meaning: str, nan_note: str = "") -> np.ndarray:
+    """``value`` as a float array without NaN (``inf`` allowed), else a one-line error naming ``name``."""
+    try:
+        out = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidParameterError(f"{name} must be numeric ({meaning}), got {_short(value)!r}") from None
+    if np.any(np.isnan(out)):
+        raise InvalidParameterError(f"{name} must not contain NaN{nan_note}")
+    return out
 
 
 def _sigma_array(sigma: object) -> np.ndarray:
@@ -188,12 +194,7 @@ def chernoff_bound(x: np.ndarray | float, sigma: np.ndarray | float, *, d: float
     """
     d = check_positive("d", d)
     sigma = _sigma_array(sigma)
-    try:
-        x = np.asarray(x, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        raise InvalidParameterError(f"x must be numeric (distances), got {_short(x)!r}") from None
-    if np.any(np.isnan(x)):
-        raise InvalidParameterError("x must not contain NaN")
+    x = _numeric_array("x", x, "distances")
     with np.errstate(divide="ignore", invalid="ignore"):
         expo = np.where(np.isinf(sigma), 0.0, -((d - x) ** 2) / (2 * sigma**2))
     out = np.where(x >= d, 1.0, np.exp(np.minimum(expo, 0.0)))
