@@ -8,6 +8,7 @@ direct) uses :data:`CLARABEL_OPTIONS`.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Literal
 
@@ -19,6 +20,7 @@ import risk_core as rc
 __all__ = [
     "CLARABEL_MAX_N",
     "CLARABEL_OPTIONS",
+    "solve_clarabel_quietly",
     "SCS_EPS",
     "SCS_MAX_ITERS",
     "SCS_TIME_LIMIT",
@@ -45,6 +47,22 @@ SCS_EPS = 1e-8
 SCS_MAX_ITERS = 200_000
 #: SCS wall-time limit per solve, seconds (an unfinished solve is then judged by the certificate).
 SCS_TIME_LIMIT = 600.0
+def solve_clarabel_quietly(prob) -> bool:
+    """Solve a cvxpy problem with Clarabel (:data:`CLARABEL_OPTIONS`), warnings silenced; False if the solver failed.
+
+    For the bound's auxiliary programmes, whose answers are only proposals re-certified in numpy.
+    """
+    import cvxpy as cp
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
+    except (cp.error.SolverError, ArithmeticError, ValueError):
+        return False
+    return True
+
+
 def check_solver(solver: str | None, n: int) -> SolverName:
     """Validate a solver option; ``None`` picks one with :func:`choose_solver`."""
     if solver is None:

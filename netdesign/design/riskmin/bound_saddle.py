@@ -37,7 +37,6 @@ however its rows are chosen (:doc:`/theory/risk_bound_spread`). The proximal rou
 from __future__ import annotations
 
 import time
-import warnings
 from dataclasses import dataclass, field
 
 import cvxpy as cp
@@ -47,7 +46,7 @@ from netdesign.design.riskmin.bound_certificate import _certified_at
 from netdesign.design.riskmin.bound_descent import minimise_rows
 from netdesign.design.riskmin.bound_multipliers import with_floor
 from netdesign.design.riskmin.bound_rows import _Aggregate, _aggregate_parts, _Row, _row_from_x, _segment_x
-from netdesign.design.solvers import CLARABEL_OPTIONS
+from netdesign.design.solvers import solve_clarabel_quietly
 from netdesign.design.spec import DesignSpec
 
 __all__: list[str] = []
@@ -141,11 +140,7 @@ def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float, center: tu
     if center is not None and rho > 0:  # p is scaled by k so that both parts are of order one
         goal = s - rho / 2 * (cp.sum_squares(g - center[0]) + k * cp.sum_squares(p - center[1]))
     prob = cp.Problem(cp.Maximize(goal), cons)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
-    except (cp.error.SolverError, ArithmeticError, ValueError):
+    if not solve_clarabel_quietly(prob):
         return None
     if h.value is None or p.value is None or s.value is None:
         return None

@@ -29,13 +29,11 @@ the tangent certificate plus ``VALUE_WEIGHT`` times the value at ``w0`` (:func:`
 
 from __future__ import annotations
 
-import warnings
-
 import cvxpy as cp
 import numpy as np
 
 from netdesign.design.riskmin.bound_rows import _Aggregate
-from netdesign.design.solvers import CLARABEL_OPTIONS
+from netdesign.design.solvers import solve_clarabel_quietly
 from netdesign.design.spec import DesignSpec
 
 __all__: list[str] = []
@@ -96,11 +94,7 @@ def tangent_x(spec: DesignSpec, budget: float, w0: np.ndarray, agg: _Aggregate, 
     value = 2 * cp.sum(cp.multiply(psi_d[:, None] * half, y)) - cp.sum_squares(y)
     goal = (1.0 + value_weight) * value - grad @ w0 - nu * room + lo @ xv + (hi - lo) @ cp.minimum(xv, 0)
     prob = cp.Problem(cp.Maximize(goal), [(z + z.T) / 2 >> 0])
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
-    except (cp.error.SolverError, ArithmeticError, ValueError):
+    if not solve_clarabel_quietly(prob):
         return None
     if y.value is None:
         return None
