@@ -50,7 +50,7 @@ from netdesign.design.resilient.scenarios import (
     reduced_weights,
     scenario_spectra,
 )
-from netdesign.design.riskmin.bound_certificate import _min_affine, best_over_gamma
+from netdesign.design.riskmin.bound_certificate import best_ceiling
 from netdesign.design.riskmin.lower_bound import risk_lower_bound
 from netdesign.design.spec import DesignSpec
 from risk_core._validation import check_nonnegative
@@ -257,15 +257,11 @@ def _descent_bound(spec: DesignSpec, budget: float, w0: np.ndarray, rows: list, 
 
 def _minimum_with_ceiling(spec: DesignSpec, budget: float, w0: np.ndarray, const: float, coef: np.ndarray,
                           mu: float) -> float:
-    """Exact minimum of ``const + coef @ w - gamma <Q_t Q_t^T, C I - L(w)>`` over box and budget, best ``gamma``."""
+    """Exact minimum of ``const + coef @ w - <Y, C I - L(w)>`` over box and budget, ``Y`` on the top modes of ``L(w0)``
+    (:func:`.bound_certificate.best_ceiling`)."""
     n = spec.n
-    tangent = (const, np.zeros((n, n)), coef)
-    best = _min_affine(spec, budget, tangent, None, None, 0.0, mu)
     lam, q = np.linalg.eigh(spec.laplacian(w0))
-    top = q[:, lam >= spec.ceiling * (1 - 1e-5)]
-    if top.shape[1] == 0:
-        return best
-    return max(best, best_over_gamma(spec, budget, tangent, top @ top.T, float(np.abs(coef).max()) or 1.0, mu))
+    return best_ceiling(spec, budget, (const, np.zeros((n, n)), coef), lam, q, mu)
 
 
 def _trivial(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectra, count: int,

@@ -8,18 +8,34 @@ eigendecomposition and a few ``O(n^2 r)`` products per row (no inverse):
 ``2 tr(U^T V) = 2 sum_k d_k (Z_r)_kk``, ``tr(U^T S U) = sum_k s_k d_k^2 (Z_r)_kk`` and
 ``U U^T = Q (Z_r o d d^T) Q^T`` with ``d_k = 1 / (lam_k + s_k)``, ``Z_r = Q^T V V^T Q``.
 The exact minimum of the resulting affine function over the box and budget is the bound.
+
+Where the ceiling binds at ``w_at``, the multiplier ``Y >= 0`` of ``<Y, C I - L(w)> >= 0`` matters:
+``Y = gamma Q_t Q_t^T`` on the eigenspace at the ceiling (a scalar search), and
+``Y = U S U^T`` on the top :data:`CEILING_MODES` eigenvectors with ``S >= 0`` from one small SDP (the
+dual of the box-and-budget LP, :func:`best_ceiling`). A cluster of eigenvalues at the ceiling needs the
+matrix ``S``: band:25:6 at budget 75 and ceiling 3 has six eigenvalues at 3, and the scalar multiplier
+leaves a 20 % gap that the matrix closes to 1.2 %. The SDP only proposes ``S``: its PSD part is
+re-certified by the exact minimum.
 """
 
 from __future__ import annotations
 
+import cvxpy as cp
 import numpy as np
 import scipy.optimize
 
 from netdesign.design.certify import _edge_inner, _fixed_inner, _min_over_nu
 from netdesign.design.riskmin.bound_rows import _Row
+from netdesign.design.solvers import solve_clarabel_quietly
 from netdesign.design.spec import DesignSpec
 
 __all__: list[str] = []
+
+#: The ceiling multiplier ``Y = U S U^T`` of :func:`best_ceiling` lives on at most this many top
+#: eigenvectors (all non-constant modes below this size).
+CEILING_MODES = 40
+#: ``L(w_at)`` is at the ceiling when ``lambda_n >= (1 - CEILING_RTOL) C``.
+CEILING_RTOL = 1e-5
 
 
 def _shifted(n: int, c: float, mu: float) -> np.ndarray:
@@ -112,17 +128,64 @@ def _certified(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndar
 
 def _certified_at(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float,
                   w_at: np.ndarray, pi: np.ndarray | None = None) -> float:
-    """The bound of the rows tangent at ``w_at`` (weights ``pi``, default equal), with ``Y = gamma Q_t Q_t^T`` on the
-    eigenspace of ``L(w_at)`` at the ceiling (``gamma`` by a search: the bound is concave in ``gamma``); no solver."""
+    """The bound of the rows tangent at ``w_at`` (weights ``pi``, default equal), with the ceiling multiplier of
+    :func:`best_ceiling` where ``L(w_at)`` is at the ceiling."""
     lam, q = np.linalg.eigh(spec.laplacian(w_at))
     pi = np.ones(len(rows)) / len(rows) if pi is None else pi
     tangent = _tangent(spec, rows, poles, mu, pi, w_at, (lam, q))
+    return best_ceiling(spec, budget, tangent, lam, q, mu)
+
+
+def best_ceiling(spec: DesignSpec, budget: float, tangent: tuple, lam: np.ndarray, q: np.ndarray, mu: float) -> float:
+    """Exact minimum of ``tangent`` over box and budget, with the best ceiling multiplier found (module notes).
+
+    ``lam, q``: the eigendecomposition of ``L`` at the tangent's point. Without a multiplier if ``lambda_n``
+    is below the ceiling there; else the better of ``gamma Q_t Q_t^T`` (:func:`best_over_gamma`) and
+    ``U S U^T`` (:func:`_ceiling_matrix`). Every value is a certified bound (any ``Y >= 0`` is valid).
+    """
     best = _min_affine(spec, budget, tangent, None, None, 0.0, mu)
-    top = q[:, lam >= spec.ceiling * (1 - 1e-5)]
-    if top.shape[1] == 0:
+    if lam[-1] < spec.ceiling * (1 - CEILING_RTOL) or spec.m == 0:
         return best
+    top = q[:, lam >= spec.ceiling * (1 - CEILING_RTOL)]
     scale = float(np.abs(_edge_inner(spec, tangent[1]) + tangent[2]).max()) or 1.0
-    return max(best, best_over_gamma(spec, budget, tangent, top @ top.T, scale, mu))
+    best = max(best, best_over_gamma(spec, budget, tangent, top @ top.T, scale, mu))
+    u = q[:, max(1, lam.size - CEILING_MODES):]
+    s = _ceiling_matrix(spec, budget, tangent, u)
+    if s is not None:
+        best = max(best, _min_affine(spec, budget, tangent, u @ s @ u.T, None, 0.0, mu))
+    return best
+
+
+def _ceiling_matrix(spec: DesignSpec, budget: float, tangent: tuple, u: np.ndarray) -> np.ndarray | None:
+    """The PSD part of the ``S`` that maximises the minimum of ``tangent`` with ``Y = U S U^T`` (one SDP; None if it fails).
+
+    The minimum over ``lower <= w <= upper``, ``sum w <= room`` of ``c(S)^T w`` is, by LP duality,
+    ``max lower^T a - upper^T b - room nu`` over ``a, b, nu >= 0`` with ``a - b - nu 1 = c(S)``, and
+    ``c_e(S) = c_e + (U^T b_e)^T S (U^T b_e)`` is linear in ``S``.
+    """
+    _, kmat, lin = tangent
+    k = u.shape[1]
+    ue = u[spec.edges[:, 0]] - u[spec.edges[:, 1]]
+    gram = np.einsum("ei,ej->eij", ue, ue).reshape(spec.m, k * k)
+    fixed = np.zeros((k, k))
+    if spec.fixed_edges.size:
+        uf = u[spec.fixed_edges[:, 0]] - u[spec.fixed_edges[:, 1]]
+        fixed = (uf * spec.fixed_weights[:, None]).T @ uf
+    scale = float(np.abs(_edge_inner(spec, kmat) + lin).max()) or 1.0
+    c = (_edge_inner(spec, kmat) + lin) / scale
+    s = cp.Variable((k, k), PSD=True)
+    a = cp.Variable(spec.m, nonneg=True)
+    b = cp.Variable(spec.m, nonneg=True)
+    nu = cp.Variable(nonneg=True)
+    lower, upper = spec.lower, spec.implied_upper(budget)
+    objective = (cp.trace(s @ (fixed - spec.ceiling * np.eye(k))) + lower @ a - upper @ b
+                 - (budget - spec.fixed_sum) * nu)
+    prob = cp.Problem(cp.Maximize(objective), [a - b - nu == c + gram @ cp.vec(s, order="C")])
+    if not solve_clarabel_quietly(prob) or s.value is None:
+        return None
+    sym = 0.5 * (s.value + s.value.T)
+    ev, vec = np.linalg.eigh(sym)
+    return (vec * np.clip(ev, 0.0, None)) @ vec.T * scale
 
 
 def best_over_gamma(spec: DesignSpec, budget: float, tangent: tuple, proj: np.ndarray, scale: float,
