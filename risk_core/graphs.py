@@ -277,8 +277,19 @@ def _spec_int(spec: str, text: str, name: str, low: int, high: int | None = None
 
 
 _FAMILIES = {"complete": 1, "path": 1, "cycle": 1, "pcycle": 2, "band": 2, "geometric": 3, "communities": 3}
-#: Seeds ``SEED, SEED + 1, ...`` tried by ``geometric:N:D:SEED`` for a connected graph.
+#: Attempts of ``geometric:N:D:SEED`` at a connected graph (see :func:`_geometric_stream`).
 GEOMETRIC_TRIES = 100
+
+
+def _geometric_stream(seed: int, attempt: int) -> np.random.SeedSequence:
+    """The random stream of attempt ``attempt`` (0, 1, ...) of ``geometric:N:D:SEED``.
+
+    Attempt 0 is ``SeedSequence(seed)``, the stream of ``default_rng(seed)``; a retry after a
+    disconnected draw is the child ``SeedSequence(seed, spawn_key=(attempt,))``, a stream of its own
+    for every pair (seed, attempt). (Retrying with seed + 1 made seeds that fall through one graph:
+    geometric:60:6:2 to :4 were the graph of seed 5.)
+    """
+    return np.random.SeedSequence(seed, spawn_key=(attempt,) if attempt else ())
 
 
 def is_family_spec(spec: str) -> bool:
@@ -304,8 +315,11 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
         ``band:N:R``: vehicles at most R positions apart, no wrap-around;
         ``geometric:N:D:SEED``: a random geometric graph (vehicles of a swarm, or a radio
         range): N points uniform in the unit square, linked when closer than the radius
-        whose expected mean degree is D (boundary effects included); the first of the
-        seeds SEED, SEED + 1, ... (at most ``GEOMETRIC_TRIES``) that gives a connected graph;
+        whose expected mean degree is D (boundary effects included); the points are drawn
+        by ``numpy.random.default_rng(SEED)``, and while the graph is disconnected, again
+        (attempt k = 1, 2, ..., at most ``GEOMETRIC_TRIES`` in all) from the stream
+        ``numpy.random.SeedSequence(SEED, spawn_key=(k,))``, so that distinct seeds give
+        distinct graphs;
         ``communities:N:B:SEED``: two communities (a platoon formed from two groups): the
         vehicles ``0..N-1`` are split at random (seeded) into halves of ``N // 2`` and
         ``N - N // 2``, every pair inside a community is linked, and ``B`` random pairs across
@@ -387,14 +401,14 @@ def _geometric(spec: str, n: int, degree_text: str, seed: int, weight: float) ->
     for _ in range(100):
         p = math.pi * radius**2 - 8 * radius**3 / 3 + radius**4 / 2
         radius = min(radius * math.sqrt(degree / ((n - 1) * p)), math.sqrt(2.0))
-    for s in range(seed, seed + GEOMETRIC_TRIES):
-        pts = np.random.default_rng(s).random((n, 2))
+    for attempt in range(GEOMETRIC_TRIES):
+        pts = np.random.default_rng(_geometric_stream(seed, attempt)).random((n, 2))
         pairs = cKDTree(pts).query_pairs(radius, output_type="ndarray").astype(int).reshape(-1, 2)
         adj = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
         if connected_components(adj, directed=False)[0] == 1:
             order = np.lexsort((pairs[:, 1], pairs[:, 0]))
             return PlatoonGraph(n, pairs[order], np.full(len(pairs), float(weight)))
-    raise GraphError(f"graph SPEC {_short(spec)!r}: no connected graph for seeds {seed}..{seed + GEOMETRIC_TRIES - 1}; "
+    raise GraphError(f"graph SPEC {_short(spec)!r}: no connected graph in {GEOMETRIC_TRIES} attempts of seed {seed}; "
                      f"raise the mean degree D (connected graphs need about D >= ln N = {math.log(n):.1f})")
 
 

@@ -143,3 +143,58 @@ def test_communities_family_is_two_complete_halves_joined_by_the_asked_bridges()
                        ("communities:24:3", "wrong number of fields")]:
         with pytest.raises(rc.GraphError, match=match):
             rc.graph_from_spec(bad)
+
+
+def _edge_hash(spec: str) -> str:
+    import hashlib
+
+    return hashlib.sha256(rc.graph_from_spec(spec).edges.astype("<i8").tobytes()).hexdigest()[:16]
+
+
+#: sha256 (first 16 hex digits) of the little-endian int64 edge arrays, computed with the generator of
+#: main before the seed fix (commit f57d539): every graph whose first draw is connected, and communities:*.
+_FIRST_ATTEMPT_HASHES = {
+    "geometric:10:4:3": "46a3353fb28225e2", "geometric:14:5:2": "79eb43d856f1124a",
+    "geometric:20:6:1": "6e86f480756dae70", "geometric:30:6:1": "9ba3a6451d9bb99a",
+    "geometric:30:6:2": "f65f2ed7ae37c802", "geometric:30:6:3": "8e5260ce19e9acad",
+    "geometric:30:6:4": "60f14c09bc89262f", "geometric:30:6:5": "db8bcbdb91612710",
+    "geometric:60:6:1": "186df9d2bbb5a5e0", "geometric:60:6:5": "245d41e5a261625e",
+    "geometric:80:8:1": "3530bfcbe795e65c", "geometric:200:8:1": "5c017a2d2a80bad8",
+    "geometric:300:20:5": "9453235d3d9ac1a4",
+    "communities:6:1:0": "7d032c19c1b85b61", "communities:10:2:3": "df86728826005495",
+    "communities:12:2:1": "8510fed8a608f736", "communities:24:3:1": "67b13f0b32c7d4f1",
+    "communities:30:4:1": "594e209314897a4c",
+}
+
+
+@pytest.mark.parametrize("spec", sorted(_FIRST_ATTEMPT_HASHES))
+def test_graphs_whose_first_draw_is_connected_are_unchanged(spec):
+    assert _edge_hash(spec) == _FIRST_ATTEMPT_HASHES[spec]
+
+
+@pytest.mark.parametrize("family", ["geometric:60:6", "geometric:500:8"])
+def test_distinct_geometric_seeds_give_distinct_connected_graphs(family):
+    # before the fix geometric:60:6:2..5 were one graph, and geometric:500:8:0..5 (seeds fell through to 10)
+    graphs = [rc.graph_from_spec(f"{family}:{s}") for s in range(6)]
+    assert len({g.edges.tobytes() for g in graphs}) == 6
+    for g in graphs:
+        assert nx.is_connected(g.to_networkx())
+
+
+def test_geometric_retry_draws_from_the_documented_seed_sequence():
+    """geometric:60:6:S rebuilt from the documented rule with networkx: attempt k draws its points from
+    SeedSequence(S, spawn_key=(k,)) (attempt 0: default_rng(S)); the first connected disc graph is the graph."""
+    from scipy.optimize import brentq
+
+    # the radius of mean degree 6: (N - 1) P(|X - Y| < r) = 6, P for two uniform points of the unit square
+    radius = brentq(lambda r: 59 * (np.pi * r**2 - 8 * r**3 / 3 + r**4 / 2) - 6, 1e-6, 1.0, xtol=1e-15)
+    retried = 0
+    for seed in range(2, 6):
+        for attempt in range(100):
+            stream = np.random.SeedSequence(seed, spawn_key=(attempt,)) if attempt else seed
+            ref = nx.random_geometric_graph(60, radius, pos=dict(enumerate(np.random.default_rng(stream).random((60, 2)))))
+            if nx.is_connected(ref):
+                break
+        retried += attempt > 0
+        assert nx.utils.edges_equal(rc.graph_from_spec(f"geometric:60:6:{seed}").to_networkx().edges, ref.edges)
+    assert retried == 3  # seeds 2, 3, 4 are disconnected at their first draw
