@@ -393,17 +393,7 @@ def certify_design(spec: DesignSpec, weights: np.ndarray, *, budget: float | Non
     -------
     Certificate
     """
-    if (budget is None) == (target_lambda2 is None):
-        raise rc.InvalidParameterError(
-            "certify_design needs exactly one of budget (max lambda_2) and target_lambda2 (min budget)")
-    rtol = rc._validation.check_positive("rtol", rtol)
-    if budget is not None:
-        budget = rc._validation.check_positive("budget", budget)
-    else:
-        target_lambda2 = rc._validation.check_positive("target_lambda2", target_lambda2)
-    w = rc._validation.check_array("weights", weights)
-    if w.shape != (spec.m,):
-        raise rc.InvalidParameterError(f"weights must have shape ({spec.m},), got {w.shape}")
+    budget, target_lambda2, w, rtol = _certify_inputs(spec, weights, budget, target_lambda2, rtol)
     p = spec.params
     kind: Kind = "max_lambda2" if budget is not None else "min_budget"
     spectrum = design_spectrum(spec, w)
@@ -439,6 +429,48 @@ def certify_design(spec: DesignSpec, weights: np.ndarray, *, budget: float | Non
         check("risk_target", ok, f"Theorem 2 EVaR bound {b.upper:.10g} <= target {target_risk:.10g} "
               f"({'valid' if b.theorem_valid else 'NOT valid'}: lambda_n vs lambda*)")
 
+    ub, lb, gap, solver_value = _optimality_checks(spec, kind, output, checks, budget, target_lambda2, used,
+                                                   lam2, lam2_lo, rtol)
+    gap = max(gap, 0.0) if math.isfinite(gap) else gap
+
+    feasible = all(c.passed for c in checks if c.name in _FEASIBILITY)
+    status: Status = "infeasible" if not feasible else "optimal" if all(c.passed for c in checks) else "inaccurate"
+    edges_used = int(np.count_nonzero(w > 0) + np.count_nonzero(spec.fixed_weights > 0))
+    return Certificate(status, kind, lam2, lam_n, solver_value, ub, lb, gap, budget, used, spec.ceiling,
+                       spec.ceiling_mode, report.stability_ceiling, lam_star, report.stable, bool(monotone), viol,
+                       edges_used, target_lambda2, target_risk, rtol, tuple(checks), report, spectrum.method, lam2_lo,
+                       lam_n_hi)
+
+
+def _certify_inputs(spec: DesignSpec, weights: np.ndarray, budget: float | None, target_lambda2: float | None,
+                    rtol: float) -> tuple[float | None, float | None, np.ndarray, float]:
+    """The validated ``budget``, ``target_lambda2``, ``weights`` and ``rtol`` of :func:`certify_design`."""
+    if (budget is None) == (target_lambda2 is None):
+        raise rc.InvalidParameterError(
+            "certify_design needs exactly one of budget (max lambda_2) and target_lambda2 (min budget)")
+    rtol = rc._validation.check_positive("rtol", rtol)
+    if budget is not None:
+        budget = rc._validation.check_positive("budget", budget)
+    else:
+        target_lambda2 = rc._validation.check_positive("target_lambda2", target_lambda2)
+    w = rc._validation.check_array("weights", weights)
+    if w.shape != (spec.m,):
+        raise rc.InvalidParameterError(f"weights must have shape ({spec.m},), got {w.shape}")
+    return budget, target_lambda2, w, rtol
+
+
+def _optimality_checks(spec: DesignSpec, kind: Kind, output: SolverOutput | None, checks: list[Check],
+                       budget: float | None, target_lambda2: float | None, used: float, lam2: float,
+                       lam2_lo: float, rtol: float) -> tuple[float | None, float | None, float, float | None]:
+    """Append the solver-agreement and dual-gap checks to ``checks``; return ``(ub, lb, gap, solver_value)``.
+
+    The Lagrangian bound is rebuilt from the solver's duals; the budget bound of the min-budget problem
+    uses the design's budget only when the feasibility checks already in ``checks`` pass.
+    """
+
+    def check(name: str, ok: bool, detail: str) -> None:
+        checks.append(Check(name, bool(ok), detail))
+
     ub = lb = None
     solver_value = None if output is None else output.value
     if output is not None and output.duals is not None:
@@ -462,15 +494,7 @@ def certify_design(spec: DesignSpec, weights: np.ndarray, *, budget: float | Non
               + ("none" if solver_value is None else f"{solver_value:.10g}"))
         check("dual_gap", gap <= rtol, f"Lagrangian budget bound {lb if lb is None else f'{lb:.10g}'}, "
               f"relative gap {gap:.3g} <= rtol {rtol:g}")
-    gap = max(gap, 0.0) if math.isfinite(gap) else gap
-
-    feasible = all(c.passed for c in checks if c.name in _FEASIBILITY)
-    status: Status = "infeasible" if not feasible else "optimal" if all(c.passed for c in checks) else "inaccurate"
-    edges_used = int(np.count_nonzero(w > 0) + np.count_nonzero(spec.fixed_weights > 0))
-    return Certificate(status, kind, lam2, lam_n, solver_value, ub, lb, gap, budget, used, spec.ceiling,
-                       spec.ceiling_mode, report.stability_ceiling, lam_star, report.stable, bool(monotone), viol,
-                       edges_used, target_lambda2, target_risk, rtol, tuple(checks), report, spectrum.method, lam2_lo,
-                       lam_n_hi)
+    return ub, lb, gap, solver_value
 
 
 def design_spectrum(spec: DesignSpec, weights: np.ndarray, *, dense_max_n: int = DENSE_EIG_MAX_N):
