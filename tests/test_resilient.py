@@ -246,3 +246,33 @@ def test_descent_certificate_valid_and_no_weaker():
         x = random_weights(spec, budget, rng)
         assert float(np.sqrt(scenario_spectra(spec, x, sc).worst)) >= max(second.value, early.value)
     assert second.value <= r.resilient_value
+
+
+def test_per_failure_route_is_off_by_default():
+    """The per-failure route adds a risk_lower_bound per failure; by default it does not run (it failed on
+    band:20:3 / 60 at 7-20 s a failure, and its value is capped by the reduced optima, below the scenario
+    bound)."""
+    spec = make_spec("cycle:4")
+    sc = failure_scenarios(spec)
+    w = uniform_weights(spec, 8.0)
+    default = resilient_lower_bound(spec, 8.0, sc, w, rounds=0, descent=0)
+    assert default.status == "certified"
+    assert default.trivial_status == "not run" and default.trivial_value is None and default.trivial_edges == ()
+    assert default.to_dict()["trivial_status"] == "not run"
+    with pytest.raises(rc.InvalidParameterError, match="trivial_edges must be an integer >= 0"):
+        resilient_lower_bound(spec, 8.0, sc, w, trivial_edges=-1)
+
+
+@pytest.mark.slow
+def test_per_failure_route_reports_its_failure():
+    """Asked for on band:6:2 (where the reduced problems' risk bound fails), the route says so (status
+    ``failed``, value None) instead of reporting 0.0 as its value; the bound is the scenario bound alone."""
+    spec = make_spec("band:6:2")
+    sc = failure_scenarios(spec)
+    w = uniform_weights(spec, 12.0)
+    default = resilient_lower_bound(spec, 12.0, sc, w, rounds=0, descent=0)
+    asked = resilient_lower_bound(spec, 12.0, sc, w, rounds=0, descent=0, trivial_edges=1, time_limit=1.0)
+    assert asked.trivial_status == "failed" and asked.trivial_value is None and len(asked.trivial_edges) == 1
+    assert "per-failure bound failed" in asked.message
+    assert asked.value == default.value  # the scenario bound alone
+    assert asked.to_dict()["trivial_status"] == "failed"

@@ -3,10 +3,14 @@ r"""Certified lower bound on the resilient objective ``min_w R(w)``, ``R(w) = ma
 Derivation: ``docs/theory/resilient_bound.rst``. Two constructions, both valid for every feasible
 ``w`` of the spec (bounds, fixed edges, budget, nominal ceiling), the larger is reported:
 
-* **Per failure** (``trivial``): ``R(w) >= max_j sigma_j(w with w_e = 0)`` and ``w`` with ``w_e = 0``
-  is a feasible design of the candidates without ``e`` (``L_s <= L <= C I``), so
-  ``min R >= risk_lower_bound(candidates without e)`` for every ``e``; evaluated for the most
-  critical failures at the reference design.
+* **Per failure** (``trivial``, off by default): ``R(w) >= max_j sigma_j(w with w_e = 0)`` and ``w``
+  with ``w_e = 0`` is a feasible design of the candidates without ``e`` (``L_s <= L <= C I``), so
+  ``min R >= risk_lower_bound(candidates without e)`` for every ``e``; evaluated, when asked for
+  (``trivial_edges >= 1``), for the most critical failures at the reference design. It is capped by
+  the reduced problems' optima (band:20:3, budget 60: 0.2815-0.2995, against 0.374 for the scenario
+  bound), and there the risk bound of the reduced candidates fails with any reference tried (the
+  resilient design, its own uniform weights, none): 7-20 s per failure for nothing. Its status says
+  which (``trivial_status``).
 * **Scenario tangent** (the main one): for rows ``r = (s, p_r)`` (a scenario and pair weights on the
   simplex, shaped by the smooth engine's soft-max or fitted KKT multipliers) and row weights ``q_r``
   on the simplex, ``R^2 / c1 >= sum_r q_r tr(F(L_s) P_r) >= sum_r q_r h_r(w)`` with ``h_r`` the aggregate
@@ -78,7 +82,8 @@ class ResilientLowerBound:
     scenario_value : float
         The scenario-tangent bound (0.0 when no row could be built).
     trivial_value : float or None
-        ``max_e risk_lower_bound(candidates without e)`` over ``trivial_edges`` (None: not computed).
+        ``max_e risk_lower_bound(candidates without e)`` over the certified ones of ``trivial_edges``
+        (None: not run, or no per-failure bound certified; ``trivial_status`` says which).
     trivial_edges : tuple of (int, int)
         The failures whose reduced problem was bounded (the most critical at the reference).
     multipliers : str
@@ -92,6 +97,9 @@ class ResilientLowerBound:
         ``R(w0)`` of the reference design (exact), the upper end of the gap.
     seconds : float
     message : str
+    trivial_status : {"not run", "certified", "failed"}
+        The per-failure route: not asked for (``trivial_edges=0``, the default), at least one
+        reduced problem certified, or every one of them failed (then it adds nothing).
     """
 
     value: float
@@ -105,6 +113,7 @@ class ResilientLowerBound:
     reference_value: float
     seconds: float
     message: str = ""
+    trivial_status: str = "not run"
 
     def gap(self, upper: float) -> float:
         """``1 - value / upper`` against an attained ``R``."""
@@ -269,26 +278,27 @@ def _minimum_with_ceiling(spec: DesignSpec, budget: float, w0: np.ndarray, const
 
 
 def _trivial(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectra, count: int,
-             time_limit: float) -> tuple[float | None, tuple[tuple[int, int], ...]]:
-    """``max_e risk_lower_bound(candidates without e)`` over the ``count`` most critical failures at ``w0``."""
+             time_limit: float) -> tuple[float | None, tuple[tuple[int, int], ...], str]:
+    """``max_e risk_lower_bound(candidates without e)`` over the ``count`` most critical failures at ``w0``,
+    the failures tried and the route's status (None and ``failed`` when no reduced problem is certified)."""
     if count <= 0:
-        return None, ()
+        return None, (), "not run"
     worst = ss.variance.max(axis=1)
     order = [s for s in np.argsort(-worst) if ss.scenarios[s].kind != "none"][:count]
-    best, edges = 0.0, []
+    best, edges = None, []
     for s in order:
         sc = ss.scenarios[s]
         b = risk_lower_bound(reduced_spec(spec, sc), budget, reference_weights=reduced_weights(w0, sc),
                              time_limit=time_limit)
         edges.append(sc.edge)
         if b.status == "certified":
-            best = max(best, float(b.value))
-    return best, tuple(edges)
+            best = max(best or 0.0, float(b.value))
+    return best, tuple(edges), "failed" if best is None else "certified"
 
 
 def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenario, ...],
                           reference_weights: np.ndarray, *, multipliers: np.ndarray | None = None,
-                          trivial_edges: int = 1, rounds: int = 2, descent: float = DESCENT_SECONDS,
+                          trivial_edges: int = 0, rounds: int = 2, descent: float = DESCENT_SECONDS,
                           time_limit: float = 5.0) -> ResilientLowerBound:
     """Certified lower bound on the resilient objective over all feasible weights (module notes).
 
@@ -311,9 +321,9 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
         minimiser of their maximum (SLSQP over the box, budget and ceiling,
         :mod:`netdesign.design.resilient.descent`; stopped at the limit with its last iterate, still
         valid); 0 skips it. The certificate is recomputed from the rows' tangents.
-    trivial_edges : int, default 1
+    trivial_edges : int, default 0
         How many of the most critical failures get the per-failure bound (each one
-        :func:`netdesign.risk_lower_bound`).
+        :func:`netdesign.risk_lower_bound`; off by default, see the module notes).
     time_limit : float, default 5
         Soft limit of each per-failure bound.
 
@@ -335,6 +345,9 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
     """
     start = time.perf_counter()
     descent = check_nonnegative("descent", descent)
+    if isinstance(trivial_edges, bool) or not isinstance(trivial_edges, (int, np.integer)) or trivial_edges < 0:
+        raise rc.InvalidParameterError(f"trivial_edges must be an integer >= 0 (failures given the per-failure "
+                                       f"bound), got {trivial_edges!r}")
     w0 = np.asarray(reference_weights, dtype=float)
     ss = scenario_spectra(spec, w0, scenarios)
     if not ss.finite:
@@ -357,9 +370,13 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
     g = min(g, _split_variance(spec, ell))
     best = math.sqrt(c1 * g * (1 - VALUE_RTOL)) if g > 0 else 0.0
     used_best, ell_best = rows_used, ell
-    triv, edges = _trivial(spec, budget, w0, ss, trivial_edges, time_limit)
+    triv, edges, triv_status = _trivial(spec, budget, w0, ss, trivial_edges, time_limit)
     value = max(best, triv or 0.0)
     status = "certified" if value > 0 else "failed"
     message = "certified lower bound" if status == "certified" else "no positive certified bound"
+    if triv_status == "failed":
+        message += f"; the per-failure bound failed for all {len(edges)} failure(s) tried (it adds nothing)"
+    elif triv_status == "certified":
+        message += f"; {'per-failure' if triv >= best else 'scenario'} bound is the larger"
     return ResilientLowerBound(value, status, best, triv, edges, which, used_best, ell_best, math.sqrt(ss.worst),
-                               time.perf_counter() - start, message)
+                               time.perf_counter() - start, message, triv_status)
