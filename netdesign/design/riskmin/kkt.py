@@ -92,13 +92,13 @@ def kkt_residual(spec: DesignSpec, objective: RiskObjective, w: np.ndarray, vg: 
     if objective == "worst":
         active = np.flatnonzero(var >= var.max() * (1 - ACTIVE_RTOL))
         mu = cp.Variable(active.size, nonneg=True)
-        terms, cons = [grad[active].T @ mu], [cp.sum(mu) == 1]
         scale = stationarity_scale(spec, budget, float(var.max()), float(np.abs(grad[active]).max()))
+        terms, cons = [(grad[active] / scale).T @ mu], [cp.sum(mu) == 1]  # posed in relative units
         slack = (var.max() - var[active]) / var.max()
     else:
         gsum = grad.sum(axis=0)
-        terms, cons, slack = [gsum], [], None
         scale = stationarity_scale(spec, budget, float(var.sum()), float(np.abs(gsum).max()))
+        terms, cons, slack = [gsum / scale], [], None
     budget_active, low, up = _active_sets(spec, w, budget)
     if budget_active:
         terms.append(cp.Variable(nonneg=True) * np.ones(m))
@@ -117,7 +117,7 @@ def kkt_residual(spec: DesignSpec, objective: RiskObjective, w: np.ndarray, vg: 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             stat.solve(solver="CLARABEL", **CLARABEL_OPTIONS)
-        stationarity = float(stat.value) / scale
+        stationarity = float(stat.value)
     except (cp.SolverError, TypeError):
         return math.inf, mu_full
     comp = 0.0
