@@ -293,3 +293,23 @@ def test_huge_budgets_give_the_same_uniform_design_and_a_finite_resilient_estima
     assert r.budget == 1e308 and np.isfinite(r.sigma_max)
     assert np.isclose(r.sigma_max, netdesign.uniform_design("band:6:2", 1e4).sigma_max, rtol=1e-12)
     assert 0 < estimate_resilient_seconds(spec, 1e300) < 1e4
+
+
+@pytest.mark.slow
+def test_tiny_budget_is_the_same_problem_in_rescaled_time_units():
+    """Budget 1e-9 on path:4: before, the design spent 87 times the budget (status unconverged, KKT residual
+    86; band:20:3 at 1e-12: 6 % over, residual inf); now solved in rescaled time units (an exact invariance)
+    and re-evaluated in the original ones. Checked against the unscaled engine at budget 0.5 and the proven
+    small-budget scaling sigma ~ 1 / budget (f ~ pi / (s1^2 s2 (1 - s2)); next order s1 s2 < 1e-5 here)."""
+    from netdesign import minimize_risk
+    from netdesign.design.riskmin.uniform import uniform_design
+
+    tiny = minimize_risk("path:4", budget=1e-9, random_starts=0, lower_bound=False)
+    normal = minimize_risk("path:4", budget=0.5, random_starts=0, lower_bound=False)
+    assert tiny.status == "local" and normal.status == "local"
+    assert float(tiny.weights.sum()) <= 1e-9 * (1 + 1e-9)
+    assert tiny.sigma_max == pytest.approx(normal.sigma_max * 0.5 / 1e-9, rel=1e-4)
+    assert tiny.sigma_max <= uniform_design("path:4", 1e-9).sigma_max
+    sigma = rc.assess_risk(tiny.graph, rc.PlatoonParameters()).sigma  # exact, in the original units
+    np.testing.assert_allclose(tiny.sigma, sigma, rtol=1e-12)
+    assert "time units" not in normal.message and "time units" in tiny.message

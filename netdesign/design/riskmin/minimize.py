@@ -62,6 +62,7 @@ from netdesign.design.riskmin import minimax_sqp, slp, smooth
 from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
 from netdesign.design.riskmin.kkt import kkt_residual, kkt_residual_weighted
 from netdesign.design.riskmin.lower_bound import minimises_rows, risk_lower_bound
+from netdesign.design.riskmin.rescale import minimize_rescaled, time_scale
 from netdesign.design.riskmin.result import (
     CERTIFIED_GAP,
     KKT_TOL,
@@ -395,6 +396,10 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
     objective, method, seed, n_random = _check_options(objective, method, seed, random_starts, time_limit,
                                                        blas_threads)
     spec, given, budget = _problem(candidates, budget, params, ceiling, min_weight, max_weight, fixed)
+    if (kappa := time_scale(spec, budget)) != 1.0:  # tiny budgets: the same problem in rescaled time units
+        return minimize_rescaled(spec, given, kappa, objective=objective, initial_weights=initial_weights,
+                                 solver=solver, seed=seed, random_starts=n_random, lower_bound=lower_bound,
+                                 time_limit=time_limit, progress=progress, method=method, blas_threads=blas_threads)
     show = bool(sys.stderr.isatty() if progress is None else progress)
     if show:
         risk_notice(spec, n_random, lower_bound=lower_bound)
