@@ -407,3 +407,29 @@ def test_empty_scheduler_and_empty_budget_list_are_refused(capsys, tmp_path):
     path = tmp_path / "p.toml"
     path.write_text('name = "x"\n[design]\nbudget = 5\ncandidates = "band:6:2"\nbudgets = []\n')
     assert_one_line_error(*run_cli(capsys, "design", path), "design.budgets", "non-empty list", "got []")
+
+
+# --- budgets and targets below float64's range of the risk (netdesign.cli.limits) ----------------------
+
+@pytest.mark.parametrize(("argv", "fragments"), [
+    (["design", "--target-lambda2", "1e-300"], ["--target-lambda2 must be >= 3.08e-147", "got 1e-300", "beyond floating"]),
+    (["budgets", "--budgets", "1e-300"], ["--budgets must be >= 1.54e-146 (11 vehicles", "got 1e-300"]),
+    (["budgets", "--budgets", "60,1e-300", "--candidates", "band:20:3"], ["--budgets must be >= 2.92e-146 (20 vehicles"]),
+    (["design", "--budget", "1e-300"], ["--budget must be >= 1.54e-146", "got 1e-300", "2 budget / (n - 1)"]),
+    (["design", "--objective", "lambda2", "--budget", "1e-200", "--tau", "1"],
+     ["--budget must be >= 1.88e-149 (11 vehicles, tau = 1, beta = 0.333333)"]),
+])
+def test_budgets_and_targets_without_a_float64_risk_are_refused(capsys, argv, fragments):
+    # before: solver error (exit 1) for the target, a table of 'invalid' rows (exit 1) for the budgets
+    assert_one_line_error(*run_cli(capsys, *argv), *fragments)
+
+
+def test_the_limits_are_the_risk_cores_own():
+    """smallest_lambda is where risk_core starts refusing f: just above it f is finite, just below an error."""
+    from netdesign.cli.limits import smallest_lambda
+
+    for p in (rc.PlatoonParameters(), rc.PlatoonParameters(tau=1.0, beta=0.5), rc.PlatoonParameters(tau=1e-3)):
+        lam = smallest_lambda(p)
+        assert 0 < rc.delay_integral(lam * p.tau * (1 + 1e-6), p.beta * p.tau) <= 1e300
+        with pytest.raises(rc.InvalidParameterError, match="beyond floating point"):
+            rc.delay_integral(lam * p.tau * (1 - 1e-6), p.beta * p.tau)

@@ -81,6 +81,7 @@ def _objectives(text: str) -> tuple[str, ...]:
 def cmd_budgets(args: argparse.Namespace) -> int:
     import risk_core as rc
     from netdesign.cli.common import _emit, resolve_problem
+    from netdesign.cli.limits import check_budgets_scale
     from netdesign.design.from_problem import problem_settings
     from netdesign.design.spec import make_spec
     from netdesign.study.budgets import compare_budgets
@@ -101,6 +102,8 @@ def cmd_budgets(args: argparse.Namespace) -> int:
                                        "e.g. --budgets 10,20,40,80")
     s = problem_settings(problem, candidates=args.candidates, ceiling=args.ceiling, solver=args.solver,
                          min_weight=args.min_weight, max_weight=args.max_weight)
+    check_budgets_scale("--budgets" if args.budgets else "design.budgets", [float(b) for b in budgets],
+                        s["candidates"], s["params"])
     spec = make_spec(s["candidates"], params=s["params"], ceiling=s["ceiling"] or "stability",
                      min_weight=s["min_weight"], max_weight=s["max_weight"], fixed=s["fixed"])
     sigterm_as_interrupt()

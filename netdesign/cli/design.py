@@ -149,6 +149,7 @@ def check_design_options(args: argparse.Namespace, objective: str) -> None:
 def cmd_design(args: argparse.Namespace) -> int:
     import risk_core as rc
     from netdesign.cli.common import _emit, resolve_problem
+    from netdesign.cli.limits import check_design_goal
     from netdesign.design.from_problem import design_from_problem
     from netdesign.plots import plot_design
 
@@ -158,6 +159,7 @@ def cmd_design(args: argparse.Namespace) -> int:
         raise rc.InvalidParameterError("--target-lambda2 is a lambda_2 goal: use it with --objective lambda2 "
                                        "(or give --budget / --target-risk for the risk objective)")
     check_design_options(args, objective)
+    check_design_goal(problem, args)
     if args.spacing_target is not None and args.spacing_target < 0:
         raise rc.InvalidParameterError(f"--spacing-target must be >= 0, got {args.spacing_target:g}")
     robust = _robust_ceiling(args, problem, objective)
