@@ -313,3 +313,18 @@ def test_tiny_budget_is_the_same_problem_in_rescaled_time_units():
     sigma = rc.assess_risk(tiny.graph, rc.PlatoonParameters()).sigma  # exact, in the original units
     np.testing.assert_allclose(tiny.sigma, sigma, rtol=1e-12)
     assert "time units" not in normal.message and "time units" in tiny.message
+
+
+def test_min_budget_for_a_tiny_lambda2_target_is_the_scaled_design():
+    """target_lambda2 = 1e-140: before, 'inaccurate' after 78 s with lambda_2 1e21 times the target (the
+    programme, scaled by the target, posed a ceiling of 1e142); now optimal. Closed form on complete:11
+    (uniform weights t / n, budget (n - 1) t / 2) and homogeneity on band:10:2 (budget(t) = t budget(1)
+    while the ceiling does not bind)."""
+    from netdesign import minimize_budget
+
+    r = minimize_budget("complete:11", target_lambda2=1e-140)
+    assert r.status == "optimal"
+    assert r.certificate.budget_used == pytest.approx(5e-140, rel=1e-5)
+    one, tiny = (minimize_budget("band:10:2", target_lambda2=t) for t in (1.0, 1e-140))
+    assert tiny.status == "optimal" and one.status == "optimal"
+    assert tiny.certificate.budget_used == pytest.approx(1e-140 * one.certificate.budget_used, rel=1e-5)

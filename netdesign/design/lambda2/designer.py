@@ -74,6 +74,10 @@ CLARABEL_RETRY_MAX_N = 2 * CLARABEL_MAX_N
 #: before solving, so that the solver's feasibility tolerance cannot leave the design
 #: short of the target (Clarabel is accurate to ~1e-9, SCS to ~SCS_EPS).
 _MARGIN = {"clarabel": 1e-7, "scs": 1e-6}
+#: The min-budget programme poses the ceiling at most this multiple of the target (the programme is scaled
+#: by the target: a ceiling of 1e148 target units, at target 1e-146, made both solvers return garbage).
+#: A tighter ceiling only shrinks the feasible set, and the certificate is taken against the real one.
+CEILING_TARGET_RATIO = 1e9
 
 
 class Designer:
@@ -198,11 +202,12 @@ class Designer:
         def solve(solver: SolverName, tight: bool, formulation: Formulation) -> tuple[SolverOutput, np.ndarray | None]:
             margin = _MARGIN[solver] / (10.0 if tight else 1.0)
             t_solve = min(target * (1 + margin), spec.ceiling * (1 - margin))
+            ceiling = min(spec.ceiling * (1 - margin), CEILING_TARGET_RATIO * t_solve)
             if formulation == "sparse":
-                out = self.sparse_min_program.solve(t_solve, tight=tight, ceiling=spec.ceiling * (1 - margin),
+                out = self.sparse_min_program.solve(t_solve, tight=tight, ceiling=ceiling,
                                                     lambda_max=self._lambda_max, time_limit=SPARSE_TIME_LIMIT)
             else:
-                out = self.min_program.solve(t_solve, solver=solver, tight=tight, ceiling=spec.ceiling * (1 - margin))
+                out = self.min_program.solve(t_solve, solver=solver, tight=tight, ceiling=ceiling)
             if out.weights is None:
                 return out, None
             prune = SPARSE_PRUNE_RTOL if formulation == "sparse" else PRUNE_RTOL
