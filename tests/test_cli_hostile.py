@@ -418,6 +418,11 @@ def test_empty_scheduler_and_empty_budget_list_are_refused(capsys, tmp_path):
     (["design", "--budget", "1e-300"], ["--budget must be >= 1.54e-146", "got 1e-300", "2 budget / (n - 1)"]),
     (["design", "--objective", "lambda2", "--budget", "1e-200", "--tau", "1"],
      ["--budget must be >= 1.88e-149 (11 vehicles, tau = 1, beta = 0.333333)"]),
+    # before: 'c1 = g^2 tau^3 / (2 pi) = 0' with a tau and a g the user never gave (the rescaled ones)
+    (["design", "--ceiling", "1e-300", "--candidates", "band:10:2", "--budget", "10"], ["ceiling must be >= 3.08e-147"]),
+    (["design", "--max-weight", "1e-300", "--candidates", "band:10:2", "--budget", "10"],
+     ["max_weight must be >= 8.14e-148", "17 candidate edges"]),
+    (["design", "--budget", "1e-140", "--candidates", "band:8:2"], ["budget must be >= 1.3e-97", "13 candidate edges"]),
 ])
 def test_budgets_and_targets_without_a_float64_risk_are_refused(capsys, argv, fragments):
     # before: solver error (exit 1) for the target, a table of 'invalid' rows (exit 1) for the budgets

@@ -50,7 +50,7 @@ def _where(n: int | None, params: rc.PlatoonParameters) -> str:
 def check_target_lambda2_scale(option: str, value: float, params: rc.PlatoonParameters) -> None:
     """Refuse a ``lambda_2`` target below :func:`smallest_lambda` (module notes)."""
     low = smallest_lambda(params) * (1 + 1e-9)
-    if value < low:
+    if 0 < value < low:  # not positive: the design's own validator says so
         raise rc.InvalidParameterError(
             f"{option} must be >= {low:.3g} ({_where(None, params)}), got {value:g}: below it f(lambda_2 tau, beta tau) "
             f"~ pi / (s1^2 s2 (1 - s2)) exceeds {F_MAX:.0e}, so the design's risk is beyond floating point")
@@ -59,7 +59,7 @@ def check_target_lambda2_scale(option: str, value: float, params: rc.PlatoonPara
 def check_budget_scale(option: str, value: float, n: int, params: rc.PlatoonParameters) -> None:
     """Refuse a budget below ``(n - 1) lambda_min / 2``: no design of it has a risk in float64 (module notes)."""
     low = (n - 1) * smallest_lambda(params) / 2 * (1 + 1e-9)
-    if value < low:
+    if 0 < value < low:  # not positive: the design's own validator says so
         raise rc.InvalidParameterError(
             f"{option} must be >= {low:.3g} ({_where(n, params)}), got {value:g}: every design has lambda_2 <= "
             f"2 budget / (n - 1), where f(lambda_2 tau, beta tau) exceeds {F_MAX:.0e}, so no risk can be computed")
@@ -71,7 +71,7 @@ MAX_VEHICLES = 1e9
 
 def check_budgets_scale(option: str, budgets: list[float], candidates: str, params: rc.PlatoonParameters) -> None:
     """:func:`check_budget_scale` of every budget, building the candidate graph (for ``n``) only when one is tiny."""
-    tiny = [b for b in budgets if b < MAX_VEHICLES * smallest_lambda(params)]
+    tiny = [b for b in budgets if 0 < b < MAX_VEHICLES * smallest_lambda(params)]
     if tiny:
         n = rc.as_graph(candidates).n
         for b in tiny:
@@ -85,9 +85,23 @@ def check_design_goal(problem, args) -> None:
     params = problem.params
     if args.target_lambda2 is not None:
         check_target_lambda2_scale("--target-lambda2", args.target_lambda2, params)
+    s = problem_settings(problem, candidates=args.candidates, ceiling=args.ceiling, max_weight=args.max_weight)
+    low = smallest_lambda(params) * (1 + 1e-9)
+    ceiling = s["ceiling"]
+    if isinstance(ceiling, (int, float)) and not isinstance(ceiling, bool) and 0 < ceiling < low:  # lambda_2 <= ceiling
+        raise rc.InvalidParameterError(
+            f"ceiling must be >= {low:.3g} ({_where(None, params)}), got {ceiling:g}: every design has lambda_2 <= "
+            f"ceiling, where f(lambda_2 tau, beta tau) exceeds {F_MAX:.0e}, so no risk can be computed")
     budget, option = args.budget, "--budget"
     if budget is None and args.target_lambda2 is None and args.target_risk is None:
         budget, option = problem.design.get("budget"), "design.budget"
     if budget is not None:
-        check_budgets_scale(option, [float(budget)], problem_settings(problem, candidates=args.candidates)["candidates"],
-                            params)
+        check_budgets_scale(option, [float(budget)], s["candidates"], params)
+    max_weight = s["max_weight"]
+    if max_weight is not None and 0 < max_weight < MAX_VEHICLES * low:  # sum(w) <= m max_weight (+ fixed, not counted)
+        graph = rc.as_graph(s["candidates"])
+        if not s["fixed"] and graph.edges.shape[0] * max_weight < (graph.n - 1) * low / 2:
+            raise rc.InvalidParameterError(
+                f"max_weight must be >= {(graph.n - 1) * low / (2 * graph.edges.shape[0]):.3g} "
+                f"({_where(graph.n, params)}, {graph.edges.shape[0]} candidate edges), got {max_weight:g}: every "
+                f"design has lambda_2 <= 2 m max_weight / (n - 1), where f(lambda_2 tau, beta tau) exceeds {F_MAX:.0e}")

@@ -30,16 +30,25 @@ from dataclasses import replace
 
 import numpy as np
 
+import risk_core as rc
 from netdesign.design.spec import DesignSpec
 
-__all__ = ["RESCALE_BELOW", "minimize_rescaled", "rescaled_bound", "rescaled_spec", "time_scale"]
+__all__ = ["RESCALE_BELOW", "TAU_FLOOR", "minimize_rescaled", "rescaled_bound", "rescaled_spec", "time_scale"]
 
 #: Mean free weight ``(budget - fixed) / m`` below which the design is solved in rescaled time units.
 RESCALE_BELOW = 1e-2
+#: Smallest rescaled delay: ``c1 = g^2 tau^3 / (2 pi)`` needs ``tau^3`` in floating point.
+TAU_FLOOR = 1e-100
 
 
 def time_scale(spec: DesignSpec, budget: float) -> float:
     """``kappa`` = 1 / mean free weight when that weight is below :data:`RESCALE_BELOW`, else 1.0.
+
+    Raises
+    ------
+    InvalidParameterError
+        When ``kappa`` would take the delay below :data:`TAU_FLOOR` (a mean weight below about
+        ``tau 1e-100 ... 1e-98``): the budget is out of the design's reach (it names the binding budget).
 
     Examples
     --------
@@ -49,7 +58,16 @@ def time_scale(spec: DesignSpec, budget: float) -> float:
     (1.0, 1000000.0)
     """
     unit = (budget - spec.fixed_sum) / max(spec.m, 1)
-    return 1.0 / unit if 0 < unit < RESCALE_BELOW else 1.0
+    if not 0 < unit < RESCALE_BELOW:
+        return 1.0
+    kappa = 1.0 / unit
+    if spec.params.tau / kappa < TAU_FLOOR:
+        low = spec.fixed_sum + spec.m * TAU_FLOOR / spec.params.tau  # mean weight tau_floor / tau
+        raise rc.InvalidParameterError(
+            f"budget must be >= {low:.3g} for the risk-minimal design of these {spec.m} candidate edges, got a binding "
+            f"budget of {budget:g} (the budget, or what the ceiling and the weight bounds allow): it is solved in time "
+            f"units tau / k with k = 1 / mean weight, and tau / k below {TAU_FLOOR:g} leaves floating point")
+    return kappa
 
 
 def rescaled_spec(spec: DesignSpec, kappa: float) -> DesignSpec:
