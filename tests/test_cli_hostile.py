@@ -423,6 +423,7 @@ def test_empty_scheduler_and_empty_budget_list_are_refused(capsys, tmp_path):
     (["design", "--max-weight", "1e-300", "--candidates", "band:10:2", "--budget", "10"],
      ["max_weight must be >= 8.14e-148", "17 candidate edges"]),
     (["design", "--budget", "1e-140", "--candidates", "band:8:2"], ["budget must be >= 1.3e-97", "13 candidate edges"]),
+    (["budgets", "--budgets", "1e-140"], ["--budgets 1e-140: budget must be >= 5.5e-97"]),  # before: a row 'invalid', exit 1
 ])
 def test_budgets_and_targets_without_a_float64_risk_are_refused(capsys, argv, fragments):
     # before: solver error (exit 1) for the target, a table of 'invalid' rows (exit 1) for the budgets

@@ -81,7 +81,7 @@ def _objectives(text: str) -> tuple[str, ...]:
 def cmd_budgets(args: argparse.Namespace) -> int:
     import risk_core as rc
     from netdesign.cli.common import _emit, resolve_problem
-    from netdesign.cli.limits import check_budgets_scale
+    from netdesign.cli.limits import check_budgets_scale, check_risk_design_budgets
     from netdesign.design.from_problem import problem_settings
     from netdesign.design.spec import make_spec
     from netdesign.study.budgets import compare_budgets
@@ -106,6 +106,8 @@ def cmd_budgets(args: argparse.Namespace) -> int:
                         s["candidates"], s["params"])
     spec = make_spec(s["candidates"], params=s["params"], ceiling=s["ceiling"] or "stability",
                      min_weight=s["min_weight"], max_weight=s["max_weight"], fixed=s["fixed"])
+    if "risk" in args.objectives:
+        check_risk_design_budgets("--budgets" if args.budgets else "design.budgets", [float(b) for b in budgets], spec)
     sigterm_as_interrupt()
     client = connect(args.scheduler) if args.scheduler else None
     try:

@@ -25,7 +25,8 @@ import math
 import risk_core as rc
 from risk_core.delay_integral import F_MAX
 
-__all__ = ["MAX_VEHICLES", "check_budget_scale", "check_budgets_scale", "check_design_goal", "check_target_lambda2_scale",
+__all__ = ["MAX_VEHICLES", "check_budget_scale", "check_budgets_scale", "check_design_goal", "check_risk_design_budgets",
+           "check_target_lambda2_scale",
            "smallest_lambda"]
 
 
@@ -105,3 +106,16 @@ def check_design_goal(problem, args) -> None:
                 f"max_weight must be >= {(graph.n - 1) * low / (2 * graph.edges.shape[0]):.3g} "
                 f"({_where(graph.n, params)}, {graph.edges.shape[0]} candidate edges), got {max_weight:g}: every "
                 f"design has lambda_2 <= 2 m max_weight / (n - 1), where f(lambda_2 tau, beta tau) exceeds {F_MAX:.0e}")
+
+
+def check_risk_design_budgets(option: str, budgets: list[float], spec) -> None:
+    """The risk-minimal design's own lower limit (:func:`netdesign.design.riskmin.rescale.time_scale`), named."""
+    from netdesign.design.lambda2.designer import binding_budget
+    from netdesign.design.riskmin.rescale import time_scale
+
+    binding = binding_budget(spec)
+    for b in budgets:
+        try:
+            time_scale(spec, min(float(b), binding))
+        except rc.InvalidParameterError as exc:
+            raise rc.InvalidParameterError(f"{option} {b:g}: {exc}") from None
