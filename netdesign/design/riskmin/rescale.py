@@ -19,8 +19,10 @@ KKT programme, trust regions and the lower bound's minorant grid failed from bud
 :func:`netdesign.minimize_risk` solves such problems with ``kappa`` = 1 / (mean free weight) and
 re-evaluates the weights exactly in the original units.
 
-Where even that cannot help is where ``f`` itself leaves floating point (``sigma^2`` beyond 1e300):
-:func:`netdesign.design.spec.check_budget` refuses those budgets.
+The rescaling itself stops where the rescaled delay ``tau / kappa`` would fall below :data:`TAU_FLOOR`
+(``c1`` needs ``tau^3`` in floating point): :func:`time_scale` refuses smaller budgets, naming the
+smallest it takes. Where ``f`` itself leaves floating point (``f`` beyond 1e300 at every design) the
+command line refuses the budget first (:mod:`netdesign.cli.limits`).
 """
 
 from __future__ import annotations
