@@ -14,10 +14,13 @@ minimiser maps by ``w = w' / kappa``, every ``sigma`` and the certified lower bo
 ``sigma = kappa sigma'`` (``sum sigma^2`` by ``kappa^2``), and the relative gap and KKT residual are
 unchanged. Near zero budget ``sigma`` grows like ``1 / B`` (``f ~ pi / (s1^2 s2 (1 - s2))``,
 ``PAPER-NOTES`` item 9), so a budget of 1e-12 on band:20:3 means weights of about 2e-14 and
-``sigma`` about 1.7e13; the design engine's tolerances are set for weights of order one (its
-KKT programme, trust regions and the lower bound's minorant grid failed from budget 1e-2 on), so
+``sigma`` about 1.7e13; the design engine's tolerances are set for weights of order one (on path:4 at
+budget 1e-9 it spent 87 times the budget; on band:20:3 at 1e-12, 6 % over), so
 :func:`netdesign.minimize_risk` solves such problems with ``kappa`` = 1 / (mean free weight) and
-re-evaluates the weights exactly in the original units.
+re-evaluates the weights exactly in the original units. What the rescaling cannot change is ``s1``
+itself: the lower bound's minorants are fitted on ``[ell, ceiling]`` in ``s1``, and with the spectrum
+five decades below the ceiling (band:20:3 from budget 1e-2 down) the bound finds no minorant, so such
+designs are ``local`` (KKT point, no certified gap), not ``certified``.
 
 The rescaling itself stops where the rescaled delay ``tau / kappa`` would fall below :data:`TAU_FLOOR`
 (``c1`` needs ``tau^3`` in floating point): :func:`time_scale` refuses smaller budgets, naming the
