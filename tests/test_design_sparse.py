@@ -259,7 +259,8 @@ def test_sparse_laplacian_matches_graph():
 @pytest.mark.slow
 def test_sparse_estimate_against_measured_times():
     # measured on 2 cores (bench_design.py --sparse): band:100:5 0.4 s, band:1000:5 11-15 s, geometric:500:8:1 45-50 s
-    est = {c: estimate_seconds(make_spec(c), "sparse") for c in ("band:100:5", "band:1000:5", "geometric:500:8:1")}
+    # (that graph is geometric:500:8:10 since the seed fix: seeds 1-9 fell through to seed 10)
+    est = {c: estimate_seconds(make_spec(c), "sparse") for c in ("band:100:5", "band:1000:5", "geometric:500:8:10")}
     assert est["band:100:5"] < 1.5
     assert 5.0 < est["band:1000:5"] < 45.0
-    assert ESTIMATE_NOTICE_SECONDS < est["geometric:500:8:1"] < 150.0  # a notice is printed before it
+    assert ESTIMATE_NOTICE_SECONDS < est["geometric:500:8:10"] < 150.0  # a notice is printed before it
