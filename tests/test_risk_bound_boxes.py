@@ -111,3 +111,65 @@ def test_boxes_without_feasible_designs_and_json():
 def test_bad_boxes_get_a_one_line_error(lower, upper, word):
     with pytest.raises(rc.InvalidParameterError, match=word):
         box_bound(make_spec("path:4"), 6.0, lower, upper)
+
+
+@pytest.mark.parametrize(("candidates", "budget"), [("geometric:12:5:2", 60.0), ("communities:12:2:1", 60.0)])
+def test_tangent_box_bound_below_200_random_designs_of_its_orthant(candidates, budget):
+    """The orthant ``w >= 0.4 w0`` (upper: the implied bounds) of a random design ``w0``: 200 feasible designs in it.
+
+    Half are drawn near ``w0`` (log-normal factors, clipped into the orthant and the budget). The bound must
+    beat the budget-blind :func:`box_bound` of the same box, and on the box ``w0 (1 +- 10 %)`` come within
+    15 % of ``sigma(w0)`` (not vacuous).
+    """
+    from netdesign.design.riskmin.bound_boxes import tangent_box_bound
+
+    spec = make_spec(candidates)
+    rng = np.random.default_rng(29)
+    w0 = rng.dirichlet(np.full(spec.m, 2.0)) * (budget - spec.fixed_sum)
+    lo, hi = 0.4 * w0, spec.implied_upper(budget)
+    b = tangent_box_bound(spec, budget, lo, hi, reference=w0)
+    assert b.value > box_bound(spec, budget, lo, hi).value
+    sigmas = []
+    for t in range(200):
+        if t % 2:
+            w = np.maximum(w0 * np.exp(0.2 * rng.normal(size=spec.m)), lo)
+        else:
+            w = lo + rng.dirichlet(np.full(spec.m, 0.5)) * (budget - spec.fixed_sum - lo.sum()) * rng.uniform(0.5, 1)
+        if w.sum() > budget - spec.fixed_sum:
+            w = lo + (w - lo) * (budget - spec.fixed_sum - lo.sum()) / (w - lo).sum()
+        if not _feasible(spec, budget * (1 + 1e-12), w):
+            continue
+        sigmas.append(_sigma(spec, w))
+        assert b.value <= sigmas[-1], (b, sigmas[-1])
+    assert len(sigmas) >= 150
+    narrow = tangent_box_bound(spec, budget, 0.9 * w0, 1.1 * w0, reference=w0)  # the optimum of the box is near w0
+    assert 0.85 * _sigma(spec, w0) <= narrow.value <= _sigma(spec, 0.9 * w0)
+    assert narrow.value >= box_bound(spec, budget, 0.9 * w0, 1.1 * w0).value
+
+
+def test_tangent_box_bound_on_a_tiny_instance_against_a_dense_grid():
+    """band:5:2 (7 edges), budget 14, orthant ``w >= 0.5 w*`` of the local optimum ``w*`` of ``minimize_risk``.
+
+    Every design of a dense grid on the orthant's budget face (step 1/6 of what is left to spend) is at or
+    above the bound, ``w*`` itself too, and the bound keeps 99 % of ``sigma*`` (``sigma*`` is the least
+    value found: the bound is then tight, and any error in its construction shows).
+    """
+    from netdesign.design.riskmin.bound_boxes import tangent_box_bound
+    from netdesign.design.riskmin.minimize import minimize_risk
+
+    spec = make_spec("band:5:2")
+    budget = 14.0
+    w_star = np.asarray(minimize_risk(spec, budget=budget, lower_bound=False, random_starts=0).weights, dtype=float)
+    sigma_star = _sigma(spec, w_star)
+    lo = 0.5 * w_star
+    b = tangent_box_bound(spec, budget, lo, spec.implied_upper(budget), reference=w_star)
+    room = budget - lo.sum()
+    least, steps = np.inf, 6
+    for split in itertools.product(range(steps + 1), repeat=spec.m):
+        if sum(split) != steps:
+            continue
+        w = lo + room * np.array(split) / steps
+        if _feasible(spec, budget * (1 + 1e-12), w):
+            least = min(least, _sigma(spec, w))
+    assert b.value <= least and b.value <= sigma_star
+    assert b.value >= 0.99 * sigma_star

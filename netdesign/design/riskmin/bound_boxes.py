@@ -53,9 +53,10 @@ from netdesign.design.riskmin.bound_rows import _pair_matrix, _pole_family
 from netdesign.design.spec import DesignSpec
 from risk_core._validation import check_positive
 from risk_core.delay_integral import monotone_ceiling_s1
+from risk_core.sensitivity import divided_differences
 from risk_core.minorants import Minorant, fit_minorant, minorant_grid, prove_minorant
 
-__all__ = ["BoxBound", "box_bound"]
+__all__ = ["BoxBound", "box_bound", "tangent_box_bound"]
 
 #: Relative safety factor on certified values (floating-point evaluation), as in :mod:`.lower_bound`.
 VALUE_RTOL = 1e-9
@@ -125,6 +126,8 @@ def _fit_psi(spec: DesignSpec, w: np.ndarray, ell: float) -> _Psi | None:
     p = spec.params
     grid = minorant_grid(p.tau, p.beta, spec.ceiling)
     lam, q = np.linalg.eigh(spec.laplacian(w))
+    if lam[-1] >= spec.ceiling:  # fit where F is finite: scale down into the ceiling
+        lam = lam * (spec.ceiling / lam[-1] * (1 - 1e-6))
     if lam[1] <= ell:
         return None
     coords = q[1:, 1:] - q[:-1, 1:]
@@ -199,7 +202,7 @@ def _box_value(spec: DesignSpec, budget: float, lo: np.ndarray, hi: np.ndarray, 
     sandwich, pair = 0.0, -1
     if lam_lo[1] > 1e-9 * lam_lo[-1]:
         if psi is None or psi.ell > lam_lo[1]:
-            psi = _fit_psi(spec, 0.5 * (lo + hi), 0.999 * lam_lo[1])
+            psi = _fit_psi(spec, _centre_in_budget(lo, hi, budget - spec.fixed_sum), 0.999 * lam_lo[1])
         if psi is not None:
             g, pair = _sandwich(spec, lo, hi, psi)
             sandwich = math.sqrt(c1 * g * (1 - VALUE_RTOL)) if g > 0 else 0.0
@@ -243,3 +246,152 @@ def box_bound(spec: DesignSpec, budget: float, lower: np.ndarray, upper: np.ndar
     budget, lo, hi = _check_box(spec, budget, lower, upper)
     c1 = rc.variance_constant(tau=spec.params.tau, g=spec.params.g)
     return _box_value(spec, budget, lo, hi, None, c1)[0]
+
+
+def _min_over_box(g: np.ndarray, lo: np.ndarray, hi: np.ndarray, room: float) -> float:
+    """Exact ``min g @ x`` over ``lo <= x <= hi``, ``sum(x) <= room`` (``sum(lo) <= room``): fill the most negative first."""
+    value, left = float(g @ lo), room - float(lo.sum())
+    for e in np.argsort(g):
+        if g[e] >= 0 or left <= 0:
+            break
+        step = min(hi[e] - lo[e], left)
+        value += float(g[e]) * step
+        left -= step
+    return value
+
+
+def _tangent_parts(spec: DesignSpec, v: np.ndarray, psi: Minorant, w0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``A(x) = A0 + sum_e x_e A_e``: the tangent of ``psi_dec`` at ``L(w0)`` plus ``k L(x)``, on the complement of ``1``.
+
+    ``psi_dec`` is operator convex, so ``psi_dec(L(x)) >= psi_dec(L0) + D psi_dec(L0)[L(x) - L0]`` in the Loewner
+    order for every ``x`` (Daleckii-Krein: ``D psi(L0)[H] = Q (Gamma o Q^T H Q) Q^T``).
+    """
+    lam, q = np.linalg.eigh(v.T @ spec.laplacian(w0) @ v)
+    shifted = lam[:, None] + psi.poles[None, :]
+    vals = psi.b + (psi.a[None, :] / shifted).sum(axis=1)
+    gamma = divided_differences(lam, vals, -(psi.a[None, :] / shifted**2).sum(axis=1))
+    bt = (v[spec.edges[:, 0]] - v[spec.edges[:, 1]]).T  # (n-1, m): b_e in the basis v
+    c = q.T @ bt
+    tang = np.einsum("ai,ie,ij,je,bj->eab", q, c, gamma, c, q, optimize=True)  # T_e
+    edge = np.einsum("ae,be->eab", bt, bt)  # b_e b_e^T
+    fixed = v.T @ spec.laplacian(np.zeros(spec.m)) @ v
+    base = (q * vals) @ q.T - np.einsum("e,eab->ab", w0, tang) + psi.k * fixed
+    return base, tang + psi.k * edge
+
+
+def _propose(a0: np.ndarray, parts: np.ndarray, top: np.ndarray, e: np.ndarray, pairs: np.ndarray, lo: np.ndarray,
+             hi: np.ndarray, room: float) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The SDP ``min_{x, D} max_j |(A(x) + D) e_j|^2``, ``0 <= D``, ``A(x) + D <= top``: its ``p``, ``z_j`` and ``Y``."""
+    import cvxpy as cp
+
+    from netdesign.design.solvers import solve_clarabel_quietly
+
+    k, m = a0.shape[0], parts.shape[0]
+    x, d, t = cp.Variable(m), cp.Variable((k, k), symmetric=True), cp.Variable()
+    g = a0 + cp.reshape(parts.reshape(m, k * k).T @ x, (k, k), order="C") + d
+    g = 0.5 * (g + g.T)
+    cap = top - g
+    epi = [cp.sum_squares(g @ e[:, j]) <= t for j in pairs]
+    lmi = cap >> 0
+    prob = cp.Problem(cp.Minimize(t), [x >= lo, x <= hi, cp.sum(x) <= room, d >> 0, lmi, *epi])
+    if not solve_clarabel_quietly(prob) or x.value is None or lmi.dual_value is None:
+        return None
+    p = np.array([max(float(np.ravel(c.dual_value)[0]), 0.0) for c in epi])
+    if p.sum() <= 0:
+        return None
+    gv = np.asarray(g.value)
+    return p / p.sum(), gv @ e[:, pairs], np.asarray(lmi.dual_value, dtype=float)
+
+
+def _tangent_certificate(a0: np.ndarray, parts: np.ndarray, top: np.ndarray, e: np.ndarray, p: np.ndarray,
+                         z: np.ndarray, y: np.ndarray, lo: np.ndarray, hi: np.ndarray, room: float) -> float:
+    """``min_x <A(x), S + Y> - <Y, top> - sum_j p_j |z_j|^2`` over the box and budget (module notes), for any ``p, z, Y``.
+
+    ``Y`` is projected onto the PSD cone and raised by the negative part of ``S + Y``, so that both
+    ``Y >= 0`` and ``S + Y >= 0`` hold: then the value bounds ``sum_j p_j |G e_j|^2`` for every
+    ``A(x) <= G <= top``.
+    """
+    s = (z * p) @ e.T
+    s = s + s.T  # sum_j p_j (z_j e_j^T + e_j z_j^T)
+    ev, vec = np.linalg.eigh(0.5 * (y + y.T))
+    y = (vec * np.maximum(ev, 0.0)) @ vec.T
+    ev, vec = np.linalg.eigh(s + y)
+    y = y + (vec * np.maximum(-ev, 0.0)) @ vec.T
+    w = s + y
+    g = np.einsum("eab,ab->e", parts, w)
+    const = float(np.sum(a0 * w)) - float(np.sum(y * top)) - float(p @ np.sum(z * z, axis=0))
+    return const + _min_over_box(g, lo, hi, room)
+
+
+def tangent_box_bound(spec: DesignSpec, budget: float, lower: np.ndarray, upper: np.ndarray, *,
+                      reference: np.ndarray | None = None) -> BoxBound:
+    """Certified lower bound on ``max_j sigma_j`` over a weight box that uses the budget inside the box.
+
+    As :func:`box_bound`, but the lower side of the sandwich is the tangent of the operator convex
+    ``psi_dec`` at ``L(reference)`` (affine in ``w``, a Loewner lower bound for *every* ``w``), so that
+    ``psi(L(w)) = A(w) + D`` with ``0 <= D <= top - A(w)``; the minimum over the box, the budget and
+    ``D`` is proposed by one SDP (Clarabel) and certified in numpy by weak duality with its ``p, z, Y``
+    (:func:`_tangent_certificate`). On ``geometric:30:6:1`` the orthant ``w >= 0.3 w*`` keeps 0.91 of
+    ``sigma*^2``, where every row of the aggregate family keeps at most 0.888 on the whole polytope.
+
+    Parameters
+    ----------
+    spec : DesignSpec
+    budget : float
+    lower, upper : ndarray of shape (m,)
+        The box; ``L(lower)`` must be connected for the sandwich (else only the split bound applies).
+    reference : ndarray of shape (m,), optional
+        Design of the tangent and of the fit of ``psi``; default: the box centre scaled into the budget.
+
+    Returns
+    -------
+    BoxBound
+
+    Examples
+    --------
+    >>> import numpy as np, risk_core as rc
+    >>> from netdesign.design.spec import make_spec
+    >>> spec = make_spec("band:5:2")
+    >>> w = np.full(spec.m, 2.0)
+    >>> b = tangent_box_bound(spec, 14.0, 0.5 * w, 3.0 * w, reference=w)
+    >>> bool(0 < b.value <= rc.steady_state(spec.graph(w)).sigma.max())
+    True
+    """
+    budget, lo, hi = _check_box(spec, budget, lower, upper)
+    c1 = rc.variance_constant(tau=spec.params.tau, g=spec.params.g)
+    base, _ = _box_value(spec, budget, lo, hi, None, c1)
+    room = budget - spec.fixed_sum
+    if not math.isfinite(base.value) or np.linalg.eigvalsh(spec.laplacian(lo))[1] <= 1e-9:
+        return base
+    hi = np.minimum(hi, lo + (room - float(lo.sum())))
+    ref = _centre_in_budget(lo, hi, room) if reference is None else np.asarray(reference, dtype=float)
+    lam_lo = float(np.linalg.eigvalsh(spec.laplacian(lo))[1])
+    fitted = _fit_psi(spec, ref, 0.999 * min(lam_lo, float(np.linalg.eigvalsh(spec.laplacian(ref))[1])))
+    if fitted is None:
+        return base
+    psi, v = fitted.psi, _basis(spec.n)
+    a0, parts = _tangent_parts(spec, v, psi, ref)
+    ll, lu = v.T @ spec.laplacian(lo) @ v, v.T @ spec.laplacian(hi) @ v
+    top = _psi_dec(psi, ll) + max(psi.k, 0.0) * lu + min(psi.k, 0.0) * ll
+    e = v.T @ _pair_matrix(spec.n)
+    at_ref = np.sum(((a0 + np.einsum("e,eab->ab", ref, parts)) @ e) ** 2, axis=0)
+    scale = 1.0 / math.sqrt(float(at_ref.max()))
+    pairs = np.flatnonzero(at_ref >= 0.3 * at_ref.max())
+    a0s, parts_s, top_s = scale * a0, scale * parts, scale * (0.5 * (top + top.T))
+    got = _propose(a0s, parts_s, top_s, e, pairs, lo, hi, room)
+    if got is None:
+        return base
+    p, z, y = got
+    g = _tangent_certificate(a0s, parts_s, top_s, e[:, pairs], p, z, y, lo, hi, room) / scale**2
+    value = math.sqrt(c1 * g * (1 - VALUE_RTOL)) if g > 0 else 0.0
+    pair = int(pairs[int(np.argmax(p))])
+    return BoxBound(max(base.value, value), value, base.split, pair)
+
+
+def _centre_in_budget(lo: np.ndarray, hi: np.ndarray, room: float) -> np.ndarray:
+    w = 0.5 * (lo + hi)
+    extra = w - lo
+    over = float(w.sum()) - room
+    if over > 0 and extra.sum() > 0:
+        w = lo + extra * max(0.0, 1.0 - over / float(extra.sum()))
+    return w
