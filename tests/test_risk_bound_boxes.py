@@ -173,3 +173,43 @@ def test_tangent_box_bound_on_a_tiny_instance_against_a_dense_grid():
             least = min(least, _sigma(spec, w))
     assert b.value <= least and b.value <= sigma_star
     assert b.value >= 0.99 * sigma_star
+
+
+@pytest.mark.slow
+def test_cover_bound_on_a_tiny_instance_against_brute_force():
+    """band:5:2, budget 14: the orthant-and-slabs bound lies below a dense grid of the budget face and ``sigma*``.
+
+    Grid: every split of the budget in steps of 1/8 (3003 designs); the bound must keep 95 % of ``sigma*``.
+    """
+    from netdesign.design.riskmin.bound_cover import cover_bound, heavy_spanning_edges
+    from netdesign.design.riskmin.minimize import minimize_risk
+
+    spec = make_spec("band:5:2")
+    budget = 14.0
+    w_star = np.asarray(minimize_risk(spec, budget=budget, lower_bound=False, random_starts=0).weights, dtype=float)
+    sigma_star = _sigma(spec, w_star)
+    heavy = heavy_spanning_edges(spec, w_star, 3)
+    out = cover_bound(spec, budget, w_star, theta=0.3, heavy=heavy, slab_time=10.0)
+    assert out.complete and len(out.slabs) == heavy.size
+    least, steps = np.inf, 8
+    for split in itertools.product(range(steps + 1), repeat=spec.m):
+        if sum(split) != steps:
+            continue
+        w = budget * np.array(split) / steps
+        if _feasible(spec, budget * (1 + 1e-12), w):
+            least = min(least, _sigma(spec, w))
+    assert out.value <= min(least, sigma_star)
+    assert out.value >= 0.95 * sigma_star
+    assert all(b <= s * (1 + 1e-9) for _, b, s in out.slabs)  # each slab's bound below its own design
+    d = out.to_dict()
+    assert json.loads(json.dumps(d)) == d
+
+
+def test_cover_bound_refuses_bad_theta_and_disconnected_heavy_edges():
+    from netdesign.design.riskmin.bound_cover import cover_bound
+
+    spec = make_spec("band:5:2")
+    with pytest.raises(rc.InvalidParameterError, match="theta"):
+        cover_bound(spec, 14.0, np.full(spec.m, 2.0), theta=1.5)
+    with pytest.raises(rc.InvalidParameterError, match="connect"):
+        cover_bound(spec, 14.0, np.full(spec.m, 2.0), heavy=np.array([0]))
