@@ -53,8 +53,8 @@ from netdesign.design.riskmin.bound_rows import _pair_matrix, _pole_family
 from netdesign.design.spec import DesignSpec
 from risk_core._validation import check_positive
 from risk_core.delay_integral import monotone_ceiling_s1
-from risk_core.sensitivity import divided_differences
 from risk_core.minorants import Minorant, fit_minorant, minorant_grid, prove_minorant
+from risk_core.sensitivity import divided_differences
 
 __all__ = ["BoxBound", "box_bound", "tangent_box_bound"]
 
