@@ -12,8 +12,12 @@ for certified bounds ``beta`` of each piece: the orthant by :func:`.bound_boxes.
 tangent sandwich, which keeps 0.911 of ``sigma*^2`` on ``geometric:30:6:1`` with the 40 heaviest edges at
 ``theta = 0.3``, above the row family's 0.888 on the whole polytope), each slab by
 :func:`.lower_bound.risk_lower_bound` on the design problem with ``w_e <= theta w*_e`` (its own local
-design first, by :func:`.minimize.minimize_risk`): a slab of a heavy edge is far from the optimum, so the
-rows certify it with room to spare. ``H`` must span the vehicles (``L(l)`` connected).
+design first, by :func:`.minimize.minimize_risk`): a slab of a heavy edge is usually far from the optimum,
+so the rows certify it with room to spare. ``H`` must span the vehicles (``L(l)`` connected).
+
+Not yet enough for 5 % on ``geometric:30:6:1``: some slabs hold designs as good as ``w*`` (near-degenerate
+optima), and the rows certify those at 0.94 of ``sigma*`` only, as on the whole polytope; they need the
+construction again inside the slab (not implemented). About a minute per slab at ``n = 30``.
 """
 
 from __future__ import annotations
