@@ -147,6 +147,7 @@ def test_tangent_box_bound_below_200_random_designs_of_its_orthant(candidates, b
     assert narrow.value >= box_bound(spec, budget, 0.9 * w0, 1.1 * w0).value
 
 
+@pytest.mark.slow
 def test_tangent_box_bound_on_a_tiny_instance_against_a_dense_grid():
     """band:5:2 (7 edges), budget 14, orthant ``w >= 0.5 w*`` of the local optimum ``w*`` of ``minimize_risk``.
 
