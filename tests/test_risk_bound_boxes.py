@@ -214,3 +214,13 @@ def test_cover_bound_refuses_bad_theta_and_disconnected_heavy_edges():
         cover_bound(spec, 14.0, np.full(spec.m, 2.0), theta=1.5)
     with pytest.raises(rc.InvalidParameterError, match="connect"):
         cover_bound(spec, 14.0, np.full(spec.m, 2.0), heavy=np.array([0]))
+
+
+def test_tangent_box_bound_refuses_a_bad_reference():
+    from netdesign.design.riskmin.bound_boxes import tangent_box_bound
+
+    spec = make_spec("path:4")
+    with pytest.raises(rc.InvalidParameterError, match="reference must be finite"):
+        tangent_box_bound(spec, 6.0, np.full(3, 1.0), np.full(3, 2.0), reference=np.ones(2))
+    with pytest.raises(rc.InvalidParameterError, match="connected"):
+        tangent_box_bound(spec, 6.0, np.full(3, 1.0), np.full(3, 2.0), reference=np.array([1.0, 0.0, 1.0]))

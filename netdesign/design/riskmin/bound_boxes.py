@@ -365,6 +365,10 @@ def tangent_box_bound(spec: DesignSpec, budget: float, lower: np.ndarray, upper:
         return base
     hi = np.minimum(hi, lo + (room - float(lo.sum())))
     ref = _centre_in_budget(lo, hi, room) if reference is None else np.asarray(reference, dtype=float)
+    if ref.shape != (spec.m,) or not np.all(np.isfinite(ref)) or np.any(ref < 0):
+        raise rc.InvalidParameterError(f"reference must be finite weights >= 0 of shape ({spec.m},), got {ref.shape}")
+    if np.linalg.eigvalsh(spec.laplacian(ref))[1] <= 1e-12:
+        raise rc.InvalidParameterError("reference must be a connected design (lambda_2 > 0)")
     lam_lo = float(np.linalg.eigvalsh(spec.laplacian(lo))[1])
     fitted = _fit_psi(spec, ref, 0.999 * min(lam_lo, float(np.linalg.eigvalsh(spec.laplacian(ref))[1])))
     if fitted is None:
