@@ -111,18 +111,26 @@ def _certified(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndar
 
 
 def _certified_at(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float,
-                  w_at: np.ndarray, pi: np.ndarray | None = None) -> float:
+                  w_at: np.ndarray, pi: np.ndarray | None = None, *, barrier_dual: bool = False) -> float:
     """The bound of the rows tangent at ``w_at`` (weights ``pi``, default equal), with ``Y = gamma Q_t Q_t^T`` on the
-    eigenspace of ``L(w_at)`` at the ceiling (``gamma`` by a search: the bound is concave in ``gamma``); no solver."""
+    eigenspace of ``L(w_at)`` at the ceiling (``gamma`` by a search: the bound is concave in ``gamma``); no solver.
+
+    ``barrier_dual``: also ``Y = gamma (C I - L(w_at))^{-1}`` on ``1``-perp when ``lambda_n < C`` (the multiplier
+    of the log-det barrier, :mod:`.bound_ceiling`), ``gamma`` by the same search; the larger bound is returned.
+    """
     lam, q = np.linalg.eigh(spec.laplacian(w_at))
     pi = np.ones(len(rows)) / len(rows) if pi is None else pi
     tangent = _tangent(spec, rows, poles, mu, pi, w_at, (lam, q))
     best = _min_affine(spec, budget, tangent, None, None, 0.0, mu)
-    top = q[:, lam >= spec.ceiling * (1 - 1e-5)]
-    if top.shape[1] == 0:
-        return best
     scale = float(np.abs(_edge_inner(spec, tangent[1]) + tangent[2]).max()) or 1.0
-    return max(best, best_over_gamma(spec, budget, tangent, top @ top.T, scale, mu))
+    top = q[:, lam >= spec.ceiling * (1 - 1e-5)]
+    if top.shape[1]:
+        best = max(best, best_over_gamma(spec, budget, tangent, top @ top.T, scale, mu))
+    if barrier_dual and spec.m and lam[-1] < spec.ceiling and np.isfinite(spec.ceiling):
+        res = (q[:, 1:] / (spec.ceiling - lam[1:])) @ q[:, 1:].T
+        res /= float(np.abs(_edge_inner(spec, res)).max()) or 1.0
+        best = max(best, best_over_gamma(spec, budget, tangent, res, scale, mu))
+    return best
 
 
 def best_over_gamma(spec: DesignSpec, budget: float, tangent: tuple, proj: np.ndarray, scale: float,

@@ -96,6 +96,26 @@ def _least_squares(grad: np.ndarray, k: int, near: np.ndarray) -> np.ndarray | N
     return p
 
 
+#: Eigenvalues ``lambda_k >= (1 - CEILING_RTOL) ceiling`` count as on the ceiling (their multipliers enter the fit).
+CEILING_RTOL = 1e-4
+
+
+def _ceiling_columns(spec: DesignSpec, ps) -> np.ndarray:
+    """``(b_e^T q_k)^2`` (shape ``(m, t)``, scaled to a largest entry of 1) for the eigenvalues on the ceiling.
+
+    Where the ceiling binds, stationarity reads ``sum_j p_j grad sigma_j^2 + nu 1 + <Y, L_e> = 0`` on the free
+    edges with ``Y >= 0`` on the top eigenspace; ``Y`` diagonal in the eigenvectors gives these columns
+    (their coefficients ``>= 0``; a multiple top eigenvalue would need the full ``Y``: the fit only weakens).
+    """
+    lam = ps.eigenvalues
+    top = np.flatnonzero(lam >= (1.0 - CEILING_RTOL) * spec.ceiling)
+    if top.size == 0 or not np.isfinite(spec.ceiling):
+        return np.zeros((spec.m, 0))
+    q = ps.eigenvectors[:, top]
+    cols = (q[spec.edges[:, 0]] - q[spec.edges[:, 1]]) ** 2
+    return cols / (float(cols.max()) or 1.0)
+
+
 def kkt_pair_weights(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarray:
     """Multipliers ``p`` (simplex, with the ``FLOOR``) of the worst-pair problem at ``w`` (module notes).
 
@@ -115,12 +135,13 @@ def kkt_pair_weights(spec: DesignSpec, w: np.ndarray, budget: float) -> np.ndarr
         grad = _pair_gradients(spec, ps, near)[:, free]  # (active, free)
         scale = float(np.abs(grad).max()) or 1.0
         nf = int(free.sum())
-        if near.size > LSQ_FROM:
+        top = _ceiling_columns(spec, ps)[free]  # (free, top modes): the ceiling's multipliers, >= 0
+        if near.size > LSQ_FROM and top.shape[1] == 0:
             p = _least_squares(grad / scale, k, near)
             if p is not None:
                 return with_floor(p)
-        amat = np.hstack([grad.T / scale, np.ones((nf, 1)), -np.ones((nf, 1))])
-        amat = np.vstack([amat, np.r_[np.ones(near.size), 0.0, 0.0] * 10.0])
+        amat = np.hstack([grad.T / scale, np.ones((nf, 1)), -np.ones((nf, 1)), top])
+        amat = np.vstack([amat, np.r_[np.ones(near.size), np.zeros(2 + top.shape[1])] * 10.0])
         rhs = np.r_[np.zeros(nf), 10.0]
         sol, resid = scipy.optimize.nnls(amat, rhs)
         if sol[:near.size].sum() > 0 and resid < 1e-2 * np.sqrt(nf):

@@ -31,6 +31,7 @@ certificate computed there in numpy (:func:`.bound_certificate._certified_at`).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 import scipy.linalg
@@ -94,29 +95,50 @@ def _incidence_t(spec: DesignSpec) -> scipy.sparse.csr_matrix:
     return scipy.sparse.csr_matrix((np.r_[np.ones(m), -np.ones(m)], (rows, cols)), shape=(m, spec.n))
 
 
-def row_hessian(spec: DesignSpec, row: _Row, poles: np.ndarray, mu: float, eig: tuple[np.ndarray, np.ndarray]
-                ) -> np.ndarray:
-    """The Hessian ``d^2 h / dw_e dw_f`` (shape ``(m, m)``) of one row (module notes)."""
-    lam, q = eig
-    zq, terms = _pole_terms(row, lam, q, poles, mu)
+def hadamard_hessian(spec: DesignSpec, terms: list[tuple[float, np.ndarray, np.ndarray]]) -> np.ndarray:
+    """``sum_t coef_t (B^T A_t B) o (B^T C_t B)`` (shape ``(m, m)``) for ``terms = [(coef_t, A_t, C_t)]``.
+
+    Assembled by blocks of ``_BLOCK`` edges, upper triangle first, from the sparse incidence matrix:
+    the temporaries are ``O(_BLOCK m)`` (no ``n x m`` or second ``m x m`` array). ``C_t is A_t``
+    squares the block instead of forming it twice.
+    """
     m = spec.m
     bt = _incidence_t(spec)
     hess = np.zeros((m, m))
-    for a, d in terms:
-        minv_b = (bt @ ((q * d) @ q.T)).T  # M_i^{-1} B (symmetric M_i), shape (n, m)
-        n_b = (bt @ ((q @ (zq * np.outer(d, d))) @ q.T)).T  # N_i B
-        for s in range(0, m, _BLOCK):  # the upper triangle by blocks of rows (f >= the block's first edge)
-            blk = slice(s, min(s + _BLOCK, m))
-            r_blk = bt[blk] @ minv_b[:, s:]  # b_e^T M^{-1} b_f for e in the block
-            r_blk *= bt[blk] @ n_b[:, s:]
-            r_blk *= 2.0 * a
-            hess[blk, s:] += r_blk
-    for s in range(0, m, _BLOCK):  # mirror in place (no m x m temporaries: 800 MB each at n = 2000)
+    for s in range(0, m, _BLOCK):
+        blk = slice(s, min(s + _BLOCK, m))
+        tail = bt[s:]
+        acc = None
+        for coef, a, c in terms:
+            left = np.asarray(tail @ np.asarray(bt[blk] @ a).T).T  # b_e^T A b_f, e in the block, f >= s
+            if c is a:
+                left *= left
+            else:
+                left *= np.asarray(tail @ np.asarray(bt[blk] @ c).T).T
+            left *= coef
+            acc = left if acc is None else acc + left
+        if acc is not None:
+            hess[blk, s:] = acc
+    for s in range(0, m, _BLOCK):  # mirror in place
         e = min(s + _BLOCK, m)
         hess[e:, s:e] = hess[s:e, e:].T
         diag = hess[s:e, s:e]
         hess[s:e, s:e] = np.triu(diag) + np.triu(diag, 1).T
     return hess
+
+
+def _row_terms(row: _Row, poles: np.ndarray, mu: float, eig: tuple[np.ndarray, np.ndarray]
+               ) -> list[tuple[float, np.ndarray, np.ndarray]]:
+    """The Hessian terms ``(2 a_i, M_i^{-1}, N_i)`` of one row (module notes)."""
+    lam, q = eig
+    zq, terms = _pole_terms(row, lam, q, poles, mu)
+    return [(2.0 * a, (q * d) @ q.T, (q @ (zq * np.outer(d, d))) @ q.T) for a, d in terms]
+
+
+def row_hessian(spec: DesignSpec, row: _Row, poles: np.ndarray, mu: float, eig: tuple[np.ndarray, np.ndarray]
+                ) -> np.ndarray:
+    """The Hessian ``d^2 h / dw_e dw_f`` (shape ``(m, m)``) of one row (module notes)."""
+    return hadamard_hessian(spec, _row_terms(row, poles, mu, eig))
 
 
 def _project(y: np.ndarray, lo: np.ndarray, hi: np.ndarray, room: float) -> np.ndarray:
@@ -142,27 +164,53 @@ def frank_wolfe_gap(spec: DesignSpec, budget: float, grad: np.ndarray, w: np.nda
 
 
 class _Factor:
-    """The free edges' Hessian, Jacobi-scaled (``S = D^-1/2 H D^-1/2``), and its Cholesky factor in single precision
-    (half the time of double at ``m = 5000``), solves refined in double against ``S`` (at most six times, to a
-    residual of ``1e-13``); double precision
-    when the single-precision factorisation fails."""
+    """The free edges' Hessian, Jacobi-scaled (``S = D^-1/2 H D^-1/2``), and its Cholesky factor.
 
-    def __init__(self, hess: np.ndarray, free: np.ndarray) -> None:
-        s = hess[np.ix_(free, free)]
-        diag = np.diag(s).copy()
+    Single precision by default (half the time of double at ``m = 5000``, half the memory), solves
+    refined in double against ``S`` (at most six times, to a residual of ``1e-13``); double precision
+    when asked (``double=True``) or when the single-precision factorisation fails. Memory-light: ``S`` is
+    never formed in double; the factor is built column block by column block in Fortran order (so
+    LAPACK factors it in place) and the refinement's products read the blocks of ``hess`` on the fly,
+    so the factor adds ``4 k^2`` bytes (``k`` free edges) to the ``8 m^2`` of ``hess``.
+    """
+
+    def __init__(self, hess: np.ndarray, free: np.ndarray, double: bool = False) -> None:
+        self.hess, self.idx = hess, np.flatnonzero(free)
+        diag = hess[self.idx, self.idx]
         if not np.all(diag > 0):
             raise np.linalg.LinAlgError("Hessian diagonal not positive")
         self.scale = 1.0 / np.sqrt(diag)
-        s *= self.scale[:, None]
-        s *= self.scale[None, :]
-        self.s = s
-        try:
-            self.chol = scipy.linalg.cho_factor(s.astype(np.float32), overwrite_a=True, check_finite=False)
-            self.refine = 6
-        except np.linalg.LinAlgError:
-            shifted = s + 1e-12 * np.eye(s.shape[0])
-            self.chol = scipy.linalg.cho_factor(shifted, overwrite_a=True, check_finite=False)
-            self.refine = 0
+        self.refine = 0 if double else 6
+        if not double:
+            try:
+                self.chol = scipy.linalg.cho_factor(self._scaled(np.float32), overwrite_a=True, check_finite=False)
+                return
+            except np.linalg.LinAlgError:
+                self.refine = 0
+        s = self._scaled(np.float64)
+        s[np.diag_indices_from(s)] += 1e-12
+        self.chol = scipy.linalg.cho_factor(s, overwrite_a=True, check_finite=False)
+
+    def _scaled(self, dtype: type) -> np.ndarray:
+        """``S`` in ``dtype``, Fortran order, filled by column blocks from ``hess`` (symmetric)."""
+        k = self.idx.size
+        out = np.empty((k, k), dtype=dtype, order="F")
+        for a in range(0, k, _BLOCK):
+            cols = slice(a, min(a + _BLOCK, k))
+            blk = self.hess[np.ix_(self.idx[cols], self.idx)]  # rows of H = columns of the symmetric H
+            blk *= self.scale[cols, None]
+            blk *= self.scale[None, :]
+            out[:, cols] = blk.T
+        return out
+
+    def _matvec(self, y: np.ndarray) -> np.ndarray:
+        """``S @ y`` in double, from the blocks of ``hess``."""
+        out = np.empty_like(y)
+        ys = y * self.scale[:, None]
+        for a in range(0, self.idx.size, _BLOCK):
+            rows = slice(a, min(a + _BLOCK, self.idx.size))
+            out[rows] = (self.hess[np.ix_(self.idx[rows], self.idx)] @ ys) * self.scale[rows, None]
+        return out
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """``H_ff^{-1} rhs`` (columns of ``rhs``)."""
@@ -170,17 +218,17 @@ class _Factor:
         dtype = self.chol[0].dtype
         y = scipy.linalg.cho_solve(self.chol, b.astype(dtype), check_finite=False).astype(float)
         for _ in range(self.refine):
-            r = b - self.s @ y
+            r = b - self._matvec(y)
             if np.abs(r).max() <= 1e-13 * np.abs(b).max():
                 break
             y += scipy.linalg.cho_solve(self.chol, r.astype(dtype), check_finite=False)
         return y * self.scale[:, None]
 
 
-def _factor(hess: np.ndarray, free: np.ndarray) -> _Factor | None:
+def _factor(hess: np.ndarray, free: np.ndarray, double: bool = False) -> _Factor | None:
     """The factorisation of the Hessian on the free edges, or None if it is not definite."""
     try:
-        return _Factor(hess, free)
+        return _Factor(hess, free, double)
     except np.linalg.LinAlgError:
         return None
 
@@ -210,15 +258,84 @@ def _line_search(evaluate, w: np.ndarray, d: np.ndarray, value: float, grad: np.
     return None
 
 
+def newton_loop(spec: DesignSpec, budget: float, evaluate: Callable, hessian: Callable, w: np.ndarray, *,
+                gap_rtol: float = GAP_RTOL, gap_scale: float | None = None, max_steps: int = MAX_STEPS,
+                deadline: float = float("inf"), double: bool = False, reuse: int = _REUSE,
+                accepted: Callable | None = None) -> tuple[np.ndarray, list[float]]:
+    """Projected (lazy) Newton on a smooth convex function over the box and budget, from ``w`` (module notes).
+
+    ``evaluate(x)`` gives ``(value, gradient, eig)`` or None where ``x`` is refused (the line search
+    then halves the step); ``hessian(eig)`` the ``(m, m)`` Hessian there. Stops when the Frank-Wolfe
+    gap over ``gap_scale`` (default: ``|value|`` at the iterate) is at most ``gap_rtol``, after
+    ``max_steps`` Hessians, at ``deadline``, or when no step is accepted. Returns the last point and the
+    relative gaps (empty when ``w`` itself is refused). The previous Hessian and factor are released
+    before the next is assembled (peak ``12 m^2`` bytes in single precision). ``reuse``: steps per
+    Hessian (more near the minimiser, see :func:`minimise_row`); ``accepted(cur)`` is called with each
+    accepted point's evaluation.
+    """
+    lo, hi = spec.lower, spec.implied_upper(budget)
+    room = budget - spec.fixed_sum
+    cur = evaluate(w)
+    if cur is None:
+        return w, []
+    gaps: list[float] = []
+    nu, hess, factor, free_at, age, hessians = 0.0, None, None, None, 0, 0
+    fresh = True
+    for _ in range(4 * max_steps):
+        value, grad, eig = cur
+        scale = abs(value) if gap_scale is None else gap_scale
+        gaps.append(frank_wolfe_gap(spec, budget, grad, w) / max(scale, 1e-300))
+        if gaps[-1] <= gap_rtol or time.perf_counter() > deadline:
+            break
+        tol = 1e-9 * max(1.0, float(np.abs(w).max()))
+        at_lo, at_hi = w <= lo + tol, w >= hi - tol
+        budget_active = float(w.sum()) >= room * (1 - 1e-9)
+        if not nu and budget_active:  # first price: the weighted mean of the gradient over the spent weight
+            share = w - lo
+            nu = max(0.0, -float(grad @ share) / max(float(share.sum()), 1e-300))
+        red = grad + (nu if budget_active else 0.0)
+        free = ~((at_lo & (red > 0)) | (at_hi & (red < 0)))
+        if not free.any():
+            break
+        fast = len(gaps) > 1 and gaps[-1] <= _CHORD_RATE * gaps[-2] and gaps[-1] <= _CHORD_FROM
+        if fresh or hess is None or not (age < reuse or fast):
+            hessians += 1
+            if hessians > max_steps:
+                break
+            hess = factor = None  # release both before the next m x m array is assembled
+            hess, age = hessian(eig), 0
+        if factor is None or not np.array_equal(free, free_at):
+            factor = None
+            factor, free_at = _factor(hess, free, double), free
+            if factor is None:
+                break
+        d, nu_new = _newton_direction(grad, factor, free, budget_active)
+        nu = nu_new if budget_active else 0.0
+        new = _line_search(evaluate, w, d, value, grad, lo, hi, room)
+        if new is None:
+            if age:  # a reused Hessian: take a fresh one at the same point
+                fresh = True
+                gaps.pop()
+                continue
+            break
+        w, cur = new
+        age, fresh = age + 1, False
+        if accepted is not None:
+            accepted(cur)
+    return w, gaps
+
+
 def minimise_row(spec: DesignSpec, budget: float, row: _Row, poles: np.ndarray, mu: float, w_start: np.ndarray,
-                 *, deadline: float = float("inf"), max_steps: int = MAX_STEPS) -> tuple[np.ndarray, list[float]]:
+                 *, deadline: float = float("inf"), max_steps: int = MAX_STEPS,
+                 gap_rtol: float = GAP_RTOL) -> tuple[np.ndarray, list[float]]:
     """A minimiser of the convex row ``h`` over the box, budget and ceiling, from ``w_start`` (projected Newton).
 
     Returns the best point found and the relative Frank-Wolfe gap at each iterate (the tangent's loss
     there over ``h``). Each Hessian serves ``_REUSE`` steps, and more while the gap falls by
     ``_CHORD_RATE`` per step near the minimiser (such a step costs one evaluation and, when the free
-    edges change, one factorisation, instead of a Hessian). Only proposes a point: the bound is
-    certified at it by the caller.
+    edges change, one factorisation, instead of a Hessian). Points above the ceiling are refused
+    (where the ceiling binds, :func:`.bound_ceiling.minimise_row_in_ceiling` follows a barrier
+    instead). Only proposes a point: the bound is certified at it by the caller.
 
     Examples
     --------
@@ -236,9 +353,7 @@ def minimise_row(spec: DesignSpec, budget: float, row: _Row, poles: np.ndarray, 
     >>> bool(exact * (1 - GAP_RTOL) <= _certified_at(spec, budget, [row], np.zeros(1), 1.0, w) <= exact)
     True
     """
-    lo, hi = spec.lower, spec.implied_upper(budget)
-    room = budget - spec.fixed_sum
-    w = _project(np.asarray(w_start, dtype=float), lo, hi, room)
+    w = _project(np.asarray(w_start, dtype=float), spec.lower, spec.implied_upper(budget), budget - spec.fixed_sum)
 
     def evaluate(x: np.ndarray):
         eig = np.linalg.eigh(spec.laplacian(x))
@@ -246,46 +361,5 @@ def minimise_row(spec: DesignSpec, budget: float, row: _Row, poles: np.ndarray, 
             return None
         return (*row_value_gradient(spec, row, poles, mu, x, eig), eig)
 
-    cur = evaluate(w)
-    if cur is None:
-        return w, []
-    gaps: list[float] = []
-    nu, hess, factor, free_at, age, hessians = 0.0, None, None, None, 0, 0
-    fresh = True
-    for _ in range(4 * max_steps):
-        value, grad, eig = cur
-        gaps.append(frank_wolfe_gap(spec, budget, grad, w) / max(abs(value), 1e-300))
-        if gaps[-1] <= GAP_RTOL or time.perf_counter() > deadline:
-            break
-        tol = 1e-9 * max(1.0, float(np.abs(w).max()))
-        at_lo, at_hi = w <= lo + tol, w >= hi - tol
-        budget_active = float(w.sum()) >= room * (1 - 1e-9)
-        if not nu and budget_active:  # first price: the weighted mean of the gradient over the spent weight
-            share = w - lo
-            nu = max(0.0, -float(grad @ share) / max(float(share.sum()), 1e-300))
-        red = grad + (nu if budget_active else 0.0)
-        free = ~((at_lo & (red > 0)) | (at_hi & (red < 0)))
-        if not free.any():
-            break
-        fast = len(gaps) > 1 and gaps[-1] <= _CHORD_RATE * gaps[-2] and gaps[-1] <= _CHORD_FROM
-        if fresh or hess is None or not (age < _REUSE or fast):
-            hessians += 1
-            if hessians > max_steps:
-                break
-            hess, age, factor = row_hessian(spec, row, poles, mu, eig), 0, None
-        if factor is None or not np.array_equal(free, free_at):
-            factor, free_at = _factor(hess, free), free
-            if factor is None:
-                break
-        d, nu_new = _newton_direction(grad, factor, free, budget_active)
-        nu = nu_new if budget_active else 0.0
-        new = _line_search(evaluate, w, d, value, grad, lo, hi, room)
-        if new is None:
-            if age:  # a reused Hessian: take a fresh one at the same point
-                fresh = True
-                gaps.pop()
-                continue
-            break
-        w, cur = new
-        age, fresh = age + 1, False
-    return w, gaps
+    return newton_loop(spec, budget, evaluate, lambda eig: row_hessian(spec, row, poles, mu, eig), w,
+                       gap_rtol=gap_rtol, max_steps=max_steps, deadline=deadline)

@@ -132,9 +132,10 @@ from netdesign.design.riskmin.bound_certificate import (  # noqa: F401  (re-expo
     _shifted,
     _tangent,
 )
+from netdesign.design.riskmin.bound_ceiling import minimise_row_in_ceiling
 from netdesign.design.riskmin.bound_descent import certified_minimum
 from netdesign.design.riskmin.bound_multipliers import check_pair_weights, kkt_pair_weights, with_floor
-from netdesign.design.riskmin.bound_newton import NEWTON_MAX_M, minimise_row
+from netdesign.design.riskmin.bound_newton import NEWTON_MAX_M
 from netdesign.design.riskmin.bound_relaxation import _Relaxation
 from netdesign.design.riskmin.bound_rows import (  # noqa: F401
     _aggregate_parts,
@@ -419,8 +420,9 @@ def _newton_rows(spec: DesignSpec, budget: float, st: _Setup, pr: _Progress, dea
             break
         if st.to_value(min(at_ref[k], st.split)) <= pr.best_value:
             break
-        w_min, _ = minimise_row(spec, budget, pr.rows[k], st.poles, st.s, st.ref, deadline=deadline)
-        v = st.to_value(min(_certified_at(spec, budget, [pr.rows[k]], st.poles, st.s, w_min), st.split))
+        w_min = minimise_row_in_ceiling(spec, budget, pr.rows[k], st.poles, st.s, st.ref, deadline=deadline)
+        v = st.to_value(min(_certified_at(spec, budget, [pr.rows[k]], st.poles, st.s, w_min, barrier_dual=True),
+                            st.split))
         pr.values.append(v)
         if v > pr.best_value:
             pr.best_value, pr.best_w = v, w_min
