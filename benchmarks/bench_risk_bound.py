@@ -1,16 +1,22 @@
 """Benchmark: the certified lower bound on the risk-minimal worst-pair sigma (issues 7 and 14).
 
-Each case runs in a fresh process. For each case, in the same run:
+Each case and method runs in a fresh process (so the peak RSS is the method's own). For each case, in
+the same run:
 
 * the local design: :func:`netdesign.design.riskmin.minimize_risk` (``lower_bound=False``), or a
-  cached design (``--cache DIR``: ``SPEC_B.json`` with ``weights`` and optionally ``pair_weights``,
-  the optimiser's multipliers); its ``sigma_max`` is the upper end of the gap;
-* the baseline: the bound of ``--baseline-rev`` (default ``main``; the module ``lower_bound.py`` at
-  that revision, loaded from git, over this checkout's helper modules), with the local design as
-  reference (and the cached ``pair_weights``, if any); skipped above ``--baseline-max-n`` vehicles;
+  cached design (``--cache DIR``: ``SPEC_B.json``, or ``SPEC_B_cC.json`` for a case with a ceiling,
+  with ``weights`` (free weights, or the ``[u, v, w]`` triples of ``netdesign design --json``) and
+  optionally ``pair_weights``, the optimiser's multipliers); its ``sigma_max`` is the upper end of the gap;
+* the baseline: the bound of ``--baseline-rev`` (default ``main``; the packages at that revision,
+  exported by ``git archive`` and put first on ``PYTHONPATH``), with the local design as reference (and the cached ``pair_weights``, if any); skipped above ``--baseline-max-n`` vehicles;
 * the bound of this checkout, with the same reference (and the cached ``pair_weights``, if any);
 * for both: bound value, gap ``1 - bound / sigma_max``, seconds (the proof grid of ``F`` is built
-  before the timings).
+  before the timings), peak RSS of the process.
+
+A case is ``SPEC:BUDGET`` or ``SPEC:BUDGET@CEILING`` (a numeric eigenvalue ceiling; default the
+stability ceiling). ``CEILING_CASES`` (``--ceiling``) are the cases where the ceiling binds at the
+reference: ``band:80:4`` with ceiling 12 (a local design of ``minimize_risk``, about 100 s, cached) and
+``geometric:500:8:1`` at budget 5000 (cached only: the design takes minutes).
 
 The machine is shared: set ``OPENBLAS_NUM_THREADS=1`` (two BLAS threads on two busy cores made one
 1000 x 1000 eigendecomposition 13 s instead of 1.2 s) and quote the load average.
@@ -21,18 +27,18 @@ Usage::
     python3 benchmarks/bench_risk_bound.py --cases band:100:5:1000 geometric:30:6:1:180
     python3 benchmarks/bench_risk_bound.py --cache /tmp/designs  # reuse local designs
     python3 benchmarks/bench_risk_bound.py --large --cache /tmp/designs --baseline-max-n 2000
+    python3 benchmarks/bench_risk_bound.py --ceiling --cache /tmp/designs --baseline-max-n 2000
 
 ``--large`` runs the cases ``LARGE`` (band:300:5, band:1000:5, band:2000:5 at B = 10 N) from cached designs
 only (``SPEC_B.json`` as above; write them with ``minimize_risk(..., lower_bound=False)``: ``weights``,
 ``sigma_max`` and, as ``minimize_risk`` passes them, ``pair_weights`` =
 :func:`netdesign.design.riskmin.bound_multipliers.kkt_pair_weights` at the design); a case without a cached
-design is reported as ``n/a``. The peak RSS of each child is printed too.
+design is reported as ``n/a``.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import resource
@@ -48,19 +54,37 @@ CASES = (["band:100:5:1000"] + [f"geometric:30:6:{s}:180" for s in range(1, 6)]
          + ["communities:24:3:1:150", "geometric:60:6:1:360"] + [f"pcycle:60:4:{b}" for b in (60, 120, 180, 240, 300)])
 #: ``--large``: the bound at scale (issue 14); local designs from ``--cache`` (a design of 1000 vehicles takes minutes).
 LARGE = ("band:300:5:3000", "band:1000:5:10000", "band:2000:5:20000")
+#: ``--ceiling``: references on the eigenvalue ceiling above ``XSDP_MAX_N`` vehicles (issue 14).
+CEILING_CASES = ("band:80:4:400@12", "geometric:500:8:1:5000")
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _split(case: str) -> tuple[str, float]:
+def _split(case: str) -> tuple[str, float, float | None]:
+    case, _, ceiling = case.partition("@")
     spec, budget = case.rsplit(":", 1)
-    return spec, float(budget)
+    return spec, float(budget), float(ceiling) if ceiling else None
 
 
-def _local(spec: str, budget: float, cache: str | None, cache_only: bool = False) -> dict | None:
-    path = None if cache is None else Path(cache) / f"{spec.replace(':', '_')}_{budget:g}.json"
+def _free_weights(spec, weights: list) -> list[float]:
+    """Free weights from a list of floats, or from ``[u, v, w]`` triples (``netdesign design --json``)."""
+    if not weights or not isinstance(weights[0], list):
+        return [float(x) for x in weights]
+    index = {(int(u), int(v)): e for e, (u, v) in enumerate(spec.edges)}
+    out = [0.0] * spec.m
+    for u, v, x in weights:
+        out[index.get((int(u), int(v)), index.get((int(v), int(u))))] = float(x)
+    return out
+
+
+def _local(spec, spec_text: str, budget: float, ceiling: float | None, cache: str | None,
+           cache_only: bool = False) -> dict | None:
+    tail = "" if ceiling is None else f"_c{ceiling:g}"
+    path = None if cache is None else Path(cache) / f"{spec_text.replace(':', '_')}_{budget:g}{tail}.json"
     if path is not None and path.is_file():
-        return json.loads(path.read_text())
-    if int(spec.split(":")[1]) > 200 or cache_only:
+        out = json.loads(path.read_text())
+        out["weights"] = _free_weights(spec, out["weights"])
+        return out
+    if int(spec_text.split(":")[1]) > 200 or cache_only:
         return None  # minimize_risk before issue 14 needs O(n^3 m) per step: days at n = 1000
     from netdesign.design.riskmin.minimize import minimize_risk
 
@@ -72,92 +96,101 @@ def _local(spec: str, budget: float, cache: str | None, cache_only: bool = False
     return out
 
 
-def _baseline_module(rev: str):
-    """The bound module at ``rev``, loaded from git under a private name (None when git cannot show it)."""
+def _baseline_tree(rev: str) -> str | None:
+    """The packages at ``rev`` exported (``git archive``) into a temporary directory, for ``PYTHONPATH``."""
+    out = Path(tempfile.mkdtemp(prefix="bench_baseline_"))
     try:
-        text = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:netdesign/design/riskmin/lower_bound.py"],
-                              check=True, capture_output=True, text=True).stdout
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(out)], input=archive, check=True, capture_output=True)
     except (OSError, subprocess.CalledProcessError):
         return None
-    path = Path(tempfile.mkdtemp()) / "baseline_lower_bound.py"
-    path.write_text(text)
-    spec = importlib.util.spec_from_file_location("baseline_lower_bound", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["baseline_lower_bound"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return str(out)
 
 
-def _child(case: str, args: argparse.Namespace) -> None:
+def _child(case: str, method: str, args: argparse.Namespace) -> None:
+    """One method (``base`` or ``new``) on one case, in this process; prints one JSON line."""
     from netdesign.design.riskmin.lower_bound import risk_lower_bound
     from netdesign.design.spec import make_spec
     from risk_core.minorants import minorant_grid
 
-    spec_text, budget = _split(case)
-    spec = make_spec(spec_text)
+    spec_text, budget, ceiling = _split(case)
+    spec = make_spec(spec_text, ceiling="stability" if ceiling is None else ceiling)
     minorant_grid(spec.params.tau, spec.params.beta, spec.ceiling)  # cached proof grid, not timed
-    local = _local(spec_text, budget, args.cache, args.large)
+    local = _local(spec, spec_text, budget, ceiling, args.cache, args.large)
     row: dict = {"case": case, "n": spec.n, "sigma": None if local is None else local["sigma_max"]}
     if local is None:
         print(json.dumps(row), flush=True)
         return
+    if method == "base" and spec.n > args.baseline_max_n:
+        print(json.dumps(row), flush=True)
+        return
     w = np.asarray(local["weights"], dtype=float)
-    pair_weights = local.get("pair_weights")
-    if spec.n <= args.baseline_max_n and (old := _baseline_module(args.baseline_rev)) is not None:
-        t0 = time.perf_counter()
-        b = old.risk_lower_bound(spec, budget, reference_weights=w, pair_weights=pair_weights,
-                                 time_limit=args.time_limit)
-        row.update(base=b.value, base_s=time.perf_counter() - t0)
     t0 = time.perf_counter()
-    b = risk_lower_bound(spec, budget, reference_weights=w, pair_weights=pair_weights, time_limit=args.time_limit)
-    row.update(new=b.value, new_s=time.perf_counter() - t0,
-               rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+    b = risk_lower_bound(spec, budget, reference_weights=w, pair_weights=local.get("pair_weights"), time_limit=args.time_limit)
+    row.update({method: b.value, f"{method}_s": time.perf_counter() - t0,
+                f"{method}_rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024})
     print(json.dumps(row), flush=True)
+
+
+def _run_child(case: str, method: str, args: argparse.Namespace, baseline: str | None) -> dict | str:
+    """``method`` on ``case`` in a fresh process; ``base`` imports the packages exported at ``baseline``."""
+    env = dict(os.environ)
+    if method == "base":
+        if baseline is None:
+            return {"case": case}
+        env["PYTHONPATH"] = os.pathsep.join([baseline, env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    cmd = [sys.executable, __file__, "--child", case, "--method", method, "--baseline-rev", args.baseline_rev,
+           "--baseline-max-n", str(args.baseline_max_n), "--time-limit", str(args.time_limit)]
+    if args.cache:
+        cmd += ["--cache", args.cache]
+    if args.large or args.ceiling:
+        cmd.append("--large")
+    out = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env, cwd=tempfile.gettempdir())
+    try:
+        return json.loads(out.stdout.strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError):
+        return f"failed: {out.stderr.strip().splitlines()[-1:]}"
 
 
 def _fmt(row: dict, key: str) -> str:
     if row.get(key) is None or row.get("sigma") is None:
-        return f"{'n/a':>10} {'':>7} {'':>6}"
+        return f"{'n/a':>10} {'':>7} {'':>6} {'':>6}"
     gap = 100 * (1 - row[key] / row["sigma"])
-    return f"{row[key]:>10.6f} {gap:>6.2f}% {row[key + '_s']:>6.1f}"
+    return f"{row[key]:>10.6f} {gap:>6.2f}% {row[key + '_s']:>6.1f} {row[key + '_rss']:>6.0f}"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", nargs="*", default=None, help="SPEC:BUDGET items (default: CASES, or LARGE)")
     parser.add_argument("--large", action="store_true", help="the cases at scale, from cached designs only")
+    parser.add_argument("--ceiling", action="store_true", help="the ceiling-binding cases (CEILING_CASES)")
     parser.add_argument("--cache", help="directory of cached local designs (written when missing)")
     parser.add_argument("--baseline-rev", default="main", help="git revision of the baseline bound (default: main)")
     parser.add_argument("--baseline-max-n", type=int, default=200, help="largest n for the baseline")
     parser.add_argument("--time-limit", type=float, default=60.0, help="time_limit of risk_lower_bound (s)")
     parser.add_argument("--child", help=argparse.SUPPRESS)
+    parser.add_argument("--method", choices=("base", "new"), default="new", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.cases is None:
-        args.cases = list(LARGE if args.large else CASES)
+        args.cases = list(CEILING_CASES if args.ceiling else LARGE if args.large else CASES)
     if args.child:
-        _child(args.child, args)
+        _child(args.child, args.method, args)
         return
     print(f"load average {os.getloadavg()[0]:.1f} (1 min), OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}")
-    header = (f"{'case':<24}{'sigma local':>12}  {'baseline':>10} {'gap':>7} {'s':>6}  {'new':>10} {'gap':>7} {'s':>6}"
-              f"  {'RSS MB':>7}")
+    header = (f"{'case':<24}{'sigma local':>12}  {'baseline':>10} {'gap':>7} {'s':>6} {'MB':>6}"
+              f"  {'new':>10} {'gap':>7} {'s':>6} {'MB':>6}")
     print(header)
     print("-" * len(header))
+    baseline = _baseline_tree(args.baseline_rev)
     for case in args.cases:
-        cmd = [sys.executable, __file__, "--child", case, "--baseline-rev", args.baseline_rev,
-               "--baseline-max-n", str(args.baseline_max_n), "--time-limit", str(args.time_limit)]
-        if args.cache:
-            cmd += ["--cache", args.cache]
-        if args.large:
-            cmd.append("--large")
-        out = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        try:
-            row = json.loads(out.stdout.strip().splitlines()[-1])
-        except (IndexError, json.JSONDecodeError):
-            print(f"{case:<24} failed: {out.stderr.strip().splitlines()[-1:]}")
+        rows = [_run_child(case, method, args, baseline) for method in ("base", "new")]
+        failed = [r for r in rows if isinstance(r, str)]
+        if failed:
+            print(f"{case:<24} {failed[0]}")
             continue
+        row = {**rows[0], **rows[1]}
         sigma = f"{row['sigma']:>12.6f}" if row.get("sigma") is not None else f"{'n/a':>12}"
-        rss = f"{row['rss_mb']:>7.0f}" if row.get("rss_mb") is not None else f"{'':>7}"
-        print(f"{case:<24}{sigma}  {_fmt(row, 'base')}  {_fmt(row, 'new')}  {rss}", flush=True)
+        print(f"{case:<24}{sigma}  {_fmt(row, 'base')}  {_fmt(row, 'new')}", flush=True)
 
 
 if __name__ == "__main__":

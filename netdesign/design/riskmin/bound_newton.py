@@ -57,6 +57,9 @@ _REUSE = 2
 _CHORD_RATE = 0.3
 #: ... and only below this relative gap (near the minimiser, where the Hessian changes little).
 _CHORD_FROM = 0.05
+#: Predicted decreases below this fraction of the value are rounding: the line search then takes the first
+#: admissible point (:func:`_line_search`).
+_FLAT = 1e-13
 #: Edges per block of the Hessian assembly (bounds the temporaries to ``2 x 8 x block x m`` bytes).
 _BLOCK = 512
 
@@ -247,12 +250,16 @@ def _newton_direction(grad: np.ndarray, factor: _Factor, free: np.ndarray, budge
 
 def _line_search(evaluate, w: np.ndarray, d: np.ndarray, value: float, grad: np.ndarray, lo: np.ndarray,
                  hi: np.ndarray, room: float) -> tuple | None:
-    """Armijo search along the projection of ``w + t d`` (``t = 1, 1/2, ...``): the new point and its evaluation."""
+    """Armijo search along the projection of ``w + t d`` (``t = 1, 1/2, ...``): the new point and its evaluation.
+
+    Where the predicted decrease ``-grad @ d`` is below the rounding of ``value`` (``_FLAT`` relative) the first
+    admissible point is taken: Newton steps still shrink the gradient there (the barrier's stiff directions)."""
     step = 1.0
+    flat = -float(grad @ d) <= _FLAT * max(abs(value), 1e-300)
     for _ in range(30):
         trial = _project(w + step * d, lo, hi, room)
         got = evaluate(trial)
-        if got is not None and got[0] <= value + 1e-4 * float(grad @ (trial - w)):
+        if got is not None and (flat or got[0] <= value + 1e-4 * float(grad @ (trial - w))):
             return trial, got
         step *= 0.5
     return None
