@@ -57,6 +57,9 @@ _REUSE = 2
 _CHORD_RATE = 0.3
 #: ... and only below this relative gap (near the minimiser, where the Hessian changes little).
 _CHORD_FROM = 0.05
+#: After a failed line search at a fresh Hessian, edges within ``eps`` of a bound (``eps`` at most this fraction of
+#: the largest weight, Bertsekas' epsilon-active set) are held there when their reduced gradient pushes outward.
+_EPS_ACTIVE = 1e-2
 #: Predicted decreases below this fraction of the value are rounding: the line search then takes the first
 #: admissible point (:func:`_line_search`).
 _FLAT = 1e-13
@@ -287,20 +290,22 @@ def newton_loop(spec: DesignSpec, budget: float, evaluate: Callable, hessian: Ca
         return w, []
     gaps: list[float] = []
     nu, hess, factor, free_at, age, hessians = 0.0, None, None, None, 0, 0
-    fresh = True
+    fresh, widened = True, False
     for _ in range(4 * max_steps):
         value, grad, eig = cur
         scale = abs(value) if gap_scale is None else gap_scale
         gaps.append(frank_wolfe_gap(spec, budget, grad, w) / max(scale, 1e-300))
         if gaps[-1] <= gap_rtol or time.perf_counter() > deadline:
             break
-        tol = 1e-9 * max(1.0, float(np.abs(w).max()))
-        at_lo, at_hi = w <= lo + tol, w >= hi - tol
         budget_active = float(w.sum()) >= room * (1 - 1e-9)
         if not nu and budget_active:  # first price: the weighted mean of the gradient over the spent weight
             share = w - lo
             nu = max(0.0, -float(grad @ share) / max(float(share.sum()), 1e-300))
         red = grad + (nu if budget_active else 0.0)
+        tol = 1e-9 * max(1.0, float(np.abs(w).max()))
+        if widened:  # Bertsekas' epsilon-active set: bounds within eps that the reduced gradient pushes against
+            tol = max(tol, min(_EPS_ACTIVE * float(np.abs(w).max()), float(np.abs(w - np.clip(w - red, lo, hi)).max())))
+        at_lo, at_hi = w <= lo + tol, w >= hi - tol
         free = ~((at_lo & (red > 0)) | (at_hi & (red < 0)))
         if not free.any():
             break
@@ -317,11 +322,26 @@ def newton_loop(spec: DesignSpec, budget: float, evaluate: Callable, hessian: Ca
             if factor is None:
                 break
         d, nu_new = _newton_direction(grad, factor, free, budget_active)
+        for _ in range(5 if widened else 0):  # hold the edges at a bound that the step would push across it
+            across = free & ((at_lo & (d < 0)) | (at_hi & (d > 0)))
+            if not across.any() or across.sum() == free.sum():
+                break
+            free = free & ~across
+            factor, free_at = _factor(hess, free, double), free
+            if factor is None:
+                break
+            d, nu_new = _newton_direction(grad, factor, free, budget_active)
+        if factor is None:
+            break
         nu = nu_new if budget_active else 0.0
         new = _line_search(evaluate, w, d, value, grad, lo, hi, room)
         if new is None:
             if age:  # a reused Hessian: take a fresh one at the same point
                 fresh = True
+                gaps.pop()
+                continue
+            if not widened:  # edges near a bound pushed across it spoil the projected step: hold them too
+                widened = True
                 gaps.pop()
                 continue
             break
