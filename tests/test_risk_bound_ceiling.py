@@ -20,7 +20,6 @@ from netdesign.design.riskmin import bound_newton, smooth
 from netdesign.design.riskmin import lower_bound as rb
 from netdesign.design.riskmin.bound_ceiling import KAPPA_FINAL, minimise_barrier, minimise_row_in_ceiling
 from netdesign.design.riskmin.bound_certificate import _certified_at, _row_values
-from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights
 from netdesign.design.riskmin.bound_newton import hadamard_hessian, minimise_row
 from netdesign.design.riskmin.bound_relaxation import _Relaxation
 from netdesign.design.riskmin.bound_rows import _aggregate_row, _Row

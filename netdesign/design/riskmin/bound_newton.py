@@ -268,6 +268,22 @@ def _line_search(evaluate, w: np.ndarray, d: np.ndarray, value: float, grad: np.
     return None
 
 
+def _hold_across(hess: np.ndarray, grad: np.ndarray, factor: _Factor, free: np.ndarray, at_lo: np.ndarray,
+                 at_hi: np.ndarray, d: np.ndarray, nu: float, budget_active: bool, double: bool) -> tuple:
+    """The Newton step with the edges at a bound that it would push across the bound held there (up to five
+    rounds): ``(factor, free, d, nu)``; ``factor`` None when the reduced Hessian is not definite."""
+    for _ in range(5):
+        across = free & ((at_lo & (d < 0)) | (at_hi & (d > 0)))
+        if not across.any() or across.sum() == free.sum():
+            break
+        free = free & ~across
+        factor = _factor(hess, free, double)
+        if factor is None:
+            break
+        d, nu = _newton_direction(grad, factor, free, budget_active)
+    return factor, free, d, nu
+
+
 def newton_loop(spec: DesignSpec, budget: float, evaluate: Callable, hessian: Callable, w: np.ndarray, *,
                 gap_rtol: float = GAP_RTOL, gap_scale: float | None = None, max_steps: int = MAX_STEPS,
                 deadline: float = float("inf"), double: bool = False, reuse: int = _REUSE,
@@ -322,17 +338,11 @@ def newton_loop(spec: DesignSpec, budget: float, evaluate: Callable, hessian: Ca
             if factor is None:
                 break
         d, nu_new = _newton_direction(grad, factor, free, budget_active)
-        for _ in range(5 if widened else 0):  # hold the edges at a bound that the step would push across it
-            across = free & ((at_lo & (d < 0)) | (at_hi & (d > 0)))
-            if not across.any() or across.sum() == free.sum():
-                break
-            free = free & ~across
-            factor, free_at = _factor(hess, free, double), free
+        if widened:
+            factor, free_at, d, nu_new = _hold_across(hess, grad, factor, free, at_lo, at_hi, d, nu_new,
+                                                      budget_active, double)
             if factor is None:
                 break
-            d, nu_new = _newton_direction(grad, factor, free, budget_active)
-        if factor is None:
-            break
         nu = nu_new if budget_active else 0.0
         new = _line_search(evaluate, w, d, value, grad, lo, hi, room)
         if new is None:

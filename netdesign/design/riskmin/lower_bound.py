@@ -92,6 +92,13 @@ of ``1e-6``) and the certificate is taken at its minimiser: ``band:1000:5`` 0.95
 minimiser by 1341 edges to zero), and the row loses 0.5 % against it; a supergradient step on
 ``p`` (``p_j <- p_j (sigma_j^2(w_min) / mean)^20``) lost 2 % more, so none is taken.
 
+Where the reference sits on the eigenvalue ceiling the Newton steps that raise ``lambda_n`` are
+refused; the row is then minimised over the box, budget and ceiling along the log-det barrier path
+(:mod:`.bound_ceiling`), and certified with the barrier's multiplier ``Y = kappa (C I - L)^{-1}``
+(``barrier_dual`` of :func:`.bound_certificate._certified_at`): ``band:80:4`` with ceiling 12 (budget
+400) from no bound to 4.1 %, ``geometric:500:8:1`` (budget 5000) to 79 % (its rows keep 0.12 of the
+objective at the reference). The KKT fit of ``p`` includes the ceiling's multipliers there.
+
 Certificate (independent of any solver's accuracy)
 --------------------------------------------------
 Every row ``r`` (aggregate or per-pair) has the form ``h_r(w) = const_r + g_r @ w +
@@ -124,6 +131,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import risk_core as rc
+from netdesign.design.riskmin.bound_ceiling import minimise_row_in_ceiling
 from netdesign.design.riskmin.bound_certificate import (  # noqa: F401  (re-exported for the tests)
     _certified,
     _certified_at,
@@ -132,7 +140,6 @@ from netdesign.design.riskmin.bound_certificate import (  # noqa: F401  (re-expo
     _shifted,
     _tangent,
 )
-from netdesign.design.riskmin.bound_ceiling import minimise_row_in_ceiling
 from netdesign.design.riskmin.bound_descent import certified_minimum
 from netdesign.design.riskmin.bound_multipliers import check_pair_weights, kkt_pair_weights, with_floor
 from netdesign.design.riskmin.bound_newton import NEWTON_MAX_M
