@@ -24,8 +24,17 @@ Each step fixes the edges at a bound whose reduced gradient pushes them outward 
 solves the Newton system on the others with the budget as an equality when it binds (its multiplier
 is the budget price ``nu``), and searches along the projection of the Newton point onto the box and
 budget (Bertsekas' projected Newton) with an Armijo rule; points above the eigenvalue ceiling or
-below ``lambda_2 > 0`` are refused. The minimiser only *proposes* ``w_bar``: the bound is the
-certificate computed there in numpy (:func:`.bound_certificate._certified_at`).
+below ``lambda_2 > 0`` are refused. Should the projection turn a step uphill (edges near a bound that
+the step pushes across it, with the budget binding), the step is recomputed with Bertsekas'
+epsilon-active set and those edges held. The minimiser only *proposes* ``w_bar``: the bound is the
+certificate computed there in numpy (:func:`.bound_certificate._certified_at`). Where the ceiling
+binds, :mod:`.bound_ceiling` runs the same loop (:func:`newton_loop`) on a barrier function.
+
+Memory (``band:2000:5``, ``m = 9985``): the Hessian (``8 m^2`` bytes, dense since ``M_i^{-1}`` is) is
+assembled by blocks of ``_BLOCK`` edges straight from the sparse incidence matrix, the previous
+Hessian and factor are released before the next is built, and the factor is formed in place from the
+Hessian's blocks (``4 k^2`` bytes in single precision for ``k`` free edges, no double copy of the free
+block); peak 1.9 GB for the bound, from 3.6 GB.
 """
 
 from __future__ import annotations
