@@ -19,7 +19,8 @@ incidence vector of edge ``e``)
 the same Hadamard structure as the row's own Hessian (:func:`.bound_newton.hadamard_hessian`), so the
 projected Newton of :mod:`.bound_newton` minimises ``phi_kappa`` over the box and budget (the line search
 refuses ``lambda_n >= C``). ``kappa`` starts where ``w`` is most central (at most ``|h| / (n - 1)``) and falls tenfold per stage
-(each stage warm-started) down to ``KAPPA_FINAL |h| / (n - 1)``.
+(each stage warm-started) down to ``KAPPA_FINAL |h| / (n - 1)``; after a stage that ends well below the
+ceiling, plain projected Newton is tried from there (the row's minimiser may not touch the ceiling).
 
 Certificate. At the last point ``w_k`` the matrix ``Y = kappa R`` (on ``1``-perp) is a valid ceiling
 multiplier (``Y >= 0``) and makes the Lagrangian ``h(w) + <Y, L(w) - C I>`` stationary where
@@ -60,6 +61,9 @@ _KAPPA_RATE = 0.1
 _NEAR = 1e-3
 #: ... from the point scaled towards the lower bounds until ``lambda_n <= (1 - _INSIDE) C``.
 _INSIDE = 1e-2
+#: After a stage that ends this far below the ceiling (relative), plain Newton (no barrier) is tried from there:
+#: where the ceiling does not bind at the row's minimiser it ends the path.
+_PLAIN_FROM = 0.05
 #: A step may cut the distance ``C - lambda_n`` to this fraction at most (fraction to the boundary).
 _FRACTION = 0.05
 #: Below this many free edges the barrier's Newton systems are factored in double precision (near the
@@ -155,6 +159,10 @@ def minimise_barrier(spec: DesignSpec, budget: float, row: _Row, poles: np.ndarr
         gaps.extend(stage)
         if final or not stage:
             return w, gaps
+        if float(np.linalg.eigvalsh(spec.laplacian(w))[-1]) <= (1.0 - _PLAIN_FROM) * spec.ceiling:
+            w_plain, plain = minimise_row(spec, budget, row, poles, mu, w, deadline=deadline, gap_rtol=gap_rtol)
+            if plain and plain[-1] <= gap_rtol:  # the ceiling does not bind at the row's minimiser
+                return w_plain, gaps + plain
         kappa = max(kappa * _KAPPA_RATE, kappa_final * scale / (spec.n - 1))
 
 
