@@ -28,7 +28,7 @@ import risk_core as rc
 from netdesign.design.spec import DesignSpec
 from risk_core.sensitivity import pair_spectrum
 
-__all__ = ["ACTIVE_RTOL", "FLOOR", "check_pair_weights", "kkt_pair_weights", "with_floor"]
+__all__ = ["ACTIVE_RTOL", "CEILING_RTOL", "FLOOR", "check_pair_weights", "kkt_pair_weights", "with_floor"]
 
 #: Pairs with ``sigma_j^2 >= (1 - ACTIVE_RTOL) max_j sigma_j^2`` count as near-active.
 ACTIVE_RTOL = 0.05
