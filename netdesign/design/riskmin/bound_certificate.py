@@ -39,8 +39,8 @@ __all__: list[str] = []
 #: :data:`_CEILING_ENTRIES` (the SDP's constraint matrix), but never fewer than the cluster at the ceiling.
 CEILING_MODES = 40
 _CEILING_ENTRIES = 2e6
-#: ``L(w_at)`` is at the ceiling when ``lambda_n >= (1 - CEILING_RTOL) C``.
-CEILING_RTOL = 1e-5
+#: ``L(w_at)`` is at the ceiling when ``lambda_n >= (1 - _AT_CEILING_RTOL) C``.
+_AT_CEILING_RTOL = 1e-5
 
 
 def _shifted(n: int, c: float, mu: float) -> np.ndarray:
@@ -132,27 +132,36 @@ def _certified(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndar
 
 
 def _certified_at(spec: DesignSpec, budget: float, rows: list[_Row], poles: np.ndarray, mu: float,
-                  w_at: np.ndarray, pi: np.ndarray | None = None) -> float:
+                  w_at: np.ndarray, pi: np.ndarray | None = None, *, barrier_dual: bool = False) -> float:
     """The bound of the rows tangent at ``w_at`` (weights ``pi``, default equal), with the ceiling multiplier of
-    :func:`best_ceiling` where ``L(w_at)`` is at the ceiling."""
+    :func:`best_ceiling` (``barrier_dual``: also the log-det barrier's, :mod:`.bound_ceiling`)."""
     lam, q = np.linalg.eigh(spec.laplacian(w_at))
     pi = np.ones(len(rows)) / len(rows) if pi is None else pi
     tangent = _tangent(spec, rows, poles, mu, pi, w_at, (lam, q))
-    return best_ceiling(spec, budget, tangent, lam, q, mu)
+    return best_ceiling(spec, budget, tangent, lam, q, mu, barrier_dual=barrier_dual)
 
 
-def best_ceiling(spec: DesignSpec, budget: float, tangent: tuple, lam: np.ndarray, q: np.ndarray, mu: float) -> float:
+def best_ceiling(spec: DesignSpec, budget: float, tangent: tuple, lam: np.ndarray, q: np.ndarray, mu: float,
+                 *, barrier_dual: bool = False) -> float:
     """Exact minimum of ``tangent`` over box and budget, with the best ceiling multiplier found (module notes).
 
-    ``lam, q``: the eigendecomposition of ``L`` at the tangent's point. Without a multiplier if ``lambda_n``
-    is below the ceiling there; else the better of ``gamma Q_t Q_t^T`` (:func:`best_over_gamma`) and
-    ``U S U^T`` (:func:`_ceiling_matrix`). Every value is a certified bound (any ``Y >= 0`` is valid).
+    ``lam, q``: the eigendecomposition of ``L`` at the tangent's point. Where ``lambda_n`` is at the ceiling
+    there, the better of ``gamma Q_t Q_t^T`` (:func:`best_over_gamma`) and ``U S U^T`` (:func:`_ceiling_matrix`);
+    ``barrier_dual`` and ``lambda_n < C``: ``Y = gamma (C I - L)^{-1}`` on ``1``-perp (the multiplier of the
+    log-det barrier, :mod:`.bound_ceiling`), ``gamma`` by the same search. Every value is a certified bound
+    (any ``Y >= 0`` is valid).
     """
     best = _min_affine(spec, budget, tangent, None, None, 0.0, mu)
-    if lam[-1] < spec.ceiling * (1 - CEILING_RTOL) or spec.m == 0:
+    if spec.m == 0:
         return best
-    top = q[:, lam >= spec.ceiling * (1 - CEILING_RTOL)]
     scale = float(np.abs(_edge_inner(spec, tangent[1]) + tangent[2]).max()) or 1.0
+    if barrier_dual and lam[-1] < spec.ceiling and np.isfinite(spec.ceiling):
+        res = (q[:, 1:] / (spec.ceiling - lam[1:])) @ q[:, 1:].T
+        res /= float(np.abs(_edge_inner(spec, res)).max()) or 1.0
+        best = max(best, best_over_gamma(spec, budget, tangent, res, scale, mu))
+    if lam[-1] < spec.ceiling * (1 - _AT_CEILING_RTOL):
+        return best
+    top = q[:, lam >= spec.ceiling * (1 - _AT_CEILING_RTOL)]
     best = max(best, best_over_gamma(spec, budget, tangent, top @ top.T, scale, mu))
     k = max(min(CEILING_MODES, int(math.sqrt(_CEILING_ENTRIES / spec.m))), top.shape[1])
     u = q[:, max(1, lam.size - k):]
