@@ -58,7 +58,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import risk_core as rc
-from netdesign.design.riskmin import minimax_sqp, slp, smooth
+from netdesign.design.riskmin import ceiling_sqp, minimax_sqp, slp, smooth
 from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
 from netdesign.design.riskmin.kkt import kkt_residual, kkt_residual_weighted
 from netdesign.design.riskmin.lower_bound import minimises_rows, risk_lower_bound
@@ -208,22 +208,32 @@ def _smooth_starts(spec: DesignSpec, objective: RiskObjective, budget: float, po
 
 
 def _finish(model: smooth.SmoothModel, pt: smooth.SmoothPoint, deadline: float, best: float) -> smooth.SmoothPoint:
-    """Descend a warmed-up start to the end: the SQP polish where it applies (after a cool stage above LARGE_N
-    vehicles), else (or where the polish stops short of KKT_TOL at a point better than ``best``, the best
-    finished start's value) the smooth stages of rising temperature."""
+    """Descend a warmed-up start to the end (large problems: the small ones get the exact SLP after this).
+
+    Where the budget-exact SQP polish applies (:mod:`.minimax_sqp`: budget spent, ceiling far, after a cool stage
+    above LARGE_N vehicles) it runs; where it does not (a start on the ceiling, weights at zero, finite upper
+    bounds, budget not binding) the SQP in the weights themselves (:mod:`.ceiling_sqp`), without the cool stage
+    when the warmed-up start is already outside the polish's domain. Where either stops short of KKT_TOL at a
+    point better than ``best`` (the best finished start's value), the smooth stages of rising temperature follow.
+    """
     spec = model.spec
     large = not exact_refinement(spec)  # (small problems: the exact SLP follows)
-    if large and spec.n > LARGE_N:  # the coolest stage moves the whole design (docs/theory/riskmin_engine.rst)
+    outside = large and not minimax_sqp.applies(model, pt.w, pt.ps)
+    if large and spec.n > LARGE_N and not outside:  # the coolest stage moves the whole design (theory page)
         pt = smooth.descend(model, pt.w, deadline, temperatures=smooth.TEMPERATURES[:1],
                             inner_iter=finish_iterations(spec))
-    if large and minimax_sqp.applies(model, pt.w, pt.ps):
-        polished = minimax_sqp.polish(model, pt.w, deadline, rival=best)
+    for finisher in (minimax_sqp, ceiling_sqp) if large else ():
+        if not finisher.applies(model, pt.w, pt.ps):
+            continue
+        polished = finisher.polish(model, pt.w, deadline, rival=best)
         kkt = kkt_residual_weighted(spec, model.objective, polished.w, polished.ps, polished.pair_weights,
                                     model.budget)
         if kkt <= KKT_TOL or polished.value > best or time.perf_counter() > deadline:
             return polished
         pt = polished
-    temperatures = finish_temperatures(spec)[1:] if large and spec.n > LARGE_N else finish_temperatures(spec)
+        break
+    cooled = large and spec.n > LARGE_N and not outside
+    temperatures = finish_temperatures(spec)[1:] if cooled else finish_temperatures(spec)
     return smooth.descend(model, pt.w, deadline, temperatures=temperatures, inner_iter=finish_iterations(spec),
                           tolerance=finish_tolerance(spec))
 
