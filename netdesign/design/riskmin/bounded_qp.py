@@ -21,6 +21,7 @@ repeat. Weights at zero can so revive, which the exponential parametrisation of
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -169,9 +170,11 @@ def _dual_active_set(k_mat: np.ndarray, r: np.ndarray, pairs: int) -> tuple[np.n
         a[:kk, :kk] = k_mat[np.ix_(work, work)]
         a[:kk, kk] = a[kk, :kk] = is_pair
         rhs = np.r_[r[work], 1.0]
-        try:
-            sol = scipy.linalg.solve(a, rhs, assume_a="sym")
-        except (np.linalg.LinAlgError, ValueError):
+        try:  # dependent rows (more active rows than free weights, repeated cuts) make the system singular
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", scipy.linalg.LinAlgWarning)
+                sol = scipy.linalg.solve(a, rhs, assume_a="sym")
+        except (np.linalg.LinAlgError, ValueError, scipy.linalg.LinAlgWarning):
             sol = scipy.linalg.lstsq(a, rhs)[0]
         yw, t = sol[:kk], float(sol[kk])
         neg = yw < -1e-12 * max(float(np.abs(yw).max()), 1e-300)

@@ -63,41 +63,95 @@ def applies(model: smooth.SmoothModel, w: np.ndarray, ps: PairSpectrum) -> bool:
 
 
 class _Rows:
-    """The linearisation at one point: pairs kept, their values and Jacobian, the ceiling's and budget's rows."""
+    """The linearisation at one point: pairs kept, their values and Jacobian, the ceiling's cuts and the budget row.
+
+    The ceiling's rows are cuts of the first-order model of the top eigenvalues: with ``U`` the
+    eigenvectors of the eigenvalues ``lambda_c`` within ``CEILING_BAND`` of ``C``, a step ``d`` moves them
+    to the eigenvalues of ``diag(lambda_c) + U^T L(d) U`` (``L(d) = sum_e d_e b_e b_e^T``), and the model asks
+    ``z^T (diag(lambda_c) + U^T L(d) U) z <= C`` for unit ``z``: linear in ``d`` with gradient
+    ``((U z)_u - (U z)_v)^2``. The cuts start at the coordinate vectors (one row per eigenvalue); where the
+    QP's step breaks the model, its top eigenvector is added (:func:`_solve`), so the multipliers
+    ``sum_z s_z z z^T`` span the subgradient hull of a cluster of near-top eigenvalues.
+    """
 
     def __init__(self, model: smooth.SmoothModel, w: np.ndarray, ps: PairSpectrum, v0: float) -> None:
         spec = model.spec
         self.w, self.ps, self.v0 = w, ps, v0
+        self.ceiling = spec.ceiling
         self.v = ps.variance / v0
         self.pairs = np.flatnonzero(self.v >= _PAIR_FLOOR * float(self.v.max()))
         self.jac = ps.jacobian(spec.edges, self.pairs) / v0
         lam = ps.eigenvalues
         top = np.flatnonzero(lam >= (1.0 - CEILING_BAND) * spec.ceiling)[-_CEILING_ROWS:]
-        self.top = top
+        self.top, self.lam_top = top, lam[top]
         q = ps.eigenvectors[:, top]
-        self.ceil_rows = ((q[spec.edges[:, 0]] - q[spec.edges[:, 1]]) ** 2).T / spec.ceiling  # (r, m)
-        self.ceil_values = (lam[top] - spec.ceiling) / spec.ceiling
+        self.bu = q[spec.edges[:, 0]] - q[spec.edges[:, 1]]  # (m, r): b_e^T U
+        self.cuts: list[np.ndarray] = list(np.eye(top.size))
         self.unit = model.unit
         self.budget_value = (float(w.sum()) + spec.fixed_sum - model.budget) / model.unit
 
     def rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """The ceiling's cuts and the budget row, and their values (all scaled: ``<= 0`` is feasible)."""
+        z = np.array(self.cuts).reshape(-1, self.top.size)
+        ceil_rows = ((self.bu @ z.T) ** 2).T / self.ceiling
+        ceil_values = ((z**2) @ self.lam_top - self.ceiling) / self.ceiling
         budget_row = np.full((1, self.w.size), 1.0 / self.unit)
-        return np.vstack([self.ceil_rows, budget_row]), np.r_[self.ceil_values, self.budget_value]
+        return np.vstack([ceil_rows, budget_row]), np.r_[ceil_values, self.budget_value]
 
-    def lagrangian_gradient(self, sol: QPSolution) -> np.ndarray:
-        """Gradient in ``w`` of ``sum_j p_j v_j + sum_i s_i lambda_i / C`` at this point (``p``, ``s`` from ``sol``)."""
-        r = self.top.size
-        return self.jac.T @ sol.pair_weights + self.ceil_rows.T @ sol.row_weights[:r]
+    def model_top(self, d: np.ndarray) -> tuple[float, np.ndarray]:
+        """The model's top eigenvalue after the step ``d`` and its eigenvector (in the cluster's basis)."""
+        mat = np.diag(self.lam_top) + self.bu.T @ (d[:, None] * self.bu)
+        lam, vec = np.linalg.eigh(0.5 * (mat + mat.T))
+        return float(lam[-1]), vec[:, -1]
+
+    def lagrangian_gradient(self, pair_weights: np.ndarray, hull: np.ndarray, bu: np.ndarray | None = None
+                            ) -> np.ndarray:
+        """Gradient in ``w`` of ``sum_j p_j v_j + tr(S U^T L(w) U) / C`` (``bu``: the ceiling's ``b_e^T U``, default
+        this point's)."""
+        bu = self.bu if bu is None else bu
+        grad = self.jac.T @ pair_weights
+        if hull.size:
+            grad = grad + np.sum((bu @ hull) * bu, axis=1) / self.ceiling
+        return grad
+
+    def aligned_basis(self, old: _Rows, edges: np.ndarray) -> np.ndarray:
+        """``b_e^T U R`` at this point for ``old``'s eigenvalue indices, ``R`` the rotation closest to ``old``'s ``U``
+        (orthogonal Procrustes): the same cluster in the same basis, so the ceiling's Lagrangian term is one
+        function at both points."""
+        q_new = self.ps.eigenvectors[:, old.top]
+        u, _, vt = np.linalg.svd(q_new.T @ old.ps.eigenvectors[:, old.top])
+        q_new = q_new @ (u @ vt)
+        return q_new[edges[:, 0]] - q_new[edges[:, 1]]
+
+
+#: Cutting-plane rounds of the ceiling's model per QP.
+_CUT_ROUNDS = 6
 
 
 def _solve(hess: CompactHessian, rows: _Rows, lower: np.ndarray, upper: np.ndarray,
-           pair_shift: np.ndarray | None = None, ceil_shift: np.ndarray | None = None) -> QPSolution:
-    other, values = rows.rows()
+           pair_shift: np.ndarray | None = None, ceil_shift: float = 0.0) -> tuple[QPSolution, np.ndarray]:
+    """The QP at ``rows`` (values shifted for a second-order correction), with cuts of the ceiling's model added
+    until the step keeps the model's top eigenvalue under ``C`` (at most ``_CUT_ROUNDS`` rounds); the solution
+    and the ceiling's multiplier ``S = sum_z s_z z z^T`` in the cluster's basis."""
     pv = rows.v[rows.pairs] if pair_shift is None else rows.v[rows.pairs] + pair_shift
-    if ceil_shift is not None:
-        values = values.copy()
-        values[:rows.top.size] += ceil_shift
-    return minimax_qp(hess, rows.jac, pv, other, values, lower - rows.w, upper - rows.w)
+    r_cut = len(rows.cuts)
+    kept: tuple[QPSolution, np.ndarray] | None = None
+    for _ in range(_CUT_ROUNDS):
+        other, values = rows.rows()
+        values[:len(rows.cuts)] += ceil_shift
+        sol = minimax_qp(hess, rows.jac, pv, other, values, lower - rows.w, upper - rows.w)
+        if rows.top.size == 0:
+            return sol, np.zeros((0, 0))
+        if not sol.converged and kept is not None:  # nearly parallel cuts: keep the last settled solution
+            break
+        z = np.array(rows.cuts)
+        kept = sol, (z.T * sol.row_weights[:z.shape[0]]) @ z
+        top, vec = rows.model_top(sol.step)
+        if (top - rows.ceiling) / rows.ceiling + ceil_shift <= 1e-10:
+            break
+        rows.cuts.append(vec)
+    del rows.cuts[r_cut:]  # the next QP at this point starts from the same cuts
+    return kept
 
 
 def _feasible(model: smooth.SmoothModel, w: np.ndarray, ps: PairSpectrum) -> tuple[np.ndarray, PairSpectrum]:
@@ -147,8 +201,8 @@ def polish(model: smooth.SmoothModel, w0: np.ndarray, deadline: float, *, max_it
         if time.perf_counter() > deadline:
             message = "time limit"
             break
-        sol = _solve(hess, rows, spec.lower, upper)
-        step = _line_search(model, hess, rows, sol, spec.lower, upper)
+        sol, hull = _solve(hess, rows, spec.lower, upper)
+        step = _line_search(model, hess, rows, (sol, hull), spec.lower, upper)
         if step is None:
             failures += 1
             hess.reset()
@@ -157,14 +211,15 @@ def polish(model: smooth.SmoothModel, w0: np.ndarray, deadline: float, *, max_it
                 break
             continue
         failures = 0
-        w_new, ps_new, sol = step
+        w_new, ps_new, (sol, hull) = step
         new = _Rows(model, w_new, ps_new, v0)
-        grad_old = rows.lagrangian_gradient(sol)
-        sol_new = _align(sol, rows, new)
-        hess.update(w_new - rows.w, new.lagrangian_gradient(sol_new) - grad_old)
+        p_new = _align(sol.pair_weights, rows, new)
+        grad_old = rows.lagrangian_gradient(sol.pair_weights, hull)
+        grad_new = new.lagrangian_gradient(p_new, hull, new.aligned_basis(rows, spec.edges) if hull.size else None)
+        hess.update(w_new - rows.w, grad_new - grad_old)
         rows = new
         p_full = np.zeros(spec.n - 1)
-        p_full[rows.pairs] = sol_new.pair_weights
+        p_full[rows.pairs] = p_new
         if kkt_residual_weighted(spec, "worst", rows.w, rows.ps, p_full, model.budget) <= tolerance:
             message = f"SQP in the weights: KKT residual at most {tolerance:.0e} after {it + 1} steps"
             break
@@ -174,25 +229,21 @@ def polish(model: smooth.SmoothModel, w0: np.ndarray, deadline: float, *, max_it
     return smooth.SmoothPoint(rows.w, rows.ps, model.value(rows.ps), p_full, model.evaluations, message)
 
 
-def _align(sol: QPSolution, old: _Rows, new: _Rows) -> QPSolution:
-    """The step's multipliers on the new point's rows (pairs and ceiling rows matched by index; others 0)."""
+def _align(pair_weights: np.ndarray, old: _Rows, new: _Rows) -> np.ndarray:
+    """The step's pair multipliers on the new point's pairs (matched by pair index; pairs new to the QP get 0)."""
     p = np.zeros(new.pairs.size)
-    where = {int(j): i for i, j in enumerate(new.pairs)}
-    for i, j in enumerate(old.pairs):
-        if int(j) in where:
-            p[where[int(j)]] = sol.pair_weights[i]
-    s = np.zeros(new.top.size + 1)
-    where_top = {int(j): i for i, j in enumerate(new.top)}
-    for i, j in enumerate(old.top):
-        if int(j) in where_top:
-            s[where_top[int(j)]] = sol.row_weights[i]
-    return QPSolution(sol.step, sol.level, p, s, sol.bound_weights, sol.rounds, sol.converged)
+    _, i_old, i_new = np.intersect1d(old.pairs, new.pairs, return_indices=True)
+    p[i_new] = pair_weights[i_old]
+    return p
 
 
-def _line_search(model: smooth.SmoothModel, hess: CompactHessian, rows: _Rows, sol: QPSolution,
-                 lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, PairSpectrum, QPSolution] | None:
+def _line_search(model: smooth.SmoothModel, hess: CompactHessian, rows: _Rows, solved: tuple[QPSolution, np.ndarray],
+                 lower: np.ndarray, upper: np.ndarray
+                 ) -> tuple[np.ndarray, PairSpectrum, tuple[QPSolution, np.ndarray]] | None:
     """Armijo halving on the exact ``max_j v_j`` of the feasible point (after the second-order correction of a
-    failed full step); the accepted weights, their spectrum and the QP solution whose step was taken."""
+    failed full step); the accepted weights, their spectrum and the QP solution (with its ceiling multiplier)
+    whose step was taken."""
+    sol = solved[0]
     f0 = float(rows.v.max())
     v_model = rows.v[rows.pairs] + rows.jac @ sol.step
     pred = f0 - max(float(v_model.max()), float(np.delete(rows.v, rows.pairs).max(initial=-np.inf)))
@@ -210,20 +261,20 @@ def _line_search(model: smooth.SmoothModel, hess: CompactHessian, rows: _Rows, s
 
     got = trial(sol.step, 1.0)
     if isinstance(got, tuple):
-        return got[0], got[1], sol
+        return got[0], got[1], solved
     if isinstance(got, PairSpectrum):  # the second-order correction from the values at the full step
         v_t = got.variance / rows.v0
         pair_shift = v_t[rows.pairs] - rows.v[rows.pairs] - rows.jac @ sol.step
-        lam_t = (got.eigenvalues[rows.top] - model.spec.ceiling) / model.spec.ceiling
-        ceil_shift = lam_t - rows.ceil_values - rows.ceil_rows @ sol.step
+        top, _ = rows.model_top(sol.step) if rows.top.size else (0.0, None)
+        ceil_shift = max(0.0, float(got.eigenvalues[-1]) - top) / model.spec.ceiling if rows.top.size else 0.0
         soc = _solve(hess, rows, lower, upper, pair_shift, ceil_shift)
-        got = trial(soc.step, 1.0)
+        got = trial(soc[0].step, 1.0)
         if isinstance(got, tuple):
             return got[0], got[1], soc
     alpha = 0.5
     while alpha >= _MIN_STEP:
         got = trial(alpha * sol.step, alpha)
         if isinstance(got, tuple):
-            return got[0], got[1], sol
+            return got[0], got[1], solved
         alpha *= 0.5
     return None

@@ -73,6 +73,24 @@ def _ceiling_vectors(spec: DesignSpec, lam: np.ndarray, q: np.ndarray) -> np.nda
     return v[spec.edges[:, 0]] - v[spec.edges[:, 1]]
 
 
+def _cluster_directions(r: int) -> np.ndarray:
+    """Unit vectors ``z`` (columns, r x k) whose ``z z^T`` generate the ceiling's ``S`` in the weighted residual.
+
+    The coordinate vectors (a diagonal ``S``) and, for every two eigenvalues at the ceiling,
+    ``cos(a) e_i + sin(a) e_j`` at ``a = k pi / 8``: a nonnegative combination of them is PSD, so the fitted
+    ``S`` is feasible; at a cluster of two eigenvalues at the ceiling a diagonal ``S`` alone overstated the
+    residual 3x (geometric:30:6:3 with a ceiling at 0.7 of its free optimum's ``lambda_n``).
+    """
+    cols = [np.eye(r)]
+    for i in range(r):
+        for j in range(i + 1, r):
+            for a in np.arange(1, 8) * np.pi / 8:
+                z = np.zeros((r, 1))
+                z[i], z[j] = math.cos(a), math.sin(a)
+                cols.append(z)
+    return np.hstack(cols) if r else np.zeros((0, 0))
+
+
 def kkt_residual(spec: DesignSpec, objective: RiskObjective, w: np.ndarray, vg: VarianceGradient,
                  budget: float) -> tuple[float, np.ndarray]:
     """Relative KKT residual at ``w`` with the multipliers fitted over the active pairs' Jacobian rows.
@@ -134,8 +152,9 @@ def kkt_residual_weighted(spec: DesignSpec, objective: RiskObjective, w: np.ndar
                           pair_weights: np.ndarray, budget: float) -> float:
     """Relative KKT residual at ``w`` for given pair multipliers ``mu`` (``O(n^3)``; module notes).
 
-    ``nu``, the bound multipliers and a diagonal ``S`` are fitted by an LP (HiGHS) minimising
-    the stationarity residual; a non-diagonal ``S`` could only lower it.
+    ``nu``, the bound multipliers and ``S`` (nonnegative combinations of ``z z^T`` for the directions of
+    :func:`_cluster_directions`) are fitted by an LP (HiGHS) minimising the stationarity residual; any
+    other PSD ``S`` could only lower it.
     """
     var = ps.variance
     if not ps.finite:
@@ -148,7 +167,7 @@ def kkt_residual_weighted(spec: DesignSpec, objective: RiskObjective, w: np.ndar
     budget_active, low, up = _active_sets(spec, w, budget)
     ub = _ceiling_vectors(spec, ps.eigenvalues, ps.eigenvectors)
     m = spec.m
-    cols = [np.ones((m, 1)) if budget_active else np.zeros((m, 0)), ub**2]
+    cols = [np.ones((m, 1)) if budget_active else np.zeros((m, 0)), (ub @ _cluster_directions(ub.shape[1])) ** 2]
     dense = np.hstack(cols)  # nu and the diagonal of S: nonnegative, added to g
     sel_lo = scipy.sparse.csr_matrix((-np.ones(low.size), (low, np.arange(low.size))), shape=(m, low.size))
     sel_hi = scipy.sparse.csr_matrix((np.ones(up.size), (up, np.arange(up.size))), shape=(m, up.size))
