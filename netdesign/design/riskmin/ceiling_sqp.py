@@ -92,7 +92,7 @@ class _Rows:
 
     def rows(self) -> tuple[np.ndarray, np.ndarray]:
         """The ceiling's cuts and the budget row, and their values (all scaled: ``<= 0`` is feasible)."""
-        z = np.array(self.cuts).reshape(-1, self.top.size)
+        z = np.array(self.cuts).reshape(len(self.cuts), self.top.size)
         ceil_rows = ((self.bu @ z.T) ** 2).T / self.ceiling
         ceil_values = ((z**2) @ self.lam_top - self.ceiling) / self.ceiling
         budget_row = np.full((1, self.w.size), 1.0 / self.unit)
