@@ -37,6 +37,7 @@ import numpy as np
 from netdesign.design.riskmin import smooth
 from netdesign.design.riskmin.bounded_qp import CompactHessian, QPSolution, minimax_qp
 from netdesign.design.riskmin.kkt import kkt_residual_weighted
+from netdesign.design.riskmin.result import KKT_TOL
 from netdesign.design.riskmin.uniform import into_ceiling
 from risk_core.sensitivity import PairSpectrum
 
@@ -155,13 +156,14 @@ def _solve(hess: CompactHessian, rows: _Rows, lower: np.ndarray, upper: np.ndarr
 
 
 def _feasible(model: smooth.SmoothModel, w: np.ndarray, ps: PairSpectrum) -> tuple[np.ndarray, PairSpectrum]:
-    """``w`` itself if under the ceiling, else scaled into it (module notes)."""
+    """``w`` itself if under the ceiling and within the budget, else scaled into both (module notes)."""
     spec = model.spec
     top = float(ps.eigenvalues[-1])
-    if top <= spec.ceiling:
+    spent = float(w.sum()) + spec.fixed_sum
+    if top <= spec.ceiling and spent <= model.budget:
         return w, ps
     if not model.fixed_lap.any() and not bool(np.any(spec.lower > 0)) and ps.finite:
-        alpha = spec.ceiling * (1 - 1e-12) / top
+        alpha = min(spec.ceiling * (1 - 1e-12) / top, (model.budget - spec.fixed_sum) / float(w.sum()))
         return alpha * w, model.scaled(ps, alpha * w, alpha)
     w = into_ceiling(spec, np.clip(w, spec.lower, spec.upper), model.budget)
     return w, model.spectrum(w)
@@ -196,37 +198,88 @@ def polish(model: smooth.SmoothModel, w0: np.ndarray, deadline: float, *, max_it
     rows = _Rows(model, w0, ps, v0)
     hess = CompactHessian(_MEMORY, float(np.abs(rows.jac).max()) / (_FIRST_STEP * model.unit))
     p_full = model.soft_weights(ps, v0, 1e4)
-    failures, message = 0, f"SQP in the weights: {max_iter} steps"
+    failures, message, reach = 0, f"SQP in the weights: {max_iter} steps", math.inf
+    progress = _Progress()
     for it in range(max_iter):
         if time.perf_counter() > deadline:
             message = "time limit"
             break
         sol, hull = _solve(hess, rows, spec.lower, upper)
-        step = _line_search(model, hess, rows, (sol, hull), spec.lower, upper)
+        length = float(np.abs(sol.step).max())
+        first = min(1.0, reach / length) if length > 0 else 1.0
+        step = _line_search(model, hess, rows, (sol, hull), spec.lower, upper, first)
         if step is None:
             failures += 1
             hess.reset()
+            reach = math.inf
             if failures >= 2:
                 message = "SQP in the weights: no descent (line search failed twice)"
                 break
             continue
         failures = 0
-        w_new, ps_new, (sol, hull) = step
+        w_new, ps_new, (sol, hull), alpha = step
+        # the line search's first trial next time: twice the length that worked (the full step once it works)
+        reach = math.inf if alpha >= 1.0 else 2.0 * alpha * length
         new = _Rows(model, w_new, ps_new, v0)
         p_new = _align(sol.pair_weights, rows, new)
         grad_old = rows.lagrangian_gradient(sol.pair_weights, hull)
         grad_new = new.lagrangian_gradient(p_new, hull, new.aligned_basis(rows, spec.edges) if hull.size else None)
         hess.update(w_new - rows.w, grad_new - grad_old)
+        if alpha < _RESET_BELOW:  # the model was far off: forget its curvature
+            hess.reset()
         rows = new
         p_full = np.zeros(spec.n - 1)
         p_full[rows.pairs] = p_new
-        if kkt_residual_weighted(spec, "worst", rows.w, rows.ps, p_full, model.budget) <= tolerance:
+        kkt = kkt_residual_weighted(spec, "worst", rows.w, rows.ps, p_full, model.budget)
+        progress.note(rows, p_full, kkt)
+        if kkt <= tolerance:
             message = f"SQP in the weights: KKT residual at most {tolerance:.0e} after {it + 1} steps"
             break
         if it + 1 >= _RIVAL_STEPS and model.value(rows.ps) > rival:
             message = f"SQP in the weights: abandoned after {it + 1} steps above a finished start"
             break
-    return smooth.SmoothPoint(rows.w, rows.ps, model.value(rows.ps), p_full, model.evaluations, message)
+        if progress.stalled():
+            message = f"SQP in the weights: stalled after {it + 1} steps"
+            break
+    return progress.result(model, rows, p_full, message)
+
+
+#: The finish stops when the last _STALL_STEPS steps lowered the objective by less than _STALL_RTOL (relative) in all,
+#: once a point with a KKT residual at most KKT_TOL is known.
+_STALL_STEPS = 5
+_STALL_RTOL = 1e-4
+#: Steps accepted at a shorter length than this reset the limited-memory Hessian.
+_RESET_BELOW = 0.1
+
+
+class _Progress:
+    """The objective along the accepted points and the best one whose KKT residual is at most KKT_TOL."""
+
+    def __init__(self) -> None:
+        self.values: list[float] = []
+        self.kkt_point: tuple[_Rows, np.ndarray, float] | None = None
+
+    def note(self, rows: _Rows, pair_weights: np.ndarray, kkt: float) -> None:
+        value = float(rows.ps.variance.max())
+        self.values.append(value)
+        if kkt <= KKT_TOL and (self.kkt_point is None or value < float(self.kkt_point[0].ps.variance.max())):
+            self.kkt_point = (rows, pair_weights, kkt)
+
+    def stalled(self) -> bool:
+        v = self.values
+        return (self.kkt_point is not None and len(v) > _STALL_STEPS
+                and v[-1] >= v[-1 - _STALL_STEPS] * (1 - _STALL_RTOL))
+
+    def result(self, model: smooth.SmoothModel, rows: _Rows, pair_weights: np.ndarray, message: str
+               ) -> smooth.SmoothPoint:
+        """The last point, or the best one with a KKT residual at most KKT_TOL where the last one's is above it (the
+        steps after a KKT point can lower the objective a little and leave the multipliers poor: geometric:500:8:1)."""
+        if self.kkt_point is not None and self.kkt_point[0] is not rows:
+            last = kkt_residual_weighted(model.spec, "worst", rows.w, rows.ps, pair_weights, model.budget)
+            if last > KKT_TOL:
+                rows, pair_weights, kkt = self.kkt_point
+                message += f"; returns the best point with KKT residual {kkt:.1e}"
+        return smooth.SmoothPoint(rows.w, rows.ps, model.value(rows.ps), pair_weights, model.evaluations, message)
 
 
 def _align(pair_weights: np.ndarray, old: _Rows, new: _Rows) -> np.ndarray:
@@ -238,11 +291,13 @@ def _align(pair_weights: np.ndarray, old: _Rows, new: _Rows) -> np.ndarray:
 
 
 def _line_search(model: smooth.SmoothModel, hess: CompactHessian, rows: _Rows, solved: tuple[QPSolution, np.ndarray],
-                 lower: np.ndarray, upper: np.ndarray
-                 ) -> tuple[np.ndarray, PairSpectrum, tuple[QPSolution, np.ndarray]] | None:
+                 lower: np.ndarray, upper: np.ndarray, first: float = 1.0
+                 ) -> tuple[np.ndarray, PairSpectrum, tuple[QPSolution, np.ndarray], float] | None:
     """Armijo halving on the exact ``max_j v_j`` of the feasible point (after the second-order correction of a
-    failed full step); the accepted weights, their spectrum and the QP solution (with its ceiling multiplier)
-    whose step was taken."""
+    failed full step), from the step length ``first`` (below 1 where the last step needed halvings: the QP's
+    Hessian underestimates the curvature along the ceiling, and the full steps of a stalled descent grow); the
+    accepted weights, their spectrum, the QP solution (with its ceiling multiplier) whose step was taken and
+    the step length ``alpha``."""
     sol = solved[0]
     f0 = float(rows.v.max())
     v_model = rows.v[rows.pairs] + rows.jac @ sol.step
@@ -259,22 +314,24 @@ def _line_search(model: smooth.SmoothModel, hess: CompactHessian, rows: _Rows, s
             return wf, psf
         return ps
 
-    got = trial(sol.step, 1.0)
-    if isinstance(got, tuple):
-        return got[0], got[1], solved
-    if isinstance(got, PairSpectrum):  # the second-order correction from the values at the full step
-        v_t = got.variance / rows.v0
-        pair_shift = v_t[rows.pairs] - rows.v[rows.pairs] - rows.jac @ sol.step
-        top, _ = rows.model_top(sol.step) if rows.top.size else (0.0, None)
-        ceil_shift = max(0.0, float(got.eigenvalues[-1]) - top) / model.spec.ceiling if rows.top.size else 0.0
-        soc = _solve(hess, rows, lower, upper, pair_shift, ceil_shift)
-        got = trial(soc[0].step, 1.0)
+    if first >= 1.0:
+        got = trial(sol.step, 1.0)
         if isinstance(got, tuple):
-            return got[0], got[1], soc
-    alpha = 0.5
-    while alpha >= _MIN_STEP:
+            return got[0], got[1], solved, 1.0
+        if isinstance(got, PairSpectrum):  # the second-order correction from the values at the full step
+            v_t = got.variance / rows.v0
+            pair_shift = v_t[rows.pairs] - rows.v[rows.pairs] - rows.jac @ sol.step
+            top, _ = rows.model_top(sol.step) if rows.top.size else (0.0, None)
+            ceil_shift = max(0.0, float(got.eigenvalues[-1]) - top) / model.spec.ceiling if rows.top.size else 0.0
+            soc = _solve(hess, rows, lower, upper, pair_shift, ceil_shift)
+            got = trial(soc[0].step, 1.0)
+            if isinstance(got, tuple):
+                return got[0], got[1], soc, 1.0
+        first = 0.5
+    alpha = first
+    while alpha >= _MIN_STEP * min(first, 1.0):
         got = trial(alpha * sol.step, alpha)
         if isinstance(got, tuple):
-            return got[0], got[1], solved
+            return got[0], got[1], solved, alpha
         alpha *= 0.5
     return None
