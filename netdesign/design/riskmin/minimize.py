@@ -24,7 +24,10 @@ then refines the point with the full Jacobian (it only ever descends). On larger
 finish is the SQP polish of :mod:`netdesign.design.riskmin.minimax_sqp` (exact linearised pairs
 from the ``O(r n^3)`` low-rank Jacobian, a limited-memory Hessian of the Lagrangian) after one cool
 smoothed stage, where the budget is exact by the parametrisation and the ceiling is not near;
-elsewhere the smoothed stages of rising temperature. ``method="slp"`` is the
+elsewhere (a start on the ceiling, weights at zero, finite upper bounds, budget not binding) the SQP in
+the weights of :mod:`netdesign.design.riskmin.ceiling_sqp` (the ceiling's cluster as cuts, the bounds and
+the budget as linear constraints), and the smoothed stages of rising temperature where either stops short
+of ``KKT_TOL``. ``method="slp"`` is the
 method of netdesign before issue 14 (SLP/SQP with the ``O(n^3 m)`` Jacobian at every step from
 every start), kept as the benchmark baseline. Every start only descends, so the result is
 never worse than the ``lambda_2`` and uniform designs. The numerics run with one BLAS thread
