@@ -38,6 +38,7 @@ from netdesign.design.riskmin import smooth
 from netdesign.design.riskmin.bounded_qp import CompactHessian, QPSolution, minimax_qp
 from netdesign.design.riskmin.kkt import kkt_residual_weighted
 from netdesign.design.riskmin.result import KKT_TOL
+from netdesign.design.riskmin.starts import LARGE_N
 from netdesign.design.riskmin.uniform import into_ceiling
 from risk_core.sensitivity import PairSpectrum
 
@@ -48,8 +49,10 @@ SQP_ITER = 60
 #: Eigenvalues within this fraction below the ceiling are rows of the QP (at most _CEILING_ROWS of them).
 CEILING_BAND = 0.02
 _CEILING_ROWS = 12
-#: Pairs with ``v_j`` below this fraction of the maximum are left out of the QP (the line search checks all).
-_PAIR_FLOOR = 0.5
+#: Pairs with ``v_j`` below this fraction of the maximum are left out of the QP (the line search checks all): 0.5
+#: up to LARGE_N vehicles, 0.8 above (geometric:500:8:1: the QPs 2x faster, 45 s of 88 s at 0.5; at geometric:20:6:4
+#: 0.8 left out a pair that then stalled the steps).
+_PAIR_FLOOR = (0.5, 0.8)
 _MEMORY = 20
 #: The first step (no curvature yet) moves a weight by about this fraction of the mean weight.
 _FIRST_STEP = 0.1
@@ -80,7 +83,8 @@ class _Rows:
         self.w, self.ps, self.v0 = w, ps, v0
         self.ceiling = spec.ceiling
         self.v = ps.variance / v0
-        self.pairs = np.flatnonzero(self.v >= _PAIR_FLOOR * float(self.v.max()))
+        floor = _PAIR_FLOOR[0] if spec.n <= LARGE_N else _PAIR_FLOOR[1]
+        self.pairs = np.flatnonzero(self.v >= floor * float(self.v.max()))
         self.jac = ps.jacobian(spec.edges, self.pairs) / v0
         lam = ps.eigenvalues
         top = np.flatnonzero(lam >= (1.0 - CEILING_BAND) * spec.ceiling)[-_CEILING_ROWS:]
