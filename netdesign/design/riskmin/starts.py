@@ -159,17 +159,29 @@ _EVALS_PER_SQP_STEP = 3.0
 
 
 def _polished(spec: DesignSpec) -> bool:
-    """Whether the finish is counted as the SQP polish (:mod:`.minimax_sqp`): large problems without finite upper
-    bounds, except above LARGE_N where the ``lambda_2`` start is computed: it wins there from the ceiling, with
-    budget unspent, and the smoothed stages finish (geometric:500:8:1)."""
+    """Whether the finish is counted as the budget-exact SQP polish (:mod:`.minimax_sqp`): large problems without
+    finite upper bounds, except above LARGE_N where the ``lambda_2`` start is computed: it wins there from the
+    ceiling, with weights at zero, and the SQP in the weights finishes (:func:`_in_weights`)."""
     return (not exact_refinement(spec) and bool(np.all(np.isinf(spec.upper)))
             and not (spec.n > LARGE_N and lambda2_start_useful(spec)))
 
 
+def _in_weights(spec: DesignSpec) -> bool:
+    """Whether the finish is counted as the SQP in the weights (:mod:`.ceiling_sqp`): large problems where the
+    budget-exact polish is not counted (a ``lambda_2`` start on the ceiling above LARGE_N, finite upper bounds)."""
+    return not exact_refinement(spec) and not _polished(spec)
+
+
+#: SQP in the weights: steps (measured: geometric:500:8:1 43-48 from the ``lambda_2`` warm-up) and evaluations'
+#: worth per step (two line-search evaluations, the low-rank Jacobian, the bounded QP ~1.5, the KKT residual's LP).
+_STEPS_IN_WEIGHTS = 48
+_EVALS_PER_STEP_IN_WEIGHTS = 5.0
+
+
 def _evaluations(spec: DesignSpec, random_starts: int) -> float:
     """Evaluations of the starts and the finish (above LARGE_N the far starts are not warmed up). With the SQP
-    polish: one cool stage above LARGE_N vehicles, then the polish's steps; else the smoothed stages until the
-    KKT stop (all of them counted)."""
+    polish: one cool stage above LARGE_N vehicles, then the polish's steps; with the SQP in the weights its steps
+    (no cool stage); else the smoothed stages until the KKT stop (all of them counted)."""
     from netdesign.design.riskmin.minimax_sqp import SQP_ITER
 
     starts = random_starts + (2 if lambda2_start_useful(spec) else 1)
@@ -179,6 +191,8 @@ def _evaluations(spec: DesignSpec, random_starts: int) -> float:
     if _polished(spec):
         sqp = min(SQP_ITER, 4 + _SQP_STEPS_PER_N * spec.n) * _EVALS_PER_SQP_STEP
         return warm + finishers(spec) * (sqp + (step if spec.n > LARGE_N else 0.0))
+    if _in_weights(spec):
+        return warm + finishers(spec) * _STEPS_IN_WEIGHTS * _EVALS_PER_STEP_IN_WEIGHTS
     return warm + finishers(spec) * len(finish_temperatures(spec)) * step
 
 
