@@ -148,7 +148,8 @@ def _finite_difference_residual(spec, w, p, budget, h=1e-6):
         vu = pair_spectrum(spec.n, spec.edges, up, **kw).variance
         vd = pair_spectrum(spec.n, spec.edges, down, **kw).variance
         g[e] = float(p @ (vu - vd)) / span
-        g_lam[e] = (scipy.linalg.eigvalsh(spec.laplacian(up))[-1] - scipy.linalg.eigvalsh(spec.laplacian(down))[-1]) / span
+        top_up, top_down = (scipy.linalg.eigvalsh(spec.laplacian(x))[-1] for x in (up, down))
+        g_lam[e] = (top_up - top_down) / span
     value = float(pair_spectrum(spec.n, spec.edges, w, **kw).variance.max())
     scale = stationarity_scale(spec, budget, value, float(np.abs(g).max()))
     low = np.flatnonzero(w <= 1e-3 * budget / m)

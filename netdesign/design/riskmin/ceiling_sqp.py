@@ -200,7 +200,7 @@ def polish(model: smooth.SmoothModel, w0: np.ndarray, deadline: float, *, max_it
     v0 = model.value(ps)
     upper = np.minimum(spec.upper, spec.implied_upper(model.budget))
     rows = _Rows(model, w0, ps, v0)
-    hess = CompactHessian(_MEMORY, float(np.abs(rows.jac).max()) / (_FIRST_STEP * model.unit))
+    hess = CompactHessian(_MEMORY, max(float(np.abs(rows.jac).max(initial=0.0)), 1e-12) / (_FIRST_STEP * model.unit))
     p_full = model.soft_weights(ps, v0, 1e4)
     failures, message, reach = 0, f"SQP in the weights: {max_iter} steps", math.inf
     progress = _Progress()
