@@ -176,3 +176,40 @@ def test_kkt_residual_with_ceiling_and_bounds_against_finite_differences(finishe
     ours_flat = kkt_residual_weighted(spec, "worst", pt.w, pt.ps, flat, 100.0)
     fd_flat = _finite_difference_residual(spec, pt.w, flat, 100.0)
     assert fd_flat > 1e-2 and ours_flat >= 0.95 * fd_flat, (ours_flat, fd_flat)  # ours adds complementarity
+
+
+def test_kkt_ceiling_multiplier_between_the_diagonal_and_the_full_psd_fit(monkeypatch):
+    # an odd ring with equal weights has its top eigenvalue double; with the ceiling there, the weighted residual's S
+    # (rank-one directions mixing the two eigenvalues) is a feasible PSD multiplier, so its residual lies between
+    # the least residual over every PSD S (cvxpy/Clarabel, the same LP with S a 2x2 PSD variable) and the
+    # residual with a diagonal S (the former fit)
+    import cvxpy as cp
+
+    from netdesign.design.riskmin import kkt
+    from netdesign.design.riskmin.kkt import stationarity_scale
+    from risk_core.sensitivity import pair_spectrum
+
+    n = 7
+    w = np.full(n, 2.0)
+    lam_top = float(np.linalg.eigvalsh(make_spec(f"cycle:{n}").laplacian(w))[-1])
+    spec = make_spec(f"cycle:{n}", ceiling=lam_top * (1 + 1e-6))
+    budget = float(w.sum())
+    ps = pair_spectrum(n, spec.edges, w, tau=spec.params.tau, beta=spec.params.beta, g=spec.params.g)
+    assert (ps.eigenvalues >= spec.ceiling * (1 - 1e-3)).sum() == 2
+    p = np.random.default_rng(0).dirichlet(np.ones(n - 1))
+    mixed = kkt.kkt_residual_weighted(spec, "worst", w, ps, p, budget)
+    monkeypatch.setattr(kkt, "_cluster_directions", lambda r: np.eye(r))
+    diagonal = kkt.kkt_residual_weighted(spec, "worst", w, ps, p, budget)
+    g = ps.weighted_gradient(spec.edges, p)
+    scale = stationarity_scale(spec, budget, float(ps.variance.max()), float(np.abs(g).max()))
+    u = ps.eigenvectors[:, -2:]
+    bu = u[spec.edges[:, 0]] - u[spec.edges[:, 1]]
+    s_mat, nu = cp.Variable((2, 2), PSD=True), cp.Variable(nonneg=True)
+    terms = g + nu + cp.hstack([bu[e] @ s_mat @ bu[e] for e in range(spec.m)])
+    prob = cp.Problem(cp.Minimize(cp.norm(terms, "inf") / scale))
+    prob.solve(solver="CLARABEL")
+    var = ps.variance
+    comp = float(p @ ((var.max() - var) / var.max()))
+    full = max(float(prob.value), comp)
+    # measured: 0.327856 (full), 0.327856 (mixed), 0.370516 (diagonal)
+    assert full <= mixed + 1e-7 <= 1.05 * full and mixed < 0.95 * diagonal, (full, mixed, diagonal)
