@@ -44,8 +44,9 @@ from risk_core.sensitivity import PairSpectrum
 
 __all__ = ["CEILING_BAND", "SQP_ITER", "applies", "polish"]
 
-#: SQP steps at most.
-SQP_ITER = 60
+#: SQP steps at most (geometric:500:8:1 from the ``lambda_2`` warm-up: 1.253226 after 48 steps, 1.25073 after 120,
+#: 0.32 s a step on a quiet machine).
+SQP_ITER = 120
 #: Eigenvalues within this fraction below the ceiling are rows of the QP (at most _CEILING_ROWS of them).
 CEILING_BAND = 0.02
 _CEILING_ROWS = 12
@@ -251,7 +252,7 @@ def polish(model: smooth.SmoothModel, w0: np.ndarray, deadline: float, *, max_it
 #: The finish stops when the last _STALL_STEPS steps lowered the objective by less than _STALL_RTOL (relative) in all,
 #: once a point with a KKT residual at most KKT_TOL is known.
 _STALL_STEPS = 5
-_STALL_RTOL = 1e-4
+_STALL_RTOL = 2e-5
 #: Steps accepted at a shorter length than this reset the limited-memory Hessian.
 _RESET_BELOW = 0.1
 

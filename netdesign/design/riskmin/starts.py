@@ -172,10 +172,11 @@ def _in_weights(spec: DesignSpec) -> bool:
     return not exact_refinement(spec) and not _polished(spec)
 
 
-#: SQP in the weights: steps (measured: geometric:500:8:1 43-48 from the ``lambda_2`` warm-up) and evaluations'
-#: worth per step (two line-search evaluations, the low-rank Jacobian, the bounded QP ~1.5, the KKT residual's LP).
-_STEPS_IN_WEIGHTS = 48
-_EVALS_PER_STEP_IN_WEIGHTS = 5.0
+#: SQP in the weights: steps (its SQP_ITER; geometric:500:8:1 from the ``lambda_2`` warm-up runs them all) and
+#: evaluations' worth per step (two line-search evaluations, the low-rank Jacobian, the bounded QP, the KKT
+#: residual's LP: 0.32 s a step at n = 500 on a quiet machine, 3.6 evaluations).
+_STEPS_IN_WEIGHTS = 120
+_EVALS_PER_STEP_IN_WEIGHTS = 3.5
 
 
 def _evaluations(spec: DesignSpec, random_starts: int) -> float:
