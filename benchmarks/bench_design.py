@@ -33,9 +33,9 @@ Issue 8 (``--sparse``): sparse candidate sets, B = 10 N, each design in a fresh 
 sparse candidates) against the dense formulation (today's implementation, SCS) as
 baseline, alternated, with ``--baseline-timeout`` on the baseline (a timed-out baseline
 gives a lower bound on the ratio). Cases: band:100:5, band:200:5, band:1000:5, a
-seeded random geometric graph of 500 vehicles with mean degree ~8 (``geometric:500:8:1``), and
+seeded random geometric graph of 500 vehicles with mean degree ~8 (``geometric:500:8:10``), and
 complete:400 / complete:800 (dense candidates: the automatic choice is the dense one).
-Targets: band:200:5 <= 5 s and band:1000:5 <= 60 s certified (gap <= 1e-4), geometric:500:8:1 <= 60 s,
+Targets: band:200:5 <= 5 s and band:1000:5 <= 60 s certified (gap <= 1e-4), geometric:500:8:10 <= 60 s,
 band:100:5 >= 50x faster than the baseline with the same lambda_2 within 1e-4,
 complete:400 <= 14 s, peak RSS of band:1000:5 < 2 GiB.
 """
@@ -230,7 +230,7 @@ def _dense_summary(rows: list[dict], sizes: list[int]) -> int:
     return 0 if ok else 1
 
 
-SPARSE_CASES = ["band:100:5", "band:200:5", "band:1000:5", "geometric:500:8:1", "complete:400", "complete:800"]
+SPARSE_CASES = ["band:100:5", "band:200:5", "band:1000:5", "geometric:500:8:10", "complete:400", "complete:800"]
 _BASELINE_UP_TO = {"band:100:5", "band:200:5"}  # complete: the automatic choice is the dense one itself
 
 
@@ -266,7 +266,7 @@ def sparse_main(args, memory: float) -> int:
                   f"{r['lambda2']:>14.9f} {r['gap']:>8.1e} {r['rss_mb']:>7.0f}  {r['status']}", flush=True)
     print()
     ok = True
-    limits = {"band:200:5": 5.0, "band:1000:5": 60.0, "geometric:500:8:1": 60.0, "complete:400": 14.0}
+    limits = {"band:200:5": 5.0, "band:1000:5": 60.0, "geometric:500:8:10": 60.0, "complete:400": 14.0}
     for name in cases:
         new, base = results.get((name, "auto")), results.get((name, "dense"))
         if new is None or "failed" in new:

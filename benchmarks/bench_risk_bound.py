@@ -16,7 +16,7 @@ the same run:
 A case is ``SPEC:BUDGET`` or ``SPEC:BUDGET@CEILING`` (a numeric eigenvalue ceiling; default the
 stability ceiling). ``CEILING_CASES`` (``--ceiling``) are the cases where the ceiling binds at the
 reference: ``band:80:4`` with ceiling 12 (a local design of ``minimize_risk``, about 100 s, cached) and
-``geometric:500:8:1`` at budget 5000 (cached only: the design takes minutes).
+``geometric:500:8:10`` at budget 5000 (cached only: the design takes minutes).
 
 The machine is shared: set ``OPENBLAS_NUM_THREADS=1`` (two BLAS threads on two busy cores made one
 1000 x 1000 eigendecomposition 13 s instead of 1.2 s) and quote the load average.
@@ -55,7 +55,7 @@ CASES = (["band:100:5:1000"] + [f"geometric:30:6:{s}:180" for s in range(1, 6)]
 #: ``--large``: the bound at scale (issue 14); local designs from ``--cache`` (a design of 1000 vehicles takes minutes).
 LARGE = ("band:300:5:3000", "band:1000:5:10000", "band:2000:5:20000")
 #: ``--ceiling``: references on the eigenvalue ceiling above ``XSDP_MAX_N`` vehicles (issue 14).
-CEILING_CASES = ("band:80:4:400@12", "geometric:500:8:1:5000")
+CEILING_CASES = ("band:80:4:400@12", "geometric:500:8:10:5000")
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -25,7 +25,7 @@ steadier figure. Usage::
 
 Targets (issue 14): band:100:5 B=1000 <= 5 s and >= 10x faster than the former method;
 band:1000:5 B=10000 <= 120 s, peak RSS <= 4 GiB; band:2000:5 B=20000 <= 10 min;
-geometric:500:8:1 B=5000 <= 5 min. Reference local minima of a prototype (issue 7):
+geometric:500:8:10 B=5000 <= 5 min. Reference local minima of a prototype (issue 7):
 band:20:3 B=60 0.2805, B=200 0.0842, complete:11 B=22 0.3481.
 """
 
@@ -40,7 +40,7 @@ import sysconfig
 import tempfile
 
 CASES = [("complete:11", 22.0), ("band:20:3", 60.0), ("band:100:5", 1000.0), ("band:1000:5", 10000.0),
-         ("geometric:500:8:1", 5000.0), ("band:2000:5", 20000.0)]
+         ("geometric:500:8:10", 5000.0), ("band:2000:5", 20000.0)]
 REFERENCE = {("band:20:3", 60.0): 0.2805, ("band:20:3", 200.0): 0.0842, ("complete:11", 22.0): 0.3481}
 
 _CHILD = r"""

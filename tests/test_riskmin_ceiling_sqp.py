@@ -1,4 +1,4 @@
-"""The SQP in the weights (issue 14, geometric:500:8:1): its bounded QP, the finish on ceiling-binding designs, and
+"""The SQP in the weights (issue 14, geometric:500:8:10): its bounded QP, the finish on ceiling-binding designs, and
 the KKT residual with the ceiling's and the bounds' multipliers."""
 
 from __future__ import annotations

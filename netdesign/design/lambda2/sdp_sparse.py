@@ -19,7 +19,7 @@ or ~45 (random geometric graphs). For candidates that are banded in the given or
 the halves are contiguous; otherwise the vehicles are laid out in 2-D by the
 eigenvectors 2 and 3 of the candidates' Laplacian and each group is sorted along its
 principal axis there and split where the fewest candidate edges cross, within 20 % of
-the median (the split need not be even: ``H`` stays orthonormal). On geometric:500:8:1
+the median (the split need not be even: ``H`` stays orthonormal). On geometric:500:8:10
 this cuts the estimated solve time (:meth:`_SparseProgram.estimated_seconds`) from 135 s
 with recursive Fiedler bisection at the median to ~36 s (90-120 s at the median of the
 principal axis, depending on arbitrary tie-breaks).
@@ -307,7 +307,7 @@ class _SparseProgram:
 
         Clarabel's cost per iteration grows with ``sum_c (|C|(|C|+1)/2)^2`` over the
         cliques (the dense blocks of its KKT system); fitted on band:100:5 to band:1000:5
-        and geometric:500:8:1 (0.4 s to 135 s), within about 2x.
+        and geometric:500:8:10 (0.4 s to 135 s), within about 2x.
         """
         pattern = abs(self.b) @ abs(self.b).T
         sizes = np.array([c.size for c in elimination_cliques(pattern)], dtype=float)

@@ -2,7 +2,7 @@ r"""A convex row of the risk lower bound minimised where the eigenvalue ceiling 
 
 Above ``XSDP_MAX_N`` vehicles the bound minimises its reference row ``h`` over the box, budget and
 ceiling ``L(w) <= C I`` (:mod:`.bound_newton`) and certifies the tangent at the minimiser found. Where
-the reference design sits on the ceiling (a ceiling-binding optimum, e.g. ``geometric:500:8:1`` at
+the reference design sits on the ceiling (a ceiling-binding optimum, e.g. ``geometric:500:8:10`` at
 budget 5000, ``lambda_n / C = 1 - 1e-6``) every Newton step that raises ``lambda_n`` is refused and
 the tangent at the reference alone is certified: 0 on ``band:80:4`` with ceiling 12 (budget 400).
 

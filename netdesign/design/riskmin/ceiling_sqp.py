@@ -3,7 +3,7 @@ r"""The exact finish where the ceiling binds or weights sit at their bounds: SQP
 :mod:`netdesign.design.riskmin.minimax_sqp` steps in the variable of the budget-exact
 parametrisation ``w = lower + R e^x / sum(e^x)``: it needs the budget spent, the ceiling far and
 every weight positive (a zero weight is ``x = -inf`` and never revives). The ``lambda_2``-max start
-of sparse candidate sets breaks all three (geometric:500:8:1, budget 5000: on the ceiling,
+of sparse candidate sets breaks all three (geometric:500:8:10, budget 5000: on the ceiling,
 ``lambda_n / C = 0.999999``, budget spent, 921 of 1998 weights at zero). This module takes the step in
 ``w``: one step solves (:func:`netdesign.design.riskmin.bounded_qp.minimax_qp`)
 
@@ -44,14 +44,14 @@ from risk_core.sensitivity import PairSpectrum
 
 __all__ = ["CEILING_BAND", "SQP_ITER", "applies", "polish"]
 
-#: SQP steps at most (geometric:500:8:1 from the ``lambda_2`` warm-up: 1.253226 after 48 steps, 1.25073 after 120,
+#: SQP steps at most (geometric:500:8:10 from the ``lambda_2`` warm-up: 1.253226 after 48 steps, 1.25073 after 120,
 #: 0.32 s a step on a quiet machine).
 SQP_ITER = 120
 #: Eigenvalues within this fraction below the ceiling are rows of the QP (at most _CEILING_ROWS of them).
 CEILING_BAND = 0.02
 _CEILING_ROWS = 12
 #: Pairs with ``v_j`` below this fraction of the maximum are left out of the QP (the line search checks all): 0.5
-#: up to LARGE_N vehicles, 0.8 above (geometric:500:8:1: the QPs 2x faster, 45 s of 88 s at 0.5; at geometric:20:6:4
+#: up to LARGE_N vehicles, 0.8 above (geometric:500:8:10: the QPs 2x faster, 45 s of 88 s at 0.5; at geometric:20:6:4
 #: 0.8 left out a pair that then stalled the steps).
 _PAIR_FLOOR = (0.5, 0.8)
 _MEMORY = 20
@@ -278,7 +278,7 @@ class _Progress:
     def result(self, model: smooth.SmoothModel, rows: _Rows, pair_weights: np.ndarray, message: str
                ) -> smooth.SmoothPoint:
         """The last point, or the best one with a KKT residual at most KKT_TOL where the last one's is above it (the
-        steps after a KKT point can lower the objective a little and leave the multipliers poor: geometric:500:8:1)."""
+        steps after a KKT point can lower the objective a little and leave the multipliers poor: geometric:500:8:10)."""
         if self.kkt_point is not None and self.kkt_point[0] is not rows:
             last = kkt_residual_weighted(model.spec, "worst", rows.w, rows.ps, pair_weights, model.budget)
             if last > KKT_TOL:

@@ -96,7 +96,7 @@ Where the reference sits on the eigenvalue ceiling the Newton steps that raise `
 refused; the row is then minimised over the box, budget and ceiling along the log-det barrier path
 (:mod:`.bound_ceiling`), and certified with the barrier's multiplier ``Y = kappa (C I - L)^{-1}``
 (``barrier_dual`` of :func:`.bound_certificate._certified_at`): ``band:80:4`` with ceiling 12 (budget
-400) from no bound to 4.1 %, ``geometric:500:8:1`` (budget 5000) to 79 % (its rows keep 0.12 of the
+400) from no bound to 4.1 %, ``geometric:500:8:10`` (budget 5000) to 79 % (its rows keep 0.12 of the
 objective at the reference). The KKT fit of ``p`` includes the ceiling's multipliers there.
 
 Certificate (independent of any solver's accuracy)

@@ -244,7 +244,7 @@ def descend(model: SmoothModel, w0: np.ndarray, deadline: float, *, temperatures
     (:func:`start_variable`; a start scaled down into the ceiling) instead of the augmented Lagrangian
     of the budget. Where spending the budget raises the objective the descent still switches to the
     augmented Lagrangian after the first run. (Not the engine's default: from the ``lambda_2`` start of
-    geometric:500:8:1, on the ceiling, the continuation's line searches took 7 evaluations a step.)
+    geometric:500:8:10, on the ceiling, the continuation's line searches took 7 evaluations a step.)
 
     ``tolerance``: stop after the first stage whose best point has a relative KKT residual
     (:func:`netdesign.design.riskmin.kkt.kkt_residual_weighted`, with that stage's soft-max

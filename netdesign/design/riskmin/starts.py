@@ -112,7 +112,7 @@ def lambda2_start_useful(spec: DesignSpec) -> bool:
     can be linked the risk-minimal design spends on the adjacent links while the ``lambda_2``-max design
     spends on the long ones (docs/theory/riskmin_engine.rst): band:1000:5 at budget 10000 has
     ``sigma = 63`` at the ``lambda_2`` start against 0.19 at the uniform one. Where adjacent vehicles are not
-    all linked the uniform start is poor and the ``lambda_2`` start can win (geometric:500:8:1).
+    all linked the uniform start is poor and the ``lambda_2`` start can win (geometric:500:8:10).
     """
     return spec.n <= LARGE_N or not adjacent_pairs_linked(spec)
 
@@ -172,7 +172,7 @@ def _in_weights(spec: DesignSpec) -> bool:
     return not exact_refinement(spec) and not _polished(spec)
 
 
-#: SQP in the weights: steps (its SQP_ITER; geometric:500:8:1 from the ``lambda_2`` warm-up runs them all) and
+#: SQP in the weights: steps (its SQP_ITER; geometric:500:8:10 from the ``lambda_2`` warm-up runs them all) and
 #: evaluations' worth per step (two line-search evaluations, the low-rank Jacobian, the bounded QP, the KKT
 #: residual's LP: 0.32 s a step at n = 500 on a quiet machine, 3.6 evaluations).
 _STEPS_IN_WEIGHTS = 120
@@ -221,7 +221,7 @@ def _lambda2_seconds(spec: DesignSpec) -> float:
         return 1.0 + 1e-8 * float(spec.n) ** 3
     from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
 
-    # above LARGE_N vehicles the designer's estimate is low: measured 108 s against 44 s (geometric:500:8:1),
+    # above LARGE_N vehicles the designer's estimate is low: measured 108 s against 44 s (geometric:500:8:10),
     # 32 s against 24 s (band:1000:5), on a loaded machine
     return estimate_seconds(spec, choose_formulation(spec)) * (1.0 if spec.n <= LARGE_N else 2.0)
 
