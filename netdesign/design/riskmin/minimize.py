@@ -410,8 +410,8 @@ def minimize_risk(candidates: object, *, budget: float, params: rc.PlatoonParame
                                                        blas_threads)
     spec, given, budget = _problem(candidates, budget, params, ceiling, min_weight, max_weight, fixed)
     if (kappa := time_scale(spec, budget)) != 1.0:  # tiny budgets: the same problem in rescaled time units
-        return minimize_rescaled(spec, given, kappa, objective=objective, initial_weights=initial_weights,
-                                 solver=solver, seed=seed, random_starts=n_random, lower_bound=lower_bound,
+        return minimize_rescaled(minimize_risk, spec, given, kappa, objective=objective,
+                                 initial_weights=initial_weights, solver=solver, seed=seed, random_starts=n_random, lower_bound=lower_bound,
                                  time_limit=time_limit, progress=progress, method=method, blas_threads=blas_threads)
     show = bool(sys.stderr.isatty() if progress is None else progress)
     if show:

@@ -31,11 +31,14 @@ command line refuses the budget first (:mod:`netdesign.cli.limits`).
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
 
 import risk_core as rc
+from netdesign.design.riskmin.result import risk_design_at
 from netdesign.design.spec import DesignSpec
 
 __all__ = ["RESCALE_BELOW", "TAU_FLOOR", "minimize_rescaled", "rescaled_bound", "rescaled_spec", "time_scale"]
@@ -116,22 +119,17 @@ def rescaled_bound(bound: dict | None, kappa: float, objective: str) -> dict | N
     return out
 
 
-def minimize_rescaled(spec: DesignSpec, given: float, kappa: float, *, objective: str,
+def minimize_rescaled(solve: Callable, spec: DesignSpec, given: float, kappa: float, *, objective: str,
                       initial_weights: object = None, **options: object):
-    """:func:`netdesign.minimize_risk` of ``spec`` at budget ``given``, solved in time units ``1 / kappa``.
+    """``solve`` (:func:`netdesign.minimize_risk`) of ``spec`` at budget ``given``, in time units ``1 / kappa``.
 
     The weights found are mapped back and re-evaluated exactly in the original units; the status is
     the rescaled run's, kept only if its ``sigma`` (times ``kappa``) agrees with that re-evaluation
     to 1e-9 relative.
     """
-    import time
-
-    from netdesign.design.riskmin.minimize import minimize_risk
-    from netdesign.design.riskmin.result import risk_design_at
-
     start = time.perf_counter()
     given_w = None if initial_weights is None else [np.asarray(w, dtype=float) * kappa for w in initial_weights]
-    inner = minimize_risk(rescaled_spec(spec, kappa), budget=given * kappa, objective=objective,
+    inner = solve(rescaled_spec(spec, kappa), budget=given * kappa, objective=objective,
                           initial_weights=given_w, **options)
     w = np.asarray(inner.weights, dtype=float) / kappa
     value = kappa if objective == "worst" else kappa**2
