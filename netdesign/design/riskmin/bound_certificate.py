@@ -35,9 +35,10 @@ from netdesign.design.spec import DesignSpec
 __all__: list[str] = []
 
 #: The ceiling multiplier ``Y = U S U^T`` of :func:`best_ceiling` lives on at most this many top
-#: eigenvectors (all non-constant modes below this size), and on fewer where ``m k^2`` would exceed
-#: :data:`_CEILING_ENTRIES` (the SDP's constraint matrix), but never fewer than the cluster at the ceiling.
-CEILING_MODES = 40
+#: eigenvectors, fewer where ``m k^2`` would exceed :data:`_CEILING_ENTRIES` (the SDP's constraint
+#: matrix), never fewer than the cluster at the ceiling. The SDP's time grows like ``k^3``: band:80:4 at
+#: ceiling 12 takes 3 s a solve with 40 modes for the same bound as with 24 (0.5 s); band:25:6 needs all 24.
+CEILING_MODES = 24
 _CEILING_ENTRIES = 2e6
 #: ``L(w_at)`` is at the ceiling when ``lambda_n >= (1 - _AT_CEILING_RTOL) C``.
 _AT_CEILING_RTOL = 1e-5
