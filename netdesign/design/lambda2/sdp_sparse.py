@@ -244,8 +244,13 @@ class _SparseProgram:
         self.unit_lambda2 = float(lowest_on_complement(unit + self.lap_fixed, 1)[0][0])
 
     def _assemble(self, obj_t: bool, w_scale: float, t_scale: float, t_fixed: float | None, room: float | None,
-                  ceiling: float, lower: np.ndarray, upper: np.ndarray, tight: bool, time_limit: float):
-        """Clarabel data; variables ``x = w / w_scale`` (and ``tau = t / t_scale`` when ``obj_t``)."""
+                  ceiling: float, lower: np.ndarray, upper: np.ndarray, tight: bool, time_limit: float,
+                  tol: float | None = None):
+        """Clarabel data; variables ``x = w / w_scale`` (and ``tau = t / t_scale`` when ``obj_t``).
+
+        ``tol`` (a loose solve, e.g. ``1e-4``): Clarabel's gap and feasibility tolerances (and its KKT ratio
+        at least ``1e-6``); ``None``: its defaults (``1e-8``), or ``1e-10`` when ``tight``.
+        """
         spec = self.spec
         m, k, n = spec.m, self.k, spec.n
         nv = m + (1 if obj_t else 0)
@@ -300,6 +305,9 @@ class _SparseProgram:
         if tight:
             settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
             settings.max_iter = 400
+        elif tol is not None:
+            settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tol
+            settings.tol_ktratio = max(settings.tol_ktratio, tol)
         return a, bvec, cones, settings
 
     def estimated_seconds(self) -> float:
@@ -356,7 +364,8 @@ class SparseMaxLambda2Program(_SparseProgram):
     """
 
     def solve(self, budget: float, *, tight: bool = False, lambda_max: Callable[[np.ndarray], float],
-              time_limit: float = SPARSE_TIME_LIMIT) -> SolverOutput:
+              time_limit: float = SPARSE_TIME_LIMIT, tol: float | None = None) -> SolverOutput:
+        """One solve (two when the ceiling LMI has to be added); ``tol``: a loose solve (see ``_assemble``)."""
         spec = self.spec
         room = max(budget - spec.fixed_sum, 0.0)
         w_scale = max(room / max(spec.m, 1), 1e-300)
@@ -365,7 +374,7 @@ class SparseMaxLambda2Program(_SparseProgram):
         seconds = 0.0
         while True:
             a, bvec, cones, settings = self._assemble(True, w_scale, t_scale, None, room, spec.ceiling,
-                                                                spec.lower, upper, tight, time_limit)
+                                                      spec.lower, upper, tight, time_limit, tol)
             q = np.r_[np.zeros(spec.m), -1.0]
             status, sol, secs, error = self._solve(q, a, bvec, cones, settings)
             message = "; ".join(x for x in (error, "ceiling LMI added" if self.with_ceiling else "") if x)

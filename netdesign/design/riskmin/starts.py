@@ -27,7 +27,7 @@ from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import SolverFailedError
 from risk_core._validation import duration_text
 
-__all__ = ["FINISH_KKT", "LARGE_N", "adjacent_pairs_linked", "lambda2_start_useful", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
+__all__ = ["FINISH_KKT", "LARGE_N", "START_TOL", "adjacent_pairs_linked", "lambda2_start", "lambda2_start_useful", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
            "finish_iterations", "finish_temperatures", "finish_tolerance", "finishers", "risk_notice", "skip_ratio",
            "start_points",
            "warmup_iterations"]
@@ -41,6 +41,9 @@ MAX_RANDOM_STARTS = 1000
 EXACT_REFINE_MAX = 2e8
 #: The finish above LARGE_N vehicles stops once the KKT residual is at most this (a quarter of KKT_TOL).
 FINISH_KKT = 2.5e-4
+#: Clarabel's gap and feasibility tolerances of the uncertified ``lambda_2`` start above LARGE_N vehicles
+#: (:func:`lambda2_start`; its defaults are 1e-8).
+START_TOL = 1e-4
 
 
 def warmup_iterations(spec: DesignSpec) -> int:
@@ -117,21 +120,56 @@ def lambda2_start_useful(spec: DesignSpec) -> bool:
     return spec.n <= LARGE_N or not adjacent_pairs_linked(spec)
 
 
+def lambda2_start(spec: DesignSpec, budget: float, *, solver: str | None = None, progress: bool | None = False,
+                  tol: float | None = None) -> tuple[np.ndarray | None, str]:
+    """The ``lambda_2``-max start: ``(feasible free weights or None, note)``.
+
+    Up to LARGE_N vehicles, and in the dense formulation, the certified design of
+    :meth:`netdesign.design.lambda2.designer.Designer.maximize`. Above LARGE_N vehicles in the sparse
+    formulation (or whenever ``tol`` is given with it) one Clarabel solve at the gap and feasibility
+    tolerance ``tol`` (default :data:`START_TOL`), neither certified nor retried: a start is only
+    warmed up and finished by the engine, and the certificate's eigendecompositions, the prune and the
+    retries cost time it does not need. The weights are clipped to the bounds and scaled into budget and
+    ceiling (:func:`netdesign.design.riskmin.uniform.into_ceiling`), so they are feasible; their
+    ``lambda_2`` is the certified optimum's up to about ``tol`` (relative).
+
+    Examples
+    --------
+    >>> from netdesign import make_spec
+    >>> spec = make_spec("band:40:3")
+    >>> w, note = lambda2_start(spec, 100.0, tol=1e-4)
+    >>> bool(w.sum() <= 100.0 * (1 + 1e-12)), note
+    (True, '')
+    """
+    from netdesign.design.lambda2.cleaning import binding_budget
+    from netdesign.design.lambda2.designer import Designer
+    from netdesign.design.lambda2.sdp_sparse import SPARSE_TIME_LIMIT
+
+    designer = Designer(spec, solver=solver, progress=False if progress is None else progress)
+    if designer.formulation == "sparse" and (tol is not None or spec.n > LARGE_N):
+        out = designer.sparse_max_program.solve(min(budget, binding_budget(spec)), lambda_max=designer._lambda_max,
+                                                time_limit=SPARSE_TIME_LIMIT, tol=START_TOL if tol is None else tol)
+        if out.weights is not None and np.all(np.isfinite(out.weights)):
+            return into_ceiling(spec, out.weights, budget), ""
+        note = f"loose lambda_2 SDP: {out.status}{'; ' + out.message if out.message else ''}; certified design: "
+    else:
+        note = ""
+    try:
+        return into_ceiling(spec, designer.maximize(budget).weights, budget), note and note + "used"
+    except SolverFailedError as exc:
+        return None, f"{note}lambda_2 SDP failed: {exc}"
+
+
 def start_points(spec: DesignSpec, budget: float, *, solver: str | None, progress: bool | None, seed: int,
                  random_starts: int, initial_weights: Sequence[np.ndarray]) -> list[tuple[str, np.ndarray | None, str]]:
     """``(name, feasible free weights or None, note)`` of every start, in order."""
-    from netdesign.design.lambda2.designer import Designer
-
     points: list[tuple[str, np.ndarray | None, str]] = []
     if not lambda2_start_useful(spec):
         points.append(("lambda2", None, f"skipped above {LARGE_N} vehicles: every adjacent pair is a candidate "
                                         "edge, where the lambda_2-max start never wins"))
     else:
-        try:
-            lam2 = Designer(spec, solver=solver, progress=False if progress is None else progress).maximize(budget)
-            points.append(("lambda2", into_ceiling(spec, lam2.weights, budget), ""))
-        except SolverFailedError as exc:
-            points.append(("lambda2", None, f"lambda_2 SDP failed: {exc}"))
+        w, note = lambda2_start(spec, budget, solver=solver, progress=progress)
+        points.append(("lambda2", w, note))
     points.append(("uniform", uniform_weights(spec, budget), ""))
     rng = np.random.default_rng(seed)
     points += [(f"random-{i}", random_weights(spec, budget, rng), "") for i in range(random_starts)]
