@@ -364,9 +364,12 @@ class SparseMaxLambda2Program(_SparseProgram):
     """
 
     def solve(self, budget: float, *, tight: bool = False, lambda_max: Callable[[np.ndarray], float],
-              time_limit: float = SPARSE_TIME_LIMIT, tol: float | None = None) -> SolverOutput:
-        """One solve (two when the ceiling LMI has to be added); ``tol``: a loose solve (see ``_assemble``)."""
+              time_limit: float = SPARSE_TIME_LIMIT, tol: float | None = None,
+              with_ceiling: bool = False) -> SolverOutput:
+        """One solve (two when the ceiling LMI has to be added); ``tol``: a loose solve (see ``_assemble``);
+        ``with_ceiling``: pose the ceiling LMI from the first solve (one solve where the ceiling binds)."""
         spec = self.spec
+        self.with_ceiling = self.with_ceiling or with_ceiling
         room = max(budget - spec.fixed_sum, 0.0)
         w_scale = max(room / max(spec.m, 1), 1e-300)
         t_scale = max(w_scale * self.unit_lambda2, 1e-300)  # lambda_2 of the uniform design, roughly

@@ -27,7 +27,7 @@ from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import SolverFailedError
 from risk_core._validation import duration_text
 
-__all__ = ["FINISH_KKT", "LARGE_N", "START_TOL", "adjacent_pairs_linked", "lambda2_start", "lambda2_start_useful", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
+__all__ = ["FINISH_KKT", "LARGE_N", "adjacent_pairs_linked", "lambda2_start", "lambda2_start_useful", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
            "finish_iterations", "finish_temperatures", "finish_tolerance", "finishers", "risk_notice", "skip_ratio",
            "start_points",
            "warmup_iterations"]
@@ -41,9 +41,6 @@ MAX_RANDOM_STARTS = 1000
 EXACT_REFINE_MAX = 2e8
 #: The finish above LARGE_N vehicles stops once the KKT residual is at most this (a quarter of KKT_TOL).
 FINISH_KKT = 2.5e-4
-#: Clarabel's gap and feasibility tolerances of the uncertified ``lambda_2`` start above LARGE_N vehicles
-#: (:func:`lambda2_start`; its defaults are 1e-8).
-START_TOL = 1e-4
 
 
 def warmup_iterations(spec: DesignSpec) -> int:
@@ -121,39 +118,42 @@ def lambda2_start_useful(spec: DesignSpec) -> bool:
 
 
 def lambda2_start(spec: DesignSpec, budget: float, *, solver: str | None = None, progress: bool | None = False,
-                  tol: float | None = None) -> tuple[np.ndarray | None, str]:
+                  uncertified: bool | None = None, tol: float | None = None) -> tuple[np.ndarray | None, str]:
     """The ``lambda_2``-max start: ``(feasible free weights or None, note)``.
 
-    Up to LARGE_N vehicles, and in the dense formulation, the certified design of
+    Up to LARGE_N vehicles (``uncertified=None``), and in the dense formulation, the certified design of
     :meth:`netdesign.design.lambda2.designer.Designer.maximize`. Above LARGE_N vehicles in the sparse
-    formulation (or whenever ``tol`` is given with it) one Clarabel solve at the gap and feasibility
-    tolerance ``tol`` (default :data:`START_TOL`), neither certified nor retried: a start is only
-    warmed up and finished by the engine, and the certificate's eigendecompositions, the prune and the
-    retries cost time it does not need. The weights are clipped to the bounds and scaled into budget and
-    ceiling (:func:`netdesign.design.riskmin.uniform.into_ceiling`), so they are feasible; their
-    ``lambda_2`` is the certified optimum's up to about ``tol`` (relative).
+    formulation (or with ``uncertified=True``) one Clarabel solve with the ceiling LMI posed
+    from the start, at Clarabel's tolerances (``tol=None``) or at the gap and feasibility tolerance
+    ``tol``, cleaned as the designer cleans but neither certified nor retried: a start is only warmed
+    up and finished by the engine. Where the ceiling binds this is the certified design's last solve,
+    so its weights are the certified design's (the designer first solves without the ceiling LMI,
+    then again with it, and certifies: geometric:500:8:10 at budget 5000, 33 of its ~55 Clarabel
+    iterations); where it does not bind the ceiling LMI costs time but not optimality. The weights
+    are scaled into budget and ceiling (:func:`netdesign.design.riskmin.uniform.into_ceiling`), so they
+    are feasible; their ``lambda_2`` is the certified optimum's up to the solver's tolerance.
 
     Examples
     --------
     >>> from netdesign import make_spec
     >>> spec = make_spec("band:40:3")
-    >>> w, note = lambda2_start(spec, 100.0, tol=1e-4)
+    >>> w, note = lambda2_start(spec, 100.0, uncertified=True)
     >>> bool(w.sum() <= 100.0 * (1 + 1e-12)), note
     (True, '')
     """
-    from netdesign.design.lambda2.cleaning import binding_budget
+    from netdesign.design.lambda2.cleaning import SPARSE_PRUNE_RTOL, _prune, _restore_max, binding_budget
     from netdesign.design.lambda2.designer import Designer
     from netdesign.design.lambda2.sdp_sparse import SPARSE_TIME_LIMIT
 
     designer = Designer(spec, solver=solver, progress=False if progress is None else progress)
-    if designer.formulation == "sparse" and (tol is not None or spec.n > LARGE_N):
-        out = designer.sparse_max_program.solve(min(budget, binding_budget(spec)), lambda_max=designer._lambda_max,
-                                                time_limit=SPARSE_TIME_LIMIT, tol=START_TOL if tol is None else tol)
+    note = ""
+    if designer.formulation == "sparse" and (spec.n > LARGE_N if uncertified is None else uncertified):
+        posed = min(budget, binding_budget(spec))
+        out = designer.sparse_max_program.solve(posed, lambda_max=designer._lambda_max, time_limit=SPARSE_TIME_LIMIT,
+                                                tol=tol, with_ceiling=True)
         if out.weights is not None and np.all(np.isfinite(out.weights)):
-            return into_ceiling(spec, out.weights, budget), ""
-        note = f"loose lambda_2 SDP: {out.status}{'; ' + out.message if out.message else ''}; certified design: "
-    else:
-        note = ""
+            return into_ceiling(spec, _restore_max(spec, _prune(spec, out.weights, SPARSE_PRUNE_RTOL), posed), budget), ""
+        note = f"uncertified lambda_2 SDP: {out.status}{'; ' + out.message if out.message else ''}; certified design "
     try:
         return into_ceiling(spec, designer.maximize(budget).weights, budget), note and note + "used"
     except SolverFailedError as exc:
