@@ -1,6 +1,7 @@
 """Start points of the risk-minimal design, how much each gets, and the up-front run-time estimate.
 
-Starts: the ``lambda_2``-max design (:func:`netdesign.maximize_lambda2`), uniform weights
+Starts: the ``lambda_2``-max design (:func:`lambda2_start`: the certified :func:`netdesign.maximize_lambda2` up to
+LARGE_N vehicles, its SDP's single solve with the ceiling LMI, uncertified, above), uniform weights
 (:func:`netdesign.design.riskmin.uniform.uniform_weights`), ``random_starts`` seeded random
 points and any given ones. Every start gets a short warm-up (the first, coolest stage of the
 smooth descent: :data:`WARMUP_ITER` L-BFGS-B steps, fewer above :data:`LARGE_N` vehicles),
@@ -27,10 +28,10 @@ from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import SolverFailedError
 from risk_core._validation import duration_text
 
-__all__ = ["FINISH_KKT", "LARGE_N", "adjacent_pairs_linked", "lambda2_start", "lambda2_start_useful", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
-           "finish_iterations", "finish_temperatures", "finish_tolerance", "finishers", "risk_notice", "skip_ratio",
-           "start_points",
-           "warmup_iterations"]
+__all__ = ["FINISH_KKT", "LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "adjacent_pairs_linked",
+           "estimate_risk_seconds", "exact_refinement", "finish_iterations", "finish_temperatures",
+           "finish_tolerance", "finishers", "lambda2_start", "lambda2_start_useful", "risk_notice", "skip_ratio",
+           "start_points", "warmup_iterations"]
 
 #: L-BFGS-B steps of a start's warm-up (up to LARGE_N vehicles; a fifth of them above).
 WARMUP_ITER = 20
@@ -152,7 +153,8 @@ def lambda2_start(spec: DesignSpec, budget: float, *, solver: str | None = None,
         out = designer.sparse_max_program.solve(posed, lambda_max=designer._lambda_max, time_limit=SPARSE_TIME_LIMIT,
                                                 tol=tol, with_ceiling=True)
         if out.weights is not None and np.all(np.isfinite(out.weights)):
-            return into_ceiling(spec, _restore_max(spec, _prune(spec, out.weights, SPARSE_PRUNE_RTOL), posed), budget), ""
+            cleaned = _restore_max(spec, _prune(spec, out.weights, SPARSE_PRUNE_RTOL), posed)  # as the designer's
+            return into_ceiling(spec, cleaned, budget), ""
         note = f"uncertified lambda_2 SDP: {out.status}{'; ' + out.message if out.message else ''}; certified design "
     try:
         return into_ceiling(spec, designer.maximize(budget).weights, budget), note and note + "used"
@@ -260,8 +262,9 @@ def _lambda2_seconds(spec: DesignSpec) -> float:
     from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
 
     # above LARGE_N vehicles the designer's estimate is low: measured 108 s against 44 s (geometric:500:8:10),
-    # 32 s against 24 s (band:1000:5), on a loaded machine
-    return estimate_seconds(spec, choose_formulation(spec)) * (1.0 if spec.n <= LARGE_N else 2.0)
+    # 32 s against 24 s (band:1000:5), on a loaded machine; there the start is the single solve with the ceiling LMI
+    # (lambda2_start), 0.8 of the certified design (geometric:500:8:10: 62 s against 77 s at load 3)
+    return estimate_seconds(spec, choose_formulation(spec)) * (1.0 if spec.n <= LARGE_N else 1.6)
 
 
 def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bound: bool = True) -> float:
