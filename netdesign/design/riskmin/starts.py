@@ -261,10 +261,10 @@ def _lambda2_seconds(spec: DesignSpec) -> float:
         return 1.0 + 1e-8 * float(spec.n) ** 3
     from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
 
-    # above LARGE_N vehicles the designer's estimate is low: measured 108 s against 44 s (geometric:500:8:10),
-    # 32 s against 24 s (band:1000:5), on a loaded machine; there the start is the single solve with the ceiling LMI
-    # (lambda2_start), 0.8 of the certified design (geometric:500:8:10: 62 s against 77 s at load 3)
-    return estimate_seconds(spec, choose_formulation(spec)) * (1.0 if spec.n <= LARGE_N else 1.6)
+    # above LARGE_N vehicles the start is the single solve with the ceiling LMI (lambda2_start), about 0.8 of the
+    # certified design (geometric:500:8:10: 62 s against 77 s at load 3; the certified one 49 s at load 2.6, 108 s
+    # on a more loaded machine, against the designer's estimate of 44 s): counted as the designer's estimate
+    return estimate_seconds(spec, choose_formulation(spec))
 
 
 def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bound: bool = True) -> float:
