@@ -1,6 +1,7 @@
 """Start points of the risk-minimal design, how much each gets, and the up-front run-time estimate.
 
-Starts: the ``lambda_2``-max design (:func:`netdesign.maximize_lambda2`), uniform weights
+Starts: the ``lambda_2``-max design (:func:`lambda2_start`: the certified :func:`netdesign.maximize_lambda2` up to
+LARGE_N vehicles, its SDP's single solve with the ceiling LMI, uncertified, above), uniform weights
 (:func:`netdesign.design.riskmin.uniform.uniform_weights`), ``random_starts`` seeded random
 points and any given ones. Every start gets a short warm-up (the first, coolest stage of the
 smooth descent: :data:`WARMUP_ITER` L-BFGS-B steps, fewer above :data:`LARGE_N` vehicles),
@@ -27,10 +28,10 @@ from netdesign.design.spec import DesignSpec
 from netdesign.exceptions import SolverFailedError
 from risk_core._validation import duration_text
 
-__all__ = ["FINISH_KKT", "LARGE_N", "adjacent_pairs_linked", "lambda2_start_useful", "MAX_RANDOM_STARTS", "WARMUP_ITER", "estimate_risk_seconds", "exact_refinement",
-           "finish_iterations", "finish_temperatures", "finish_tolerance", "finishers", "risk_notice", "skip_ratio",
-           "start_points",
-           "warmup_iterations"]
+__all__ = ["FINISH_KKT", "LARGE_N", "MAX_RANDOM_STARTS", "WARMUP_ITER", "adjacent_pairs_linked",
+           "estimate_risk_seconds", "exact_refinement", "finish_iterations", "finish_temperatures",
+           "finish_tolerance", "finishers", "lambda2_start", "lambda2_start_useful", "risk_notice", "skip_ratio",
+           "start_points", "warmup_iterations"]
 
 #: L-BFGS-B steps of a start's warm-up (up to LARGE_N vehicles; a fifth of them above).
 WARMUP_ITER = 20
@@ -117,21 +118,60 @@ def lambda2_start_useful(spec: DesignSpec) -> bool:
     return spec.n <= LARGE_N or not adjacent_pairs_linked(spec)
 
 
+def lambda2_start(spec: DesignSpec, budget: float, *, solver: str | None = None, progress: bool | None = False,
+                  uncertified: bool | None = None, tol: float | None = None) -> tuple[np.ndarray | None, str]:
+    """The ``lambda_2``-max start: ``(feasible free weights or None, note)``.
+
+    Up to LARGE_N vehicles (``uncertified=None``), and in the dense formulation, the certified design of
+    :meth:`netdesign.design.lambda2.designer.Designer.maximize`. Above LARGE_N vehicles in the sparse
+    formulation (or with ``uncertified=True``) one Clarabel solve with the ceiling LMI posed
+    from the start, at Clarabel's tolerances (``tol=None``) or at the gap and feasibility tolerance
+    ``tol``, cleaned as the designer cleans but neither certified nor retried: a start is only warmed
+    up and finished by the engine. Where the ceiling binds this is the certified design's last solve,
+    so its weights are the certified design's (the designer first solves without the ceiling LMI,
+    then again with it, and certifies: geometric:500:8:10 at budget 5000, 33 of its ~55 Clarabel
+    iterations); where it does not bind the ceiling LMI costs time but not optimality. The weights
+    are scaled into budget and ceiling (:func:`netdesign.design.riskmin.uniform.into_ceiling`), so they
+    are feasible; their ``lambda_2`` is the certified optimum's up to the solver's tolerance.
+
+    Examples
+    --------
+    >>> from netdesign import make_spec
+    >>> spec = make_spec("band:40:3")
+    >>> w, note = lambda2_start(spec, 100.0, uncertified=True)
+    >>> bool(w.sum() <= 100.0 * (1 + 1e-12)), note
+    (True, '')
+    """
+    from netdesign.design.lambda2.cleaning import SPARSE_PRUNE_RTOL, _prune, _restore_max, binding_budget
+    from netdesign.design.lambda2.designer import Designer
+    from netdesign.design.lambda2.sdp_sparse import SPARSE_TIME_LIMIT
+
+    designer = Designer(spec, solver=solver, progress=False if progress is None else progress)
+    note = ""
+    if designer.formulation == "sparse" and (spec.n > LARGE_N if uncertified is None else uncertified):
+        posed = min(budget, binding_budget(spec))
+        out = designer.sparse_max_program.solve(posed, lambda_max=designer._lambda_max, time_limit=SPARSE_TIME_LIMIT,
+                                                tol=tol, with_ceiling=True)
+        if out.weights is not None and np.all(np.isfinite(out.weights)):
+            cleaned = _restore_max(spec, _prune(spec, out.weights, SPARSE_PRUNE_RTOL), posed)  # as the designer's
+            return into_ceiling(spec, cleaned, budget), ""
+        note = f"uncertified lambda_2 SDP: {out.status}{'; ' + out.message if out.message else ''}; certified design "
+    try:
+        return into_ceiling(spec, designer.maximize(budget).weights, budget), note and note + "used"
+    except SolverFailedError as exc:
+        return None, f"{note}lambda_2 SDP failed: {exc}"
+
+
 def start_points(spec: DesignSpec, budget: float, *, solver: str | None, progress: bool | None, seed: int,
                  random_starts: int, initial_weights: Sequence[np.ndarray]) -> list[tuple[str, np.ndarray | None, str]]:
     """``(name, feasible free weights or None, note)`` of every start, in order."""
-    from netdesign.design.lambda2.designer import Designer
-
     points: list[tuple[str, np.ndarray | None, str]] = []
     if not lambda2_start_useful(spec):
         points.append(("lambda2", None, f"skipped above {LARGE_N} vehicles: every adjacent pair is a candidate "
                                         "edge, where the lambda_2-max start never wins"))
     else:
-        try:
-            lam2 = Designer(spec, solver=solver, progress=False if progress is None else progress).maximize(budget)
-            points.append(("lambda2", into_ceiling(spec, lam2.weights, budget), ""))
-        except SolverFailedError as exc:
-            points.append(("lambda2", None, f"lambda_2 SDP failed: {exc}"))
+        w, note = lambda2_start(spec, budget, solver=solver, progress=progress)
+        points.append(("lambda2", w, note))
     points.append(("uniform", uniform_weights(spec, budget), ""))
     rng = np.random.default_rng(seed)
     points += [(f"random-{i}", random_weights(spec, budget, rng), "") for i in range(random_starts)]
@@ -221,9 +261,10 @@ def _lambda2_seconds(spec: DesignSpec) -> float:
         return 1.0 + 1e-8 * float(spec.n) ** 3
     from netdesign.design.lambda2.designer import choose_formulation, estimate_seconds
 
-    # above LARGE_N vehicles the designer's estimate is low: measured 108 s against 44 s (geometric:500:8:10),
-    # 32 s against 24 s (band:1000:5), on a loaded machine
-    return estimate_seconds(spec, choose_formulation(spec)) * (1.0 if spec.n <= LARGE_N else 2.0)
+    # above LARGE_N vehicles the start is the single solve with the ceiling LMI (lambda2_start), about 0.8 of the
+    # certified design (geometric:500:8:10: 62 s against 77 s at load 3; the certified one 49 s at load 2.6, 108 s
+    # on a more loaded machine, against the designer's estimate of 44 s): counted as the designer's estimate
+    return estimate_seconds(spec, choose_formulation(spec))
 
 
 def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bound: bool = True) -> float:
