@@ -168,6 +168,8 @@ class PairSpectrum:
         if not self.finite:
             return np.full(edges.shape[0], np.nan)
         active = np.flatnonzero(p)
+        if active.size == 0:
+            return np.zeros(edges.shape[0])  # the gradient of the empty combination (dsyrk refuses 0 rows)
         coords = self.pair_coordinates if active.size == p.size else self.pair_coordinates[active]  # (k, modes)
         if np.all(p[active] > 0):  # P diag(p) P^T by a symmetric rank-k update (half the flops of a gemm)
             half = scipy.linalg.blas.dsyrk(1.0, np.sqrt(p[active])[:, None] * coords, trans=1)

@@ -213,3 +213,17 @@ def test_kkt_ceiling_multiplier_between_the_diagonal_and_the_full_psd_fit(monkey
     full = max(float(prob.value), comp)
     # measured: 0.327856 (full), 0.327856 (mixed), 0.370516 (diagonal)
     assert full <= mixed + 1e-7 <= 1.05 * full and mixed < 0.95 * diagonal, (full, mixed, diagonal)
+
+
+def test_kkt_residual_refuses_multipliers_off_the_simplex(finished):
+    """Zero, negative or NaN pair multipliers are no KKT certificate: inf, not the 0 a NaN or an empty
+    combination gave before (a NaN start had ended `local` with KKT 0); a rescaled simplex point is the same."""
+    spec, _, model, pt = finished
+    p = np.asarray(pt.pair_weights, dtype=float)
+    base = kkt_residual_weighted(spec, "worst", pt.w, pt.ps, p, model.budget)
+    assert math.isfinite(base)
+    assert kkt_residual_weighted(spec, "worst", pt.w, pt.ps, 3.0 * p, model.budget) == pytest.approx(base, rel=1e-9)
+    for bad in (np.zeros_like(p), np.full_like(p, np.nan), -p):
+        assert kkt_residual_weighted(spec, "worst", pt.w, pt.ps, bad, model.budget) == math.inf
+    # the gradient of the empty combination is zero (it called dsyrk with no rows)
+    assert np.array_equal(pt.ps.weighted_gradient(spec.edges, np.zeros_like(p)), np.zeros(spec.m))

@@ -160,6 +160,10 @@ def kkt_residual_weighted(spec: DesignSpec, objective: RiskObjective, w: np.ndar
     if not ps.finite:
         return math.inf
     mu = np.ones(spec.n - 1) if objective == "mean" else np.asarray(pair_weights, dtype=float)
+    if not np.all(np.isfinite(mu)) or np.any(mu < 0) or mu.sum() <= 0:
+        return math.inf  # no multipliers on the simplex: no KKT point (zero multipliers would make it look like one)
+    if objective == "worst":
+        mu = mu / mu.sum()
     g = ps.weighted_gradient(spec.edges, mu)
     value = float(var.max() if objective == "worst" else var.sum())
     comp = float(mu @ ((var.max() - var) / var.max())) if objective == "worst" else 0.0
@@ -181,4 +185,5 @@ def kkt_residual_weighted(spec: DesignSpec, objective: RiskObjective, w: np.ndar
     res = linprog(c, A_ub=a_ub, b_ub=b_ub, bounds=[(0, None)] * (k + 1), method="highs")
     stationarity = float(res.x[-1]) if res.status == 0 else float(np.abs(g).max()) / scale
     feas = _feasibility(spec, w, budget, float(ps.eigenvalues[-1]))
-    return max(stationarity, comp, feas)
+    parts = (stationarity, comp, feas)
+    return max(parts) if all(math.isfinite(x) for x in parts) else math.inf  # max() would skip a NaN
