@@ -26,7 +26,7 @@ import scipy.sparse as sp
 
 import risk_core as rc
 from netdesign.exceptions import InfeasibleDesignError
-from risk_core._validation import _short, check_positive
+from risk_core._validation import _short, check_array, check_positive
 
 __all__ = ["STABILITY_MARGIN", "CeilingMode", "DesignSpec", "RobustCeiling", "as_spec", "make_spec",
            "resolve_ceiling", "robust_ceiling"]
@@ -221,6 +221,22 @@ class DesignSpec:
     def min_budget(self) -> float:
         """The smallest budget any design needs: fixed weights plus the lower bounds."""
         return self.fixed_sum + float(self.lower.sum())
+
+    def check_weights(self, name: str, value: object) -> np.ndarray:
+        """``value`` as free-edge weights: numeric, shape ``(m,)``, finite and ``>= 0`` (else one line naming ``name``).
+
+        Examples
+        --------
+        >>> spec = make_spec("band:4:2")
+        >>> spec.check_weights("w", [1.0] * spec.m).shape
+        (5,)
+        """
+        w = check_array(name, value)
+        if w.shape != (self.m,):
+            raise rc.InvalidParameterError(f"{name} must have shape ({self.m},), one per free edge, got {w.shape}")
+        if np.any(w < 0):
+            raise rc.InvalidParameterError(f"{name} must be finite and >= 0, got min {float(w.min()):g}")
+        return w
 
     def laplacian(self, weights: np.ndarray) -> np.ndarray:
         """Dense Laplacian of free weights ``weights`` (shape (m,)) plus the fixed edges."""

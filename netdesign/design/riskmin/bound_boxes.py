@@ -105,17 +105,7 @@ def _basis(n: int) -> np.ndarray:
 
 def _check_box(spec: DesignSpec, budget: float, lower: object, upper: object) -> tuple[float, np.ndarray, np.ndarray]:
     budget = check_positive("budget", budget)
-    out = []
-    for name, x in (("lower", lower), ("upper", upper)):
-        try:
-            a = np.asarray(x, dtype=float)
-        except (TypeError, ValueError):
-            raise rc.InvalidParameterError(f"{name} must be numeric, got {x!r}") from None
-        if a.shape != (spec.m,):
-            raise rc.InvalidParameterError(f"{name} must have shape ({spec.m},), got {a.shape}")
-        if not np.all(np.isfinite(a)) or np.any(a < 0):
-            raise rc.InvalidParameterError(f"{name} must be finite and >= 0, got min {np.min(a)!r}")
-        out.append(a)
+    out = [spec.check_weights(name, x) for name, x in (("lower", lower), ("upper", upper))]
     if np.any(out[0] > out[1]):
         raise rc.InvalidParameterError("lower must be <= upper in every edge")
     return budget, out[0], out[1]

@@ -273,16 +273,7 @@ def _check_inputs(spec: DesignSpec, budget: float, objective: str, reference_wei
         raise InfeasibleDesignError(f"budget {budget:g} is below the minimum {spec.min_budget:g} that the fixed "
                                     "edges and min_weight already use")
     limit = _DEFAULT_TIME if time_limit is None else check_positive("time_limit", time_limit)
-    ref = None
-    if reference_weights is not None:
-        try:
-            ref = np.asarray(reference_weights, dtype=float)
-        except (TypeError, ValueError):
-            raise rc.InvalidParameterError(f"reference_weights must be numeric, got {reference_weights!r}") from None
-        if ref.shape != (spec.m,):
-            raise rc.InvalidParameterError(f"reference_weights must have shape ({spec.m},), got {ref.shape}")
-        if not np.all(np.isfinite(ref)) or np.any(ref < 0):
-            raise rc.InvalidParameterError("reference_weights must be finite and >= 0")
+    ref = None if reference_weights is None else spec.check_weights("reference_weights", reference_weights)
     return budget, ref, limit
 
 
