@@ -55,3 +55,21 @@ def path_plus_chords(n: int, m: int, rng: np.random.Generator) -> tuple[np.ndarr
         edges.add((int(u), int(v)))
     e = np.array(sorted(edges))
     return e, rng.uniform(0.5, 2.0, e.shape[0])
+
+
+def symmetric_complete_row(n: int, budget: float):
+    """A row ``h(w) = sum_i a_i sum_k 1 / (lambda_k + c_i)`` on complete:n: convex and symmetric under the graph's
+    automorphisms, so its minimum over the budget simplex is at uniform weights, ``lambda_k = 2B / (n - 1)``.
+
+    Returns ``(spec, row, poles, exact)``, ``exact`` that minimum in closed form.
+    """
+    from netdesign.design.riskmin.bound_rows import _Row
+    from netdesign.design.spec import make_spec
+
+    spec = make_spec(f"complete:{n}")
+    q = np.linalg.eigh(spec.laplacian(np.ones(spec.m)))[1][:, 1:]
+    poles = np.array([0.0, 0.5, 3.0])
+    a = np.array([1.0, 2.0, 0.5])
+    lam = 2.0 * budget / (n - 1)
+    assert lam < spec.ceiling
+    return spec, _Row(-1, 0.0, np.zeros(spec.m), a, q), poles, float(np.sum(a * (n - 1) / (lam + poles)))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import random_feasible
+from helpers import random_feasible, symmetric_complete_row
 
 import risk_core as rc
 from netdesign.design.certify import _min_over_nu
@@ -18,7 +18,7 @@ from netdesign.design.riskmin.bound_certificate import _row_values
 from netdesign.design.riskmin.bound_descent import _affine, certified_minimum, row_weights
 from netdesign.design.riskmin.bound_multipliers import kkt_pair_weights, with_floor
 from netdesign.design.riskmin.bound_relaxation import _Relaxation
-from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pole_family, _Row, _row_from_x
+from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pole_family, _row_from_x
 from netdesign.design.riskmin.bound_xsdp import VALUE_WEIGHT, tangent_x
 from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.spec import make_spec
@@ -87,15 +87,8 @@ def test_certificate_matches_the_lmi_relaxation_of_the_same_rows(spread_rows):
 def test_complete_graph_symmetric_row_is_minimised_at_uniform_weights():
     """h(w) = sum_i a_i sum_k 1 / (lambda_k + c_i): convex and symmetric under the complete graph's
     automorphisms, so its minimum over the budget simplex is at uniform weights, ``lambda_k = 2B/(n-1)``."""
-    spec, budget = make_spec("complete:7"), 12.0
-    n = spec.n
-    q = np.linalg.eigh(spec.laplacian(np.ones(spec.m)))[1][:, 1:]
-    poles = np.array([0.0, 0.5, 3.0])
-    a = np.array([1.0, 2.0, 0.5])
-    row = _Row(-1, 0.0, np.zeros(spec.m), a, q)
-    lam = 2.0 * budget / (n - 1)
-    assert lam < spec.ceiling
-    exact = float(np.sum(a * (n - 1) / (lam + poles)))
+    budget = 12.0
+    spec, row, poles, exact = symmetric_complete_row(7, budget)
     start = random_feasible(spec, budget, np.random.default_rng(2))
     value, w = certified_minimum(spec, budget, [row], poles, 1.0, start)
     assert value <= exact * (1 + 1e-12)

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from helpers import random_feasible
+from helpers import random_feasible, symmetric_complete_row
 
 import risk_core as rc
 from netdesign.design.riskmin import lower_bound as rb
@@ -29,7 +29,7 @@ from netdesign.design.riskmin.bound_newton import (
     row_value_gradient,
 )
 from netdesign.design.riskmin.bound_relaxation import _Relaxation
-from netdesign.design.riskmin.bound_rows import _aggregate_row, _Row
+from netdesign.design.riskmin.bound_rows import _aggregate_row
 from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.spec import make_spec
 from risk_core.minorants import minorant_grid
@@ -120,14 +120,8 @@ def test_minimiser_matches_the_lmi_programme_of_the_same_row(small_row):
 def test_symmetric_row_on_a_complete_graph_is_minimised_at_uniform_weights():
     """``h(w) = sum_i a_i sum_k 1 / (lambda_k + c_i)`` is convex and symmetric under the complete graph's
     automorphisms: its minimum over the budget simplex is at uniform weights, ``lambda_k = 2B / (n - 1)``."""
-    spec, budget = make_spec("complete:8"), 14.0
-    n = spec.n
-    q = np.linalg.eigh(spec.laplacian(np.ones(spec.m)))[1][:, 1:]
-    poles = np.array([0.0, 0.5, 3.0])
-    a = np.array([1.0, 2.0, 0.5])
-    row = _Row(-1, 0.0, np.zeros(spec.m), a, q)
-    lam = 2.0 * budget / (n - 1)
-    exact = float(np.sum(a * (n - 1) / (lam + poles)))
+    budget = 14.0
+    spec, row, poles, exact = symmetric_complete_row(8, budget)
     start = random_feasible(spec, budget, np.random.default_rng(4))
     w, _ = minimise_row(spec, budget, row, poles, 1.0, start)
     value = _certified_at(spec, budget, [row], poles, 1.0, w)
@@ -160,11 +154,16 @@ def test_projection_and_active_edges_with_bounds_and_fixed_edges():
 def mid_band():
     """band:80:4 (budget 400): a short descent's point as the reference (not a KKT point), the bound there."""
     spec, budget = make_spec("band:80:4"), 400.0
+    return (spec, budget, *_rough_bound(spec, budget, inner_iter=10))
+
+
+def _rough_bound(spec, budget, *, inner_iter):
+    """A short descent's point (not a KKT point) and the bound with it as the reference."""
     assert rb.minimises_rows(spec)
     model = smooth.SmoothModel(spec, "worst", budget)
-    pt = smooth.descend(model, uniform_weights(spec, budget), math.inf, temperatures=(1e1, 1e2), inner_iter=10)
+    pt = smooth.descend(model, uniform_weights(spec, budget), math.inf, temperatures=(1e1, 1e2), inner_iter=inner_iter)
     bound = rb.risk_lower_bound(spec, budget, reference_weights=pt.w, pair_weights=kkt_pair_weights(spec, pt.w, budget))
-    return spec, budget, pt, bound
+    return pt, bound
 
 
 def test_mid_size_bound_below_random_feasible_designs(mid_band):
@@ -194,10 +193,7 @@ def test_mid_size_bound_is_tight_from_a_rough_reference(mid_band):
 @pytest.mark.slow
 def test_geometric_bound_below_random_feasible_designs():
     spec, budget = make_spec("geometric:80:8:1"), 480.0
-    assert rb.minimises_rows(spec)
-    model = smooth.SmoothModel(spec, "worst", budget)
-    pt = smooth.descend(model, uniform_weights(spec, budget), math.inf, temperatures=(1e1, 1e2), inner_iter=20)
-    bound = rb.risk_lower_bound(spec, budget, reference_weights=pt.w, pair_weights=kkt_pair_weights(spec, pt.w, budget))
+    pt, bound = _rough_bound(spec, budget, inner_iter=20)
     assert bound.status == "certified" and bound.value <= math.sqrt(pt.value)
     rng = np.random.default_rng(6)
     for _ in range(200):
