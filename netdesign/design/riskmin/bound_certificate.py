@@ -187,8 +187,9 @@ def _ceiling_matrix(spec: DesignSpec, budget: float, tangent: tuple, u: np.ndarr
     if spec.fixed_edges.size:
         uf = u[spec.fixed_edges[:, 0]] - u[spec.fixed_edges[:, 1]]
         fixed = (uf * spec.fixed_weights[:, None]).T @ uf
-    scale = float(np.abs(_edge_inner(spec, kmat) + lin).max()) or 1.0
-    c = (_edge_inner(spec, kmat) + lin) / scale
+    ge = _edge_inner(spec, kmat) + lin
+    scale = float(np.abs(ge).max()) or 1.0
+    c = ge / scale
     s = cp.Variable((k, k), PSD=True)
     a = cp.Variable(spec.m, nonneg=True)
     b = cp.Variable(spec.m, nonneg=True)
