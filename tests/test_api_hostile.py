@@ -315,6 +315,30 @@ def test_tiny_budget_is_the_same_problem_in_rescaled_time_units():
     assert "time units" not in normal.message and "time units" in tiny.message
 
 
+@pytest.mark.slow
+def test_tiny_budget_design_is_certified_on_the_implied_ceiling():
+    """band:8:2 at budget 1e-4: before, the bound found no minorant (the spectrum sits five decades below
+    the stability ceiling) and the design stayed `local` with no gap. Every design within the budget has
+    lambda_n <= 2 sum(w) <= 2 budget, so the bound may prove its minorants on [ell, 2 budget]; now
+    certified. Checked against the design at budget 1 (sigma ~ 1 / budget, f ~ pi / (s1^2 s2 (1 - s2)))
+    and 100 random designs that spend the budget (the bound lies below each)."""
+    from netdesign import minimize_risk
+    from netdesign.design.riskmin.lower_bound import implied_ceiling, risk_lower_bound
+    from netdesign.design.spec import make_spec
+
+    spec = make_spec("band:8:2")
+    assert implied_ceiling(spec, 1e-4).ceiling == 2e-4 and implied_ceiling(spec, 1e3) is spec
+    tiny = minimize_risk("band:8:2", budget=1e-4, random_starts=0)
+    normal = minimize_risk("band:8:2", budget=1.0, random_starts=0, lower_bound=False)
+    assert tiny.status == "certified" and tiny.gap < 0.01
+    bound = tiny.sigma_lower_bound
+    assert bound <= tiny.sigma_max and bound * 1e-4 >= 0.99 * normal.sigma_max
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        w = rng.dirichlet(np.full(spec.m, 0.5)) * 1e-4
+        assert rc.assess_risk(spec.graph(w), spec.params).sigma.max() >= bound
+
+
 def test_min_budget_for_a_tiny_lambda2_target_is_the_scaled_design():
     """target_lambda2 = 1e-140: before, 'inaccurate' after 78 s with lambda_2 1e21 times the target (the
     programme, scaled by the target, posed a ceiling of 1e142); now optimal. Closed form on complete:11

@@ -126,7 +126,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace, field
 
 import numpy as np
 
@@ -260,6 +260,17 @@ def _split_bound(spec: DesignSpec, ell: float, objective: str) -> float:
     f_ell = float(rc.delay_integral(ell * p.tau, p.beta * p.tau))
     path = 2.0 * (1.0 - math.cos(math.pi / n))  # lambda_2 of the unweighted path: q^T L_path q >= path
     return f_ell * path / (n - 1) if objective == "worst" else f_ell * path
+
+
+def implied_ceiling(spec: DesignSpec, budget: float) -> DesignSpec:
+    """``spec`` with its ceiling lowered to ``2 budget`` where that is lower: the same feasible set.
+
+    ``lambda_n(L(w)) <= sum_e w_e lambda_n(b_e b_e^T) = 2 sum_e w_e <= 2 budget`` for every design within
+    the budget, so the ceiling ``min(ceiling, 2 budget)`` excludes none. The minorants are proven on
+    ``[ell, ceiling]``: at tiny budgets (band:20:3 from about 1e-2 down) the spectrum sits decades below the
+    stability ceiling, and on the implied interval a minorant is found.
+    """
+    return spec if spec.ceiling <= 2.0 * budget else replace(spec, ceiling=2.0 * budget)
 
 
 def _check_inputs(spec: DesignSpec, budget: float, objective: str, reference_weights: np.ndarray | None,
@@ -518,6 +529,7 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     """
     start = time.perf_counter()
     budget, ref, limit = _check_inputs(spec, budget, objective, reference_weights, time_limit)
+    spec = implied_ceiling(spec, budget)
     p_given = None
     if pair_weights is not None and objective == "worst":
         p_given = check_pair_weights(pair_weights, spec.n)
