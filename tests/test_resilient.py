@@ -106,11 +106,13 @@ def test_against_brute_force_on_a_tiny_instance():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("candidates, budget, ceiling", [("band:7:2", 16.0, "stability"), ("band:7:2", 40.0, 12.0)])
+@pytest.mark.parametrize("candidates, budget, ceiling", [("band:7:2", 16.0, "stability"), ("band:7:2", 40.0, 12.0),
+                                                       ("band:7:2", 1e-4, "stability")])
 def test_bound_below_200_random_feasible_designs(candidates, budget, ceiling):
     """The certified bound at the resilient design against R of random feasible designs (full recomputation).
 
-    The second case has a binding ceiling (the bound's ceiling multiplier is used).
+    The second case has a binding ceiling (the bound's ceiling multiplier is used). The third is a tiny
+    budget, where the minorants are proven on ``[ell, 2 budget]`` (before: no minorant, status failed).
     """
     spec = make_spec(candidates, ceiling=ceiling)
     sc = failure_scenarios(spec)

@@ -55,7 +55,7 @@ from netdesign.design.resilient.scenarios import (
     scenario_spectra,
 )
 from netdesign.design.riskmin.bound_certificate import best_ceiling
-from netdesign.design.riskmin.lower_bound import risk_lower_bound
+from netdesign.design.riskmin.lower_bound import implied_ceiling, risk_lower_bound
 from netdesign.design.spec import DesignSpec
 from risk_core._validation import check_nonnegative
 from risk_core.minorants import minorant_grid
@@ -344,6 +344,7 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
     if isinstance(trivial_edges, bool) or not isinstance(trivial_edges, (int, np.integer)) or trivial_edges < 0:
         raise rc.InvalidParameterError(f"trivial_edges must be an integer >= 0 (failures given the per-failure "
                                        f"bound), got {trivial_edges!r}")
+    spec = implied_ceiling(spec, budget)  # the same feasible set; minorants on [ell, min(ceiling, 2 budget)]
     w0 = np.asarray(reference_weights, dtype=float)
     ss = scenario_spectra(spec, w0, scenarios)
     if not ss.finite:
