@@ -108,6 +108,21 @@ def test_bound_is_certified_and_below_uniform(band, band_bound):
     assert d["status"] == "certified" and d["value"] == r.value and len(d["sdp_weights"]) == spec.m
 
 
+@pytest.mark.slow
+def test_bound_without_a_reference_is_the_same_at_every_budget():
+    """Near zero ``sigma ~ 1 / budget`` (``f ~ pi / (s1^2 s2 (1 - s2))``), so ``budget * bound`` must not
+    depend on the budget. Before, the relaxation's aggregate LMIs carried ``V`` unnormalised (it grows like
+    1 / budget): Clarabel's answer at budget 1e-2 lay above the design's sigma and the certificate was 0
+    (status failed); and minorants were proven up to the stability ceiling, not to ``2 budget``."""
+    spec = make_spec("band:8:2")
+    scaled = [risk_lower_bound(spec, b) for b in (1.0, 1e-2, 1e-5)]
+    assert all(r.status == "certified" for r in scaled)
+    values = np.array([r.value * b for r, b in zip(scaled, (1.0, 1e-2, 1e-5))])
+    np.testing.assert_allclose(values, values[0], rtol=1e-4)
+    w = uniform_weights(spec, 1e-5)
+    assert scaled[-1].value <= _sigma(spec, w).max()
+
+
 @settings(max_examples=200, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_bound_below_sigma_max_of_random_feasible_designs(band, band_bound, seed):

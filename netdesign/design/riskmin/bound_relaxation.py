@@ -50,10 +50,12 @@ class _Relaxation:
                     values[t] = term if values[t] is None else values[t] + term
             for t in agg_rows:
                 if rows[t].a[i] > 0:
-                    vz = rows[t].vz
+                    # vz / |vz| keeps the LMI of order one at every budget (vz grows like 1 / budget)
+                    size = max(float(np.linalg.norm(rows[t].vz)), np.finfo(float).tiny)
+                    vz = rows[t].vz / size
                     tv = cp.Variable((vz.shape[1], vz.shape[1]), symmetric=True)
                     cons.append(cp.bmat([[lap + shift, vz], [vz.T, tv]]) >> 0)
-                    term = rows[t].a[i] / (s * f_scale) * cp.trace(tv)
+                    term = rows[t].a[i] * size**2 / (s * f_scale) * cp.trace(tv)
                     values[t] = term if values[t] is None else values[t] + term
         lin = np.array([r.lin for r in rows]) * (s / f_scale)
         const = np.array([r.const for r in rows]) / f_scale
