@@ -37,6 +37,7 @@ however its rows are chosen (:doc:`/theory/risk_bound_spread`). The proximal rou
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import cvxpy as cp
@@ -46,7 +47,7 @@ from netdesign.design.riskmin.bound_certificate import _certified_at
 from netdesign.design.riskmin.bound_descent import minimise_rows
 from netdesign.design.riskmin.bound_multipliers import with_floor
 from netdesign.design.riskmin.bound_rows import _Aggregate, _aggregate_parts, _Row, _row_from_x, _segment_x
-from netdesign.design.solvers import solve_clarabel_quietly
+from netdesign.design.solvers import CLARABEL_OPTIONS
 from netdesign.design.spec import DesignSpec
 
 __all__: list[str] = []
@@ -72,6 +73,13 @@ SADDLE_GAP = 0.05
 #: The stage starts only with at least this many seconds left before the deadline (one round at
 #: ``n = 30`` takes 3-20 s); after that no new round starts past the deadline (a round may overrun it).
 START_SECONDS = 10.0
+#: Clarabel tolerances of the master (it only proposes rows; every value is certified in numpy): 10 interior-point
+#: iterations instead of 12 on ``geometric:30:6:1``, the master's value changed by 1e-6 relative.
+MASTER_TOLERANCES = {"tol_gap_abs": 1e-5, "tol_gap_rel": 1e-5, "tol_feas": 1e-6}
+#: Proximal rounds stop once the master's model, at its own solution, is below the goal (the 5 % of
+#: :data:`SADDLE_GAP`) and the certified value is within this relative distance of it (``sigma^2``): what the
+#: model still promises is less than this, and the goal is out of its reach (:func:`saddle_bound`).
+HOPELESS_RTOL = 3e-3
 
 
 @dataclass
@@ -109,6 +117,28 @@ class _SaddleProgress:
     history: list[tuple[float, float]] = field(default_factory=list)
 
 
+@dataclass(frozen=True, eq=False)
+class SaddleStart:
+    """Where the saddle stage starts: a row of the earlier stages and its certified minimum.
+
+    Attributes
+    ----------
+    agg : _Aggregate
+        The reference's spectrum, proven ``psi`` and the row's pair weights.
+    xr : ndarray of shape (n-1, n-1)
+        The row's ``X`` in the eigenbasis of the reference (the first proximal centre is its ``(G, p)``).
+    w : ndarray of shape (m,)
+        The point at which the row was certified (a second cut point besides the reference).
+    value : float
+        The certified value there (``/ c1`` units): a round must beat it to move the centre.
+    """
+
+    agg: _Aggregate
+    xr: np.ndarray
+    w: np.ndarray
+    value: float
+
+
 def _psi_in_basis(spec: DesignSpec, agg: _Aggregate, w: np.ndarray) -> np.ndarray:
     """``Q0^T psi(L(w)) Q0`` on the complement of ``1`` (``Q0``: the reference's non-zero eigenvectors)."""
     lam, v = np.linalg.eigh(spec.laplacian(w))
@@ -140,7 +170,11 @@ def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float, center: tu
     if center is not None and rho > 0:  # p is scaled by k so that both parts are of order one
         goal = s - rho / 2 * (cp.sum_squares(g - center[0]) + k * cp.sum_squares(p - center[1]))
     prob = cp.Problem(cp.Maximize(goal), cons)
-    if not solve_clarabel_quietly(prob):
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            prob.solve(solver="CLARABEL", **CLARABEL_OPTIONS, **MASTER_TOLERANCES)
+    except (cp.error.SolverError, ArithmeticError, ValueError):
         return None
     if h.value is None or p.value is None or s.value is None:
         return None
@@ -162,7 +196,8 @@ def _row_of(spec: DesignSpec, agg: _Aggregate, coords: np.ndarray, g: np.ndarray
 
 def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.ndarray, mu: float,
                  w0: np.ndarray, scale: float, *, deadline: float, goal: float = np.inf,
-                 rho: float = PROXIMAL, max_rounds: int = MAX_ROUNDS) -> _SaddleProgress:
+                 rho: float = PROXIMAL, max_rounds: int = MAX_ROUNDS, start: SaddleStart | None = None
+                 ) -> _SaddleProgress:
     """Cutting planes for the family's best row (module notes); every reported value is certified.
 
     Parameters
@@ -170,23 +205,28 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
     spec, budget : DesignSpec, float
     agg : _Aggregate
         The reference's spectrum, proven ``psi`` and pair weights (the first proximal centre is the
-        segment ``X`` row of these weights; after that ``p`` is free).
+        segment ``X`` row of these weights, unless ``start`` is given; after that ``p`` is free).
     poles : ndarray
         Pole family of ``psi``.
     mu : float
         Shift of the pole at 0 (:func:`.bound_certificate._shifted`).
     w0 : ndarray of shape (m,)
-        The reference design (first cut, and the start of every row minimisation).
+        The reference design (first cut, and the start of the first row minimisation).
     scale : float
         The order of the objective ``/ c1`` (the SDP is solved in units of it).
     deadline : float
         ``time.perf_counter()`` value after which no new round starts.
     goal : float, default inf
-        Stop once the certified value reaches it (``/ c1`` units).
+        Stop once the certified value reaches it (``/ c1`` units), or once the proximal model is below
+        it and the certified value within ``HOPELESS_RTOL`` of the model (``rho > 0``).
     rho : float, default PROXIMAL
         Weight of the proximal term (scaled units); 0: plain Kelley, whose master values are upper
         bounds on the family's best (``_SaddleProgress.upper``).
     max_rounds : int, default MAX_ROUNDS
+    start : SaddleStart, optional
+        A row of the earlier stages (same ``psi``, e.g. :mod:`.bound_xsdp`'s): its ``(G, p)`` is the first
+        centre, its point a second cut, its certified value the one to beat (``value`` stays ``-inf``
+        and ``w_best`` None when no round beats it).
 
     Returns
     -------
@@ -197,6 +237,12 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
     out = _SaddleProgress(points=[w0])
     mats = [_psi_in_basis(spec, agg, w0) / root]
     center = (_segment_x(agg) @ agg.pr / root, agg.p.copy())
+    to_beat, w_from = -np.inf, w0
+    if start is not None:
+        center = (start.xr @ start.agg.pr / root, start.agg.p.copy())
+        to_beat, w_from = start.value, start.w
+        out.points.append(start.w)
+        mats.append(_psi_in_basis(spec, agg, start.w) / root)
     while out.rounds < max_rounds and time.perf_counter() < deadline:
         master = _master(coords, mats, PAIR_FLOOR, center, rho)
         if master is None:
@@ -208,42 +254,54 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
         row = _row_of(spec, agg, coords, g, p, root)
         if row is None:
             break
-        w_min = minimise_rows(spec, budget, [row], poles, mu, w0)
+        w_min = minimise_rows(spec, budget, [row], poles, mu, w_from)  # from the best point so far
         value = -np.inf
         if np.linalg.eigvalsh(spec.laplacian(w_min))[1] > 1e-9:
             value = _certified_at(spec, budget, [row], poles, mu, w_min)
         out.rows.append(row)
         out.history.append((model * scale, value))
-        if value > out.value:  # a serious step: the centre moves to the best row
-            out.value, out.w_best, center = value, w_min, (g, p)
+        if value > max(out.value, to_beat):  # a serious step: the centre moves to the best row
+            out.value, out.w_best, center, w_from = value, w_min, (g, p), w_min
             out.center = center
-        if out.value >= goal or out.value >= model * scale * (1 - SADDLE_RTOL):
+        best = max(out.value, to_beat)
+        if best >= goal or best >= model * scale * (1 - SADDLE_RTOL):
             break
+        if rho > 0 and model * scale < goal and best >= model * scale * (1 - HOPELESS_RTOL):
+            break  # the model promises less than HOPELESS_RTOL more, and not the goal
         mats.append(_psi_in_basis(spec, agg, w_min) / root)
         out.points.append(w_min)
     return out
 
 
+def saddle_follows(spec: DesignSpec, st) -> bool:
+    """Whether :func:`saddle_stage` can run after the earlier stages (worst-pair objective, a feasible reference,
+    ``n <= SADDLE_MAX_N``, free edges); it then runs if their gap is above ``SADDLE_GAP`` and time is left."""
+    return st.objective == "worst" and st.feasible_ref and spec.n <= SADDLE_MAX_N and spec.m > 0
+
+
 def saddle_stage(spec: DesignSpec, budget: float, st, p_ref: np.ndarray, best_value: float,
-                 deadline: float) -> tuple[float, np.ndarray] | None:
+                 deadline: float, *, warm: SaddleStart | None = None) -> tuple[float, np.ndarray] | None:
     """The final stage of :func:`.lower_bound.risk_lower_bound`: ``(certified value, point)`` or None.
 
-    Runs only for the worst-pair objective with a feasible reference, ``n <= SADDLE_MAX_N``, a gap in
-    ``sigma`` above ``SADDLE_GAP`` after the earlier stages (``best_value``, in the reported units) and at
-    least ``START_SECONDS`` left. ``st`` is the bound's setup (reference, proven grid, poles, split).
-    The value is in the reported units (``sigma``), already capped by the split bound and the rounding factor.
+    Runs only where :func:`saddle_follows`, with a gap in ``sigma`` above ``SADDLE_GAP`` after the earlier
+    stages (``best_value``, in the reported units) and at least ``START_SECONDS`` left. ``st`` is the
+    bound's setup (reference, proven grid, poles, split). ``warm``: the SDP row of :mod:`.bound_xsdp`
+    (10 % floor, the same ``psi``), where the cutting planes start (:func:`saddle_bound`); without it
+    the segment row of the 10 %-floored ``p_ref``. The value is in the reported units (``sigma``), already
+    capped by the split bound and the rounding factor; None when no round beats ``best_value``'s row.
     """
-    if (st.objective != "worst" or not st.feasible_ref or spec.n > SADDLE_MAX_N or spec.m == 0
-            or deadline - time.perf_counter() < START_SECONDS):
+    if not saddle_follows(spec, st) or deadline - time.perf_counter() < START_SECONDS:
         return None
     ref_value = st.reference_value()
     if best_value >= (1.0 - SADDLE_GAP) * ref_value:
         return None
-    agg = _aggregate_parts(spec, st.ref, with_floor(p_ref, 0.1), st.grid, st.poles, st.ell)
+    agg = warm.agg if warm is not None else _aggregate_parts(spec, st.ref, with_floor(p_ref, 0.1), st.grid,
+                                                             st.poles, st.ell)
     if agg is None:
         return None
     goal = (1.0 - SADDLE_GAP) ** 2 * st.ref_obj / (1.0 - 1e-9)  # the gap target, in rows' units
-    found = saddle_bound(spec, budget, agg, st.poles, st.s, st.ref, st.ref_obj, deadline=deadline, goal=goal)
+    found = saddle_bound(spec, budget, agg, st.poles, st.s, st.ref, st.ref_obj, deadline=deadline, goal=goal,
+                         start=warm)
     if found.w_best is None or not np.isfinite(found.value):
         return None
     return st.to_value(min(found.value, st.split)), found.w_best

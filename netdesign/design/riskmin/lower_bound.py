@@ -155,7 +155,7 @@ from netdesign.design.riskmin.bound_rows import (  # noqa: F401
     _segment_x,
     _spectrum,
 )
-from netdesign.design.riskmin.bound_saddle import saddle_stage
+from netdesign.design.riskmin.bound_saddle import SaddleStart, saddle_follows, saddle_stage
 from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, xsdp_candidates
 from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.solvers import check_solver
@@ -332,22 +332,30 @@ def _close(st: _Setup, value: float) -> bool:
     return st.feasible_ref and value >= (1 - _CLOSE) * st.reference_value()
 
 
-def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray
-                    ) -> tuple[list[_Row], list[float], bool]:
+def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, *, saddle_follows: bool = False
+                    ) -> tuple[list[_Row], list[float], bool, SaddleStart | None]:
     """The rows at the reference design and the certified value of each one's tangent there (no relaxation).
 
     First the aggregate row with the segment ``X``; if its certificate is not within ``_CLOSE`` of
-    the reference, the tangent-optimal ``X`` rows (:mod:`.bound_xsdp`, small ``n``). Falls back to
-    the per-pair rows when no aggregate minorant can be fitted (then returns ``pair_rounds``).
+    the reference, the tangent-optimal ``X`` rows (:mod:`.bound_xsdp`, small ``n``), then the
+    segment rows with larger pair-weight floors, unless the saddle stage follows (``saddle_follows``:
+    its free pair weights contain them; on ``geometric:30:6:S`` they certified nothing). Falls back to
+    the per-pair rows when no aggregate minorant can be fitted (then ``pair_rounds``). The last item
+    is where the saddle stage may start (the SDP row, its minimiser and its certified value), or None.
     """
     agg = _aggregate_parts(spec, st.ref, p_ref, st.grid, st.poles, st.ell)
     row = None if agg is None else _row_from_x(spec, agg, _segment_x(agg))
     if row is None:
-        return _pair_rows(spec, st.ref, st.grid, st.poles), [], True
+        return _pair_rows(spec, st.ref, st.grid, st.poles), [], True, None
     rows = [row]
     values = [st.to_value(min(_certified_at(spec, budget, rows, st.poles, st.s, st.ref), st.split))]
     if _close(st, values[0]) or st.objective != "worst" or _newton_rows_count(spec) == 1:
-        return rows, values, False  # (the one row the projected Newton minimises is this one)
+        return rows, values, False, None  # (the one row the projected Newton minimises is this one)
+    warm = None
+    if spec.n <= XSDP_MAX_N:
+        warm = _add_xsdp_rows(spec, budget, st, p_ref, rows, values)
+    if _close(st, max(values)) or (saddle_follows and warm is not None):
+        return rows, values, False, warm
     # more weight on every pair: the weighting loses a little, the segment X gains much where the
     # active pairs' measure is spread (band:1000:5: h(w0) from 0.29 to 0.81 of the objective)
     for floor in _SEGMENT_FLOORS:
@@ -356,27 +364,30 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
         if row is not None:
             rows.append(row)
             values.append(st.to_value(min(_certified_at(spec, budget, [row], st.poles, st.s, st.ref), st.split)))
-    if spec.n <= XSDP_MAX_N and not _close(st, max(values)):
-        _add_xsdp_rows(spec, budget, st, p_ref, rows, values)
-    return rows, values, False
+    return rows, values, False, warm
 
 
 def _add_xsdp_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, rows: list[_Row],
-                   values: list[float]) -> None:
+                   values: list[float]) -> SaddleStart | None:
     """Rows with the SDP's ``X`` (:func:`.bound_xsdp.xsdp_candidates`) and their certified values, appended in place.
 
     Their tangent at the reference, and the second-order certificate at the minimiser of their
-    maximum (:mod:`.bound_descent`).
+    maximum (:mod:`.bound_descent`). Returns the saddle stage's warm start (the last floor's aggregate,
+    the SDP's ``X``, the minimiser and the certified value there, ``/ c1`` units), or None.
     """
+    warm = None
     for floor in _XSDP_FLOORS:
         agg_f = _aggregate_parts(spec, st.ref, with_floor(p_ref, floor), st.grid, st.poles, st.ell)
         xs = [] if agg_f is None else xsdp_candidates(spec, budget, st.ref, agg_f, st.ref_obj)
-        new = [row for xr in xs if (row := _row_from_x(spec, agg_f, xr)) is not None]
-        for row in new:
+        new = [(xr, row) for xr in xs if (row := _row_from_x(spec, agg_f, xr)) is not None]
+        for _, row in new:
             rows.append(row)
             values.append(st.to_value(min(_certified_at(spec, budget, [row], st.poles, st.s, st.ref), st.split)))
         if new:
-            values.append(st.to_value(min(certified_minimum(spec, budget, new, st.poles, st.s, st.ref)[0], st.split)))
+            g, w_min = certified_minimum(spec, budget, [row for _, row in new], st.poles, st.s, st.ref)
+            values.append(st.to_value(min(g, st.split)))
+            warm = SaddleStart(agg_f, new[0][0], w_min, g)
+    return warm
 
 
 @dataclass
@@ -528,21 +539,23 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
         p_ref = np.ones(n - 1)
     else:
         p_ref = with_floor(p_given) if p_given is not None else kkt_pair_weights(spec, st.ref, budget)
-    rows, first, pair_rounds = _reference_rows(spec, budget, st, p_ref)
+    given = reference_weights is not None
+    rows, first, pair_rounds, warm = _reference_rows(spec, budget, st, p_ref,
+                                                     saddle_follows=given and saddle_follows(spec, st))
     fit_ratio = float(np.max(_row_values(spec, st.ref, rows, st.poles, st.s)) / st.ref_obj) if rows else None
     pr = _Progress(rows, [max(first)] if first else [])  # round 0: the best tangent certificate at the reference
     if first:
         pr.best_value, pr.best_w = max(first), st.ref
     # the relaxation's cutting planes pay off from a poor reference (uniform weights); from a local
     # optimum where the tangent-optimal X rows were needed they gain ~1 % at 20x the time
-    given = reference_weights is not None
     if minimises_rows(spec) and rows and not pair_rounds and not _close(st, pr.best_value):
         _newton_rows(spec, budget, st, pr, start + limit)
     if n <= RELAX_MAX_N and not (given and len(first) > 1):
         _relaxation_rounds(spec, budget, st, p_ref, pr, pair_rounds, name, start, limit)
     elif not rows:
         pr.message = "no minorant could be fitted and proven"
-    if rows and given and (found := saddle_stage(spec, budget, st, p_ref, pr.best_value, start + limit)) is not None:
+    if rows and given and (found := saddle_stage(spec, budget, st, p_ref, pr.best_value, start + limit,
+                                                   warm=warm)) is not None:
         pr.values.append(found[0])  # the family's best row (bound_saddle), when the gap is still above 5 %
         if found[0] > pr.best_value:
             pr.best_value, pr.best_w = found
