@@ -29,6 +29,15 @@ Usage::
     python3 benchmarks/bench_risk_bound.py --large --cache /tmp/designs --baseline-max-n 2000
     python3 benchmarks/bench_risk_bound.py --ceiling --cache /tmp/designs --baseline-max-n 2000
 
+``--whole`` times what a user runs, ``netdesign design --candidates SPEC --budget B --json`` (design and bound,
+in a fresh process each, the baseline revision first), on ``WHOLE_CASES`` (``geometric:30:6:S``, issue 14's row
+"at most 10 s each") or ``--cases``; it prints sigma, gap and status of both and the seconds the result reports
+(design and bound) besides the process's wall time and CPU time (imports and the report included; on a loaded
+machine the CPU time is the better estimate of the quiet machine's wall time, the numerics being single-threaded)::
+
+    python3 benchmarks/bench_risk_bound.py --whole
+    python3 benchmarks/bench_risk_bound.py --whole --cases geometric:60:6:1:360
+
 ``--large`` runs the cases ``LARGE`` (band:300:5, band:1000:5, band:2000:5 at B = 10 N) from cached designs
 only (``SPEC_B.json`` as above; write them with ``minimize_risk(..., lower_bound=False)``: ``weights``,
 ``sigma_max`` and, as ``minimize_risk`` passes them, ``pair_weights`` =
@@ -56,6 +65,8 @@ CASES = (["band:100:5:1000"] + [f"geometric:30:6:{s}:180" for s in range(1, 6)]
 LARGE = ("band:300:5:3000", "band:1000:5:10000", "band:2000:5:20000")
 #: ``--ceiling``: references on the eigenvalue ceiling above ``XSDP_MAX_N`` vehicles (issue 14).
 CEILING_CASES = ("band:80:4:400@12", "geometric:500:8:10:5000")
+#: ``--whole``: the whole design of the CLI (issue 14: at most 10 s each on a quiet machine, gap at most 5 %).
+WHOLE_CASES = tuple(f"geometric:30:6:{s}:180" for s in range(1, 6))
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -152,6 +163,49 @@ def _run_child(case: str, method: str, args: argparse.Namespace, baseline: str |
         return f"failed: {out.stderr.strip().splitlines()[-1:]}"
 
 
+def _whole(case: str, baseline: str | None) -> dict | str:
+    """``netdesign design`` on ``case`` in a fresh process (``baseline``: the exported packages first on the path)."""
+    spec_text, budget, ceiling = _split(case)
+    env = dict(os.environ)
+    if baseline is not None:
+        env["PYTHONPATH"] = os.pathsep.join([baseline, env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    code = "import sys; from netdesign.cli import main; sys.exit(main(sys.argv[1:]))"
+    cmd = [sys.executable, "-c", code, "design", "--candidates", spec_text, "--budget", f"{budget:g}", "--json"]
+    if ceiling is not None:
+        cmd += ["--ceiling", f"{ceiling:g}"]
+    t0, cpu0 = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
+    out = subprocess.run(cmd, capture_output=True, text=True, check=False, env=env, cwd=tempfile.gettempdir())
+    wall, cpu1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime
+    try:
+        data = json.loads(out.stdout)
+    except json.JSONDecodeError:
+        return f"failed: {out.stderr.strip().splitlines()[-1:]}"
+    bound = data.get("lower_bound") or {}
+    return {"sigma": data["sigma_max"], "gap": data.get("gap"), "status": data["status"], "seconds": data["seconds"],
+            "bound_s": bound.get("seconds"), "wall": wall, "cpu": cpu}
+
+
+def _whole_main(args: argparse.Namespace) -> None:
+    """``--whole``: baseline and this checkout, one case after the other (module notes)."""
+    print(f"load average {os.getloadavg()[0]:.1f} (1 min), OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}")
+    print(f"{'case':<24}{'method':<10}{'sigma':>10} {'gap':>7} {'status':<10}{'design+bound s':>15}{'bound s':>9}"
+          f"{'wall s':>8}{'CPU s':>7}")
+    baseline = _baseline_tree(args.baseline_rev)
+    for case in args.cases:
+        for name, tree in (("baseline", baseline), ("new", None)):
+            if name == "baseline" and baseline is None:
+                continue
+            r = _whole(case, tree)
+            if isinstance(r, str):
+                print(f"{case:<24}{name:<10}{r}")
+                continue
+            gap = "n/a" if r["gap"] is None else f"{100 * r['gap']:.2f}%"
+            bound = "" if r["bound_s"] is None else f"{r['bound_s']:.1f}"
+            print(f"{case:<24}{name:<10}{r['sigma']:>10.6f} {gap:>7} {r['status']:<10}{r['seconds']:>15.1f}{bound:>9}"
+                  f"{r['wall']:>8.1f}{r['cpu']:>7.1f}", flush=True)
+
+
 def _fmt(row: dict, key: str) -> str:
     if row.get(key) is None or row.get("sigma") is None:
         return f"{'n/a':>10} {'':>7} {'':>6} {'':>6}"
@@ -164,6 +218,7 @@ def main() -> None:
     parser.add_argument("--cases", nargs="*", default=None, help="SPEC:BUDGET items (default: CASES, or LARGE)")
     parser.add_argument("--large", action="store_true", help="the cases at scale, from cached designs only")
     parser.add_argument("--ceiling", action="store_true", help="the ceiling-binding cases (CEILING_CASES)")
+    parser.add_argument("--whole", action="store_true", help="the whole CLI design (WHOLE_CASES), baseline and new")
     parser.add_argument("--cache", help="directory of cached local designs (written when missing)")
     parser.add_argument("--baseline-rev", default="main", help="git revision of the baseline bound (default: main)")
     parser.add_argument("--baseline-max-n", type=int, default=200, help="largest n for the baseline")
@@ -172,7 +227,11 @@ def main() -> None:
     parser.add_argument("--method", choices=("base", "new"), default="new", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.cases is None:
-        args.cases = list(CEILING_CASES if args.ceiling else LARGE if args.large else CASES)
+        args.cases = list(WHOLE_CASES if args.whole else CEILING_CASES if args.ceiling else LARGE if args.large
+                          else CASES)
+    if args.whole:
+        _whole_main(args)
+        return
     if args.child:
         _child(args.child, args.method, args)
         return

@@ -152,3 +152,34 @@ def test_stage_improves_the_bound_on_a_geometric_local_optimum():
     after = rb.risk_lower_bound(spec, budget, reference_weights=w, time_limit=300)
     assert after.status == "certified" and after.value <= local.sigma_max
     assert after.gap(local.sigma_max) <= before.gap(local.sigma_max) - 0.005
+
+
+@pytest.mark.slow
+def test_warm_start_from_the_sdp_row_beats_the_cold_start_and_stays_valid():
+    """geometric:14:5:2 (budget 70): started from the SDP row of bound_xsdp (its ``(G, p)`` the first centre, its
+    minimiser a second cut), one proximal round certifies at least what the cold start (the segment row) does in
+    one round, never reports less than the start's own value, and its rows stay below 100 random feasible designs.
+    """
+    from netdesign.design.riskmin.bound_descent import certified_minimum
+    from netdesign.design.riskmin.bound_xsdp import xsdp_candidates
+
+    spec, budget = make_spec("geometric:14:5:2"), 70.0
+    st = rb._setup(spec, budget, "worst", uniform_weights(spec, budget))
+    agg = _aggregate_parts(spec, st.ref, with_floor(kkt_pair_weights(spec, st.ref, budget), 0.1), st.grid,
+                           st.poles, st.ell)
+    xr = xsdp_candidates(spec, budget, st.ref, agg, st.ref_obj)[0]
+    row = rb._row_from_x(spec, agg, xr)
+    value, w_at = certified_minimum(spec, budget, [row], st.poles, st.s, st.ref)
+    warm = bs.SaddleStart(agg, xr, w_at, value)
+    far = time.perf_counter() + 60
+    cold = bs.saddle_bound(spec, budget, agg, st.poles, st.s, st.ref, st.ref_obj, deadline=far, max_rounds=1)
+    hot = bs.saddle_bound(spec, budget, agg, st.poles, st.s, st.ref, st.ref_obj, deadline=far, max_rounds=1,
+                          start=warm)
+    assert hot.points[1] is w_at and hot.rounds == 1
+    assert hot.w_best is None or hot.value > value  # only a round that beats the start is reported
+    assert max(hot.value, value) >= cold.value * (1 - 1e-9)
+    rng = np.random.default_rng(5)
+    for w in _designs(spec, budget, st.ref, rng):
+        if np.linalg.eigvalsh(spec.laplacian(w))[1] < st.ell:
+            continue
+        assert np.all(_row_values(spec, w, hot.rows, st.poles, st.s) <= _worst2(spec, w) * (1 + 1e-9))

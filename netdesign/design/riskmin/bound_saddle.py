@@ -57,7 +57,9 @@ __all__: list[str] = []
 SADDLE_MAX_N = 40
 #: Share of the pair weights spread evenly in the master (keeps ``P_r`` invertible).
 PAIR_FLOOR = 1e-3
-#: Stop when the master (upper) and the best certified value are this close (relative).
+#: Stop when the master's model (at its solution; with ``rho = 0`` an upper bound) and the best certified value are
+#: this close (relative), unless the model still reaches the goal (``geometric:30:6:2``: 0.1 % below the 5 % goal
+#: after two rounds, at it after three).
 SADDLE_RTOL = 2e-3
 #: Most rounds of the cutting-plane loop.
 MAX_ROUNDS = 12
@@ -76,10 +78,6 @@ START_SECONDS = 10.0
 #: Clarabel tolerances of the master (it only proposes rows; every value is certified in numpy): 10 interior-point
 #: iterations instead of 12 on ``geometric:30:6:1``, the master's value changed by 1e-6 relative.
 MASTER_TOLERANCES = {"tol_gap_abs": 1e-5, "tol_gap_rel": 1e-5, "tol_feas": 1e-6}
-#: Proximal rounds stop once the master's model, at its own solution, is below the goal (the 5 % of
-#: :data:`SADDLE_GAP`) and the certified value is within this relative distance of it (``sigma^2``): what the
-#: model still promises is less than this, and the goal is out of its reach (:func:`saddle_bound`).
-HOPELESS_RTOL = 3e-3
 
 
 @dataclass
@@ -217,8 +215,8 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
     deadline : float
         ``time.perf_counter()`` value after which no new round starts.
     goal : float, default inf
-        Stop once the certified value reaches it (``/ c1`` units), or once the proximal model is below
-        it and the certified value within ``HOPELESS_RTOL`` of the model (``rho > 0``).
+        Stop once the certified value reaches it (``/ c1`` units); rounds whose model is at least the goal
+        go on even when the certified value is within ``SADDLE_RTOL`` of the model.
     rho : float, default PROXIMAL
         Weight of the proximal term (scaled units); 0: plain Kelley, whose master values are upper
         bounds on the family's best (``_SaddleProgress.upper``).
@@ -264,10 +262,8 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
             out.value, out.w_best, center, w_from = value, w_min, (g, p), w_min
             out.center = center
         best = max(out.value, to_beat)
-        if best >= goal or best >= model * scale * (1 - SADDLE_RTOL):
-            break
-        if rho > 0 and model * scale < goal and best >= model * scale * (1 - HOPELESS_RTOL):
-            break  # the model promises less than HOPELESS_RTOL more, and not the goal
+        if best >= goal or (model * scale < goal and best >= model * scale * (1 - SADDLE_RTOL)):
+            break  # the goal reached, or the model (at its own solution) neither reaches it nor promises more
         mats.append(_psi_in_basis(spec, agg, w_min) / root)
         out.points.append(w_min)
     return out
