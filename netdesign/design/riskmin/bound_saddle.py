@@ -19,7 +19,9 @@ planes, several floors, LP row weights) can exceed it. That value is ``max`` of 
 
 1. master: ``max_{G,p} min_i h_{G,p}(w_i) - rho/2 |(G, p) - centre|^2`` over the points ``w_i`` found so
    far, one SDP: ``tr(G P_r^{-1} G^T) = sum_j |H e_j|^2 / p_j`` for ``G = H E^T Q`` (one second-order
-   cone per pair) and ``sym G >= 0``; the centre is the best row so far (first: the segment ``X`` row of the KKT weights).
+   cone per pair) and ``sym G >= 0``; the centre is the best row so far (first: the SDP row of
+   :mod:`.bound_xsdp`, whose minimiser is a second cut, when :func:`.lower_bound.risk_lower_bound` computed
+   it; else the segment ``X`` row of the KKT weights).
    Without the proximal term (``rho = 0``, Kelley) the master value is an *upper* bound on the
    family's best (``h`` at the ``w_i`` only);
 2. the row of the master's ``(G, p)`` is minimised over the box, budget and ceiling
@@ -31,7 +33,8 @@ The solver only proposes rows and points; each certified value is rebuilt in num
 SDP or minimiser weakens the bound, never invalidates it. On ``geometric:30:6:1`` (budget 180) plain
 Kelley's master falls from 0.992 to 0.888 of the local optimum's ``sigma^2`` in 16 rounds while the
 certified value rises to 0.886: this family cannot certify 5 % in ``sigma`` there (that needs 0.9025),
-however its rows are chosen (:doc:`/theory/risk_bound_spread`). The proximal rounds reach 0.886 in five.
+however its rows are chosen (:doc:`/theory/risk_bound_spread`). The proximal rounds reach 0.886 in five,
+and from the SDP row 0.888 of the ``sigma^2`` of the design of today's ``minimize_risk`` (0.7968) in three.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np
+import scipy.sparse as sp
 
 from netdesign.design.riskmin.bound_certificate import _certified_at
 from netdesign.design.riskmin.bound_descent import minimise_rows
@@ -150,23 +154,29 @@ def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float, center: tu
 
     With ``C = E^T Q`` (``coords``, invertible) ``P_r = C^T diag(p) C``, so for ``G = H C``
     ``tr(G P_r^{-1} G^T) = sum_j |H e_j|^2 / p_j``: one second-order cone per pair instead of a
-    ``2(n-1)`` Schur block (about 10x faster in Clarabel at ``n = 30``). Returns ``(model value, G, p)``
-    (the model ``min_i ...`` at the solution, without the proximal term; with ``rho = 0`` it is
-    Kelley's upper bound) or None.
+    ``2(n-1)`` Schur block (about 10x faster in Clarabel at ``n = 30``), under one epigraph shared by the
+    cuts. The proximal term in ``G`` is the quadratic form ``vec(H)^T (C C^T kron I) vec(H)`` plus a linear
+    term (cvxpy then needs no copy of ``G``: 25 % less CPU than ``sum_squares(H C - centre)`` at
+    ``n = 30``, the same solution). Returns ``(model value, G, p)`` (the model ``min_i ...`` at the
+    solution, without the proximal term; with ``rho = 0`` it is Kelley's upper bound) or None.
     """
     k = coords.shape[1]
     p = cp.Variable(k, nonneg=True)
     h = cp.Variable((k, k))
     s = cp.Variable()
+    t = cp.Variable()
     g = h @ coords
-    z = (g + g.T) / 2
-    cost = cp.sum(cp.hstack([cp.quad_over_lin(h[:, j], p[j]) for j in range(k)]))
-    cons = [cp.sum(p) == 1, p >= floor / k, z >> 0]
+    cons = [cp.sum(p) == 1, p >= floor / k, (g + g.T) / 2 >> 0,
+            cp.sum(cp.hstack([cp.quad_over_lin(h[:, j], p[j]) for j in range(k)])) <= t]
     # tr(M sym G) = tr(M H C) = <(C M)^T, H> for symmetric M: each cut is linear in H
-    cons += [s <= 2 * cp.sum(cp.multiply((coords @ mat).T, h)) - cost for mat in mats]
+    cons += [s <= 2 * cp.sum(cp.multiply((coords @ mat).T, h)) - t for mat in mats]
     goal = s
     if center is not None and rho > 0:  # p is scaled by k so that both parts are of order one
-        goal = s - rho / 2 * (cp.sum_squares(g - center[0]) + k * cp.sum_squares(p - center[1]))
+        # |H C - G0|^2 = vec(H)^T (C C^T kron I) vec(H) - 2 <G0 C^T, H> + |G0|^2 (column-major vec)
+        gram = sp.kron(sp.csr_matrix(coords @ coords.T), sp.identity(k)).tocsc()
+        dist = (cp.quad_form(cp.vec(h, order="F"), cp.psd_wrap(gram))
+                - 2 * cp.sum(cp.multiply(center[0] @ coords.T, h)) + float(np.sum(center[0] ** 2)))
+        goal = s - rho / 2 * (dist + k * cp.sum_squares(p - center[1]))
     prob = cp.Problem(cp.Maximize(goal), cons)
     try:
         with warnings.catch_warnings():

@@ -49,7 +49,8 @@ variance of ``psi`` under the pair's measure. Two changes close most of it:
 * the ``X`` that maximises the *tangent certificate* at the reference (not ``h(w0)``) is one small
   SDP (:mod:`.bound_xsdp`, ``n <= 72``), with a 10 % floor on the pair weights (more freedom
   for ``X`` at a small cost in the weighting); rows with 50 % and 100 % floors and the segment
-  ``X`` are tried too (cheap at any ``n``);
+  ``X`` are tried too (cheap at any ``n``), except where the saddle stage follows (its free pair
+  weights contain them: on ``geometric:30:6:S`` they certified nothing);
 * the SDP's row weighs its value at the reference too, and is minimised over the polytope in
   numpy, the certificate taken at the minimiser (:mod:`.bound_descent`, the second-order
   certificate: ``geometric:30:6:1`` 9.9 % -> 7.1 %).
@@ -332,13 +333,13 @@ def _close(st: _Setup, value: float) -> bool:
     return st.feasible_ref and value >= (1 - _CLOSE) * st.reference_value()
 
 
-def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, *, saddle_follows: bool = False
+def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, *, saddle_next: bool = False
                     ) -> tuple[list[_Row], list[float], bool, SaddleStart | None]:
     """The rows at the reference design and the certified value of each one's tangent there (no relaxation).
 
     First the aggregate row with the segment ``X``; if its certificate is not within ``_CLOSE`` of
     the reference, the tangent-optimal ``X`` rows (:mod:`.bound_xsdp`, small ``n``), then the
-    segment rows with larger pair-weight floors, unless the saddle stage follows (``saddle_follows``:
+    segment rows with larger pair-weight floors, unless the saddle stage follows (``saddle_next``:
     its free pair weights contain them; on ``geometric:30:6:S`` they certified nothing). Falls back to
     the per-pair rows when no aggregate minorant can be fitted (then ``pair_rounds``). The last item
     is where the saddle stage may start (the SDP row, its minimiser and its certified value), or None.
@@ -354,7 +355,7 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
     warm = None
     if spec.n <= XSDP_MAX_N:
         warm = _add_xsdp_rows(spec, budget, st, p_ref, rows, values)
-    if _close(st, max(values)) or (saddle_follows and warm is not None):
+    if _close(st, max(values)) or (saddle_next and warm is not None):
         return rows, values, False, warm
     # more weight on every pair: the weighting loses a little, the segment X gains much where the
     # active pairs' measure is spread (band:1000:5: h(w0) from 0.29 to 0.81 of the objective)
@@ -541,7 +542,7 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
         p_ref = with_floor(p_given) if p_given is not None else kkt_pair_weights(spec, st.ref, budget)
     given = reference_weights is not None
     rows, first, pair_rounds, warm = _reference_rows(spec, budget, st, p_ref,
-                                                     saddle_follows=given and saddle_follows(spec, st))
+                                                     saddle_next=given and saddle_follows(spec, st))
     fit_ratio = float(np.max(_row_values(spec, st.ref, rows, st.poles, st.s)) / st.ref_obj) if rows else None
     pr = _Progress(rows, [max(first)] if first else [])  # round 0: the best tangent certificate at the reference
     if first:
