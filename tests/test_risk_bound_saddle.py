@@ -154,7 +154,6 @@ def test_stage_improves_the_bound_on_a_geometric_local_optimum():
     assert after.gap(local.sigma_max) <= before.gap(local.sigma_max) - 0.005
 
 
-@pytest.mark.slow
 def test_warm_start_from_the_sdp_row_beats_the_cold_start_and_stays_valid():
     """geometric:14:5:2 (budget 70): started from the SDP row of bound_xsdp (its ``(G, p)`` the first centre, its
     minimiser a second cut), one proximal round certifies at least what the cold start (the segment row) does in
