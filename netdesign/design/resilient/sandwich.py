@@ -79,6 +79,9 @@ class ScenarioBoxBound:
     history : tuple of float
         The certified value after each round (the first: the tangent at the reference alone; each further
         round adds every scenario's tangent at the last SDP's minimiser). ``value`` is their maximum.
+    sdp_point : ndarray of shape (m,) or None
+        The last SDP's minimiser ``x`` (a design of the box where the relaxation is lowest; its true ``R``
+        shows how far the relaxation is from the box's optimum). Only a diagnostic.
     message : str
     """
 
@@ -89,6 +92,7 @@ class ScenarioBoxBound:
     reference_value: float
     seconds: float
     history: tuple[float, ...] = ()
+    sdp_point: np.ndarray | None = None
     message: str = ""
 
     def to_dict(self) -> dict:
@@ -202,9 +206,6 @@ def _sides(spec: DesignSpec, v: np.ndarray, sc: Scenario, psi: Minorant, w0: np.
     return _Sides(psi, bt, fixed, (a0,), (parts,), 0.5 * (t0 + t0.T), slopes + psi.k * edge)
 
 
-_LAST: dict = {}
-
-
 def _propose(sides: list[_Sides], e: np.ndarray, pairs: list[np.ndarray], lo: np.ndarray, hi: np.ndarray,
              room: float) -> tuple[np.ndarray, list] | None:
     """The SDP ``min_{x, G_s} max_{s,j} |G_s e_j|^2``, ``A_sk(x) <= G_s <= T_s(x)``: its minimiser and multipliers.
@@ -278,7 +279,8 @@ def _certificate(sides: list[_Sides], e: np.ndarray, pairs: list[np.ndarray], mu
 
 
 def scenario_box_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenario, ...], lower: np.ndarray,
-                       upper: np.ndarray, *, reference: np.ndarray, rounds: int = 0) -> ScenarioBoxBound:
+                       upper: np.ndarray, *, reference: np.ndarray, rounds: int = 0,
+                       scenario_rtol: float = SCENARIO_RTOL, pair_rtol: float = PAIR_RTOL) -> ScenarioBoxBound:
     """Certified lower bound on ``R(w) = max_s max_j sigma_j(w; s)`` over the feasible designs of a weight box.
 
     The tangent sandwich of every scenario near the worst at ``reference`` under one certificate (module
@@ -300,6 +302,12 @@ def scenario_box_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenari
     rounds : int, default 0
         Cutting-plane rounds: each adds, for every scenario, the tangent lower side at the last SDP's
         minimiser (one more PSD block per scenario in the next SDP).
+    scenario_rtol : float, default :data:`SCENARIO_RTOL`
+        Scenarios whose worst variance at the reference is at least ``(1 - scenario_rtol) R(w_0)^2`` enter the
+        certificate (1: all). Fewer scenarios make a smaller SDP and a weaker bound (the maximum over a subset);
+        near a resilient optimum most scenarios are active anyway.
+    pair_rtol : float, default :data:`PAIR_RTOL`
+        Scenario-pairs whose lower side ``|A_s(w_0) e_j|^2`` is at least ``pair_rtol`` times the largest enter.
 
     Returns
     -------
@@ -331,13 +339,17 @@ def scenario_box_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenari
     w0 = spec.check_weights("reference", reference)
     if isinstance(rounds, bool) or not isinstance(rounds, (int, np.integer)) or rounds < 0:
         raise rc.InvalidParameterError(f"rounds must be an integer >= 0, got {rounds!r}")
+    for name, x in (("scenario_rtol", scenario_rtol), ("pair_rtol", pair_rtol)):
+        if not (isinstance(x, (int, float)) and 0 < x <= 1):
+            raise rc.InvalidParameterError(f"{name} must be in (0, 1], got {x!r}")
     room = budget - spec.fixed_sum
     ss = scenario_spectra(spec, w0, scenarios)
     ref_value = math.sqrt(ss.worst) if ss.finite else math.inf
 
     def done(value: float, status: str, used: int = 0, npairs: int = 0, message: str = "",
-             history: tuple[float, ...] = ()) -> ScenarioBoxBound:
-        return ScenarioBoxBound(value, status, used, npairs, ref_value, time.perf_counter() - start, history, message)
+             history: tuple[float, ...] = (), point: np.ndarray | None = None) -> ScenarioBoxBound:
+        return ScenarioBoxBound(value, status, used, npairs, ref_value, time.perf_counter() - start, history, point,
+                                message)
 
     if float(lo.sum()) > room * (1 + 1e-12):
         return done(math.inf, "empty", message="the box's lower corner exceeds the budget")
@@ -346,7 +358,7 @@ def scenario_box_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenari
     hi = np.minimum(hi, lo + max(room - float(lo.sum()), 0.0))
     n, v = spec.n, _basis(spec.n)
     e = v.T @ _pair_matrix(n)
-    chosen = np.flatnonzero(ss.variance.max(axis=1) >= (1.0 - SCENARIO_RTOL) * ss.worst)
+    chosen = np.flatnonzero(ss.variance.max(axis=1) >= (1.0 - scenario_rtol) * ss.worst)
     sides = []
     for s in chosen:
         sc = scenarios[s]
@@ -361,10 +373,10 @@ def scenario_box_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenari
         sides.append(_sides(spec, v, sc, psi, w0, lo, room))
     at_ref = [np.sum((sd.lower(w0) @ e) ** 2, axis=0) for sd in sides]
     top = max(float(a.max()) for a in at_ref)
-    pairs = [np.flatnonzero(a >= PAIR_RTOL * top) for a in at_ref]
+    pairs = [np.flatnonzero(a >= pair_rtol * top) for a in at_ref]
     keep = [i for i, js in enumerate(pairs) if js.size]
     sides, pairs = [sides[i].scaled(1.0 / math.sqrt(top)) for i in keep], [pairs[i] for i in keep]
-    npairs, history = int(sum(js.size for js in pairs)), []
+    npairs, history, point = int(sum(js.size for js in pairs)), [], None
     for k in range(rounds + 1):
         got = _propose(sides, e, pairs, lo, hi, room)
         if got is None:
@@ -372,7 +384,7 @@ def scenario_box_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenari
         x, multipliers = got
         g = _certificate(sides, e, pairs, multipliers, lo, hi, room) * top
         history.append(math.sqrt(ss.c1 * g * (1 - VALUE_RTOL)) if g > 0 else 0.0)
-        _LAST["x"] = x
+        point = x
         if k < rounds:
             x = np.clip(x, lo, hi)
             sides = [sd.with_tangent(x) for sd in sides]
@@ -380,4 +392,4 @@ def scenario_box_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenari
         return done(0.0, "failed", len(sides), npairs, "the proposing SDP failed")
     value = max(history)
     return done(value, "certified" if value > 0 else "failed", len(sides), npairs,
-                "" if value > 0 else "the certificate is not positive", tuple(history))
+                "" if value > 0 else "the certificate is not positive", tuple(history), point)
