@@ -20,11 +20,17 @@ In one run, each against its baseline measured in the same process:
   resilience; each case in a fresh interpreter, and with ``--baseline CHECKOUT`` on that version too (same
   run); then the cost of one engine evaluation on band:50:4 and band:100:5 on both.
 
+* **the tangent sandwich on failure Laplacians** (``--only sandwich``, minutes; not in the default run): the
+  certified bound of :func:`netdesign.design.resilient.sandwich.scenario_box_bound` on the orthants
+  ``w >= theta w*`` of the resilient design of band:20:3 at budget 60, as a fraction of ``R*``, beside the
+  certified bound of the whole polytope (``resilient_lower_bound``, the baseline) of the same run.
+
 Usage::
 
     python3 benchmarks/bench_robust.py            # everything
     python3 benchmarks/bench_robust.py --quick    # band:100:5 instead of band:200:5, 200 networks
     python3 benchmarks/bench_robust.py --only resilient --baseline /work/main   # against another checkout
+    python3 benchmarks/bench_robust.py --only sandwich    # orthant bounds of band:20:3 / 60 (several minutes)
 """
 
 from __future__ import annotations
@@ -238,12 +244,35 @@ def bench_resilient(cases: tuple[tuple[str, float], ...], baseline: str | None,
               + ratio)
 
 
+def bench_sandwich(spec: str, budget: float, thetas: tuple[float, ...], rounds: int) -> None:
+    """Orthant bounds ``w >= theta w*`` of the resilient design against the polytope's bound, same run."""
+    from netdesign import make_spec, minimize_resilient_risk
+    from netdesign.design.resilient.sandwich import scenario_box_bound
+    from netdesign.design.resilient.scenarios import failure_scenarios
+
+    sp = make_spec(spec)
+    sc = failure_scenarios(sp)
+    t0 = time.perf_counter()
+    r = minimize_resilient_risk(sp, budget=budget)
+    big_r = r.resilient_value
+    print(f"resilient design of {spec}, budget {budget:g}: R* = {big_r:.6g} ({time.perf_counter() - t0:.1f} s); "
+          f"certified bound on the whole polytope {r.lower_bound.value:.6g} = {r.lower_bound.value / big_r:.4f} R* "
+          f"(gap {100 * r.gap:.1f} %, {r.lower_bound.seconds:.1f} s)")
+    for theta in thetas:
+        b = scenario_box_bound(sp, budget, sc, theta * r.weights, sp.implied_upper(budget), reference=r.weights,
+                               rounds=rounds)
+        hist = ", ".join(f"{h / big_r:.4f}" for h in b.history)
+        print(f"  orthant w >= {theta:g} w*: certified {b.value / big_r:.4f} R* (rounds: {hist}; {b.scenarios} "
+              f"scenarios, {b.pairs} pairs, {b.seconds:.1f} s); 5 % needs 0.95")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller cases")
     parser.add_argument("--baseline", metavar="CHECKOUT", help="also run the resilient section on this checkout "
                         "(e.g. /work/main), case by case in the same run")
-    parser.add_argument("--only", choices=("margins", "failures", "bracket", "resilient"), help="one section")
+    parser.add_argument("--only", choices=("margins", "failures", "bracket", "resilient", "sandwich"),
+                        help="one section (sandwich runs only when asked for)")
     args = parser.parse_args()
     print(f"load average at start: {_load()}")
     if args.only in (None, "margins"):
@@ -256,6 +285,8 @@ def main() -> None:
         cases = (("band:12:3", 36.0),) if args.quick else (("band:20:3", 60.0), ("band:12:3", 36.0),
                                                            ("cycle:12", 24.0), ("band:50:4", 150.0))
         bench_resilient(cases, args.baseline, (("band:50:4", 150.0), ("band:100:5", 300.0)))
+    if args.only == "sandwich":
+        bench_sandwich("band:20:3", 60.0, (0.5,) if args.quick else (0.5, 0.3, 0.1), 0)
     print(f"load average at end: {_load()}")
 
 
