@@ -2,8 +2,9 @@ r"""The tangent sandwich on failure Laplacians: a certified bound on ``R`` over 
 
 Not a row of the aggregate family of :mod:`.rows` (operator convexity alone keeps at most
 ``(E_nu sqrt F)^2 / E_nu F`` of a pair's variance, 0.48-0.69 for the interior failures of band:20:3):
-the Loewner order of each scenario's Laplacian on a box, as :func:`netdesign.design.riskmin.bound_boxes.tangent_box_bound`
-uses it for the nominal network, scenario by scenario under one certificate.
+the Loewner order of each scenario's Laplacian on a box, as
+:func:`netdesign.design.riskmin.bound_boxes.tangent_box_bound` uses it for the nominal network, scenario by
+scenario under one certificate.
 
 Construction
 ------------
@@ -12,24 +13,30 @@ non-decreasing in ``w`` (the failed edge ``f`` has coefficient 0), so ``L_s(l) <
 order. Let ``0 <= psi_s <= sqrt(F)`` be proven on ``[ell_s, C]``, ``ell_s <= lambda_2(L_s(l))`` (every
 feasible design has its spectrum in ``[lambda_2(L_s(l)), C]`` since ``L_s <= L <= C I``), and split
 ``psi_s = psi_dec + k L`` with ``psi_dec = b + sum_i a_i / (lam + c_i)`` operator monotone decreasing and
-operator convex. On the complement of ``1``:
+operator convex. On the complement of ``1``, for tangent points ``w_k`` (``L_sk = L_s(w_k)``; the reference
+first, then the SDP's minimisers of the cutting-plane rounds):
 
-.. math:: A_s(w) = \psi_{dec}(L_0) + \mathrm D\psi_{dec}(L_0)[L_s(w) - L_0] + k L_s(w)
-          \preceq \psi_s(L_s(w)) \preceq \psi_{dec}(L_s(l)) + k L_s(w) = T_s(w),
+.. math:: A_{sk}(w) = \psi_{dec}(L_{sk}) + \mathrm D\psi_{dec}(L_{sk})[L_s(w) - L_{sk}] + k L_s(w)
+          \preceq \psi_s(L_s(w)) \preceq T_s(w),
 
-both affine in ``w`` (``L_0 = L_s(w_0)``, the reference). For scenario-pair weights ``pi`` on the simplex,
-any ``z_sj`` and ``Y_s >= 0`` with ``S_s + Y_s >= 0`` (``S_s = sum_j pi_sj (z_sj e_j^T + e_j z_sj^T)``),
+with ``T_s`` the secant of ``psi_dec`` over the simplex ``{w >= l, sum(w) <= B}`` plus ``k L_s(w)``
+(:func:`_sides`), all affine in ``w``. For scenario-pair weights ``pi`` on the simplex, any ``z_sj`` and
+``M_sk, Y_s >= 0`` with ``sum_k M_sk - Y_s = S_s = sum_j pi_sj (z_sj e_j^T + e_j z_sj^T)``,
 
 .. math:: \frac{R(w)^2}{c_1} \ge \sum_{s,j} \pi_{sj} |\psi_s(L_s) e_j|^2
-          \ge \sum_s \bigl[\langle A_s(w), S_s + Y_s\rangle - \langle T_s(w), Y_s\rangle\bigr]
+          \ge \sum_s \Bigl[\sum_k \langle A_{sk}(w), M_{sk}\rangle - \langle T_s(w), Y_s\rangle\Bigr]
           - \sum_{s,j} \pi_{sj} |z_{sj}|^2 ,
 
 an affine function of ``w`` minimised exactly over the box and the budget (the nominal ceiling is dropped,
-which only enlarges the set). One SDP (Clarabel) proposes ``pi``, ``z`` and ``Y``:
-``min_{x, D_s} max_{s,j} |(A_s(x) + D_s) e_j|^2`` with ``0 <= D_s <= T_s(x) - A_s(x)``; the value is then
-recomputed in numpy from them (:func:`_certificate`), valid whatever the solver returned.
+which only enlarges the set). One SDP (Clarabel) proposes ``pi``, ``z``, ``M`` and ``Y``:
+``min_{x, G_s} max_{s,j} |G_s e_j|^2`` with ``A_sk(x) <= G_s <= T_s(x)``; the value is then recomputed in numpy
+from them (:func:`_certificate`), valid whatever the solver returned.
 
-Measured values: ``docs/theory/resilient_bound.rst``, section "The tangent sandwich on failure Laplacians".
+Research stage, not a stage of :func:`.bound.resilient_lower_bound`: on band:20:3 at budget 60 the orthants
+``w >= theta w*`` (theta 0.1-0.5) of the resilient design are certified at 0.91 of ``R*`` (0.914 after four
+cutting-plane rounds, 0.98 at theta = 0.9), short of the 0.95 that 5 % needs, in minutes per SDP; the slabs of
+the complement hold designs within 1-3 % of ``R*``. Measured values:
+``docs/theory/resilient_bound.rst``, section "The tangent sandwich on failure Laplacians".
 """
 
 from __future__ import annotations
@@ -41,7 +48,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 import risk_core as rc
-from netdesign.design.resilient.scenarios import Scenario, scenario_laplacians, scenario_spectra
+from netdesign.design.resilient.scenarios import Scenario, ScenarioSpectra, scenario_laplacians, scenario_spectra
 from netdesign.design.riskmin.bound_boxes import _basis, _min_over_box, _psi_dec
 from netdesign.design.riskmin.bound_rows import _pair_matrix, _pole_family
 from netdesign.design.spec import DesignSpec
@@ -278,6 +285,23 @@ def _certificate(sides: list[_Sides], e: np.ndarray, pairs: list[np.ndarray], mu
     return const + _min_over_box(coef, lo, hi, room)
 
 
+def _all_sides(spec: DesignSpec, ss: ScenarioSpectra, chosen: np.ndarray, v: np.ndarray, w0: np.ndarray,
+               lo: np.ndarray, room: float) -> list[_Sides] | str:
+    """The sandwich of every chosen scenario, or why one cannot be built."""
+    sides = []
+    for s in chosen:
+        sc = ss.scenarios[s]
+        lam_lo = float(np.linalg.eigvalsh(scenario_laplacians(spec, lo, (sc,))[0])[1])
+        if lam_lo <= 1e-9 * max(1.0, float(ss.eigenvalues[s, -1])):
+            return f"scenario {sc.label} is disconnected at the box's lower corner"
+        ell = 0.999 * min(lam_lo, float(ss.eigenvalues[s, 1]))
+        psi = _fit_scenario_psi(spec, scenario_laplacians(spec, w0, (sc,))[0], ss.variance[s], ell)
+        if psi is None:
+            return f"no proven minorant for scenario {sc.label}"
+        sides.append(_sides(spec, v, sc, psi, w0, lo, room))
+    return sides
+
+
 def scenario_box_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenario, ...], lower: np.ndarray,
                        upper: np.ndarray, *, reference: np.ndarray, rounds: int = 0,
                        scenario_rtol: float = SCENARIO_RTOL, pair_rtol: float = PAIR_RTOL) -> ScenarioBoxBound:
@@ -359,18 +383,9 @@ def scenario_box_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenari
     n, v = spec.n, _basis(spec.n)
     e = v.T @ _pair_matrix(n)
     chosen = np.flatnonzero(ss.variance.max(axis=1) >= (1.0 - scenario_rtol) * ss.worst)
-    sides = []
-    for s in chosen:
-        sc = scenarios[s]
-        lam_lo = float(np.linalg.eigvalsh(scenario_laplacians(spec, lo, (sc,))[0])[1])
-        if lam_lo <= 1e-9 * max(1.0, float(ss.eigenvalues[s, -1])):
-            return done(0.0, "failed", message=f"scenario {sc.label} is disconnected at the box's lower corner")
-        ell = 0.999 * min(lam_lo, float(ss.eigenvalues[s, 1]))
-        lap0 = scenario_laplacians(spec, w0, (sc,))[0]
-        psi = _fit_scenario_psi(spec, lap0, ss.variance[s], ell)
-        if psi is None:
-            return done(0.0, "failed", message=f"no proven minorant for scenario {sc.label}")
-        sides.append(_sides(spec, v, sc, psi, w0, lo, room))
+    sides = _all_sides(spec, ss, chosen, v, w0, lo, room)
+    if isinstance(sides, str):
+        return done(0.0, "failed", message=sides)
     at_ref = [np.sum((sd.lower(w0) @ e) ** 2, axis=0) for sd in sides]
     top = max(float(a.max()) for a in at_ref)
     pairs = [np.flatnonzero(a >= pair_rtol * top) for a in at_ref]
