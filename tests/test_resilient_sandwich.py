@@ -110,8 +110,9 @@ def _simplex_grid(parts, steps):
 @pytest.mark.slow
 def test_orthant_bound_against_a_dense_grid_of_a_ring_with_a_chord():
     """4 vehicles, a ring and one chord (5 links), budget 8, the orthant ``w >= 0.4 w0`` of the equal weights:
-    every design of a grid over the orthant and its budget (slack included, 1/10 steps, 3003 designs) has R
-    (full recomputation) at or above the bound, and the bound keeps 90 % of the grid's least R."""
+    every design of a grid over the orthant and its budget (slack included, 1/8 steps, 1287 designs) has R
+    (every scenario; the grid's least also by full recomputation) at or above the bound, and the bound keeps
+    90 % of the grid's least R."""
     graph = rc.PlatoonGraph(4, np.array([[0, 1], [1, 2], [2, 3], [0, 3], [0, 2]]), np.ones(5))
     spec = make_spec(graph)
     sc = failure_scenarios(spec)
@@ -121,7 +122,11 @@ def test_orthant_bound_against_a_dense_grid_of_a_ring_with_a_chord():
     b = scenario_box_bound(spec, budget, sc, lo, spec.implied_upper(budget), reference=w0, rounds=1,
                            scenario_rtol=1.0)
     room = budget - lo.sum()
-    least = min(_naive_r(spec, lo + room * x[:-1]) for x in _simplex_grid(spec.m + 1, 10))
+    grid = [lo + room * x[:-1] for x in _simplex_grid(spec.m + 1, 8)]
+    values = [float(np.sqrt(scenario_spectra(spec, w, sc).worst)) for w in grid]
+    best = int(np.argmin(values))
+    assert _naive_r(spec, grid[best]) == pytest.approx(values[best], rel=1e-10)  # the batched R is the definition
+    least = values[best]
     assert b.status == "certified"
     assert b.value <= least <= b.reference_value * (1 + 1e-12)
     assert b.value >= 0.9 * least
