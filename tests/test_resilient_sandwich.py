@@ -110,7 +110,7 @@ def _simplex_grid(parts, steps):
 @pytest.mark.slow
 def test_orthant_bound_against_a_dense_grid_of_a_ring_with_a_chord():
     """4 vehicles, a ring and one chord (5 links), budget 8, the orthant ``w >= 0.4 w0`` of the equal weights:
-    every design of a grid over the orthant and its budget (slack included, 1/8 steps, 1287 designs) has R
+    every design of a grid over the orthant and its budget (slack included, 1/8 steps, 1287 designs, and the reference) has R
     (every scenario; the grid's least also by full recomputation) at or above the bound, and the bound keeps
     90 % of the grid's least R."""
     graph = rc.PlatoonGraph(4, np.array([[0, 1], [1, 2], [2, 3], [0, 3], [0, 2]]), np.ones(5))
@@ -122,7 +122,7 @@ def test_orthant_bound_against_a_dense_grid_of_a_ring_with_a_chord():
     b = scenario_box_bound(spec, budget, sc, lo, spec.implied_upper(budget), reference=w0, rounds=1,
                            scenario_rtol=1.0)
     room = budget - lo.sum()
-    grid = [lo + room * x[:-1] for x in _simplex_grid(spec.m + 1, 8)]
+    grid = [w0] + [lo + room * x[:-1] for x in _simplex_grid(spec.m + 1, 8)]
     values = [float(np.sqrt(scenario_spectra(spec, w, sc).worst)) for w in grid]
     best = int(np.argmin(values))
     assert _naive_r(spec, grid[best]) == pytest.approx(values[best], rel=1e-10)  # the batched R is the definition
