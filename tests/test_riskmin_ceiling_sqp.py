@@ -227,3 +227,31 @@ def test_kkt_residual_refuses_multipliers_off_the_simplex(finished):
         assert kkt_residual_weighted(spec, "worst", pt.w, pt.ps, bad, model.budget) == math.inf
     # the gradient of the empty combination is zero (it called dsyrk with no rows)
     assert np.array_equal(pt.ps.weighted_gradient(spec.edges, np.zeros_like(p)), np.zeros(spec.m))
+
+
+def test_slp_on_the_ceiling_solves_one_lmi_per_step(monkeypatch):
+    # The SLP's subproblem near the ceiling is the exact LMI C I - L(w + d) >= 0: the cuts it used to add and
+    # re-solve with (four times a step, the same programme each time) were wasted (band:12:4 at ceiling 1.5:
+    # 170 Clarabel solves in 34 steps, 14 s; now one a step). The pull-back by convexity keeps the ceiling exact.
+    spec = make_spec("band:8:3", ceiling=1.5)
+    w0 = into_ceiling(spec, uniform_weights(spec, 40.0), 40.0)  # on the ceiling (budget far from binding)
+    model = slp.ExactModel(spec, "worst")
+    calls = []
+    real = slp._CeilingStep.solve
+    monkeypatch.setattr(slp._CeilingStep, "solve", lambda self, *a: calls.append(1) or real(self, *a))
+    local = slp.local_search(model, w0, 40.0, math.inf, max_iter=8)
+    assert local.iterations == 8 and len(calls) <= local.iterations  # 40 before
+    assert np.linalg.eigvalsh(spec.laplacian(local.w))[-1] <= spec.ceiling
+    assert local.value < model.value(model.evaluate(w0, gradient=False))
+
+
+@pytest.mark.slow
+def test_exact_refinement_near_the_ceiling_converges():
+    # geometric:16:5:3 at budget 400: lambda_n within 0.1 % of the stability ceiling, where the SLP (exact LMI, no
+    # SLSQP polish there) ran to its iteration limit with KKT residual 4.7e-3 (status unconverged); the SLP's
+    # finish now takes the SQP in the weights near the ceiling: a KKT point, lower.
+    from netdesign import minimize_risk
+
+    r = minimize_risk("geometric:16:5:3", budget=400.0, random_starts=0, lower_bound=False)
+    assert r.kkt_residual <= 1e-3, r.kkt_residual
+    assert r.sigma_max < 0.0778723 * (1 - 1e-4)

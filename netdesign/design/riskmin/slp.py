@@ -271,6 +271,25 @@ def _sqp_polish(model: ExactModel, local: LocalPoint, budget: float) -> LocalPoi
     return LocalPoint(w, vg, value, local.iterations + int(res.nit), "SQP polish")
 
 
+def _ceiling_polish(model: ExactModel, local: LocalPoint, budget: float, deadline: float) -> LocalPoint:
+    """The SQP in the weights with the ceiling's cluster as cuts (:mod:`.ceiling_sqp`) from an SLP point near the
+    ceiling (worst pair only), kept only if exactly better: the SLP with the exact LMI converges linearly there
+    (geometric:16:5:3 at budget 400: 135 SLP steps to the iteration limit, KKT 4.7e-3; the SQP: 25 steps, lower)."""
+    if model.objective != "worst":
+        return local
+    from netdesign.design.riskmin import ceiling_sqp, smooth
+
+    sm = smooth.SmoothModel(model.spec, "worst", budget)
+    pt = ceiling_sqp.polish(sm, local.w, deadline)
+    if not pt.value < local.value:
+        return local
+    vg = model.evaluate(pt.w)
+    value = model.value(vg)
+    if not value < local.value:
+        return local
+    return LocalPoint(pt.w, vg, value, local.iterations + sm.evaluations, "SQP in the weights")
+
+
 def finish(model: ExactModel, local: LocalPoint, budget: float, deadline: float) -> LocalPoint:
     """Rounds of an SQP polish and SLP steps after the warm-up, until the SLP finds no decrease."""
     iterations = local.iterations
@@ -278,14 +297,32 @@ def finish(model: ExactModel, local: LocalPoint, budget: float, deadline: float)
         if local.message.startswith("converged") or time.perf_counter() > deadline:
             break
         radius = None
-        if local.vg.eigenvalues[-1] < _LMI_FROM * model.spec.ceiling:
-            polished = _sqp_polish(model, local, budget)
-            if polished is not local:  # near a KKT point: confirm with small steps first
-                radius = 1e-4 * max(budget - model.spec.fixed_sum, 1e-12) / max(model.spec.m, 1)
-            local = polished
+        near = local.vg.eigenvalues[-1] >= _LMI_FROM * model.spec.ceiling
+        polished = _ceiling_polish(model, local, budget, deadline) if near else _sqp_polish(model, local, budget)
+        if polished is not local:  # near a KKT point: confirm with small steps first
+            radius = 1e-4 * max(budget - model.spec.fixed_sum, 1e-12) / max(model.spec.m, 1)
+        local = polished
         local = local_search(model, local.w, budget, deadline, max_iter=SLP_WARMUP * 2, radius=radius)
         iterations += local.iterations
     return LocalPoint(local.w, local.vg, local.value, iterations, local.message)
+
+
+def _pull_back(spec: DesignSpec, w: np.ndarray, cand: np.ndarray, top_w: float, top_cand: float) -> float:
+    """The largest ``a`` in [0, 1] found with ``lambda_n(w + a (cand - w)) <= C``, for ``lambda_n(w) <= C``.
+
+    ``lambda_n`` is convex along the segment, so ``a = (C - top_w) / (top_cand - top_w)`` is feasible in exact
+    arithmetic (one evaluation, where the exact-LMI step overshoots the ceiling by the solver's tolerance);
+    it is checked, and bisection (50 halvings) takes over where rounding breaks it.
+    """
+    if top_cand > top_w:
+        a = (spec.ceiling - top_w) / (top_cand - top_w) * (1.0 - 1e-12)
+        if 0.0 <= a <= 1.0 and _lam_max(spec, w + a * (cand - w)) <= spec.ceiling:
+            return a
+    a_lo, a_hi = 0.0, 1.0
+    for _ in range(50):
+        mid = 0.5 * (a_lo + a_hi)
+        a_lo, a_hi = (mid, a_hi) if _lam_max(spec, w + mid * (cand - w)) <= spec.ceiling else (a_lo, mid)
+    return a_lo
 
 
 def local_search(model: ExactModel, w0: np.ndarray, budget: float, deadline: float, max_iter: int = _MAX_ITER,
@@ -318,7 +355,8 @@ def local_search(model: ExactModel, w0: np.ndarray, budget: float, deadline: flo
             message = "converged: no predicted decrease"
             break
         cand = np.clip(w + d, spec.lower, spec.upper)
-        for _ in range(4):  # the ceiling: cut the candidate off and re-solve while it is outside
+        exact_lmi = vg.eigenvalues[-1] >= _LMI_FROM * spec.ceiling  # the subproblem had the exact ceiling LMI
+        for _ in range(0 if exact_lmi else 4):  # the ceiling: cut the candidate off and re-solve while outside
             top = _lam_max(spec, cand)
             if top <= spec.ceiling:
                 break
@@ -330,11 +368,9 @@ def local_search(model: ExactModel, w0: np.ndarray, budget: float, deadline: flo
             d, predicted = sol
             pred = value - predicted
             cand = np.clip(w + d, spec.lower, spec.upper)
-        if _lam_max(spec, cand) > spec.ceiling:  # pull back along the segment (lambda_n is convex)
-            a_lo, a_hi = 0.0, 1.0
-            for _ in range(50):
-                mid = 0.5 * (a_lo + a_hi)
-                a_lo, a_hi = (mid, a_hi) if _lam_max(spec, w + mid * (cand - w)) <= spec.ceiling else (a_lo, mid)
+        top = _lam_max(spec, cand)
+        if top > spec.ceiling:  # pull back along the segment (lambda_n is convex)
+            a_lo = _pull_back(spec, w, cand, float(vg.eigenvalues[-1]), top)
             cand = w + a_lo * (cand - w)
             pred *= a_lo
             if a_lo < 1e-3:  # the step leaves the set at once: the cuts were too loose here
