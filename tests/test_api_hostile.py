@@ -328,3 +328,17 @@ def test_min_budget_for_a_tiny_lambda2_target_is_the_scaled_design():
     one, tiny = (minimize_budget("band:10:2", target_lambda2=t) for t in (1.0, 1e-140))
     assert tiny.status == "optimal" and one.status == "optimal"
     assert tiny.certificate.budget_used == pytest.approx(1e-140 * one.certificate.budget_used, rel=1e-5)
+
+
+def test_fixed_edges_on_the_ceiling_that_lock_the_platoon_apart_are_infeasible():
+    # fixed (0, 1) at weight 2 gives lambda_n = 4 = the ceiling with eigenvector e_0 - e_1: every free edge at
+    # vehicle 0 or 1 would raise lambda_n above 4, so no design connects them to the rest. This was
+    # "solver error: no start point could be built" (exit 1 with no reason) from minimize_risk.
+    from netdesign import InfeasibleDesignError, make_spec
+
+    with pytest.raises(InfeasibleDesignError, match="on the value ceiling 4") as info:
+        make_spec("band:8:2", ceiling=4.0, fixed=[(0, 1, 2.0)])
+    assert "\n" not in str(info.value)
+    make_spec("band:8:2", ceiling=4.0 * (1 + 1e-9), fixed=[(0, 1, 2.0)])  # a margin of 1e-9 leaves room
+    spec = make_spec("band:4:2", ceiling=(2 + 2**0.5) * (1 + 1e-14), fixed=[(0, 1, 1.0), (1, 2, 1.0), (2, 3, 1.0)])
+    assert spec.m == 2  # on the ceiling but connected by the fixed edges: feasible (every free weight 0)

@@ -424,3 +424,27 @@ def _check_static(spec: DesignSpec) -> None:
         raise InfeasibleDesignError(
             f"the candidate edges ({spec.label}) and fixed edges do not connect all {spec.n} vehicles, so "
             "lambda_2 = 0 for every design and the platoon cannot be stable; add candidate edges")
+    if lam_min >= spec.ceiling * (1 - _AT_CEILING_RTOL):  # (lam_min: an upper bound on lambda_n or lambda_n)
+        _check_locked_at_ceiling(spec, low)
+
+
+#: lambda_n of the fixed edges and minimum weights this close to the ceiling (relative) counts as on it.
+_AT_CEILING_RTOL = 1e-12
+
+
+def _check_locked_at_ceiling(spec: DesignSpec, low: np.ndarray) -> None:
+    """Where the fixed edges and minimum weights alone put ``lambda_n`` on the ceiling: ``v^T L(w) v <= C`` for a top
+    eigenvector ``v`` forces every free edge with ``b_e^T v != 0`` to stay at its minimum weight; if the edges that
+    can still carry weight do not connect the platoon, no design is stable."""
+    lam, vec = scipy.linalg.eigh(low, subset_by_value=[spec.ceiling * (1 - 1e-9), np.inf])
+    if lam.size == 0 or float(lam[-1]) < spec.ceiling * (1 - _AT_CEILING_RTOL):
+        return
+    moves = np.abs(vec[spec.edges[:, 0]] - vec[spec.edges[:, 1]]).max(axis=1) > 1e-9
+    usable = np.vstack([spec.edges[~moves | (spec.lower > 0)], spec.fixed_edges[spec.fixed_weights > 0]])
+    probe = rc.PlatoonGraph(spec.n, usable.reshape(-1, 2).astype(int), np.ones(usable.shape[0]))
+    if np.unique(probe.components()).size > 1:
+        raise InfeasibleDesignError(
+            f"the fixed edges and the minimum weights alone give lambda_n = {float(lam[-1]):.6g}, on the "
+            f"{spec.ceiling_mode} ceiling {spec.ceiling:.6g}: every candidate edge that would connect the rest "
+            "raises lambda_n above it, so no design connects all vehicles; lower the fixed weights or min_weight, "
+            "or raise the ceiling")
