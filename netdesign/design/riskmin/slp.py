@@ -274,7 +274,9 @@ def _sqp_polish(model: ExactModel, local: LocalPoint, budget: float) -> LocalPoi
 def _ceiling_polish(model: ExactModel, local: LocalPoint, budget: float, deadline: float) -> LocalPoint:
     """The SQP in the weights with the ceiling's cluster as cuts (:mod:`.ceiling_sqp`) from an SLP point near the
     ceiling (worst pair only), kept only if exactly better: the SLP with the exact LMI converges linearly there
-    (geometric:16:5:3 at budget 400: 135 SLP steps to the iteration limit, KKT 4.7e-3; the SQP: 25 steps, lower)."""
+    (geometric:16:5:3 at budget 400: 135 SLP steps to the iteration limit, KKT 4.7e-3; the SQP: 25 steps, lower).
+    The SLP then goes on from the default trust region: started from the small one of the SLSQP polish it stopped at
+    its floor short of the SLP's own optimum (band:12:4 at ceiling 1.5: 8e-7 relative above it)."""
     if model.objective != "worst":
         return local
     from netdesign.design.riskmin import ceiling_sqp, smooth
@@ -299,7 +301,7 @@ def finish(model: ExactModel, local: LocalPoint, budget: float, deadline: float)
         radius = None
         near = local.vg.eigenvalues[-1] >= _LMI_FROM * model.spec.ceiling
         polished = _ceiling_polish(model, local, budget, deadline) if near else _sqp_polish(model, local, budget)
-        if polished is not local:  # near a KKT point: confirm with small steps first
+        if polished is not local and not near:  # near a KKT point: confirm with small steps first
             radius = 1e-4 * max(budget - model.spec.fixed_sum, 1e-12) / max(model.spec.m, 1)
         local = polished
         local = local_search(model, local.w, budget, deadline, max_iter=SLP_WARMUP * 2, radius=radius)
