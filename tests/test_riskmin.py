@@ -251,10 +251,12 @@ def test_run_time_estimate_against_measured_times_and_the_notice(capsys):
     # measured (benchmarks/bench_riskmin.py, issue 14 engine with the SQP polish, CPU seconds of one BLAS thread =
     # quiet wall): band:100:5 B=1000 4.2 s with the lower bound, 2.1 s without; band:1000:5 B=10000 84 s with it;
     # geometric:500:8:1 B=5000 170 s with it (that graph is geometric:500:8:10 since the seed fix: seeds 1-9 fell
-    # through to seed 10); band:2000:5 B=20000 581 s with it
+    # through to seed 10); band:2000:5 B=20000 581 s with it; the real geometric:500:8:1 B=5000 417 CPU s with it
+    # (netdesign design, user + system time; the estimate was 214 s: the SQP steps in the weights and the bound's
+    # later rounds were undercounted)
     for cand, bound, seconds in (("band:100:5", True, 4.2), ("band:100:5", False, 2.1),
                                  ("band:1000:5", True, 84.0), ("geometric:500:8:10", True, 170.0),
-                                 ("band:2000:5", True, 581.0)):
+                                 ("band:2000:5", True, 581.0), ("geometric:500:8:1", True, 417.0)):
         est = estimate_risk_seconds(make_spec(cand), lower_bound=bound)
         assert seconds / 2 <= est <= seconds * 2, (cand, bound, est, seconds)
     risk_notice(make_spec("band:20:3"), 3)

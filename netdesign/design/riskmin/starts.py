@@ -213,10 +213,15 @@ def _in_weights(spec: DesignSpec) -> bool:
 
 
 #: SQP in the weights: steps (its SQP_ITER; geometric:500:8:10 from the ``lambda_2`` warm-up runs them all) and
-#: evaluations' worth per step (two line-search evaluations, the low-rank Jacobian, the bounded QP, the KKT
-#: residual's LP: 0.32 s a step at n = 500 on a quiet machine, 3.6 evaluations).
+#: evaluations' worth per step (one or two line-search evaluations, the low-rank Jacobian, the bounded QP, the KKT
+#: residual's LP: geometric:500:8:1 at its optimum 0.51 CPU s a step, 1.3 evaluations of 0.064 s each; 3.5 counted
+#: before, when the whole design of geometric:500:8:1 was estimated at 214 s against 417 CPU s measured).
 _STEPS_IN_WEIGHTS = 120
-_EVALS_PER_STEP_IN_WEIGHTS = 3.5
+_EVALS_PER_STEP_IN_WEIGHTS = 6.0
+#: The lower bound's rounds where adjacent vehicles are not all linked (its first certificate is loose there and
+#: the later rounds run): about this many ``n^3`` seconds in all (geometric:500:8:1 from its cached design: four
+#: rounds, 151 CPU s, gap 78 %), at most the bound's time limit (as long as the design took, at least 60 s).
+_LOOSE_BOUND_PER_N3 = 9e-7
 
 
 def _evaluations(spec: DesignSpec, random_starts: int) -> float:
@@ -237,10 +242,12 @@ def _evaluations(spec: DesignSpec, random_starts: int) -> float:
     return warm + finishers(spec) * len(finish_temperatures(spec)) * step
 
 
-def _bound_seconds(spec: DesignSpec, per_eval: float) -> float:
+def _bound_seconds(spec: DesignSpec, per_eval: float, design: float = math.inf) -> float:
     """The lower bound: the relaxation's cutting planes up to RELAX_MAX_N vehicles; above, the minorant grid
-    (~2 s once per process), about ten ``n^3`` operations, the steps of the weighted sum before it and,
-    above LARGE_N vehicles, the multipliers' fit (``~2e-12 n^2 m k`` with ``k = n`` near-active pairs)."""
+    (~2 s once per process), about ten ``n^3`` operations, the steps of the weighted sum before it,
+    above LARGE_N vehicles the multipliers' fit (``~2e-12 n^2 m k`` with ``k = n`` near-active pairs) and, where
+    adjacent vehicles are not all linked, the later rounds (:data:`_LOOSE_BOUND_PER_N3`), up to the bound's time
+    limit ``max(60, design)`` (``design``: the estimated seconds before the bound)."""
     from netdesign.design.riskmin.lower_bound import RELAX_MAX_N
 
     n = float(spec.n)
@@ -249,7 +256,8 @@ def _bound_seconds(spec: DesignSpec, per_eval: float) -> float:
     dual = 0.0 if exact_refinement(spec) else 40 * _EVALS_PER_STEP * per_eval
     # above LARGE_N the multipliers' fit runs only where the engine's own miss FINISH_KKT (not after the polish)
     fit = 2e-12 * n**3 * spec.m if spec.n > LARGE_N and not _polished(spec) else 0.0
-    return 2.0 + 1.5e-8 * n**3 + dual + fit
+    rounds = 0.0 if adjacent_pairs_linked(spec) else min(_LOOSE_BOUND_PER_N3 * n**3, max(60.0, design))
+    return 2.0 + 1.5e-8 * n**3 + dual + fit + rounds
 
 
 def _lambda2_seconds(spec: DesignSpec) -> float:
@@ -288,7 +296,7 @@ def estimate_risk_seconds(spec: DesignSpec, random_starts: int = 3, *, lower_bou
         seconds += 1.0 + 60 * 2e-9 * float(n) ** 3 * spec.m
     seconds += _lambda2_seconds(spec)
     if lower_bound:
-        seconds += _bound_seconds(spec, per_eval)
+        seconds += _bound_seconds(spec, per_eval, seconds)
     return seconds
 
 
