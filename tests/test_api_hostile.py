@@ -342,3 +342,15 @@ def test_fixed_edges_on_the_ceiling_that_lock_the_platoon_apart_are_infeasible()
     make_spec("band:8:2", ceiling=4.0 * (1 + 1e-9), fixed=[(0, 1, 2.0)])  # a margin of 1e-9 leaves room
     spec = make_spec("band:4:2", ceiling=(2 + 2**0.5) * (1 + 1e-14), fixed=[(0, 1, 1.0), (1, 2, 1.0), (2, 3, 1.0)])
     assert spec.m == 2  # on the ceiling but connected by the fixed edges: feasible (every free weight 0)
+
+
+def test_initial_weights_with_nan_say_so():
+    # the message named the (right) shape as what was wrong: "must be finite with shape (9,), got shape (9,)"
+    from netdesign import minimize_risk
+
+    message = raises_naming(lambda: minimize_risk("band:6:2", budget=10.0, initial_weights=[np.full(9, np.nan)],
+                                                  random_starts=0, lower_bound=False),
+                            "initial_weights[0]", "non-finite")
+    assert "got shape (9,) with non-finite entries" in message
+    raises_naming(lambda: minimize_risk("band:6:2", budget=10.0, initial_weights=[np.ones(4)], random_starts=0,
+                                        lower_bound=False), "got shape (4,)")

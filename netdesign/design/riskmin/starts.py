@@ -178,8 +178,8 @@ def start_points(spec: DesignSpec, budget: float, *, solver: str | None, progres
     for i, w in enumerate(initial_weights):
         w = np.asarray(w, dtype=float)
         if w.shape != (spec.m,) or not np.all(np.isfinite(w)):
-            raise rc.InvalidParameterError(f"initial_weights[{i}] must be finite with shape ({spec.m},), "
-                                           f"got shape {w.shape}")
+            raise rc.InvalidParameterError(f"initial_weights[{i}] must be finite with shape ({spec.m},), got shape "
+                                           f"{w.shape}{'' if w.shape != (spec.m,) else ' with non-finite entries'}")
         points.append((f"given-{i}", into_ceiling(spec, w, budget), ""))
     return points
 
