@@ -433,18 +433,21 @@ _AT_CEILING_RTOL = 1e-12
 
 
 def _check_locked_at_ceiling(spec: DesignSpec, low: np.ndarray) -> None:
-    """Where the fixed edges and minimum weights alone put ``lambda_n`` on the ceiling: ``v^T L(w) v <= C`` for a top
-    eigenvector ``v`` forces every free edge with ``b_e^T v != 0`` to stay at its minimum weight; if the edges that
-    can still carry weight do not connect the platoon, no design is stable."""
+    """Where the fixed edges and minimum weights alone put ``lambda_n`` on the ceiling: ``v^T L(w) v <= C`` for the top
+    eigenvector ``v`` bounds the weight above its minimum of every free edge by ``(C - lambda_n) / (b_e^T v)^2``; the
+    edges where that is at most ``1e-9 C`` are locked, and if the others do not connect the platoon, no design is
+    (usefully) stable."""
     lam, vec = scipy.linalg.eigh(low, subset_by_value=[spec.ceiling * (1 - 1e-9), np.inf])
     if lam.size == 0 or float(lam[-1]) < spec.ceiling * (1 - _AT_CEILING_RTOL):
         return
-    moves = np.abs(vec[spec.edges[:, 0]] - vec[spec.edges[:, 1]]).max(axis=1) > 1e-9
+    room = max(spec.ceiling - float(lam[-1]), 0.0)
+    bv2 = (vec[spec.edges[:, 0], -1] - vec[spec.edges[:, 1], -1]) ** 2
+    moves = (bv2 > 1e-12) & (room <= 1e-9 * spec.ceiling * bv2)
     usable = np.vstack([spec.edges[~moves | (spec.lower > 0)], spec.fixed_edges[spec.fixed_weights > 0]])
     probe = rc.PlatoonGraph(spec.n, usable.reshape(-1, 2).astype(int), np.ones(usable.shape[0]))
     if np.unique(probe.components()).size > 1:
         raise InfeasibleDesignError(
             f"the fixed edges and the minimum weights alone give lambda_n = {float(lam[-1]):.6g}, on the "
-            f"{spec.ceiling_mode} ceiling {spec.ceiling:.6g}: every candidate edge that would connect the rest "
-            "raises lambda_n above it, so no design connects all vehicles; lower the fixed weights or min_weight, "
-            "or raise the ceiling")
+            f"{spec.ceiling_mode} ceiling {spec.ceiling:.6g}: the candidate edges that would connect the rest "
+            "can carry at most 1e-9 x the ceiling before lambda_n exceeds it, so no design connects all vehicles; "
+            "lower the fixed weights or min_weight, or raise the ceiling")
