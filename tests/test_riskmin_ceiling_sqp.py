@@ -116,9 +116,11 @@ def test_finish_on_a_ceiling_binding_geometric_case_is_a_kkt_point(finished):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cand, budget", [("geometric:20:5:2", 80.0), ("geometric:20:6:4", 100.0)])
-def test_finish_reaches_the_exact_slp_optimum_with_the_ceiling_binding(cand, budget):
+def test_finish_reaches_the_exact_slp_optimum_with_the_ceiling_binding(cand, budget, monkeypatch):
     # slp.py (full Daleckii-Krein Jacobian, the ceiling as the exact LMI, ~12 s) from the same point: the same
-    # worst sigma to 1e-3 (the SLP stops at its iteration limit slightly above; measured 3e-5 and 9e-4 relative)
+    # worst sigma to 1e-3 (the SLP stops at its iteration limit slightly above; measured 3e-5 and 9e-4 relative).
+    # The SLP's finish polishes with this SQP near the ceiling since; the reference is the SLP without it.
+    monkeypatch.setattr(slp, "_ceiling_polish", lambda model, local, budget, deadline: local)
     spec, w0 = _ceiling_case(cand, budget, 0.8)
     model = smooth.SmoothModel(spec, "worst", budget)
     pt = ceiling_sqp.polish(model, w0, math.inf)

@@ -292,15 +292,22 @@ def _ceiling_polish(model: ExactModel, local: LocalPoint, budget: float, deadlin
     return LocalPoint(pt.w, vg, value, local.iterations + sm.evaluations, "SQP in the weights")
 
 
-def finish(model: ExactModel, local: LocalPoint, budget: float, deadline: float) -> LocalPoint:
-    """Rounds of an SQP polish and SLP steps after the warm-up, until the SLP finds no decrease."""
+def finish(model: ExactModel, local: LocalPoint, budget: float, deadline: float, *,
+           ceiling_polish: bool = True) -> LocalPoint:
+    """Rounds of an SQP polish and SLP steps after the warm-up, until the SLP finds no decrease.
+
+    Near the ceiling the polish is the SQP in the weights (:func:`_ceiling_polish`; ``ceiling_polish=False``: none
+    there, the method before it, which :func:`run_starts` keeps as the benchmark baseline)."""
     iterations = local.iterations
     for _ in range(_ROUNDS):
         if local.message.startswith("converged") or time.perf_counter() > deadline:
             break
         radius = None
         near = local.vg.eigenvalues[-1] >= _LMI_FROM * model.spec.ceiling
-        polished = _ceiling_polish(model, local, budget, deadline) if near else _sqp_polish(model, local, budget)
+        if near:
+            polished = _ceiling_polish(model, local, budget, deadline) if ceiling_polish else local
+        else:
+            polished = _sqp_polish(model, local, budget)
         if polished is not local and not near:  # near a KKT point: confirm with small steps first
             radius = 1e-4 * max(budget - model.spec.fixed_sum, 1e-12) / max(model.spec.m, 1)
         local = polished
@@ -438,7 +445,7 @@ def run_starts(spec: DesignSpec, objective: RiskObjective, budget: float, points
     for rank, (i, local, s0) in enumerate(sorted(warm, key=lambda item: item[1].value)):
         t0 = time.perf_counter()
         if rank < keep:
-            local = finish(model, local, budget, deadline)
+            local = finish(model, local, budget, deadline, ceiling_polish=False)
             note = local.message
         else:
             note = f"warm-up only ({keep} starts were better after {SLP_WARMUP} steps)"
