@@ -354,3 +354,16 @@ def test_initial_weights_with_nan_say_so():
     assert "got shape (9,) with non-finite entries" in message
     raises_naming(lambda: minimize_risk("band:6:2", budget=10.0, initial_weights=[np.ones(4)], random_starts=0,
                                         lower_bound=False), "got shape (4,)")
+
+
+def test_a_bound_stopped_by_its_time_limit_says_so():
+    # geometric:500:8:1 at budget 5000 had "no bound" without a reason: its certificate at the design is 0 (the rows
+    # reach 0.17 of the weighted variance there) and the later rounds need ~150 CPU s, more than a 60 s limit gives
+    from netdesign import make_spec
+    from netdesign.design.riskmin import risk_lower_bound
+
+    r = risk_lower_bound(make_spec("band:8:2"), 20.0, time_limit=1e-6)
+    assert r.status == "failed" and r.value == 0.0
+    assert "within the time limit of 1e-06 s" in r.message and "a longer time limit" in r.message
+    assert "\n" not in r.message
+    assert "time limit" not in risk_lower_bound(make_spec("band:8:2"), 20.0).message  # certified: no such note

@@ -465,6 +465,16 @@ def _relaxation_rounds(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.nd
         pr.rows.extend(new)
 
 
+def _failed_why(fit_ratio: float | None, start: float, limit: float) -> str:
+    """Why no round certified anything, where the time limit stopped the later rounds (geometric:500:8:1, budget 5000:
+    the certificate at the design is 0, the rows minimised over the polytope certify 0.236 after 150 CPU s)."""
+    if time.perf_counter() - start < limit:
+        return ""
+    fit = "" if fit_ratio is None else f"; the rows reach {fit_ratio:.2g} of the design's weighted variance there"
+    return (f" within the time limit of {limit:.3g} s (none above 0 at the reference design{fit}); a longer "
+            "time limit lets the later rounds run")
+
+
 def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst",
                      reference_weights: np.ndarray | None = None, pair_weights: np.ndarray | None = None,
                      solver: str | None = None, time_limit: float | None = None) -> RiskLowerBound:
@@ -548,7 +558,7 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
             pr.best_value, pr.best_w = found
     status = "certified" if pr.best_value > 0 else "failed"
     message = pr.message or (f"certified lower bound after {len(pr.values)} round(s)" if status == "certified"
-                             else "no round produced a positive certified bound")
+                             else "no round produced a positive certified bound" + _failed_why(fit_ratio, start, limit))
     return RiskLowerBound(objective, pr.best_value, status, message, time.perf_counter() - start, pr.used_solver,
                           len(pr.values), tuple(pr.values), tuple(pr.solver_values), len(pr.rows),
                           tuple(float(c) for c in st.poles), pr.best_w,
