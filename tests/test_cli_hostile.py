@@ -439,3 +439,14 @@ def test_the_limits_are_the_risk_cores_own():
         assert 0 < rc.delay_integral(lam * p.tau * (1 + 1e-6), p.beta * p.tau) <= 1e300
         with pytest.raises(rc.InvalidParameterError, match="beyond floating point"):
             rc.delay_integral(lam * p.tau * (1 - 1e-6), p.beta * p.tau)
+
+
+def test_fixed_edges_on_the_ceiling_are_infeasible_with_the_reason(capsys, tmp_path):
+    # was "netdesign: solver error: no start point could be built; check the constraints" (exit 1, no reason)
+    problem = tmp_path / "locked.toml"
+    problem.write_text('name = "locked"\n[design]\ncandidates = "band:8:2"\nbudget = 40.0\nceiling = 4.0\n'
+                       "fixed = [[0, 1, 2.0]]\n")
+    code, out, err = run_cli(capsys, "design", problem)
+    assert code == 1 and out == "" and err.count("\n") == 1 and "Traceback" not in err, (code, err)
+    assert err.startswith("netdesign: infeasible: ") and "on the value ceiling 4" in err
+    assert "no design connects all vehicles" in err
