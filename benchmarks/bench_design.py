@@ -154,6 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         return sparse_main(args, memory)
     sizes = [60] if args.quick else (args.sizes or [60, 100, 200])
     import cvxpy
+
     from netdesign.design.solvers import SCS_EPS
     print(f"# bench_design: complete candidates, B = 25 (n-1), lambda_2* = {LAMBDA2:g}; cores {os.cpu_count()}; "
           f"cvxpy {cvxpy.__version__}; SCS eps {SCS_EPS:g}; worker limits {memory:.1f} GB, {args.timeout:.0f} s",

@@ -27,8 +27,9 @@ from scipy.integrate import quad
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-import risk_core as rc  # noqa: E402
 from reference_quadrature import reference_f, reference_f_mp  # noqa: E402
+
+import risk_core as rc  # noqa: E402
 
 
 def _points(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

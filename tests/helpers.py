@@ -73,3 +73,19 @@ def symmetric_complete_row(n: int, budget: float):
     lam = 2.0 * budget / (n - 1)
     assert lam < spec.ceiling
     return spec, _Row(-1, 0.0, np.zeros(spec.m), a, q), poles, float(np.sum(a * (n - 1) / (lam + poles)))
+
+
+def naive_resilient_r(spec, w) -> float:
+    """R(w) from the definition: steady_state of the nominal network and of every network with one link removed."""
+    import risk_core as rc
+
+    p = spec.params
+    edges = np.vstack([spec.edges, spec.fixed_edges]).astype(int)
+    weights = np.concatenate([w, spec.fixed_weights])
+    worst = float(np.max(rc.steady_state(rc.PlatoonGraph(spec.n, edges, weights), tau=p.tau, beta=p.beta,
+                                         g=p.g).sigma))
+    for i in range(len(weights)):
+        keep = np.arange(len(weights)) != i
+        ss = rc.steady_state(rc.PlatoonGraph(spec.n, edges[keep], weights[keep]), tau=p.tau, beta=p.beta, g=p.g)
+        worst = max(worst, float(np.max(ss.sigma)))
+    return worst

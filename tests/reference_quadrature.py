@@ -11,7 +11,6 @@ Slow (tens of milliseconds a point) but accurate to about 1e-11 relative.
 from __future__ import annotations
 
 import math
-
 import warnings
 
 from scipy.integrate import IntegrationWarning, quad

@@ -323,7 +323,7 @@ def test_tiny_budget_design_is_certified_on_the_implied_ceiling():
     certified. Checked against the design at budget 1 (sigma ~ 1 / budget, f ~ pi / (s1^2 s2 (1 - s2)))
     and 100 random designs that spend the budget (the bound lies below each)."""
     from netdesign import minimize_risk
-    from netdesign.design.riskmin.lower_bound import implied_ceiling, risk_lower_bound
+    from netdesign.design.riskmin.lower_bound import implied_ceiling
     from netdesign.design.spec import make_spec
 
     spec = make_spec("band:8:2")

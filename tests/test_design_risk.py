@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from reference_quadrature import reference_f
 
 import risk_core as rc
 from netdesign import InfeasibleDesignError, minimize_budget_for_risk, required_lambda2, worst_case_evar_bound
-from reference_quadrature import reference_f
 
 PARAMS = rc.PlatoonParameters()
 

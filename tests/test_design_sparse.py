@@ -15,8 +15,8 @@ import risk_core as rc
 from netdesign.design import Designer, make_spec
 from netdesign.design.certify import CliqueDuals, budget_lower_bound, lambda2_upper_bound
 from netdesign.design.chordal import clique_lambda_min, clique_psd_part, elimination_cliques, maximal_cliques
-from netdesign.design.lambda2.designer import ESTIMATE_NOTICE_SECONDS, choose_formulation, estimate_seconds
 from netdesign.design.eigen import certified_extremes, inertia_below, sparse_laplacian
+from netdesign.design.lambda2.designer import ESTIMATE_NOTICE_SECONDS, choose_formulation, estimate_seconds
 from netdesign.design.lambda2.sdp_sparse import haar_basis
 
 

@@ -7,13 +7,13 @@ import textwrap
 
 import numpy as np
 import pytest
+from netdesign.problems import available_problems, load_problem
+from reference_quadrature import reference_f
 from scipy.optimize import linprog
 
 import risk_core as rc
 from netdesign import design_from_problem, maximize_lambda2
 from netdesign.design.spec import STABILITY_MARGIN
-from netdesign.problems import available_problems, load_problem
-from reference_quadrature import reference_f
 
 DESIGN_PROBLEMS = ["band20_range_limited", "leader_fixed_links", "paper_case_study", "path_fiedler", "pcycle_ring",
                    "risk_target_complete", "stability_ceiling_binds"]

@@ -4,26 +4,13 @@ import itertools
 
 import numpy as np
 import pytest
+from helpers import naive_resilient_r
 
 import risk_core as rc
 from netdesign import InfeasibleDesignError, make_spec
 from netdesign.design.resilient import minimize_resilient_risk, resilient_lower_bound
 from netdesign.design.resilient.scenarios import check_resilient, failure_scenarios, scenario_spectra
 from netdesign.design.riskmin.uniform import random_weights, uniform_weights
-
-
-def _naive_r(spec, w):
-    """R(w) from the definition: steady_state of the nominal network and of every network with one link removed."""
-    p = spec.params
-    edges = np.vstack([spec.edges, spec.fixed_edges]).astype(int)
-    weights = np.concatenate([w, spec.fixed_weights])
-    worst = float(np.max(rc.steady_state(rc.PlatoonGraph(spec.n, edges, weights), tau=p.tau, beta=p.beta,
-                                         g=p.g).sigma))
-    for i in range(len(weights)):
-        keep = np.arange(len(weights)) != i
-        ss = rc.steady_state(rc.PlatoonGraph(spec.n, edges[keep], weights[keep]), tau=p.tau, beta=p.beta, g=p.g)
-        worst = max(worst, float(np.max(ss.sigma)))
-    return worst
 
 
 def test_scenario_spectra_match_recomputation_with_fixed_edges():
@@ -95,10 +82,10 @@ def test_against_brute_force_on_a_tiny_instance():
     spec = make_spec(graph)
     budget = 8.0
     grid = [budget * x for x in _simplex_grid(spec.m, 10)]
-    best = min(_naive_r(spec, w) for w in grid)  # inf where a scenario is disconnected
+    best = min(naive_resilient_r(spec, w) for w in grid)  # inf where a scenario is disconnected
     r = minimize_resilient_risk(spec, budget=budget)
     assert r.resilient_value <= best * (1 + 1e-9)  # at least as good as every grid point
-    assert r.resilient_value == pytest.approx(_naive_r(spec, r.weights), rel=1e-10)
+    assert r.resilient_value == pytest.approx(naive_resilient_r(spec, r.weights), rel=1e-10)
     assert r.lower_bound.status == "certified"
     assert 0 < r.lower_bound.value <= r.resilient_value
     assert r.lower_bound.value <= best  # the bound is below the brute-force optimum
@@ -129,7 +116,7 @@ def test_bound_below_200_random_feasible_designs(candidates, budget, ceiling):
         value = float(np.sqrt(ss.worst))
         lowest = min(lowest, value)
         assert value >= bound.value
-    assert _naive_r(spec, designs[0]) == pytest.approx(float(np.sqrt(scenario_spectra(spec, designs[0], sc).worst)),
+    assert naive_resilient_r(spec, designs[0]) == pytest.approx(float(np.sqrt(scenario_spectra(spec, designs[0], sc).worst)),
                                                        rel=1e-10)
     assert lowest >= r.resilient_value * (1 - 1e-9)  # and none beats the design
 
@@ -148,12 +135,12 @@ def test_after_failure_sigma_is_a_full_recomputation_and_beats_the_baselines():
     assert r.sigma_max == pytest.approx(float(np.max(rc.steady_state(graph, tau=p.tau, beta=p.beta).sigma)), rel=1e-12)
     assert r.worst_failure.sigma_max == r.sigma_max_after_failure
     # never worse than the risk-minimal and the uniform design on R
-    assert r.resilient_value <= _naive_r(spec, r.riskmin.weights) * (1 + 1e-12)
-    assert r.resilient_value <= _naive_r(spec, uniform_weights(spec, 20.0)) * (1 + 1e-12)
+    assert r.resilient_value <= naive_resilient_r(spec, r.riskmin.weights) * (1 + 1e-12)
+    assert r.resilient_value <= naive_resilient_r(spec, uniform_weights(spec, 20.0)) * (1 + 1e-12)
     # the price of resilience and the risk-minimal design's own worst failure
     assert r.price_of_resilience == pytest.approx(r.sigma_max / r.riskmin.sigma_max, rel=1e-12)
     assert r.price_of_resilience >= 1 - 1e-6  # the risk-minimal design minimises sigma_max (locally)
-    assert r.riskmin_worst_failure.sigma_max == pytest.approx(max(_naive_r(spec, r.riskmin.weights),
+    assert r.riskmin_worst_failure.sigma_max == pytest.approx(max(naive_resilient_r(spec, r.riskmin.weights),
                                                                   r.riskmin.sigma_max), rel=1e-10)
     assert r.riskmin_worst_failure.sigma_max > r.sigma_max_after_failure  # what resilience fixes
     d = r.to_dict()
@@ -185,9 +172,9 @@ def test_bounded_weights_and_fixed_edges():
     r = minimize_resilient_risk(spec, budget=budget, lower_bound=False, random_starts=0)
     assert np.all(r.weights <= 1.4 + 1e-12) and np.all(r.weights >= 0)
     assert float(r.weights.sum()) + spec.fixed_sum <= budget * (1 + 1e-12)
-    assert r.resilient_value == pytest.approx(_naive_r(spec, r.weights), rel=1e-10)  # the fixed link's failure counts
+    assert r.resilient_value == pytest.approx(naive_resilient_r(spec, r.weights), rel=1e-10)  # the fixed link's failure counts
     assert any(f.edge == (0, 1) for f in r.contingency.failures)
-    assert r.resilient_value <= _naive_r(spec, uniform_weights(spec, budget)) * (1 + 1e-12)
+    assert r.resilient_value <= naive_resilient_r(spec, uniform_weights(spec, budget)) * (1 + 1e-12)
 
 
 def _two_edge_connected(n, p, seed):

@@ -14,25 +14,12 @@ import json
 
 import numpy as np
 import pytest
+from helpers import naive_resilient_r
 
 import risk_core as rc
 from netdesign import make_spec
 from netdesign.design.resilient.sandwich import scenario_box_bound
 from netdesign.design.resilient.scenarios import failure_scenarios, scenario_spectra
-
-
-def _naive_r(spec, w) -> float:
-    """R(w) from the definition: steady_state of the nominal network and of every network with one link removed."""
-    p = spec.params
-    edges = np.vstack([spec.edges, spec.fixed_edges]).astype(int)
-    weights = np.concatenate([w, spec.fixed_weights])
-    worst = float(np.max(rc.steady_state(rc.PlatoonGraph(spec.n, edges, weights), tau=p.tau, beta=p.beta,
-                                         g=p.g).sigma))
-    for i in range(len(weights)):
-        keep = np.arange(len(weights)) != i
-        g = rc.PlatoonGraph(spec.n, edges[keep], weights[keep])
-        worst = max(worst, float(np.max(rc.steady_state(g, tau=p.tau, beta=p.beta, g=p.g).sigma)))
-    return worst
 
 
 def _draws(spec, budget, ref, lo, hi, rng, count):
@@ -68,12 +55,12 @@ def test_orthant_bound_below_200_random_designs_with_failures():
     lo, hi = 0.5 * w0, spec.implied_upper(budget)
     b = scenario_box_bound(spec, budget, sc, lo, hi, reference=w0, scenario_rtol=1.0)
     assert b.status == "certified" and 0 < b.value <= b.reference_value
-    assert b.reference_value == pytest.approx(_naive_r(spec, w0), rel=1e-10)
+    assert b.reference_value == pytest.approx(naive_resilient_r(spec, w0), rel=1e-10)
     designs = _draws(spec, budget, w0, lo, hi, np.random.default_rng(5), 200)
     assert len(designs) >= 190
     values = [float(np.sqrt(scenario_spectra(spec, w, sc).worst)) for w in designs]
     assert min(values) >= b.value
-    assert _naive_r(spec, designs[1]) == pytest.approx(values[1], rel=1e-10)
+    assert naive_resilient_r(spec, designs[1]) == pytest.approx(values[1], rel=1e-10)
     assert b.value >= 0.6 * min(values)  # not vacuous
     d = b.to_dict()
     assert json.loads(json.dumps(d)) == d
@@ -125,7 +112,7 @@ def test_orthant_bound_against_a_dense_grid_of_a_ring_with_a_chord():
     grid = [w0] + [lo + room * x[:-1] for x in _simplex_grid(spec.m + 1, 8)]
     values = [float(np.sqrt(scenario_spectra(spec, w, sc).worst)) for w in grid]
     best = int(np.argmin(values))
-    assert _naive_r(spec, grid[best]) == pytest.approx(values[best], rel=1e-10)  # the batched R is the definition
+    assert naive_resilient_r(spec, grid[best]) == pytest.approx(values[best], rel=1e-10)  # the batched R is the definition
     least = values[best]
     assert b.status == "certified"
     assert b.value <= least <= b.reference_value * (1 + 1e-12)
@@ -140,7 +127,7 @@ def test_narrow_box_comes_close_to_the_reference():
     w0 = _ref(spec, budget, 3)
     b = scenario_box_bound(spec, budget, sc, 0.98 * w0, 1.02 * w0, reference=w0)
     assert b.status == "certified"
-    assert 0.95 * b.reference_value <= b.value <= _naive_r(spec, 0.98 * w0)
+    assert 0.95 * b.reference_value <= b.value <= naive_resilient_r(spec, 0.98 * w0)
 
 
 def test_empty_box_and_bad_input():

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from reference_quadrature import reference_f
 
 import risk_core as rc
-from reference_quadrature import reference_f
 
 
 def test_bound_formula_is_theorem_1_at_kappa_star(case):

@@ -5,9 +5,9 @@ import math
 import networkx as nx
 import numpy as np
 import pytest
+from reference_quadrature import reference_f
 
 import risk_core as rc
-from reference_quadrature import reference_f
 
 
 def _naive_sigma2(laplacian, tau, beta, g):

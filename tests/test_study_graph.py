@@ -6,11 +6,11 @@ import json
 
 import numpy as np
 import pytest
+from netdesign.problems import weighted_graph
 
 import risk_core as rc
 from netdesign import run_study
 from netdesign.cli import common, main
-from netdesign.problems import weighted_graph
 from netdesign.study import task
 from netdesign.study.spec import parse_study
 

@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 import risk_core as rc
-from risk_core._validation import LONG_RUN_SECONDS, check_run_time
 from netdesign.problems import Problem, load_problem, weighted_graph
+from risk_core._validation import LONG_RUN_SECONDS, check_run_time
 
 
 def num(x: float, digits: int = 6) -> str:

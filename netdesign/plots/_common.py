@@ -72,9 +72,8 @@ def _integer_ticks(axis) -> None:
 
 def _value_ticks(ax, values, *, most: int = 10) -> None:
     """On a log x axis, ticks at the swept values themselves, labelled plainly (no 2x10^0 3x10^0 clutter)."""
-    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
-
     import numpy as np
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
     v = np.unique(np.asarray(values, dtype=float))
     v = v[np.isfinite(v) & (v > 0)]

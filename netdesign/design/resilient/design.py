@@ -192,10 +192,9 @@ def estimate_resilient_seconds(spec: DesignSpec, budget: float, *, random_starts
     >>> estimate_resilient_seconds(make_spec("band:30:3"), 90.0) > estimate_resilient_seconds(make_spec("band:10:3"), 30.0)
     True
     """
+    from netdesign.design.lambda2.designer import binding_budget
     from netdesign.design.riskmin.starts import estimate_risk_seconds
     from netdesign.design.riskmin.uniform import uniform_weights
-
-    from netdesign.design.lambda2.designer import binding_budget
 
     budget = min(budget, binding_budget(spec))  # the same problem, as the design poses it
     scenarios = failure_scenarios(spec)

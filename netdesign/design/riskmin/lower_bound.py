@@ -127,7 +127,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
