@@ -1,10 +1,20 @@
 """The risk-minimal route: weights that minimise the exact worst-pair sigma (or the mean sigma^2),
 with a certified global lower bound, and the least budget for a risk target.
 
-Modules: :mod:`~.result` (result types and constants), :mod:`~.uniform` (uniform weights and
-other feasible points), :mod:`~.smooth` (the scalable local method), :mod:`~.slp` (the exact
-SLP/SQP), :mod:`~.kkt` (the local certificate), :mod:`~.starts` (starts and run-time estimate),
-:mod:`~.minimize` (:func:`minimize_risk`), :mod:`~.lower_bound` and :mod:`~.budget`.
+Modules, by stage:
+
+* the design: :mod:`~.minimize` (:func:`minimize_risk`), :mod:`~.result` (result types and constants),
+  :mod:`~.uniform` (uniform weights and other feasible points), :mod:`~.starts` (starts and the run-time
+  estimate), :mod:`~.smooth` (the scalable smoothed descent), :mod:`~.minimax_sqp`, :mod:`~.ceiling_sqp` and
+  :mod:`~.bounded_qp` (exact finishes at scale and on the ceiling), :mod:`~.slp` (the exact SLP/SQP of small
+  cases), :mod:`~.kkt` (the local certificate), :mod:`~.rescale` (tiny budgets in rescaled time units);
+* the certified lower bound: :mod:`~.lower_bound` (:func:`risk_lower_bound`), with its rows
+  (:mod:`~.bound_rows`, :mod:`~.bound_xsdp`, :mod:`~.bound_multipliers`), their minimisation
+  (:mod:`~.bound_newton`, :mod:`~.bound_ceiling`, :mod:`~.bound_descent`, :mod:`~.bound_relaxation`,
+  :mod:`~.bound_saddle`) and the certificate (:mod:`~.bound_certificate`);
+* the least budget for a risk target: :mod:`~.budget`;
+* research stage, not used by the designer: :mod:`~.bound_boxes` and :mod:`~.bound_cover` (the tangent
+  sandwich on weight boxes, :doc:`/theory/risk_bound_spread`).
 """
 
 from netdesign.design.riskmin.budget import RiskBudgetResult, minimum_budget_for_risk
