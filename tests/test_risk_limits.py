@@ -269,6 +269,16 @@ def test_light_commands_import_nothing_heavy(argv):
     assert proc.returncode == 0 and proc.stderr.strip().splitlines()[-1] == "[]", proc.stderr
 
 
+def test_design_without_a_figure_does_not_load_matplotlib():
+    """``netdesign design`` (the quick start's main job) imported matplotlib for its ``--plot`` option even when
+    no figure was asked for (0.45-0.55 s of a 3 s run on a quiet machine)."""
+    code = ("import sys\nfrom netdesign.cli import main\nrc = main(sys.argv[1:])\n"
+            "print('matplotlib' in sys.modules, file=sys.stderr)\nsys.exit(rc)\n")
+    argv = ["design", "--objective", "lambda2", "--candidates", "path:4", "--budget", "3"]
+    proc = subprocess.run([sys.executable, "-c", code, *argv], check=False, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stderr.strip().splitlines()[-1] == "False", proc.stderr
+
+
 def test_lazy_public_names():
     import netdesign
 

@@ -151,7 +151,6 @@ def cmd_design(args: argparse.Namespace) -> int:
     from netdesign.cli.common import _emit, resolve_problem
     from netdesign.cli.limits import check_design_goal
     from netdesign.design.from_problem import design_from_problem
-    from netdesign.plots import plot_design
 
     problem = resolve_problem(args)
     objective = args.objective or ("lambda2" if args.target_lambda2 is not None else "risk")
@@ -187,6 +186,8 @@ def cmd_design(args: argparse.Namespace) -> int:
     if args.out is not None:
         write_output(args.out, "--out", lambda path: rc.write_edge_csv(result.graph, path))
     if args.plot is not None:
+        from netdesign.plots import plot_design  # matplotlib: only when a figure is asked for
+
         write_output(args.plot, "--plot", lambda path: plot_design(result, path))
     data = {"problem": problem.name, **result.to_dict()}
     if objective == "lambda2":
