@@ -30,6 +30,7 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import linprog
 
+from netdesign.design.riskmin import ceiling_sqp, smooth
 from netdesign.design.riskmin.result import ACTIVE_RTOL as _ACTIVE_RTOL
 from netdesign.design.riskmin.result import RiskObjective
 from netdesign.design.riskmin.uniform import lambda_max as _lam_max
@@ -279,8 +280,6 @@ def _ceiling_polish(model: ExactModel, local: LocalPoint, budget: float, deadlin
     its floor short of the SLP's own optimum (band:12:4 at ceiling 1.5: 8e-7 relative above it)."""
     if model.objective != "worst":
         return local
-    from netdesign.design.riskmin import ceiling_sqp, smooth
-
     sm = smooth.SmoothModel(model.spec, "worst", budget)
     pt = ceiling_sqp.polish(sm, local.w, deadline)
     if not pt.value < local.value:
