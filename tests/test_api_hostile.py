@@ -327,7 +327,7 @@ def test_tiny_budget_design_is_certified_on_the_implied_ceiling():
     from netdesign.design.spec import make_spec
 
     spec = make_spec("band:8:2")
-    assert implied_ceiling(spec, 1e-4).ceiling == 2e-4 and implied_ceiling(spec, 1e3) is spec
+    assert implied_ceiling(spec, 1e-4).ceiling == 2e-4 and implied_ceiling(spec, 1.0) is spec
     tiny = minimize_risk("band:8:2", budget=1e-4, random_starts=0)
     normal = minimize_risk("band:8:2", budget=1.0, random_starts=0, lower_bound=False)
     assert tiny.status == "certified" and tiny.gap < 0.01

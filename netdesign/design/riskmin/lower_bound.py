@@ -263,15 +263,22 @@ def _split_bound(spec: DesignSpec, ell: float, objective: str) -> float:
     return f_ell * path / (n - 1) if objective == "worst" else f_ell * path
 
 
+#: The ceiling is lowered to ``2 budget`` (:func:`implied_ceiling`) where it is more than this many times higher.
+IMPLIED_CEILING_RATIO = 100.0
+
+
 def implied_ceiling(spec: DesignSpec, budget: float) -> DesignSpec:
-    """``spec`` with its ceiling lowered to ``2 budget`` where that is lower: the same feasible set.
+    """``spec`` with its ceiling lowered to ``2 budget`` where that is far lower: the same feasible set.
 
     ``lambda_n(L(w)) <= sum_e w_e lambda_n(b_e b_e^T) = 2 sum_e w_e <= 2 budget`` for every design within
     the budget, so the ceiling ``min(ceiling, 2 budget)`` excludes none. The minorants are proven on
-    ``[ell, ceiling]``: at tiny budgets (band:20:3 from about 1e-2 down) the spectrum sits decades below the
-    stability ceiling, and on the implied interval a minorant is found.
+    ``[ell, ceiling]`` over a grid six decades deep: at tiny budgets (band:20:3 from about 1e-2 down) the
+    spectrum sits below it, and on the implied interval a minorant is found. Only where the ceiling is more
+    than :data:`IMPLIED_CEILING_RATIO` times ``2 budget``: nearer, the lower ceiling changes nothing but the
+    time of the minorant fits (the resilient band:20:3 at budget 60, ceiling 157 against 120: the same bound,
+    11.8 s against 8.9 s).
     """
-    return spec if spec.ceiling <= 2.0 * budget else replace(spec, ceiling=2.0 * budget)
+    return spec if spec.ceiling <= IMPLIED_CEILING_RATIO * 2.0 * budget else replace(spec, ceiling=2.0 * budget)
 
 
 def _check_inputs(spec: DesignSpec, budget: float, objective: str, reference_weights: np.ndarray | None,

@@ -19,9 +19,10 @@ budget 1e-9 it spent 87 times the budget; on band:20:3 at 1e-12, 6 % over), so
 :func:`netdesign.minimize_risk` solves such problems with ``kappa`` = 1 / (mean free weight) and
 re-evaluates the weights exactly in the original units. What the rescaling cannot change is ``s1``
 itself: with the spectrum five decades below the stability ceiling (band:20:3 from budget 1e-2 down)
-the lower bound found no minorant on ``[ell, ceiling]``. It now proves them on ``[ell, min(ceiling,
-2 budget)]`` (every design within the budget has ``lambda_n <= 2 sum(w)``,
-:func:`.lower_bound.implied_ceiling`), and such designs are certified as at ordinary budgets.
+the lower bound found no minorant on ``[ell, ceiling]``. Where the ceiling is more than 100 times
+``2 budget`` it now proves them on ``[ell, 2 budget]`` (every design within the budget has
+``lambda_n <= 2 sum(w)``, :func:`.lower_bound.implied_ceiling`), and such designs are certified as at
+ordinary budgets.
 
 The rescaling itself stops where the rescaled delay ``tau / kappa`` would fall below :data:`TAU_FLOOR`
 (``c1`` needs ``tau^3`` in floating point): :func:`time_scale` refuses smaller budgets, naming the
