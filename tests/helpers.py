@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 
+import risk_core as rc
 from netdesign.cli import main
 
 #: Monte Carlo intervals are 95 %; checking several pairs at once widens them to 99.9 %.
@@ -77,8 +78,6 @@ def symmetric_complete_row(n: int, budget: float):
 
 def naive_resilient_r(spec, w) -> float:
     """R(w) from the definition: steady_state of the nominal network and of every network with one link removed."""
-    import risk_core as rc
-
     p = spec.params
     edges = np.vstack([spec.edges, spec.fixed_edges]).astype(int)
     weights = np.concatenate([w, spec.fixed_weights])

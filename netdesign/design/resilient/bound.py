@@ -54,7 +54,7 @@ from netdesign.design.resilient.scenarios import (
     reduced_weights,
     scenario_spectra,
 )
-from netdesign.design.riskmin.bound_certificate import best_ceiling
+from netdesign.design.riskmin.bound_certificate import VALUE_RTOL, best_ceiling, certified_sigma
 from netdesign.design.riskmin.lower_bound import implied_ceiling, risk_lower_bound
 from netdesign.design.spec import DesignSpec
 from risk_core._validation import check_nonnegative
@@ -62,8 +62,6 @@ from risk_core.minorants import minorant_grid
 
 __all__ = ["DESCENT_SECONDS", "VALUE_RTOL", "ResilientLowerBound", "resilient_lower_bound"]
 
-#: Relative safety factor applied to the certified value (floating-point evaluation of the bound).
-VALUE_RTOL = 1e-9
 #: Default soft wall-time limit of the second-order certificate (band:20:3: 4 s; band:50:4: about 100 s untimed).
 DESCENT_SECONDS = 60.0
 #: Scenario-pairs with ``v_sj >= (1 - ACTIVE_RTOL) max v`` enter the KKT fit of the multipliers.
@@ -365,7 +363,7 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
         if val > g:
             g, rows_used, which = val, used, name
     g = min(g, _split_variance(spec, ell))
-    best = math.sqrt(c1 * g * (1 - VALUE_RTOL)) if g > 0 else 0.0
+    best = certified_sigma(c1, g)
     used_best, ell_best = rows_used, ell
     triv, edges, triv_status = _trivial(spec, budget, w0, ss, trivial_edges, time_limit)
     value = max(best, triv or 0.0)

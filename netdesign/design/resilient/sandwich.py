@@ -49,17 +49,16 @@ import numpy as np
 
 import risk_core as rc
 from netdesign.design.resilient.scenarios import Scenario, ScenarioSpectra, scenario_laplacians, scenario_spectra
-from netdesign.design.riskmin.bound_boxes import _basis, _min_over_box, _psi_dec
+from netdesign.design.riskmin.bound_boxes import _basis, _check_box, _min_over_box, _psi_dec
+from netdesign.design.riskmin.bound_certificate import certified_sigma
 from netdesign.design.riskmin.bound_rows import _pair_matrix, _pole_family
 from netdesign.design.spec import DesignSpec
-from risk_core._validation import check_positive
+from risk_core._validation import check_count
 from risk_core.minorants import Minorant, fit_minorant, minorant_grid, prove_minorant
 from risk_core.sensitivity import divided_differences
 
 __all__ = ["SCENARIO_RTOL", "PAIR_RTOL", "ScenarioBoxBound", "scenario_box_bound"]
 
-#: Relative safety factor on certified values (floating-point evaluation), as in :mod:`.bound`.
-VALUE_RTOL = 1e-9
 #: Scenarios whose worst variance at the reference is within this relative distance of ``R(w_0)^2`` enter.
 SCENARIO_RTOL = 0.3
 #: Scenario-pairs whose lower side ``|A_s(w_0) e_j|^2`` is at least this fraction of the largest enter the SDP.
@@ -356,13 +355,9 @@ def scenario_box_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenari
     ('certified', True)
     """
     start = time.perf_counter()
-    budget = check_positive("budget", budget)
-    lo, hi = (spec.check_weights(name, x) for name, x in (("lower", lower), ("upper", upper)))
-    if np.any(lo > hi):
-        raise rc.InvalidParameterError("lower must be <= upper in every edge")
+    budget, lo, hi = _check_box(spec, budget, lower, upper)
     w0 = spec.check_weights("reference", reference)
-    if isinstance(rounds, bool) or not isinstance(rounds, (int, np.integer)) or rounds < 0:
-        raise rc.InvalidParameterError(f"rounds must be an integer >= 0, got {rounds!r}")
+    rounds = check_count("rounds", rounds)
     for name, x in (("scenario_rtol", scenario_rtol), ("pair_rtol", pair_rtol)):
         if not (isinstance(x, (int, float)) and 0 < x <= 1):
             raise rc.InvalidParameterError(f"{name} must be in (0, 1], got {x!r}")
@@ -398,7 +393,7 @@ def scenario_box_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenari
             break
         x, multipliers = got
         g = _certificate(sides, e, pairs, multipliers, lo, hi, room) * top
-        history.append(math.sqrt(ss.c1 * g * (1 - VALUE_RTOL)) if g > 0 else 0.0)
+        history.append(certified_sigma(ss.c1, g))
         point = x
         if k < rounds:
             x = np.clip(x, lo, hi)

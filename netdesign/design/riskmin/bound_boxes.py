@@ -49,6 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 import risk_core as rc
+from netdesign.design.riskmin.bound_certificate import certified_sigma
 from netdesign.design.riskmin.bound_rows import _pair_matrix, _pole_family
 from netdesign.design.spec import DesignSpec
 from risk_core._validation import check_positive
@@ -58,8 +59,6 @@ from risk_core.sensitivity import divided_differences
 
 __all__ = ["BoxBound", "box_bound", "tangent_box_bound"]
 
-#: Relative safety factor on certified values (floating-point evaluation), as in :mod:`.lower_bound`.
-VALUE_RTOL = 1e-9
 #: Fixed-point steps proposing ``z`` per pair.
 _Z_STEPS = 8
 
@@ -188,14 +187,14 @@ def _box_value(spec: DesignSpec, budget: float, lo: np.ndarray, hi: np.ndarray, 
     lam_lo, lam_hi = np.linalg.eigvalsh(spec.laplacian(lo)), np.linalg.eigvalsh(spec.laplacian(hi))
     if lam_lo[-1] > spec.ceiling * (1 + 1e-12) or lam_hi[1] <= 1e-12 * max(lam_hi[-1], 1e-300):
         return BoxBound(math.inf, 0.0, 0.0, -1), psi  # above the ceiling, or every design disconnected
-    split = math.sqrt(c1 * _split(spec, lam_lo[1], lam_hi[1]) * (1 - VALUE_RTOL))
+    split = certified_sigma(c1, _split(spec, lam_lo[1], lam_hi[1]))
     sandwich, pair = 0.0, -1
     if lam_lo[1] > 1e-9 * lam_lo[-1]:
         if psi is None or psi.ell > lam_lo[1]:
             psi = _fit_psi(spec, _centre_in_budget(lo, hi, budget - spec.fixed_sum), 0.999 * lam_lo[1])
         if psi is not None:
             g, pair = _sandwich(spec, lo, hi, psi)
-            sandwich = math.sqrt(c1 * g * (1 - VALUE_RTOL)) if g > 0 else 0.0
+            sandwich = certified_sigma(c1, g)
     return BoxBound(max(split, sandwich), sandwich, split, pair), psi
 
 
@@ -377,7 +376,7 @@ def tangent_box_bound(spec: DesignSpec, budget: float, lower: np.ndarray, upper:
         return base
     p, z, y = got
     g = _tangent_certificate(a0s, parts_s, top_s, e[:, pairs], p, z, y, lo, hi, room) / scale**2
-    value = math.sqrt(c1 * g * (1 - VALUE_RTOL)) if g > 0 else 0.0
+    value = certified_sigma(c1, g)
     pair = int(pairs[int(np.argmax(p))])
     return BoxBound(max(base.value, value), value, base.split, pair)
 

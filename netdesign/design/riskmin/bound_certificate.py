@@ -32,7 +32,16 @@ from netdesign.design.riskmin.bound_rows import _Row
 from netdesign.design.solvers import solve_clarabel_quietly
 from netdesign.design.spec import DesignSpec
 
-__all__: list[str] = []
+__all__ = ["VALUE_RTOL", "certified_sigma"]
+
+#: Relative safety factor on certified values (floating-point evaluation of a certificate).
+VALUE_RTOL = 1e-9
+
+
+def certified_sigma(c1: float, g: float) -> float:
+    """The worst-pair sigma a certified variance bound ``g`` (units of ``c1``) gives: ``sqrt(c1 g (1 - VALUE_RTOL))``,
+    0.0 where ``g <= 0``."""
+    return math.sqrt(c1 * g * (1 - VALUE_RTOL)) if g > 0 else 0.0
 
 #: The ceiling multiplier ``Y = U S U^T`` of :func:`best_ceiling` lives on at most this many top
 #: eigenvectors, fewer where ``m k^2`` would exceed :data:`_CEILING_ENTRIES` (the SDP's constraint

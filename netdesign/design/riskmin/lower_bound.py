@@ -134,12 +134,14 @@ import numpy as np
 import risk_core as rc
 from netdesign.design.riskmin.bound_ceiling import minimise_row_in_ceiling
 from netdesign.design.riskmin.bound_certificate import (  # noqa: F401  (re-exported for the tests)
+    VALUE_RTOL,
     _certified,
     _certified_at,
     _min_affine,
     _row_values,
     _shifted,
     _tangent,
+    certified_sigma,
 )
 from netdesign.design.riskmin.bound_descent import certified_minimum
 from netdesign.design.riskmin.bound_multipliers import check_pair_weights, kkt_pair_weights, with_floor
@@ -168,8 +170,6 @@ from risk_core.minorants import minorant_grid
 __all__ = ["OBJECTIVES", "VALUE_RTOL", "RiskLowerBound", "minimises_rows", "risk_lower_bound"]
 
 OBJECTIVES = ("worst", "mean")
-#: Relative safety factor applied to the certified value (floating-point evaluation of the bound).
-VALUE_RTOL = 1e-9
 _MAX_ROUNDS = 4
 #: Stop the cutting-plane rounds once the bound is within this relative distance of the reference design.
 _CLOSE = 5e-3
@@ -313,10 +313,10 @@ class _Setup:
     split: float
 
     def to_value(self, g: float) -> float:
+        if self.objective == "worst":
+            return certified_sigma(self.c1, float(g))
         g = float(g) * (1 - VALUE_RTOL)
-        if g <= 0:
-            return 0.0
-        return math.sqrt(self.c1 * g) if self.objective == "worst" else self.c1 * g
+        return self.c1 * g if g > 0 else 0.0
 
     def reference_value(self) -> float:
         return math.sqrt(self.c1 * self.ref_obj) if self.objective == "worst" else self.c1 * self.ref_obj
