@@ -204,11 +204,17 @@ def _short(text: object, width: int = 60) -> object:
 
 
 def duration_text(seconds: float) -> str:
-    """``"about 3.2 s"``, ``"about 5 min"``, ... ``"about 2.22 years"`` for run-time estimates."""
+    """``"about 3.2 s"``, ``"about 5 min"``, ... ``"about 2.22 years"`` for run-time estimates.
+
+    Examples
+    --------
+    >>> [duration_text(s) for s in (0.043, 3.21, 110.0, 300.0, 7.2e6)]
+    ['about 0.043 s', 'about 3.2 s', 'about 110 s', 'about 5 min', 'about 83.3 days']
+    """
     for unit, scale in (("years", 3.15576e7), ("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
         if seconds >= 2 * scale:
             return f"about {seconds / scale:.3g} {unit}"
-    return f"about {seconds:.2g} s"
+    return f"about {seconds:.0f} s" if seconds >= 10 else f"about {seconds:.2g} s"
 
 
 #: Estimated run time (seconds) above which a command refuses to start unless asked (``--yes``, ``--time-limit``).

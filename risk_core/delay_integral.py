@@ -164,7 +164,7 @@ def _variance_batch(s1: np.ndarray, s2: np.ndarray, precise: np.ndarray) -> np.n
     solve is amplified by about ``1 / ((1 - s1/limit) (1 - s2))``. Those points are
     computed entirely in long double (11 more bits on x86-64).
     """
-    small = s1.real < _SMALL_S1 * (1.0 - s2)
+    small = s1.real < small_s1_threshold(s2)
     out = np.empty(s1.shape, dtype=np.result_type(s1.dtype, s2.dtype))
     if small.any():
         out[small] = _small_s1_variance(s1[small], s2[small])
@@ -183,6 +183,19 @@ def _variance_batch(s1: np.ndarray, s2: np.ndarray, precise: np.ndarray) -> np.n
 # below 1e-15): there the Lyapunov solve loses the tiny s1 s2 entries (wrong by orders of magnitude once
 # s1 < 1e-18 and s2 < 1e-16).
 _SMALL_S1 = 1e-7
+
+
+def small_s1_threshold(s2: np.ndarray | float) -> np.ndarray | float:
+    """The ``s1`` below which :func:`delay_integral` uses its small-``s1`` form (:func:`_small_s1_variance`)."""
+    return _SMALL_S1 * (1.0 - s2)
+
+
+def small_s1_h_slope(s2: float) -> float:
+    """``d/ds1 (s1^2 f)`` of the small-``s1`` form: ``pi (1/2 + s2 / (3 (1 - s2))) / (1 - s2)``, a constant.
+
+    ``s1^2 f`` is linear there, so its slope is exact without the cancellation of ``2 s1 f + s1^2 f'``.
+    """
+    return float(np.pi * (0.5 + s2 / (3.0 * (1.0 - s2))) / (1.0 - s2))
 
 
 def _small_s1_variance(s1: np.ndarray, s2: np.ndarray) -> np.ndarray:

@@ -26,7 +26,8 @@ On a grid of cells ``[l, u]`` (width ``w``), with ``h`` and ``h'`` computed at t
 * Hence ``|P - h| <= max(|P - h| at the ends) + w^2 / 8 max |P''| + g`` and ``h >= min(h(l), h(u)) - g``
   on the cell. The node values of ``h`` carry a relative allowance ``H_RTOL`` (:func:`delay_integral` is
   accurate to about ``1e-13`` inside S; ``1e-10`` is allowed at points within ``1e-5`` of the boundary,
-  where it computes in long double) and ``h'`` an allowance ``DH_RTOL``.
+  where it computes in long double) and ``h'`` an allowance ``DH_RTOL`` plus ``H_RTOL`` of each of the two
+  terms of ``2 s f + s^2 f'`` (they cancel near 0; see :func:`_node_values`).
 
 Cells whose bound exceeds the target are bisected; the returned ``eta`` is the largest cell bound. The
 degree of ``P`` doubles (from 8 up to ``MAX_DEGREE``) until the bound meets the target; near the
@@ -40,7 +41,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import chebyshev as cheb
 
-from risk_core.delay_integral import delay_integral, delay_integral_and_derivative
+from risk_core.delay_integral import (
+    delay_integral,
+    delay_integral_and_derivative,
+    small_s1_h_slope,
+    small_s1_threshold,
+)
 from risk_core.stability import stability_limit_s1
 
 __all__ = ["DH_RTOL", "H_RTOL", "MAX_DEGREE", "CertifiedExpansion", "certified_expansion"]
@@ -122,22 +128,34 @@ def _interpolant(s_high: float, s2: float, degree: int) -> tuple[float, float, n
     return a0, a1, q_coef, p_coef
 
 
-def _node_values(s: np.ndarray, s2: float, limit: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``h``, ``h'`` and the relative allowance on ``h`` at the nodes."""
+def _node_values(s: np.ndarray, s2: float, limit: float) -> tuple[np.ndarray, ...]:
+    """``h``, ``h'``, the relative allowance on ``h`` and the absolute allowance on ``h'`` at the nodes.
+
+    ``h' = 2 s f + s^2 f'`` cancels two terms of size ``2 a0 / s``: its allowance carries ``H_RTOL`` of each
+    term besides ``DH_RTOL`` of ``h'``. Where :func:`delay_integral` uses its small-``s1`` form, ``h'`` is that
+    form's derivative, computed without the cancellation (at ``s = 2.5e-10`` the cancelling sum was off by
+    3e-3 of 1.58 and the convexity check failed or passed by chance), with an allowance for the second-order
+    term the form leaves out.
+    """
     f, df = delay_integral_and_derivative(s, s2)
     h = s * s * f
     dh = 2.0 * s * f + s * s * df
+    dh_err = DH_RTOL * np.abs(dh) + H_RTOL * (2.0 * s * np.abs(f) + s * s * np.abs(df))
+    small = s < small_s1_threshold(s2)
+    if small.any():
+        dh[small] = small_s1_h_slope(s2)
+        dh_err[small] = DH_RTOL * np.abs(dh[small]) + 0.25 * h[small] * s[small] / (1.0 - s2) ** 2
     near = (1.0 - s / limit) * (1.0 - s2) < 1e-5
-    return h, dh, np.where(near, H_RTOL_NEAR_BOUNDARY, H_RTOL)
+    return h, dh, np.where(near, H_RTOL_NEAR_BOUNDARY, H_RTOL), dh_err
 
 
 def _bounds_from_nodes(lo: np.ndarray, hi: np.ndarray, node_lo: tuple, node_hi: tuple, p_coef: np.ndarray,
                        s_high: float) -> np.ndarray | None:
     """Proven relative bound of ``|P - h| / h`` on each cell ``[lo, hi]`` from the node values; None if ``h``
     is not convex (``h'`` decreases over a cell beyond its allowance)."""
-    (h_l, dh_l, r_l), (h_u, dh_u, r_u) = node_lo, node_hi
+    (h_l, dh_l, r_l, e_l), (h_u, dh_u, r_u, e_u) = node_lo, node_hi
     width = hi - lo
-    slack = DH_RTOL * (np.abs(dh_l) + np.abs(dh_u))
+    slack = e_l + e_u
     if np.any(dh_u < dh_l - slack):
         return None
     gap = width * (np.maximum(dh_u - dh_l, 0.0) + slack) / 4.0
@@ -156,10 +174,10 @@ def _bounds_from_nodes(lo: np.ndarray, hi: np.ndarray, node_lo: tuple, node_hi: 
 def _grid_bounds(edges: np.ndarray, p_coef: np.ndarray, s_high: float, s2: float,
                  limit: float) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
     """Cell bounds on a contiguous grid (each node evaluated once), with ``h`` and ``h'`` at the nodes."""
-    h, dh, rtol = _node_values(edges, s2, limit)
-    bound = _bounds_from_nodes(edges[:-1], edges[1:], (h[:-1], dh[:-1], rtol[:-1]), (h[1:], dh[1:], rtol[1:]),
+    nodes = _node_values(edges, s2, limit)
+    bound = _bounds_from_nodes(edges[:-1], edges[1:], tuple(v[:-1] for v in nodes), tuple(v[1:] for v in nodes),
                                p_coef, s_high)
-    return bound, h, dh
+    return bound, nodes[0], nodes[1]
 
 
 def _refined_edges(edges: np.ndarray, h: np.ndarray, dh: np.ndarray, target: float) -> np.ndarray:
@@ -200,9 +218,9 @@ def _prove(p_coef: np.ndarray, s_low: float, s_high: float, s2: float, target: f
         lo, hi = np.concatenate([lo, mid]), np.concatenate([mid, hi])
         if lo.size > _MAX_CELLS:
             return None
-        h, dh, rtol = _node_values(np.concatenate([lo, hi]), s2, limit)
+        nodes = _node_values(np.concatenate([lo, hi]), s2, limit)
         k = lo.size
-        bound = _bounds_from_nodes(lo, hi, (h[:k], dh[:k], rtol[:k]), (h[k:], dh[k:], rtol[k:]), p_coef, s_high)
+        bound = _bounds_from_nodes(lo, hi, tuple(v[:k] for v in nodes), tuple(v[k:] for v in nodes), p_coef, s_high)
         if bound is None:
             return None
     return None

@@ -257,7 +257,7 @@ def test_design_with_infinite_risk_says_why(capsys):
 
 # --- start-up ----------------------------------------------------------------------------------
 
-_HEAVY = ("cvxpy", "matplotlib", "scipy.optimize", "scipy.stats", "scipy.special", "networkx", "dask", "pandas",
+_HEAVY = ("cvxpy", "matplotlib", "scipy.sparse", "scipy.linalg", "scipy.optimize", "scipy.stats", "scipy.special", "networkx", "dask", "pandas",
           "risk_core.simulation")
 
 

@@ -196,6 +196,30 @@ def test_expansion_error_below_its_proven_bound_against_40_digit_quadrature(expa
         assert abs(float(expansion(lam)) / ref - 1) <= expansion.eta, lam
 
 
+@pytest.mark.parametrize("low", [2.4673953591341952e-08, 2.46739e-08, 2.467e-08, 3e-08])
+def test_expansion_from_a_tiny_lambda_2_is_proven_and_holds(low):
+    """path:20000 (lambda_2 = 2.47e-8) had no sparse method: at s = lambda tau = 2.5e-10 the slope
+    h' = 2 s f + s^2 f' cancels two terms of 1e13 and came out 1.577-1.581 (exact 1.5796), so the convexity
+    check failed for these lower ends (and passed by chance for others). The slope there now comes from the
+    small-s1 form without the cancellation."""
+    from reference_quadrature import reference_f
+
+    from risk_core.delay_integral import small_s1_h_slope
+    from risk_core.expansion import _node_values
+
+    expansion = certified_expansion(low, 4.0, tau=TAU, beta=BETA)
+    assert expansion is not None and expansion.eta <= 1e-10
+    for lam in [low, 1.01 * low, 1e-4, 0.3, 4.0]:
+        ref = reference_f(lam * TAU, BETA * TAU)
+        assert abs(float(expansion(lam)) / ref - 1) <= expansion.eta + 2e-11, lam
+    s2 = BETA * TAU
+    _, dh, _, dh_err = _node_values(np.array([low * TAU, 1e-3]), s2, rc.stability_limit_s1(s2))
+    assert dh[0] == small_s1_h_slope(s2) and dh_err[0] < 1e-7 * dh[0]
+    step = 1e-4  # the slope of h = s^2 f from the reference between 0 and 1e-4 (h is smooth at 0)
+    secant = (step**2 * reference_f(step, s2) - (low * TAU) ** 2 * reference_f(low * TAU, s2)) / (step - low * TAU)
+    assert abs(secant - dh[0]) < 1e-4 * dh[0]
+
+
 def test_expansion_declines_too_close_to_the_ceiling():
     ceiling = rc.stability_ceiling(5.0, 0.1)
     assert certified_expansion(1e-3, 0.99 * ceiling, tau=0.1, beta=5.0) is None
@@ -212,3 +236,4 @@ def test_cli_method_option_and_json_keys():
     assert 0 < out["sparse"]["method"]["error_bound_variance"] <= 1e-10
     sig = np.array([p["sigma"] for p in out["sparse"]["pairs"]])
     np.testing.assert_allclose(sig, [p["sigma"] for p in out["dense"]["pairs"]], rtol=1e-9)
+

@@ -96,3 +96,16 @@ def test_a_rerun_after_a_code_change_recomputes_into_the_same_directory(tmp_path
     finally:
         monkeypatch.undo()
         grid.code_version.cache_clear()
+
+
+def test_every_package_folder_is_installed():
+    """``pip install .`` (not editable) installs only the packages pyproject.toml lists; a missing one
+    (``netdesign.design.resilient`` was) breaks ``--resilient`` with ModuleNotFoundError after a normal install."""
+    config = _pyproject()["tool"]["setuptools"]
+    listed = set(config["packages"])
+    found = {".".join(p.parent.relative_to(ROOT).parts) for top in ("risk_core", "netdesign")
+             for p in (ROOT / top).rglob("__init__.py")}
+    found |= {"netdesign.problems"} if (ROOT / "problems" / "__init__.py").exists() else set()
+    assert found <= listed, sorted(found - listed)
+    assert all((ROOT / config.get("package-dir", {}).get(name, name.replace(".", "/")) / "__init__.py").exists()
+               for name in listed)
