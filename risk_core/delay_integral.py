@@ -302,6 +302,27 @@ def delay_integral_derivative(s1: np.ndarray | float, s2: np.ndarray | float) ->
 
     The Lyapunov construction is analytic in ``s1``, so ``Im f(s1 + ih) / h`` with
     ``h = 1e-20`` is exact to rounding. ``nan`` outside S.
+
+    Examples
+    --------
+    Against a central difference of :func:`delay_integral` (truncation error ``O(h**2)``):
+
+    >>> s1, s2, h = 1.0, 1 / 300, 1e-5
+    >>> slope = delay_integral_derivative(s1, s2)
+    >>> central = (delay_integral(s1 + h, s2) - delay_integral(s1 - h, s2)) / (2 * h)
+    >>> round(slope, 3), abs(slope - central) < 1e-8 * abs(slope)
+    (-1887.801, True)
+
+    ``f(., s2)`` decreases up to its minimum at ``s1*`` (:func:`monotone_ceiling_s1`), where the slope
+    vanishes, then increases; outside S the slope is ``nan``:
+
+    >>> s_star, _ = monotone_ceiling_s1(s2)
+    >>> delay_integral_derivative(1.4, s2) < 0 < delay_integral_derivative(1.55, s2)
+    True
+    >>> abs(delay_integral_derivative(s_star, s2)) < 1e-6
+    True
+    >>> delay_integral_derivative(1.6, s2)  # beyond a* sin a* = 1.5687
+    nan
     """
     flat1, flat2, shape, ok, precise = _prepare(s1, s2)
     _check_representable(flat1[ok], flat2[ok])
@@ -319,6 +340,23 @@ def delay_integral_and_derivative(s1: np.ndarray, s2: np.ndarray | float) -> tup
     The real part of ``f(s1 + ih)`` is ``f(s1) + O(h**2)`` with ``h = 1e-20 min(1, s1)``: exact to
     rounding (a step relative to ``s1``, so that ``s1 = 1e-22`` is not swamped by it). ``(inf, nan)``
     outside S.
+
+    Examples
+    --------
+    The same values as :func:`delay_integral` and :func:`delay_integral_derivative` called apart, and
+    ``(inf, nan)`` at a point outside S:
+
+    >>> import numpy as np
+    >>> s1, s2 = np.array([0.5, 1.0, 1.5]), 1 / 300
+    >>> f, df = delay_integral_and_derivative(s1, s2)
+    >>> np.round(f, 3).tolist()
+    [3787.218, 950.089, 445.082]
+    >>> bool(np.allclose(f, delay_integral(s1, s2), rtol=1e-13, atol=0))
+    True
+    >>> bool(np.allclose(df, delay_integral_derivative(s1, s2), rtol=1e-12, atol=0))
+    True
+    >>> [x.tolist() for x in delay_integral_and_derivative(np.array([2.0]), s2)]
+    [[inf], [nan]]
     """
     flat1, flat2, shape, ok, precise = _prepare(s1, s2)
     _check_representable(flat1[ok], flat2[ok])

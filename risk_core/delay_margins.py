@@ -45,6 +45,21 @@ def crossing_frequency(lam: np.ndarray | float, beta: float) -> np.ndarray | flo
         ``sqrt(lam) sqrt(lam / 2 + hypot(lam / 2, beta))`` so that it neither overflows nor cancels (the
         former ``lam sqrt((1 + sqrt(1 + 4 (beta / lam)**2)) / 2)`` overflowed in ``(beta / lam)**2`` for
         ``beta = 1e300``: omega = inf and a delay margin of 0 instead of about 1e-300, with a RuntimeWarning).
+
+    Examples
+    --------
+    At the mode's delay margin ``tau*`` the root ``s = i omega`` solves the characteristic equation
+    ``s**2 + lam exp(-s tau*) (s + beta) = 0``, and ``|lam (beta + i omega)| = omega**2``:
+
+    >>> import numpy as np
+    >>> from risk_core import mode_delay_margin
+    >>> lam, beta = 3.0, 1 / 3
+    >>> omega, tau_star = crossing_frequency(lam, beta), mode_delay_margin(lam, beta)
+    >>> s = 1j * omega
+    >>> round(omega, 6), bool(abs(s**2 + lam * np.exp(-s * tau_star) * (s + beta)) < 1e-12)
+    (3.01824, True)
+    >>> round(abs(lam * (beta + 1j * omega)) / omega**2, 12)
+    1.0
     """
     beta = check_positive("beta", beta)
     x = _positive_array("lam", lam)
@@ -200,6 +215,30 @@ def report_delay_margin(report: object) -> DelayMargin:
 
     Eigenvalues the report did not compute (NaN: ``lambda_n`` alone proved instability) are not needed:
     only ``lambda_2 > 0`` (connected) and ``lambda_n`` matter.
+
+    Parameters
+    ----------
+    report : RiskReport
+        From :func:`risk_core.assess_risk`; its ``eigenvalues`` and ``parameters`` (``beta``, ``tau``).
+
+    Returns
+    -------
+    DelayMargin
+
+    Examples
+    --------
+    The unweighted path of 4 vehicles has ``lambda_n = 2 + sqrt(2)``; the stability ceiling at the delay
+    margin is that eigenvalue again (``tau*`` inverts the ceiling):
+
+    >>> import numpy as np
+    >>> from risk_core import assess_risk, stability_ceiling
+    >>> dm = report_delay_margin(assess_risk("path:4"))
+    >>> round(dm.tau_max, 6), dm.stable_at_tau, round(dm.ratio, 2)
+    (0.429679, True, 42.97)
+    >>> bool(np.isclose(dm.lambda_max, 2 + np.sqrt(2), rtol=1e-14, atol=0))
+    True
+    >>> round(stability_ceiling(dm.beta, dm.tau_max) / dm.lambda_max, 12)
+    1.0
     """
     if not (hasattr(report, "eigenvalues") and hasattr(report, "parameters")):
         raise InvalidParameterError(f"report must be a RiskReport (risk_core.assess_risk), got {type(report).__name__}")

@@ -211,11 +211,38 @@ def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
     n : int, optional
         Number of vehicles for an edge list; default ``max node + 1``.
 
+    Returns
+    -------
+    PlatoonGraph
+
     Raises
     ------
     GraphError
         On self-loops, duplicate edges, negative or non-finite weights, nodes
         outside ``0..n-1`` or a malformed matrix.
+
+    Examples
+    --------
+    The same weighted path ``0 -1- 1 -2- 2`` given as a Laplacian, an adjacency matrix, an edge list
+    (a missing weight is 1) and a networkx graph:
+
+    >>> import numpy as np
+    >>> import networkx as nx
+    >>> lap = np.array([[1.0, -1.0, 0.0], [-1.0, 3.0, -2.0], [0.0, -2.0, 2.0]])
+    >>> adjacency = np.diag(np.diag(lap)) - lap
+    >>> nxg = nx.Graph([(0, 1, {"weight": 1.0}), (1, 2, {"weight": 2.0})])
+    >>> graphs = [as_graph(x) for x in (lap, adjacency, [(0, 1), (1, 2, 2.0)], nxg)]
+    >>> [bool(np.array_equal(g.laplacian(), lap)) for g in graphs]
+    [True, True, True, True]
+    >>> g = graphs[0]
+    >>> g.n, g.edges.tolist(), g.weights.tolist()
+    (3, [[0, 1], [1, 2]], [1.0, 2.0])
+
+    A SPEC string names a family (:func:`graph_from_spec`); ``n`` adds isolated trailing vehicles to an
+    edge list:
+
+    >>> as_graph("band:6:2").edges.shape, as_graph([(0, 1)], n=3).n
+    ((9, 2), 3)
     """
     if isinstance(graph, PlatoonGraph):
         return graph
@@ -464,6 +491,41 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
     """Read an edge list with header ``u,v,weight`` (nodes ``0..n-1``, platoon order).
 
     ``n`` defaults to the largest node + 1. Errors name the file and the line.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file: header ``u,v,weight``, one edge per line; blank lines and lines starting with
+        ``#`` are skipped, and an edge of weight 0 is dropped.
+    n : int, optional
+        Number of vehicles (isolated trailing vehicles have no line of their own).
+
+    Returns
+    -------
+    PlatoonGraph
+
+    Raises
+    ------
+    ProblemFileError
+        An unreadable file, a missing header or a malformed line (named).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = Path(tmp) / "links.csv"
+    ...     _ = path.write_text("u,v,weight\\n# the leader's links\\n0,1,1.5\\n0,2,0.5\\n1,2,1.0\\n")
+    ...     g = read_edge_csv(path)
+    ...     _ = path.write_text("u,v,weight\\n0,1,1.5\\n1,2,heavy\\n")
+    ...     try:
+    ...         read_edge_csv(path)
+    ...     except ProblemFileError as exc:
+    ...         message = str(exc)
+    >>> g.n, g.edges.tolist(), g.weights.tolist()
+    (3, [[0, 1], [0, 2], [1, 2]], [1.5, 0.5, 1.0])
+    >>> message.endswith("links.csv, line 3: weight must be a number, got 'heavy'")
+    True
     """
     path = Path(check_path("path", path))
     try:
@@ -539,6 +601,29 @@ def write_edge_csv(graph: PlatoonGraph, path: str | Path) -> None:
 
     ``path`` must be a path (an int would be taken by ``open`` for a file descriptor: ``True`` wrote to
     standard output and closed it).
+
+    Parameters
+    ----------
+    graph : graph-like
+        Anything :func:`as_graph` accepts.
+    path : str or Path
+        The file to write (overwritten).
+
+    Examples
+    --------
+    Weights are written with ``repr``, so :func:`read_edge_csv` reads back the same floats, bit for bit:
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> g = with_random_weights(graph_from_spec("band:6:2"), 0.8, 1.2, seed=1)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = Path(tmp) / "band.csv"
+    ...     write_edge_csv(g, path)
+    ...     header = path.read_text().splitlines()[0]
+    ...     back = read_edge_csv(path)
+    >>> header, back.n, bool(np.array_equal(back.edges, g.edges)), bool(np.array_equal(back.weights, g.weights))
+    ('u,v,weight', 6, True, True)
     """
     graph = as_graph(graph)
     with open(check_path("path", path), "w", encoding="utf-8", newline="") as fh:

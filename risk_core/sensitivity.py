@@ -101,6 +101,19 @@ def divided_differences(lam: np.ndarray, values: np.ndarray, derivatives: np.nda
     -------
     ndarray, shape (p, p)
         Symmetric; ``derivatives`` on the diagonal.
+
+    Examples
+    --------
+    For ``F(x) = x**3`` the divided differences are ``x_k**2 + x_k x_l + x_l**2`` exactly; the two points
+    ``2`` and ``2 + 1e-9`` count as equal and get the mean of their derivatives, which agrees to second
+    order in the gap:
+
+    >>> import numpy as np
+    >>> lam = np.array([1.0, 2.0, 2.0 + 1e-9, 5.0])
+    >>> gamma = divided_differences(lam, lam**3, 3 * lam**2)
+    >>> exact = lam[:, None] ** 2 + lam[:, None] * lam[None, :] + lam[None, :] ** 2
+    >>> bool(np.allclose(gamma, exact, rtol=1e-12, atol=0)), float(gamma[0, 3])  # (125 - 1) / (5 - 1)
+    (True, 31.0)
     """
     diff = lam[:, None] - lam[None, :]
     close = np.abs(diff) <= rtol * max(float(np.abs(lam).max(initial=0.0)), np.finfo(float).tiny)
@@ -313,6 +326,25 @@ def pair_spectrum(n: int, edges: np.ndarray, weights: np.ndarray, *, tau: float 
     Returns
     -------
     PairSpectrum
+
+    Examples
+    --------
+    Two vehicles joined by one edge of weight ``w``: ``lambda_2 = 2 w`` and the pair vector has squared
+    norm 2, so ``sigma_1**2 = 2 c1 f(2 w tau, beta tau)`` with ``c1 = g**2 tau**3 / (2 pi)``:
+
+    >>> import numpy as np
+    >>> from risk_core import delay_integral
+    >>> tau, beta, w = 0.01, 1 / 3, 1.5
+    >>> ps = pair_spectrum(2, np.array([[0, 1]]), np.array([w]), tau=tau, beta=beta)
+    >>> closed = 2 * tau**3 / (2 * np.pi) * delay_integral(2 * w * tau, beta * tau)
+    >>> ps.finite, round(float(ps.variance[0]), 6), bool(np.isclose(ps.variance[0], closed, rtol=1e-13, atol=0))
+    (True, 0.334465, True)
+
+    A disconnected network (vehicle 2 has no edge) has infinite variances:
+
+    >>> ps = pair_spectrum(3, np.array([[0, 1]]), np.array([1.0]))
+    >>> ps.finite, ps.variance.tolist()
+    (False, [inf, inf])
     """
     edges, w, tau, beta, g = _checked(edges, weights, tau, beta, g)
     lam, q = scipy.linalg.eigh(_laplacian(n, edges, w, extra_laplacian), driver="evd")

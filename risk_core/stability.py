@@ -57,6 +57,18 @@ def boundary_frequency(s2: float) -> float:
     ------
     InvalidParameterError
         For ``s2`` outside ``(0, 1)``: there is no root (no eigenvalue is stable; it returned NaN).
+
+    Examples
+    --------
+    The case study (``beta tau = 1/300``): ``s = i a*`` solves the characteristic equation
+    ``s**2 + s1 (s + s2) exp(-s) = 0`` at ``s1 = a* sin a*``, the stability limit.
+
+    >>> import numpy as np
+    >>> s2 = 1 / 300
+    >>> a = boundary_frequency(s2)
+    >>> s, s1 = 1j * a, a * np.sin(a)
+    >>> round(a, 6), bool(abs(s**2 + s1 * (s + s2) * np.exp(-s)) < 1e-12), round(float(a / np.tan(a) / s2), 12)
+    (1.568671, True, 1.0)
     """
     s2 = check_real("s2", s2)
     if not 0.0 < s2 < 1.0:
@@ -89,7 +101,21 @@ def stability_limit_s1(s2: float) -> float:
 
 
 def stability_limit_s1_array(s2: np.ndarray) -> np.ndarray:
-    """Vectorised :func:`stability_limit_s1` (bisection then Newton, to rounding)."""
+    """Vectorised :func:`stability_limit_s1` (bisection then Newton, to rounding).
+
+    Examples
+    --------
+    It agrees with the scalar root finder (Brent's method) to rounding; ``s2 >= 1`` gives 0 (no ``s1``
+    is stable).
+
+    >>> import numpy as np
+    >>> s2 = np.array([1 / 300, 0.5, 1.0])
+    >>> limits = stability_limit_s1_array(s2)
+    >>> np.round(limits, 6).tolist()
+    [1.568668, 1.071162, 0.0]
+    >>> bool(np.allclose(limits, [stability_limit_s1(x) for x in s2], rtol=1e-14, atol=0))
+    True
+    """
     s2 = _no_nan("s2", s2)
     ok = (s2 > 0) & (s2 < 1)
     t = np.where(ok, s2, 0.5)
@@ -203,6 +229,22 @@ def check_spectrum(eigenvalues: np.ndarray, *, beta: float, tau: float, zero_tol
         Eigenvalues at or below ``zero_tol * lambda_n`` count as zero (a disconnected graph); the test
         is relative, so a network of tiny weights (a budget of 1e-20) is not mistaken for a disconnected
         one.
+
+    Returns
+    -------
+    StabilityReport
+
+    Examples
+    --------
+    The unweighted path of 3 vehicles has the spectrum ``0, 1, 3``, far below the case study's ceiling
+    ``a* sin a* / tau = 156.87``; an eigenvalue of 200 is above it.
+
+    >>> import numpy as np
+    >>> check_spectrum(np.array([0.0, 1.0, 3.0]), beta=1 / 3, tau=0.01).message
+    'stable: all eigenvalues lambda_2..lambda_n lie in (0, 156.867)'
+    >>> r = check_spectrum(np.array([0.0, 1.0, 200.0]), beta=1 / 3, tau=0.01)
+    >>> r.stable, r.first_unstable_index, r.first_unstable_value
+    (False, 3, 200.0)
     """
     beta = check_positive("beta", beta)
     tau = check_positive("tau", tau)
