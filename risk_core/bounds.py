@@ -78,6 +78,26 @@ def spectral_bounds(eigenvalues: np.ndarray, *, tau: float = 0.01, beta: float =
     ----------
     Paper, Theorem 2, with ``E* = `` Theorem 1 at ``kappa*`` (the paper's formula
     drops ``- c``) and the monotonicity hypothesis made explicit.
+
+    Examples
+    --------
+    The 8-cycle on 11 vehicles (case-study parameters): ``lambda_n`` is below the monotone ceiling, so
+    Theorem 2 holds, and its bounds bracket the exact EVaR of every pair (:func:`risk_core.assess_risk`):
+
+    >>> from risk_core import assess_risk
+    >>> report = assess_risk("pcycle:11:8")
+    >>> b = spectral_bounds(report.eigenvalues)
+    >>> b.theorem_valid, round(b.lower, 4), round(b.upper, 4)
+    (True, 0.317, 0.876)
+    >>> exact = [pair.evar for pair in report.pairs]
+    >>> bool(b.lower <= min(exact) <= max(exact) <= b.upper), round(max(exact), 4)
+    (True, 0.5066)
+
+    On the complete graph with unit weights every ``lambda_k`` is ``n``: both bounds are exact.
+
+    >>> b = spectral_bounds(assess_risk("complete:11").eigenvalues)
+    >>> round(b.lower, 6) == round(b.upper, 6) == round(assess_risk("complete:11").worst("evar"), 6)
+    True
     """
     tau, beta, g = check_platoon(tau=tau, beta=beta, g=g)
     d, c, eps = check_positive("d", d), check_c(c), check_eps(eps)

@@ -133,6 +133,35 @@ def certified_extremes(lap: sp.spmatrix, *, dense_max_n: int = DENSE_EIG_MAX_N) 
 
     Falls back to the dense solver when an inertia count is not available or does not
     confirm the Ritz values (e.g. a disconnected graph).
+
+    Parameters
+    ----------
+    lap : scipy sparse matrix or ndarray, shape (n, n)
+        A Laplacian.
+    dense_max_n : int, default DENSE_EIG_MAX_N
+        Up to this ``n`` the dense solver is used.
+
+    Returns
+    -------
+    CertifiedSpectrum
+
+    Examples
+    --------
+    The unweighted path of ``n`` vehicles has ``lambda_k = 4 sin(pi (k - 1) / (2 n))**2``; with
+    ``dense_max_n`` below ``n`` the sparse method runs, and its enclosures are narrow:
+
+    >>> import numpy as np
+    >>> from risk_core import graph_from_spec
+    >>> n = 200
+    >>> cs = certified_extremes(graph_from_spec(f"path:{n}").laplacian_sparse(), dense_max_n=100)
+    >>> cs.method
+    'sparse'
+    >>> bool(np.isclose(cs.lambda2, 4 * np.sin(np.pi / (2 * n)) ** 2, rtol=1e-10, atol=0))
+    True
+    >>> bool(np.isclose(cs.lambda_max, 4 * np.cos(np.pi / (2 * n)) ** 2, rtol=1e-12, atol=0))
+    True
+    >>> bool(cs.lambda2_high - cs.lambda2_low < 1e-12), bool(cs.lambda_max_high - cs.lambda_max_low < 1e-12)
+    (True, True)
     """
     _check_laplacian(lap)
     n = lap.shape[0]

@@ -210,10 +210,37 @@ class MinorantGrid:
 def minorant_grid(tau: float, beta: float, ceiling: float) -> MinorantGrid:
     """Build (and cache) the proof grid; checks the sign of ``F'`` at every node.
 
+    Parameters
+    ----------
+    tau, beta : float
+        Delay and position gain.
+    ceiling : float
+        Upper end ``C`` of the grid, below the stability ceiling ``a* sin a* / tau``.
+
+    Returns
+    -------
+    MinorantGrid
+
     Raises
     ------
     InvalidParameterError
         ``ceiling`` not below the stability ceiling, or ``beta tau`` outside ``(0, 1)``.
+
+    Examples
+    --------
+    The case study up to ``C = 155`` (the stability ceiling is 156.87): 100 000 nodes from ``1e-6 C``,
+    and the minimiser ``lambda* = 151.40`` of ``F`` lies inside, with ``f_min`` just below the smallest
+    value at the nodes. (About a second: the grid evaluates ``f`` 100 000 times; it is cached.)
+
+    >>> grid = minorant_grid(0.01, 1 / 3, 155.0)
+    >>> grid.lam.size, float(grid.lam[0]), float(grid.lam[-1]), round(grid.lam_star, 2)
+    (100000, 0.000155, 155.0, 151.4)
+    >>> bool(grid.f_min <= grid.F.min() <= grid.f_min * (1 + 1e-6))
+    True
+    >>> minorant_grid(0.01, 1 / 3, 160.0)
+    Traceback (most recent call last):
+    ...
+    risk_core.exceptions.InvalidParameterError: ceiling must be below the stability ceiling 156.867, got 160.0
     """
     tau = check_positive("tau", tau)
     beta = check_positive("beta", beta)
@@ -270,6 +297,28 @@ def prove_minorant(psi: Minorant, grid: MinorantGrid, *, power: float = 1.0, low
     Minorant or None
         A copy with ``b`` lowered by whatever deficit the cells leave (``shift``); ``None``
         when the analytic step near zero fails, or (``power`` 0.5) ``psi < -sqrt(F)`` somewhere.
+
+    Examples
+    --------
+    The fit of :func:`fit_minorant` for pair 1 of the unweighted path of 3 vehicles passes the proof on
+    all of ``(0, 155]`` without a shift:
+
+    >>> import numpy as np
+    >>> from risk_core import delay_integral
+    >>> grid = minorant_grid(0.01, 1 / 3, 155.0)
+    >>> poles = np.r_[0.0, np.geomspace(0.05, 60.0, 6)]
+    >>> psi = prove_minorant(fit_minorant(np.array([1.0, 3.0]), np.array([0.5, 1.5]), grid, poles), grid)
+    >>> psi.proven_on, psi.from_zero, psi.shift
+    (155.0, True, 0.0)
+
+    A candidate that exceeds ``F`` (``a / lam`` equal to ``1.2 F(10)`` at ``lam = 10``) is lowered until
+    the proof holds, and is then below ``F`` at dense test points:
+
+    >>> f10 = float(grid.f(np.array([10.0]))[0])
+    >>> proven = prove_minorant(Minorant(0.0, 0.0, np.array([0.0]), np.array([12.0 * f10])), grid)
+    >>> x = np.geomspace(1e-3, 155.0, 5001)
+    >>> bool(proven.shift > 0), bool(np.all(proven(x) <= delay_integral(x * 0.01, 1 / 300)))
+    (True, True)
     """
     if np.any(psi.a < 0) or np.any(psi.poles < 0):
         raise InvalidParameterError("a minorant needs a >= 0 and poles >= 0")
@@ -358,6 +407,31 @@ def fit_minorant(support: np.ndarray, mass: np.ndarray, grid: MinorantGrid, pole
     grid : MinorantGrid
     poles : ndarray, shape (p,)
         The pole family ``c_i >= 0``.
+
+    Returns
+    -------
+    Minorant or None
+        Not proven yet (``proven_on = 0.0``).
+
+    Examples
+    --------
+    Pair 1 of the unweighted path of 3 vehicles: the spectrum is ``1, 3`` and the pair's masses
+    ``(e_1^T q_k)**2`` are ``1/2, 3/2``, so ``sigma_1**2 / c1 = 0.5 F(1) + 1.5 F(3)``. The fitted minorant
+    is below ``F`` at dense test points, and its value on the measure is a lower bound at 75 % of the
+    exact one (a certificate only once :func:`prove_minorant` has proven it):
+
+    >>> import numpy as np
+    >>> from risk_core import delay_integral
+    >>> grid = minorant_grid(0.01, 1 / 3, 155.0)
+    >>> support, mass = np.array([1.0, 3.0]), np.array([0.5, 1.5])
+    >>> poles = np.r_[0.0, np.geomspace(0.05, 60.0, 6)]
+    >>> psi = fit_minorant(support, mass, grid, poles)
+    >>> x = np.geomspace(1e-3, 155.0, 5001)
+    >>> bool(np.all(psi(x) <= delay_integral(x * 0.01, 1 / 300))), psi.proven_on
+    (True, 0.0)
+    >>> exact = mass @ delay_integral(support * 0.01, 1 / 300)
+    >>> round(float(mass @ psi(support) / exact), 2)
+    0.75
     """
     support = np.asarray(support, dtype=float)
     mass = np.asarray(mass, dtype=float)

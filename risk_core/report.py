@@ -163,6 +163,33 @@ def infinite_risk_note(sigma: float, p: PlatoonParameters) -> str:
 
     A measure is infinite when its threshold ``d - k sigma`` is <= 0 (``k`` = :func:`measure_factor`);
     it is finite for every spacing ``d > k sigma``. ``""`` when every measure is finite.
+
+    Parameters
+    ----------
+    sigma : float
+        Standard deviation of the pair's distance.
+    p : PlatoonParameters
+        Supplies ``d`` and ``eps``.
+
+    Returns
+    -------
+    str
+        Starts with :data:`INFINITE_RISK`, or ``""``.
+
+    Examples
+    --------
+    At the case study's ``eps = 0.1`` EVaR's factor is ``k = sqrt(-2 ln eps) = 2.146``: ``sigma = 0.5``
+    needs ``d > 1.073``, more than ``d = 1.01``; VaR and CVaR stay finite.
+
+    >>> import math
+    >>> p = PlatoonParameters()
+    >>> note = infinite_risk_note(0.5, p)
+    >>> note.startswith(INFINITE_RISK), note.split("; ")[-1]
+    (True, 'finite for d > 1.073 (EVaR)')
+    >>> round(0.5 * math.sqrt(-2 * math.log(p.eps)), 3)
+    1.073
+    >>> infinite_risk_note(0.2, p)  # every measure finite
+    ''
     """
     if not np.isfinite(sigma):
         return ""

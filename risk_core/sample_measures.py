@@ -76,6 +76,27 @@ def sample_threshold(samples: object, measure: str, *, eps: float = 0.1) -> np.n
     Returns
     -------
     ndarray, shape (pairs,)
+
+    Examples
+    --------
+    For Gaussian distances ``N(d, sigma**2)`` the thresholds have closed forms (``z`` the
+    ``(1 - eps)``-quantile of the standard normal): VaR ``d - sigma z``, CVaR ``d - sigma phi(z) / eps``,
+    EVaR ``d - sigma sqrt(-2 ln eps)``. The estimates from 100 000 seeded samples are within 0.005
+    (Monte Carlo estimates: their error shrinks like ``1 / sqrt(N)``):
+
+    >>> import math
+    >>> from statistics import NormalDist
+    >>> import numpy as np
+    >>> d, sigma, eps = 1.01, 0.2, 0.1
+    >>> z = NormalDist().inv_cdf(1 - eps)
+    >>> exact = {"var": d - sigma * z, "cvar": d - sigma * NormalDist().pdf(z) / eps,
+    ...          "evar": d - sigma * math.sqrt(-2 * math.log(eps))}
+    >>> x = np.random.default_rng(0).normal(d, sigma, 100_000)
+    >>> for measure, t in exact.items():
+    ...     print(measure, round(t, 4), bool(abs(sample_threshold(x, measure, eps=eps)[0] - t) < 0.005))
+    var 0.7537 True
+    cvar 0.659 True
+    evar 0.5808 True
     """
     x = _columns(samples)
     eps = check_eps(eps)

@@ -13,6 +13,29 @@ def json_ready(value: object) -> object:
     """Recursively turn floats into strict-JSON values: ``inf`` becomes the string ``"inf"``.
 
     NaN is never produced by the toolkit; meeting one here is a bug, so it raises.
+
+    Parameters
+    ----------
+    value : object
+        Dicts, lists, tuples and arrays are converted item by item; numpy scalars become Python
+        ``bool``, ``int`` or ``float``; anything else is returned as it is.
+
+    Returns
+    -------
+    object
+
+    Raises
+    ------
+    ValueError
+        On a NaN.
+
+    Examples
+    --------
+    >>> import json
+    >>> import numpy as np
+    >>> report = {"sigma": np.float64(0.25), "evar": float("inf"), "pairs": np.arange(1, 3), "stable": np.bool_(True)}
+    >>> json.dumps(json_ready(report), allow_nan=False)  # strict JSON: no Infinity
+    '{"sigma": 0.25, "evar": "inf", "pairs": [1, 2], "stable": true}'
     """
     if isinstance(value, dict):
         return {k: json_ready(v) for k, v in value.items()}

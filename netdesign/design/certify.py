@@ -392,6 +392,30 @@ def certify_design(spec: DesignSpec, weights: np.ndarray, *, budget: float | Non
     Returns
     -------
     Certificate
+
+    Examples
+    --------
+    Uniform weights 0.5 on the 6 edges of the complete graph on 4 vehicles: ``lambda_2 = 4 w = 2``, the
+    budget 3 is used up. Every feasibility check passes; without a solver's claim and duals optimality
+    cannot be certified, so the status is ``inaccurate``:
+
+    >>> import numpy as np
+    >>> from netdesign import make_spec, maximize_lambda2
+    >>> spec = make_spec("complete:4")
+    >>> cert = certify_design(spec, np.full(6, 0.5), budget=3.0)
+    >>> cert.status, round(cert.lambda2, 12), cert.budget_used
+    ('inaccurate', 2.0, 3.0)
+    >>> [c.name for c in cert.checks if not c.passed]
+    ['solver_agreement', 'dual_gap']
+    >>> certify_design(spec, np.full(6, 0.6), budget=3.0).status  # sum(w) = 3.6 > 3
+    'infeasible'
+
+    The designer certifies its own result with the solver's duals: the Lagrangian bound proves the
+    uniform weights optimal (``lambda_2 <= 2 B / (n - 1) = 2``):
+
+    >>> cert = maximize_lambda2(spec, budget=3.0).certificate
+    >>> cert.status, round(cert.lambda2, 6), round(cert.lambda2_upper_bound, 6)
+    ('optimal', 2.0, 2.0)
     """
     budget, target_lambda2, w, rtol = _certify_inputs(spec, weights, budget, target_lambda2, rtol)
     p = spec.params

@@ -69,6 +69,25 @@ def plot_budgets(comparison: Mapping | object, path: str | Path) -> Path:
     Returns
     -------
     Path
+
+    Raises
+    ------
+    InvalidParameterError
+        The comparison has no rows, or the extension of ``path`` is not a figure format.
+
+    Examples
+    --------
+    A two-budget comparison of the lambda_2 and uniform designs on the complete graph on 5 vehicles:
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from netdesign import compare_budgets
+    >>> comparison = compare_budgets("complete:5", [2.0, 4.0], objectives=["lambda2", "uniform"])
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = plot_budgets(comparison, Path(tmp) / "budgets.png")
+    ...     head = path.read_bytes()[1:4]
+    >>> path.suffix, head
+    ('.png', b'PNG')
     """
     data = _plain(comparison, "comparison")
     rows = list(data.get("rows") or [])

@@ -94,6 +94,21 @@ def plot_design(design: Mapping | object, path: str | Path) -> Path:
     InvalidParameterError
         When ``design`` lacks the keys of a design's ``to_dict()`` (naming them), or the
         extension of ``path`` is not a figure format.
+
+    Examples
+    --------
+    The max-``lambda_2`` design of the complete graph on 4 vehicles, drawn into a temporary directory
+    (the missing sub-directory is created; the extension picks the format):
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from netdesign import maximize_lambda2
+    >>> design = maximize_lambda2("complete:4", budget=6.0)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = plot_design(design, Path(tmp) / "figures" / "design.png")
+    ...     head = path.read_bytes()[1:4]
+    >>> path.name, path.suffix, head
+    ('design.png', '.png', b'PNG')
     """
     c = _plain(design, "design")
     cert = c.get("certificate", c)  # lambda_2 designs nest the ceilings in their certificate

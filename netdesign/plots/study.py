@@ -125,6 +125,26 @@ def plot_study(df, path: str | Path, *, heatmap: tuple[str, str] | None = None) 
     Returns
     -------
     Path
+
+    Raises
+    ------
+    InvalidParameterError
+        An empty table, a table without the study columns, or a bad extension of ``path``.
+
+    Examples
+    --------
+    A two-point study (one swept axis: the heat map panel says it needs two):
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from netdesign import run_study
+    >>> df = run_study({"name": "doc", "design": {"candidates": "complete:5", "objective": "lambda2"},
+    ...                 "sweep": {"budget": [2.0, 4.0]}}, workers=1)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = plot_study(df, Path(tmp) / "study.svg")
+    ...     head = path.read_text()[:5]
+    >>> path.suffix, head
+    ('.svg', '<?xml')
     """
     frame = _frame(df)  # failed points have null outputs and drop out of every panel
     if frame.empty:

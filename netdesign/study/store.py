@@ -94,6 +94,29 @@ def load_study(directory: str | Path, *, all_rows: bool = False) -> pd.DataFrame
     -------
     pandas.DataFrame
         Nullable dtypes (``<NA>`` where a value does not apply), in grid order.
+
+    Raises
+    ------
+    InvalidParameterError
+        ``directory`` is not a study results directory (no ``manifest.json``), or a part is unreadable.
+
+    Examples
+    --------
+    A two-point study written to a temporary directory and read back: the same table as
+    :func:`netdesign.run_study` returned, with the closed form ``lambda_2 = 2 B / (n - 1)`` of the
+    complete graph:
+
+    >>> import tempfile
+    >>> from netdesign import run_study
+    >>> study = {"name": "doc", "design": {"candidates": "complete:5", "objective": "lambda2"},
+    ...          "sweep": {"budget": [2.0, 4.0]}}
+    >>> with tempfile.TemporaryDirectory() as out:
+    ...     df = run_study(study, workers=1, out=out)
+    ...     back = load_study(out)
+    >>> [round(float(x), 6) for x in back["lambda2"]], list(back["status"])
+    ([1.0, 2.0], ['optimal', 'optimal'])
+    >>> back.equals(df)
+    True
     """
     d = Path(rc._validation.check_path("directory", directory))
     if not (d / "manifest.json").is_file():

@@ -427,6 +427,21 @@ def minimize_budget_for_risk(candidates: object, *, target_risk: float, params: 
     InfeasibleDesignError
         delta is not certifiable even at ``lambda_2 = lambda*``, or the candidates
         cannot reach ``lambda_delta`` with ``lambda_n <= lambda*``.
+
+    Examples
+    --------
+    On the complete graph on 4 vehicles the optimum is uniform, ``w = lambda_delta / 4`` on 6 edges:
+    budget ``1.5 lambda_delta`` (up to the 1e-7 safety margin on the target). All its eigenvalues are
+    equal, so Theorem 2's bound is the exact risk, which :func:`risk_core.assess_risk` confirms:
+
+    >>> import risk_core as rc
+    >>> from netdesign import required_lambda2
+    >>> r = minimize_budget_for_risk("complete:4", target_risk=0.5)
+    >>> lam_delta = required_lambda2(0.5, rc.PlatoonParameters())
+    >>> r.status, round(lam_delta, 4), round(r.budget / (1.5 * lam_delta), 6)
+    ('optimal', 8.8789, 1.0)
+    >>> round(rc.assess_risk(r.graph).worst("evar"), 6)
+    0.5
     """
     p = params or rc.PlatoonParameters()
     lam_req = required_lambda2(target_risk, p)

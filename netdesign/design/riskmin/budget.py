@@ -130,7 +130,7 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
     rtol : float, default 1e-3
         Stop when the bisection interval is below ``rtol`` of the budget.
     lower_bound : bool, default True
-        Certify the lower end with :func:`netdesign.design.risk_bound.risk_lower_bound`.
+        Certify the lower end with :func:`netdesign.risk_lower_bound`.
 
     Other parameters are those of :func:`netdesign.minimize_risk`.
 
@@ -145,6 +145,23 @@ def minimum_budget_for_risk(candidates: object, *, target_risk: float, measure: 
         largest useful budget exceeds it), or ``sigma_target = 0``.
     SolverFailedError
         No design found meets the target, but the bound does not rule it out.
+
+    Examples
+    --------
+    Two vehicles and one link: the minimum budget is the weight ``w*`` at which the exact EVaR of the
+    pair equals the target, found here by Brent's method on :func:`risk_core.assess_risk`. The budget
+    returned meets the target exactly (re-evaluated) and lies within ``rtol`` above ``w*``. The default
+    ``lower_bound=True`` also proves a lower end of the bracket (``budget_lower_bound``); it is left
+    out here because building its proof grid takes about a second.
+
+    >>> import risk_core as rc
+    >>> from scipy.optimize import brentq
+    >>> r = minimum_budget_for_risk("path:2", target_risk=0.5, lower_bound=False)
+    >>> w_star = brentq(lambda w: rc.assess_risk([(0, 1, w)]).worst("evar") - 0.5, 1.0, 75.0, xtol=1e-12)
+    >>> round(w_star, 4), bool(w_star <= r.budget <= w_star * (1 + 1e-3)), r.budget_lower_bound
+    (4.4394, True, None)
+    >>> bool(rc.assess_risk(r.design.graph).worst("evar") <= 0.5), round(r.sigma_target, 6)
+    (True, 0.195416)
     """
     start = time.perf_counter()
     p = params or rc.PlatoonParameters()
