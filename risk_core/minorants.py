@@ -228,13 +228,16 @@ def minorant_grid(tau: float, beta: float, ceiling: float) -> MinorantGrid:
 
     Examples
     --------
-    The case study up to ``C = 155`` (the stability ceiling is 156.87): 100 000 nodes from ``1e-6 C``,
-    and the minimiser ``lambda* = 151.40`` of ``F`` lies inside, with ``f_min`` just below the smallest
-    value at the nodes. (About a second: the grid evaluates ``f`` 100 000 times; it is cached.)
+    The case study up to the ceiling of netdesign's ``ceiling="stability"``, 0.999 times the stability
+    ceiling 156.87: 100 000 nodes from ``1e-6 C`` to ``C``, and the minimiser ``lambda* = 151.40`` of ``F``
+    lies inside, with ``f_min`` just below the smallest value at the nodes. (About a second: the grid
+    evaluates ``f`` 100 000 times; it is cached, so the design layer's bounds reuse it.)
 
-    >>> grid = minorant_grid(0.01, 1 / 3, 155.0)
-    >>> grid.lam.size, float(grid.lam[0]), float(grid.lam[-1]), round(grid.lam_star, 2)
-    (100000, 0.000155, 155.0, 151.4)
+    >>> from risk_core import stability_ceiling
+    >>> ceiling = 0.999 * stability_ceiling(1 / 3, 0.01)
+    >>> grid = minorant_grid(0.01, 1 / 3, ceiling)
+    >>> grid.lam.size, round(float(grid.lam[0]) / ceiling, 12), float(grid.lam[-1]) == ceiling, round(grid.lam_star, 2)
+    (100000, 1e-06, True, 151.4)
     >>> bool(grid.f_min <= grid.F.min() <= grid.f_min * (1 + 1e-6))
     True
     >>> minorant_grid(0.01, 1 / 3, 160.0)
@@ -301,22 +304,23 @@ def prove_minorant(psi: Minorant, grid: MinorantGrid, *, power: float = 1.0, low
     Examples
     --------
     The fit of :func:`fit_minorant` for pair 1 of the unweighted path of 3 vehicles passes the proof on
-    all of ``(0, 155]`` without a shift:
+    all of ``(0, C]`` without a shift:
 
     >>> import numpy as np
-    >>> from risk_core import delay_integral
-    >>> grid = minorant_grid(0.01, 1 / 3, 155.0)
+    >>> from risk_core import delay_integral, stability_ceiling
+    >>> ceiling = 0.999 * stability_ceiling(1 / 3, 0.01)
+    >>> grid = minorant_grid(0.01, 1 / 3, ceiling)
     >>> poles = np.r_[0.0, np.geomspace(0.05, 60.0, 6)]
     >>> psi = prove_minorant(fit_minorant(np.array([1.0, 3.0]), np.array([0.5, 1.5]), grid, poles), grid)
-    >>> psi.proven_on, psi.from_zero, psi.shift
-    (155.0, True, 0.0)
+    >>> psi.proven_on == ceiling, psi.from_zero, psi.shift
+    (True, True, 0.0)
 
     A candidate that exceeds ``F`` (``a / lam`` equal to ``1.2 F(10)`` at ``lam = 10``) is lowered until
     the proof holds, and is then below ``F`` at dense test points:
 
     >>> f10 = float(grid.f(np.array([10.0]))[0])
     >>> proven = prove_minorant(Minorant(0.0, 0.0, np.array([0.0]), np.array([12.0 * f10])), grid)
-    >>> x = np.geomspace(1e-3, 155.0, 5001)
+    >>> x = np.geomspace(1e-3, ceiling, 5001)
     >>> bool(proven.shift > 0), bool(np.all(proven(x) <= delay_integral(x * 0.01, 1 / 300)))
     (True, True)
     """
@@ -421,12 +425,12 @@ def fit_minorant(support: np.ndarray, mass: np.ndarray, grid: MinorantGrid, pole
     exact one (a certificate only once :func:`prove_minorant` has proven it):
 
     >>> import numpy as np
-    >>> from risk_core import delay_integral
-    >>> grid = minorant_grid(0.01, 1 / 3, 155.0)
+    >>> from risk_core import delay_integral, stability_ceiling
+    >>> grid = minorant_grid(0.01, 1 / 3, 0.999 * stability_ceiling(1 / 3, 0.01))
     >>> support, mass = np.array([1.0, 3.0]), np.array([0.5, 1.5])
     >>> poles = np.r_[0.0, np.geomspace(0.05, 60.0, 6)]
     >>> psi = fit_minorant(support, mass, grid, poles)
-    >>> x = np.geomspace(1e-3, 155.0, 5001)
+    >>> x = np.geomspace(1e-3, grid.ceiling, 5001)
     >>> bool(np.all(psi(x) <= delay_integral(x * 0.01, 1 / 300))), psi.proven_on
     (True, 0.0)
     >>> exact = mass @ delay_integral(support * 0.01, 1 / 300)
