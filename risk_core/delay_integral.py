@@ -307,6 +307,7 @@ def delay_integral_derivative(s1: np.ndarray | float, s2: np.ndarray | float) ->
     --------
     Against a central difference of :func:`delay_integral` (truncation error ``O(h**2)``):
 
+    >>> from risk_core import delay_integral, monotone_ceiling_s1
     >>> s1, s2, h = 1.0, 1 / 300, 1e-5
     >>> slope = delay_integral_derivative(s1, s2)
     >>> central = (delay_integral(s1 + h, s2) - delay_integral(s1 - h, s2)) / (2 * h)
@@ -347,6 +348,7 @@ def delay_integral_and_derivative(s1: np.ndarray, s2: np.ndarray | float) -> tup
     ``(inf, nan)`` at a point outside S:
 
     >>> import numpy as np
+    >>> from risk_core import delay_integral, delay_integral_derivative
     >>> s1, s2 = np.array([0.5, 1.0, 1.5]), 1 / 300
     >>> f, df = delay_integral_and_derivative(s1, s2)
     >>> np.round(f, 3).tolist()

@@ -513,6 +513,7 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
     --------
     >>> import tempfile
     >>> from pathlib import Path
+    >>> from risk_core import ProblemFileError
     >>> with tempfile.TemporaryDirectory() as tmp:
     ...     path = Path(tmp) / "links.csv"
     ...     _ = path.write_text("u,v,weight\\n# the leader's links\\n0,1,1.5\\n0,2,0.5\\n1,2,1.0\\n")
@@ -616,6 +617,7 @@ def write_edge_csv(graph: PlatoonGraph, path: str | Path) -> None:
     >>> import tempfile
     >>> from pathlib import Path
     >>> import numpy as np
+    >>> from risk_core import graph_from_spec, read_edge_csv, with_random_weights
     >>> g = with_random_weights(graph_from_spec("band:6:2"), 0.8, 1.2, seed=1)
     >>> with tempfile.TemporaryDirectory() as tmp:
     ...     path = Path(tmp) / "band.csv"

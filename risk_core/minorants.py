@@ -307,7 +307,7 @@ def prove_minorant(psi: Minorant, grid: MinorantGrid, *, power: float = 1.0, low
     all of ``(0, C]`` without a shift:
 
     >>> import numpy as np
-    >>> from risk_core import delay_integral, stability_ceiling
+    >>> from risk_core import Minorant, delay_integral, fit_minorant, minorant_grid, stability_ceiling
     >>> ceiling = 0.999 * stability_ceiling(1 / 3, 0.01)
     >>> grid = minorant_grid(0.01, 1 / 3, ceiling)
     >>> poles = np.r_[0.0, np.geomspace(0.05, 60.0, 6)]
@@ -425,7 +425,7 @@ def fit_minorant(support: np.ndarray, mass: np.ndarray, grid: MinorantGrid, pole
     exact one (a certificate only once :func:`prove_minorant` has proven it):
 
     >>> import numpy as np
-    >>> from risk_core import delay_integral, stability_ceiling
+    >>> from risk_core import delay_integral, minorant_grid, stability_ceiling
     >>> grid = minorant_grid(0.01, 1 / 3, 0.999 * stability_ceiling(1 / 3, 0.01))
     >>> support, mass = np.array([1.0, 3.0]), np.array([0.5, 1.5])
     >>> poles = np.r_[0.0, np.geomspace(0.05, 60.0, 6)]

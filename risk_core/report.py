@@ -182,6 +182,7 @@ def infinite_risk_note(sigma: float, p: PlatoonParameters) -> str:
     needs ``d > 1.073``, more than ``d = 1.01``; VaR and CVaR stay finite.
 
     >>> import math
+    >>> from risk_core import INFINITE_RISK, PlatoonParameters
     >>> p = PlatoonParameters()
     >>> note = infinite_risk_note(0.5, p)
     >>> note.startswith(INFINITE_RISK), note.split("; ")[-1]

@@ -109,6 +109,7 @@ def stability_limit_s1_array(s2: np.ndarray) -> np.ndarray:
     is stable).
 
     >>> import numpy as np
+    >>> from risk_core import stability_limit_s1
     >>> s2 = np.array([1 / 300, 0.5, 1.0])
     >>> limits = stability_limit_s1_array(s2)
     >>> np.round(limits, 6).tolist()
