@@ -197,7 +197,9 @@ def certified_extremes(lap: sp.spmatrix, *, dense_max_n: int = DENSE_EIG_MAX_N) 
     okn = highn == top or inertia_below(lap - highn * eye) == n
     if not (ok2 and okn):
         return _dense(lap)
-    return CertifiedSpectrum(rho2, low2, rho2, rhon, rhon, highn, "sparse")
+    # The Rayleigh quotients bound lambda_2 from above and lambda_n from below up to their rounding (same pad).
+    return CertifiedSpectrum(rho2, float(low2), float(rho2 + eps), rhon, float(max(rhon - eps, low2)), float(highn),
+                             "sparse")
 
 
 def _lambda2_operator(lap: sp.csc_matrix) -> spla.LinearOperator:
@@ -312,4 +314,4 @@ def spectrum_enclosure(lap: sp.spmatrix, *, rtol: float = 1e-7, top_rtol: float 
     except (spla.ArpackNoConvergence, RuntimeError, ValueError):
         rho2, low2 = float("nan"), _mohar_lower(lap.tocsr())
     rhon, highn = _top_by_inertia(lap, top, top_rtol)
-    return CertifiedSpectrum(rho2, low2, rho2 + slack, rhon, rhon, highn, "enclosure")
+    return CertifiedSpectrum(rho2, float(low2), float(rho2 + slack), float(rhon), float(rhon), float(highn), "enclosure")

@@ -241,3 +241,15 @@ def test_example_is_gallery_compatible(script):
     assert set(lines[1].strip()) == {"="} and len(lines[1].strip()) >= len(lines[0].strip()), (
         f"{script.name}: underline the docstring's first line with '=' (at least as long) for the gallery")
     assert "__doc__.split" not in script.read_text(encoding="utf-8"), f"{script.name}: __doc__ is empty under the gallery"
+
+
+def test_every_public_function_has_examples():
+    """House style: every public function's numpydoc docstring has a seeded Examples section (run as a doctest)."""
+    import inspect
+
+    import netdesign
+    import risk_core
+
+    missing = [f"{mod.__name__}.{name}" for mod in (risk_core, netdesign) for name in mod.__all__
+               if inspect.isfunction(getattr(mod, name)) and "Examples" not in (inspect.getdoc(getattr(mod, name)) or "")]
+    assert not missing, missing

@@ -237,3 +237,21 @@ def test_cli_method_option_and_json_keys():
     sig = np.array([p["sigma"] for p in out["sparse"]["pairs"]])
     np.testing.assert_allclose(sig, [p["sigma"] for p in out["dense"]["pairs"]], rtol=1e-9)
 
+
+
+def test_certified_extremes_enclose_the_path_spectrum_without_slack():
+    """The upper end of lambda_2 and the lower end of lambda_n were the bare Rayleigh quotients: on path:401 to
+    path:458 the true lambda_2 lay above lambda2_high in 13 of 20 cases (by up to 1.9e-14 relative)."""
+    import mpmath
+
+    from risk_core.extreme_eigenvalues import certified_extremes
+
+    mpmath.mp.dps = 30
+    for n in range(401, 413):
+        c = certified_extremes(rc.graph_from_spec(f"path:{n}").laplacian_sparse())
+        assert c.method == "sparse"
+        lam2 = 4 * mpmath.sin(mpmath.pi / (2 * n)) ** 2
+        lamn = 4 * mpmath.cos(mpmath.pi / (2 * n)) ** 2
+        assert c.lambda2_low <= lam2 <= c.lambda2_high and c.lambda_max_low <= lamn <= c.lambda_max_high, n
+        assert all(type(getattr(c, k)) is float for k in ("lambda2_low", "lambda2_high", "lambda_max_low",
+                                                           "lambda_max_high"))
