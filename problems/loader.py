@@ -262,6 +262,7 @@ def load_problem(path: str | Path) -> Problem:
     if "candidates" in design:
         design["candidates"] = _resolve(p, design["candidates"])
     _check_design_values(p, design, params)
+    _check_same_platoon(p, spec, design.get("candidates"))
     return Problem(name=raw["name"], description=raw.get("description", ""), source=raw.get("source", ""), path=p,
                    params=params, graph_spec=spec, weights=weights, design=design, expected=dict(raw.get("expected", {})))
 
@@ -306,6 +307,13 @@ def _check_design(p: Path, design: dict[str, Any]) -> None:
               and isinstance(item[2], _NUMBER) and not isinstance(item[2], bool) and math.isfinite(item[2]) and item[2] >= 0)
         if not ok:
             raise _fail(p, f"design.fixed[{i}]", f"must be [u, v, weight] with integer nodes and weight >= 0, got {item!r}")
+    seen: dict[tuple[int, int], int] = {}
+    for i, (u, v, _) in enumerate(design.get("fixed", [])):  # before: 'fixed[1]: edge (0, 1) is fixed twice' at design
+        key = (min(u, v), max(u, v))
+        if key in seen:
+            raise _fail(p, f"design.fixed[{i}]", f"edge {key} is already fixed by design.fixed[{seen[key]}]; each "
+                        "edge may be fixed once")
+        seen[key] = i
 
 
 def _check_design_values(p: Path, design: dict[str, Any], params: PlatoonParameters) -> None:
@@ -332,6 +340,27 @@ def _check_design_values(p: Path, design: dict[str, Any], params: PlatoonParamet
         if not (0 <= u < n and 0 <= v < n) or u == v:
             raise _fail(p, f"design.fixed[{i}]", f"nodes must be two different integers in 0..{n - 1} "
                         f"(the candidates have {n} vehicles), got {[u, v]!r}")
+
+
+def _check_same_platoon(p: Path, spec: str | None, candidates: str | None) -> None:
+    """``graph.spec`` and ``design.candidates`` describe one platoon: the same number of vehicles.
+
+    Before, ``spec = "path:5"`` with ``candidates = "band:6:2"`` was accepted, and ``risk`` and ``design``
+    silently answered for platoons of different sizes from one file.
+    """
+    if spec is None or candidates is None:
+        return
+    from risk_core import graph_from_spec
+    from risk_core.exceptions import GraphError
+
+    try:
+        n_graph = graph_from_spec(spec).n
+    except (GraphError, ProblemFileError) as exc:
+        raise _fail(p, "graph.spec", str(exc)) from None
+    n_candidates = graph_from_spec(candidates).n  # parsed already by _check_design_values
+    if n_graph != n_candidates:
+        raise _fail(p, "graph.spec", f"{spec!r} has {n_graph} vehicles but design.candidates {candidates!r} has "
+                    f"{n_candidates}; one problem file describes one platoon: give both the same number of vehicles")
 
 
 def available_problems() -> list[str]:

@@ -39,7 +39,7 @@ def _budget_list(text: str) -> list[float]:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``budgets`` to the ``netdesign`` sub-command parser."""
-    from netdesign.cli.common import _count, _number, add_platoon_options
+    from netdesign.cli.common import _count, _number, add_platoon_options, nonnegative
 
     p = sub.add_parser("budgets", help="compare the risk-minimal, lambda_2-max and uniform designs across budgets",
                        description="For each budget: the risk-minimal design (sigma_max, its certified lower bound "
@@ -50,8 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_platoon_options(p, graph=False)
     p.add_argument("--budgets", type=_budget_list, metavar="B1,B2,...",
                    help="comma-separated budgets (default: the problem's design.budgets)")
-    design_options(p, _number)
-    p.add_argument("--spacing-target", type=_number("--spacing-target"), default=0.0,
+    design_options(p)
+    p.add_argument("--spacing-target", type=nonnegative("--spacing-target"), default=0.0,
                    help="EVaR target delta of the minimal-spacing column (default 0)")
     p.add_argument("--objectives", type=_objectives, default=("risk", "lambda2", "uniform"),
                    metavar="risk,lambda2,uniform", help="designs to compare (default all three; lambda2 required)")

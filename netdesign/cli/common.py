@@ -64,6 +64,31 @@ def _number(name: str) -> Callable[[str], float]:
     return parse
 
 
+def _bounded(name: str, *, allow_zero: bool) -> Callable[[str], float]:
+    """An argparse type: a finite number ``> 0`` (or ``>= 0`` with ``allow_zero``), the error naming the option.
+
+    Checked at parse time so that the message names ``--budget``, not the library's keyword ``budget``.
+    """
+    finite = _number(name)
+
+    def parse(text: str) -> float:
+        value = finite(text)
+        if value < 0 or (value == 0 and not allow_zero):
+            raise argparse.ArgumentTypeError(f"{name} must be {'>= 0' if allow_zero else 'positive'}, got {text!r}")
+        return value
+    return parse
+
+
+def positive(name: str) -> Callable[[str], float]:
+    """An argparse type: a positive finite number (``--budget``, ``--max-weight``, ``--horizon``)."""
+    return _bounded(name, allow_zero=False)
+
+
+def nonnegative(name: str) -> Callable[[str], float]:
+    """An argparse type: a finite number ``>= 0`` (``--target-risk``, ``--min-weight``, ``--burn-in``)."""
+    return _bounded(name, allow_zero=True)
+
+
 def _count(name: str, low: int) -> Callable[[str], int]:
     """An argparse type: an integer ``>= low``, with a one-line error naming the option."""
 

@@ -44,16 +44,19 @@ def _ceiling(text: str) -> str | float:
     return value
 
 
-def design_options(p: argparse.ArgumentParser, number) -> None:
+def design_options(p: argparse.ArgumentParser) -> None:
+    """``--candidates``, ``--ceiling``, ``--min-weight``, ``--max-weight`` and ``--solver`` (``design`` and ``budgets``)."""
+    from netdesign.cli.common import nonnegative, positive
+
     p.add_argument("--candidates", metavar="SPEC", help="candidate edges: complete:N, band:N:R, "
                    "geometric:N:D:SEED, communities:N:B:SEED, ... or a "
                    "CSV edge list (default: the problem's, else the complete graph)")
     p.add_argument("--ceiling", type=_ceiling, metavar="stability|monotone|VALUE",
                    help="eigenvalue ceiling L(w) <= ceiling I (default: the problem's, else 'stability': the stability "
                    "ceiling minus 0.1%%; 'monotone': Theorem 2's bounds hold)")
-    p.add_argument("--min-weight", type=number("--min-weight"),
+    p.add_argument("--min-weight", type=nonnegative("--min-weight"),
                    help="lower bound on every candidate weight (default 0)")
-    p.add_argument("--max-weight", type=number("--max-weight"),
+    p.add_argument("--max-weight", type=positive("--max-weight"),
                    help="upper bound on every candidate weight (default none)")
     p.add_argument("--solver", choices=("clarabel", "scs"),
                    help="SDP solver (default: clarabel up to 40 vehicles, scs above); the other is tried if needed")
@@ -61,7 +64,7 @@ def design_options(p: argparse.ArgumentParser, number) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``design`` to the ``netdesign`` sub-command parser."""
-    from netdesign.cli.common import _count, _number, add_platoon_options
+    from netdesign.cli.common import _count, _number, add_platoon_options, nonnegative, positive
 
     p = sub.add_parser("design", help="risk-minimal edge weights (or lambda_2-max), or the minimum budget for a "
                        "target", description="Minimise the exact worst-pair collision risk (default) or maximise "
@@ -75,20 +78,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with --objective risk: minimise max_j sigma_j (worst, default; minimises VaR, CVaR and "
                    "EVaR of the worst pair at once) or sum_j sigma_j^2 (mean)")
     goal = p.add_mutually_exclusive_group()
-    goal.add_argument("--budget", type=_number("--budget"),
+    goal.add_argument("--budget", type=positive("--budget"),
                       help="the budget sum(w) <= B (default: the problem's)")
-    goal.add_argument("--target-lambda2", type=_number("--target-lambda2"),
+    goal.add_argument("--target-lambda2", type=positive("--target-lambda2"),
                       help="minimise the budget subject to lambda_2 >= X (lambda_2 SDP)")
-    goal.add_argument("--target-risk", type=_number("--target-risk"),
+    goal.add_argument("--target-risk", type=nonnegative("--target-risk"),
                       help="risk: the smallest budget whose design has exact worst-pair EVaR <= DELTA (bisection, "
                       "certified bracket); lambda2: the budget for Theorem 2's EVaR bound <= DELTA (monotone ceiling)")
-    p.add_argument("--spacing-target", type=_number("--spacing-target"), metavar="DELTA",
+    p.add_argument("--spacing-target", type=nonnegative("--spacing-target"), metavar="DELTA",
                    help="also report d_min, the smallest spacing with worst-pair EVaR <= DELTA for the design")
     p.add_argument("--random-starts", type=_count("--random-starts", 0), metavar="N",
                    help="risk objective: seeded random starts besides the lambda_2 and uniform ones (default 3; "
                    "0 for each design of a --target-risk bisection)")
     p.add_argument("--seed", type=_count("--seed", 0), help="risk objective: seed of the random starts (default 0)")
-    design_options(p, _number)
+    design_options(p)
     p.add_argument("--min-delay-margin", type=_number("--min-delay-margin"), metavar="T",
                    help="the design stays stable for every delay tau < T (ceiling lambda_bar(beta, T), combined with "
                    "--ceiling: the smaller binds)")

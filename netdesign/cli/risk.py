@@ -16,6 +16,7 @@ from netdesign.cli.common import (
     format_risk,
     graph_option,
     graph_spec,
+    nonnegative,
     num,
     resolve_problem,
     table,
@@ -190,7 +191,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("spacing", help="smallest spacing d that certifies a risk target")
     add_platoon_options(p)
-    p.add_argument("--target", type=_number("--target"), required=True, help="risk target delta >= 0")
+    p.add_argument("--target", type=nonnegative("--target"), required=True, help="risk target delta >= 0")
     p.add_argument("--measure", choices=rc.MEASURES, default="evar", help="risk measure (default evar)")
     p.set_defaults(func=cmd_spacing)
 

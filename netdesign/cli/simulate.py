@@ -7,31 +7,21 @@ import argparse
 from netdesign.cli.common import (
     _count,
     _emit,
-    _number,
     _params_line,
     add_long_run_options,
     add_platoon_options,
     build_graph,
     estimate_gate,
     graph_spec,
+    nonnegative,
     num,
+    positive,
     resolve_problem,
     table,
 )
 from risk_core.simulation import DEFAULT_HORIZON, DEFAULT_PATHS, METHODS, SimulationResult, simulate
 
 __all__ = ["format_simulation", "register"]
-
-
-def _positive(name: str, *, allow_zero: bool = False):
-    finite = _number(name)
-
-    def parse(text: str) -> float:
-        value = finite(text)
-        if value < 0 or (value == 0 and not allow_zero):
-            raise argparse.ArgumentTypeError(f"{name} must be {'>= 0' if allow_zero else 'positive'}, got {text!r}")
-        return value
-    return parse
 
 
 def _ci(lo_hi: tuple[float, float], digits: int = 4) -> str:
@@ -87,16 +77,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_platoon_options(p)
     p.add_argument("--paths", type=_count("--paths", 1), default=DEFAULT_PATHS,
                    help=f"independent paths (default {DEFAULT_PATHS})")
-    p.add_argument("--horizon", type=_positive("--horizon"), default=DEFAULT_HORIZON,
+    p.add_argument("--horizon", type=positive("--horizon"), default=DEFAULT_HORIZON,
                    help=f"measured time per path after the burn-in (default {DEFAULT_HORIZON:g})")
     p.add_argument("--method", choices=METHODS, default="modal",
                    help="modal: each mode of L with its own step (default; any stable network); euler: "
                         "Euler-Maruyama on the whole network (the check without the decoupling; fails near "
                         "the stability boundary)")
-    p.add_argument("--dt", type=_positive("--dt"), default=None,
+    p.add_argument("--dt", type=positive("--dt"), default=None,
                    help="time step tau/k (default: per mode, the coarsest tau/2^i keeping the exact "
                         "discretisation bias of every sigma below 0.25%%)")
-    p.add_argument("--burn-in", type=_positive("--burn-in", allow_zero=True), default=None,
+    p.add_argument("--burn-in", type=nonnegative("--burn-in"), default=None,
                    help="discarded time per path (default: 7 slowest time constants)")
     p.add_argument("--seed", type=_count("--seed", 0), default=0, help="random seed (default 0)")
     add_long_run_options(p)

@@ -1,0 +1,89 @@
+"""A first-day user's sweep of the command line and the Python API: each test failed before its fix.
+
+Every case is a defect found by running the documented commands with hostile or unusual input: a message
+naming the library's keyword instead of the option the user typed, a problem file whose inconsistency was
+accepted, a ``--json`` object missing what the text shows, a Monte Carlo interval that ignored a known
+bias.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from helpers import run_cli
+
+import risk_core as rc
+
+
+def assert_one_line_error(code, out, err, *fragments):
+    assert code == 2, (code, out, err)
+    assert out == "" and err.count("\n") == 1 and "error" in err and "Traceback" not in err, err
+    for fragment in fragments:
+        assert fragment in err, (fragment, err)
+
+
+# --- option values: the message names the option, not the Python keyword ----------------------------------
+
+@pytest.mark.parametrize(("argv", "fragments"), [
+    # before: 'budget must be positive and finite, got 0.0' (the keyword of minimize_risk, not the option)
+    (["design", "--budget", "0"], ["--budget must be positive, got '0'"]),
+    (["design", "--budget", "-1"], ["--budget must be positive, got '-1'"]),
+    (["design", "--target-lambda2", "0"], ["--target-lambda2 must be positive, got '0'"]),  # was target_lambda2
+    (["design", "--target-risk", "-1"], ["--target-risk must be >= 0, got '-1'"]),         # was target_risk
+    # before: 'min_weight must be a number >= 0, finite, got -1.0 at edge index 0' (no edge index was given)
+    (["design", "--min-weight", "-1"], ["--min-weight must be >= 0, got '-1'"]),
+    (["design", "--max-weight", "0"], ["--max-weight must be positive, got '0'"]),
+    (["budgets", "--min-weight", "-2"], ["--min-weight must be >= 0, got '-2'"]),
+    (["budgets", "--spacing-target", "-1"], ["--spacing-target must be >= 0, got '-1'"]),  # was spacing_target
+    (["spacing", "--target", "-1"], ["--target must be >= 0, got '-1'"]),                   # was 'target must be'
+    (["simulate", "--burn-in", "-1"], ["--burn-in must be >= 0, got '-1'"]),
+])
+def test_option_values_are_named_by_the_option(capsys, argv, fragments):
+    assert_one_line_error(*run_cli(capsys, *argv), *fragments)
+
+
+def test_zero_is_still_allowed_where_the_option_allows_it(capsys):
+    """``--target 0`` (no risk at all) is still an answer after the stricter parsing; closed form (Theorem 1's
+    threshold): EVaR_j = 0 iff d - sigma_j sqrt(-2 ln eps) >= d / c, i.e. d >= sigma_max sqrt(-2 ln eps) / (1 - 1/c)."""
+    code, out, err = run_cli(capsys, "spacing", "--graph", "path:3", "--target", "0", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    p = rc.PlatoonParameters()
+    expected = data["sigma_max"] * np.sqrt(-2 * np.log(p.eps)) / (1 - 1 / p.c)
+    assert data["d_min"] == pytest.approx(expected, rel=1e-12)
+
+
+# --- problem files: inconsistencies found when the file is read, naming the file and the key ---------------
+
+def test_a_fixed_edge_given_twice_is_a_problem_file_error(capsys, tmp_path):
+    # before: 'netdesign: error: fixed[1]: edge (0, 1) is fixed twice' from `design` only (no file, no key),
+    # while `risk` on the same file said nothing
+    path = tmp_path / "twice.toml"
+    path.write_text('name = "x"\n[graph]\nspec = "path:6"\n[design]\ncandidates = "band:6:2"\nbudget = 10\n'
+                    "fixed = [[0, 1, 1.0], [1, 0, 2.0]]\n")
+    for command in ("risk", "design"):
+        assert_one_line_error(*run_cli(capsys, command, path), "twice.toml: key 'design.fixed[1]'",
+                              "edge (0, 1) is already fixed by design.fixed[0]")
+
+
+def test_graph_and_candidates_of_different_platoons_are_refused(capsys, tmp_path):
+    # before: accepted; `risk` assessed 5 vehicles and `design` designed 6 from the same file
+    path = tmp_path / "two.toml"
+    path.write_text('name = "x"\n[graph]\nspec = "path:5"\n[design]\ncandidates = "band:6:2"\nbudget = 10\n')
+    for command in ("risk", "design"):
+        assert_one_line_error(*run_cli(capsys, command, path), "two.toml: key 'graph.spec'", "'path:5' has 5 vehicles",
+                              "'band:6:2' has 6")
+    path.write_text('name = "x"\n[graph]\nspec = "path:6"\n[design]\ncandidates = "band:6:2"\nbudget = 10\n')
+    code, out, err = run_cli(capsys, "risk", path, "--json")
+    assert code == 0 and len(json.loads(out)["pairs"]) == 5, err
+
+
+def test_the_canned_problems_describe_one_platoon_each():
+    from netdesign.problems import available_problems, load_problem
+
+    for name in available_problems():
+        problem = load_problem(name)
+        if problem.graph_spec and "candidates" in problem.design:
+            assert rc.as_graph(problem.graph_spec).n == rc.as_graph(problem.design["candidates"]).n, name
