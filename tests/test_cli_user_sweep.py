@@ -87,3 +87,31 @@ def test_the_canned_problems_describe_one_platoon_each():
         problem = load_problem(name)
         if problem.graph_spec and "candidates" in problem.design:
             assert rc.as_graph(problem.graph_spec).n == rc.as_graph(problem.design["candidates"]).n, name
+
+
+# --- --json carries what the text shows ------------------------------------------------------------------
+
+def test_stability_json_has_the_minimum_of_f_the_text_shows(capsys):
+    # before: the text gave 'minimum f = 443.41 at lambda tau = 1.514' and the JSON had neither
+    code, out, err = run_cli(capsys, "stability", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    s1, s2 = data["monotone_s1"], data["beta_tau"]
+    assert s2 == pytest.approx(1 / 300, rel=1e-15) and data["note"] is None
+    assert data["monotone_ceiling"] == pytest.approx(s1 / data["tau"], rel=1e-12)
+    assert data["monotone_min_f"] == pytest.approx(float(rc.delay_integral(s1, s2)), rel=1e-9)  # f at the point
+    for h in (1e-3, -1e-3):  # and it is the minimum along s1 (f decreases up to s1*, then grows)
+        assert float(rc.delay_integral(s1 + h, s2)) > data["monotone_min_f"]
+    code, text, _ = run_cli(capsys, "stability")
+    assert f"minimum f = {data['monotone_min_f']:.10g} at lambda tau = {s1:.10g}" in text
+
+
+@pytest.mark.parametrize(("argv", "fragment"), [
+    (["stability", "--tau", "1e-300", "--json"], "monotone ceiling not computed: f(s1, s2)"),
+    (["stability", "--beta", "3", "--tau", "1", "--json"], "no Laplacian eigenvalue is stable"),
+])
+def test_stability_json_says_why_the_monotone_ceiling_is_missing(capsys, argv, fragment):
+    code, out, err = run_cli(capsys, *argv)
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["monotone_min_f"] is None and fragment in data["note"]

@@ -135,28 +135,34 @@ def cmd_stability(args: argparse.Namespace) -> int:
     tau = rc._validation.check_positive("--tau", args.tau)
     ceiling = rc.stability_ceiling(beta, tau)
     extra, data = _network_margin(args, beta, tau)
+    base = {"beta": beta, "tau": tau, "beta_tau": beta * tau, "ceiling": ceiling}
     if beta * tau >= 1:  # the network's delay margin (below tau) is still the answer to "up to which delay"
-        _emit({"beta": beta, "tau": tau, "ceiling": ceiling, "monotone_ceiling": 0.0, **data}, args,
-              f"beta*tau = {num(beta * tau)} >= 1: no Laplacian eigenvalue is stable (ceiling 0){extra}")
+        note = f"beta*tau = {num(beta * tau)} >= 1: no Laplacian eigenvalue is stable (ceiling 0)"
+        _emit({**base, "monotone_ceiling": 0.0, "monotone_s1": None, "monotone_min_f": None, "note": note, **data},
+              args, f"{note}{extra}")
         return 0
     lines = [
         f"beta = {num(beta)}, tau = {num(tau)}, beta*tau = {num(beta * tau)}"
         + (" (below the smallest floating-point number)" if beta * tau == 0 else ""),
         f"stability ceiling:  every lambda_k (k >= 2) must lie in (0, {num(ceiling, 10)})",
     ]
+    s1 = fmin = note = None  # the JSON carries what the text shows: the minimum of f, or why it is missing
     try:
         mono = rc.monotone_ceiling(beta, tau)
         s1, fmin = rc.monotone_ceiling_s1(beta * tau)
     except rc.InvalidParameterError as exc:  # f beyond floating point: the ceiling above still holds
         mono = None
+        note = f"monotone ceiling not computed: {exc}"
         lines.append(f"monotone ceiling:   not computed: {exc}")
     else:
         lines.append(f"monotone ceiling:   f(lambda tau, beta tau) decreases in lambda up to lambda* = {num(mono, 10)} "
                      f"(minimum f = {num(fmin, 10)} at lambda tau = {num(s1, 10)})")
         if beta * tau < _SMALL_S2:
-            lines.append(f"(beta*tau < {_SMALL_S2:g}: lambda* and the minimum of f from their small-beta*tau "
-                         "expansion, relative error about beta*tau)")
-    _emit({"beta": beta, "tau": tau, "ceiling": ceiling, "monotone_ceiling": mono, **data}, args, "\n".join(lines) + extra)
+            note = (f"beta*tau < {_SMALL_S2:g}: lambda* and the minimum of f from their small-beta*tau "
+                    "expansion, relative error about beta*tau")
+            lines.append(f"({note})")
+    _emit({**base, "monotone_ceiling": mono, "monotone_s1": s1, "monotone_min_f": fmin, "note": note, **data}, args,
+          "\n".join(lines) + extra)
     return 0
 
 
