@@ -115,3 +115,23 @@ def test_stability_json_says_why_the_monotone_ceiling_is_missing(capsys, argv, f
     assert code == 0, err
     data = json.loads(out)
     assert data["monotone_min_f"] is None and fragment in data["note"]
+
+
+# --- Monte Carlo: a known bias is said, not hidden in an interval that ignores it ------------------------
+
+def test_a_short_burn_in_is_noted_in_text_and_json(capsys):
+    """``--burn-in 0`` starts the paths at rest: every sigma_mc came out low (path:3, 20 paths x 10: -21 % and
+    -4 %, the first interval excluding the exact sigma) with no note; the batch note covered only short batches."""
+    argv = ["simulate", "--graph", "path:3", "--paths", "20", "--horizon", "10", "--seed", "0"]
+    code, out, err = run_cli(capsys, *argv, "--burn-in", "0", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    pairs = data["pairs"]
+    assert all(p["sigma_mc"] < p["sigma_exact"] for p in pairs)  # the bias the note is about: low, every pair
+    assert pairs[0]["sigma_ci"][1] < pairs[0]["sigma_exact"]
+    assert any("burn-in 0 is 0 x the slowest time constant" in n for n in data["notes"])
+    code, text, _ = run_cli(capsys, *argv, "--burn-in", "0")
+    assert "note: the burn-in 0 is 0 x the slowest time constant" in text
+    for burn in (None, "30"):  # the default (7 time constants), or a longer one: no such note
+        code, out, _ = run_cli(capsys, *argv, "--json", *(("--burn-in", burn) if burn else ()))
+        assert code == 0 and not any("burn-in" in n for n in json.loads(out)["notes"])
