@@ -234,7 +234,7 @@ def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
         return _from_matrix(graph.toarray().astype(float))
     if isinstance(graph, np.ndarray) and graph.ndim == 2 and graph.shape[0] == graph.shape[1]:
         # a 2x2 array is read as a matrix when symmetric, else as an edge list of two (u, v) rows
-        if graph.shape[0] != 2 or np.array_equal(graph, graph.T):
+        if graph.shape[0] != 2 or np.array_equal(graph, graph.T, equal_nan=True):  # NaN: the matrix check says so
             return _from_matrix(graph.astype(float))
     if isinstance(graph, (list, tuple, np.ndarray)):
         triples = []
@@ -250,7 +250,10 @@ def as_graph(graph: object, *, n: int | None = None) -> PlatoonGraph:
             triples.append(tuple(int(x) if isinstance(x, np.integer) else x for x in item))
         if n is None:
             nodes = [x for t in triples for x in t[:2] if isinstance(x, (int, np.integer)) and not isinstance(x, bool)]
-            n = max(max(nodes) + 1, 2) if nodes else 0
+            if not triples:
+                raise GraphError("an empty edge list has no vehicles; give at least one edge (u, v) or (u, v, weight), "
+                                 "or n= for a platoon without links")
+            n = max(max(nodes) + 1, 2) if nodes else 2  # no integer node: the node check below says so
         return _from_edges(n, triples)
     raise GraphError(f"cannot interpret {type(graph).__name__} as a graph; give a Laplacian, an adjacency matrix, "
                      "a networkx graph, an edge list or a SPEC string")

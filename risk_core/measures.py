@@ -109,8 +109,12 @@ def _sigma_array(sigma: object) -> np.ndarray:
         sig = np.asarray(sigma, dtype=float)
     except (TypeError, ValueError, OverflowError):
         raise InvalidParameterError(f"sigma must be numeric (standard deviations >= 0), got {_short(sigma)!r}") from None
-    if np.any(np.isnan(sig)) or np.any(sig < 0):
-        raise InvalidParameterError("sigma must be >= 0 (inf allowed for an unstable or disconnected pair), got NaN or negative")
+    bad = np.isnan(sig) | (sig < 0)
+    if np.any(bad):  # the value, and where it is in an array (the message said only 'got NaN or negative')
+        first = float(sig[bad][0]) if sig.ndim else float(sig)
+        at = f" at index {int(np.flatnonzero(bad.ravel())[0])}" if sig.ndim else ""
+        raise InvalidParameterError(f"sigma must be >= 0 (inf allowed for an unstable or disconnected pair), got "
+                                    f"{first!r}{at}")
     return sig
 
 
