@@ -56,3 +56,36 @@ def test_risk_measures_keep_their_closed_forms():
     got = rc.evar(sigma, d=p.d, c=p.c, eps=p.eps)
     np.testing.assert_allclose(np.maximum(got[:2], 0), np.maximum(expected, 0), rtol=1e-12)
     assert got[2] == np.inf
+
+
+# --- found, not fixed here (numerical code owned elsewhere): strict xfails with the reproduction ------------
+
+@pytest.mark.xfail(strict=True, raises=rc.InvalidParameterError,
+                   reason="the lower bound's minorant grid (risk_core.minorants.minorant_grid, called by "
+                          "riskmin.lower_bound._setup) raises 'f is not monotone on each side of its minimum on the "
+                          "proof grid' in the rescaled units of budgets below about 1e-15, and the design aborts "
+                          "(CLI exit 2, 'invalid input') instead of reporting a design without a bound; "
+                          "`netdesign design --candidates band:5:2 --budget 1e-16`")
+def test_a_tiny_budget_design_does_not_abort_on_its_bound():
+    """The docs promise every budget down to the float64 limit (about 1e-97 here) is solved exactly; the design
+    itself is (``lower_bound=False``), and sigma scales as 1 / budget (PAPER-NOTES item 9; the next order is
+    s1 s2 < 1e-17 here)."""
+    from netdesign import minimize_risk
+
+    ref = minimize_risk("band:5:2", budget=1.0, random_starts=0, lower_bound=False)
+    tiny = minimize_risk("band:5:2", budget=1e-16, random_starts=0)  # raises today
+    assert tiny.sigma_max == pytest.approx(ref.sigma_max / 1e-16, rel=1e-4)
+    assert tiny.sigma_lower_bound is None or tiny.sigma_lower_bound <= tiny.sigma_max
+
+
+@pytest.mark.xfail(strict=True, reason="the --target-risk bisection tries budgets below the risk-minimal design's "
+                   "own limit (rescale.time_scale, 7e-98 on band:5:2) and stops with 'budget must be >= 7e-98 ..., got "
+                   "a binding budget of 4.2e-99', a budget the user never gave; `netdesign design --candidates "
+                   "band:5:2 --d 1e100 --target-risk 0`")
+def test_a_target_met_by_every_budget_names_the_target_not_a_budget():
+    from netdesign import minimum_budget_for_risk
+
+    try:
+        minimum_budget_for_risk("band:5:2", target_risk=0.0, params=rc.PlatoonParameters(d=1e100), random_starts=0)
+    except rc.InvalidParameterError as exc:
+        assert "binding budget" not in str(exc) and "target" in str(exc), str(exc)
