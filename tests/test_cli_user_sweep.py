@@ -135,3 +135,23 @@ def test_a_short_burn_in_is_noted_in_text_and_json(capsys):
     for burn in (None, "30"):  # the default (7 time constants), or a longer one: no such note
         code, out, _ = run_cli(capsys, *argv, "--json", *(("--burn-in", burn) if burn else ()))
         assert code == 0 and not any("burn-in" in n for n in json.loads(out)["notes"])
+
+
+# --- unknown options: say what the sub-command takes ------------------------------------------------------
+
+@pytest.mark.parametrize(("argv", "fragment"), [
+    # before: only 'unrecognized arguments: --graph' (design has no network to assess; it designs on candidates)
+    (["design", "--graph", "band:5:2"], "unrecognized arguments: --graph; 'netdesign design' takes --candidates SPEC"),
+    (["budgets", "--graph", "band:5:2"], "'netdesign budgets' takes --candidates SPEC"),
+    (["risk", "--candidates", "band:5:2"], "'netdesign risk' takes --graph SPEC"),
+    (["risk", "--grph", "path:3"], "unrecognized arguments: --grph; did you mean --graph?"),
+    (["design", "--budgte", "5"], "did you mean --budget?"),
+])
+def test_an_unknown_option_names_the_one_meant(capsys, argv, fragment):
+    assert_one_line_error(*run_cli(capsys, *argv), fragment)
+
+
+def test_an_unknown_option_far_from_every_option_gets_no_guess(capsys):
+    code, out, err = run_cli(capsys, "risk", "--foo")
+    assert_one_line_error(code, out, err, "unrecognized arguments: --foo")
+    assert "did you mean" not in err

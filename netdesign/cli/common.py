@@ -51,6 +51,42 @@ class _Parser(argparse.ArgumentParser):
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         raise SystemExit(2)
 
+    def parse_args(self, args=None, namespace=None):  # type: ignore[override]
+        """As argparse's, with a hint for an unknown option: the sub-command's option it is close to.
+
+        ``netdesign design --graph SPEC`` said only "unrecognized arguments: --graph"; now it names
+        ``--candidates`` (the sub-command's network option), and a misspelt ``--grph`` names ``--graph``.
+        """
+        namespace, extras = self.parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)}{_unknown_option_hint(self, namespace, extras)}")
+        return namespace
+
+
+#: Options of one sub-command that users give to another: the option there that means the same network.
+_NETWORK_OPTION = {"--graph": ("--candidates", "the candidate edges to design on"),
+                   "--candidates": ("--graph", "the network to assess")}
+
+
+def _unknown_option_hint(parser: argparse.ArgumentParser, namespace: argparse.Namespace, extras: list[str]) -> str:
+    """"; did you mean --X?" for the first unknown option close to one of the chosen sub-command's options."""
+    import difflib
+
+    sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+    chosen = sub.choices.get(getattr(namespace, "command", None) or "") if sub is not None else None
+    options = [o for o in (chosen or parser)._option_string_actions if o.startswith("--")]
+    for extra in extras:
+        name = extra.split("=", 1)[0]
+        if not name.startswith("--"):
+            continue
+        other = _NETWORK_OPTION.get(name)
+        if other is not None and other[0] in options:
+            return f"; 'netdesign {namespace.command}' takes {other[0]} SPEC ({other[1]})"
+        close = difflib.get_close_matches(name, options, n=1, cutoff=0.75)
+        if close:
+            return f"; did you mean {close[0]}?"
+    return ""
+
 
 def _number(name: str) -> Callable[[str], float]:
     def parse(text: str) -> float:
