@@ -208,6 +208,10 @@ def _prove(p_coef: np.ndarray, s_low: float, s_high: float, s2: float, target: f
     return None
 
 
+#: Smallest relative width ``1 - s_low / s_high`` of the interval the expansion is proven on.
+_MIN_RELATIVE_WIDTH = 1e-9
+
+
 def certified_expansion(lam_low: float, lam_high: float, *, tau: float, beta: float,
                         target: float = _TARGET) -> CertifiedExpansion | None:
     """The expansion of ``F`` on ``[lam_low, lam_high]`` with a proven relative bound ``eta <= target``.
@@ -241,6 +245,9 @@ def certified_expansion(lam_low: float, lam_high: float, *, tau: float, beta: fl
     s_low, s_high = lam_low * tau, lam_high * tau
     if not (0 < s_low < s_high < stability_limit_s1(s2)):
         return None
+    # An interval a few ulps wide (a complete graph: lambda_2 = lambda_n) left proof cells of zero width and
+    # NaN curvatures (an internal error); the proof on a slightly wider interval holds on this one as well.
+    s_low = min(s_low, s_high * (1 - _MIN_RELATIVE_WIDTH))
     degree = 8
     while degree <= MAX_DEGREE:
         a0, a1, q_coef, p_coef = _interpolant(s_high, s2, degree)

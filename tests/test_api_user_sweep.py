@@ -89,3 +89,15 @@ def test_a_target_met_by_every_budget_names_the_target_not_a_budget():
         minimum_budget_for_risk("band:5:2", target_risk=0.0, params=rc.PlatoonParameters(d=1e100), random_starts=0)
     except rc.InvalidParameterError as exc:
         assert "binding budget" not in str(exc) and "target" in str(exc), str(exc)
+
+
+@pytest.mark.parametrize("spec", ["complete:3", "complete:10", "pcycle:11:10", "band:6:5"])
+def test_sparse_method_on_a_single_eigenvalue_agrees_with_the_dense_one(spec):
+    """Complete graphs have lambda_2 = lambda_n: the certified interval was a few ulps wide and the expansion's
+    proof divided by cells of zero width (``risk --method sparse --graph complete:5``: internal error, exit 1).
+    Checked against the dense eigendecomposition, an independent method, to its rounding."""
+    sparse = rc.assess_risk(spec, method="sparse")
+    dense = rc.assess_risk(spec, method="dense")
+    assert sparse.steady.method == "sparse"
+    np.testing.assert_allclose(sparse.sigma, dense.sigma, rtol=1e-10)
+    assert 0 < sparse.steady.error_bound <= 1e-10  # the proven relative error of sigma_j^2
