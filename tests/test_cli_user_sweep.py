@@ -155,3 +155,17 @@ def test_an_unknown_option_far_from_every_option_gets_no_guess(capsys):
     code, out, err = run_cli(capsys, "risk", "--foo")
     assert_one_line_error(code, out, err, "unrecognized arguments: --foo")
     assert "did you mean" not in err
+
+
+def test_spacing_json_has_the_parameters_and_stability_line_of_the_text(capsys):
+    # before: the text gave tau, beta, g and the stability line; the JSON had neither (only eps, c, d)
+    argv = ["spacing", "--graph", "path:4", "--target", "0.5", "--tau", "0.02", "--g", "2"]
+    code, out, err = run_cli(capsys, *argv, "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["parameters"] == {"tau": 0.02, "beta": 1 / 3, "g": 2.0, "d": 1.01, "c": 1.21, "eps": 0.1}
+    _, text, _ = run_cli(capsys, *argv)
+    assert text.splitlines()[2] == data["stability_message"]
+    # sigma_max is the risk core's, at the same parameters (c1 = g^2 tau^3 / (2 pi) scales sigma by g)
+    sigma = rc.assess_risk("path:4", tau=0.02, g=2.0).sigma.max()
+    assert data["sigma_max"] == pytest.approx(sigma, rel=1e-12)

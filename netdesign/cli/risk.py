@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import asdict
 
 import risk_core as rc
 from netdesign.cli.common import (
@@ -126,7 +127,8 @@ def cmd_spacing(args: argparse.Namespace) -> int:
     ])
     _emit({"graph": spec, "measure": args.measure, "target": args.target, "eps": p.eps, "c": p.c,
            "sigma_max": cert.sigma_max, "d_min": cert.d_min, "d": p.d, "eps_min": eps_min,
-           "stable": ss.stability.stable}, args, text)
+           "stable": ss.stability.stable, "stability_message": ss.stability.message,  # the text's lines, too
+           "parameters": asdict(p)}, args, text)
     return 0
 
 
