@@ -109,7 +109,8 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
         raise InvalidParameterError(f"tau = {tau:g}, beta = {beta:g} with lambda_{n_comp + 1} = {lam[n_comp]:.6g}: "
                                     f"{exc}") from None
     if n_comp > 1:
-        report = check_spectrum(np.concatenate([[0.0], lam[n_comp:]]), beta=beta, tau=tau)
+        # no links at all (n components): the whole spectrum, whose check says so ([0.0] alone was refused)
+        report = check_spectrum(np.concatenate([[0.0], lam[n_comp:]]) if n_comp < pg.n else lam, beta=beta, tau=tau)
         detail = report.message if not report.stable else "each component is stable on its own"
         report = StabilityReport(False, report.ceiling, 2, 0.0,
                                  f"the graph has {n_comp} connected components; {detail}")

@@ -101,3 +101,17 @@ def test_sparse_method_on_a_single_eigenvalue_agrees_with_the_dense_one(spec):
     assert sparse.steady.method == "sparse"
     np.testing.assert_allclose(sparse.sigma, dense.sigma, rtol=1e-10)
     assert 0 < sparse.steady.error_bound <= 1e-10  # the proven relative error of sigma_j^2
+
+
+def test_a_platoon_without_links_is_a_report_not_an_internal_message(tmp_path):
+    """An edge list whose weights are all 0 (``u,v,weight / 0,1,0``) or ``as_graph([], n=4)``: every vehicle is
+    its own component. Before: 'eigenvalues must hold the n >= 2 Laplacian eigenvalues of a platoon, got 1'
+    (the stability check got the zero mode alone); now every distance has infinite sigma, as for any
+    disconnected pair, and the stability line says why."""
+    for graph in (rc.as_graph([], n=4), rc.as_graph([(0, 1, 0.0)])):
+        report = rc.assess_risk(graph)
+        assert np.all(np.isinf(report.sigma)) and report.sigma.size == graph.n - 1
+        assert not report.stable and "the graph has no edges" in report.stability_message
+        assert np.all(report.eigenvalues == 0.0)
+    linked = rc.assess_risk(rc.as_graph([(0, 1, 1.0)], n=3))  # one link, one isolated vehicle: unchanged
+    assert np.isfinite(linked.sigma[0]) and np.isinf(linked.sigma[1])
