@@ -502,6 +502,8 @@ def read_edge_csv(path: str | Path, *, n: int | None = None) -> PlatoonGraph:
             w = parse_number(row[2], "weight")
         except InvalidParameterError:
             raise ProblemFileError(f"{path}, line {lineno}: weight must be a number, got {row[2]!r}") from None
+        if not math.isfinite(w):  # name the text: '1e400' read as inf was reported as 'weight inf'
+            raise ProblemFileError(f"{path}, line {lineno}: weight {row[2].strip()!r} must be finite and >= 0")
         triples.append((u, v, w))
         where.append(f"{path}, line {lineno}")
     if not triples:

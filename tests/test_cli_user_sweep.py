@@ -169,3 +169,10 @@ def test_spacing_json_has_the_parameters_and_stability_line_of_the_text(capsys):
     # sigma_max is the risk core's, at the same parameters (c1 = g^2 tau^3 / (2 pi) scales sigma by g)
     sigma = rc.assess_risk("path:4", tau=0.02, g=2.0).sigma.max()
     assert data["sigma_max"] == pytest.approx(sigma, rel=1e-12)
+
+
+def test_a_csv_weight_beyond_floating_point_is_named_as_written(capsys, tmp_path):
+    # before: 'weight inf must be finite and >= 0' for a file that says 1e400
+    path = tmp_path / "big.csv"
+    path.write_text("u,v,weight\n0,1,1\n1,2,1e400\n")
+    assert_one_line_error(*run_cli(capsys, "risk", "--graph", path), "big.csv, line 3: weight '1e400' must be finite")
