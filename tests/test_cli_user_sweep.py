@@ -176,3 +176,14 @@ def test_a_csv_weight_beyond_floating_point_is_named_as_written(capsys, tmp_path
     path = tmp_path / "big.csv"
     path.write_text("u,v,weight\n0,1,1\n1,2,1e400\n")
     assert_one_line_error(*run_cli(capsys, "risk", "--graph", path), "big.csv, line 3: weight '1e400' must be finite")
+
+
+def test_study_heatmap_without_plot_is_refused_before_any_work(capsys, tmp_path):
+    # before: accepted, the study ran and no figure was drawn (the heat map is a panel of --plot)
+    study = tmp_path / "two.toml"
+    study.write_text('name = "s"\n[design]\ncandidates = "band:5:2"\nobjective = "uniform"\n'
+                     "[sweep]\nbudget = [5.0, 6.0]\ntau = [0.01, 0.02]\n")
+    out = tmp_path / "results"
+    assert_one_line_error(*run_cli(capsys, "study", study, "--workers", "1", "--out", out, "--heatmap", "budget,tau"),
+                          "--heatmap budget,tau is a panel of the --plot figure", "add --plot")
+    assert not out.exists()

@@ -143,6 +143,11 @@ def cmd_study(args: argparse.Namespace) -> int:
 
     study = load_study_file(args.study)  # the whole file is validated before any work
     _check_heatmap(args.heatmap, study)
+    if args.heatmap is not None and args.plot is None:  # before: accepted, and no figure was drawn
+        import risk_core as rc
+
+        raise rc.InvalidParameterError(f"--heatmap {','.join(args.heatmap)} is a panel of the --plot figure: add "
+                                       "--plot [FILE.png] (default DIR/study.png), or leave --heatmap out")
     sigterm_as_interrupt()
     client = connect(args.scheduler) if args.scheduler else None
     lines: list[str] = []
