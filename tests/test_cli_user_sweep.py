@@ -187,3 +187,12 @@ def test_study_heatmap_without_plot_is_refused_before_any_work(capsys, tmp_path)
     assert_one_line_error(*run_cli(capsys, "study", study, "--workers", "1", "--out", out, "--heatmap", "budget,tau"),
                           "--heatmap budget,tau is a panel of the --plot figure", "add --plot")
     assert not out.exists()
+
+
+@pytest.mark.parametrize(("argv", "fragment"), [
+    # before: accepted and ignored (no random start draws from the seed)
+    (["--budget", "3", "--random-starts", "0", "--seed", "5"], "--seed 5 seeds the random starts, and there are none"),
+    (["--target-risk", "5", "--seed", "5"], "(the default with --target-risk)"),
+])
+def test_a_seed_without_random_starts_is_refused(capsys, argv, fragment):
+    assert_one_line_error(*run_cli(capsys, "design", "--candidates", "band:5:2", *argv), fragment)

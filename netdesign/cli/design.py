@@ -147,6 +147,12 @@ def check_design_options(args: argparse.Namespace, objective: str) -> None:
     elif args.target_risk is not None and args.risk_objective == "mean":
         raise rc.InvalidParameterError("--risk-objective mean with --target-risk: the target bounds the worst pair's "
                                        "EVaR, so the budget search minimises the worst pair (drop --risk-objective)")
+    if objective == "risk" and args.seed is not None and getattr(args, "resilient", None) is None:
+        starts = args.random_starts if args.random_starts is not None else (0 if args.target_risk is not None else 3)
+        if starts == 0:  # before: accepted and ignored (the resilient design's own starts do use it)
+            default = " (the default with --target-risk)" if args.random_starts is None else ""
+            raise rc.InvalidParameterError(f"--seed {args.seed} seeds the random starts, and there are none: "
+                                           f"--random-starts 0{default}; add --random-starts N or remove --seed")
 
 
 def cmd_design(args: argparse.Namespace) -> int:
