@@ -196,3 +196,32 @@ def test_study_heatmap_without_plot_is_refused_before_any_work(capsys, tmp_path)
 ])
 def test_a_seed_without_random_starts_is_refused(capsys, argv, fragment):
     assert_one_line_error(*run_cli(capsys, "design", "--candidates", "band:5:2", *argv), fragment)
+
+
+@pytest.mark.parametrize(("argv", "label"), [
+    # before: 'ceiling: lambda_n <= 156.71 (value)' although the stability ceiling bound and no --ceiling was given
+    (["--min-delay-margin", "0.005"], "(the stability ceiling binds: see the ceiling constraints)"),
+    (["--min-delay-margin", "0.2"], "(--min-delay-margin binds: see the ceiling constraints)"),
+    (["--weight-error", "0.3"], "(the stability ceiling binds, divided by 1 + rho = 1.3: see the ceiling constraints)"),
+])
+def test_the_ceiling_line_names_what_binds(capsys, argv, label):
+    base = ["design", "--candidates", "band:5:2", "--budget", "3", "--objective", "lambda2", *argv]  # fast: the SDP
+    code, text, err = run_cli(capsys, *base)
+    assert code == 0, err
+    line = next(x for x in text.splitlines() if x.startswith("ceiling: lambda_n <= "))
+    assert label in line and "(value)" not in line
+    code, out, _ = run_cli(capsys, *base, "--json")
+    robust = json.loads(out)["ceiling_constraints"]
+    assert line.startswith(f"ceiling: lambda_n <= {robust['value']:.6g} ")
+    if argv[0] == "--min-delay-margin":  # the closed form: the delay margin at that ceiling is the margin asked for
+        margin = rc.mode_delay_margin([robust["delay_margin_ceiling"]], beta=1 / 3)[0]
+        assert margin == pytest.approx(float(argv[1]), rel=1e-9)
+
+
+def test_the_resilient_report_shows_its_ceiling_constraints(capsys):
+    # before: the JSON had ceiling_constraints and the text had no word of them
+    code, text, err = run_cli(capsys, "design", "--candidates", "cycle:5", "--budget", "3", "--resilient", "1",
+                              "--min-delay-margin", "0.2")
+    assert code == 0, err
+    assert "(--min-delay-margin binds: see the ceiling constraints), on the network without failure" in text
+    assert "ceiling constraints: stability ceiling 156.71; delay margin >= 0.2 needs lambda_n <= 7.62859" in text

@@ -211,7 +211,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     data["ceiling_constraints"] = None if robust is None else robust.to_dict()
     text = format_design(result, header_name(problem, args)) if objective == "lambda2" else format_risk_design(
         result, header_name(problem, args), search)
-    text += "\n" + margin.describe()
+    text = label_robust_ceiling(text, robust) + "\n" + margin.describe()
     if robust is not None:
         text += "\n" + _robust_line(robust)
     if d_min is not None:
@@ -275,6 +275,28 @@ def _robust_ceiling(args: argparse.Namespace, problem, objective: str):
     default = "monotone" if objective == "lambda2" and args.target_risk is not None else "stability"
     base = args.ceiling if args.ceiling is not None else problem.design.get("ceiling", default)
     return robust_ceiling(base, problem.params, min_delay_margin=args.min_delay_margin, weight_error=rho)
+
+
+def label_robust_ceiling(text: str, robust) -> str:
+    """The report's ``ceiling:`` line names what binds, not ``(value)``, when ``--min-delay-margin`` or
+    ``--weight-error`` set the ceiling (before: ``lambda_n <= 156.71 (value)`` with the stability ceiling binding)."""
+    if robust is None:
+        return text
+    rho = f", divided by 1 + rho = {num(1 + robust.weight_error)}" if robust.weight_error else ""
+    what = {"stability": "the stability ceiling", "monotone": "the monotone ceiling", "value": "--ceiling",
+            "delay_margin": "--min-delay-margin"}.get(robust.binding, robust.binding)
+    label = f" ({what} binds{rho}: see the ceiling constraints)"
+    lines = text.split("\n")
+    for i, line in enumerate(lines):
+        if line.startswith("ceiling: lambda_n <= ") and " (value)" in line:
+            lines[i] = line.replace(" (value)", label, 1)
+            break
+    return "\n".join(lines)
+
+
+def robust_line(robust) -> str:
+    """The ``ceiling constraints:`` line of a report (every constraint, which binds, the ceiling), or ``""``."""
+    return "" if robust is None else "\n" + _robust_line(robust)
 
 
 def _robust_line(robust) -> str:

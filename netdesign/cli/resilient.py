@@ -56,7 +56,10 @@ def cmd_resilient(args: argparse.Namespace, problem, robust, name: str) -> int:
     margin = rc.report_delay_margin(result.risk)
     data = {"problem": problem.name, **result.to_dict(), "delay_margin": margin.to_dict(),
             "ceiling_constraints": None if robust is None else robust.to_dict()}
-    _emit(data, args, format_resilient_design(result, name) + "\n" + margin.describe())
+    from netdesign.cli.design import label_robust_ceiling, robust_line
+
+    text = label_robust_ceiling(format_resilient_design(result, name), robust)  # the text says what the JSON says
+    _emit(data, args, text + "\n" + margin.describe() + robust_line(robust))
     if result.status == "unconverged":
         sys.stderr.write(f"netdesign: solver error: the resilient design is unconverged ({result.message}); "
                          "use it with its reported (exact) values\n")
