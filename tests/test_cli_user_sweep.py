@@ -225,3 +225,21 @@ def test_the_resilient_report_shows_its_ceiling_constraints(capsys):
     assert code == 0, err
     assert "(--min-delay-margin binds: see the ceiling constraints), on the network without failure" in text
     assert "ceiling constraints: stability ceiling 156.71; delay margin >= 0.2 needs lambda_n <= 7.62859" in text
+
+
+@pytest.mark.parametrize("argv", [
+    ["design", "--candidates", "band:5:2", "--budget", "3", "--min-weight", "10"],   # the weights exceed the budget
+    ["design", "--candidates", "path:5", "--budget", "3", "--resilient", "1"],     # every link is a bridge
+    ["budgets", "--candidates", "path:5", "--budgets", "3", "--resilient", "1"],
+])
+def test_an_infeasible_problem_under_json_is_still_one_json_object(capsys, argv):
+    # before: exit 1 with the stderr line and an empty stdout, which `json.loads` refuses
+    code, out, err = run_cli(capsys, *argv)
+    assert code == 1 and out == "" and err.startswith("netdesign: infeasible: ")
+    code, out, err_json = run_cli(capsys, *argv, "--json")
+    assert code == 1 and err_json == err
+    assert json.loads(out) == {"status": "infeasible", "error": err.removeprefix("netdesign: infeasible: ").strip()}
+
+
+def test_bad_input_under_json_keeps_stdout_empty(capsys):
+    assert_one_line_error(*run_cli(capsys, "design", "--budget", "-1", "--json"), "--budget must be positive")

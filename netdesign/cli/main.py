@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import os
 import sys
 from collections.abc import Sequence
@@ -61,6 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
+    args = None
     try:
         args = parser.parse_args(argv)
         if sys.stdout is None:  # fd 1 closed (`netdesign risk >&-`): refuse before the work, not after it
@@ -71,9 +73,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(args.func(args))
     except InfeasibleDesignError as exc:
         sys.stderr.write(f"netdesign: infeasible: {exc}\n")
+        _json_status(args, "infeasible", exc)
         return 1
     except SolverFailedError as exc:
         sys.stderr.write(f"netdesign: solver error: {exc}\n")
+        _json_status(args, "solver_error", exc)
         return 1
     except rc.NetdesignError as exc:
         sys.stderr.write(f"netdesign: error: {_one_line(exc)}\n")
@@ -94,6 +98,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.write(f"netdesign: internal error: {type(exc).__name__}: {_one_line(exc)} "
                          "(please report it with the command line; NETDESIGN_DEBUG=1 shows the traceback)\n")
         return 1
+
+
+def _json_status(args: argparse.Namespace | None, status: str, exc: BaseException) -> None:
+    """Under ``--json``, an infeasible problem or a failed solve is still one JSON object on stdout.
+
+    Infeasibility is an answer (exit 1), not bad input (exit 2, stdout empty): before, ``--json`` printed
+    nothing, and a script reading one object from stdout failed on the empty text.
+    """
+    if not getattr(args, "json", False) or sys.stdout is None:
+        return
+    try:
+        sys.stdout.write(json.dumps({"status": status, "error": _one_line(exc)}) + "\n")
+        sys.stdout.flush()
+    except OSError:  # a closed or full stdout: the stderr line above has said it all
+        pass
 
 
 def _one_line(exc: BaseException) -> str:
