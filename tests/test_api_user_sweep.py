@@ -115,3 +115,31 @@ def test_a_platoon_without_links_is_a_report_not_an_internal_message(tmp_path):
         assert np.all(report.eigenvalues == 0.0)
     linked = rc.assess_risk(rc.as_graph([(0, 1, 1.0)], n=3))  # one link, one isolated vehicle: unchanged
     assert np.isfinite(linked.sigma[0]) and np.isinf(linked.sigma[1])
+
+
+_STUDY = {"name": "s", "design": {"candidates": "band:5:2", "objective": "uniform"}, "sweep": {"budget": [2.0, 4.0]}}
+
+
+@pytest.mark.parametrize(("kwargs", "fragment"), [
+    ({"workers": 1.5, "out": "never"}, "workers must be an integer >= 1, got 1.5"),   # before: a Dask cluster started
+    ({"workers": "2", "out": "never"}, "workers must be an integer >= 1, got '2'"),
+    ({"workers": 1, "out": 3}, "out must be a path"),                               # before: TypeError
+    ({"workers": 1, "resume": True}, "resume=True needs out"),                      # before: ignored
+])
+def test_run_study_checks_its_arguments_before_any_work(tmp_path, monkeypatch, kwargs, fragment):
+    import netdesign as nd
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(rc.InvalidParameterError, match="^" + fragment.replace("(", r"\(")):
+        nd.run_study(_STUDY, **kwargs)
+    assert not (tmp_path / "never").exists()
+
+
+def test_run_study_in_process_still_gives_the_closed_form():
+    """Uniform weights B / m on band:5:2 (m = 7 edges): lambda_2 of the weighted graph, from numpy directly."""
+    import netdesign as nd
+
+    df = nd.run_study(_STUDY, workers=1)
+    lap = rc.as_graph("band:5:2").laplacian()
+    expected = [np.linalg.eigvalsh(lap * b / 7)[1] for b in (2.0, 4.0)]
+    np.testing.assert_allclose(df["lambda2"].to_numpy(dtype=float), expected, rtol=1e-9)

@@ -307,6 +307,14 @@ def run_study(study: Study | str | Path | dict, client=None, *, workers: int | N
     """
     from tqdm.auto import tqdm
 
+    # before: workers=1.5 or "2" started a Dask cluster (and failed in it), out=3 was a TypeError, and
+    # resume=True without out was ignored
+    if workers is not None:
+        workers = rc._validation.check_count("workers", workers, 1)
+    if out is not None:
+        out = rc._validation.check_path("out", out)
+    elif resume:
+        raise rc.InvalidParameterError("resume=True needs out (the results directory whose finished points are reused)")
     st = as_study(study)
     store = ResultStore(out, st, resume=resume) if out is not None else None
     done_df = store.done() if store is not None else frame([])
