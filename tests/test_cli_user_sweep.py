@@ -243,3 +243,11 @@ def test_an_infeasible_problem_under_json_is_still_one_json_object(capsys, argv)
 
 def test_bad_input_under_json_keeps_stdout_empty(capsys):
     assert_one_line_error(*run_cli(capsys, "design", "--budget", "-1", "--json"), "--budget must be positive")
+
+
+def test_the_parameter_line_never_rounds_eps_to_a_level_outside_0_1(capsys):
+    # before: '--eps 0.9999999999' was printed 'eps=1'
+    code, out, err = run_cli(capsys, "risk", "--graph", "path:3", "--eps", "0.9999999999")
+    assert code == 0 and "eps=0.9999999999" in out.splitlines()[1], err
+    _, out, _ = run_cli(capsys, "risk", "--graph", "path:3")
+    assert out.splitlines()[1] == "tau=0.01  beta=0.333333  g=1  d=1.01  c=1.21  eps=0.1"

@@ -260,7 +260,9 @@ def json_stdout(args: argparse.Namespace) -> Iterator[None]:
 
 
 def _params_line(p: rc.PlatoonParameters) -> str:
-    return f"tau={num(p.tau)}  beta={num(p.beta)}  g={num(p.g)}  d={num(p.d)}  c={num(p.c)}  eps={num(p.eps)}"
+    # eps in (0, 1): six digits printed 0.9999999999 as 'eps=1', a level that is not allowed
+    eps = num(p.eps) if 0 < float(num(p.eps)) < 1 else repr(float(p.eps))
+    return f"tau={num(p.tau)}  beta={num(p.beta)}  g={num(p.g)}  d={num(p.d)}  c={num(p.c)}  eps={eps}"
 
 
 def format_risk(report: rc.RiskReport, spec: str, *, remedy: str = "") -> str:
