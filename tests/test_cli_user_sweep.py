@@ -251,3 +251,21 @@ def test_the_parameter_line_never_rounds_eps_to_a_level_outside_0_1(capsys):
     assert code == 0 and "eps=0.9999999999" in out.splitlines()[1], err
     _, out, _ = run_cli(capsys, "risk", "--graph", "path:3")
     assert out.splitlines()[1] == "tau=0.01  beta=0.333333  g=1  d=1.01  c=1.21  eps=0.1"
+
+
+def test_an_infinite_upper_bound_is_explained_and_its_sigma_bound_holds(capsys):
+    """The case study's ``netdesign risk`` printed '1.25454 <= EVaR_j <= inf' without a word. The note's sigma
+    bound is sqrt(2 c1 f(lambda_2 tau, beta tau)), computed here from the risk core's f and the closed-form c1,
+    and it bounds every exact sigma_j (sum_k (e_j' q_k)^2 = 2 and f is largest at lambda_2 below the monotone
+    ceiling)."""
+    code, out, err = run_cli(capsys, "risk")
+    assert code == 0, err
+    line = next(x for x in out.splitlines() if x.startswith("the upper bounds are inf because they are void"))
+    p = rc.PlatoonParameters()
+    report = rc.assess_risk("pcycle:11:4", p)
+    c1 = p.g ** 2 * p.tau ** 3 / (2 * np.pi)
+    bound = np.sqrt(2 * c1 * float(rc.delay_integral(report.eigenvalues[1] * p.tau, p.beta * p.tau)))
+    assert f"sqrt(2 c1 f(lambda_2 tau, beta tau)) = {bound:.4g}," in line
+    assert report.sigma.max() <= bound and bound >= p.d / np.sqrt(-2 * np.log(p.eps))
+    _, out, _ = run_cli(capsys, "risk", "--graph", "complete:11", "--weights", "3")  # finite bounds: no such line
+    assert "void" not in out and "<= EVaR_j <= inf" not in out

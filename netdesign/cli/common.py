@@ -288,9 +288,27 @@ def format_risk(report: rc.RiskReport, spec: str, *, remedy: str = "") -> str:
         f"EVaR bounds from min/max f over the spectrum (always valid): {num(b.spectrum_lower)} <= EVaR_j <= {num(b.spectrum_upper)}",
     ]
     lines += _infinite_summary(report, remedy)
+    lines += _void_upper_bound(report)
     notes = sorted({p.note for p in report.pairs if p.note and not p.note.startswith(rc.INFINITE_RISK)})
     lines += [f"note: {n}" for n in notes]
     return "\n".join(lines)
+
+
+def _void_upper_bound(report: rc.RiskReport) -> list[str]:
+    """Why Theorem 2's upper bound is ``inf`` on a stable connected platoon whose risks are finite or not.
+
+    ``kappa* = d_eps / (2 sqrt(c1 f(lambda_2 tau, beta tau)))`` <= 1 means the bound's sigma,
+    ``sqrt(2 c1 f) = d / (kappa* sqrt(-2 ln eps))``, leaves no positive EVaR threshold: the bound is void.
+    Before, ``netdesign risk`` (the case study) printed ``1.25454 <= EVaR_j <= inf`` without a word.
+    """
+    b, p = report.bounds, report.parameters
+    if not (math.isinf(b.upper) and 0 < b.kappa_upper <= 1 and report.stable and report.steady.n_components == 1):
+        return []
+    k = rc.measure_factor("evar", p.eps)
+    return [f"the upper bounds are inf because they are void, not a risk: Theorem 2 bounds every sigma_j by "
+            f"sqrt(2 c1 f(lambda_2 tau, beta tau)) = {num(p.d / (b.kappa_upper * k), 4)}, at least "
+            f"d / sqrt(-2 ln eps) = {num(p.d / k, 4)}, where the EVaR threshold d - sigma sqrt(-2 ln eps) is <= 0 "
+            f"(kappa* = {num(b.kappa_upper, 4)} <= 1); the always-valid bound uses max_k f, no smaller"]
 
 
 def _theorem_status(report: rc.RiskReport) -> str:
