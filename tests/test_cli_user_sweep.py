@@ -269,3 +269,13 @@ def test_an_infinite_upper_bound_is_explained_and_its_sigma_bound_holds(capsys):
     assert report.sigma.max() <= bound and bound >= p.d / np.sqrt(-2 * np.log(p.eps))
     _, out, _ = run_cli(capsys, "risk", "--graph", "complete:11", "--weights", "3")  # finite bounds: no such line
     assert "void" not in out and "<= EVaR_j <= inf" not in out
+
+
+def test_a_problem_without_a_goal_names_the_options(capsys, tmp_path):
+    # before: 'give a budget, a target_lambda2 or a target_risk' (the library's keywords, not the options)
+    path = tmp_path / "nogoal.toml"
+    path.write_text('name = "nogoal"\n[design]\ncandidates = "band:5:2"\n')
+    assert_one_line_error(*run_cli(capsys, "design", path), "problem 'nogoal' has no design goal: give --budget B",
+                          "--target-risk DELTA", "--target-lambda2 X", "design.budget")
+    code, out, err = run_cli(capsys, "design", path, "--budget", "3", "--objective", "lambda2", "--json")
+    assert code == 0 and json.loads(out)["budget"] == 3.0, err

@@ -162,6 +162,12 @@ def cmd_design(args: argparse.Namespace) -> int:
     from netdesign.design.from_problem import design_from_problem
 
     problem = resolve_problem(args)
+    goals = ("budget", "target_lambda2", "target_risk")
+    if all(getattr(args, k) is None for k in goals) and not any(k in problem.design for k in goals):
+        # before: the library's 'give a budget, a target_lambda2 or a target_risk' (keywords, not options)
+        raise rc.InvalidParameterError(f"problem {problem.name!r} has no design goal: give --budget B, --target-risk "
+                                       "DELTA or --target-lambda2 X (or design.budget, design.target_risk or "
+                                       "design.target_lambda2 in the problem file)")
     objective = args.objective or ("lambda2" if args.target_lambda2 is not None else "risk")
     if objective == "risk" and args.target_lambda2 is not None:
         raise rc.InvalidParameterError("--target-lambda2 is a lambda_2 goal: use it with --objective lambda2 "
