@@ -51,6 +51,42 @@ class _Parser(argparse.ArgumentParser):
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         raise SystemExit(2)
 
+    def parse_args(self, args=None, namespace=None):  # type: ignore[override]
+        """As argparse's, with a hint for an unknown option: the sub-command's option it is close to.
+
+        ``netdesign design --graph SPEC`` said only "unrecognized arguments: --graph"; now it names
+        ``--candidates`` (the sub-command's network option), and a misspelt ``--grph`` names ``--graph``.
+        """
+        namespace, extras = self.parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)}{_unknown_option_hint(self, namespace, extras)}")
+        return namespace
+
+
+#: Options of one sub-command that users give to another: the option there that means the same network.
+_NETWORK_OPTION = {"--graph": ("--candidates", "the candidate edges to design on"),
+                   "--candidates": ("--graph", "the network to assess")}
+
+
+def _unknown_option_hint(parser: argparse.ArgumentParser, namespace: argparse.Namespace, extras: list[str]) -> str:
+    """"; did you mean --X?" for the first unknown option close to one of the chosen sub-command's options."""
+    import difflib
+
+    sub = next((a for a in parser._actions if isinstance(a, argparse._SubParsersAction)), None)
+    chosen = sub.choices.get(getattr(namespace, "command", None) or "") if sub is not None else None
+    options = [o for o in (chosen or parser)._option_string_actions if o.startswith("--")]
+    for extra in extras:
+        name = extra.split("=", 1)[0]
+        if not name.startswith("--"):
+            continue
+        other = _NETWORK_OPTION.get(name)
+        if other is not None and other[0] in options:
+            return f"; 'netdesign {namespace.command}' takes {other[0]} SPEC ({other[1]})"
+        close = difflib.get_close_matches(name, options, n=1, cutoff=0.75)
+        if close:
+            return f"; did you mean {close[0]}?"
+    return ""
+
 
 def _number(name: str) -> Callable[[str], float]:
     def parse(text: str) -> float:
@@ -62,6 +98,31 @@ def _number(name: str) -> Callable[[str], float]:
             raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
         return value
     return parse
+
+
+def _bounded(name: str, *, allow_zero: bool) -> Callable[[str], float]:
+    """An argparse type: a finite number ``> 0`` (or ``>= 0`` with ``allow_zero``), the error naming the option.
+
+    Checked at parse time so that the message names ``--budget``, not the library's keyword ``budget``.
+    """
+    finite = _number(name)
+
+    def parse(text: str) -> float:
+        value = finite(text)
+        if value < 0 or (value == 0 and not allow_zero):
+            raise argparse.ArgumentTypeError(f"{name} must be {'>= 0' if allow_zero else 'positive'}, got {text!r}")
+        return value
+    return parse
+
+
+def positive(name: str) -> Callable[[str], float]:
+    """An argparse type: a positive finite number (``--budget``, ``--max-weight``, ``--horizon``)."""
+    return _bounded(name, allow_zero=False)
+
+
+def nonnegative(name: str) -> Callable[[str], float]:
+    """An argparse type: a finite number ``>= 0`` (``--target-risk``, ``--min-weight``, ``--burn-in``)."""
+    return _bounded(name, allow_zero=True)
 
 
 def _count(name: str, low: int) -> Callable[[str], int]:
@@ -199,7 +260,9 @@ def json_stdout(args: argparse.Namespace) -> Iterator[None]:
 
 
 def _params_line(p: rc.PlatoonParameters) -> str:
-    return f"tau={num(p.tau)}  beta={num(p.beta)}  g={num(p.g)}  d={num(p.d)}  c={num(p.c)}  eps={num(p.eps)}"
+    # eps in (0, 1): six digits printed 0.9999999999 as 'eps=1', a level that is not allowed
+    eps = num(p.eps) if 0 < float(num(p.eps)) < 1 else repr(float(p.eps))
+    return f"tau={num(p.tau)}  beta={num(p.beta)}  g={num(p.g)}  d={num(p.d)}  c={num(p.c)}  eps={eps}"
 
 
 def format_risk(report: rc.RiskReport, spec: str, *, remedy: str = "") -> str:
@@ -225,9 +288,27 @@ def format_risk(report: rc.RiskReport, spec: str, *, remedy: str = "") -> str:
         f"EVaR bounds from min/max f over the spectrum (always valid): {num(b.spectrum_lower)} <= EVaR_j <= {num(b.spectrum_upper)}",
     ]
     lines += _infinite_summary(report, remedy)
+    lines += _void_upper_bound(report)
     notes = sorted({p.note for p in report.pairs if p.note and not p.note.startswith(rc.INFINITE_RISK)})
     lines += [f"note: {n}" for n in notes]
     return "\n".join(lines)
+
+
+def _void_upper_bound(report: rc.RiskReport) -> list[str]:
+    """Why Theorem 2's upper bound is ``inf`` on a stable connected platoon whose risks are finite or not.
+
+    ``kappa* = d_eps / (2 sqrt(c1 f(lambda_2 tau, beta tau)))`` <= 1 means the bound's sigma,
+    ``sqrt(2 c1 f) = d / (kappa* sqrt(-2 ln eps))``, leaves no positive EVaR threshold: the bound is void.
+    Before, ``netdesign risk`` (the case study) printed ``1.25454 <= EVaR_j <= inf`` without a word.
+    """
+    b, p = report.bounds, report.parameters
+    if not (math.isinf(b.upper) and 0 < b.kappa_upper <= 1 and report.stable and report.steady.n_components == 1):
+        return []
+    k = rc.measure_factor("evar", p.eps)
+    return [f"the upper bounds are inf because they are void, not a risk: Theorem 2 bounds every sigma_j by "
+            f"sqrt(2 c1 f(lambda_2 tau, beta tau)) = {num(p.d / (b.kappa_upper * k), 4)}, at least "
+            f"d / sqrt(-2 ln eps) = {num(p.d / k, 4)}, where the EVaR threshold d - sigma sqrt(-2 ln eps) is <= 0 "
+            f"(kappa* = {num(b.kappa_upper, 4)} <= 1); the always-valid bound uses max_k f, no smaller"]
 
 
 def _theorem_status(report: rc.RiskReport) -> str:

@@ -44,16 +44,19 @@ def _ceiling(text: str) -> str | float:
     return value
 
 
-def design_options(p: argparse.ArgumentParser, number) -> None:
+def design_options(p: argparse.ArgumentParser) -> None:
+    """``--candidates``, ``--ceiling``, ``--min-weight``, ``--max-weight`` and ``--solver`` (``design`` and ``budgets``)."""
+    from netdesign.cli.common import nonnegative, positive
+
     p.add_argument("--candidates", metavar="SPEC", help="candidate edges: complete:N, band:N:R, "
                    "geometric:N:D:SEED, communities:N:B:SEED, ... or a "
                    "CSV edge list (default: the problem's, else the complete graph)")
     p.add_argument("--ceiling", type=_ceiling, metavar="stability|monotone|VALUE",
                    help="eigenvalue ceiling L(w) <= ceiling I (default: the problem's, else 'stability': the stability "
                    "ceiling minus 0.1%%; 'monotone': Theorem 2's bounds hold)")
-    p.add_argument("--min-weight", type=number("--min-weight"),
+    p.add_argument("--min-weight", type=nonnegative("--min-weight"),
                    help="lower bound on every candidate weight (default 0)")
-    p.add_argument("--max-weight", type=number("--max-weight"),
+    p.add_argument("--max-weight", type=positive("--max-weight"),
                    help="upper bound on every candidate weight (default none)")
     p.add_argument("--solver", choices=("clarabel", "scs"),
                    help="SDP solver (default: clarabel up to 40 vehicles, scs above); the other is tried if needed")
@@ -61,7 +64,7 @@ def design_options(p: argparse.ArgumentParser, number) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``design`` to the ``netdesign`` sub-command parser."""
-    from netdesign.cli.common import _count, _number, add_platoon_options
+    from netdesign.cli.common import _count, _number, add_platoon_options, nonnegative, positive
 
     p = sub.add_parser("design", help="risk-minimal edge weights (or lambda_2-max), or the minimum budget for a "
                        "target", description="Minimise the exact worst-pair collision risk (default) or maximise "
@@ -75,20 +78,20 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with --objective risk: minimise max_j sigma_j (worst, default; minimises VaR, CVaR and "
                    "EVaR of the worst pair at once) or sum_j sigma_j^2 (mean)")
     goal = p.add_mutually_exclusive_group()
-    goal.add_argument("--budget", type=_number("--budget"),
+    goal.add_argument("--budget", type=positive("--budget"),
                       help="the budget sum(w) <= B (default: the problem's)")
-    goal.add_argument("--target-lambda2", type=_number("--target-lambda2"),
+    goal.add_argument("--target-lambda2", type=positive("--target-lambda2"),
                       help="minimise the budget subject to lambda_2 >= X (lambda_2 SDP)")
-    goal.add_argument("--target-risk", type=_number("--target-risk"),
+    goal.add_argument("--target-risk", type=nonnegative("--target-risk"),
                       help="risk: the smallest budget whose design has exact worst-pair EVaR <= DELTA (bisection, "
                       "certified bracket); lambda2: the budget for Theorem 2's EVaR bound <= DELTA (monotone ceiling)")
-    p.add_argument("--spacing-target", type=_number("--spacing-target"), metavar="DELTA",
+    p.add_argument("--spacing-target", type=nonnegative("--spacing-target"), metavar="DELTA",
                    help="also report d_min, the smallest spacing with worst-pair EVaR <= DELTA for the design")
     p.add_argument("--random-starts", type=_count("--random-starts", 0), metavar="N",
                    help="risk objective: seeded random starts besides the lambda_2 and uniform ones (default 3; "
                    "0 for each design of a --target-risk bisection)")
     p.add_argument("--seed", type=_count("--seed", 0), help="risk objective: seed of the random starts (default 0)")
-    design_options(p, _number)
+    design_options(p)
     p.add_argument("--min-delay-margin", type=_number("--min-delay-margin"), metavar="T",
                    help="the design stays stable for every delay tau < T (ceiling lambda_bar(beta, T), combined with "
                    "--ceiling: the smaller binds)")
@@ -144,6 +147,12 @@ def check_design_options(args: argparse.Namespace, objective: str) -> None:
     elif args.target_risk is not None and args.risk_objective == "mean":
         raise rc.InvalidParameterError("--risk-objective mean with --target-risk: the target bounds the worst pair's "
                                        "EVaR, so the budget search minimises the worst pair (drop --risk-objective)")
+    if objective == "risk" and args.seed is not None and getattr(args, "resilient", None) is None:
+        starts = args.random_starts if args.random_starts is not None else (0 if args.target_risk is not None else 3)
+        if starts == 0:  # before: accepted and ignored (the resilient design's own starts do use it)
+            default = " (the default with --target-risk)" if args.random_starts is None else ""
+            raise rc.InvalidParameterError(f"--seed {args.seed} seeds the random starts, and there are none: "
+                                           f"--random-starts 0{default}; add --random-starts N or remove --seed")
 
 
 def cmd_design(args: argparse.Namespace) -> int:
@@ -153,6 +162,12 @@ def cmd_design(args: argparse.Namespace) -> int:
     from netdesign.design.from_problem import design_from_problem
 
     problem = resolve_problem(args)
+    goals = ("budget", "target_lambda2", "target_risk")
+    if all(getattr(args, k) is None for k in goals) and not any(k in problem.design for k in goals):
+        # before: the library's 'give a budget, a target_lambda2 or a target_risk' (keywords, not options)
+        raise rc.InvalidParameterError(f"problem {problem.name!r} has no design goal: give --budget B, --target-risk "
+                                       "DELTA or --target-lambda2 X (or design.budget, design.target_risk or "
+                                       "design.target_lambda2 in the problem file)")
     objective = args.objective or ("lambda2" if args.target_lambda2 is not None else "risk")
     if objective == "risk" and args.target_lambda2 is not None:
         raise rc.InvalidParameterError("--target-lambda2 is a lambda_2 goal: use it with --objective lambda2 "
@@ -202,7 +217,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     data["ceiling_constraints"] = None if robust is None else robust.to_dict()
     text = format_design(result, header_name(problem, args)) if objective == "lambda2" else format_risk_design(
         result, header_name(problem, args), search)
-    text += "\n" + margin.describe()
+    text = label_robust_ceiling(text, robust) + "\n" + margin.describe()
     if robust is not None:
         text += "\n" + _robust_line(robust)
     if d_min is not None:
@@ -266,6 +281,28 @@ def _robust_ceiling(args: argparse.Namespace, problem, objective: str):
     default = "monotone" if objective == "lambda2" and args.target_risk is not None else "stability"
     base = args.ceiling if args.ceiling is not None else problem.design.get("ceiling", default)
     return robust_ceiling(base, problem.params, min_delay_margin=args.min_delay_margin, weight_error=rho)
+
+
+def label_robust_ceiling(text: str, robust) -> str:
+    """The report's ``ceiling:`` line names what binds, not ``(value)``, when ``--min-delay-margin`` or
+    ``--weight-error`` set the ceiling (before: ``lambda_n <= 156.71 (value)`` with the stability ceiling binding)."""
+    if robust is None:
+        return text
+    rho = f", divided by 1 + rho = {num(1 + robust.weight_error)}" if robust.weight_error else ""
+    what = {"stability": "the stability ceiling", "monotone": "the monotone ceiling", "value": "--ceiling",
+            "delay_margin": "--min-delay-margin"}.get(robust.binding, robust.binding)
+    label = f" ({what} binds{rho}: see the ceiling constraints)"
+    lines = text.split("\n")
+    for i, line in enumerate(lines):
+        if line.startswith("ceiling: lambda_n <= ") and " (value)" in line:
+            lines[i] = line.replace(" (value)", label, 1)
+            break
+    return "\n".join(lines)
+
+
+def robust_line(robust) -> str:
+    """The ``ceiling constraints:`` line of a report (every constraint, which binds, the ceiling), or ``""``."""
+    return "" if robust is None else "\n" + _robust_line(robust)
 
 
 def _robust_line(robust) -> str:

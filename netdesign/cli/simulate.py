@@ -3,35 +3,27 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 
 from netdesign.cli.common import (
     _count,
     _emit,
-    _number,
     _params_line,
     add_long_run_options,
     add_platoon_options,
     build_graph,
     estimate_gate,
     graph_spec,
+    nonnegative,
     num,
+    positive,
     resolve_problem,
     table,
 )
 from risk_core.simulation import DEFAULT_HORIZON, DEFAULT_PATHS, METHODS, SimulationResult, simulate
+from risk_core.simulation.constants import BURN_IN_TIME_CONSTANTS
 
 __all__ = ["format_simulation", "register"]
-
-
-def _positive(name: str, *, allow_zero: bool = False):
-    finite = _number(name)
-
-    def parse(text: str) -> float:
-        value = finite(text)
-        if value < 0 or (value == 0 and not allow_zero):
-            raise argparse.ArgumentTypeError(f"{name} must be {'>= 0' if allow_zero else 'positive'}, got {text!r}")
-        return value
-    return parse
 
 
 def _ci(lo_hi: tuple[float, float], digits: int = 4) -> str:
@@ -77,8 +69,25 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     result = simulate(build_graph(spec, problem.weights), problem.params, paths=args.paths, horizon=args.horizon,
                       dt=args.dt, seed=args.seed, burn_in=args.burn_in, method=args.method,
                       on_plan=estimate_gate(args, "simulate"))
+    result = _note_short_burn_in(result, args.burn_in)
     _emit({"graph": spec, **result.to_dict()}, args, format_simulation(result, spec))
     return 0
+
+
+def _note_short_burn_in(result: SimulationResult, burn_in: float | None) -> SimulationResult:
+    """A note when ``--burn-in`` is below the default number of slowest time constants.
+
+    The paths start at rest (zero deviations), so the early samples have less than the stationary variance:
+    ``sigma_mc`` is biased low and its interval, which measures only the sampling error, does not cover the
+    bias (path:3, ``--burn-in 0``, 20 paths x 10: -21 % with an interval that excludes the exact sigma).
+    """
+    if burn_in is None or result.burn_in >= BURN_IN_TIME_CONSTANTS * result.time_constant:
+        return result
+    note = (f"the burn-in {num(result.burn_in)} is {num(result.burn_in / result.time_constant, 3)} x the slowest time "
+            f"constant {num(result.time_constant, 4)}, below the default {BURN_IN_TIME_CONSTANTS:g} x: the paths start "
+            "at rest, so sigma_mc is biased low and the 95 % intervals do not cover that bias; leave --burn-in out "
+            "for the default")
+    return replace(result, notes=(*result.notes, note))
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -87,16 +96,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_platoon_options(p)
     p.add_argument("--paths", type=_count("--paths", 1), default=DEFAULT_PATHS,
                    help=f"independent paths (default {DEFAULT_PATHS})")
-    p.add_argument("--horizon", type=_positive("--horizon"), default=DEFAULT_HORIZON,
+    p.add_argument("--horizon", type=positive("--horizon"), default=DEFAULT_HORIZON,
                    help=f"measured time per path after the burn-in (default {DEFAULT_HORIZON:g})")
     p.add_argument("--method", choices=METHODS, default="modal",
                    help="modal: each mode of L with its own step (default; any stable network); euler: "
                         "Euler-Maruyama on the whole network (the check without the decoupling; fails near "
                         "the stability boundary)")
-    p.add_argument("--dt", type=_positive("--dt"), default=None,
+    p.add_argument("--dt", type=positive("--dt"), default=None,
                    help="time step tau/k (default: per mode, the coarsest tau/2^i keeping the exact "
                         "discretisation bias of every sigma below 0.25%%)")
-    p.add_argument("--burn-in", type=_positive("--burn-in", allow_zero=True), default=None,
+    p.add_argument("--burn-in", type=nonnegative("--burn-in"), default=None,
                    help="discarded time per path (default: 7 slowest time constants)")
     p.add_argument("--seed", type=_count("--seed", 0), default=0, help="random seed (default 0)")
     add_long_run_options(p)

@@ -1,0 +1,145 @@
+"""The Python entry points with bad arguments, from a first-day user's sweep: each test failed before its fix.
+
+Same rules as the command line: a one-line ``InvalidParameterError`` (or ``GraphError``) that names the
+argument, the value and what is allowed, never a message about something the user did not give.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import risk_core as rc
+
+
+@pytest.mark.parametrize(("graph", "fragment"), [
+    # before: 'n (number of vehicles) must be an integer >= 2, got 0' (no n was given): a 2 x 2 matrix with NaN
+    # is not equal to its transpose, so it was read as an edge list of float nodes
+    (np.array([[0.0, np.nan], [np.nan, 0.0]]), "a graph matrix must contain only finite numbers"),
+    ([(0.0, 1.0)], "edges entry 1: node u=0.0 must be an integer"),           # float nodes: the same n = 0
+    ([(0.5, 1, 1.0)], "edges entry 1: node u=0.5 must be an integer"),
+    ([], "an empty edge list has no vehicles"),
+    (np.zeros((0, 2)), "an empty edge list has no vehicles"),
+])
+def test_graph_errors_name_what_is_wrong(graph, fragment):
+    with pytest.raises(rc.GraphError, match="^" + fragment.replace("(", r"\(").replace(")", r"\)")) as info:
+        rc.assess_risk(graph)
+    assert "got 0" not in str(info.value)
+
+
+def test_graphs_that_were_fine_still_are():
+    """The same graphs, well formed: path:3's Laplacian spectrum {0, 1, 3} from a matrix, an edge list and n=."""
+    adjacency = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
+    for graph in (adjacency, [(0, 1), (1, 2)], [(0, 1, 1.0), (1, 2, 1.0)]):
+        np.testing.assert_allclose(np.linalg.eigvalsh(rc.as_graph(graph).laplacian()), [0.0, 1.0, 3.0], atol=1e-12)
+    assert rc.as_graph(np.array([[0.0, 2.0], [2.0, 0.0]])).weights.tolist() == [2.0]  # 2 x 2 symmetric: a matrix
+    assert rc.as_graph([], n=3).n == 3
+
+
+@pytest.mark.parametrize("measure", [rc.var, rc.cvar, rc.evar])
+@pytest.mark.parametrize(("sigma", "fragment"), [
+    (-1.0, "got -1.0"),                                  # before: 'got NaN or negative', without the value
+    (float("nan"), "got nan"),
+    (np.array([0.1, -2.0, np.nan]), "got -2.0 at index 1"),
+])
+def test_risk_measures_name_the_bad_sigma(measure, sigma, fragment):
+    with pytest.raises(rc.InvalidParameterError, match="sigma must be >= 0") as info:
+        measure(sigma)
+    assert fragment in str(info.value)
+
+
+def test_risk_measures_keep_their_closed_forms():
+    """EVaR of N(d, sigma^2): d / (d - sigma sqrt(-2 ln eps)) - c on the middle branch (Theorem 1); inf allowed."""
+    p = rc.PlatoonParameters()
+    sigma = np.array([0.1, 0.3, np.inf])
+    expected = p.d / (p.d - sigma[:2] * np.sqrt(-2 * np.log(p.eps))) - p.c
+    got = rc.evar(sigma, d=p.d, c=p.c, eps=p.eps)
+    np.testing.assert_allclose(np.maximum(got[:2], 0), np.maximum(expected, 0), rtol=1e-12)
+    assert got[2] == np.inf
+
+
+# --- found, not fixed here (numerical code owned elsewhere): strict xfails with the reproduction ------------
+
+@pytest.mark.xfail(strict=True, raises=rc.InvalidParameterError,
+                   reason="the lower bound's minorant grid (risk_core.minorants.minorant_grid, called by "
+                          "riskmin.lower_bound._setup) raises 'f is not monotone on each side of its minimum on the "
+                          "proof grid' in the rescaled units of budgets below about 1e-15, and the design aborts "
+                          "(CLI exit 2, 'invalid input') instead of reporting a design without a bound; "
+                          "`netdesign design --candidates band:5:2 --budget 1e-16`")
+def test_a_tiny_budget_design_does_not_abort_on_its_bound():
+    """The docs promise every budget down to the float64 limit (about 1e-97 here) is solved exactly; the design
+    itself is (``lower_bound=False``), and sigma scales as 1 / budget (PAPER-NOTES item 9; the next order is
+    s1 s2 < 1e-17 here)."""
+    from netdesign import minimize_risk
+
+    ref = minimize_risk("band:5:2", budget=1.0, random_starts=0, lower_bound=False)
+    tiny = minimize_risk("band:5:2", budget=1e-16, random_starts=0)  # raises today
+    assert tiny.sigma_max == pytest.approx(ref.sigma_max / 1e-16, rel=1e-4)
+    assert tiny.sigma_lower_bound is None or tiny.sigma_lower_bound <= tiny.sigma_max
+
+
+@pytest.mark.xfail(strict=True, reason="the --target-risk bisection tries budgets below the risk-minimal design's "
+                   "own limit (rescale.time_scale, 7e-98 on band:5:2) and stops with 'budget must be >= 7e-98 ..., got "
+                   "a binding budget of 4.2e-99', a budget the user never gave; `netdesign design --candidates "
+                   "band:5:2 --d 1e100 --target-risk 0`")
+def test_a_target_met_by_every_budget_names_the_target_not_a_budget():
+    from netdesign import minimum_budget_for_risk
+
+    try:
+        minimum_budget_for_risk("band:5:2", target_risk=0.0, params=rc.PlatoonParameters(d=1e100), random_starts=0)
+    except rc.InvalidParameterError as exc:
+        assert "binding budget" not in str(exc) and "target" in str(exc), str(exc)
+
+
+@pytest.mark.parametrize("spec", ["complete:3", "complete:10", "pcycle:11:10", "band:6:5"])
+def test_sparse_method_on_a_single_eigenvalue_agrees_with_the_dense_one(spec):
+    """Complete graphs have lambda_2 = lambda_n: the certified interval was a few ulps wide and the expansion's
+    proof divided by cells of zero width (``risk --method sparse --graph complete:5``: internal error, exit 1).
+    Checked against the dense eigendecomposition, an independent method, to its rounding."""
+    sparse = rc.assess_risk(spec, method="sparse")
+    dense = rc.assess_risk(spec, method="dense")
+    assert sparse.steady.method == "sparse"
+    np.testing.assert_allclose(sparse.sigma, dense.sigma, rtol=1e-10)
+    assert 0 < sparse.steady.error_bound <= 1e-10  # the proven relative error of sigma_j^2
+
+
+def test_a_platoon_without_links_is_a_report_not_an_internal_message(tmp_path):
+    """An edge list whose weights are all 0 (``u,v,weight / 0,1,0``) or ``as_graph([], n=4)``: every vehicle is
+    its own component. Before: 'eigenvalues must hold the n >= 2 Laplacian eigenvalues of a platoon, got 1'
+    (the stability check got the zero mode alone); now every distance has infinite sigma, as for any
+    disconnected pair, and the stability line says why."""
+    for graph in (rc.as_graph([], n=4), rc.as_graph([(0, 1, 0.0)])):
+        report = rc.assess_risk(graph)
+        assert np.all(np.isinf(report.sigma)) and report.sigma.size == graph.n - 1
+        assert not report.stable and "the graph has no edges" in report.stability_message
+        assert np.all(report.eigenvalues == 0.0)
+    linked = rc.assess_risk(rc.as_graph([(0, 1, 1.0)], n=3))  # one link, one isolated vehicle: unchanged
+    assert np.isfinite(linked.sigma[0]) and np.isinf(linked.sigma[1])
+
+
+_STUDY = {"name": "s", "design": {"candidates": "band:5:2", "objective": "uniform"}, "sweep": {"budget": [2.0, 4.0]}}
+
+
+@pytest.mark.parametrize(("kwargs", "fragment"), [
+    ({"workers": 1.5, "out": "never"}, "workers must be an integer >= 1, got 1.5"),   # before: a Dask cluster started
+    ({"workers": "2", "out": "never"}, "workers must be an integer >= 1, got '2'"),
+    ({"workers": 1, "out": 3}, "out must be a path"),                               # before: TypeError
+    ({"workers": 1, "resume": True}, "resume=True needs out"),                      # before: ignored
+])
+def test_run_study_checks_its_arguments_before_any_work(tmp_path, monkeypatch, kwargs, fragment):
+    import netdesign as nd
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(rc.InvalidParameterError, match="^" + fragment.replace("(", r"\(")):
+        nd.run_study(_STUDY, **kwargs)
+    assert not (tmp_path / "never").exists()
+
+
+def test_run_study_in_process_still_gives_the_closed_form():
+    """Uniform weights B / m on band:5:2 (m = 7 edges): lambda_2 of the weighted graph, from numpy directly."""
+    import netdesign as nd
+
+    df = nd.run_study(_STUDY, workers=1)
+    lap = rc.as_graph("band:5:2").laplacian()
+    expected = [np.linalg.eigvalsh(lap * b / 7)[1] for b in (2.0, 4.0)]
+    np.testing.assert_allclose(df["lambda2"].to_numpy(dtype=float), expected, rtol=1e-9)
