@@ -179,6 +179,18 @@ def test_minimum_budget_is_monotone_and_bracketed():
     assert found[0.3] > found[1.0]
 
 
+def test_minimum_budget_bracket_is_tight_on_a_single_link():
+    """path:2 has one weight, so sigma(B) is exact and decreasing: the minimum budget is the root of
+    sigma(B) = threshold. The proven lower end was 4.04 against 4.44 (a 9 % bracket: four halvings in log budget
+    from a first probe at 1); the interpolated steps end within 0.5 %, and the lower end is really too small."""
+    from scipy.optimize import brentq
+
+    res = minimum_budget_for_risk("path:2", target_risk=0.5)
+    root = brentq(lambda b: rc.assess_risk([(0, 1, b)]).worst("sigma") - res.sigma_target, 1.0, 10.0, xtol=1e-12)
+    assert res.budget_lower_bound < root <= res.budget * (1 + 1e-9)
+    assert (res.budget - res.budget_lower_bound) / res.budget < 5e-3
+
+
 def _run(capsys, *argv):
     try:
         code = main(list(argv))

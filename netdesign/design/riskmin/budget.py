@@ -292,27 +292,38 @@ def _bisect(probe: _Prober, lo: float, hi: float, best: RiskDesignResult,
 
 def _raise_lower_end(spec, proven: float, lo: float, thr: float, best: RiskDesignResult, solver, time_limit,
                      probes: list[BudgetProbe]) -> float:
-    """Push the proven lower end up by bisection on the certified bound alone (``_LOWER_END_STEPS`` solves).
+    """Push the proven lower end up on the certified bound alone (at most ``_LOWER_END_STEPS`` solves).
 
-    The bound at a budget needs no design; the design at the upper end (scaled into the
-    smaller budget) tailors its minorants.
+    The bound at a budget needs no design; the design at the upper end (scaled into the smaller budget)
+    tailors its minorants. The next budget is where the bound, interpolated in log-log between the two ends
+    (it falls like ``1/B``), meets the threshold, kept within the inner 96 % of the interval: from a first
+    probe far below the target (path:2: a proven end of 1 against 4.44) halving in log budget took four
+    steps to reach 4.04, a 9 % bracket.
     """
     from netdesign.design.riskmin.minimize import _lower_bound
     from netdesign.design.riskmin.uniform import into_ceiling
 
+    def known(budget: float) -> float | None:
+        values = [p.sigma_lower_bound for p in probes if p.budget == budget and p.sigma_lower_bound is not None]
+        return max(values) if values else None
+
     a, b = proven, lo
+    v_a, v_b = known(a), known(b)
     for _ in range(_LOWER_END_STEPS):
         if b <= a * (1 + 1e-3):
             break
-        mid = math.sqrt(a * b)
+        t = 0.5
+        if v_a is not None and v_b is not None and v_a > thr >= v_b > 0:
+            t = math.log(v_a / thr) / math.log(v_a / v_b)
+        mid = math.exp(math.log(a) + min(max(t, 0.02), 0.98) * math.log(b / a))
         ref = into_ceiling(spec, best.weights * (mid / best.budget), mid)
         bound = _lower_bound(spec, mid, "worst", ref, solver, time_limit, best.pair_weights)
         value = float(bound["value"]) if bound is not None and bound.get("status") == "certified" else None
         if value is not None and value > thr:
-            a = mid
+            a, v_a = mid, value
             probes.append(BudgetProbe(mid, None, value, "proven insufficient"))
         else:
-            b = mid
+            b, v_b = mid, value
             probes.append(BudgetProbe(mid, None, value, "undecided"))
     return a
 
