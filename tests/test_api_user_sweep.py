@@ -60,20 +60,15 @@ def test_risk_measures_keep_their_closed_forms():
 
 # --- found, not fixed here (numerical code owned elsewhere): strict xfails with the reproduction ------------
 
-@pytest.mark.xfail(strict=True, raises=rc.InvalidParameterError,
-                   reason="the lower bound's minorant grid (risk_core.minorants.minorant_grid, called by "
-                          "riskmin.lower_bound._setup) raises 'f is not monotone on each side of its minimum on the "
-                          "proof grid' in the rescaled units of budgets below about 1e-15, and the design aborts "
-                          "(CLI exit 2, 'invalid input') instead of reporting a design without a bound; "
-                          "`netdesign design --candidates band:5:2 --budget 1e-16`")
 def test_a_tiny_budget_design_does_not_abort_on_its_bound():
     """The docs promise every budget down to the float64 limit (about 1e-97 here) is solved exactly; the design
     itself is (``lower_bound=False``), and sigma scales as 1 / budget (PAPER-NOTES item 9; the next order is
-    s1 s2 < 1e-17 here)."""
+    s1 s2 < 1e-17 here). Below about 1e-15 the bound's minorant grid raised 'f is not monotone on each side of
+    its minimum on the proof grid' and the design aborted (CLI exit 2); now the design comes without a bound."""
     from netdesign import minimize_risk
 
     ref = minimize_risk("band:5:2", budget=1.0, random_starts=0, lower_bound=False)
-    tiny = minimize_risk("band:5:2", budget=1e-16, random_starts=0)  # raises today
+    tiny = minimize_risk("band:5:2", budget=1e-16, random_starts=0)
     assert tiny.sigma_max == pytest.approx(ref.sigma_max / 1e-16, rel=1e-4)
     assert tiny.sigma_lower_bound is None or tiny.sigma_lower_bound <= tiny.sigma_max
 

@@ -152,8 +152,11 @@ def _lower_bound(spec: DesignSpec, budget: float, objective: RiskObjective, w: n
         return {"status": "skipped", "value": None,
                 "message": "lower bound skipped: without the design's multipliers the bound fits its pair weights on "
                            f"the full Jacobian (~n^4 m = {float(spec.n) ** 4 * spec.m:.2g} flops)"}
-    b = risk_lower_bound(spec, budget, objective=objective, reference_weights=w, solver=solver,
-                         time_limit=time_limit, **kwargs)
+    try:
+        b = risk_lower_bound(spec, budget, objective=objective, reference_weights=w, solver=solver,
+                             time_limit=time_limit, **kwargs)
+    except rc.InvalidParameterError as exc:  # the proof's numerics (spec and budget are validated): no bound
+        return {"status": "failed", "value": None, "message": f"lower bound failed: {exc}"}
     return b.to_dict()
 
 
