@@ -73,17 +73,16 @@ def test_a_tiny_budget_design_does_not_abort_on_its_bound():
     assert tiny.sigma_lower_bound is None or tiny.sigma_lower_bound <= tiny.sigma_max
 
 
-@pytest.mark.xfail(strict=True, reason="the --target-risk bisection tries budgets below the risk-minimal design's "
-                   "own limit (rescale.time_scale, 7e-98 on band:5:2) and stops with 'budget must be >= 7e-98 ..., got "
-                   "a binding budget of 4.2e-99', a budget the user never gave; `netdesign design --candidates "
-                   "band:5:2 --d 1e100 --target-risk 0`")
 def test_a_target_met_by_every_budget_names_the_target_not_a_budget():
     from netdesign import minimum_budget_for_risk
 
-    try:
+    """`netdesign design --candidates band:5:2 --d 1e100 --target-risk 0` stopped with 'budget must be >= 7e-98
+    ..., got a binding budget of 4.2e-99', a budget the user never gave: the bisection went below the smallest
+    budget the design represents."""
+    with pytest.raises(rc.InvalidParameterError) as exc:
         minimum_budget_for_risk("band:5:2", target_risk=0.0, params=rc.PlatoonParameters(d=1e100), random_starts=0)
-    except rc.InvalidParameterError as exc:
-        assert "binding budget" not in str(exc) and "target" in str(exc), str(exc)
+    assert "binding budget" not in str(exc.value) and "target_risk = 0" in str(exc.value), str(exc.value)
+    assert "every budget down to" in str(exc.value)
 
 
 @pytest.mark.parametrize("spec", ["complete:3", "complete:10", "pcycle:11:10", "band:6:5"])

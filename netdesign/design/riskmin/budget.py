@@ -25,6 +25,7 @@ import numpy as np
 
 import risk_core as rc
 from netdesign.design.riskmin.minimize import RiskDesignResult, minimize_risk
+from netdesign.design.riskmin.rescale import smallest_budget
 from netdesign.design.spec import make_spec
 from netdesign.exceptions import InfeasibleDesignError, SolverFailedError
 from risk_core._validation import check_nonnegative, check_positive
@@ -227,10 +228,11 @@ def _bracket(probe: _Prober, rtol: float, what: str):
         r, verdict = probe(lo)
         if verdict == "enough":
             return r
+    floor = max(lo * (1 + 1e-6), smallest_budget(spec) * (1 + 1e-9))  # below it the design leaves floating point
     guess = max(lo, 1e-9) * 2 if lo > 0 else float(spec.m)
     r, verdict = probe(min(guess, roomiest))
     if math.isfinite(r.sigma_max) and r.sigma_max > 0:
-        r, verdict = probe(min(max(guess * r.sigma_max / thr, lo * (1 + 1e-6)), roomiest))
+        r, verdict = probe(min(max(guess * r.sigma_max / thr, floor), roomiest))
     b_ok = b_bad = best = None
     factor = 1.0 + max(5 * rtol, 0.005)  # the guess is good to ~1 %: widen by growing factors
     for _ in range(60):
@@ -242,7 +244,12 @@ def _bracket(probe: _Prober, rtol: float, what: str):
             if lo > 0 and b <= lo * (1 + 2e-6):
                 b_bad = lo
                 break
-            nxt = max(b / factor, lo * (1 + 1e-6)) if lo > 0 else b / factor
+            if b <= floor * (1 + 1e-6):
+                raise rc.InvalidParameterError(
+                    f"{what}, which every budget down to {b:.3g} meets: that is the smallest budget the risk-minimal "
+                    "design of these candidates can represent (in its time units smaller ones leave floating point), "
+                    "so the minimum budget lies below it; lower the spacing d or tighten the target")
+            nxt = max(b / factor, floor)
         else:
             b_bad = b
             if b_ok is not None:

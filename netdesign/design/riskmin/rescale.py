@@ -72,12 +72,17 @@ def time_scale(spec: DesignSpec, budget: float) -> float:
         return 1.0
     kappa = 1.0 / unit
     if spec.params.tau / kappa < TAU_FLOOR:
-        low = spec.fixed_sum + spec.m * TAU_FLOOR / spec.params.tau  # mean weight tau_floor / tau
+        low = smallest_budget(spec)
         raise rc.InvalidParameterError(
             f"budget must be >= {low:.3g} for the risk-minimal design of these {spec.m} candidate edges, got a binding "
             f"budget of {budget:g} (the budget, or what the ceiling and the weight bounds allow): it is solved in time "
             f"units tau / k with k = 1 / mean weight, and tau / k below {TAU_FLOOR:g} leaves floating point")
     return kappa
+
+
+def smallest_budget(spec: DesignSpec) -> float:
+    """The smallest budget :func:`time_scale` accepts: a mean free weight of ``TAU_FLOOR / tau``."""
+    return spec.fixed_sum + spec.m * TAU_FLOOR / spec.params.tau
 
 
 def rescaled_spec(spec: DesignSpec, kappa: float) -> DesignSpec:
