@@ -330,7 +330,7 @@ def is_family_spec(spec: str) -> bool:
     >>> is_family_spec("band:20:3"), is_family_spec("weights.csv")
     (True, False)
     """
-    return str(spec).split(":")[0].lower() in _FAMILIES
+    return str(spec).strip().split(":")[0].lower() in _FAMILIES
 
 
 def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
@@ -366,13 +366,14 @@ def graph_from_spec(spec: str, *, weight: float = 1.0) -> PlatoonGraph:
     """
     if not isinstance(spec, str):
         raise GraphError(f"a graph SPEC must be a string, got {type(spec).__name__}; {_SPEC_HELP}")
-    parts = spec.split(":")
+    parts = spec.strip().split(":")  # ' complete:5' as 'complete:5 ' (int() already took the trailing space)
     kind = parts[0].lower()
     families = _FAMILIES
     if kind not in families:
         if spec.lower().endswith(".csv") or _is_file(spec):
             return read_edge_csv(spec)
         raise GraphError(f"unknown graph SPEC {_short(spec)!r}; {_SPEC_HELP}")
+    spec = spec.strip()
     if len(parts) != families[kind] + 1:
         raise GraphError(f"graph SPEC {_short(spec)!r} has the wrong number of fields; {_SPEC_HELP}")
     n = _spec_int(spec, parts[1], "N", 3 if kind == "cycle" else 2)

@@ -137,3 +137,14 @@ def test_run_study_in_process_still_gives_the_closed_form():
     lap = rc.as_graph("band:5:2").laplacian()
     expected = [np.linalg.eigvalsh(lap * b / 7)[1] for b in (2.0, 4.0)]
     np.testing.assert_allclose(df["lambda2"].to_numpy(dtype=float), expected, rtol=1e-9)
+
+
+def test_a_spec_with_surrounding_spaces_is_read_alike():
+    """'complete:5 ' was accepted (int() takes the space) and ' complete:5' refused as an unknown SPEC."""
+    from risk_core.graphs import is_family_spec
+
+    base = rc.graph_from_spec("band:6:2")
+    for spec in (" band:6:2", "band:6:2 ", "\tband:6:2\n"):
+        assert is_family_spec(spec)
+        g = rc.graph_from_spec(spec)
+        assert g.n == base.n and np.array_equal(g.edges, base.edges)
