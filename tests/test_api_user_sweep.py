@@ -148,3 +148,15 @@ def test_a_spec_with_surrounding_spaces_is_read_alike():
         assert is_family_spec(spec)
         g = rc.graph_from_spec(spec)
         assert g.n == base.n and np.array_equal(g.edges, base.edges)
+
+
+def test_a_short_burn_in_is_noted_by_the_python_api_too():
+    """The note on a burn-in below the default was added by the CLI only: ``simulate(burn_in=0)`` in Python gave
+    sigma_mc 21 % low (path:3, 20 paths x 10) without a word. The default burn-in gets no note."""
+    from risk_core.simulation import simulate
+
+    short = simulate("path:3", paths=20, horizon=10.0, burn_in=0.0, seed=1)
+    assert any("burn-in 0 is 0 x the slowest time constant" in n for n in short.notes)
+    assert max(p.sigma_mc / p.sigma_exact for p in short.pairs) < 0.95  # the bias the note warns of
+    default = simulate("path:3", paths=20, horizon=10.0, seed=1)
+    assert not any("burn-in" in n for n in default.notes)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from dataclasses import replace
 
 from netdesign.cli.common import (
     _count,
@@ -21,7 +20,6 @@ from netdesign.cli.common import (
     table,
 )
 from risk_core.simulation import DEFAULT_HORIZON, DEFAULT_PATHS, METHODS, SimulationResult, simulate
-from risk_core.simulation.constants import BURN_IN_TIME_CONSTANTS
 
 __all__ = ["format_simulation", "register"]
 
@@ -69,25 +67,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     result = simulate(build_graph(spec, problem.weights), problem.params, paths=args.paths, horizon=args.horizon,
                       dt=args.dt, seed=args.seed, burn_in=args.burn_in, method=args.method,
                       on_plan=estimate_gate(args, "simulate"))
-    result = _note_short_burn_in(result, args.burn_in)
     _emit({"graph": spec, **result.to_dict()}, args, format_simulation(result, spec))
     return 0
-
-
-def _note_short_burn_in(result: SimulationResult, burn_in: float | None) -> SimulationResult:
-    """A note when ``--burn-in`` is below the default number of slowest time constants.
-
-    The paths start at rest (zero deviations), so the early samples have less than the stationary variance:
-    ``sigma_mc`` is biased low and its interval, which measures only the sampling error, does not cover the
-    bias (path:3, ``--burn-in 0``, 20 paths x 10: -21 % with an interval that excludes the exact sigma).
-    """
-    if burn_in is None or result.burn_in >= BURN_IN_TIME_CONSTANTS * result.time_constant:
-        return result
-    note = (f"the burn-in {num(result.burn_in)} is {num(result.burn_in / result.time_constant, 3)} x the slowest time "
-            f"constant {num(result.time_constant, 4)}, below the default {BURN_IN_TIME_CONSTANTS:g} x: the paths start "
-            "at rest, so sigma_mc is biased low and the 95 % intervals do not cover that bias; leave --burn-in out "
-            "for the default")
-    return replace(result, notes=(*result.notes, note))
 
 
 def register(sub: argparse._SubParsersAction) -> None:

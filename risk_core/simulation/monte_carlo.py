@@ -333,6 +333,21 @@ def _statistics(plan: _Plan, s1: np.ndarray, s2: np.ndarray, record: np.ndarray,
     return tuple(pairs), flat
 
 
+def _short_burn_in_note(given: float | None, burn_in: float, time_constant: float) -> tuple[str, ...]:
+    """A note when a given ``burn_in`` is below the default number of slowest time constants.
+
+    The paths start at rest (zero deviations), so the early samples have less than the stationary variance:
+    ``sigma_mc`` is biased low and its interval, which measures only the sampling error, does not cover the
+    bias (path:3, ``burn_in=0``, 20 paths x 10: -21 % with an interval that excludes the exact sigma).
+    """
+    if given is None or burn_in >= BURN_IN_TIME_CONSTANTS * time_constant:
+        return ()
+    return (f"the burn-in {burn_in:.6g} is {burn_in / time_constant:.3g} x the slowest time constant "
+            f"{time_constant:.4g}, below the default {BURN_IN_TIME_CONSTANTS:g} x: the paths start at rest, so sigma_mc "
+            "is biased low and the 95 % intervals do not cover that bias; leave burn_in out (--burn-in in the CLI) "
+            "for the default",)
+
+
 def simulate(graph: object, params: rc.PlatoonParameters | None = None, *, paths: int = DEFAULT_PATHS,
              horizon: float = DEFAULT_HORIZON, dt: float | None = None, seed: int | None = 0,
              burn_in: float | None = None, sample_interval: float | None = None,
@@ -446,6 +461,7 @@ def simulate(graph: object, params: rc.PlatoonParameters | None = None, *, paths
         samples_per_pair=int(flat.shape[0]), slowest_root=plan.slowest, time_constant=plan.t_const, seed=seed,
         elapsed=time.perf_counter() - t_start,
         vehicle_steps_per_second=n * paths * (max(plan.burn) + plan.meas_steps) / max(t_int, 1e-12),
-        pairs=pairs, notes=plan.notes, method=method, mode_steps_per_delay=tuple(int(k) for k in plan.ks),
+        pairs=pairs, notes=(*plan.notes, *_short_burn_in_note(burn_in, max(plan.burn) * h, plan.t_const)),
+        method=method, mode_steps_per_delay=tuple(int(k) for k in plan.ks),
         mode_normals=tuple(int(m) for m in plan.normals),
         samples=flat if return_samples else None)
