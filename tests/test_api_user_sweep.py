@@ -160,3 +160,17 @@ def test_a_short_burn_in_is_noted_by_the_python_api_too():
     assert max(p.sigma_mc / p.sigma_exact for p in short.pairs) < 0.95  # the bias the note warns of
     default = simulate("path:3", paths=20, horizon=10.0, seed=1)
     assert not any("burn-in" in n for n in default.notes)
+
+
+@pytest.mark.parametrize("heatmap, fragment", [(("a", "b"), "heatmap axis 'a' is not a column"),
+                                               (("budget",), "must be a pair of column names"),
+                                               ("budget,tau", "must be a pair of column names")])
+def test_plot_study_names_a_bad_heatmap(tmp_path, heatmap, fragment):
+    """An unknown heat-map axis was silently replaced by the panel 'a heat map needs two swept axes'."""
+    from netdesign import plot_study
+
+    rows = [{"candidates": "complete:5", "objective": "lambda2", "budget": b, "tau": 0.01, "sigma_max": 1 / b}
+            for b in (2.0, 4.0)]
+    with pytest.raises(rc.InvalidParameterError, match=fragment):
+        plot_study(rows, tmp_path / "s.png", heatmap=heatmap)
+    assert not (tmp_path / "s.png").exists()

@@ -102,6 +102,19 @@ def _heat(ax: Axes, fig: Figure, frame, axes: tuple[str, str] | None) -> None:
     fig.colorbar(im, ax=ax)
 
 
+def _check_heatmap(heatmap: object, frame) -> None:
+    """A given ``heatmap`` names two columns of the table (an unknown one drew the 'needs two axes' panel)."""
+    from risk_core import InvalidParameterError
+
+    if not (isinstance(heatmap, (tuple, list)) and len(heatmap) == 2 and all(isinstance(a, str) for a in heatmap)):
+        raise InvalidParameterError(f"heatmap must be a pair of column names (X, Y), got {heatmap!r}")
+    for name in heatmap:
+        if name not in frame:
+            numeric = [c for c in frame.columns if frame[c].dtype.kind in "fi"]
+            raise InvalidParameterError(f"heatmap axis {name!r} is not a column of the study table; numeric "
+                                        f"columns: {', '.join(map(str, numeric))}")
+
+
 def plot_study(df, path: str | Path, *, heatmap: tuple[str, str] | None = None) -> Path:
     """Three summary panels of a study, as a user would draw them by hand.
 
@@ -129,7 +142,8 @@ def plot_study(df, path: str | Path, *, heatmap: tuple[str, str] | None = None) 
     Raises
     ------
     InvalidParameterError
-        An empty table, a table without the study columns, or a bad extension of ``path``.
+        An empty table, a table without the study columns, a ``heatmap`` that does not name two of its
+        columns, or a bad extension of ``path``.
 
     Examples
     --------
@@ -157,6 +171,8 @@ def plot_study(df, path: str | Path, *, heatmap: tuple[str, str] | None = None) 
 
         raise InvalidParameterError(f"plot_study: the table lacks the study column(s) {', '.join(missing)} "
                                     "(give the table of netdesign.run_study or netdesign.load_study)")
+    if heatmap is not None:
+        _check_heatmap(heatmap, frame)
     fig = Figure(figsize=(16, 4.8))
     ax1, ax2, ax3 = fig.subplots(1, 3)
     _evar_vs_budget(ax1, frame)
