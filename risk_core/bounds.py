@@ -19,13 +19,14 @@ from risk_core._validation import check_array, check_c, check_eps, check_platoon
 from risk_core.delay_integral import delay_integral, monotone_ceiling
 from risk_core.exceptions import InvalidParameterError
 from risk_core.measures import Measure, _gaussian_risk
+from risk_core.serialization import Record
 from risk_core.statistics import variance_constant
 
 __all__ = ["SpectralBounds", "spectral_bounds"]
 
 
 @dataclass(frozen=True)
-class SpectralBounds:
+class SpectralBounds(Record):
     """Bounds on the per-pair risk from the Laplacian spectrum.
 
     Attributes

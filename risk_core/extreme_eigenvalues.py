@@ -30,6 +30,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from risk_core.exceptions import InvalidParameterError
+from risk_core.serialization import Record
 
 __all__ = ["DENSE_EIG_MAX_N", "CertifiedSpectrum", "certified_extremes", "gershgorin_max", "inertia_below",
            "lowest_on_complement", "spectrum_enclosure"]
@@ -100,7 +101,7 @@ def inertia_below(mat: sp.spmatrix, *, ordering: str = "MMD_AT_PLUS_A") -> int |
 
 
 @dataclass(frozen=True)
-class CertifiedSpectrum:
+class CertifiedSpectrum(Record):
     """``lambda_2`` and ``lambda_n`` with certified enclosures.
 
     Attributes

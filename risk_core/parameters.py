@@ -5,12 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from risk_core._validation import check_c, check_eps, check_platoon, check_positive
+from risk_core.serialization import Record
 
 __all__ = ["PlatoonParameters"]
 
 
 @dataclass(frozen=True)
-class PlatoonParameters:
+class PlatoonParameters(Record):
     """Dynamics and risk parameters; the defaults are the paper's case study (Section VI)."""
 
     tau: float = 0.01

@@ -14,7 +14,7 @@ from risk_core.exceptions import InvalidParameterError
 from risk_core.graphs import as_graph
 from risk_core.measures import MEASURES, cvar, evar, measure_factor, var
 from risk_core.parameters import PlatoonParameters
-from risk_core.serialization import json_ready
+from risk_core.serialization import Record, json_ready
 from risk_core.statistics import SteadyState, steady_state
 
 __all__ = ["INFINITE_RISK", "PairRisk", "RiskReport", "assess_risk", "infinite_risk_note", "method_line",
@@ -22,7 +22,7 @@ __all__ = ["INFINITE_RISK", "PairRisk", "RiskReport", "assess_risk", "infinite_r
 
 
 @dataclass(frozen=True)
-class PairRisk:
+class PairRisk(Record):
     """Risk of one pair j (1-based): vehicles j-1 and j.
 
     ``note`` says why a risk is infinite: the pair is unstable or in two components (infinite sigma), or

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
-__all__ = ["json_ready"]
+__all__ = ["Record", "json_ready"]
 
 
 def json_ready(value: object) -> object:
@@ -17,8 +18,9 @@ def json_ready(value: object) -> object:
     Parameters
     ----------
     value : object
-        Dicts, lists, tuples and arrays are converted item by item; numpy scalars become Python
-        ``bool``, ``int`` or ``float``; anything else is returned as it is.
+        Dicts, lists, tuples and arrays are converted item by item; results with a ``to_dict()``
+        by it; numpy scalars become Python ``bool``, ``int`` or ``float``; anything else is returned as
+        it is.
 
     Returns
     -------
@@ -39,6 +41,8 @@ def json_ready(value: object) -> object:
     """
     if isinstance(value, dict):
         return {k: json_ready(v) for k, v in value.items()}
+    if callable(getattr(value, "to_dict", None)) and not isinstance(value, type):
+        return json_ready(value.to_dict())
     if isinstance(value, (list, tuple)):
         return [json_ready(v) for v in value]
     if isinstance(value, np.ndarray):
@@ -54,4 +58,37 @@ def json_ready(value: object) -> object:
         if math.isinf(v):
             return "inf" if v > 0 else "-inf"
         return v
+    return value
+
+
+class Record:
+    """Mixin of the small frozen result dataclasses: ``to_dict()``, their public fields as strict JSON.
+
+    Examples
+    --------
+    >>> import json
+    >>> from risk_core import PlatoonParameters
+    >>> json.dumps(PlatoonParameters().to_dict())
+    '{"tau": 0.01, "beta": 0.3333333333333333, "g": 1.0, "d": 1.01, "c": 1.21, "eps": 0.1}'
+    """
+
+    __slots__ = ()
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict of the public fields (nested results through their own ``to_dict``).
+
+        In these records NaN marks a value that was not computed (the interior eigenvalues of a sparse
+        steady state, an estimate whose iteration did not converge): it becomes None.
+        """
+        return json_ready({f.name: _not_computed(getattr(self, f.name))
+                           for f in dataclasses.fields(self) if not f.name.startswith("_")})  # type: ignore[arg-type]
+
+
+def _not_computed(value: object) -> object:
+    """NaN entries (floats or float arrays) as None."""
+    if isinstance(value, (float, np.floating)) and math.isnan(value):
+        return None
+    if isinstance(value, np.ndarray) and value.dtype.kind == "f" and np.isnan(value).any():
+        return [None if math.isnan(v) else v for v in value.ravel().tolist()] if value.ndim == 1 else \
+            [_not_computed(row) for row in value]
     return value

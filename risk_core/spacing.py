@@ -22,12 +22,13 @@ from risk_core._roots import brentq
 from risk_core._validation import _short, check_c, check_choice, check_eps, check_nonnegative, check_positive
 from risk_core.exceptions import InvalidParameterError
 from risk_core.measures import MEASURES, measure_factor
+from risk_core.serialization import Record
 
 __all__ = ["SpacingCertificate", "minimal_eps", "minimal_spacing"]
 
 
 @dataclass(frozen=True)
-class SpacingCertificate:
+class SpacingCertificate(Record):
     """The smallest spacing with ``max_j risk_j <= target`` at level eps.
 
     Attributes

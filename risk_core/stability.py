@@ -17,6 +17,7 @@ import numpy as np
 from risk_core._roots import brentq
 from risk_core._validation import _plain, _short, check_array, check_positive, check_real
 from risk_core.exceptions import InvalidParameterError
+from risk_core.serialization import Record
 
 __all__ = [
     "StabilityReport",
@@ -193,7 +194,7 @@ def stability_ceiling(beta: float, tau: float) -> float:
 
 
 @dataclass(frozen=True)
-class StabilityReport:
+class StabilityReport(Record):
     """Outcome of checking a whole Laplacian spectrum against ``S``.
 
     Attributes

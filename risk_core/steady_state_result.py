@@ -17,6 +17,7 @@ from risk_core._limits import dense_eigh_bytes
 from risk_core._validation import check_positive
 from risk_core.exceptions import InvalidParameterError
 from risk_core.graphs import PlatoonGraph
+from risk_core.serialization import Record
 from risk_core.stability import StabilityReport, stability_ceiling
 
 if TYPE_CHECKING:
@@ -49,7 +50,7 @@ def variance_constant(*, tau: float, g: float) -> float:
 
 
 @dataclass(frozen=True, eq=False)
-class SteadyState:
+class SteadyState(Record):
     """Steady-state statistics of a platoon.
 
     Attributes

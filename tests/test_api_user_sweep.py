@@ -174,3 +174,27 @@ def test_plot_study_names_a_bad_heatmap(tmp_path, heatmap, fragment):
     with pytest.raises(rc.InvalidParameterError, match=fragment):
         plot_study(rows, tmp_path / "s.png", heatmap=heatmap)
     assert not (tmp_path / "s.png").exists()
+
+
+def test_small_results_have_a_strict_json_to_dict():
+    """House style: frozen result dataclasses have ``to_dict()`` for JSON; these had none (SteadyState,
+    StabilityReport, SpacingCertificate, SpectralBounds, PairRisk, PlatoonParameters, CertifiedSpectrum, ...)."""
+    import dataclasses
+    import json
+
+    import netdesign as nd
+    import risk_core.simulation as sim
+
+    missing = [f"{mod.__name__}.{name}" for mod in (rc, nd, sim) for name in mod.__all__
+               if dataclasses.is_dataclass(cls := getattr(mod, name)) and isinstance(cls, type)
+               and not hasattr(cls, "to_dict") and name not in ("PlatoonGraph", "DesignSpec", "MinorantGrid",
+                                                               "PairSpectrum", "VarianceGradient")]
+    assert not missing, missing
+    report = rc.assess_risk("path:2000", method="sparse")  # a sparse steady state carries its enclosure
+    steady = json.loads(json.dumps(report.steady.to_dict(), allow_nan=False))
+    assert steady["spectrum"]["lambda2_low"] <= steady["spectrum"]["lambda2_high"]
+    assert steady["sigma"] == pytest.approx(list(report.sigma), rel=1e-15) and "_modes" not in steady
+    assert steady["eigenvalues"][0] == 0.0 and steady["eigenvalues"][2] is None  # interior ones not computed
+    assert json.loads(json.dumps(report.pairs[0].to_dict()))["sigma"] == report.pairs[0].sigma
+    nan_estimate = dataclasses.replace(report.steady.spectrum, lambda2=float("nan"))
+    assert nan_estimate.to_dict()["lambda2"] is None

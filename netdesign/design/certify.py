@@ -56,6 +56,7 @@ from netdesign.design.chordal import clique_lambda_min, elimination_cliques, max
 from netdesign.design.eigen import DENSE_EIG_MAX_N, certified_extremes, incidence_matrix, sparse_laplacian
 from netdesign.design.solvers import Duals, SolverOutput
 from netdesign.design.spec import DesignSpec
+from risk_core.serialization import Record
 
 __all__ = [
     "DEFAULT_RTOL",
@@ -81,7 +82,7 @@ _FEASIBILITY = ("connected", "budget", "bounds", "ceiling", "stable", "target_la
 
 
 @dataclass(frozen=True)
-class Check:
+class Check(Record):
     """One line of a certificate: what was checked, whether it passed, and the numbers."""
 
     name: str

@@ -28,6 +28,7 @@ from netdesign.study.grid import code_version, package_version, point_key
 from netdesign.study.spec import Study
 from netdesign.study.task import FAILED, spec_hash
 from risk_core._validation import check_nonnegative, check_positive
+from risk_core.serialization import Record
 
 __all__ = ["BUDGET_OBJECTIVES", "BudgetComparison", "BudgetRow", "compare_budgets"]
 
@@ -36,7 +37,7 @@ BUDGET_OBJECTIVES = ("risk", "lambda2", "uniform")
 
 
 @dataclass(frozen=True)
-class BudgetRow:
+class BudgetRow(Record):
     """One budget of a comparison.
 
     The first fields are the certified max-``lambda_2`` design (as before the risk-minimal

@@ -9,12 +9,13 @@ import numpy as np
 from scipy.stats import t as student_t
 
 import risk_core as rc
+from risk_core.serialization import Record
 
 __all__ = ["PairSimulation", "SimulationResult", "TailProbability"]
 
 
 @dataclass(frozen=True)
-class TailProbability:
+class TailProbability(Record):
     """``P(d_j <= x)``: Monte Carlo, exact Gaussian, and the Chernoff certificate.
 
     Attributes
