@@ -51,14 +51,16 @@ from netdesign.design.riskmin.bound_certificate import _certified_at
 from netdesign.design.riskmin.bound_descent import minimise_rows
 from netdesign.design.riskmin.bound_multipliers import with_floor
 from netdesign.design.riskmin.bound_rows import _Aggregate, _aggregate_parts, _Row, _row_from_x, _segment_x
+from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N
 from netdesign.design.solvers import CLARABEL_OPTIONS
 from netdesign.design.spec import DesignSpec
 
 __all__: list[str] = []
 
-#: Largest ``n`` for which the saddle stage runs (its SDP has an ``(n-1) x (n-1)`` PSD block and ``n-1``
-#: cones of size ``n + 1``: about 7 s per round at ``n = 30`` on two cores at load 8).
-SADDLE_MAX_N = 40
+#: Largest ``n`` for which the saddle stage runs: that of the SDP row it starts from (:mod:`.bound_xsdp`). Its master
+#: has an ``(n-1) x (n-1)`` PSD block and ``n-1`` cones of size ``n + 1``: Clarabel up to ``CLARABEL_MASTER_MAX_N``
+#: (about 7 s per round at ``n = 30`` on two cores at load 8), SCS with warm starts above (:class:`_WarmMaster`).
+SADDLE_MAX_N = XSDP_MAX_N
 #: Share of the pair weights spread evenly in the master (keeps ``P_r`` invertible).
 PAIR_FLOOR = 1e-3
 #: Stop when the master's model (at its solution; with ``rho = 0`` an upper bound) and the best certified value are
@@ -82,6 +84,21 @@ START_SECONDS = 10.0
 #: Clarabel tolerances of the master (it only proposes rows; every value is certified in numpy): 10 interior-point
 #: iterations instead of 12 on ``geometric:30:6:1``, the master's value changed by 1e-6 relative.
 MASTER_TOLERANCES = {"tol_gap_abs": 1e-5, "tol_gap_rel": 1e-5, "tol_feas": 1e-6}
+#: Largest ``n`` whose master is solved by Clarabel (interior point); above it by SCS with warm starts
+#: (:class:`_WarmMaster`).
+CLARABEL_MASTER_MAX_N = 40
+#: SCS tolerances (absolute and relative) of the master above ``CLARABEL_MASTER_MAX_N``. On ``geometric:60:6:1``
+#: (budget 360) 1e-4 takes 2000 iterations from scratch and 125-350 warm; 3e-4 proposes rows that certify less
+#: in the first six rounds (0.738-0.815 of sigma^2 against 0.834-0.842).
+SCS_MASTER_EPS = 1e-4
+#: SCS iteration limit of one master.
+SCS_MASTER_ITERS = 20000
+#: Proximal weight and most rounds with the SCS master. On ``geometric:60:6:1`` the proximal weights
+#: 1.0 / 0.3 / 0.1 / 0.03 certify 0.8383 (stopped after two rounds: the model within ``SADDLE_RTOL``) /
+#: 0.8440 / 0.8424 / 0.8432 of sigma^2 in six to ten rounds, the gain after the fourth round below 0.1 %;
+#: plain Kelley's master (an upper bound on the family) is still at 0.848 after eight rounds.
+PROXIMAL_SCS = 0.1
+SCS_MAX_ROUNDS = 8
 
 
 @dataclass
@@ -148,18 +165,9 @@ def _psi_in_basis(spec: DesignSpec, agg: _Aggregate, w: np.ndarray) -> np.ndarra
     return (m * agg.psi(lam[1:])) @ m.T
 
 
-def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float, center: tuple[np.ndarray, np.ndarray] | None,
-            rho: float) -> tuple[float, np.ndarray, np.ndarray] | None:
-    """``max_{G,p} min_i [2 tr(M_i sym G) - tr(G P^{-1} G^T)] - rho/2 |(G, p) - center|^2`` (scaled units).
-
-    With ``C = E^T Q`` (``coords``, invertible) ``P_r = C^T diag(p) C``, so for ``G = H C``
-    ``tr(G P_r^{-1} G^T) = sum_j |H e_j|^2 / p_j``: one second-order cone per pair instead of a
-    ``2(n-1)`` Schur block (about 10x faster in Clarabel at ``n = 30``), under one epigraph shared by the
-    cuts. The proximal term in ``G`` is the quadratic form ``vec(H)^T (C C^T kron I) vec(H)`` plus a linear
-    term (cvxpy then needs no copy of ``G``: 25 % less CPU than ``sum_squares(H C - centre)`` at
-    ``n = 30``, the same solution). Returns ``(model value, G, p)`` (the model ``min_i ...`` at the
-    solution, without the proximal term; with ``rho = 0`` it is Kelley's upper bound) or None.
-    """
+def _master_problem(coords: np.ndarray, mats: list[np.ndarray], floor: float,
+                    center: tuple[np.ndarray, np.ndarray] | None, rho: float):
+    """The master of :func:`_master` as a cvxpy problem: ``(problem, H, p, s)``."""
     k = coords.shape[1]
     p = cp.Variable(k, nonneg=True)
     h = cp.Variable((k, k))
@@ -177,7 +185,23 @@ def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float, center: tu
         dist = (cp.quad_form(cp.vec(h, order="F"), cp.psd_wrap(gram))
                 - 2 * cp.sum(cp.multiply(center[0] @ coords.T, h)) + float(np.sum(center[0] ** 2)))
         goal = s - rho / 2 * (dist + k * cp.sum_squares(p - center[1]))
-    prob = cp.Problem(cp.Maximize(goal), cons)
+    return cp.Problem(cp.Maximize(goal), cons), h, p, s
+
+
+def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float, center: tuple[np.ndarray, np.ndarray] | None,
+            rho: float) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """``max_{G,p} min_i [2 tr(M_i sym G) - tr(G P^{-1} G^T)] - rho/2 |(G, p) - center|^2`` (scaled units).
+
+    With ``C = E^T Q`` (``coords``, invertible) ``P_r = C^T diag(p) C``, so for ``G = H C``
+    ``tr(G P_r^{-1} G^T) = sum_j |H e_j|^2 / p_j``: one second-order cone per pair instead of a
+    ``2(n-1)`` Schur block (about 10x faster in Clarabel at ``n = 30``), under one epigraph shared by the
+    cuts. The proximal term in ``G`` is the quadratic form ``vec(H)^T (C C^T kron I) vec(H)`` plus a linear
+    term (cvxpy then needs no copy of ``G``: 25 % less CPU than ``sum_squares(H C - centre)`` at
+    ``n = 30``, the same solution). Returns ``(model value, G, p)`` (the model ``min_i ...`` at the
+    solution, without the proximal term; with ``rho = 0`` it is Kelley's upper bound) or None.
+    """
+    k = coords.shape[1]
+    prob, h, p, s = _master_problem(coords, mats, floor, center, rho)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -190,9 +214,81 @@ def _master(coords: np.ndarray, mats: list[np.ndarray], floor: float, center: tu
     return float(s.value), np.asarray(h.value, dtype=float) @ coords, pv / pv.sum()
 
 
+class _WarmMaster:
+    """The master of :func:`_master` solved by SCS, each round warm-started from the previous round's solution.
+
+    Above ``CLARABEL_MASTER_MAX_N`` vehicles the interior-point master is dense in the ``(n-1)^2`` entries of
+    ``H`` (18-27 s CPU a solve at ``n = 60``, growing like ``n^6``); SCS (first order) solves the same problem
+    to ``SCS_MASTER_EPS`` in 5-8 s from scratch and in less from the previous round's primal and dual point.
+    Every round poses the problem with ``slots`` cuts (the unused slots repeat the first cut, which leaves the
+    minimum unchanged), so that its conic data keep their shape and the previous point is a valid start
+    (``get_problem_data``, the solver's ``solve_via_data`` with a cache kept here, ``unpack_results``). The
+    solution only proposes a row: :func:`_row_of` projects ``sym G`` on the PSD cone and re-optimises ``p``
+    for ``G`` before the row is built and certified in numpy.
+    """
+
+    def __init__(self, coords: np.ndarray, rho: float, slots: int):
+        self.coords, self.rho, self.slots = coords, rho, slots
+        self.cache: dict = {}
+
+    def solve(self, mats: list[np.ndarray], center: tuple[np.ndarray, np.ndarray]
+              ) -> tuple[float, np.ndarray, np.ndarray] | None:
+        """``(model value, G, p)`` for the cuts ``mats`` (the last ``slots`` of them) and ``center``, or None."""
+        mats = mats[-self.slots:]
+        mats = mats + [mats[0]] * (self.slots - len(mats))
+        prob, h, p, s = _master_problem(self.coords, mats, PAIR_FLOOR, center, self.rho)
+        opts = {"eps_abs": SCS_MASTER_EPS, "eps_rel": SCS_MASTER_EPS, "max_iters": SCS_MASTER_ITERS}
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                data, chain, inverse = prob.get_problem_data(solver="SCS")
+                raw = chain.solver.solve_via_data(data, bool(self.cache), False, opts, solver_cache=self.cache)
+                prob.unpack_results(raw, chain, inverse)
+        except (cp.error.SolverError, ArithmeticError, ValueError, KeyError):
+            return None
+        if h.value is None or p.value is None or s.value is None:
+            return None
+        return float(s.value), np.asarray(h.value, dtype=float) @ self.coords, np.asarray(p.value, dtype=float)
+
+
+def best_pair_weights(norms: np.ndarray, floor: float) -> np.ndarray:
+    """``argmin sum_j norms_j^2 / p_j`` over ``sum p = 1``, ``p >= floor``: ``p_j = max(floor, norms_j / t)``.
+
+    For a fixed ``G = H C`` only the cost ``tr(G P_r^{-1} G^T) = sum_j |H e_j|^2 / p_j`` of the row depends
+    on ``p``, so these weights raise the row at *every* ``w``: the master's own ``p`` (inexact with a
+    first-order solver, where ``p_j`` slightly too small makes ``|H e_j|^2 / p_j`` large) is replaced by them.
+    ``t`` is found by bisection on ``sum_j max(floor, norms_j / t) = 1`` (decreasing in ``t``).
+    """
+    norms = np.asarray(norms, dtype=float)
+    k = norms.size
+    if not np.any(norms > 0) or floor * k >= 1.0:
+        return np.full(k, 1.0 / k)
+    lo, hi = float(norms.sum()) * 1e-300 + 1e-300, float(norms.sum()) / (1.0 - floor * k)
+    for _ in range(200):  # at hi the sum is <= 1 (max(floor, x) <= floor + x), near 0 it is large
+        mid = 0.5 * (lo + hi)
+        if np.maximum(floor, norms / mid).sum() > 1.0:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-15 * hi:
+            break
+    p = np.maximum(floor, norms / hi)
+    return p / p.sum()
+
+
 def _row_of(spec: DesignSpec, agg: _Aggregate, coords: np.ndarray, g: np.ndarray, p: np.ndarray,
             root: float) -> _Row | None:
-    """The aggregate row of ``(G, p)`` (``X_r = G P_r^{-1}``), with ``agg``'s proven ``psi``."""
+    """The aggregate row of ``(G, p)`` (``X_r = G P_r^{-1}``), with ``agg``'s proven ``psi``.
+
+    ``sym G`` is first projected on the PSD cone (``G`` keeps its skew part): a first-order master leaves
+    it slightly indefinite, and :func:`.bound_rows._row_from_x` would repair that by ``delta I`` on ``X``,
+    i.e. ``delta P`` on ``G``, with ``delta`` the negative eigenvalue over the least of ``P`` (the pair floor).
+    """
+    sym = 0.5 * (g + g.T)
+    ev, vec = np.linalg.eigh(sym)
+    if ev[0] < 0:
+        g = g + (vec * np.clip(-ev, 0.0, None)) @ vec.T
+    p = best_pair_weights(np.linalg.norm(np.linalg.solve(coords.T, g.T), axis=1), PAIR_FLOOR / p.size)
     pr = coords.T @ (p[:, None] * coords)
     pr = 0.5 * (pr + pr.T)
     ev, vec = np.linalg.eigh(pr)
@@ -204,8 +300,8 @@ def _row_of(spec: DesignSpec, agg: _Aggregate, coords: np.ndarray, g: np.ndarray
 
 def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.ndarray, mu: float,
                  w0: np.ndarray, scale: float, *, deadline: float, goal: float = np.inf,
-                 rho: float = PROXIMAL, max_rounds: int = MAX_ROUNDS, start: SaddleStart | None = None
-                 ) -> _SaddleProgress:
+                 rho: float | None = None, max_rounds: int | None = None, start: SaddleStart | None = None,
+                 master: str | None = None) -> _SaddleProgress:
     """Cutting planes for the family's best row (module notes); every reported value is certified.
 
     Parameters
@@ -227,14 +323,19 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
     goal : float, default inf
         Stop once the certified value reaches it (``/ c1`` units); rounds whose model is at least the goal
         go on even when the certified value is within ``SADDLE_RTOL`` of the model.
-    rho : float, default PROXIMAL
+    rho : float, optional
         Weight of the proximal term (scaled units); 0: plain Kelley, whose master values are upper
-        bounds on the family's best (``_SaddleProgress.upper``).
-    max_rounds : int, default MAX_ROUNDS
+        bounds on the family's best (``_SaddleProgress.upper``; with the SCS master only as accurate
+        as ``SCS_MASTER_EPS``). Default ``PROXIMAL`` (Clarabel master) or ``PROXIMAL_SCS``.
+    max_rounds : int, optional
+        Default ``MAX_ROUNDS`` (Clarabel master) or ``SCS_MAX_ROUNDS``.
     start : SaddleStart, optional
         A row of the earlier stages (same ``psi``, e.g. :mod:`.bound_xsdp`'s): its ``(G, p)`` is the first
         centre, its point a second cut, its certified value the one to beat (``value`` stays ``-inf``
         and ``w_best`` None when no round beats it).
+    master : {"clarabel", "scs"}, optional
+        The master's solver; default Clarabel up to ``CLARABEL_MASTER_MAX_N`` vehicles, SCS with warm
+        starts above. Either only proposes rows: every value is certified in numpy.
 
     Returns
     -------
@@ -251,8 +352,15 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
         to_beat, w_from = start.value, start.w
         out.points.append(start.w)
         mats.append(_psi_in_basis(spec, agg, start.w) / root)
+    scs = (master or ("clarabel" if spec.n <= CLARABEL_MASTER_MAX_N else "scs")) == "scs"
+    rho = (PROXIMAL_SCS if scs else PROXIMAL) if rho is None else rho
+    max_rounds = (SCS_MAX_ROUNDS if scs else MAX_ROUNDS) if max_rounds is None else max_rounds
+    scs_master = _WarmMaster(coords, rho, max_rounds + len(mats)) if scs else None
     while out.rounds < max_rounds and time.perf_counter() < deadline:
-        master = _master(coords, mats, PAIR_FLOOR, center, rho)
+        if scs_master is not None:
+            master = scs_master.solve(mats, center)
+        else:
+            master = _master(coords, mats, PAIR_FLOOR, center, rho)
         if master is None:
             break
         model, g, p = master
