@@ -37,6 +37,7 @@ machine the CPU time is the better estimate of the quiet machine's wall time, th
 
     python3 benchmarks/bench_risk_bound.py --whole
     python3 benchmarks/bench_risk_bound.py --whole --cases geometric:60:6:1:360
+    python3 benchmarks/bench_risk_bound.py --whole --large      # WHOLE_LARGE_CASES: geometric:60:6:S at budget 360
 
 ``--large`` runs the cases ``LARGE`` (band:300:5, band:1000:5, band:2000:5 at B = 10 N) from cached designs
 only (``SPEC_B.json`` as above; write them with ``minimize_risk(..., lower_bound=False)``: ``weights``,
@@ -67,6 +68,8 @@ LARGE = ("band:300:5:3000", "band:1000:5:10000", "band:2000:5:20000")
 CEILING_CASES = ("band:80:4:400@12", "geometric:500:8:10:5000")
 #: ``--whole``: the whole design of the CLI (issue 14: at most 10 s each on a quiet machine, gap at most 5 %).
 WHOLE_CASES = tuple(f"geometric:30:6:{s}:180" for s in range(1, 6))
+#: ``--whole --large``: the whole CLI design at 60 vehicles (issue 14: gap at most 5 %; the saddle stage's SCS master).
+WHOLE_LARGE_CASES = tuple(f"geometric:60:6:{s}:360" for s in range(1, 6))
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -227,8 +230,8 @@ def main() -> None:
     parser.add_argument("--method", choices=("base", "new"), default="new", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.cases is None:
-        args.cases = list(WHOLE_CASES if args.whole else CEILING_CASES if args.ceiling else LARGE if args.large
-                          else CASES)
+        args.cases = list((WHOLE_LARGE_CASES if args.large else WHOLE_CASES) if args.whole
+                          else CEILING_CASES if args.ceiling else LARGE if args.large else CASES)
     if args.whole:
         _whole_main(args)
         return

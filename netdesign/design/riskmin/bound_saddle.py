@@ -352,7 +352,7 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
         to_beat, w_from = start.value, start.w
         out.points.append(start.w)
         mats.append(_psi_in_basis(spec, agg, start.w) / root)
-    scs = (master or ("clarabel" if spec.n <= CLARABEL_MASTER_MAX_N else "scs")) == "scs"
+    scs = (master or ("scs" if uses_scs_master(spec) else "clarabel")) == "scs"
     rho = (PROXIMAL_SCS if scs else PROXIMAL) if rho is None else rho
     max_rounds = (SCS_MAX_ROUNDS if scs else MAX_ROUNDS) if max_rounds is None else max_rounds
     scs_master = _WarmMaster(coords, rho, max_rounds + len(mats)) if scs else None
@@ -387,6 +387,16 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
     return out
 
 
+def uses_scs_master(spec: DesignSpec) -> bool:
+    """Whether the master of :func:`saddle_bound` is SCS's (:class:`_WarmMaster`) by default: above ``CLARABEL_MASTER_MAX_N``."""
+    return spec.n > CLARABEL_MASTER_MAX_N
+
+
+def gap_above_goal(st, value: float) -> bool:
+    """Whether the certified ``value`` (reported units) leaves a gap in ``sigma`` above ``SADDLE_GAP`` to the reference."""
+    return value < (1.0 - SADDLE_GAP) * st.reference_value()
+
+
 def saddle_follows(spec: DesignSpec, st) -> bool:
     """Whether :func:`saddle_stage` can run after the earlier stages (worst-pair objective, a feasible reference,
     ``n <= SADDLE_MAX_N``, free edges); it then runs if their gap is above ``SADDLE_GAP`` and time is left."""
@@ -406,8 +416,7 @@ def saddle_stage(spec: DesignSpec, budget: float, st, p_ref: np.ndarray, best_va
     """
     if not saddle_follows(spec, st) or deadline - time.perf_counter() < START_SECONDS:
         return None
-    ref_value = st.reference_value()
-    if best_value >= (1.0 - SADDLE_GAP) * ref_value:
+    if not gap_above_goal(st, best_value):
         return None
     agg = warm.agg if warm is not None else _aggregate_parts(spec, st.ref, with_floor(p_ref, 0.1), st.grid,
                                                              st.poles, st.ell)

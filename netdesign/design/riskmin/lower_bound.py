@@ -158,7 +158,13 @@ from netdesign.design.riskmin.bound_rows import (  # noqa: F401
     _segment_x,
     _spectrum,
 )
-from netdesign.design.riskmin.bound_saddle import SaddleStart, saddle_follows, saddle_stage
+from netdesign.design.riskmin.bound_saddle import (
+    SaddleStart,
+    gap_above_goal,
+    saddle_follows,
+    saddle_stage,
+    uses_scs_master,
+)
 from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, xsdp_candidates
 from netdesign.design.riskmin.uniform import uniform_weights
 from netdesign.design.solvers import check_solver
@@ -356,8 +362,9 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
     """The rows at the reference design and the certified value of each one's tangent there (no relaxation).
 
     First the aggregate row with the segment ``X``; if its certificate is not within ``_CLOSE`` of
-    the reference, the tangent-optimal ``X`` rows (:mod:`.bound_xsdp`, small ``n``), then the
-    segment rows with larger pair-weight floors, unless the saddle stage follows (``saddle_next``:
+    the reference, the tangent-optimal ``X`` rows (:mod:`.bound_xsdp`, small ``n``; not where the saddle stage
+    follows with its SCS master, above 40 vehicles: it starts as well from the segment row), then the
+    segment rows with larger pair-weight floors, unless the saddle stage follows from the SDP row (``saddle_next``:
     its free pair weights contain them; on ``geometric:30:6:S`` they certified nothing). Falls back to
     the per-pair rows when no aggregate minorant can be fitted (then ``pair_rounds``). The last item
     is where the saddle stage may start (the SDP row, its minimiser and its certified value), or None.
@@ -371,7 +378,10 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
     if _close(st, values[0]) or st.objective != "worst" or _newton_rows_count(spec) == 1:
         return rows, values, False, None  # (the one row the projected Newton minimises is this one)
     warm = None
-    if spec.n <= XSDP_MAX_N:
+    # where the saddle stage follows with its SCS master (above 40 vehicles) it starts as well from the segment row:
+    # geometric:60:6:1 / :2 certify 8.16 / 10.55 % after eight rounds from it, 8.13 / 10.54 % from the SDP row,
+    # which costs 10-12 s CPU there
+    if spec.n <= XSDP_MAX_N and not (saddle_next and uses_scs_master(spec)):
         warm = _add_xsdp_rows(spec, budget, st, p_ref, rows, values)
     if _close(st, max(values)) or (saddle_next and warm is not None):
         return rows, values, False, warm
@@ -407,6 +417,22 @@ def _add_xsdp_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarra
             values.append(st.to_value(min(g, st.split)))
             warm = SaddleStart(agg_f, new[0][0], w_min, g)
     return warm
+
+
+def _xsdp_fallback(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, pr: _Progress) -> None:
+    """The SDP rows of :mod:`.bound_xsdp` after all, where they were skipped for the saddle stage (its SCS master) and
+    that stage certified nothing (a failed master, or no time), while the gap is above ``SADDLE_GAP``; in place."""
+    if spec.n > XSDP_MAX_N or not gap_above_goal(st, pr.best_value):
+        return
+    values: list[float] = []
+    warm = _add_xsdp_rows(spec, budget, st, p_ref, pr.rows, values)
+    points = [st.ref] * len(values)  # tangent certificates at the reference, the last one at the rows' minimiser
+    if warm is not None and points:
+        points[-1] = warm.w
+    for v, w in zip(values, points):
+        pr.values.append(v)
+        if v > pr.best_value:
+            pr.best_value, pr.best_w = v, w
 
 
 @dataclass
@@ -570,8 +596,8 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     else:
         p_ref = with_floor(p_given) if p_given is not None else kkt_pair_weights(spec, st.ref, budget)
     given = reference_weights is not None
-    rows, first, pair_rounds, warm = _reference_rows(spec, budget, st, p_ref,
-                                                     saddle_next=given and saddle_follows(spec, st))
+    saddle_next = given and saddle_follows(spec, st)
+    rows, first, pair_rounds, warm = _reference_rows(spec, budget, st, p_ref, saddle_next=saddle_next)
     fit_ratio = float(np.max(_row_values(spec, st.ref, rows, st.poles, st.s)) / st.ref_obj) if rows else None
     pr = _Progress(rows, [max(first)] if first else [])  # round 0: the best tangent certificate at the reference
     if first:
@@ -580,15 +606,18 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
     # optimum where the tangent-optimal X rows were needed they gain ~1 % at 20x the time
     if minimises_rows(spec) and rows and not pair_rounds and not _close(st, pr.best_value):
         _newton_rows(spec, budget, st, pr, start + limit)
-    if n <= RELAX_MAX_N and not (given and len(first) > 1):
+    if n <= RELAX_MAX_N and not (given and (len(first) > 1 or saddle_next)):
         _relaxation_rounds(spec, budget, st, p_ref, pr, pair_rounds, name, start, limit)
     elif not rows:
         pr.message = "no minorant could be fitted and proven"
+    found = None
     if rows and given and (found := saddle_stage(spec, budget, st, p_ref, pr.best_value, start + limit,
                                                    warm=warm)) is not None:
         pr.values.append(found[0])  # the family's best row (bound_saddle), when the gap is still above 5 %
         if found[0] > pr.best_value:
             pr.best_value, pr.best_w = found
+    if found is None and saddle_next and warm is None and not pair_rounds:
+        _xsdp_fallback(spec, budget, st, p_ref, pr)
     status = "certified" if pr.best_value > 0 else "failed"
     message = pr.message or (f"certified lower bound after {len(pr.values)} round(s)" if status == "certified"
                              else "no round produced a positive certified bound" + _failed_why(fit_ratio, start, limit))
