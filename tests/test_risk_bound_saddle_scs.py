@@ -116,7 +116,7 @@ def test_perturbed_proposal_is_rebuilt_into_a_valid_higher_row():
     root = float(np.sqrt(st.ref_obj))
     coords = agg.q_nz[1:, :] - agg.q_nz[:-1, :]
     mats = [bs._psi_in_basis(spec, agg, st.ref) / root]
-    model, g, p = bs._WarmMaster(coords, 0.0, 1).solve(mats, (np.zeros_like(coords), agg.p))
+    _, g, p = bs._WarmMaster(coords, 0.0, 1).solve(mats, (np.zeros_like(coords), agg.p))
     k = p.size
     g_bad = g - 0.05 * np.linalg.norm(g, 2) * np.eye(k)
     assert np.linalg.eigvalsh(0.5 * (g_bad + g_bad.T))[0] < 0
@@ -150,7 +150,7 @@ def test_best_pair_weights_against_slsqp():
         a[0] = 0.0
         p = bs.best_pair_weights(a, floor)
         assert p.sum() == pytest.approx(1.0, abs=1e-12) and p.min() >= floor * (1 - 1e-12)
-        res = scipy.optimize.minimize(lambda x: float(np.sum(a**2 / x)), np.full(k, 1.0 / k), method="SLSQP",
+        res = scipy.optimize.minimize(lambda x, a=a: float(np.sum(a**2 / x)), np.full(k, 1.0 / k), method="SLSQP",
                                       bounds=[(floor, 1.0)] * k,
                                       constraints=[{"type": "eq", "fun": lambda x: x.sum() - 1.0}],
                                       options={"ftol": 1e-15, "maxiter": 1000})
