@@ -121,7 +121,7 @@ def test_perturbed_proposal_is_rebuilt_into_a_valid_higher_row():
     g_bad = g - 0.05 * np.linalg.norm(g, 2) * np.eye(k)
     assert np.linalg.eigvalsh(0.5 * (g_bad + g_bad.T))[0] < 0
     p_bad = 0.1 * p + 0.9 * np.eye(k)[0]
-    row = bs._row_of(spec, agg, coords, g_bad, p_bad, root)
+    row = bs._row_of(spec, agg, coords, g_bad, p_bad, root, repair=True)
     assert row is not None
     # the projected G, with the perturbed p: h(w) = 2 tr(psi(L(w)) sym G) - sum_j |H e_j|^2 / p_j (scaled units)
     sym = 0.5 * (g_bad + g_bad.T)

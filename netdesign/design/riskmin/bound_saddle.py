@@ -277,18 +277,22 @@ def best_pair_weights(norms: np.ndarray, floor: float) -> np.ndarray:
 
 
 def _row_of(spec: DesignSpec, agg: _Aggregate, coords: np.ndarray, g: np.ndarray, p: np.ndarray,
-            root: float) -> _Row | None:
+            root: float, *, repair: bool = False) -> _Row | None:
     """The aggregate row of ``(G, p)`` (``X_r = G P_r^{-1}``), with ``agg``'s proven ``psi``.
 
-    ``sym G`` is first projected on the PSD cone (``G`` keeps its skew part): a first-order master leaves
-    it slightly indefinite, and :func:`.bound_rows._row_from_x` would repair that by ``delta I`` on ``X``,
-    i.e. ``delta P`` on ``G``, with ``delta`` the negative eigenvalue over the least of ``P`` (the pair floor).
+    ``repair`` (the SCS master's proposals): ``sym G`` is first projected on the PSD cone (``G`` keeps its skew
+    part) and ``p`` replaced by :func:`best_pair_weights` for that ``G``. A first-order master leaves ``sym G``
+    slightly indefinite, and :func:`.bound_rows._row_from_x` would repair that by ``delta I`` on ``X``, i.e.
+    ``delta P`` on ``G``, with ``delta`` the negative eigenvalue over the least of ``P`` (the pair floor): rows
+    whose certified values were negative on ``geometric:60:6:1``. Clarabel's proposals are used as they are (the
+    repair moved the gaps of ``geometric:30:6:3`` / ``:5`` from 6.09 / 5.55 % to 6.12 / 5.59 %: the same rows up to
+    1e-5, another path of the cutting planes).
     """
-    sym = 0.5 * (g + g.T)
-    ev, vec = np.linalg.eigh(sym)
-    if ev[0] < 0:
-        g = g + (vec * np.clip(-ev, 0.0, None)) @ vec.T
-    p = best_pair_weights(np.linalg.norm(np.linalg.solve(coords.T, g.T), axis=1), PAIR_FLOOR / p.size)
+    if repair:
+        ev, vec = np.linalg.eigh(0.5 * (g + g.T))
+        if ev[0] < 0:
+            g = g + (vec * np.clip(-ev, 0.0, None)) @ vec.T
+        p = best_pair_weights(np.linalg.norm(np.linalg.solve(coords.T, g.T), axis=1), PAIR_FLOOR / p.size)
     pr = coords.T @ (p[:, None] * coords)
     pr = 0.5 * (pr + pr.T)
     ev, vec = np.linalg.eigh(pr)
@@ -367,7 +371,7 @@ def saddle_bound(spec: DesignSpec, budget: float, agg: _Aggregate, poles: np.nda
         if rho == 0:
             out.upper = min(out.upper, model * scale)
         out.rounds += 1
-        row = _row_of(spec, agg, coords, g, p, root)
+        row = _row_of(spec, agg, coords, g, p, root, repair=scs)
         if row is None:
             break
         w_min = minimise_rows(spec, budget, [row], poles, mu, w_from)  # from the best point so far
