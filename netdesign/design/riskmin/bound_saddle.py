@@ -29,6 +29,14 @@ planes, several floors, LP row weights) can exceed it. That value is ``max`` of 
    (:func:`.bound_certificate._certified_at`) is a certified lower bound, valid for any ``(G, p)``;
 3. the minimiser is added to the points.
 
+Above ``CLARABEL_MASTER_MAX_N`` (40) vehicles the interior-point master is too slow (18-27 s CPU a solve at
+``n = 60``, growing like ``n^6``): the master is solved by SCS, warm-started from round to round
+(:class:`_WarmMaster`), and its proposal repaired in numpy before the row is built (``sym G`` projected on
+the PSD cone, ``p`` re-optimised for ``G`` by :func:`best_pair_weights`, which raises the row at every
+``w``); the stage then starts from the segment row. On ``geometric:60:6:1..5`` (budget 360) the gaps
+fall from 10.60 / 13.00 / 9.19 / 11.54 / 8.11 % to 8.16 / 10.55 / 7.18 / 9.82 / 6.70 % for 5-15 s CPU more per
+design (:doc:`/theory/risk_bound_spread`).
+
 The solver only proposes rows and points; each certified value is rebuilt in numpy, so an inexact
 SDP or minimiser weakens the bound, never invalidates it. On ``geometric:30:6:1`` (budget 180) plain
 Kelley's master falls from 0.992 to 0.888 of the local optimum's ``sigma^2`` in 16 rounds while the
