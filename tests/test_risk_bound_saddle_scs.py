@@ -177,25 +177,3 @@ def test_stage_runs_and_improves_the_bound_at_60_vehicles():
     after = rb.risk_lower_bound(spec, budget, reference_weights=w, time_limit=300)
     assert after.status == "certified" and after.value <= local.sigma_max
     assert after.gap(local.sigma_max) <= before.gap(local.sigma_max) - 0.01
-
-
-@pytest.mark.slow
-def test_a_failed_scs_master_falls_back_to_the_sdp_row(monkeypatch):
-    """Where the SCS master is used the SDP row of bound_xsdp is skipped; if the master fails, the bound computes that
-    row after all and certifies what the bound without a saddle stage certifies. geometric:14:5:2 (budget 70) from
-    the optimiser's local design (gap 3.2 % without the stage), the SCS path forced from 10 vehicles up and the
-    stage's goal lowered to 1 % so that it runs."""
-    from netdesign.design.riskmin.minimize import minimize_risk
-
-    spec, budget = make_spec("geometric:14:5:2"), 70.0
-    local = minimize_risk(spec, budget=budget, random_starts=0, lower_bound=False)
-    w0 = np.asarray(local.weights)
-    monkeypatch.setattr(bs, "SADDLE_GAP", 1.0)  # no saddle stage: the SDP row's bound
-    plain = rb.risk_lower_bound(spec, budget, reference_weights=w0, time_limit=60)
-    monkeypatch.setattr(bs, "SADDLE_GAP", 0.01)
-    monkeypatch.setattr(bs, "CLARABEL_MASTER_MAX_N", 10)
-    monkeypatch.setattr(bs._WarmMaster, "solve", lambda self, mats, center: None)
-    failed = rb.risk_lower_bound(spec, budget, reference_weights=w0, time_limit=60)
-    assert plain.status == failed.status == "certified"
-    assert failed.value == pytest.approx(plain.value, rel=1e-9)
-    assert failed.value <= local.sigma_max

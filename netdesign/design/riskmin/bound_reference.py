@@ -2,10 +2,8 @@
 
 First the aggregate row with the segment ``X`` (:func:`.bound_rows._segment_x`); where its certificate is not
 within ``_CLOSE`` of the reference, the tangent-optimal ``X`` rows of :mod:`.bound_xsdp` with their
-second-order certificate (:mod:`.bound_descent`), then segment rows with larger pair-weight floors. Where the
-saddle stage (:mod:`.bound_saddle`) follows with its SCS master (above 40 vehicles) the SDP row is skipped (the
-stage starts as well from the segment row) and computed only if the stage certifies nothing
-(:func:`_xsdp_fallback`).
+second-order certificate (:mod:`.bound_descent`), then segment rows with larger pair-weight floors (not where
+the saddle stage of :mod:`.bound_saddle` follows from the SDP row).
 """
 
 from __future__ import annotations
@@ -19,12 +17,12 @@ from netdesign.design.riskmin.bound_descent import certified_minimum
 from netdesign.design.riskmin.bound_multipliers import with_floor
 from netdesign.design.riskmin.bound_newton import NEWTON_MAX_M
 from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pair_rows, _Row, _row_from_x, _segment_x
-from netdesign.design.riskmin.bound_saddle import SaddleStart, gap_above_goal, uses_scs_master
+from netdesign.design.riskmin.bound_saddle import SaddleStart
 from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, xsdp_candidates
 from netdesign.design.spec import DesignSpec
 
 if TYPE_CHECKING:
-    from netdesign.design.riskmin.lower_bound import _Progress, _Setup
+    from netdesign.design.riskmin.lower_bound import _Setup
 
 __all__: list[str] = []
 
@@ -65,8 +63,7 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
     """The rows at the reference design and the certified value of each one's tangent there (no relaxation).
 
     First the aggregate row with the segment ``X``; if its certificate is not within ``_CLOSE`` of
-    the reference, the tangent-optimal ``X`` rows (:mod:`.bound_xsdp`, small ``n``; not where the saddle stage
-    follows with its SCS master, above 40 vehicles: it starts as well from the segment row), then the
+    the reference, the tangent-optimal ``X`` rows (:mod:`.bound_xsdp`, small ``n``), then the
     segment rows with larger pair-weight floors, unless the saddle stage follows from the SDP row (``saddle_next``:
     its free pair weights contain them; on ``geometric:30:6:S`` they certified nothing). Falls back to
     the per-pair rows when no aggregate minorant can be fitted (then ``pair_rounds``). The last item
@@ -81,10 +78,10 @@ def _reference_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarr
     if _close(st, values[0]) or st.objective != "worst" or _newton_rows_count(spec) == 1:
         return rows, values, False, None  # (the one row the projected Newton minimises is this one)
     warm = None
-    # where the saddle stage follows with its SCS master (above 40 vehicles) it starts as well from the segment row:
-    # geometric:60:6:1 / :2 certify 8.16 / 10.55 % after eight rounds from it, 8.13 / 10.54 % from the SDP row,
-    # which costs 10-12 s CPU there
-    if spec.n <= XSDP_MAX_N and not (saddle_next and uses_scs_master(spec)):
+    # the SDP row even where the saddle stage could start from the segment row (its SCS master, above 40 vehicles:
+    # geometric:60:6:1 / :2 8.16 / 10.55 % from it, 8.13 / 10.54 % from the SDP row, which costs 10-12 s CPU): the
+    # stage stops at its 5 % goal, and communities:48:3:1 (budget 300) certified 2.34 % so, 1.56 % with the SDP row
+    if spec.n <= XSDP_MAX_N:
         warm = _add_xsdp_rows(spec, budget, st, p_ref, rows, values)
     if _close(st, max(values)) or (saddle_next and warm is not None):
         return rows, values, False, warm
@@ -120,19 +117,3 @@ def _add_xsdp_rows(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarra
             values.append(st.to_value(min(g, st.split)))
             warm = SaddleStart(agg_f, new[0][0], w_min, g)
     return warm
-
-
-def _xsdp_fallback(spec: DesignSpec, budget: float, st: _Setup, p_ref: np.ndarray, pr: _Progress) -> None:
-    """The SDP rows of :mod:`.bound_xsdp` after all, where they were skipped for the saddle stage (its SCS master) and
-    that stage certified nothing (a failed master, or no time), while the gap is above ``SADDLE_GAP``; in place."""
-    if spec.n > XSDP_MAX_N or not gap_above_goal(st, pr.best_value):
-        return
-    values: list[float] = []
-    warm = _add_xsdp_rows(spec, budget, st, p_ref, pr.rows, values)
-    points = [st.ref] * len(values)  # tangent certificates at the reference, the last one at the rows' minimiser
-    if warm is not None and points:
-        points[-1] = warm.w
-    for v, w in zip(values, points):
-        pr.values.append(v)
-        if v > pr.best_value:
-            pr.best_value, pr.best_w = v, w

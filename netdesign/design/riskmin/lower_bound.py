@@ -150,7 +150,6 @@ from netdesign.design.riskmin.bound_reference import (  # noqa: F401  (_CLOSE, _
     _close,
     _newton_rows_count,
     _reference_rows,
-    _xsdp_fallback,
     minimises_rows,
 )
 from netdesign.design.riskmin.bound_relaxation import _Relaxation
@@ -507,14 +506,11 @@ def risk_lower_bound(spec: DesignSpec, budget: float, *, objective: str = "worst
         _relaxation_rounds(spec, budget, st, p_ref, pr, pair_rounds, name, start, limit)
     elif not rows:
         pr.message = "no minorant could be fitted and proven"
-    found = None
     if rows and given and (found := saddle_stage(spec, budget, st, p_ref, pr.best_value, start + limit,
                                                    warm=warm)) is not None:
         pr.values.append(found[0])  # the family's best row (bound_saddle), when the gap is still above 5 %
         if found[0] > pr.best_value:
             pr.best_value, pr.best_w = found
-    if found is None and saddle_next and warm is None and not pair_rounds:
-        _xsdp_fallback(spec, budget, st, p_ref, pr)
     status = "certified" if pr.best_value > 0 else "failed"
     message = pr.message or (f"certified lower bound after {len(pr.values)} round(s)" if status == "certified"
                              else "no round produced a positive certified bound" + _failed_why(fit_ratio, start, limit))
