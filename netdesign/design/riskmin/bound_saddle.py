@@ -33,9 +33,8 @@ Above ``CLARABEL_MASTER_MAX_N`` (40) vehicles the interior-point master is too s
 ``n = 60``, growing like ``n^6``): the master is solved by SCS, warm-started from round to round
 (:class:`_WarmMaster`), and its proposal repaired in numpy before the row is built (``sym G`` projected on
 the PSD cone, ``p`` re-optimised for ``G`` by :func:`best_pair_weights`, which raises the row at every
-``w``); the stage then starts from the segment row. On ``geometric:60:6:1..5`` (budget 360) the gaps
-fall from 10.60 / 13.00 / 9.19 / 11.54 / 8.11 % to 8.16 / 10.55 / 7.18 / 9.82 / 6.70 % for 5-15 s CPU more per
-design (:doc:`/theory/risk_bound_spread`).
+``w``). On ``geometric:60:6:1..5`` (budget 360) the gaps fall from 10.60 / 13.00 / 9.19 / 11.54 / 8.11 % to
+8.13 / 10.54 / 7.10 / 9.81 / 6.69 % for 14-26 s CPU more per design (:doc:`/theory/risk_bound_spread`).
 
 The solver only proposes rows and points; each certified value is rebuilt in numpy, so an inexact
 SDP or minimiser weakens the bound, never invalidates it. On ``geometric:30:6:1`` (budget 180) plain
