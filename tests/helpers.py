@@ -88,3 +88,18 @@ def naive_resilient_r(spec, w) -> float:
         ss = rc.steady_state(rc.PlatoonGraph(spec.n, edges[keep], weights[keep]), tau=p.tau, beta=p.beta, g=p.g)
         worst = max(worst, float(np.max(ss.sigma)))
     return worst
+
+
+def simplex_grid_worst(spec, budget: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Brute force: the connected designs of the grid ``budget / steps`` on the budget simplex and their
+    ``max_j sigma_j^2 / c1`` by dense eigendecompositions (a reference for bounds on tiny instances)."""
+    import itertools
+
+    p = spec.params
+    grid = np.array([np.diff(np.r_[-1, c, steps + spec.m - 1]) - 1
+                     for c in itertools.combinations(range(steps + spec.m - 1), spec.m - 1)]) * budget / steps
+    lam, q = np.linalg.eigh(np.array([spec.laplacian(w) for w in grid]))
+    ok = lam[:, 1] > 1e-9
+    f = rc.delay_integral(lam[ok, 1:] * p.tau, p.beta * p.tau)
+    mass = (q[ok, 1:, 1:] - q[ok, :-1, 1:]) ** 2
+    return grid[ok], np.einsum("dpk,dk->dp", mass, f).max(axis=1)

@@ -8,12 +8,11 @@ of the earlier stages.
 
 from __future__ import annotations
 
-import itertools
 import time
 
 import numpy as np
 import pytest
-from helpers import random_feasible
+from helpers import random_feasible, simplex_grid_worst
 
 import risk_core as rc
 from netdesign.design.riskmin import bound_saddle as bs
@@ -102,16 +101,10 @@ def test_saddle_below_brute_force_optimum_on_tiny_communities():
     of it (the grid design, the reference, is not a KKT point).
     """
     spec = make_spec("communities:6:1:0")
-    budget, steps = 8.0, 9
-    grid = np.array([np.diff(np.r_[-1, c, steps + spec.m - 1]) - 1
-                     for c in itertools.combinations(range(steps + spec.m - 1), spec.m - 1)]) * budget / steps
-    lam, q = np.linalg.eigh(np.array([spec.laplacian(w) for w in grid]))
-    ok = lam[:, 1] > 1e-9
-    f = rc.delay_integral(lam[ok, 1:] * PARAMS.tau, PARAMS.beta * PARAMS.tau)
-    mass = (q[ok, 1:, 1:] - q[ok, :-1, 1:]) ** 2
-    worst = np.einsum("dpk,dk->dp", mass, f).max(axis=1)  # max_j sigma_j^2 / c1
+    budget = 8.0
+    grid, worst = simplex_grid_worst(spec, budget, 9)  # max_j sigma_j^2 / c1
     best = float(worst.min())
-    w_best = grid[ok][np.argmin(worst)]
+    w_best = grid[np.argmin(worst)]
     assert _worst2(spec, w_best) == pytest.approx(best, rel=1e-9)
     st, out = _saddle(spec, budget, w_best, 2)
     assert out.value <= best
@@ -132,16 +125,19 @@ def test_stage_is_skipped_where_it_cannot_help():
 
 
 @pytest.mark.slow
-def test_stage_improves_the_bound_on_a_geometric_local_optimum():
-    """geometric:30:6:1 (budget 180) from the optimiser's local design: the saddle stage lowers the gap.
+@pytest.mark.parametrize("candidates, budget, gain", [("geometric:30:6:1", 180.0, 0.005),
+                                                      ("geometric:60:6:3", 360.0, 0.01)])
+def test_stage_improves_the_bound_on_a_geometric_local_optimum(candidates, budget, gain):
+    """From the optimiser's local design the saddle stage lowers the gap; the bound stays below the design.
 
-    Without it the bound's gap is about 7 %; with it about 6 % (the family cannot reach 5 % there:
-    its master value stays near 0.89 of sigma^2, see the theory note). The bound stays below the design.
+    geometric:30:6:1 (Clarabel master): about 7 % without the stage, about 6 % with it (the family cannot reach
+    5 % there: its master value stays near 0.89 of sigma^2, see the theory note). geometric:60:6:3 (the SCS master
+    above 40 vehicles): 9.2 % -> 7.1 % measured.
     """
     from netdesign.design.riskmin.minimize import minimize_risk
 
-    spec, budget = make_spec("geometric:30:6:1"), 180.0
-    local = minimize_risk("geometric:30:6:1", budget=budget, random_starts=0, lower_bound=False)
+    spec = make_spec(candidates)
+    local = minimize_risk(spec, budget=budget, random_starts=0, lower_bound=False)
     w = np.asarray(local.weights)
     saved = bs.SADDLE_GAP
     try:
@@ -151,7 +147,7 @@ def test_stage_improves_the_bound_on_a_geometric_local_optimum():
         bs.SADDLE_GAP = saved
     after = rb.risk_lower_bound(spec, budget, reference_weights=w, time_limit=300)
     assert after.status == "certified" and after.value <= local.sigma_max
-    assert after.gap(local.sigma_max) <= before.gap(local.sigma_max) - 0.005
+    assert after.gap(local.sigma_max) <= before.gap(local.sigma_max) - gain
 
 
 def test_warm_start_from_the_sdp_row_beats_the_cold_start_and_stays_valid():

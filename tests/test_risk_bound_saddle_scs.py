@@ -8,13 +8,12 @@ solution of the pair-weight problem.
 
 from __future__ import annotations
 
-import itertools
 import time
 
 import numpy as np
 import pytest
 import scipy.optimize
-from helpers import random_feasible
+from helpers import random_feasible, simplex_grid_worst
 
 import risk_core as rc
 from netdesign.design.riskmin import bound_saddle as bs
@@ -93,14 +92,8 @@ def test_the_masters_value_is_no_bound_the_certified_value_is():
     *above* the best design of a grid over the budget simplex (step B / 9), so reporting the master's output
     would be wrong; the value certified in numpy is below that design."""
     spec = make_spec("communities:6:1:0")
-    budget, steps = 8.0, 9
-    grid = np.array([np.diff(np.r_[-1, c, steps + spec.m - 1]) - 1
-                     for c in itertools.combinations(range(steps + spec.m - 1), spec.m - 1)]) * budget / steps
-    lam, q = np.linalg.eigh(np.array([spec.laplacian(w) for w in grid]))
-    ok = lam[:, 1] > 1e-9
-    f = rc.delay_integral(lam[ok, 1:] * PARAMS.tau, PARAMS.beta * PARAMS.tau)
-    mass = (q[ok, 1:, 1:] - q[ok, :-1, 1:]) ** 2
-    best = float(np.einsum("dpk,dk->dp", mass, f).max(axis=1).min())  # max_j sigma_j^2 / c1 of the best grid design
+    budget = 8.0
+    best = float(simplex_grid_worst(spec, budget, 9)[1].min())  # max_j sigma_j^2 / c1 of the best grid design
     st, agg = _start(spec, budget, uniform_weights(spec, budget))
     out = _run(spec, budget, st, agg, "scs", 0.0, 2)
     assert min(model for model, _ in out.history) > 1.2 * best  # the master's model: not a bound
@@ -156,24 +149,3 @@ def test_best_pair_weights_against_slsqp():
                                       options={"ftol": 1e-15, "maxiter": 1000})
         assert float(np.sum(a**2 / p)) == pytest.approx(res.fun, rel=1e-6)
         assert float(np.sum(a**2 / p)) <= res.fun * (1 + 1e-9)
-
-
-@pytest.mark.slow
-def test_stage_runs_and_improves_the_bound_at_60_vehicles():
-    """geometric:60:6:3 (budget 360) from the optimiser's local design: with the SCS master the saddle stage runs
-    above 40 vehicles and lowers the gap by at least a percent (9.2 % -> 7.1 % measured); the bound stays below
-    the design's exact sigma."""
-    from netdesign.design.riskmin.minimize import minimize_risk
-
-    spec, budget = make_spec("geometric:60:6:3"), 360.0
-    local = minimize_risk(spec, budget=budget, random_starts=0, lower_bound=False)
-    w = np.asarray(local.weights)
-    saved = bs.SADDLE_GAP
-    try:
-        bs.SADDLE_GAP = 1.0  # disables the stage
-        before = rb.risk_lower_bound(spec, budget, reference_weights=w, time_limit=300)
-    finally:
-        bs.SADDLE_GAP = saved
-    after = rb.risk_lower_bound(spec, budget, reference_weights=w, time_limit=300)
-    assert after.status == "certified" and after.value <= local.sigma_max
-    assert after.gap(local.sigma_max) <= before.gap(local.sigma_max) - 0.01
