@@ -103,3 +103,12 @@ def simplex_grid_worst(spec, budget: float, steps: int) -> tuple[np.ndarray, np.
     f = rc.delay_integral(lam[ok, 1:] * p.tau, p.beta * p.tau)
     mass = (q[ok, 1:, 1:] - q[ok, :-1, 1:]) ** 2
     return grid[ok], np.einsum("dpk,dk->dp", mass, f).max(axis=1)
+
+
+def designs_around(spec, budget: float, w0: np.ndarray, rng: np.random.Generator):
+    """100 random feasible designs (Dirichlet) and 100 around ``w0`` (log-normal factors, into the budget)."""
+    for _ in range(100):
+        yield random_feasible(spec, budget, rng)
+    for _ in range(100):
+        w = w0 * np.exp(0.3 * rng.normal(size=w0.size))
+        yield w * min(1.0, (budget - spec.fixed_sum) / w.sum())

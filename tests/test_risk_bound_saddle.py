@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import random_feasible, simplex_grid_worst
+from helpers import designs_around, random_feasible, simplex_grid_worst
 
 import risk_core as rc
 from netdesign.design.riskmin import bound_saddle as bs
@@ -52,16 +52,7 @@ def saddle(request):
     return spec, budget, st, out
 
 
-def _designs(spec, budget, w0, rng):
-    """100 random feasible designs (Dirichlet) and 100 around ``w0`` (log-normal factors, into the budget)."""
-    for _ in range(100):
-        yield random_feasible(spec, budget, rng)
-    for _ in range(100):
-        w = w0 * np.exp(0.3 * rng.normal(size=w0.size))
-        yield w * min(1.0, (budget - spec.fixed_sum) / w.sum())
-
-
-def test_every_row_and_the_certified_value_are_below_200_random_feasible_designs(saddle):
+def test_every_row_and_the_certified_value_are_below_200_random_feasibledesigns_around(saddle):
     """Each round's row (free pair weights) and the certified value bound max_j sigma_j^2 from below.
 
     Half the designs are near the reference, where the rows come within a few tenths of the
@@ -70,7 +61,7 @@ def test_every_row_and_the_certified_value_are_below_200_random_feasible_designs
     spec, budget, st, out = saddle
     assert out.rounds == 2 and len(out.rows) == 2 and np.isfinite(out.value)
     checked, closest = 0, 0.0
-    for w in _designs(spec, budget, st.ref, np.random.default_rng(17)):
+    for w in designs_around(spec, budget, st.ref, np.random.default_rng(17)):
         worst = _worst2(spec, w)
         assert out.value <= worst * (1 + 1e-9)
         if np.linalg.eigvalsh(spec.laplacian(w))[1] < st.ell:  # the rows hold where lambda_2 >= ell
@@ -174,7 +165,7 @@ def test_warm_start_from_the_sdp_row_beats_the_cold_start_and_stays_valid():
     assert hot.w_best is None or hot.value > value  # only a round that beats the start is reported
     assert max(hot.value, value) >= cold.value * (1 - 1e-9)
     rng = np.random.default_rng(5)
-    for w in _designs(spec, budget, st.ref, rng):
+    for w in designs_around(spec, budget, st.ref, rng):
         if np.linalg.eigvalsh(spec.laplacian(w))[1] < st.ell:
             continue
         assert np.all(_row_values(spec, w, hot.rows, st.poles, st.s) <= _worst2(spec, w) * (1 + 1e-9))

@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 import scipy.optimize
-from helpers import random_feasible, simplex_grid_worst
+from helpers import designs_around, simplex_grid_worst
 
 import risk_core as rc
 from netdesign.design.riskmin import bound_saddle as bs
@@ -46,15 +46,6 @@ def _run(spec, budget, st, agg, master, rho, rounds):
                            rho=rho, max_rounds=rounds, master=master)
 
 
-def _designs(spec, budget, w0, rng):
-    """100 random feasible designs (Dirichlet) and 100 around ``w0`` (log-normal factors, into the budget)."""
-    for _ in range(100):
-        yield random_feasible(spec, budget, rng)
-    for _ in range(100):
-        w = w0 * np.exp(0.3 * rng.normal(size=w0.size))
-        yield w * min(1.0, (budget - spec.fixed_sum) / w.sum())
-
-
 @pytest.mark.parametrize(("candidates", "budget"), SPREAD, ids=[c for c, _ in SPREAD])
 def test_scs_kelley_master_agrees_with_clarabel(candidates, budget):
     """Plain Kelley (rho = 0), one round (the same cut, at the reference): the SCS master's value matches the
@@ -70,14 +61,14 @@ def test_scs_kelley_master_agrees_with_clarabel(candidates, budget):
 
 
 @pytest.mark.parametrize(("candidates", "budget"), SPREAD, ids=[c for c, _ in SPREAD])
-def test_scs_rows_and_certified_value_are_below_200_random_feasible_designs(candidates, budget):
+def test_scs_rows_and_certified_value_are_below_200_random_feasibledesigns_around(candidates, budget):
     """Proximal rounds with the SCS master: each row and the certified value bound max_j sigma_j^2 from below."""
     spec = make_spec(candidates)
     st, agg = _start(spec, budget, uniform_weights(spec, budget))
     out = _run(spec, budget, st, agg, "scs", None, 3)
     assert out.rounds >= 1 and out.rows
     checked = 0
-    for w in _designs(spec, budget, st.ref, np.random.default_rng(23)):
+    for w in designs_around(spec, budget, st.ref, np.random.default_rng(23)):
         worst = _worst2(spec, w)
         assert out.value <= worst * (1 + 1e-9)
         if np.linalg.eigvalsh(spec.laplacian(w))[1] < st.ell:  # the rows hold where lambda_2 >= ell
@@ -124,7 +115,7 @@ def test_perturbed_proposal_is_rebuilt_into_a_valid_higher_row():
     sym_proj = 0.5 * (g_proj + g_proj.T)
     assert np.linalg.eigvalsh(sym_proj)[0] >= -1e-12 * np.linalg.norm(sym_proj, 2)
     higher = 0
-    for w in _designs(spec, budget, st.ref, np.random.default_rng(8)):
+    for w in designs_around(spec, budget, st.ref, np.random.default_rng(8)):
         if np.linalg.eigvalsh(spec.laplacian(w))[1] < st.ell:
             continue
         value = float(_row_values(spec, w, [row], st.poles, st.s)[0])
