@@ -22,6 +22,7 @@ import sys
 import numpy as np
 
 from netdesign.cli.common import add_long_run_options, num, weight_lines, write_output
+from netdesign.cli.robust_text import label_robust_ceiling, robust_line
 
 __all__ = ["design_options", "format_design", "format_risk_design", "register"]
 
@@ -217,9 +218,7 @@ def cmd_design(args: argparse.Namespace) -> int:
     data["ceiling_constraints"] = None if robust is None else robust.to_dict()
     text = format_design(result, header_name(problem, args)) if objective == "lambda2" else format_risk_design(
         result, header_name(problem, args), search)
-    text = label_robust_ceiling(text, robust) + "\n" + margin.describe()
-    if robust is not None:
-        text += "\n" + _robust_line(robust)
+    text = label_robust_ceiling(text, robust) + "\n" + margin.describe() + robust_line(robust)
     if d_min is not None:
         text += (f"\nd_min = {num(d_min)}: the smallest spacing d with worst-pair EVaR <= {num(args.spacing_target)} "
                  "for this design (exact, from sigma_max)")
@@ -281,41 +280,6 @@ def _robust_ceiling(args: argparse.Namespace, problem, objective: str):
     default = "monotone" if objective == "lambda2" and args.target_risk is not None else "stability"
     base = args.ceiling if args.ceiling is not None else problem.design.get("ceiling", default)
     return robust_ceiling(base, problem.params, min_delay_margin=args.min_delay_margin, weight_error=rho)
-
-
-def label_robust_ceiling(text: str, robust) -> str:
-    """The report's ``ceiling:`` line names what binds, not ``(value)``, when ``--min-delay-margin`` or
-    ``--weight-error`` set the ceiling (before: ``lambda_n <= 156.71 (value)`` with the stability ceiling binding)."""
-    if robust is None:
-        return text
-    rho = f", divided by 1 + rho = {num(1 + robust.weight_error)}" if robust.weight_error else ""
-    what = {"stability": "the stability ceiling", "monotone": "the monotone ceiling", "value": "--ceiling",
-            "delay_margin": "--min-delay-margin"}.get(robust.binding, robust.binding)
-    label = f" ({what} binds{rho}: see the ceiling constraints)"
-    lines = text.split("\n")
-    for i, line in enumerate(lines):
-        if line.startswith("ceiling: lambda_n <= ") and " (value)" in line:
-            lines[i] = line.replace(" (value)", label, 1)
-            break
-    return "\n".join(lines)
-
-
-def robust_line(robust) -> str:
-    """The ``ceiling constraints:`` line of a report (every constraint, which binds, the ceiling), or ``""``."""
-    return "" if robust is None else "\n" + _robust_line(robust)
-
-
-def _robust_line(robust) -> str:
-    """Which ceiling binds, for the design report."""
-    parts = [f"{robust.base_mode} ceiling {num(robust.base)}"]
-    if robust.delay_margin_ceiling is not None:
-        parts.append(f"delay margin >= {num(robust.min_delay_margin)} needs lambda_n <= "
-                     f"{num(robust.delay_margin_ceiling)}")
-    text = f"ceiling constraints: {'; '.join(parts)}: {robust.binding} binds"
-    if robust.weight_error:
-        text += (f"; divided by 1 + rho = {num(1 + robust.weight_error)} for weight errors |delta_e| <= "
-                 f"{num(robust.weight_error)}")
-    return text + f" -> lambda_n <= {num(robust.value)}"
 
 
 def format_risk_design(result, name: str = "", search=None) -> str:

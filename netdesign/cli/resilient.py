@@ -56,7 +56,7 @@ def cmd_resilient(args: argparse.Namespace, problem, robust, name: str) -> int:
     margin = rc.report_delay_margin(result.risk)
     data = {"problem": problem.name, **result.to_dict(), "delay_margin": margin.to_dict(),
             "ceiling_constraints": None if robust is None else robust.to_dict()}
-    from netdesign.cli.design import label_robust_ceiling, robust_line
+    from netdesign.cli.robust_text import label_robust_ceiling, robust_line
 
     text = label_robust_ceiling(format_resilient_design(result, name), robust)  # the text says what the JSON says
     _emit(data, args, text + "\n" + margin.describe() + robust_line(robust))

@@ -22,6 +22,7 @@ re-certified by the exact minimum.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import cvxpy as cp
 import numpy as np
@@ -232,3 +233,28 @@ def best_over_gamma(spec: DesignSpec, budget: float, tangent: tuple, proj: np.nd
                                          options={"xatol": 1e-10 * max(hi, 1e-300)})
     return max(float(vals[i]), -float(res.fun))
 
+
+@dataclass(frozen=True, eq=False)
+class _Setup:
+    """The reference design and what every round shares."""
+
+    objective: str
+    c1: float
+    grid: object
+    poles: np.ndarray
+    s: float
+    f_scale: float
+    ref: np.ndarray
+    ref_obj: float
+    feasible_ref: bool
+    ell: float
+    split: float
+
+    def to_value(self, g: float) -> float:
+        if self.objective == "worst":
+            return certified_sigma(self.c1, float(g))
+        g = float(g) * (1 - VALUE_RTOL)
+        return self.c1 * g if g > 0 else 0.0
+
+    def reference_value(self) -> float:
+        return math.sqrt(self.c1 * self.ref_obj) if self.objective == "worst" else self.c1 * self.ref_obj

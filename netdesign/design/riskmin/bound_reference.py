@@ -8,11 +8,9 @@ the saddle stage of :mod:`.bound_saddle` follows from the SDP row).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from netdesign.design.riskmin.bound_certificate import _certified_at
+from netdesign.design.riskmin.bound_certificate import _certified_at, _Setup
 from netdesign.design.riskmin.bound_descent import certified_minimum
 from netdesign.design.riskmin.bound_multipliers import with_floor
 from netdesign.design.riskmin.bound_newton import NEWTON_MAX_M
@@ -20,9 +18,6 @@ from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pair_rows, _R
 from netdesign.design.riskmin.bound_saddle import SaddleStart
 from netdesign.design.riskmin.bound_xsdp import XSDP_MAX_N, xsdp_candidates
 from netdesign.design.spec import DesignSpec
-
-if TYPE_CHECKING:
-    from netdesign.design.riskmin.lower_bound import _Setup
 
 __all__: list[str] = []
 

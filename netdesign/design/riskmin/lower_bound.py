@@ -139,6 +139,7 @@ from netdesign.design.riskmin.bound_certificate import (  # noqa: F401  (re-expo
     _certified_at,
     _min_affine,
     _row_values,
+    _Setup,
     _shifted,
     _tangent,
     certified_sigma,
@@ -290,32 +291,6 @@ def _check_inputs(spec: DesignSpec, budget: float, objective: str, reference_wei
     limit = _DEFAULT_TIME if time_limit is None else check_positive("time_limit", time_limit)
     ref = None if reference_weights is None else spec.check_weights("reference_weights", reference_weights)
     return budget, ref, limit
-
-
-@dataclass(frozen=True, eq=False)
-class _Setup:
-    """The reference design and what every round shares."""
-
-    objective: str
-    c1: float
-    grid: object
-    poles: np.ndarray
-    s: float
-    f_scale: float
-    ref: np.ndarray
-    ref_obj: float
-    feasible_ref: bool
-    ell: float
-    split: float
-
-    def to_value(self, g: float) -> float:
-        if self.objective == "worst":
-            return certified_sigma(self.c1, float(g))
-        g = float(g) * (1 - VALUE_RTOL)
-        return self.c1 * g if g > 0 else 0.0
-
-    def reference_value(self) -> float:
-        return math.sqrt(self.c1 * self.ref_obj) if self.objective == "worst" else self.c1 * self.ref_obj
 
 
 def _setup(spec: DesignSpec, budget: float, objective: str, ref: np.ndarray | None) -> _Setup:
