@@ -88,3 +88,78 @@ def naive_resilient_r(spec, w) -> float:
         ss = rc.steady_state(rc.PlatoonGraph(spec.n, edges[keep], weights[keep]), tau=p.tau, beta=p.beta, g=p.g)
         worst = max(worst, float(np.max(ss.sigma)))
     return worst
+
+
+# --- naive references written from PAPER-NOTES, sharing no code with risk_core (the audit's tests) ---------------
+
+def naive_laplacian(n: int, edges, weights) -> np.ndarray:
+    """The weighted Laplacian ``sum_e w_e (e_u - e_v)(e_u - e_v)^T``, assembled entry by entry."""
+    lap = np.zeros((n, n))
+    for (u, v), w in zip(edges, weights):
+        lap[u, u] += w
+        lap[v, v] += w
+        lap[u, v] -= w
+        lap[v, u] -= w
+    return lap
+
+
+def naive_sigma(n: int, edges, weights, *, tau: float, beta: float, g: float = 1.0) -> np.ndarray:
+    """sigma_j of every adjacent pair from eq. (steady_state_var): ``c1 sum_{k>=2} (e~_j^T q_k)^2 f(lambda_k tau,
+    beta tau)``, with f by the independent quadrature of ``reference_quadrature`` (tens of ms a mode)."""
+    import math
+
+    from reference_quadrature import reference_f
+
+    lam, q = np.linalg.eigh(naive_laplacian(n, edges, weights))
+    c1 = g**2 * tau**3 / (2 * math.pi)
+    f = [reference_f(float(lam[k]) * tau, beta * tau) for k in range(1, n)]
+    out = []
+    for j in range(n - 1):
+        e = np.zeros(n)
+        e[j + 1], e[j] = 1.0, -1.0
+        out.append(c1 * sum((e @ q[:, k]) ** 2 * f[k - 1] for k in range(1, n)))
+    return np.sqrt(np.array(out))
+
+
+def naive_stability_ceiling(beta: float, tau: float) -> float:
+    """``a* sin a* / tau`` with ``a* in (0, pi/2)`` the root of ``a / tan a = beta tau`` (PAPER-NOTES, region S)."""
+    import math
+
+    from scipy.optimize import brentq
+
+    s2 = beta * tau
+    a = brentq(lambda x: x * math.cos(x) - s2 * math.sin(x), 1e-12, math.pi / 2, xtol=1e-15, rtol=1e-15)
+    return a * math.sin(a) / tau
+
+
+def naive_delay_margin(lam: float, beta: float) -> tuple[float, float]:
+    """PAPER-NOTES item 11: ``omega^2 = (lam^2 + sqrt(lam^4 + 4 beta^2 lam^2)) / 2``, ``tau* = arctan(omega / beta)
+    / omega``. Returns ``(tau*, omega)``."""
+    import math
+
+    omega = math.sqrt((lam**2 + math.sqrt(lam**4 + 4 * beta**2 * lam**2)) / 2)
+    return math.atan(omega / beta) / omega, omega
+
+
+def gauss_factor(measure: str, eps: float) -> float:
+    """k of the threshold ``t = d - k sigma`` of a Gaussian distance (PAPER-NOTES, risk measures), by scipy."""
+    import math
+
+    from scipy.stats import norm
+
+    z = norm.ppf(1 - eps)
+    return {"var": z, "cvar": norm.pdf(z) / eps, "evar": math.sqrt(-2 * math.log(eps))}[measure]
+
+
+def naive_risk(measure: str, sigma, *, d: float, c: float, eps: float) -> np.ndarray:
+    """The risk ``d / t - c`` (0 if ``t >= d / c``, inf if ``t <= 0``) at ``t = d - k sigma``."""
+    t = d - gauss_factor(measure, eps) * np.asarray(sigma, dtype=float)
+    with np.errstate(divide="ignore"):
+        return np.where(t <= 0, np.inf, np.where(t >= d / c, 0.0, d / np.where(t > 0, t, 1.0) - c))
+
+
+def write_edges(path, edges, weights):
+    """A CSV edge list ``u,v,weight`` (the CLI's file format) at ``path``; returns the path."""
+    lines = ["u,v,weight"] + [f"{u},{v},{float(w)!r}" for (u, v), w in zip(edges, weights)]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
