@@ -1,0 +1,153 @@
+"""Audit: the numbers ``netdesign design`` prints, re-derived from its printed weights with references that share no
+code with the design layer: the Laplacian assembled by the test, sigma_j by eq. (steady_state_var) with the
+independent quadrature, the measures by scipy's normal law, the delay margin and ceilings from PAPER-NOTES, and a
+second optimiser (scipy's SLSQP on the epigraph form of min max_j sigma_j) for the optimality claims."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from helpers import (gauss_factor, naive_delay_margin, naive_laplacian, naive_risk, naive_sigma,
+                     naive_stability_ceiling, run_cli, strict_json)
+from scipy.optimize import minimize
+
+import risk_core as rc
+
+CASE = dict(tau=0.01, beta=1 / 3, g=1.0, d=1.01, c=1.21, eps=0.1)
+
+
+def _weights(data) -> tuple[int, list[tuple[int, int]], np.ndarray]:
+    rows = data["weights"]
+    n = len(data["eigenvalues"])
+    return n, [(int(u), int(v)) for u, v, _ in rows], np.array([w for _, _, w in rows], dtype=float)
+
+
+def _sigma_max(n, edges, w) -> np.ndarray:
+    """sigma_j by risk_core's steady_state (checked against the naive formula in test_risk_statistics); the
+    optimiser below needs hundreds of evaluations."""
+    g = rc.PlatoonGraph(n, np.array(edges), np.maximum(w, 0.0))
+    return rc.steady_state(g, tau=CASE["tau"], beta=CASE["beta"], g=CASE["g"]).sigma
+
+
+def slsqp_min_sigma_max(n, edges, budget, start) -> float:
+    """min_w max_j sigma_j(w) s.t. sum w <= budget, w >= 0, by SLSQP on (w, t): min t, t >= sigma_j(w)."""
+    m = len(edges)
+    x0 = np.append(start, _sigma_max(n, edges, start).max())
+    cons = [{"type": "ineq", "fun": lambda x: x[-1] - _sigma_max(n, edges, x[:-1])},
+            {"type": "ineq", "fun": lambda x: budget - np.sum(x[:-1])}]
+    res = minimize(lambda x: x[-1], x0, jac=lambda x: np.eye(m + 1)[-1], method="SLSQP", constraints=cons,
+                   bounds=[(1e-9, None)] * m + [(0, None)], options={"ftol": 1e-13, "maxiter": 300})
+    w = np.clip(res.x[:-1], 0, None)
+    w *= min(1.0, budget / w.sum())  # feasible to rounding
+    return float(_sigma_max(n, edges, w).max())
+
+
+def test_risk_design_json_re_evaluated_from_its_weights(capsys):
+    """complete:4, budget 6: eigenvalues, budget used, edges used, sigma_j, VaR/CVaR/EVaR, d_min, delay margin,
+    ceiling and gap from the weights; SLSQP from the design and from equal weights cannot go below the design
+    (a local optimum) nor below the certified lower bound; random feasible designs stay above the bound."""
+    budget, target = 6.0, 2.0
+    code, out, err = run_cli(capsys, "design", "--candidates", "complete:4", "--budget", budget, "--random-starts", 0,
+                             "--spacing-target", target, "--json")
+    assert code == 0, err
+    data = strict_json(out)
+    n, edges, w = _weights(data)
+    lam = np.linalg.eigvalsh(naive_laplacian(n, edges, w))
+    np.testing.assert_allclose(data["eigenvalues"], lam, rtol=0, atol=1e-12)
+    assert data["lambda2"] == pytest.approx(lam[1], rel=1e-12) and data["lambda_max"] == pytest.approx(lam[-1], rel=1e-12)
+    assert data["budget_used"] == pytest.approx(w.sum(), rel=1e-12) and w.sum() <= budget * (1 + 1e-12)
+    assert data["edges_used"] == int(np.count_nonzero(w > 0)) == len(edges)
+    ceiling = naive_stability_ceiling(CASE["beta"], CASE["tau"])
+    assert data["stability_ceiling"] == pytest.approx(ceiling, rel=1e-12)
+    assert data["ceiling"] == pytest.approx(0.999 * ceiling, rel=1e-12)  # 'the stability ceiling minus 0.1 %'
+    sigma = naive_sigma(n, edges, w, tau=CASE["tau"], beta=CASE["beta"])
+    np.testing.assert_allclose([p["sigma"] for p in data["pairs"]], sigma, rtol=1e-9, atol=0)
+    assert data["sigma_max"] == pytest.approx(sigma.max(), rel=1e-9)
+    for m in ("var", "cvar", "evar"):
+        want = naive_risk(m, sigma, d=CASE["d"], c=CASE["c"], eps=CASE["eps"])
+        got = np.array([math.inf if p[m] == "inf" else p[m] for p in data["pairs"]])
+        np.testing.assert_allclose(got, want, rtol=1e-8, atol=0)
+    k = gauss_factor("evar", CASE["eps"])
+    assert data["d_min"] == pytest.approx(k * sigma.max() * (target + CASE["c"]) / (target + CASE["c"] - 1), rel=1e-9)
+    assert data["delay_margin"]["tau_max"] == pytest.approx(naive_delay_margin(lam[-1], CASE["beta"])[0], rel=1e-12)
+    lower = data["sigma_lower_bound"]
+    assert data["gap"] == pytest.approx(1 - lower / data["sigma_max"], rel=1e-9)
+    # a second optimiser: from the design it finds nothing better (a local optimum), from elsewhere nothing below
+    # the certified lower bound
+    polished = slsqp_min_sigma_max(n, edges, budget, w)
+    assert polished >= data["sigma_max"] * (1 - 1e-6)
+    assert slsqp_min_sigma_max(n, edges, budget, np.full(len(w), budget / len(w))) >= lower
+    rng = np.random.default_rng(0)
+    samples = rng.dirichlet(np.full(len(w), 0.7), 100) * budget
+    assert min(_sigma_max(n, edges, s).max() for s in samples) >= lower
+
+
+def test_lambda2_design_against_the_trace_bound(capsys):
+    """``--objective lambda2`` on complete:5 with budget B: sum_k lambda_k = trace L = 2B over n - 1 nonzero
+    eigenvalues, so lambda_2 <= 2B / (n - 1), attained by equal weights. The certified upper bound must not be
+    below that optimum (it bounds the optimum from above) and the printed sigma_j are those of equal weights."""
+    n, budget = 5, 6.0
+    code, out, err = run_cli(capsys, "design", "--objective", "lambda2", "--candidates", f"complete:{n}", "--budget",
+                             budget, "--json")
+    assert code == 0, err
+    data = strict_json(out)
+    best = 2 * budget / (n - 1)
+    assert data["lambda2"] == pytest.approx(best, rel=1e-8)
+    assert best * (1 - 1e-12) <= data["lambda2_upper_bound"] <= best * (1 + 1e-6)
+    assert data["gap"] == pytest.approx((data["lambda2_upper_bound"] - data["lambda2"]) / data["lambda2"], rel=1e-6)
+    _, edges, w = _weights(data)
+    np.testing.assert_allclose(w, budget / len(edges), rtol=1e-8)
+    sigma = naive_sigma(n, edges, np.full(len(edges), budget / len(edges)), tau=CASE["tau"], beta=CASE["beta"])
+    np.testing.assert_allclose([p["sigma"] for p in data["pairs"]], sigma, rtol=1e-8, atol=0)
+    assert data["delay_margin"]["tau_max"] == pytest.approx(naive_delay_margin(best, CASE["beta"])[0], rel=1e-8)
+
+
+@pytest.mark.parametrize("option, value", [("--min-delay-margin", 0.2), ("--weight-error", 0.5)])
+def test_ceiling_options_hold_on_the_designed_weights(option, value, capsys):
+    """A budget that would push lambda_n far above the option's ceiling: the ceiling is the stability ceiling at
+    the delay T (``a* sin a* / T``), or the stability ceiling / (1 + rho); the designed weights keep it, so the
+    design's delay margin is >= T, or every weight error |delta_e| <= rho keeps it stable (lambda_n scales by at
+    most 1 + rho)."""
+    budget = 100.0
+    code, out, err = run_cli(capsys, "design", "--candidates", "complete:4", "--budget", budget, "--random-starts", 0,
+                             option, value, "--json")
+    assert code == 0, err
+    data = strict_json(out)
+    n, edges, w = _weights(data)
+    lam = np.linalg.eigvalsh(naive_laplacian(n, edges, w))
+    base = 0.999 * naive_stability_ceiling(CASE["beta"], CASE["tau"])
+    if option == "--min-delay-margin":
+        want = naive_stability_ceiling(CASE["beta"], value)
+        assert data["ceiling_constraints"]["delay_margin_ceiling"] == pytest.approx(want, rel=1e-12)
+        assert naive_delay_margin(lam[-1], CASE["beta"])[0] >= value * (1 - 1e-9)
+    else:
+        want = base / (1 + value)
+        assert (1 + value) * lam[-1] <= naive_stability_ceiling(CASE["beta"], CASE["tau"])
+    assert data["ceiling"] == pytest.approx(min(want, base), rel=1e-12)
+    assert lam[-1] <= data["ceiling"] * (1 + 1e-9)
+    assert lam[-1] >= 0.5 * data["ceiling"]  # the ceiling is what limits this budget (else the test proves nothing)
+
+
+@pytest.mark.slow
+def test_target_risk_bracket_against_a_second_optimiser(capsys):
+    """``--target-risk 3`` on complete:3: sigma_target from the EVaR closed form; the design meets the target
+    (naive formula); at the proven-insufficient lower end SLSQP from three starts stays above sigma_target."""
+    target = 3.0
+    code, out, err = run_cli(capsys, "design", "--candidates", "complete:3", "--target-risk", target, "--json")
+    assert code == 0, err
+    data = strict_json(out)
+    s = data["budget_search"]
+    c, d, eps = CASE["c"], CASE["d"], CASE["eps"]
+    sigma_target = (d - d / (target + c)) / gauss_factor("evar", eps)
+    assert s["sigma_target"] == pytest.approx(sigma_target, rel=1e-12)
+    n, edges, w = _weights(data)
+    sigma = naive_sigma(n, edges, w, tau=CASE["tau"], beta=CASE["beta"])
+    assert naive_risk("evar", sigma.max(), d=d, c=c, eps=eps) <= target
+    assert w.sum() <= s["budget"] * (1 + 1e-12)
+    low = s["budget_lower_bound"]
+    assert low < s["budget"]
+    rng = np.random.default_rng(2)
+    for start in (w * low / w.sum(), np.full(len(w), low / len(w)), rng.dirichlet(np.ones(len(w))) * low):
+        assert slsqp_min_sigma_max(n, edges, low, start) > sigma_target
