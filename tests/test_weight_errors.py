@@ -100,15 +100,18 @@ def test_monte_carlo_is_seeded_and_exact_per_draw():
     assert np.array_equal(rc.weight_error_distribution(g, 0.2, draws=15, seed=9).samples, s.samples)
 
 
-def test_quantile_intervals_cover():
-    """Order-statistic intervals of the median of U(0, 1) samples cover 0.5 in about 95 % of 400 seeds."""
-    from scipy.stats import binom
+def test_quantile_intervals_cover(monkeypatch):
+    """The toolkit's order-statistic interval of the median covers it in about 95 % of 400 seeds, on draws of known
+    law: the per-draw variance is replaced so that sigma = (delta_0 + rho) / (2 rho) ~ U(0, 1), median 0.5.
 
+    (This test used to recompute the binomial ranks itself without calling the toolkit, so it could not fail; see
+    also test_audit_quantile_intervals.py.)
+    """
+    monkeypatch.setattr(we, "_variance", lambda pg, delta, p: np.array([((delta[0] + 0.2) / 0.4) ** 2]))
     hits = 0
     for seed in range(400):
-        x = np.sort(np.random.default_rng(seed).uniform(size=60))
-        lo, hi = int(binom.ppf(0.025, 60, 0.5)), int(binom.ppf(0.975, 60, 0.5)) + 1
-        hits += x[lo - 1] <= 0.5 <= x[hi - 1]
+        est, lo, hi = rc.weight_error_distribution("path:3", 0.2, draws=60, seed=seed, quantiles=(0.5,)).quantiles[0.5]
+        hits += lo <= 0.5 <= hi
     assert hits >= 0.92 * 400
 
 
