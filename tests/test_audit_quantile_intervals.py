@@ -55,6 +55,7 @@ def test_mean_interval_of_the_toolkit_covers(uniform_sigma):
                    "sample size and is clipped to the sample maximum, so the printed '95 % interval' of q99 covers "
                    "the true quantile with probability about 1 - 0.99^50 = 40 %; `netdesign risk --weight-error 0.2 "
                    "--weight-draws 50` prints 'q99 = 0.4661 [0.4607, 0.4661] (95 % intervals)'. The interval should "
-                   "be one-sided (upper end inf) or refused for too few draws (q95 with 50 draws: 90 %). Reported to the lead; numerics unchanged.")
+                   "be one-sided (upper end inf) or refused for too few draws (q95 with 50 draws: 90 %). Reported "
+                   "to the lead; numerics unchanged.")
 def test_q99_interval_with_50_draws_covers_at_95_percent(uniform_sigma):
     assert _coverage(0.99, draws=50, seeds=300) >= 0.92

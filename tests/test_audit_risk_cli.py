@@ -185,7 +185,7 @@ def _quick_f(s1: float, s2: float) -> float:
 @pytest.mark.parametrize("measure", MEASURES)
 def test_spacing_json_d_min_and_eps_min_against_closed_forms(measure, capsys):
     """``spacing``: d_min = k sigma (delta + c) / (delta + c - 1) and eps_min, the smallest eps at which the
-    target holds for the given d, by scipy's normal law (eps_min by a root of k(eps) = (d - d / (delta + c)) / sigma)."""
+    target holds for the given d, by scipy's normal law (eps_min: root of k(eps) = (d - d / (delta + c)) / sigma)."""
     target = 2.0
     code, out, err = run_cli(capsys, "spacing", "--graph", "cycle:6", "--target", target, "--measure", measure,
                              "--json")
