@@ -55,12 +55,15 @@ def test_path_every_pair_against_the_closed_form_n2000(w):
     s = rc.steady_state(g, tau=TAU, beta=BETA)  # auto: sparse from 1500 vehicles
     exact = _path_closed_form(2000, w)
     assert s.method == "sparse" and 0 < s.error_bound <= 1e-10
-    np.testing.assert_allclose(s.variance, exact, rtol=1e-9, atol=0)
+    # the printed claim 'proven relative error of sigma_j^2 <= error_bound' (2.3e-11), plus 1e-11 for the rounding
+    # of both sides (the test's tolerance was 1e-9: 40 times the claim, so a broken bound could not fail it)
+    np.testing.assert_allclose(s.variance, exact, rtol=s.error_bound + 1e-11, atol=0)
 
 
 def test_ring_every_pair_against_the_closed_form_n2000():
     s = rc.steady_state("pcycle:2000:2", tau=TAU, beta=BETA, method="sparse")
-    np.testing.assert_allclose(s.variance, _ring_closed_form(2000, 1.0), rtol=1e-9, atol=0)
+    assert 0 < s.error_bound <= 1e-10
+    np.testing.assert_allclose(s.variance, _ring_closed_form(2000, 1.0), rtol=s.error_bound + 1e-11, atol=0)
 
 
 @pytest.mark.slow
