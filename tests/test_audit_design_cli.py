@@ -73,6 +73,13 @@ def test_risk_design_json_re_evaluated_from_its_weights(capsys):
     k = gauss_factor("evar", CASE["eps"])
     assert data["d_min"] == pytest.approx(k * sigma.max() * (target + CASE["c"]) / (target + CASE["c"] - 1), rel=1e-9)
     assert data["delay_margin"]["tau_max"] == pytest.approx(naive_delay_margin(lam[-1], CASE["beta"])[0], rel=1e-12)
+    # the starts table: the uniform and lambda_2 starts are both equal weights B / m on complete:4 (the lambda_2
+    # optimum by the trace bound), so their start sigma_max is the closed form sqrt(2 c1 f(4 B / 6 tau, beta tau))
+    equal = naive_sigma(n, edges, np.full(len(edges), budget / len(edges)), tau=CASE["tau"], beta=CASE["beta"])
+    starts = {s["name"]: s for s in data["starts"]}
+    for name in ("uniform", "lambda2"):
+        assert starts[name]["start_sigma_max"] == pytest.approx(equal.max(), rel=1e-7)
+        assert starts[name]["sigma_max"] >= data["sigma_max"] * (1 - 1e-12)  # the design is the best start's end
     lower = data["sigma_lower_bound"]
     assert data["gap"] == pytest.approx(1 - lower / data["sigma_max"], rel=1e-9)
     # a second optimiser: from the design it finds nothing better (a local optimum), from elsewhere nothing below
