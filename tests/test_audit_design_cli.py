@@ -20,7 +20,7 @@ CASE = dict(tau=0.01, beta=1 / 3, g=1.0, d=1.01, c=1.21, eps=0.1)
 
 def _weights(data) -> tuple[int, list[tuple[int, int]], np.ndarray]:
     rows = data["weights"]
-    n = len(data["eigenvalues"])
+    n = int(data["candidates"].split(":")[1])  # complete:N in these tests
     return n, [(int(u), int(v)) for u, v, _ in rows], np.array([w for _, _, w in rows], dtype=float)
 
 
@@ -159,3 +159,60 @@ def test_target_risk_bracket_against_a_second_optimiser(capsys):
     rng = np.random.default_rng(2)
     for start in (w * low / w.sum(), np.full(len(w), low / len(w)), rng.dirichlet(np.ones(len(w))) * low):
         assert slsqp_min_sigma_max(n, edges, low, start) > sigma_target
+
+
+def _scenario_sigmas(n, edges, w) -> np.ndarray:
+    """sigma_j of the network and of every network with one link removed (complete:4 has no bridge)."""
+    out = [_sigma_max(n, edges, w)]
+    for i in range(len(edges)):
+        keep = [k for k in range(len(edges)) if k != i]
+        out.append(_sigma_max(n, [edges[k] for k in keep], w[keep]))
+    return np.concatenate(out)
+
+
+def slsqp_min_resilient(n, edges, budget, start) -> float:
+    """min_w max over (no failure, each single failure) and pairs of sigma_j, by SLSQP on the epigraph form."""
+    m = len(edges)
+    x0 = np.append(start, _scenario_sigmas(n, edges, start).max())
+    cons = [{"type": "ineq", "fun": lambda x: x[-1] - _scenario_sigmas(n, edges, x[:-1])},
+            {"type": "ineq", "fun": lambda x: budget - np.sum(x[:-1])}]
+    res = minimize(lambda x: x[-1], x0, jac=lambda x: np.eye(m + 1)[-1], method="SLSQP", constraints=cons,
+                   bounds=[(1e-9, None)] * m + [(0, None)], options={"ftol": 1e-12, "maxiter": 200})
+    w = np.clip(res.x[:-1], 1e-12, None)
+    w *= min(1.0, budget / w.sum())
+    return float(_scenario_sigmas(n, edges, w).max())
+
+
+@pytest.mark.slow
+def test_resilient_design_json_against_recomputation_and_a_second_optimiser(capsys):
+    """``--resilient 1`` on complete:4, budget 5: sigma_max and sigma_max_after_failure recomputed from the printed
+    weights (the naive formula on each network with a link removed), the worst failure's link and pair, the gap and
+    the price of resilience from their definitions; SLSQP on the resilient objective from the design and from equal
+    weights finds nothing below the certified lower bound (and improves the design by less than 1e-4)."""
+    budget = 5.0
+    code, out, err = run_cli(capsys, "design", "--candidates", "complete:4", "--budget", budget, "--resilient", 1,
+                             "--json")
+    assert code == 0, err
+    data = strict_json(out)
+    n, edges, w = _weights(data)
+    p = dict(tau=CASE["tau"], beta=CASE["beta"])
+    assert data["sigma_max"] == pytest.approx(naive_sigma(n, edges, w, **p).max(), rel=1e-9)
+    after = {}
+    for i, e in enumerate(edges):
+        keep = [k for k in range(len(edges)) if k != i]
+        after[e] = naive_sigma(n, [edges[k] for k in keep], w[keep], **p)
+    worst = max(after, key=lambda e: after[e].max())
+    assert data["sigma_max_after_failure"] == pytest.approx(after[worst].max(), rel=1e-9)
+    assert tuple(data["worst_failure"]["edge"]) == worst
+    assert data["worst_failure"]["worst_pair"] == int(np.argmax(after[worst])) + 1
+    assert data["gap"] == pytest.approx(1 - data["lower_bound"] / data["sigma_max_after_failure"], rel=1e-9)
+    assert data["price_of_resilience"] == pytest.approx(data["sigma_max"] / data["riskmin_sigma_max"], rel=1e-12)
+    # the risk-minimal design of the same budget, by SLSQP: the printed riskmin sigma_max is that optimum
+    assert data["riskmin_sigma_max"] == pytest.approx(slsqp_min_sigma_max(n, edges, budget, np.full(6, budget / 6)),
+                                                      rel=1e-6)
+    # SLSQP from the design improves it slightly (0.998911 against 0.998928: 1.7e-5 relative; the resilient design
+    # claims no local optimality, only its certified gap, 0.38 %); neither start goes below the certified bound
+    polished = slsqp_min_resilient(n, edges, budget, w)
+    assert data["lower_bound"] <= polished <= data["sigma_max_after_failure"] * (1 + 1e-12)
+    assert polished >= data["sigma_max_after_failure"] * (1 - 1e-4)
+    assert slsqp_min_resilient(n, edges, budget, np.full(6, budget / 6)) >= data["lower_bound"]
