@@ -112,7 +112,8 @@ def test_lambda2_design_against_the_trace_bound(capsys):
     assert data["delay_margin"]["tau_max"] == pytest.approx(naive_delay_margin(best, CASE["beta"])[0], rel=1e-8)
 
 
-@pytest.mark.parametrize("option, value", [("--min-delay-margin", 0.2), ("--weight-error", 0.5)])
+@pytest.mark.parametrize("option, value", [("--min-delay-margin", 0.2),
+                                           pytest.param("--weight-error", 0.5, marks=pytest.mark.slow)])
 def test_ceiling_options_hold_on_the_designed_weights(option, value, capsys):
     """A budget that would push lambda_n far above the option's ceiling: the ceiling is the stability ceiling at
     the delay T (``a* sin a* / T``), or the stability ceiling / (1 + rho); the designed weights keep it, so the

@@ -19,7 +19,7 @@ from netdesign import minimize_risk
 
 @pytest.mark.parametrize("candidates, budget", [
     ("cycle:5", 4.0),
-    ("band:7:3", 10.0),
+    pytest.param("band:7:3", 10.0, marks=pytest.mark.slow),
     pytest.param("band:6:2", 8.0, marks=pytest.mark.slow),
 ])
 def test_certified_lower_bound_below_the_optimum_of_a_second_optimiser(candidates, budget):
