@@ -1,18 +1,27 @@
 """CLI of the robustness options: risk --failures / --weight-error, stability --graph, design --min-delay-margin."""
 
+import math
+
 import pytest
-from helpers import run_cli, strict_json
+from helpers import naive_delay_margin, run_cli, strict_json
 
 import risk_core as rc
 
 
 def test_risk_reports_the_delay_margin(capsys):
+    """The default network pcycle:11:4 is circulant with offsets 1, 2: lambda_k = sum_s 2 (1 - cos(2 pi k s / n));
+    its delay margin is tau*(lambda_n) of PAPER-NOTES item 11 (it was compared with rc.delay_margin, the function
+    that printed it, and with a value pasted from a run)."""
     code, out, _ = run_cli(capsys, "risk", "--json")
     assert code == 0
     data = strict_json(out)
-    assert data["delay_margin"]["tau_max"] == pytest.approx(rc.delay_margin("pcycle:11:4").tau_max, rel=1e-12)
+    n = 11
+    lam_n = max(sum(2 * (1 - math.cos(2 * math.pi * k * s / n)) for s in (1, 2)) for k in range(1, n))
+    tau_max, omega = naive_delay_margin(lam_n, 1 / 3)
+    assert data["delay_margin"]["tau_max"] == pytest.approx(tau_max, rel=1e-12)
+    assert data["delay_margin"]["crossing_frequency"] == pytest.approx(omega, rel=1e-12)
     code, out, _ = run_cli(capsys, "risk")
-    assert "delay margin: tau_max = 0.244215" in out
+    assert f"delay margin: tau_max = {tau_max:.6g}" in out
 
 
 def test_risk_failures_json(capsys):
