@@ -249,3 +249,30 @@ def test_dense_delay_margin_of_a_path_against_the_closed_form(capsys):
     true_margin, omega = naive_delay_margin(2 + 2 * math.cos(math.pi / n), CASE["beta"])
     assert dm["tau_max"] == pytest.approx(true_margin, rel=1e-13)
     assert dm["crossing_frequency"] == pytest.approx(omega, rel=1e-13)
+
+
+def test_failures_of_bridges_name_the_vehicles_cut_off(capsys):
+    """path:6, every link a bridge: each bridge's note names a side of the cut ('vehicles {...} (k of n)'), the
+    smaller one, found here by a breadth-first search of the network without the link."""
+    n = 6
+    code, out, err = run_cli(capsys, "risk", "--graph", f"path:{n}", "--failures", "1", "--json")
+    assert code == 0, err
+    data = strict_json(out)
+    edges = [(i, i + 1) for i in range(n - 1)]
+    assert data["bridges"] == len(edges)
+    for row in data["failures"]:
+        u, v = row["edge"]
+        rest = [e for e in edges if e != (u, v)]
+        side, frontier = {0}, [0]
+        while frontier:
+            x = frontier.pop()
+            for a, b in rest:
+                for y in ((b,) if a == x else (a,) if b == x else ()):
+                    if y not in side:
+                        side.add(y)
+                        frontier.append(y)
+        smaller = min(side, set(range(n)) - side, key=len)
+        named = set(map(int, re.search(r"vehicles \{([0-9, ]+)\}", row["note"]).group(1).split(", ")))
+        assert len(named) == len(smaller) and f"({len(named)} of {n})" in row["note"]
+        assert named in (side, set(range(n)) - side)
+        assert row["sigma_max"] == "inf" and row["evar_max"] == "inf"
