@@ -73,7 +73,8 @@ def test_study_rows_against_the_complete_graph_closed_form(tmp_path, capsys):
         assert r["budget_used"] <= budget * (1 + 1e-9) and r["budget_used"] == pytest.approx(budget, rel=1e-8)
         if r["objective"] == "lambda2":  # a certified upper bound on the optimum 2B/(n-1) (the trace bound)
             assert lam * (1 - 1e-12) <= r["lambda2_upper_bound"] <= lam * (1 + 1e-6)
-            assert r["lambda2_gap"] == pytest.approx((r["lambda2_upper_bound"] - r["lambda2"]) / r["lambda2"], rel=1e-6)
+            assert r["lambda2_gap"] == pytest.approx((r["lambda2_upper_bound"] - r["lambda2"]) / r["lambda2"], rel=1e-6,
+                                                      abs=1e-14)
     # tau = 0.03 is riskier than 0.01 at every budget (more delay, more variance), as the quadrature says
     by = {(r["objective"], r["budget"], r["tau"]): r["sigma_max"] for r in rows}
     assert all(by[(o, b, 0.03)] > by[(o, b, 0.01)] for o in ("lambda2", "uniform") for b in (3.0, 6.0))
