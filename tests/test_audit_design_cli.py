@@ -104,7 +104,8 @@ def test_lambda2_design_against_the_trace_bound(capsys):
     best = 2 * budget / (n - 1)
     assert data["lambda2"] == pytest.approx(best, rel=1e-8)
     assert best * (1 - 1e-12) <= data["lambda2_upper_bound"] <= best * (1 + 1e-6)
-    assert data["gap"] == pytest.approx((data["lambda2_upper_bound"] - data["lambda2"]) / data["lambda2"], rel=1e-6)
+    assert data["gap"] == pytest.approx((data["lambda2_upper_bound"] - data["lambda2"]) / data["lambda2"], rel=1e-6,
+                                        abs=1e-14)
     _, edges, w = _weights(data)
     np.testing.assert_allclose(w, budget / len(edges), rtol=1e-8)
     sigma = naive_sigma(n, edges, np.full(len(edges), budget / len(edges)), tau=CASE["tau"], beta=CASE["beta"])
