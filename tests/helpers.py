@@ -163,3 +163,30 @@ def write_edges(path, edges, weights):
     lines = ["u,v,weight"] + [f"{u},{v},{float(w)!r}" for (u, v), w in zip(edges, weights)]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
+
+
+# --- a second optimiser for the design layer's optimality claims ------------------------------------------------
+
+_CASE = dict(tau=0.01, beta=1 / 3, g=1.0)  # the paper's case study (conftest.CASE)
+
+
+def steady_sigma(n, edges, w) -> np.ndarray:
+    """sigma_j by risk_core's steady_state (checked against the naive formula in test_risk_statistics); the
+    optimiser below needs hundreds of evaluations."""
+    g = rc.PlatoonGraph(n, np.array(edges), np.maximum(w, 0.0))
+    return rc.steady_state(g, tau=_CASE["tau"], beta=_CASE["beta"], g=_CASE["g"]).sigma
+
+
+def slsqp_min_sigma_max(n, edges, budget, start) -> float:
+    """min_w max_j sigma_j(w) s.t. sum w <= budget, w >= 0, by SLSQP on (w, t): min t, t >= sigma_j(w)."""
+    from scipy.optimize import minimize
+
+    m = len(edges)
+    x0 = np.append(start, steady_sigma(n, edges, start).max())
+    cons = [{"type": "ineq", "fun": lambda x: x[-1] - steady_sigma(n, edges, x[:-1])},
+            {"type": "ineq", "fun": lambda x: budget - np.sum(x[:-1])}]
+    res = minimize(lambda x: x[-1], x0, jac=lambda x: np.eye(m + 1)[-1], method="SLSQP", constraints=cons,
+                   bounds=[(1e-9, None)] * m + [(0, None)], options={"ftol": 1e-13, "maxiter": 300})
+    w = np.clip(res.x[:-1], 0, None)
+    w *= min(1.0, budget / w.sum())  # feasible to rounding
+    return float(steady_sigma(n, edges, w).max())

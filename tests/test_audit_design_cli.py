@@ -10,10 +10,9 @@ import math
 import numpy as np
 import pytest
 from helpers import (gauss_factor, naive_delay_margin, naive_laplacian, naive_risk, naive_sigma,
-                     naive_stability_ceiling, run_cli, strict_json)
+                     naive_stability_ceiling, run_cli, slsqp_min_sigma_max, steady_sigma, strict_json)
 from scipy.optimize import minimize
 
-import risk_core as rc
 
 CASE = dict(tau=0.01, beta=1 / 3, g=1.0, d=1.01, c=1.21, eps=0.1)
 
@@ -22,26 +21,6 @@ def _weights(data) -> tuple[int, list[tuple[int, int]], np.ndarray]:
     rows = data["weights"]
     n = int(data["candidates"].split(":")[1])  # complete:N in these tests
     return n, [(int(u), int(v)) for u, v, _ in rows], np.array([w for _, _, w in rows], dtype=float)
-
-
-def _sigma_max(n, edges, w) -> np.ndarray:
-    """sigma_j by risk_core's steady_state (checked against the naive formula in test_risk_statistics); the
-    optimiser below needs hundreds of evaluations."""
-    g = rc.PlatoonGraph(n, np.array(edges), np.maximum(w, 0.0))
-    return rc.steady_state(g, tau=CASE["tau"], beta=CASE["beta"], g=CASE["g"]).sigma
-
-
-def slsqp_min_sigma_max(n, edges, budget, start) -> float:
-    """min_w max_j sigma_j(w) s.t. sum w <= budget, w >= 0, by SLSQP on (w, t): min t, t >= sigma_j(w)."""
-    m = len(edges)
-    x0 = np.append(start, _sigma_max(n, edges, start).max())
-    cons = [{"type": "ineq", "fun": lambda x: x[-1] - _sigma_max(n, edges, x[:-1])},
-            {"type": "ineq", "fun": lambda x: budget - np.sum(x[:-1])}]
-    res = minimize(lambda x: x[-1], x0, jac=lambda x: np.eye(m + 1)[-1], method="SLSQP", constraints=cons,
-                   bounds=[(1e-9, None)] * m + [(0, None)], options={"ftol": 1e-13, "maxiter": 300})
-    w = np.clip(res.x[:-1], 0, None)
-    w *= min(1.0, budget / w.sum())  # feasible to rounding
-    return float(_sigma_max(n, edges, w).max())
 
 
 def test_risk_design_json_re_evaluated_from_its_weights(capsys):
@@ -89,7 +68,7 @@ def test_risk_design_json_re_evaluated_from_its_weights(capsys):
     assert slsqp_min_sigma_max(n, edges, budget, np.full(len(w), budget / len(w))) >= lower
     rng = np.random.default_rng(0)
     samples = rng.dirichlet(np.full(len(w), 0.7), 100) * budget
-    assert min(_sigma_max(n, edges, s).max() for s in samples) >= lower
+    assert min(steady_sigma(n, edges, s).max() for s in samples) >= lower
 
 
 def test_lambda2_design_against_the_trace_bound(capsys):
@@ -165,10 +144,10 @@ def test_target_risk_bracket_against_a_second_optimiser(capsys):
 
 def _scenario_sigmas(n, edges, w) -> np.ndarray:
     """sigma_j of the network and of every network with one link removed (complete:4 has no bridge)."""
-    out = [_sigma_max(n, edges, w)]
+    out = [steady_sigma(n, edges, w)]
     for i in range(len(edges)):
         keep = [k for k in range(len(edges)) if k != i]
-        out.append(_sigma_max(n, [edges[k] for k in keep], w[keep]))
+        out.append(steady_sigma(n, [edges[k] for k in keep], w[keep]))
     return np.concatenate(out)
 
 

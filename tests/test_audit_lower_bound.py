@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_audit_design_cli import slsqp_min_sigma_max
+from helpers import slsqp_min_sigma_max
 
 from netdesign import minimize_risk
 

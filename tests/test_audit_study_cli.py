@@ -9,10 +9,9 @@ import math
 import numpy as np
 import pytest
 from helpers import (WIDEN, gauss_factor, naive_delay_margin, naive_risk, naive_sigma, naive_stability_ceiling, run_cli,
-                     strict_json)
+                     slsqp_min_sigma_max, strict_json)
 from reference_quadrature import reference_f
 from scipy.stats import norm
-from test_audit_design_cli import slsqp_min_sigma_max
 
 CASE = dict(tau=0.01, beta=1 / 3, g=1.0, d=1.01, c=1.21, eps=0.1)
 K4 = [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)]
