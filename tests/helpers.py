@@ -112,3 +112,105 @@ def designs_around(spec, budget: float, w0: np.ndarray, rng: np.random.Generator
     for _ in range(100):
         w = w0 * np.exp(0.3 * rng.normal(size=w0.size))
         yield w * min(1.0, (budget - spec.fixed_sum) / w.sum())
+
+
+# --- naive references written from PAPER-NOTES, sharing no code with risk_core (the audit's tests) ---------------
+
+def naive_laplacian(n: int, edges, weights) -> np.ndarray:
+    """The weighted Laplacian ``sum_e w_e (e_u - e_v)(e_u - e_v)^T``, assembled entry by entry."""
+    lap = np.zeros((n, n))
+    for (u, v), w in zip(edges, weights):
+        lap[u, u] += w
+        lap[v, v] += w
+        lap[u, v] -= w
+        lap[v, u] -= w
+    return lap
+
+
+def naive_sigma(n: int, edges, weights, *, tau: float, beta: float, g: float = 1.0) -> np.ndarray:
+    """sigma_j of every adjacent pair from eq. (steady_state_var): ``c1 sum_{k>=2} (e~_j^T q_k)^2 f(lambda_k tau,
+    beta tau)``, with f by the independent quadrature of ``reference_quadrature`` (tens of ms a mode)."""
+    import math
+
+    from reference_quadrature import reference_f
+
+    lam, q = np.linalg.eigh(naive_laplacian(n, edges, weights))
+    c1 = g**2 * tau**3 / (2 * math.pi)
+    f = [reference_f(float(lam[k]) * tau, beta * tau) for k in range(1, n)]
+    out = []
+    for j in range(n - 1):
+        e = np.zeros(n)
+        e[j + 1], e[j] = 1.0, -1.0
+        out.append(c1 * sum((e @ q[:, k]) ** 2 * f[k - 1] for k in range(1, n)))
+    return np.sqrt(np.array(out))
+
+
+def naive_stability_ceiling(beta: float, tau: float) -> float:
+    """``a* sin a* / tau`` with ``a* in (0, pi/2)`` the root of ``a / tan a = beta tau`` (PAPER-NOTES, region S)."""
+    import math
+
+    from scipy.optimize import brentq
+
+    s2 = beta * tau
+    a = brentq(lambda x: x * math.cos(x) - s2 * math.sin(x), 1e-12, math.pi / 2, xtol=1e-15, rtol=1e-15)
+    return a * math.sin(a) / tau
+
+
+def naive_delay_margin(lam: float, beta: float) -> tuple[float, float]:
+    """PAPER-NOTES item 11: ``omega^2 = (lam^2 + sqrt(lam^4 + 4 beta^2 lam^2)) / 2``, ``tau* = arctan(omega / beta)
+    / omega``. Returns ``(tau*, omega)``."""
+    import math
+
+    omega = math.sqrt((lam**2 + math.sqrt(lam**4 + 4 * beta**2 * lam**2)) / 2)
+    return math.atan(omega / beta) / omega, omega
+
+
+def gauss_factor(measure: str, eps: float) -> float:
+    """k of the threshold ``t = d - k sigma`` of a Gaussian distance (PAPER-NOTES, risk measures), by scipy."""
+    import math
+
+    from scipy.stats import norm
+
+    z = norm.ppf(1 - eps)
+    return {"var": z, "cvar": norm.pdf(z) / eps, "evar": math.sqrt(-2 * math.log(eps))}[measure]
+
+
+def naive_risk(measure: str, sigma, *, d: float, c: float, eps: float) -> np.ndarray:
+    """The risk ``d / t - c`` (0 if ``t >= d / c``, inf if ``t <= 0``) at ``t = d - k sigma``."""
+    t = d - gauss_factor(measure, eps) * np.asarray(sigma, dtype=float)
+    with np.errstate(divide="ignore"):
+        return np.where(t <= 0, np.inf, np.where(t >= d / c, 0.0, d / np.where(t > 0, t, 1.0) - c))
+
+
+def write_edges(path, edges, weights):
+    """A CSV edge list ``u,v,weight`` (the CLI's file format) at ``path``; returns the path."""
+    lines = ["u,v,weight"] + [f"{u},{v},{float(w)!r}" for (u, v), w in zip(edges, weights)]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+# --- a second optimiser for the design layer's optimality claims ------------------------------------------------
+
+_CASE = dict(tau=0.01, beta=1 / 3, g=1.0)  # the paper's case study (conftest.CASE)
+
+
+def steady_sigma(n, edges, w) -> np.ndarray:
+    """sigma_j by risk_core's steady_state (checked against the naive formula in test_risk_statistics); the
+    optimiser below needs hundreds of evaluations."""
+    g = rc.PlatoonGraph(n, np.array(edges), np.maximum(w, 0.0))
+    return rc.steady_state(g, tau=_CASE["tau"], beta=_CASE["beta"], g=_CASE["g"]).sigma
+
+
+def slsqp_min_sigma_max(n, edges, budget, start) -> float:
+    """min_w max_j sigma_j(w) s.t. sum w <= budget, w >= 0, by SLSQP on (w, t): min t, t >= sigma_j(w)."""
+    from scipy.optimize import minimize
+
+    m = len(edges)
+    x0 = np.append(start, steady_sigma(n, edges, start).max())
+    cons = [{"type": "ineq", "fun": lambda x: x[-1] - steady_sigma(n, edges, x[:-1])},
+            {"type": "ineq", "fun": lambda x: budget - np.sum(x[:-1])}]
+    res = minimize(lambda x: x[-1], x0, jac=lambda x: np.eye(m + 1)[-1], method="SLSQP", constraints=cons,
+                   bounds=[(1e-9, None)] * m + [(0, None)], options={"ftol": 1e-13, "maxiter": 300})
+    w = np.clip(res.x[:-1], 0, None)
+    w *= min(1.0, budget / w.sum())  # feasible to rounding
+    return float(steady_sigma(n, edges, w).max())
