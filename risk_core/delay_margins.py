@@ -15,7 +15,7 @@ connected network is stable exactly for ``tau < tau*(lambda_n)``: the largest ei
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -138,6 +138,11 @@ class DelayMargin:
         The stability ceiling at the operating delay, ``stability_ceiling(beta, tau)``.
     note : str
         ``""`` or why the margin is 0.
+    tau_max_upper : float or None
+        None when ``lambda_n`` is exact (dense eigenvalues) and so is ``tau_max``. When ``lambda_n`` is known
+        only within a certified enclosure ``[low, high]`` (the sparse method), ``tau_max = tau*(high)`` and
+        ``tau_max_upper = tau*(low)``: stable for every ``tau < tau_max``, unstable for every
+        ``tau > tau_max_upper`` (``tau*`` decreases in ``lambda``).
     """
 
     tau_max: float
@@ -149,6 +154,7 @@ class DelayMargin:
     ratio: float
     ceiling_at_tau: float
     note: str = ""
+    tau_max_upper: float | None = None
 
     def to_dict(self) -> dict:
         """JSON-ready dict (the ``delay_margin`` object of ``netdesign risk --json``)."""
@@ -162,8 +168,11 @@ class DelayMargin:
             return f"delay margin: 0 ({self.note})"
         verdict = (f"{self.ratio:.4g} x the delay tau = {self.tau:g}" if self.stable_at_tau
                    else f"BELOW the delay tau = {self.tau:g}: unstable now")
+        how = ("exact: stable for every tau < tau_max" if self.tau_max_upper is None else
+               f"certified from the enclosure of lambda_n: stable for every tau < tau_max, unstable for every tau > "
+               f"{self.tau_max_upper:.9g}")
         return (f"delay margin: tau_max = {self.tau_max:.6g} (lambda_n = {self.lambda_max:.6g} binds; {verdict}; "
-                f"exact: stable for every tau < tau_max)")
+                f"{how})")
 
 
 def delay_margin(graph_or_eigenvalues: object, *, beta: float = 1 / 3, tau: float = 0.01) -> DelayMargin:
@@ -245,7 +254,13 @@ def report_delay_margin(report: object) -> DelayMargin:
     lam = np.asarray(report.eigenvalues, dtype=float)
     lam = np.where(np.isnan(lam), np.nanmax(lam), lam)
     p = report.parameters
-    return delay_margin(lam, beta=p.beta, tau=p.tau)
+    spectrum = getattr(getattr(report, "steady", None), "spectrum", None)
+    if spectrum is None:
+        return delay_margin(lam, beta=p.beta, tau=p.tau)
+    # the sparse method's lambda_n is a Rayleigh quotient (a lower estimate): the margin from the enclosure's ends
+    lam[-1] = spectrum.lambda_max_high
+    dm = delay_margin(lam, beta=p.beta, tau=p.tau)
+    return dm if dm.note else replace(dm, tau_max_upper=float(mode_delay_margin(spectrum.lambda_max_low, p.beta)))
 
 
 def _eigenvalues(obj: object) -> np.ndarray:

@@ -224,20 +224,20 @@ def test_stability_json_against_the_root_and_the_minimum_of_the_quadrature(capsy
     assert data["monotone_min_f"] == pytest.approx(reference_f(data["monotone_s1"], s2), rel=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="sparse risk: the delay margin uses the Rayleigh-quotient lambda_n (a LOWER "
-                   "estimate, 3.99999698 on path:2000 against 2 + 2 cos(pi/2000) = 3.99999753), so tau_max is 1.3e-7 "
-                   "relative ABOVE the true margin while the report says 'exact: stable for every tau < tau_max'; "
-                   "it should use lambda_n_high of the certified enclosure. Reported to the lead; numerics unchanged.")
 def test_sparse_delay_margin_is_not_above_the_true_margin(capsys):
-    """Reproduction: ``netdesign risk --graph path:2000 --method sparse --json``; the path's lambda_n is
-    ``2 + 2 cos(pi / n)`` in closed form."""
+    """``netdesign risk --graph path:2000 --method sparse --json``: the margin came from the Rayleigh-quotient
+    lambda_n (a lower estimate, 3.99999698 against 2 + 2 cos(pi/2000) = 3.99999753), so tau_max was 1.3e-7
+    relative above the true margin while the report said 'exact'. Now tau_max = tau*(lambda_n_high) and
+    tau_max_upper = tau*(lambda_n_low) bracket the closed form's margin, within the enclosure's width."""
     n = 2000
     code, out, err = run_cli(capsys, "risk", "--graph", f"path:{n}", "--method", "sparse", "--json")
     assert code == 0, err
     dm = strict_json(out)["delay_margin"]
     true_margin = naive_delay_margin(2 + 2 * math.cos(math.pi / n), CASE["beta"])[0]
-    assert dm["tau_max"] <= true_margin * (1 + 1e-12)
-    assert dm["tau_max"] == pytest.approx(true_margin, rel=1e-9)
+    assert dm["tau_max"] <= true_margin <= dm["tau_max_upper"]
+    assert dm["tau_max_upper"] - dm["tau_max"] <= 2e-6 * true_margin  # the enclosure of lambda_n: 1e-6 relative
+    code, text, _ = run_cli(capsys, "risk", "--graph", f"path:{n}", "--method", "sparse")
+    assert "certified from the enclosure of lambda_n" in text and "exact: stable" not in text
 
 
 def test_dense_delay_margin_of_a_path_against_the_closed_form(capsys):
