@@ -41,6 +41,7 @@ per edge, exact ``sigma_max`` per draw, quantiles with distribution-free (order-
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -391,7 +392,8 @@ class WeightErrorSample:
     sigma_nominal : float
     quantiles : dict
         ``{q: (estimate, low, high)}``: the sample quantile (an order statistic) and a distribution-free
-        95 % interval from order statistics (binomial ranks).
+        95 % interval from order statistics (binomial ranks); an end whose rank lies beyond the sample is
+        open (``high = inf``, ``low = 0``): too few draws for that quantile.
     mean, mean_low, mean_high : float
         Sample mean and its 95 % normal interval (all ``inf`` when some draw is unstable or disconnected).
     seed : int
@@ -463,7 +465,11 @@ def weight_error_distribution(graph: object, rho: float, params: PlatoonParamete
         lo_rank = int(binom.ppf(0.025, draws, q))  # P(#below <= lo_rank - 1) <= 2.5 %
         hi_rank = int(binom.ppf(0.975, draws, q)) + 1
         est = float(np.quantile(out, q, method="inverted_cdf"))  # an order statistic: no inf - inf
-        qs[float(q)] = (est, float(srt[max(lo_rank - 1, 0)]), float(srt[min(hi_rank - 1, draws - 1)]))
+        # a rank beyond the sample has no order statistic: that end is open (0 below, since sigma >= 0; inf
+        # above), where clipping to the sample maximum left q99 of 50 draws covered 40 % of the time, not 95 %
+        low = float(srt[lo_rank - 1]) if lo_rank >= 1 else 0.0
+        high = float(srt[hi_rank - 1]) if hi_rank <= draws else math.inf
+        qs[float(q)] = (est, low, high)
     mean = float(out.mean())
     half = 1.96 * float(out.std(ddof=1)) / np.sqrt(draws) if np.all(np.isfinite(out)) else 0.0
     nominal = float(np.sqrt(_variance(pg, np.zeros(len(pg.weights)), p).max()))

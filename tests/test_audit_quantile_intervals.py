@@ -51,11 +51,11 @@ def test_mean_interval_of_the_toolkit_covers(uniform_sigma):
     assert hits >= 0.92 * 300
 
 
-@pytest.mark.xfail(strict=True, reason="with 50 draws the upper rank of the q99 (and q95) interval exceeds the "
-                   "sample size and is clipped to the sample maximum, so the printed '95 % interval' of q99 covers "
-                   "the true quantile with probability about 1 - 0.99^50 = 40 %; `netdesign risk --weight-error 0.2 "
-                   "--weight-draws 50` prints 'q99 = 0.4661 [0.4607, 0.4661] (95 % intervals)'. The interval should "
-                   "be one-sided (upper end inf) or refused for too few draws (q95 with 50 draws: 90 %). Reported "
-                   "to the lead; numerics unchanged.")
-def test_q99_interval_with_50_draws_covers_at_95_percent(uniform_sigma):
-    assert _coverage(0.99, draws=50, seeds=300) >= 0.92
+@pytest.mark.parametrize("q", [0.95, 0.99])
+def test_high_quantile_intervals_with_50_draws_cover_at_95_percent(uniform_sigma, q):
+    """With 50 draws the upper rank of q95 and q99 lies beyond the sample: the end was clipped to the sample
+    maximum (``risk --weight-error 0.2 --weight-draws 50``: 'q99 = 0.4661 [0.4607, 0.4661]', covering about 40 %
+    of the time); it is open now (inf)."""
+    assert _coverage(q, draws=50, seeds=300) >= 0.92
+    s = rc.weight_error_distribution("path:3", RHO, draws=50, seed=0, quantiles=(q,))
+    assert s.quantiles[q][2] == np.inf
