@@ -168,11 +168,14 @@ class WeightErrorBound:
         The largest ``max_j sigma_j`` found by the local search (exact at ``delta_found``: a lower bound
         on the true worst case).
     delta_found : ndarray, shape (m,)
-        The perturbation that attains ``sigma_found`` (edge order of the graph).
+        The perturbation that attains ``sigma_found``, one entry per link of ``edges``.
     pair_found : int or None
         1-based pair of ``sigma_found``.
     evaluations : int
         Exact evaluations made by the search.
+    edges : ndarray, shape (m, 2)
+        The links ``(u, v)`` in the order of ``delta_found`` (the graph's sorted edge order, which need not be
+        the order of the user's edge list).
     majorant : dict
         The certificates: poles and coefficients of ``G_dec`` and ``G_inc`` and the interval;
         ``pair_bound_majorant`` and ``pair_bound_inverse_square`` (the two whole-box bounds on sigma, the
@@ -187,6 +190,7 @@ class WeightErrorBound:
     pair_found: int | None
     evaluations: int
     majorant: dict = field(repr=False)
+    edges: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def width(self) -> float:
@@ -200,7 +204,9 @@ class WeightErrorBound:
         return json_ready({"rho": self.rho, "sigma_nominal": self.sigma_nominal,
                            "worst_case_sigma_upper": self.sigma_upper, "worst_case_sigma_found": self.sigma_found,
                            "bracket_relative_width": self.width, "pair_found": self.pair_found,
-                           "delta_found": self.delta_found.tolist(), "evaluations": self.evaluations,
+                           "delta_found": self.delta_found.tolist(),
+                           "delta_edges": None if self.edges is None else self.edges.tolist(),
+                           "evaluations": self.evaluations,
                            "majorant": self.majorant})
 
 
@@ -321,7 +327,7 @@ def _worst_case(pg: PlatoonGraph, rho: float, p: PlatoonParameters, starts: int,
     if not base.finite or not rs.stable:
         worst = np.full(len(pg.weights), rho)
         found = float(np.sqrt(_variance(pg, worst, p).max()))
-        return WeightErrorBound(rho, nominal, float("inf"), found, worst, None, 1, {"message": rs.message})
+        return WeightErrorBound(rho, nominal, float("inf"), found, worst, None, 1, {"message": rs.message}, pg.edges)
     lam_nz, coords = base.eigenvalues[1:], base.pair_coordinates
     majorant_sq, data = _majorant(lam_nz, coords, rho, p, base.c1)
     found, delta, pair, evals = _search(pg, rho, p, starts, iterations, np.random.default_rng(seed))
@@ -335,7 +341,7 @@ def _worst_case(pg: PlatoonGraph, rho: float, p: PlatoonParameters, starts: int,
     data = {**data, "pair_bound_majorant": float(np.sqrt(majorant_sq.max())),
             "pair_bound_inverse_square": None if inverse is None else float(np.sqrt(inverse.bound.max())),
             "branch_and_bound_leaves": leaves}
-    return WeightErrorBound(rho, nominal, float(np.sqrt(bound_sq.max())), found, delta, pair, evals, data)
+    return WeightErrorBound(rho, nominal, float(np.sqrt(bound_sq.max())), found, delta, pair, evals, data, pg.edges)
 
 
 def _variance(pg: PlatoonGraph, delta: np.ndarray, p: PlatoonParameters) -> np.ndarray:

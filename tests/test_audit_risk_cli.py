@@ -276,3 +276,19 @@ def test_failures_of_bridges_name_the_vehicles_cut_off(capsys):
         assert len(named) == len(smaller) and f"({len(named)} of {n})" in row["note"]
         assert named in (side, set(range(n)) - side)
         assert row["sigma_max"] == "inf" and row["evar_max"] == "inf"
+
+
+def test_weight_error_json_names_the_links_of_delta_found(capsys):
+    """``delta_found`` is in the graph's sorted edge order, which need not be the user's: ``delta_edges`` names the
+    link of each entry, and the exact sigma at the named perturbation, rebuilt from the user's own list in another
+    order, is the printed sigma_found."""
+    import json as _json
+
+    import risk_core as rc
+
+    edges = [(3, 4, 1.2), (0, 1, 0.9), (2, 3, 1.1), (1, 2, 1.0), (0, 2, 0.5)]  # not sorted
+    d = rc.worst_case_sigma(edges, 0.2, starts=2, iterations=20).to_dict()
+    _json.dumps(d, allow_nan=False)
+    delta = {tuple(e): x for e, x in zip(d["delta_edges"], d["delta_found"])}
+    perturbed = [(u, v, w * (1 + delta[(u, v)])) for u, v, w in edges]
+    assert max(rc.assess_risk(perturbed).sigma) == pytest.approx(d["worst_case_sigma_found"], rel=1e-12)
