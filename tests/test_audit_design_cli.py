@@ -9,10 +9,19 @@ import math
 
 import numpy as np
 import pytest
-from helpers import (gauss_factor, naive_delay_margin, naive_laplacian, naive_risk, naive_sigma,
-                     naive_stability_ceiling, run_cli, slsqp_min_sigma_max, steady_sigma, strict_json)
+from helpers import (
+    gauss_factor,
+    naive_delay_margin,
+    naive_laplacian,
+    naive_risk,
+    naive_sigma,
+    naive_stability_ceiling,
+    run_cli,
+    slsqp_min_sigma_max,
+    steady_sigma,
+    strict_json,
+)
 from scipy.optimize import minimize
-
 
 CASE = dict(tau=0.01, beta=1 / 3, g=1.0, d=1.01, c=1.21, eps=0.1)
 

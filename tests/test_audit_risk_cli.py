@@ -9,8 +9,17 @@ import re
 
 import numpy as np
 import pytest
-from helpers import (gauss_factor, naive_delay_margin, naive_laplacian, naive_risk, naive_sigma,
-                     naive_stability_ceiling, run_cli, strict_json, write_edges)
+from helpers import (
+    gauss_factor,
+    naive_delay_margin,
+    naive_laplacian,
+    naive_risk,
+    naive_sigma,
+    naive_stability_ceiling,
+    run_cli,
+    strict_json,
+    write_edges,
+)
 from reference_quadrature import reference_f
 from scipy.optimize import brentq
 

@@ -8,8 +8,17 @@ import math
 
 import numpy as np
 import pytest
-from helpers import (WIDEN, gauss_factor, naive_delay_margin, naive_risk, naive_sigma, naive_stability_ceiling, run_cli,
-                     slsqp_min_sigma_max, strict_json)
+from helpers import (
+    WIDEN,
+    gauss_factor,
+    naive_delay_margin,
+    naive_risk,
+    naive_sigma,
+    naive_stability_ceiling,
+    run_cli,
+    slsqp_min_sigma_max,
+    strict_json,
+)
 from reference_quadrature import reference_f
 from scipy.stats import norm
 
