@@ -34,6 +34,7 @@ Facts a safety case needs (proofs in ``docs/guide/robustness.rst``):
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -42,6 +43,7 @@ from threadpoolctl import threadpool_limits
 
 from risk_core._downdate_variances import MIN_SCHUR, downdate_variances, spectrum_floor
 from risk_core._secular import secular_downdate
+from risk_core._validation import check_run_time, duration_text
 from risk_core.delay_integral import delay_integral
 from risk_core.expansion import CertifiedExpansion, certified_expansion
 from risk_core.graphs import PlatoonGraph, as_graph
@@ -145,7 +147,8 @@ class ContingencyReport:
 
 
 def contingency(graph: object, params: PlatoonParameters | None = None, *, method: str = "rank-one",
-                seed: int = 0) -> ContingencyReport:
+                seed: int = 0, max_seconds: float | None = None,
+                on_plan: Callable[[str, float], None] | None = None) -> ContingencyReport:
     """Worst-pair sigma and EVaR after each single link failure (N-1 contingency), ranked.
 
     Parameters
@@ -165,10 +168,21 @@ def contingency(graph: object, params: PlatoonParameters | None = None, *, metho
         benchmark compare with). Failures that fail their check are recomputed as in ``full``.
     seed : int, default 0
         Seed of the orthogonality probe vectors (``secular``).
+    max_seconds : float, optional
+        Refuse (before they start) dense recomputations estimated to take longer (default: no limit). Long
+        rings need them: their low-rank corrections lose digits (cycle:400: all 400 failures).
+    on_plan : callable, optional
+        ``on_plan(line, seconds)`` receives the estimate of the dense recomputations when it is at least a second
+        (the CLI prints it on stderr and applies its long-run rule).
 
     Returns
     -------
     ContingencyReport
+
+    Raises
+    ------
+    InvalidParameterError
+        The recomputations are estimated above ``max_seconds``.
 
     Examples
     --------
@@ -209,6 +223,8 @@ def contingency(graph: object, params: PlatoonParameters | None = None, *, metho
                 methods[i] = "secular"
             if left:
                 redo += _rank_one(pg, p, lam, q, left, sigma, pairs, notes, np.random.default_rng(seed))
+        if redo:
+            _plan_recomputations(pg.n, len(redo), len(todo), max_seconds, on_plan)
         for i in redo:
             sigma[i], pairs[i], notes[i] = _recompute(pg, p, i)
             methods[i] = "recomputed" if method != "full" else "full"
@@ -223,8 +239,24 @@ def contingency(graph: object, params: PlatoonParameters | None = None, *, metho
 
 
 def _full_seconds(n: int, failures: int) -> float:
-    """Estimated time of ``failures`` dense recomputations (one BLAS thread: eigh and ``f`` at ``n`` values)."""
-    return failures * (3e-9 * n**3 + 1.5e-5 * n)
+    """Estimated time of ``failures`` dense recomputations (one BLAS thread: eigh and ``f`` at ``n`` values).
+
+    Measured per failure of cycle:N, one thread, load 3: 0.007 / 0.025 / 0.12 / 0.68 s at N = 200 / 400 / 800 /
+    1200 (the former ``3e-9 N^3`` said 8-13x more).
+    """
+    return failures * (4e-10 * n**3 + 1.5e-5 * n)
+
+
+def _plan_recomputations(n: int, count: int, failures: int, max_seconds: float | None,
+                         on_plan: Callable[[str, float], None] | None) -> None:
+    """The estimate of the dense recomputations left, to ``on_plan``, then the ``max_seconds`` rule."""
+    seconds = _full_seconds(n, count)
+    line = (f"contingency: {count} of {failures} failures recomputed by a dense eigendecomposition each (their "
+            f"low-rank corrections would lose digits, or meet repeated eigenvalues); estimated run time "
+            f"{duration_text(seconds)}")
+    if on_plan is not None and seconds >= 1.0:
+        on_plan(line, seconds)
+    check_run_time("contingency", seconds, max_seconds, how="raise max_seconds (the CLI: --time-limit or --yes)")
 
 
 @lru_cache(maxsize=32)

@@ -205,3 +205,21 @@ def test_other_delays_and_gains_against_recomputation(tau, beta, frac):
     assert {f.method for f in report.failures} <= {"rank-one", "bridge"}
     for f in report.failures:
         assert f.sigma_max == pytest.approx(want[f.edge], rel=1e-9) or f.sigma_max == want[f.edge] == np.inf
+
+
+def test_dense_recomputations_are_estimated_before_they_start():
+    """cycle:300 needs every failure recomputed densely (the low-rank corrections lose digits on long rings);
+    `risk --graph cycle:1600 --failures 1` ran for most of an hour without a word. The estimate now goes to
+    ``on_plan`` and ``max_seconds`` refuses it before the first recomputation."""
+    seen = []
+
+    def plan(line, seconds):
+        seen.append((line, seconds))
+        raise KeyboardInterrupt  # stop here: the recomputations have not started
+
+    with pytest.raises(KeyboardInterrupt):
+        rc.contingency("cycle:300", on_plan=plan)
+    (line, seconds), = seen
+    assert line.startswith("contingency: 300 of 300 failures recomputed") and seconds == lf._full_seconds(300, 300)
+    with pytest.raises(rc.InvalidParameterError, match=r"contingency: estimated run time about \d"):
+        rc.contingency("cycle:300", max_seconds=0.5)

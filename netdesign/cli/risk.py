@@ -12,8 +12,10 @@ from netdesign.cli.common import (
     _emit,
     _number,
     _params_line,
+    add_long_run_options,
     add_platoon_options,
     build_graph,
+    estimate_gate,
     format_risk,
     graph_option,
     graph_spec,
@@ -44,7 +46,7 @@ def cmd_risk(args: argparse.Namespace) -> int:
     data = {"graph": spec, **report.to_dict(), "delay_margin": margin.to_dict()}
     text = format_risk(report, spec) + "\n" + rc.report.method_line(report.steady) + "\n" + margin.describe()
     if failures:
-        cont = rc.contingency(graph, problem.params)
+        cont = rc.contingency(graph, problem.params, on_plan=estimate_gate(args, "risk --failures"))
         data.update(cont.to_dict())
         text += "\n\n" + _format_failures(cont)
     if rho is not None:
@@ -195,6 +197,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "draws delta_e ~ U[-RHO, RHO] for the quantiles of sigma_max (default 0: none)")
     p.add_argument("--seed", type=_count("--seed", 0), help="with --weight-error: seed of the worst-case search and "
                    "the draws (default 0)")
+    add_long_run_options(p)  # --failures on long rings recomputes every failure densely (estimated first)
     p.set_defaults(func=cmd_risk)
 
     p = sub.add_parser("spacing", help="smallest spacing d that certifies a risk target")
