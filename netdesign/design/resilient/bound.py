@@ -38,6 +38,7 @@ import numpy as np
 import scipy.optimize
 
 import risk_core as rc
+from netdesign.design.resilient.best_rows import BEST_ROW_MAX_N, BEST_ROW_ROUNDS, best_row_rounds
 from netdesign.design.resilient.descent import minimise_rows, row_tangents
 from netdesign.design.resilient.rows import (
     BEST_X_MAX_N,
@@ -60,10 +61,12 @@ from netdesign.design.spec import DesignSpec
 from risk_core._validation import check_nonnegative
 from risk_core.minorants import minorant_grid
 
-__all__ = ["DESCENT_SECONDS", "VALUE_RTOL", "ResilientLowerBound", "resilient_lower_bound"]
+__all__ = ["BEST_ROW_SECONDS", "DESCENT_SECONDS", "VALUE_RTOL", "ResilientLowerBound", "resilient_lower_bound"]
 
 #: Default soft wall-time limit of the second-order certificate (band:20:3: 4 s; band:50:4: about 100 s untimed).
 DESCENT_SECONDS = 60.0
+#: Soft wall-time limit of the best-row stage (:mod:`.best_rows`; band:20:3: two rounds, 20-30 s at load 4).
+BEST_ROW_SECONDS = 60.0
 #: Scenario-pairs with ``v_sj >= (1 - ACTIVE_RTOL) max v`` enter the KKT fit of the multipliers.
 ACTIVE_RTOL = 0.05
 
@@ -204,12 +207,14 @@ def _combine(spec: DesignSpec, budget: float, w0: np.ndarray, cuts: list[tuple[f
 
 
 def _scenario_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectra, pi: np.ndarray | None,
-                    grid, ell: float, mu: float, rounds: int, descent: float) -> tuple[float, int]:
+                    grid, ell: float, mu: float, rounds: int, descent: float,
+                    best_rounds: int = 0) -> tuple[float, int]:
     """The scenario-tangent bound on ``R^2 / c1`` (before the split) and the number of rows used.
 
     Rows with the segment ``X`` first; the rows the LP weights get the ``X`` of :func:`.rows.best_x` as
     further rows (small ``n``); then cutting-plane rounds (the rows' tangents at the LP's minimiser) and,
-    with ``descent > 0`` (seconds), the tangents at the minimiser of the rows' maximum (:mod:`.descent`).
+    with ``descent > 0`` (seconds), the tangents at the minimiser of the rows' maximum (:mod:`.descent`); with
+    ``best_rounds > 0`` (after the descent, ``n <= BEST_ROW_MAX_N``) the tangents of every scenario's best rows (:mod:`.best_rows`).
     """
     rows = scenario_rows(spec, w0, ss, pi, grid, ell)
     owners, cuts = [], []
@@ -227,7 +232,10 @@ def _scenario_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: Scenari
         return -math.inf, len(rows)
     best, q, w_lp = got
     done: set[int] = set()
-    for _ in range(BEST_X_PASSES if spec.n <= BEST_X_MAX_N else 0):
+    # the best rows (below) supersede the SDP X of the most weighted rows where both would run
+    stage = best_rounds > 0 and descent > 0 and spec.n <= BEST_ROW_MAX_N
+    improve = spec.n <= BEST_X_MAX_N and not stage
+    for _ in range(BEST_X_PASSES if improve else 0):
         weight = np.zeros(len(rows))
         np.add.at(weight, owners, q)
         weight[list(done)] = 0.0
@@ -249,7 +257,26 @@ def _scenario_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: Scenari
         add(sorted(set(owners)), got[2])
     if descent > 0:
         best = max(best, _descent_bound(spec, budget, w0, rows, cuts, mu, time.perf_counter() + descent))
+    if stage:
+        value, extra = _best_row_bound(spec, budget, w0, ss, grid, ell, mu, cuts, best_rounds,
+                                       time.perf_counter() + BEST_ROW_SECONDS)
+        best = max(best, value)
+        return best, len(rows) + extra
     return best, len(rows)
+
+
+def _best_row_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectra, grid, ell: float,
+                    mu: float, cuts: list, rounds: int, deadline: float) -> tuple[float, int]:
+    """The certificate with the best rows' tangents at the reference and every point of :func:`.best_rows.best_row_rounds`
+    added to ``cuts`` (recomputed in numpy), and the number of best rows."""
+    rows, points = best_row_rounds(spec, budget, w0, ss, grid, ell, mu, rounds=rounds, deadline=deadline)
+    if not rows:
+        return -math.inf, 0
+    for at in points:
+        const, coef, ok = row_tangents(rows, at, mu)
+        cuts.extend((float(c), g) for c, g, keep in zip(const, coef, ok) if keep)
+    got = _combine(spec, budget, w0, cuts, mu)
+    return (-math.inf if got is None else got[0]), len(rows)
 
 
 def _descent_bound(spec: DesignSpec, budget: float, w0: np.ndarray, rows: list, cuts: list, mu: float,
@@ -293,7 +320,7 @@ def _trivial(spec: DesignSpec, budget: float, w0: np.ndarray, ss: ScenarioSpectr
 def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scenario, ...],
                           reference_weights: np.ndarray, *, multipliers: np.ndarray | None = None,
                           trivial_edges: int = 0, rounds: int = 2, descent: float = DESCENT_SECONDS,
-                          time_limit: float = 5.0) -> ResilientLowerBound:
+                          best_rows: int = BEST_ROW_ROUNDS, time_limit: float = 5.0) -> ResilientLowerBound:
     """Certified lower bound on the resilient objective over all feasible weights (module notes).
 
     Parameters
@@ -315,6 +342,13 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
         minimiser of their maximum (SLSQP over the box, budget and ceiling,
         :mod:`netdesign.design.resilient.descent`; stopped at the limit with its last iterate, still
         valid); 0 skips it. The certificate is recomputed from the rows' tangents.
+    best_rows : int, default :data:`~netdesign.design.resilient.best_rows.BEST_ROW_ROUNDS`
+        Rounds of the best-row stage (up to ``BEST_ROW_MAX_N`` vehicles; soft limit ``BEST_ROW_SECONDS``): each
+        scenario's best row at a design (one small SDP each, rebuilt in numpy), then the minimiser of their
+        maximum as the next design (:mod:`netdesign.design.resilient.best_rows`); it follows the second-order
+        certificate and runs only with it (``descent > 0``); 0 skips it. Where it runs, the SDP ``X`` of the
+        most weighted segment rows is not computed (the best rows supersede it). The certificate is recomputed
+        from the rows' tangents.
     trivial_edges : int, default 0
         How many of the most critical failures get the per-failure bound (each one
         :func:`netdesign.risk_lower_bound`; off by default, see the module notes).
@@ -339,6 +373,9 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
     """
     start = time.perf_counter()
     descent = check_nonnegative("descent", descent)
+    if isinstance(best_rows, bool) or not isinstance(best_rows, (int, np.integer)) or best_rows < 0:
+        raise rc.InvalidParameterError(f"best_rows must be an integer >= 0 (rounds of the best-row stage), "
+                                       f"got {best_rows!r}")
     if isinstance(trivial_edges, bool) or not isinstance(trivial_edges, (int, np.integer)) or trivial_edges < 0:
         raise rc.InvalidParameterError(f"trivial_edges must be an integer >= 0 (failures given the per-failure "
                                        f"bound), got {trivial_edges!r}")
@@ -359,7 +396,7 @@ def resilient_lower_bound(spec: DesignSpec, budget: float, scenarios: tuple[Scen
     g = -math.inf
     rows_used, which = 0, "none"
     for name, weights in (("soft-max", pi),) if pi is not None else (("kkt", kkt),):
-        val, used = _scenario_bound(spec, budget, w0, ss, weights, grid, ell, mu, rounds, descent)
+        val, used = _scenario_bound(spec, budget, w0, ss, weights, grid, ell, mu, rounds, descent, int(best_rows))
         if val > g:
             g, rows_used, which = val, used, name
     g = min(g, _split_variance(spec, ell))
