@@ -25,12 +25,19 @@ In one run, each against its baseline measured in the same process:
   ``w >= theta w*`` of the resilient design of band:20:3 at budget 60, as a fraction of ``R*``, beside the
   certified bound of the whole polytope (``resilient_lower_bound``, the baseline) of the same run.
 
+* **the row family's limit** (``--only limit``, a few minutes; not in the default run): on the resilient design
+  of band:20:3 at budget 60, the certified bound with 0 (the baseline, same run) and ``--rounds`` best-row
+  rounds, and :func:`netdesign.design.resilient.best_rows.family_upper` (no certificate of the row family can
+  exceed it) at every design the rounds visit: the family's best lies in the bracket.
+
 Usage::
 
     python3 benchmarks/bench_robust.py            # everything
     python3 benchmarks/bench_robust.py --quick    # band:100:5 instead of band:200:5, 200 networks
     python3 benchmarks/bench_robust.py --only resilient --baseline /work/main   # against another checkout
     python3 benchmarks/bench_robust.py --only sandwich    # orthant bounds of band:20:3 / 60 (several minutes)
+    python3 benchmarks/bench_robust.py --only limit --rounds 6   # the row family's bracket on band:20:3 / 60
+    python3 benchmarks/bench_robust.py --only resilient --case band:20:3=60 --case cycle:12=24 --baseline /work/main
 """
 
 from __future__ import annotations
@@ -266,13 +273,61 @@ def bench_sandwich(spec: str, budget: float, thetas: tuple[float, ...], rounds: 
               f"scenarios, {b.pairs} pairs, {b.seconds:.1f} s); 5 % needs 0.95")
 
 
+def bench_limit(spec: str, budget: float, rounds: int) -> None:
+    """The certified bound and the row family's upper bound (:func:`.best_rows.family_upper`) on one design."""
+    import math
+
+    from netdesign import make_spec, minimize_resilient_risk
+    from netdesign.design.resilient import best_rows as br
+    from netdesign.design.resilient.bound import _choose_ell, resilient_lower_bound
+    from netdesign.design.resilient.scenarios import failure_scenarios, scenario_spectra
+    from netdesign.design.riskmin.lower_bound import implied_ceiling
+    from risk_core.minorants import minorant_grid
+
+    sp = make_spec(spec)
+    sc = failure_scenarios(sp)
+    t0 = time.perf_counter()
+    r = minimize_resilient_risk(sp, budget=budget, lower_bound=False)
+    big_r, w = r.resilient_value, r.weights
+    print(f"resilient design of {spec}, budget {budget:g}: R* = {big_r:.6g} ({time.perf_counter() - t0:.1f} s)")
+    for k in (0, rounds):
+        b = resilient_lower_bound(sp, budget, sc, w, best_rows=k)  # KKT multipliers fitted at w
+        print(f"  certified with {k} best-row rounds: {b.value:.6g} = {b.value / big_r:.4f} R* (gap "
+              f"{100 * (1 - b.value / big_r):.2f} %, {b.seconds:.1f} s)")
+    ispec = implied_ceiling(sp, budget)
+    ss = scenario_spectra(ispec, w, sc)
+    p = ispec.params
+    grid = minorant_grid(p.tau, p.beta, ispec.ceiling)
+    ell = _choose_ell(ispec, ss, np.arange(len(sc)), grid, ss.worst / ss.c1)
+    mu = min(max(2.0 * budget / (ispec.n - 1), 1e-12), ispec.ceiling)
+    t0 = time.perf_counter()
+    _, points = br.best_row_rounds(ispec, budget, w, ss, grid, ell, mu, rounds=rounds)
+    best = math.inf
+    for i, x in enumerate(points):
+        up = br.family_upper(ispec, budget, sc, x)
+        if up.feasible and up.lambda2_min >= ell:
+            best = min(best, up.value)
+        print(f"  design {i} (R = {up.design_value / big_r:.4f} R*): no certificate of the family exceeds "
+              f"{up.value / big_r:.4f} R* (worst scenario {up.worst_scenario}, least lambda_2 {up.lambda2_min:.3g} against ell {ell:.3g}"
+              f"{'' if up.feasible else ', INFEASIBLE'})")
+    print(f"  the family's limit is at most {best / big_r:.4f} R* (5 % needs 0.95); {time.perf_counter() - t0:.1f} s")
+
+
+def _case(text: str) -> tuple[str, float]:
+    spec, _, budget = text.rpartition("=")
+    return spec, float(budget)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller cases")
     parser.add_argument("--baseline", metavar="CHECKOUT", help="also run the resilient section on this checkout "
                         "(e.g. /work/main), case by case in the same run")
-    parser.add_argument("--only", choices=("margins", "failures", "bracket", "resilient", "sandwich"),
-                        help="one section (sandwich runs only when asked for)")
+    parser.add_argument("--only", choices=("margins", "failures", "bracket", "resilient", "sandwich", "limit"),
+                        help="one section (sandwich and limit run only when asked for)")
+    parser.add_argument("--case", action="append", type=_case, metavar="SPEC=BUDGET",
+                        help="resilient cases instead of the default ones (repeatable), e.g. band:20:3=60")
+    parser.add_argument("--rounds", type=int, default=6, help="best-row rounds of --only limit")
     args = parser.parse_args()
     print(f"load average at start: {_load()}")
     if args.only in (None, "margins"):
@@ -284,9 +339,12 @@ def main() -> None:
     if args.only in (None, "resilient"):
         cases = (("band:12:3", 36.0),) if args.quick else (("band:20:3", 60.0), ("band:12:3", 36.0),
                                                            ("cycle:12", 24.0), ("band:50:4", 150.0))
-        bench_resilient(cases, args.baseline, (("band:50:4", 150.0), ("band:100:5", 300.0)))
+        evaluations = (("band:50:4", 150.0), ("band:100:5", 300.0)) if not args.case else ()
+        bench_resilient(tuple(args.case) if args.case else cases, args.baseline, evaluations)
     if args.only == "sandwich":
         bench_sandwich("band:20:3", 60.0, (0.5,) if args.quick else (0.5, 0.3, 0.1), 0)
+    if args.only == "limit":
+        bench_limit("band:20:3", 60.0, args.rounds)
     print(f"load average at end: {_load()}")
 
 

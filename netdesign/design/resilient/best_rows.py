@@ -156,6 +156,10 @@ class FamilyUpper:
         ``R(w)`` of the design used (sigma units).
     feasible : bool
         Whether the design is feasible (box, budget, nominal ceiling): only then is ``value`` a bound.
+    lambda2_min : float
+        The least ``lambda_2(L_s(w))`` over the scenarios: ``value`` bounds the rows whose proven ``psi <= sqrt F``
+        holds down to it (those of :func:`netdesign.resilient_lower_bound` hold on ``[ell, C]``, its
+        ``lambda2_split``).
     """
 
     value: float
@@ -163,6 +167,7 @@ class FamilyUpper:
     worst_scenario: str
     design_value: float
     feasible: bool
+    lambda2_min: float
 
     def to_dict(self) -> dict:
         """JSON-ready dict."""
@@ -232,4 +237,4 @@ def family_upper(spec: DesignSpec, budget: float, scenarios: tuple[Scenario, ...
     vals = np.sqrt(ss.c1 * np.minimum(ups, ss.variance.max(axis=1) / ss.c1))
     worst = int(np.argmax(vals))
     return FamilyUpper(float(vals[worst]), tuple(float(x) for x in vals), scenarios[worst].label,
-                       math.sqrt(ss.worst), feasible)
+                       math.sqrt(ss.worst), feasible, float(ss.eigenvalues[:, 1].min()))
