@@ -272,11 +272,16 @@ def _best_row_bound(spec: DesignSpec, budget: float, w0: np.ndarray, ss: Scenari
     rows, points = best_row_rounds(spec, budget, w0, ss, grid, ell, mu, rounds=rounds, deadline=deadline)
     if not rows:
         return -math.inf, 0
+    own = []
     for at in points:
         const, coef, ok = row_tangents(rows, at, mu)
-        cuts.extend((float(c), g) for c, g, keep in zip(const, coef, ok) if keep)
-    got = _combine(spec, budget, w0, cuts, mu)
-    return (-math.inf if got is None else got[0]), len(rows)
+        own.extend((float(c), g) for c, g, keep in zip(const, coef, ok) if keep)
+    cuts.extend(own)
+    # the LP's weights ignore the ceiling, so more cuts need not certify more: the best rows' cuts alone as well
+    # (cycle:12 / 24: 0.617 of R with every cut, 0.796 with the best rows' alone)
+    values = [got[0] for got in (_combine(spec, budget, w0, cuts, mu), _combine(spec, budget, w0, own, mu))
+              if got is not None]
+    return max(values, default=-math.inf), len(rows)
 
 
 def _descent_bound(spec: DesignSpec, budget: float, w0: np.ndarray, rows: list, cuts: list, mu: float,
