@@ -50,8 +50,8 @@ from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pole_family
 from netdesign.design.riskmin.bound_saddle import PAIR_FLOOR, _master, _psi_in_basis, _row_of
 from netdesign.design.spec import DesignSpec
 
-__all__ = ["BEST_ROW_MAX_N", "BEST_ROW_ROUNDS", "BEST_ROW_RTOL", "FamilyUpper", "best_row_rounds", "family_upper",
-           "scenario_parts"]
+__all__ = ["BEST_ROW_MAX_N", "BEST_ROW_ROUNDS", "BEST_ROW_RTOL", "FamilyUpper", "best_row_rounds", "best_rows_at",
+           "family_upper", "scenario_parts"]
 
 #: Largest ``n`` for which the best rows are built (one SDP with an ``(n-1) x (n-1)`` PSD block per scenario).
 BEST_ROW_MAX_N = 40
