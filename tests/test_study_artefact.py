@@ -109,3 +109,20 @@ def test_every_package_folder_is_installed():
     assert found <= listed, sorted(found - listed)
     assert all((ROOT / config.get("package-dir", {}).get(name, name.replace(".", "/")) / "__init__.py").exists()
                for name in listed)
+
+
+def test_an_interrupted_part_write_leaves_no_temporary_file(tmp_path):
+    """A study killed (SIGTERM -> KeyboardInterrupt) while a part was being written left its ``.tmp`` behind now and
+    then (tests/test_study_dask.py::test_killed_study_resumes_every_row_once failed once in CI on it)."""
+    from netdesign.study import store
+
+    def interrupted(tmp):
+        tmp.write_bytes(b"half")  # a half-written part, then the interrupt
+        raise KeyboardInterrupt
+
+    final = tmp_path / "part-1.parquet"
+    with pytest.raises(KeyboardInterrupt):
+        store._atomically(final, final.with_suffix(".tmp"), interrupted)
+    assert list(tmp_path.iterdir()) == []
+    store._atomically(final, final.with_suffix(".tmp"), lambda tmp: tmp.write_bytes(b"whole"))
+    assert [p.name for p in tmp_path.iterdir()] == ["part-1.parquet"] and final.read_bytes() == b"whole"

@@ -19,6 +19,7 @@ import json
 import os
 import time
 from collections import Counter
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -179,9 +180,7 @@ class ResultStore:
         self._seq += 1
         name = f"part-{time.time_ns():020d}-{os.getpid()}-{self._seq:06d}.parquet"
         final = self.directory / "parts" / name
-        tmp = final.with_suffix(".tmp")
-        pq.write_table(rows_to_table(rows), tmp)
-        os.replace(tmp, final)
+        _atomically(final, final.with_suffix(".tmp"), lambda tmp: pq.write_table(rows_to_table(rows), tmp))
         return final
 
     def compact(self) -> None:
@@ -193,9 +192,7 @@ class ResultStore:
         table = pa.Table.from_pandas(df, schema=SCHEMA, preserve_index=False)
         self._seq += 1
         final = self.directory / "parts" / f"part-{time.time_ns():020d}-{os.getpid()}-{self._seq:06d}.parquet"
-        tmp = final.with_suffix(".tmp")
-        pq.write_table(table, tmp)
-        os.replace(tmp, final)
+        _atomically(final, final.with_suffix(".tmp"), lambda tmp: pq.write_table(table, tmp))
         for f in parts:
             f.unlink(missing_ok=True)
 
@@ -207,9 +204,8 @@ class ResultStore:
         data = {"format": MANIFEST_FORMAT, "name": self.study.name, "study_hash": self.study.hash,
                 "version": package_version(), "code_version": code_version(), "points": len(self.study), "complete": complete, "counts": dict(sorted(counts.items())),
                 "updated": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "keys": list(self.study.keys)}
-        tmp = self.directory / "manifest.json.tmp"
-        tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
-        os.replace(tmp, self.directory / "manifest.json")
+        _atomically(self.directory / "manifest.json", self.directory / "manifest.json.tmp",
+                    lambda tmp: tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8"))
 
 
 #: Marks a manifest written by netdesign (older manifests are recognised by their keys).
@@ -249,3 +245,14 @@ def _own_manifest(directory: Path) -> dict | None:
 def _toml_comment(study: Study) -> str:
     return f"# study {study.name!r} given as a Python dict; its {len(study)} points are in manifest.json\n" \
            f"name = {json.dumps(study.name)}\n"
+
+
+def _atomically(final: Path, tmp: Path, write: Callable[[Path], object]) -> None:
+    """``write(tmp)``, then rename it to ``final``; an interruption (SIGTERM is a KeyboardInterrupt in a study)
+    or an error removes the half-written ``tmp`` (a killed study left one behind now and then)."""
+    try:
+        write(tmp)
+        os.replace(tmp, final)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
