@@ -41,8 +41,6 @@ def json_ready(value: object) -> object:
     """
     if isinstance(value, dict):
         return {k: json_ready(v) for k, v in value.items()}
-    if callable(getattr(value, "to_dict", None)) and not isinstance(value, type):
-        return json_ready(value.to_dict())
     if isinstance(value, (list, tuple)):
         return [json_ready(v) for v in value]
     if isinstance(value, np.ndarray):
@@ -58,6 +56,8 @@ def json_ready(value: object) -> object:
         if math.isinf(v):
             return "inf" if v > 0 else "-inf"
         return v
+    if callable(getattr(value, "to_dict", None)) and not isinstance(value, type):  # after the scalars: the hot path
+        return json_ready(value.to_dict())
     return value
 
 

@@ -201,16 +201,22 @@ def steady_sigma(n, edges, w) -> np.ndarray:
     return rc.steady_state(g, tau=_CASE["tau"], beta=_CASE["beta"], g=_CASE["g"]).sigma
 
 
-def slsqp_min_sigma_max(n, edges, budget, start) -> float:
-    """min_w max_j sigma_j(w) s.t. sum w <= budget, w >= 0, by SLSQP on (w, t): min t, t >= sigma_j(w)."""
+def slsqp_min_max(values, budget, start, *, ftol: float = 1e-13, maxiter: int = 300, floor: float = 0.0) -> float:
+    """min_w max(values(w)) s.t. sum w <= budget, w >= 0, by SLSQP on the epigraph (w, t): min t, t >= values(w);
+    the maximum at the final weights (clipped to ``floor`` and scaled into the budget)."""
     from scipy.optimize import minimize
 
-    m = len(edges)
-    x0 = np.append(start, steady_sigma(n, edges, start).max())
-    cons = [{"type": "ineq", "fun": lambda x: x[-1] - steady_sigma(n, edges, x[:-1])},
+    m = len(start)
+    x0 = np.append(start, values(start).max())
+    cons = [{"type": "ineq", "fun": lambda x: x[-1] - values(x[:-1])},
             {"type": "ineq", "fun": lambda x: budget - np.sum(x[:-1])}]
     res = minimize(lambda x: x[-1], x0, jac=lambda x: np.eye(m + 1)[-1], method="SLSQP", constraints=cons,
-                   bounds=[(1e-9, None)] * m + [(0, None)], options={"ftol": 1e-13, "maxiter": 300})
-    w = np.clip(res.x[:-1], 0, None)
+                   bounds=[(1e-9, None)] * m + [(0, None)], options={"ftol": ftol, "maxiter": maxiter})
+    w = np.clip(res.x[:-1], floor, None)
     w *= min(1.0, budget / w.sum())  # feasible to rounding
-    return float(steady_sigma(n, edges, w).max())
+    return float(values(w).max())
+
+
+def slsqp_min_sigma_max(n, edges, budget, start) -> float:
+    """min_w max_j sigma_j(w) s.t. sum w <= budget, w >= 0, by SLSQP on (w, t): min t, t >= sigma_j(w)."""
+    return slsqp_min_max(lambda w: steady_sigma(n, edges, w), budget, start)

@@ -17,11 +17,11 @@ from helpers import (
     naive_sigma,
     naive_stability_ceiling,
     run_cli,
+    slsqp_min_max,
     slsqp_min_sigma_max,
     steady_sigma,
     strict_json,
 )
-from scipy.optimize import minimize
 
 CASE = dict(tau=0.01, beta=1 / 3, g=1.0, d=1.01, c=1.21, eps=0.1)
 
@@ -162,15 +162,8 @@ def _scenario_sigmas(n, edges, w) -> np.ndarray:
 
 def slsqp_min_resilient(n, edges, budget, start) -> float:
     """min_w max over (no failure, each single failure) and pairs of sigma_j, by SLSQP on the epigraph form."""
-    m = len(edges)
-    x0 = np.append(start, _scenario_sigmas(n, edges, start).max())
-    cons = [{"type": "ineq", "fun": lambda x: x[-1] - _scenario_sigmas(n, edges, x[:-1])},
-            {"type": "ineq", "fun": lambda x: budget - np.sum(x[:-1])}]
-    res = minimize(lambda x: x[-1], x0, jac=lambda x: np.eye(m + 1)[-1], method="SLSQP", constraints=cons,
-                   bounds=[(1e-9, None)] * m + [(0, None)], options={"ftol": 1e-12, "maxiter": 200})
-    w = np.clip(res.x[:-1], 1e-12, None)
-    w *= min(1.0, budget / w.sum())
-    return float(_scenario_sigmas(n, edges, w).max())
+    return slsqp_min_max(lambda w: _scenario_sigmas(n, edges, w), budget, start, ftol=1e-12, maxiter=200,
+                         floor=1e-12)
 
 
 @pytest.mark.slow

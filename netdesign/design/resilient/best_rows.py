@@ -37,7 +37,7 @@ import numpy as np
 
 import risk_core as rc
 from netdesign.design.resilient.descent import minimise_rows
-from netdesign.design.resilient.rows import ScenarioRow
+from netdesign.design.resilient.rows import ScenarioRow, _variance_shape
 from netdesign.design.resilient.scenarios import (
     Scenario,
     ScenarioSpectra,
@@ -46,7 +46,7 @@ from netdesign.design.resilient.scenarios import (
     scenario_spectra,
 )
 from netdesign.design.riskmin.bound_multipliers import FLOOR, with_floor
-from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pole_family
+from netdesign.design.riskmin.bound_rows import _aggregate_parts, spec_poles
 from netdesign.design.riskmin.bound_saddle import PAIR_FLOOR, _master, _psi_in_basis, _row_of
 from netdesign.design.spec import DesignSpec
 
@@ -84,9 +84,8 @@ def scenario_parts(spec: DesignSpec, w0: np.ndarray, ss: ScenarioSpectra, grid, 
     for s in (range(len(ss.scenarios)) if which is None else which):
         sc = ss.scenarios[int(s)]
         sub, ws = reduced_spec(spec, sc), reduced_weights(w0, sc)
-        poles = _pole_family(ss.eigenvalues[s], spec.ceiling, 6 if spec.n <= 40 else 3)
-        v = ss.variance[s] / ss.variance[s].max()
-        agg = _aggregate_parts(sub, ws, with_floor(v**2 / float(np.sum(v**2)), FLOOR), grid, poles, ell)
+        poles = spec_poles(ss.eigenvalues[s], spec)
+        agg = _aggregate_parts(sub, ws, with_floor(_variance_shape(ss, int(s)), FLOOR), grid, poles, ell)
         if agg is not None:
             out[int(s)] = _Part(sc, sub, poles, agg, agg.q_nz[1:, :] - agg.q_nz[:-1, :])
     return out

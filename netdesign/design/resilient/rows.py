@@ -29,7 +29,7 @@ from netdesign.design.resilient.scenarios import (
 )
 from netdesign.design.riskmin.bound_certificate import _tangent
 from netdesign.design.riskmin.bound_multipliers import FLOOR, with_floor
-from netdesign.design.riskmin.bound_rows import _aggregate_parts, _pole_family, _row_from_x, _segment_x
+from netdesign.design.riskmin.bound_rows import _aggregate_parts, _row_from_x, _segment_x, spec_poles
 from netdesign.design.spec import DesignSpec
 
 __all__ = ["BEST_X_MAX_N", "BEST_X_PASSES", "BEST_X_ROWS", "ROW_RTOL", "ScenarioRow", "best_x", "improved_rows",
@@ -57,10 +57,15 @@ class ScenarioRow:
     xr: np.ndarray
 
 
+def _variance_shape(ss: ScenarioSpectra, s: int) -> np.ndarray:
+    """Pair weights ``(v_sj / max_j v_sj)^2`` of scenario ``s``, normalised (no floor)."""
+    v = ss.variance[s] / ss.variance[s].max()
+    return v**2 / float(np.sum(v**2))
+
+
 def _pair_weightings(ss: ScenarioSpectra, s: int, pi: np.ndarray | None) -> list[np.ndarray]:
     """Pair weights tried for scenario ``s``: its multipliers, and a mix with ``(v_sj / max_j v_sj)^2``."""
-    v = ss.variance[s] / ss.variance[s].max()
-    shape = v**2 / float(np.sum(v**2))
+    shape = _variance_shape(ss, s)
     if pi is None or pi[s].sum() <= 0:
         return [with_floor(shape, FLOOR)]
     mult = pi[s] / pi[s].sum()
@@ -74,7 +79,7 @@ def scenario_rows(spec: DesignSpec, w0: np.ndarray, ss: ScenarioSpectra, pi: np.
     for s in np.flatnonzero(ss.variance.max(axis=1) >= (1.0 - ROW_RTOL) * ss.worst):
         sc: Scenario = ss.scenarios[s]
         sub, ws = reduced_spec(spec, sc), reduced_weights(w0, sc)
-        poles = _pole_family(ss.eigenvalues[s], spec.ceiling, 6 if spec.n <= 40 else 3)
+        poles = spec_poles(ss.eigenvalues[s], spec)
         for p in _pair_weightings(ss, int(s), pi):
             agg = _aggregate_parts(sub, ws, p, grid, poles, ell)
             if agg is None:

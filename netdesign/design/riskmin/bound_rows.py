@@ -36,6 +36,11 @@ def _pole_family(lam: np.ndarray, ceiling: float, count: int) -> np.ndarray:
     return np.r_[0.0, np.geomspace(0.05 * lo, 20.0 * hi, count)] if count else np.zeros(1)
 
 
+def spec_poles(lam: np.ndarray, spec: DesignSpec) -> np.ndarray:
+    """The minorants' pole family for a spectrum ``lam`` of ``spec``: six poles up to 40 vehicles, three above."""
+    return _pole_family(lam, spec.ceiling, 6 if spec.n <= 40 else 3)
+
+
 @dataclass(frozen=True, eq=False)
 class _Row:
     """One convex minorant ``h(w) = const + lin @ w + sum_i a[i] tr(V^T M_i(w)^{-1} V)``.

@@ -164,6 +164,7 @@ from netdesign.design.riskmin.bound_rows import (  # noqa: F401
     _row_from_x,
     _segment_x,
     _spectrum,
+    spec_poles,
 )
 from netdesign.design.riskmin.bound_saddle import saddle_follows, saddle_stage
 from netdesign.design.riskmin.uniform import uniform_weights
@@ -302,7 +303,7 @@ def _setup(spec: DesignSpec, budget: float, objective: str, ref: np.ndarray | No
     if not given:
         ref = uniform_weights(spec, budget)
     lam_ref = np.linalg.eigvalsh(spec.laplacian(ref))
-    poles = _pole_family(lam_ref, spec.ceiling, 6 if n <= 40 else 3)
+    poles = spec_poles(lam_ref, spec)
     s = min(max(2.0 * budget / (n - 1), 1e-12), spec.ceiling)
     f_scale = float(grid.f(np.array([s]))[0])
     state = rc.steady_state(spec.graph(ref), tau=p.tau, beta=p.beta, g=p.g)
