@@ -94,11 +94,9 @@ def _component_variances(pg: PlatoonGraph, *, tau: float, beta: float, c1: float
     return pv.variance, spectrum, expansion, pv.rounding_check
 
 
-def sparse_steady_state(pg: PlatoonGraph, *, tau: float, beta: float, g: float, c1: float, forced: bool,
-                        min_n: int) -> SteadyState | None:
+def sparse_steady_state(pg: PlatoonGraph, *, tau: float, beta: float, g: float, c1: float,
+                        forced: bool) -> SteadyState | None:
     """:class:`SteadyState` by the sparse method, or None where it does not apply and is not ``forced``."""
-    if pg.n < min_n:
-        return None
     labels = pg.components()
     n_comp = int(labels.max()) + 1
     groups = [np.flatnonzero(labels == c) for c in range(n_comp)]

@@ -84,11 +84,10 @@ def steady_state(graph: object, *, tau: float = 0.01, beta: float = 1 / 3, g: fl
         i = int(np.argmax(~np.isfinite(degree)))
         raise InvalidParameterError(f"edge weights up to {pg.weights.max():.3g} overflow: the weighted degree of "
                                     f"vehicle {i} is not finite in floating point; use smaller weights")
-    min_n = 0 if method == "sparse" else SPARSE_MIN_N
-    if method != "dense" and pg.n > max(2, min_n - 1) and len(pg.weights):
+    if pg.n > 2 and len(pg.weights) and (method == "sparse" or (method == "auto" and pg.n >= SPARSE_MIN_N)):
         from risk_core.sparse_steady_state import sparse_steady_state  # scipy only when it can apply
 
-        sparse = sparse_steady_state(pg, tau=tau, beta=beta, g=g, c1=c1, forced=method == "sparse", min_n=min_n)
+        sparse = sparse_steady_state(pg, tau=tau, beta=beta, g=g, c1=c1, forced=method == "sparse")
         if sparse is not None:
             return sparse
     early = _unstable_before_eigh(pg, tau=tau, beta=beta, g=g)
